@@ -1,0 +1,131 @@
+"""Test areas: patchworks of tiles laid out on a grid, aerial and map halves alike.
+
+The pix2pix tiles carry no coordinates and are not adjacent, so an area is a declared
+mosaic: a list of tiles, a number of columns and a declared georeference (CRS and origin).
+`python -m train.area --spec SPEC.yaml --out DIR` writes DIR/aerial.jpg, DIR/map.jpg and
+DIR/area.yaml; :func:`load_area` reads them back for the grid tool and the simulator.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+import yaml
+from PIL import Image
+
+from .geometry import GeoTransform
+
+DEFAULT_DATA_ROOT = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "pix2pix-maps"
+TILE_PX = 600  # each pix2pix file is two 600×600 halves: aerial | map
+
+
+@dataclass
+class Area:
+    """A north-up aerial mosaic and the map mosaic of the same ground."""
+
+    aerial: np.ndarray  # H×W×3 uint8
+    map: np.ndarray  # H×W×3 uint8
+    transform: GeoTransform
+    crs: str
+
+    @property
+    def size_m(self) -> tuple[float, float]:
+        height, width = self.aerial.shape[:2]
+        return width * self.transform.gsd, height * self.transform.gsd
+
+    def raster(self, which: str, factor: int = 1) -> tuple[torch.Tensor, GeoTransform]:
+        """One mosaic as a float C×H×W tensor of 0–255 values, box-downsampled by ``factor``."""
+        image = Image.fromarray(getattr(self, which))
+        if factor > 1:
+            image = image.reduce(factor)
+        tensor = torch.from_numpy(np.asarray(image).copy()).permute(2, 0, 1).float()
+        return tensor, self.transform.downsampled(factor)
+
+
+def data_root() -> Path:
+    return Path(os.environ.get("AERLOC_DATA", DEFAULT_DATA_ROOT))
+
+
+def build_mosaics(tiles: list[str], columns: int, root: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Lay out ``tiles`` (paths relative to the data root, e.g. 'val/1.jpg') row by row."""
+    rows = -(-len(tiles) // columns)
+    aerial = np.zeros((rows * TILE_PX, columns * TILE_PX, 3), np.uint8)
+    cartographic = np.zeros_like(aerial)
+    for index, name in enumerate(tiles):
+        path = root / name
+        if not path.is_file():
+            raise FileNotFoundError(f"tile not found: {path}")
+        pair = np.asarray(Image.open(path).convert("RGB"))
+        if pair.shape != (TILE_PX, 2 * TILE_PX, 3):
+            raise ValueError(f"tile {path} is {pair.shape[1]}×{pair.shape[0]}, expected 1200×600")
+        row, col = divmod(index, columns)
+        window = np.s_[row * TILE_PX:(row + 1) * TILE_PX, col * TILE_PX:(col + 1) * TILE_PX]
+        aerial[window] = pair[:, :TILE_PX]
+        cartographic[window] = pair[:, TILE_PX:]
+    return aerial, cartographic
+
+
+def write_area(spec: dict, out: Path, root: Path) -> None:
+    aerial, cartographic = build_mosaics(spec["tiles"], spec["columns"], root)
+    out.mkdir(parents=True, exist_ok=True)
+    description = {
+        "name": spec["name"],
+        "crs": spec["crs"],
+        # GDAL order, pixel corners: (x0, gsd, 0, y0, 0, -gsd)
+        "geotransform": [spec["origin"][0], spec["gsd"], 0.0, spec["origin"][1], 0.0, -spec["gsd"]],
+        "aerial": "aerial.jpg",
+        "map": "map.jpg",
+        "source": {"tiles": spec["tiles"], "columns": spec["columns"]},
+    }
+    # Atomic writes: a tool interrupted half way leaves the previous files intact.
+    # The source tiles are JPEG already; the map is re-encoded at a higher quality because its
+    # flat colours show compression artefacts sooner.
+    for name, image, quality in (("aerial.jpg", aerial, spec.get("aerial_quality", 85)),
+                                 ("map.jpg", cartographic, spec.get("map_quality", 90))):
+        tmp = out / f".{name}.tmp"
+        Image.fromarray(image).save(tmp, format="JPEG", quality=quality)
+        os.replace(tmp, out / name)
+    tmp = out / ".area.yaml.tmp"
+    tmp.write_text(yaml.safe_dump(description, sort_keys=False))
+    os.replace(tmp, out / "area.yaml")
+
+
+def load_area(directory: Path | str) -> Area:
+    directory = Path(directory)
+    description_path = directory / "area.yaml"
+    if not description_path.is_file():
+        raise FileNotFoundError(f"no area description: {description_path}")
+    description = yaml.safe_load(description_path.read_text())
+    gt = description["geotransform"]
+    if gt[2] != 0 or gt[4] != 0 or gt[1] != -gt[5]:
+        raise ValueError(f"{description_path}: only north-up square-pixel areas are supported")
+    aerial = np.asarray(Image.open(directory / description["aerial"]).convert("RGB"))
+    cartographic = np.asarray(Image.open(directory / description["map"]).convert("RGB"))
+    if aerial.shape != cartographic.shape:
+        raise ValueError(f"{directory}: aerial {aerial.shape} and map {cartographic.shape} differ in size")
+    return Area(aerial, cartographic, GeoTransform(gt[0], gt[3], gt[1]), description["crs"])
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--spec", required=True, type=Path,
+                        help="YAML: name, tiles (relative to the data root), columns, crs, origin [x0, y0], gsd")
+    parser.add_argument("--out", required=True, type=Path)
+    parser.add_argument("--data-root", type=Path, default=None, help="default: $AERLOC_DATA or ../shared/data/pix2pix-maps")
+    args = parser.parse_args(argv)
+    try:
+        spec = yaml.safe_load(args.spec.read_text())
+        write_area(spec, args.out, args.data_root or data_root())
+    except (OSError, ValueError, KeyError, yaml.YAMLError) as error:
+        print(f"train.area: {error}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

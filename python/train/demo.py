@@ -1,0 +1,217 @@
+"""The end-to-end demo: a simulated flight over the demo area, localised by aerloc_node.
+
+    python -m train.demo --out out/demo        (make demo runs it in a network namespace)
+
+Three processes talk over LCM as they would on an aircraft: the simulator publishes camera
+images, aerloc_node publishes a pose (and its odometry and status) for each, and this process
+listens. At the end it prints a summary and plots ground truth, visual odometry alone and the
+filter's estimate over the map.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .area import load_area
+from .geometry import wrap_angle
+from .simulate import read_truth
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+CONVERGED_M = 95.0  # paper 1, §VI: a trajectory has converged when its error stays below 95 m
+
+
+class Listener:
+    """Collects the node's messages, keyed by image utime, on a background thread."""
+
+    def __init__(self, lcm_url: str, channels: dict[str, str]):
+        import lcm
+
+        from .messages import aerloc
+
+        self.connection = lcm.LCM(lcm_url) if lcm_url else lcm.LCM()
+        self.messages: dict[str, dict[int, object]] = {kind: {} for kind in channels}
+        types = {"pose": aerloc.pose_t, "odometry": aerloc.odometry_t, "status": aerloc.status_t}
+        for kind, channel in channels.items():
+            self.connection.subscribe(channel, lambda _, data, kind=kind: self._store(kind, types[kind], data))
+        self._running = True
+        self._thread = threading.Thread(target=self._loop, daemon=True)
+        self._thread.start()
+
+    def _store(self, kind, message_type, data):
+        message = message_type.decode(data)
+        self.messages[kind][message.utime] = message
+
+    def _loop(self):
+        while self._running:
+            self.connection.handle_timeout(50)
+
+    def stop(self):
+        self._running = False
+        self._thread.join()
+
+
+def dead_reckoning(truth: dict, odometry: dict) -> np.ndarray:
+    """Visual odometry alone, integrated from the true initial pose (zero motion where it failed)."""
+    x, y, yaw = truth["x"][0], truth["y"][0], truth["yaw"][0]
+    track = [(x, y, yaw)]
+    for utime in truth["utime"][1:].astype(np.int64):
+        step = odometry.get(int(utime))
+        if step is not None and step.valid:
+            x += math.cos(yaw) * step.forward - math.sin(yaw) * step.left
+            y += math.sin(yaw) * step.forward + math.cos(yaw) * step.left
+            yaw = wrap_angle(yaw + step.dyaw)
+        track.append((x, y, yaw))
+    return np.array(track)
+
+
+def first_converged_step(errors: np.ndarray) -> int | None:
+    """First step from which the error stays below CONVERGED_M until the end."""
+    above = np.flatnonzero(~(errors < CONVERGED_M))
+    if len(above) == 0:
+        return 0
+    return int(above[-1]) + 1 if above[-1] + 1 < len(errors) else None
+
+
+def summarise(truth: dict, poses: dict, odometry: dict, status) -> tuple[dict, np.ndarray, np.ndarray]:
+    utimes = truth["utime"].astype(np.int64)
+    estimate = np.array([(poses[u].x, poses[u].y, poses[u].yaw) if u in poses else (np.nan,) * 3
+                         for u in map(int, utimes)])
+    errors = np.hypot(estimate[:, 0] - truth["x"], estimate[:, 1] - truth["y"])
+    vo = dead_reckoning(truth, odometry)
+    vo_errors = np.hypot(vo[:, 0] - truth["x"], vo[:, 1] - truth["y"])
+    final = utimes[-1]
+    summary = {
+        "steps": len(utimes),
+        "poses_received": len(poses),
+        "final_error_m": float(errors[-1]),
+        "final_yaw_error_deg": float(abs(math.degrees(wrap_angle(estimate[-1, 2] - truth["yaw"][-1])))),
+        "converged_step": first_converged_step(errors),
+        "converged_flag_at_end": bool(poses[int(final)].converged) if int(final) in poses else None,
+        "vo_only_final_error_m": float(vo_errors[-1]),
+        "mean_step_ms": float(status.mean_step_ms) if status is not None else None,
+        "odometry_failures": int(status.odometry_failures) if status is not None else None,
+        "distance_flown_m": float(np.hypot(np.diff(truth["x"]), np.diff(truth["y"])).sum()),
+    }
+    return summary, estimate, vo
+
+
+def plot(area, truth, estimate, vo, summary, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, (ax_map, ax_error) = plt.subplots(1, 2, figsize=(13, 6), gridspec_kw={"width_ratios": [1.1, 1]})
+    width_m, height_m = area.size_m
+    t = area.transform
+    ax_map.imshow(area.map[::4, ::4], extent=(0, width_m, -height_m, 0))
+    ax_map.imshow(area.aerial[::4, ::4], extent=(0, width_m, -height_m, 0), alpha=0.35)
+    for track, style, label in ((np.stack([truth["x"], truth["y"]], 1), "k-", "ground truth"),
+                                (vo, "b--", "visual odometry alone"),
+                                (estimate, "r-", "aerloc (filter)")):
+        ax_map.plot(track[:, 0] - t.x0, track[:, 1] - t.y0, style, lw=1.6, label=label)
+    ax_map.plot(truth["x"][0] - t.x0, truth["y"][0] - t.y0, "ko", ms=6)
+    ax_map.set(xlabel="east (m)", ylabel="north (m)", title="demo flight over the map")
+    ax_map.legend(loc="lower right", fontsize=8)
+    steps = np.arange(len(truth["x"]))
+    ax_error.plot(steps, np.hypot(estimate[:, 0] - truth["x"], estimate[:, 1] - truth["y"]), "r-", label="aerloc")
+    ax_error.plot(steps, np.hypot(vo[:, 0] - truth["x"], vo[:, 1] - truth["y"]), "b--", label="odometry alone")
+    ax_error.axhline(CONVERGED_M, color="grey", ls=":", label=f"{CONVERGED_M:g} m")
+    ax_error.set(xlabel="step (1 s)", ylabel="position error (m)", yscale="log",
+                 title=f"final error {summary['final_error_m']:.1f} m")
+    ax_error.legend(fontsize=8)
+    figure.tight_layout()
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    figure.savefig(tmp, dpi=110)
+    os.replace(tmp, path)
+
+
+def run_demo(args) -> dict:
+    node = Path(args.node)
+    for required in (node, args.grid, args.model):
+        if not Path(required).exists():
+            raise FileNotFoundError(f"missing {required} (run make build)")
+    args.out.mkdir(parents=True, exist_ok=True)
+    channels = {"pose": "AERLOC_POSE", "odometry": "AERLOC_ODOMETRY", "status": "AERLOC_STATUS"}
+    listener = Listener(args.lcm_url, channels)
+    node_command = [str(node), "--grid", str(args.grid), "--model", str(args.model), "--seed", str(args.seed),
+                    "--max-images", str(args.steps)]
+    if args.lcm_url:
+        node_command += ["--lcm-url", args.lcm_url]
+    node_process = subprocess.Popen(node_command, stderr=subprocess.PIPE, text=True)
+    node_log = []
+    ready = threading.Event()
+
+    def read_node_log():
+        for line in node_process.stderr:
+            node_log.append(line.rstrip())
+            if "ready" in line:
+                ready.set()
+
+    threading.Thread(target=read_node_log, daemon=True).start()
+    if not ready.wait(30) or node_process.poll() is not None:
+        node_process.kill()
+        raise RuntimeError("aerloc_node did not start: " + " | ".join(node_log[-3:]))
+    truth_path = args.out / "truth.csv"
+    publisher = [sys.executable, "-m", "train.simulate", "--area", str(args.area), "--steps", str(args.steps),
+                 "--seed", str(args.seed), "--rate", str(args.rate), "--truth", str(truth_path)]
+    if args.lcm_url:
+        publisher += ["--lcm-url", args.lcm_url]
+    subprocess.run(publisher, check=True)
+    try:
+        node_process.wait(timeout=30)
+    except subprocess.TimeoutExpired:
+        node_process.terminate()
+        node_process.wait(timeout=10)
+    time.sleep(0.3)  # the last messages are in flight
+    listener.stop()
+    truth = read_truth(truth_path)
+    statuses = listener.messages["status"]
+    status = statuses[max(statuses)] if statuses else None
+    summary, estimate, vo = summarise(truth, listener.messages["pose"], listener.messages["odometry"], status)
+    summary["node_log"] = node_log[-1] if node_log else ""
+    (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
+    plot(load_area(args.area), truth, estimate, vo, summary, args.out / "demo.png")
+    return summary
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--area", type=Path, default=REPO_ROOT / "demo")
+    parser.add_argument("--grid", type=Path, default=REPO_ROOT / "demo" / "grid.bin")
+    parser.add_argument("--model", type=Path, default=REPO_ROOT / "models" / "image.onnx")
+    parser.add_argument("--node", type=Path, default=REPO_ROOT / "build" / "aerloc_node")
+    parser.add_argument("--steps", type=int, default=200)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--rate", type=float, default=10.0, help="images per second")
+    parser.add_argument("--lcm-url", default="")
+    parser.add_argument("--out", type=Path, default=Path("out/demo"))
+    args = parser.parse_args(argv)
+    args.area, args.grid, args.model, args.node, args.out = (p.resolve() for p in (args.area, args.grid, args.model, args.node, args.out))
+    try:
+        summary = run_demo(args)
+    except (OSError, RuntimeError, subprocess.CalledProcessError) as error:
+        print(f"train.demo: {error}", file=sys.stderr)
+        return 1
+    converged = summary["converged_step"]
+    print(f"demo: {summary['poses_received']}/{summary['steps']} poses over {summary['distance_flown_m']:.0f} m flown")
+    print(f"  final error            {summary['final_error_m']:.1f} m, yaw {summary['final_yaw_error_deg']:.1f}°"
+          f" (odometry alone: {summary['vo_only_final_error_m']:.1f} m)")
+    print(f"  error below {CONVERGED_M:g} m from step {converged if converged is not None else 'never'}")
+    if summary["mean_step_ms"] is not None:
+        print(f"  mean time per step     {summary['mean_step_ms']:.1f} ms ({summary['odometry_failures']} odometry failures)")
+    print(f"  plot                   {args.out / 'demo.png'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

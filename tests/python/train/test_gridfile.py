@@ -1,0 +1,72 @@
+import math
+import struct
+
+import numpy as np
+import pytest
+
+from train.gridfile import HEADER_BYTES, DescriptorGrid, GridFormatError, read_grid, write_grid
+
+
+def linear_grid(width=5, height=4, orientations=8, dim=3):
+    """Descriptor components linear in (i, j) and in the orientation index, so trilinear
+    interpolation must reproduce them exactly away from the yaw wrap."""
+    j, i, k = np.meshgrid(np.arange(height), np.arange(width), np.arange(orientations), indexing="ij")
+    values = np.stack([i * 1.0, j * 2.0, k * 0.5], -1)[..., :dim].astype(np.float32)
+    return DescriptorGrid(values, origin=(500.0, 2000.0), spacing=10.0, footprint_m=115.2, radius=32.0,
+                          input_px=64, crs="EPSG:32618", model_hash="ab" * 32)
+
+
+@pytest.mark.parametrize("dtype", ["float32", "float16"])
+def test_round_trip(tmp_path, dtype):
+    grid = linear_grid()
+    write_grid(grid, tmp_path / "g.bin", dtype)
+    loaded = read_grid(tmp_path / "g.bin")
+    np.testing.assert_array_equal(loaded.descriptors, grid.descriptors)  # small integers: exact in half too
+    assert (loaded.origin, loaded.spacing, loaded.crs, loaded.model_hash, loaded.input_px) == \
+        (grid.origin, grid.spacing, grid.crs, grid.model_hash, grid.input_px)
+    assert (tmp_path / "g.bin").stat().st_size == HEADER_BYTES + grid.descriptors.size * (4 if dtype == "float32" else 2)
+
+
+def test_interpolation_is_trilinear():
+    grid = linear_grid()
+    x, y = grid.node_position(1.25, 2.5)
+    yaw = 3.5 * 2 * math.pi / 8  # between bins 3 and 4
+    assert grid.interpolate(x, y, yaw) == pytest.approx([1.25, 5.0, 1.75])
+
+
+def test_yaw_wraps_from_the_last_bin_into_the_first():
+    grid = linear_grid()
+    x, y = grid.node_position(0, 0)
+    # Half way between bin 7 (value 3.5) and bin 0 (value 0): either side of ±pi gives the same
+    halfway = 7.5 * 2 * math.pi / 8
+    assert grid.interpolate(x, y, halfway)[2] == pytest.approx(1.75)
+    assert grid.interpolate(x, y, halfway - 2 * math.pi)[2] == pytest.approx(1.75)
+
+
+def test_outside_the_nodes_is_none():
+    grid = linear_grid()
+    x, y = grid.node_position(4, 3)
+    assert grid.interpolate(x, y, 0.0) is not None
+    assert grid.interpolate(x + 0.01, y, 0.0) is None
+    assert grid.interpolate(x, y + 40, 0.0) is None
+
+
+def test_write_is_atomic(tmp_path):
+    path = tmp_path / "g.bin"
+    write_grid(linear_grid(), path)
+    assert [p.name for p in tmp_path.iterdir()] == ["g.bin"]
+
+
+@pytest.mark.parametrize("damage, message", [
+    (lambda raw: b"NOTAGRID" + raw[8:], "bad magic"),
+    (lambda raw: raw[:-4], "size"),
+    (lambda raw: raw[:-1] + bytes([raw[-1] ^ 1]), "checksum"),
+    (lambda raw: raw[:32] + struct.pack("<I", 7) + raw[36:], "element type"),
+    (lambda raw: raw[:100], "too short"),
+])
+def test_damaged_files_are_rejected(tmp_path, damage, message):
+    path = tmp_path / "g.bin"
+    write_grid(linear_grid(), path)
+    path.write_bytes(damage(path.read_bytes()))
+    with pytest.raises(GridFormatError, match=message):
+        read_grid(path)
