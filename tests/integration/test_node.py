@@ -1,0 +1,108 @@
+"""aerloc_node's contract at its edges: options, bad files, no multicast route, bad messages."""
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import lcm
+import numpy as np
+import pytest
+
+from train.area import load_area
+from train.messages import aerloc
+from train.simulate import image_message, render_camera, simulate_flight
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+GRID = REPO_ROOT / "demo" / "grid.bin"
+MODEL = REPO_ROOT / "models" / "image.onnx"
+
+
+def run_node(executable, *arguments, timeout=30):
+    return subprocess.run([str(executable("aerloc_node")), *arguments], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def test_help_documents_every_option(executable):
+    result = run_node(executable, "--help")
+    assert result.returncode == 0
+    for option in ("--grid", "--model", "--particles", "--seed", "--lcm-url", "--image-channel", "--pose-channel"):
+        assert option in result.stdout
+
+
+@pytest.mark.parametrize("arguments, code, words", [
+    (["--grid", str(GRID), "--no-such-option"], 2, "--no-such-option"),
+    (["--grid", str(GRID), "--particles", "many"], 2, "--particles"),
+    (["--grid", "/nonexistent/area.bin"], 1, "/nonexistent/area.bin"),
+    (["--grid", str(GRID), "--model", "/nonexistent/image.onnx"], 1, "/nonexistent/image.onnx"),
+])
+def test_bad_arguments_are_one_line_errors(executable, arguments, code, words):
+    result = run_node(executable, *arguments)
+    assert result.returncode == code
+    assert words in result.stderr and len(result.stderr.strip().splitlines()) <= 2  # error + usage hint
+
+
+def test_corrupt_grid_is_rejected(executable, tmp_path):
+    raw = bytearray(GRID.read_bytes())
+    raw[len(raw) // 2] ^= 0xFF
+    (tmp_path / "bad.bin").write_bytes(bytes(raw))
+    result = run_node(executable, "--grid", str(tmp_path / "bad.bin"))
+    assert result.returncode == 1 and "checksum" in result.stderr
+
+
+def test_missing_multicast_route_is_reported(executable):
+    # A fresh network namespace without the route, like a host that was never configured.
+    result = subprocess.run(["unshare", "-rn", str(executable("aerloc_node")), "--grid", str(GRID)],
+                            capture_output=True, text=True, timeout=30)
+    assert result.returncode == 1 and "no route to multicast group" in result.stderr
+
+
+def malformed_images():
+    short = image_message(np.zeros((64, 64, 3), np.uint8), 2, 0.9)
+    short.data = short.data[:-10]
+    short.size = len(short.data)
+    unknown = image_message(np.zeros((64, 64, 3), np.uint8), 3, 0.9)
+    unknown.encoding = 42
+    empty = image_message(np.zeros((0, 0, 3), np.uint8), 4, 0.9)
+    lying = image_message(np.zeros((64, 64, 3), np.uint8), 5, 0.9)
+    lying.width = 65  # size no longer matches width × height × 3
+    return [short, unknown, empty, lying]
+
+
+def test_bad_messages_are_dropped_and_good_ones_answered(executable, lcm_network):
+    area = load_area(REPO_ROOT / "demo")
+    frames = render_camera(area, simulate_flight(area, 3, np.random.default_rng(0)), 115.2, 128)
+    node = subprocess.Popen([str(executable("aerloc_node")), "--grid", str(GRID), "--model", str(MODEL),
+                             "--lcm-url", lcm_network, "--particles", "2000", "--min-particles", "1000"],
+                            stderr=subprocess.PIPE, text=True)
+    log = []
+    ready = threading.Event()
+
+    def read_log():
+        for line in node.stderr:
+            log.append(line)
+            if "ready" in line:
+                ready.set()
+
+    threading.Thread(target=read_log, daemon=True).start()
+    connection = lcm.LCM(lcm_network)
+    poses, statuses = [], []
+    connection.subscribe("AERLOC_POSE", lambda _, data: poses.append(aerloc.pose_t.decode(data)))
+    connection.subscribe("AERLOC_STATUS", lambda _, data: statuses.append(aerloc.status_t.decode(data)))
+    try:
+        assert ready.wait(30), "node never became ready: " + "".join(log)
+        for message in malformed_images():
+            connection.publish("AERLOC_IMAGE", message.encode())
+        for step, frame in enumerate(frames):
+            connection.publish("AERLOC_IMAGE", image_message(frame, 100 + step, 0.9).encode())
+            time.sleep(0.05)
+        deadline = time.monotonic() + 20
+        while len(poses) < len(frames) and time.monotonic() < deadline:
+            connection.handle_timeout(100)
+        connection.handle_timeout(300)
+        assert node.poll() is None, "node died: " + "".join(log)
+    finally:
+        node.terminate()
+        node.wait(10)
+    assert [pose.utime for pose in poses] == [100, 101, 102]
+    assert statuses[-1].images_dropped == 4 and statuses[-1].images_processed == 3
+    assert node.returncode == 0
