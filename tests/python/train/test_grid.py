@@ -1,4 +1,5 @@
 import math
+from pathlib import Path
 
 import numpy as np
 import onnxruntime
@@ -11,7 +12,7 @@ from train.geometry import render_views
 from train.grid import compute_grid, main, node_lattice
 from train.gridfile import read_grid
 
-AREA_DIR = __import__("pathlib").Path(__file__).resolve().parents[3] / "demo"
+AREA_DIR = Path(__file__).resolve().parents[3] / "demo"
 
 
 class TinyMapNet(torch.nn.Module):

@@ -1,12 +1,14 @@
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from train.area import load_area
-from train.simulate import FlightParameters, read_truth, render_camera, simulate_flight, write_truth
 from train.messages import aerloc
-from train.simulate import image_message
+from train.simulate import (FlightParameters, image_message, read_truth, render_camera, simulate_flight,
+                            write_truth)
 
-DEMO = load_area(__import__("pathlib").Path(__file__).resolve().parents[3] / "demo")
+DEMO = load_area(Path(__file__).resolve().parents[3] / "demo")
 
 
 def test_flight_is_reproducible_and_stays_inside_the_margin():

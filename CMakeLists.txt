@@ -1,0 +1,95 @@
+cmake_minimum_required(VERSION 3.16)
+project(aerloc VERSION 0.1.0 LANGUAGES C CXX)
+
+# Portable build: no -march=native (a shipped binary must run on any x86-64).
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+
+option(AERLOC_BUILD_TESTS "Build the GoogleTest suite" ON)
+
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d dnn)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(ZLIB REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(PROJ REQUIRED IMPORTED_TARGET proj)
+# Debian's LCM ships no CMake config: use its pkg-config file.
+pkg_check_modules(LCM REQUIRED IMPORTED_TARGET lcm)
+find_program(LCM_GEN lcm-gen REQUIRED)
+
+set(AERLOC_WARNINGS -Wall -Wextra -Wpedantic)
+
+# ---------------------------------------------------------------------------------------------
+# LCM message code, generated at build time from lcm_types/*.lcm (C++ and Python).
+file(GLOB AERLOC_LCM_FILES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/lcm_types/*.lcm)
+set(LCM_GEN_CPP_DIR ${CMAKE_BINARY_DIR}/lcm_gen/cpp)
+set(LCM_GEN_PY_DIR ${CMAKE_BINARY_DIR}/lcm_gen/python)
+set(AERLOC_LCM_CPP_OUTPUTS)
+set(AERLOC_LCM_PY_OUTPUTS ${LCM_GEN_PY_DIR}/aerloc/__init__.py)
+foreach(lcm_file ${AERLOC_LCM_FILES})
+  get_filename_component(type_name ${lcm_file} NAME_WE)
+  list(APPEND AERLOC_LCM_CPP_OUTPUTS ${LCM_GEN_CPP_DIR}/aerloc/${type_name}.hpp)
+  list(APPEND AERLOC_LCM_PY_OUTPUTS ${LCM_GEN_PY_DIR}/aerloc/${type_name}.py)
+endforeach()
+add_custom_command(
+  OUTPUT ${AERLOC_LCM_CPP_OUTPUTS}
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${LCM_GEN_CPP_DIR}
+  COMMAND ${LCM_GEN} -x --cpp-hpath ${LCM_GEN_CPP_DIR} ${AERLOC_LCM_FILES}
+  DEPENDS ${AERLOC_LCM_FILES}
+  COMMENT "lcm-gen: C++ message headers"
+  VERBATIM)
+add_custom_command(
+  OUTPUT ${AERLOC_LCM_PY_OUTPUTS}
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${LCM_GEN_PY_DIR}
+  COMMAND ${LCM_GEN} -p --ppath ${LCM_GEN_PY_DIR} ${AERLOC_LCM_FILES}
+  DEPENDS ${AERLOC_LCM_FILES}
+  COMMENT "lcm-gen: Python message modules (package aerloc)"
+  VERBATIM)
+add_custom_target(aerloc_lcm_gen ALL DEPENDS ${AERLOC_LCM_CPP_OUTPUTS} ${AERLOC_LCM_PY_OUTPUTS})
+
+add_library(aerloc_lcm_types INTERFACE)
+target_include_directories(aerloc_lcm_types INTERFACE ${LCM_GEN_CPP_DIR})
+target_link_libraries(aerloc_lcm_types INTERFACE PkgConfig::LCM)
+add_dependencies(aerloc_lcm_types aerloc_lcm_gen)
+
+# ---------------------------------------------------------------------------------------------
+# Core library: no LCM (OpenCV, Eigen, PROJ, zlib).
+add_library(aerloc_core STATIC
+  cpp/src/grid.cpp
+  cpp/src/georeference.cpp
+  cpp/src/embedder.cpp
+  cpp/src/odometry.cpp
+  cpp/src/motion_model.cpp
+  cpp/src/measurement_model.cpp
+  cpp/src/particle_filter.cpp
+  cpp/src/localiser.cpp)
+target_include_directories(aerloc_core PUBLIC ${CMAKE_SOURCE_DIR}/cpp/include)
+target_include_directories(aerloc_core SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
+target_link_libraries(aerloc_core PUBLIC ${OpenCV_LIBS} Eigen3::Eigen PRIVATE PkgConfig::PROJ ZLIB::ZLIB)
+target_compile_options(aerloc_core PRIVATE ${AERLOC_WARNINGS})
+set_target_properties(aerloc_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+# ---------------------------------------------------------------------------------------------
+# Executables, all directly in build/.
+add_executable(aerloc_node cpp/node/aerloc_node.cpp)
+target_link_libraries(aerloc_node PRIVATE aerloc_core aerloc_lcm_types)
+target_compile_options(aerloc_node PRIVATE ${AERLOC_WARNINGS})
+
+add_executable(aerloc_grid_query cpp/tools/aerloc_grid_query.cpp)
+target_link_libraries(aerloc_grid_query PRIVATE aerloc_core)
+target_compile_options(aerloc_grid_query PRIVATE ${AERLOC_WARNINGS})
+
+add_executable(aerloc_lcm_echo tests/cpp/aerloc_lcm_echo.cpp)
+target_link_libraries(aerloc_lcm_echo PRIVATE aerloc_lcm_types)
+target_compile_options(aerloc_lcm_echo PRIVATE ${AERLOC_WARNINGS})
+
+# ---------------------------------------------------------------------------------------------
+if(AERLOC_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests/cpp)
+endif()

@@ -1,0 +1,107 @@
+// Copyright aerloc authors.
+//
+// Visual odometry between consecutive nadir frames (paper 1, §V.B): ORB features, Hamming
+// matching and a RANSAC homography, decomposed into (forward, left, dyaw) in the body frame
+// at t−1 exactly as docs/conventions.md ("Visual odometry") prescribes.
+#pragma once
+
+#include <opencv2/core.hpp>
+#include <opencv2/features2d.hpp>
+#include <vector>
+
+namespace aerloc {
+
+/// Parameters of HomographyOdometry.
+struct HomographyOdometryParams {
+  int orb_features = 500;            ///< ORB keypoints per frame.
+  float orb_scale_factor = 1.2f;     ///< ORB pyramid ratio.
+  int orb_levels = 8;                ///< ORB pyramid levels.
+  int orb_fast_threshold = 10;       ///< FAST threshold (low: aerial frames are soft).
+  double ratio_test = 0.8;           ///< Lowe ratio (best / second best Hamming distance).
+  int min_matches = 15;              ///< fewer matches -> invalid.
+  int min_inliers = 10;              ///< fewer RANSAC inliers -> invalid.
+  double ransac_threshold_px = 3.0;  ///< RANSAC reprojection threshold in pixels.
+  /// Accepted range of the scale of the upper-left 2×2 block (sqrt|det|): a nadir camera at
+  /// roughly constant height gives ≈1; far from it means a wrong homography.
+  double min_scale = 0.5;
+  double max_scale = 2.0;
+  /// Maximum |a−d|+|b+c| relative to the scale of the 2×2 block [[a,b],[c,d]]: how far it may
+  /// be from a similarity (rotation × scale) before the estimate is rejected.
+  double max_similarity_error = 0.25;
+  /// Maximum |H20|, |H21| (perspective terms, 1/px) accepted.
+  double max_perspective = 2e-3;
+  /// After RANSAC has selected (and validated) the homography's inliers, re-fit the motion
+  /// on them as a least-squares similarity (H20 = H21 = 0), then decompose that. For a nadir
+  /// camera over flat ground the true H is a similarity; on small frames the 4 extra degrees
+  /// of freedom of a full homography absorb matching noise and bias the rotation of its
+  /// upper-left block (measured: yaw errors up to 2° vs 0.6° on 128-px frames). false =
+  /// decompose the RANSAC homography itself.
+  bool refine_similarity = true;
+};
+
+/// Relative motion of the aircraft between two frames, in the body frame at t−1.
+struct OdometryResult {
+  bool valid = false;    ///< false: too few matches/inliers or a degenerate homography.
+  double forward_m = 0;  ///< along the forward axis (image up) at t−1.
+  double left_m = 0;     ///< to the left (image left) at t−1.
+  double dyaw_rad = 0;   ///< counter-clockwise yaw change.
+  int matches = 0;       ///< descriptor matches that passed the ratio test.
+  int inliers = 0;       ///< RANSAC inliers of the homography.
+};
+
+/// ORB + RANSAC homography odometry.
+///
+/// Why a homography, and why this decomposition: a nadir camera over (approximately) planar
+/// ground, flying at (approximately) constant height, sees consecutive frames related by a
+/// homography that is close to a similarity (rotation + translation + near-unit scale). The
+/// rotation of its upper-left 2×2 block is the yaw change, and mapping frame t's centre back
+/// into frame t−1 (q = H⁻¹·(c, c, 1)) tells where the aircraft now is, seen from where it was;
+/// the pixel offset times the ground sample distance gives metres in the body frame at t−1.
+///
+/// Pixel coordinates follow docs/conventions.md: pixel (u, v)'s centre is at (u + 0.5, v + 0.5)
+/// and the image centre at c = S/2, so OpenCV keypoints (centre at integer coordinates) are
+/// shifted by +0.5 before fitting H. Never throws on bad input: failures give valid = false.
+class HomographyOdometry {
+ public:
+  explicit HomographyOdometry(const HomographyOdometryParams& params = {});
+
+  /// Stateful use: detects features in `frame` once, estimates the motion from the previous
+  /// frame given to update() (invalid on the first call) and keeps this frame's features.
+  /// `metres_per_pixel` is the ground sample distance of the frames.
+  OdometryResult update(const cv::Mat& frame, double metres_per_pixel);
+
+  /// Stateless: the motion between two frames (features of both are computed).
+  OdometryResult estimate(const cv::Mat& previous, const cv::Mat& current,
+                          double metres_per_pixel);
+
+  /// Forgets the previous frame (next update() is invalid).
+  void reset();
+
+  /// Decomposes a homography H (frame t−1 pixels -> frame t pixels, centre convention above)
+  /// with image centre (cx, cy) into a result (valid unless degenerate).
+  OdometryResult decompose(const cv::Matx33d& H, double cx, double cy,
+                           double metres_per_pixel) const;
+
+  const HomographyOdometryParams& params() const { return params_; }
+
+ private:
+  struct Features {
+    std::vector<cv::KeyPoint> keypoints;
+    cv::Mat descriptors;
+    cv::Size size;
+  };
+  Features detect(const cv::Mat& frame);
+  static bool fit_similarity(const std::vector<cv::Point2f>& a, const std::vector<cv::Point2f>& b,
+                             cv::Matx33d* H);
+  OdometryResult match(const Features& previous, const Features& current,
+                       double metres_per_pixel);
+
+  HomographyOdometryParams params_;
+  cv::Ptr<cv::ORB> orb_;
+  cv::BFMatcher matcher_;
+  Features previous_;
+  bool has_previous_ = false;
+  cv::Mat gray_;
+};
+
+}  // namespace aerloc

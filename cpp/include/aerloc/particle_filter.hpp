@@ -1,0 +1,78 @@
+// Copyright aerloc authors.
+//
+// Monte Carlo localisation over (x, y, yaw), paper 1 §V: predict with the odometry motion
+// model, weight with the descriptor measurement model, normalise, estimate, and resample
+// with the low-variance method when the effective sample size falls below 2N/3.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <random>
+
+#include "aerloc/grid.hpp"
+#include "aerloc/measurement_model.hpp"
+#include "aerloc/motion_model.hpp"
+#include "aerloc/particles.hpp"
+
+namespace aerloc {
+
+/// Parameters of ParticleFilter (defaults: paper 1 §V).
+struct ParticleFilterParams {
+  int initial_particles = 20000;     ///< N at initialisation.
+  int min_particles = 5000;          ///< N never drops below this by reduction.
+  double reduction = 0.9;            ///< N ← max(min, reduction·N) at each resampling.
+  double resample_threshold = 2.0 / 3.0;  ///< resample when Neff < threshold·N.
+  uint64_t seed = 1;                 ///< std::mt19937_64 seed: same seed, same run.
+  /// converged when sqrt(largest eigenvalue of the 2×2 position covariance) is below this.
+  double convergence_threshold_m = 30.0;
+};
+
+/// The filter's summary of the particle set.
+struct Estimate {
+  double x = 0, y = 0, yaw = 0;     ///< weighted mean; yaw: circular mean in (−π, π]
+  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();  ///< of (x, y, yaw), yaw residuals wrapped
+  double effective_particles = 0;   ///< Neff = 1/Σw² of the normalised weights
+  int particles = 0;                ///< N
+  double spread_m = 0;              ///< sqrt(largest eigenvalue of the position covariance)
+  bool converged = false;           ///< spread_m < convergence_threshold_m
+};
+
+class ParticleFilter {
+ public:
+  explicit ParticleFilter(const ParticleFilterParams& params = {});
+
+  /// Uniform over a rectangle and over yaw ∈ (−π, π] (global localisation, paper 1 §VI).
+  void init_uniform(const Bounds& bounds);
+  /// Gaussian around a known pose (tracking, tests).
+  void init_gaussian(double x, double y, double yaw, double sigma_xy, double sigma_yaw);
+
+  /// Step 1 — predict: sample from the motion model (eq. 3).
+  void predict(OdometryMotionModel& motion, const OdometryResult& odometry);
+  /// Step 2 — update: log ω ← log ω + log P(z|x) (§V.A). Returns particles off the grid.
+  int update(DescriptorMeasurementModel& measurement, const Eigen::VectorXf& descriptor);
+  /// Step 3 — normalise: ω ← η ω (log-sum-exp). Returns Neff = 1/Σω².
+  double normalise();
+  /// Step 4 — estimate from the weighted set.
+  Estimate estimate() const;
+  /// Step 5 — resample if Neff < threshold·N; returns true when it did.
+  bool resample_if_needed();
+  /// Low-variance (systematic) resampling to `count` particles; weights become uniform.
+  void resample(int count);
+
+  /// Normalised weights (exp of the log-weights), assuming normalise() ran.
+  Eigen::ArrayXd weights() const { return particles_.log_weight.exp(); }
+  double effective_particles() const;
+
+  Particles& particles() { return particles_; }
+  const Particles& particles() const { return particles_; }
+  std::mt19937_64& rng() { return rng_; }
+  const ParticleFilterParams& params() const { return params_; }
+
+ private:
+  ParticleFilterParams params_;
+  std::mt19937_64 rng_;
+  Particles particles_;
+  Particles scratch_;  // resampling target, swapped in
+};
+
+}  // namespace aerloc

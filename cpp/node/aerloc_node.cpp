@@ -1,0 +1,379 @@
+// Copyright aerloc authors.
+//
+// aerloc_node: the LCM adapter around aerloc::Localiser. Subscribes to camera frames
+// (aerloc.image_t), publishes one aerloc.pose_t, aerloc.odometry_t and aerloc.status_t per
+// processed frame. All the localisation logic lives in aerloc_core; this file only parses
+// options, validates and converts messages, and reports.
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <lcm/lcm-cpp.hpp>
+
+#include <cerrno>
+#include <climits>
+#include <cmath>
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <exception>
+#include <memory>
+#include <opencv2/imgproc.hpp>
+#include <string>
+
+#include "aerloc/georeference.hpp"
+#include "aerloc/grid.hpp"
+#include "aerloc/image_t.hpp"
+#include "aerloc/localiser.hpp"
+#include "aerloc/odometry_t.hpp"
+#include "aerloc/pose_t.hpp"
+#include "aerloc/status_t.hpp"
+
+namespace {
+
+constexpr const char* kDefaultUrl = "udpm://239.255.76.67:7667";
+
+volatile std::sig_atomic_t g_stop = 0;
+void on_signal(int) { g_stop = 1; }
+
+struct Options {
+  std::string grid;
+  std::string model;  // empty: default search
+  int particles = 20000;
+  int min_particles = 5000;
+  unsigned long long seed = 1;
+  std::string lcm_url;  // empty: $LCM_DEFAULT_URL or the LCM default
+  std::string image_channel = "AERLOC_IMAGE";
+  std::string pose_channel = "AERLOC_POSE";
+  std::string odometry_channel = "AERLOC_ODOMETRY";
+  std::string status_channel = "AERLOC_STATUS";
+  long long max_images = 0;
+};
+
+void print_help() {
+  std::printf(
+      "usage: aerloc_node --grid FILE [options]\n"
+      "\n"
+      "GPS-free localisation from a downward camera: subscribes to aerloc.image_t frames and\n"
+      "publishes aerloc.pose_t, aerloc.odometry_t and aerloc.status_t for every frame.\n"
+      "\n"
+      "options:\n"
+      "  --grid FILE              descriptor grid (.bin, docs/grid_format.md); required\n"
+      "  --model FILE             image ONNX model (default: <executable dir>/../models/image.onnx\n"
+      "                           if it exists, else ./models/image.onnx)\n"
+      "  --particles N            initial particle count (default 20000)\n"
+      "  --min-particles N        particle count floor when resampling shrinks the set (default 5000)\n"
+      "  --seed S                 random seed; same seed and input, same output (default 1)\n"
+      "  --lcm-url URL            LCM provider (default $LCM_DEFAULT_URL or %s)\n"
+      "  --image-channel NAME     camera frames in (default AERLOC_IMAGE)\n"
+      "  --pose-channel NAME      pose estimates out (default AERLOC_POSE)\n"
+      "  --odometry-channel NAME  visual odometry out (default AERLOC_ODOMETRY)\n"
+      "  --status-channel NAME    node health out (default AERLOC_STATUS)\n"
+      "  --max-images N           exit after N images received, 0 = run until SIGINT/SIGTERM (default 0)\n"
+      "  --help                   show this help and exit\n"
+      "\n"
+      "exit status: 0 normal end, 1 missing/corrupt grid or model or no multicast route, 2 bad usage\n",
+      kDefaultUrl);
+}
+
+[[noreturn]] void usage_error(const std::string& what) {
+  std::fprintf(stderr, "aerloc_node: %s (see aerloc_node --help)\n", what.c_str());
+  std::exit(2);
+}
+
+long long parse_int(const std::string& option, const char* text, long long min, long long max) {
+  errno = 0;
+  char* end = nullptr;
+  const long long v = std::strtoll(text, &end, 10);
+  if (end == text || *end != '\0' || errno == ERANGE || v < min || v > max)
+    usage_error("bad value '" + std::string(text) + "' for " + option + " (need an integer in [" +
+                std::to_string(min) + ", " + std::to_string(max) + "])");
+  return v;
+}
+
+Options parse_options(int argc, char** argv) {
+  Options o;
+  for (int a = 1; a < argc; ++a) {
+    const std::string arg = argv[a];
+    if (arg == "--help" || arg == "-h") {
+      print_help();
+      std::exit(0);
+    }
+    auto value = [&]() -> const char* {
+      if (a + 1 >= argc) usage_error("option " + arg + " needs a value");
+      return argv[++a];
+    };
+    if (arg == "--grid") o.grid = value();
+    else if (arg == "--model") o.model = value();
+    else if (arg == "--particles") o.particles = static_cast<int>(parse_int(arg, value(), 1, 10000000));
+    else if (arg == "--min-particles") o.min_particles = static_cast<int>(parse_int(arg, value(), 1, 10000000));
+    else if (arg == "--seed") {
+      const char* v = value();
+      errno = 0;
+      char* end = nullptr;
+      o.seed = std::strtoull(v, &end, 10);
+      if (end == v || *end != '\0' || errno == ERANGE || v[0] == '-')
+        usage_error("bad value '" + std::string(v) + "' for --seed (need a non-negative integer)");
+    } else if (arg == "--lcm-url") o.lcm_url = value();
+    else if (arg == "--image-channel") o.image_channel = value();
+    else if (arg == "--pose-channel") o.pose_channel = value();
+    else if (arg == "--odometry-channel") o.odometry_channel = value();
+    else if (arg == "--status-channel") o.status_channel = value();
+    else if (arg == "--max-images") o.max_images = parse_int(arg, value(), 0, LLONG_MAX);
+    else usage_error("unknown option '" + arg + "'");
+  }
+  if (o.grid.empty()) usage_error("missing required option --grid FILE");
+  for (const std::string* c : {&o.image_channel, &o.pose_channel, &o.odometry_channel, &o.status_channel})
+    if (c->empty()) usage_error("channel names must not be empty");
+  return o;
+}
+
+bool file_exists(const std::string& path) { return access(path.c_str(), R_OK) == 0; }
+
+std::string default_model_path() {
+  char buf[4096];
+  const ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
+  if (n > 0) {
+    buf[n] = '\0';
+    std::string dir(buf);
+    const auto slash = dir.rfind('/');
+    if (slash != std::string::npos) {
+      const std::string candidate = dir.substr(0, slash) + "/../models/image.onnx";
+      if (file_exists(candidate)) return candidate;
+    }
+  }
+  return "models/image.onnx";
+}
+
+// LCM's udpm provider silently delivers nothing without a multicast route: detect it early.
+// Returns false (after printing the fix) when the group is unreachable.
+bool check_multicast_route(const std::string& url) {
+  const std::string prefix = "udpm://";
+  if (url.rfind(prefix, 0) != 0) return true;  // other providers (memq, file, ...)
+  std::string rest = url.substr(prefix.size());
+  const auto q = rest.find('?');
+  if (q != std::string::npos) rest = rest.substr(0, q);
+  std::string host = rest;
+  int port = 7667;
+  const auto colon = rest.find(':');
+  if (colon != std::string::npos) {
+    host = rest.substr(0, colon);
+    port = std::atoi(rest.substr(colon + 1).c_str());
+  }
+  if (host.empty()) host = "239.255.76.67";
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(static_cast<uint16_t>(port > 0 && port < 65536 ? port : 7667));
+  if (inet_pton(AF_INET, host.c_str(), &addr.sin_addr) != 1) return true;  // let LCM complain
+  const int fd = socket(AF_INET, SOCK_DGRAM, 0);
+  if (fd < 0) return true;
+  const int rc = connect(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof addr);
+  const int err = errno;
+  close(fd);
+  if (rc != 0 && err == ENETUNREACH) {
+    std::fprintf(stderr,
+                 "aerloc_node: no route to multicast group %s (LCM would deliver nothing): add one "
+                 "with 'sudo ip route add 224.0.0.0/4 dev lo' (single machine) or 'dev <your "
+                 "interface>', see README\n",
+                 host.c_str());
+    return false;
+  }
+  return true;
+}
+
+struct Totals {
+  long long received = 0, processed = 0, dropped = 0, odometry_failures = 0;
+  aerloc::StageTimings sum;
+};
+
+class Node {
+ public:
+  Node(const Options& o, lcm::LCM& lcm, aerloc::Localiser& localiser, aerloc::Georeference& geo)
+      : o_(o), lcm_(lcm), localiser_(localiser), geo_(geo) {}
+
+  void on_image(const lcm::ReceiveBuffer*, const std::string& channel, const aerloc::image_t* msg) {
+    ++t_.received;
+    cv::Mat frame;
+    const std::string problem = to_mat(*msg, &frame);
+    if (!problem.empty()) {
+      drop(channel, msg->utime, problem);
+    } else {
+      double mpp = msg->metres_per_pixel;
+      if (!(mpp > 0.0) || !std::isfinite(mpp)) mpp = 0.0;  // unknown
+      try {
+        const aerloc::LocaliserResult r = localiser_.step(frame, mpp, msg->utime);
+        ++t_.processed;
+        t_.odometry_failures = r.odometry_failures;
+        t_.sum.embed += r.timings.embed;
+        t_.sum.odometry += r.timings.odometry;
+        t_.sum.predict += r.timings.predict;
+        t_.sum.update += r.timings.update;
+        t_.sum.resample += r.timings.resample;
+        t_.sum.total += r.timings.total;
+        publish(r);
+      } catch (const std::exception& e) {
+        drop(channel, msg->utime, e.what());
+      }
+    }
+    if (o_.max_images > 0 && t_.received >= o_.max_images) g_stop = 1;
+  }
+
+  void print_summary() const {
+    const double n = t_.processed > 0 ? static_cast<double>(t_.processed) : 1.0;
+    std::fprintf(stderr,
+                 "aerloc_node: images processed %lld, dropped %lld, odometry failures %lld; mean ms "
+                 "embed %.2f odometry %.2f predict %.2f update %.2f resample %.2f total %.2f\n",
+                 t_.processed, t_.dropped, t_.odometry_failures, t_.sum.embed / n,
+                 t_.sum.odometry / n, t_.sum.predict / n, t_.sum.update / n, t_.sum.resample / n,
+                 t_.sum.total / n);
+  }
+
+ private:
+  void drop(const std::string& channel, int64_t utime, const std::string& why) {
+    ++t_.dropped;
+    std::fprintf(stderr, "aerloc_node: dropped image on %s (utime %lld): %s\n", channel.c_str(),
+                 static_cast<long long>(utime), why.c_str());
+  }
+
+  // Returns an empty string on success, else what is wrong with the message.
+  static std::string to_mat(const aerloc::image_t& m, cv::Mat* out) {
+    if (m.width <= 0 || m.height <= 0)
+      return "bad size " + std::to_string(m.width) + "x" + std::to_string(m.height);
+    int channels = 0;
+    switch (m.encoding) {
+      case aerloc::image_t::ENCODING_GRAY8: channels = 1; break;
+      case aerloc::image_t::ENCODING_RGB8:
+      case aerloc::image_t::ENCODING_BGR8: channels = 3; break;
+      default: return "unknown encoding " + std::to_string(m.encoding);
+    }
+    const long long expected = static_cast<long long>(m.width) * m.height * channels;
+    if (m.size != expected)
+      return "size " + std::to_string(m.size) + " != width*height*channels " + std::to_string(expected);
+    if (static_cast<long long>(m.data.size()) != expected)
+      return "data length " + std::to_string(m.data.size()) + " != " + std::to_string(expected);
+    const cv::Mat wrapped(m.height, m.width, channels == 1 ? CV_8UC1 : CV_8UC3,
+                          const_cast<uint8_t*>(m.data.data()));
+    if (m.encoding == aerloc::image_t::ENCODING_RGB8) cv::cvtColor(wrapped, *out, cv::COLOR_RGB2BGR);
+    else *out = wrapped.clone();
+    return {};
+  }
+
+  void publish(const aerloc::LocaliserResult& r) {
+    const aerloc::Estimate& e = r.estimate;
+    aerloc::pose_t pose;
+    pose.utime = r.utime;
+    const aerloc::LatLon ll = geo_.to_latlon(e.x, e.y);
+    pose.latitude = ll.latitude;
+    pose.longitude = ll.longitude;
+    pose.yaw = aerloc::wrap_angle(e.yaw);
+    pose.x = e.x;
+    pose.y = e.y;
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) pose.covariance[a][b] = e.covariance(a, b);
+    pose.effective_particles = e.effective_particles;
+    pose.particles = e.particles;
+    pose.converged = e.converged;
+    lcm_.publish(o_.pose_channel, &pose);
+
+    aerloc::odometry_t odo;
+    odo.utime = r.utime;
+    odo.valid = r.odometry.valid;
+    odo.forward = r.odometry.valid ? r.odometry.forward_m : 0.0;
+    odo.left = r.odometry.valid ? r.odometry.left_m : 0.0;
+    odo.dyaw = r.odometry.valid ? r.odometry.dyaw_rad : 0.0;
+    odo.matches = r.odometry.matches;
+    odo.inliers = r.odometry.inliers;
+    lcm_.publish(o_.odometry_channel, &odo);
+
+    aerloc::status_t st;
+    st.utime = r.utime;
+    st.images_received = t_.received;
+    st.images_processed = t_.processed;
+    st.images_dropped = t_.dropped;
+    st.odometry_failures = t_.odometry_failures;
+    st.step_ms = r.timings.total;
+    st.mean_step_ms = t_.sum.total / static_cast<double>(t_.processed);
+    lcm_.publish(o_.status_channel, &st);
+  }
+
+  const Options& o_;
+  lcm::LCM& lcm_;
+  aerloc::Localiser& localiser_;
+  aerloc::Georeference& geo_;
+  Totals t_;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const Options o = parse_options(argc, argv);
+
+  std::shared_ptr<const aerloc::DescriptorGrid> grid;
+  try {
+    grid = std::make_shared<const aerloc::DescriptorGrid>(aerloc::DescriptorGrid::load(o.grid));
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "aerloc_node: %s\n", e.what());
+    return 1;
+  }
+  if (grid->crs().empty()) {
+    std::fprintf(stderr, "aerloc_node: descriptor grid '%s': no CRS in the header\n", o.grid.c_str());
+    return 1;
+  }
+  std::unique_ptr<aerloc::Georeference> geo;
+  try {
+    geo = std::make_unique<aerloc::Georeference>(grid->crs());
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "aerloc_node: descriptor grid '%s': %s\n", o.grid.c_str(), e.what());
+    return 1;
+  }
+
+  aerloc::LocaliserParams params;
+  params.embedder.model_path = o.model.empty() ? default_model_path() : o.model;
+  params.filter.initial_particles = o.particles;
+  params.filter.min_particles = o.min_particles;
+  params.filter.seed = o.seed;
+  std::unique_ptr<aerloc::Localiser> localiser;
+  try {
+    localiser = std::make_unique<aerloc::Localiser>(params, grid);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "aerloc_node: %s\n", e.what());
+    return 1;
+  }
+
+  std::string url = o.lcm_url;
+  if (url.empty()) {
+    const char* env = std::getenv("LCM_DEFAULT_URL");
+    url = env != nullptr && *env != '\0' ? env : kDefaultUrl;
+  }
+  if (!check_multicast_route(url)) return 1;
+  lcm::LCM lcm(url);
+  if (!lcm.good()) {
+    std::fprintf(stderr, "aerloc_node: cannot open LCM provider '%s'\n", url.c_str());
+    return 1;
+  }
+
+  struct sigaction sa{};
+  sa.sa_handler = on_signal;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+
+  Node node(o, lcm, *localiser, *geo);
+  lcm.subscribe(o.image_channel, &Node::on_image, &node);
+  // "ready" tells a supervising process (the demo, the tests) that images will now be heard.
+  std::fprintf(stderr, "aerloc_node: ready: grid %s (%dx%dx%d, %.1f m spacing, %s), model %s, listening on %s\n",
+               o.grid.c_str(), grid->width(), grid->height(), grid->orientations(),
+               grid->spacing(), grid->crs().c_str(), params.embedder.model_path.c_str(),
+               o.image_channel.c_str());
+  while (!g_stop) {
+    if (lcm.handleTimeout(100) < 0) {
+      if (errno == EINTR) continue;
+      std::fprintf(stderr, "aerloc_node: LCM error while waiting for messages\n");
+      break;
+    }
+  }
+  node.print_summary();
+  return 0;
+}

@@ -1,0 +1,83 @@
+// Copyright aerloc authors.
+#include "aerloc/embedder.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <opencv2/imgproc.hpp>
+#include <stdexcept>
+
+namespace aerloc {
+
+ImageEmbedder::ImageEmbedder(const ImageEmbedderParams& params) : params_(params) {
+  if (params_.input_px <= 0) throw std::invalid_argument("ImageEmbedder: input_px must be > 0");
+  {
+    std::ifstream probe(params_.model_path, std::ios::binary);
+    if (!probe) throw std::runtime_error("cannot read ONNX model '" + params_.model_path + "'");
+  }
+  try {
+    net_ = cv::dnn::readNetFromONNX(params_.model_path);
+  } catch (const cv::Exception& e) {
+    throw std::runtime_error("cannot load ONNX model '" + params_.model_path +
+                             "': " + std::string(e.what()).substr(0, 200));
+  }
+  if (net_.empty()) throw std::runtime_error("cannot load ONNX model '" + params_.model_path + "'");
+  net_.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
+  net_.setPreferableTarget(cv::dnn::DNN_TARGET_CPU);
+  // One forward pass now, so that a model with the wrong output fails at start-up.
+  const int s = params_.input_px;
+  cv::Mat grey(s, s, CV_8UC3, cv::Scalar(128, 128, 128));
+  Eigen::VectorXf d;
+  try {
+    d = embed(grey, -1.0);
+  } catch (const cv::Exception& e) {
+    throw std::runtime_error("ONNX model '" + params_.model_path + "' failed on a " +
+                             std::to_string(s) + "x" + std::to_string(s) +
+                             " input: " + std::string(e.what()).substr(0, 200));
+  }
+  (void)d;
+}
+
+cv::Rect ImageEmbedder::centre_crop(const cv::Size& size, double side_px) {
+  const int max_side = std::min(size.width, size.height);
+  int side = static_cast<int>(std::lround(side_px));
+  side = std::clamp(side, 1, std::max(max_side, 1));
+  return cv::Rect((size.width - side) / 2, (size.height - side) / 2, side, side);
+}
+
+double ImageEmbedder::crop_side_px(const cv::Size& size, double metres_per_pixel) const {
+  const double max_side = std::min(size.width, size.height);
+  if (metres_per_pixel > 0.0 && std::isfinite(metres_per_pixel))
+    return std::min(max_side, params_.footprint_m / metres_per_pixel);
+  return max_side;
+}
+
+Eigen::VectorXf ImageEmbedder::embed(const cv::Mat& image, double metres_per_pixel) {
+  if (image.empty()) throw std::invalid_argument("ImageEmbedder::embed: empty image");
+  if (image.depth() != CV_8U) throw std::invalid_argument("ImageEmbedder::embed: need 8-bit image");
+  const cv::Rect roi = centre_crop(image.size(), crop_side_px(image.size(), metres_per_pixel));
+  const cv::Mat crop = image(roi);
+  switch (crop.channels()) {
+    case 1: cv::cvtColor(crop, rgb_, cv::COLOR_GRAY2RGB); break;
+    case 3: cv::cvtColor(crop, rgb_, cv::COLOR_BGR2RGB); break;
+    case 4: cv::cvtColor(crop, rgb_, cv::COLOR_BGRA2RGB); break;
+    default: throw std::invalid_argument("ImageEmbedder::embed: need 1, 3 or 4 channels");
+  }
+  const int s = params_.input_px;
+  cv::resize(rgb_, resized_, cv::Size(s, s), 0, 0, cv::INTER_AREA);
+  resized_.convertTo(floats_, CV_32F);  // raw 0-255: normalisation is inside the graph
+  const cv::Mat blob = cv::dnn::blobFromImage(floats_, 1.0, cv::Size(), cv::Scalar(), false, false,
+                                              CV_32F);
+  net_.setInput(blob, "image");
+  const cv::Mat out = net_.forward();
+  if (static_cast<int>(out.total()) != params_.descriptor_dim)
+    throw std::runtime_error("ONNX model '" + params_.model_path + "' produced " +
+                             std::to_string(out.total()) + " values, expected " +
+                             std::to_string(params_.descriptor_dim));
+  const cv::Mat flat = out.reshape(1, 1);
+  Eigen::VectorXf d(params_.descriptor_dim);
+  for (int n = 0; n < params_.descriptor_dim; ++n) d[n] = flat.at<float>(0, n);
+  return d;
+}
+
+}  // namespace aerloc

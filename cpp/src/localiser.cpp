@@ -1,0 +1,123 @@
+// Copyright aerloc authors.
+#include "aerloc/localiser.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+#include <stdexcept>
+
+namespace aerloc {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+LocaliserParams with_grid_geometry(LocaliserParams p, const DescriptorGrid& grid) {
+  if (grid.input_px() > 0) p.embedder.input_px = grid.input_px();
+  if (grid.footprint_m() > 0) p.embedder.footprint_m = grid.footprint_m();
+  p.embedder.descriptor_dim = grid.dim();
+  return p;
+}
+
+}  // namespace
+
+Localiser::Localiser(const LocaliserParams& params, std::shared_ptr<const DescriptorGrid> grid)
+    : Localiser(params, grid, EmbedFunction{}) {}
+
+Localiser::Localiser(const LocaliserParams& params, std::shared_ptr<const DescriptorGrid> grid,
+                     EmbedFunction embed)
+    : params_(grid ? with_grid_geometry(params, *grid) : params),
+      grid_(std::move(grid)),
+      embed_(std::move(embed)),
+      odometry_(params_.odometry),
+      motion_(params_.motion),
+      measurement_(grid_, params_.measurement),
+      filter_(params_.filter) {
+  if (!embed_) {
+    embedder_ = std::make_unique<ImageEmbedder>(params_.embedder);
+    ImageEmbedder* e = embedder_.get();
+    embed_ = [e](const cv::Mat& image, double mpp) { return e->embed(image, mpp); };
+  }
+}
+
+void Localiser::initialise_uniform() {
+  filter_.init_uniform(grid_->bounds());
+  initialised_ = true;
+}
+
+void Localiser::initialise_at(double x, double y, double yaw, double sigma_xy, double sigma_yaw) {
+  filter_.init_gaussian(x, y, yaw, sigma_xy, sigma_yaw);
+  initialised_ = true;
+}
+
+LocaliserResult Localiser::step(const cv::Mat& image, double metres_per_pixel, int64_t utime) {
+  if (image.empty() || image.depth() != CV_8U)
+    throw std::invalid_argument("Localiser::step: need a non-empty 8-bit image");
+  const auto t_start = Clock::now();
+  LocaliserResult r;
+  r.utime = utime;
+  if (!initialised_) initialise_uniform();
+
+  // Unknown scale: the frame is assumed to frame the grid footprint across its shorter side
+  // (the embedder then uses the largest centre square), which fixes the scale for odometry too.
+  double mpp = metres_per_pixel;
+  if (!(mpp > 0.0) || !std::isfinite(mpp))
+    mpp = params_.embedder.footprint_m / std::min(image.cols, image.rows);
+
+  // 1. Embed the frame: F(Y_t) (paper 1, §V.A).
+  auto t0 = Clock::now();
+  const Eigen::VectorXf descriptor = embed_(image, metres_per_pixel);
+  r.timings.embed = ms_since(t0);
+
+  // 2. Visual odometry u_t between t−1 and t (§V.B), on a grey, possibly downscaled frame.
+  t0 = Clock::now();
+  const cv::Mat* gray = &image;
+  if (image.channels() == 3) {
+    cv::cvtColor(image, gray_, cv::COLOR_BGR2GRAY);
+    gray = &gray_;
+  } else if (image.channels() == 4) {
+    cv::cvtColor(image, gray_, cv::COLOR_BGRA2GRAY);
+    gray = &gray_;
+  }
+  double odo_mpp = mpp;
+  const int longest = std::max(image.cols, image.rows);
+  if (params_.odometry_max_side > 0 && longest > params_.odometry_max_side) {
+    const double f = static_cast<double>(params_.odometry_max_side) / longest;
+    cv::resize(*gray, small_, cv::Size(), f, f, cv::INTER_AREA);
+    odo_mpp = mpp * gray->cols / small_.cols;
+    gray = &small_;
+  }
+  r.odometry = odometry_.update(*gray, odo_mpp);
+  r.timings.odometry = ms_since(t0);
+
+  // 3. Predict with the motion model (eq. 3). The first frame has no motion to apply.
+  t0 = Clock::now();
+  if (has_previous_frame_) {
+    if (!r.odometry.valid) ++odometry_failures_;
+    filter_.predict(motion_, r.odometry);
+  }
+  has_previous_frame_ = true;
+  r.timings.predict = ms_since(t0);
+
+  // 4. Update: ω_t = ω_{t−1} P(z_t | x_t), then normalise (§V.A); estimate from the weighted set.
+  t0 = Clock::now();
+  r.off_grid = filter_.update(measurement_, descriptor);
+  filter_.normalise();
+  r.estimate = filter_.estimate();
+  r.timings.update = ms_since(t0);
+
+  // 5. Low-variance resampling when Neff < 2N/3, dropping 10 % of the particles (§V).
+  t0 = Clock::now();
+  r.resampled = filter_.resample_if_needed();
+  r.timings.resample = ms_since(t0);
+
+  r.steps = ++steps_;
+  r.odometry_failures = odometry_failures_;
+  r.timings.total = ms_since(t_start);
+  return r;
+}
+
+}  // namespace aerloc

@@ -1,0 +1,120 @@
+"""Experiment configuration: a YAML file per run, merged onto :data:`DEFAULTS` and saved beside
+the run's outputs so every result can be traced to the exact settings that produced it."""
+from __future__ import annotations
+
+import copy
+import os
+from pathlib import Path
+
+import yaml
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+CONFIG_DIR = Path(__file__).resolve().parent / "configs"
+CONFIG_NAME = "config.yaml"
+
+# Every key a run may read; a YAML config overrides a subset of them.
+DEFAULTS: dict = {
+    "seed": 0,
+    "data": {
+        "root": None,            # None: data_root() (AERLOC_DATA or ../shared/data/pix2pix-maps)
+        "cache_dir": None,       # None: REPO_ROOT/build/cache
+        "tile_gsd_m": 0.9,       # ground sample distance of the pix2pix tiles
+        "downsample": 2,         # tiles are decoded and cached at 1/downsample resolution
+        "footprint_m": 115.2,    # ground side of a view (128 px at 0.9 m/px)
+        "input_px": 64,          # side of a network input in pixels
+        "locations": 32,         # n: random locations per batch (paper §IV.B)
+        "views": 2,              # K: augmentations per location
+        "shift_m": 30.0,         # positive shift ~ U(-shift, shift) per axis
+        "scale_range": [0.707, 1.414],  # footprint scale ~ U(lo, hi): altitude change
+        "yaw_jitter_deg": 5.0,   # per-view rotation ~ N(0, jitter) around the location's yaw
+        "erasing": {"p": 0.5, "area": [0.02, 0.33], "aspect": [0.3, 3.3]},
+    },
+    "model": {
+        "embedding_dim": 16,
+        "radius": 32.0,
+        "image": {"block": "basic", "stem_width": 32, "stem_kernel": 7, "stem_pool": False,
+                  "widths": [32, 64, 128, 256], "blocks": [1, 1, 1, 1],
+                  "mean": [0.485, 0.456, 0.406], "std": [0.229, 0.224, 0.225]},
+        "map": {"block": "basic", "stem_width": 32, "stem_kernel": 7, "stem_pool": False,
+                "widths": [32, 64, 128, 256], "blocks": [1, 1, 1, 1],
+                "mean": [0.485, 0.456, 0.406], "std": [0.229, 0.224, 0.225]},
+    },
+    "loss": {"alpha": 0.15, "intra_weight": 0.5},
+    "train": {
+        "steps": 1000,
+        "lr": 1.0e-3,
+        "schedule": "cosine",    # "cosine": linear warm-up then cosine decay; "constant"
+        "warmup_steps": 100,
+        "min_lr_ratio": 0.01,    # cosine decays to lr * min_lr_ratio
+        "weight_decay": 0.0,
+        "bf16": True,            # bf16 autocast on CPU (2.7x faster here, toolchain.md)
+        "channels_last": True,
+        "threads": 2,
+        "log_every": 10,
+        "checkpoint_every": 200,
+        "val_every": 200,
+        "val_pairs": 500,
+        "val_tiles": None,       # None: all val tiles
+        "train_tiles": None,     # None: all train tiles
+    },
+}
+
+
+def data_root(config: dict | None = None) -> Path:
+    """Directory of the pix2pix maps data: the config's data.root, else $AERLOC_DATA, else
+    REPO_ROOT/../shared/data/pix2pix-maps."""
+    if config is not None and config["data"].get("root"):
+        return Path(config["data"]["root"])
+    if os.environ.get("AERLOC_DATA"):
+        return Path(os.environ["AERLOC_DATA"])
+    return REPO_ROOT.parent / "shared" / "data" / "pix2pix-maps"
+
+
+def cache_dir(config: dict | None = None) -> Path:
+    if config is not None and config["data"].get("cache_dir"):
+        return Path(config["data"]["cache_dir"])
+    return REPO_ROOT / "build" / "cache"
+
+
+def merge(base: dict, override: dict) -> dict:
+    """Recursive merge; unknown keys are rejected so that a typo cannot silently do nothing."""
+    merged = copy.deepcopy(base)
+    for key, value in override.items():
+        if key not in merged:
+            raise KeyError(f"unknown config key {key!r}")
+        if isinstance(merged[key], dict) and isinstance(value, dict):
+            merged[key] = merge(merged[key], value)
+        else:
+            merged[key] = copy.deepcopy(value)
+    return merged
+
+
+def parse_overrides(overrides: list[str]) -> dict:
+    """``["train.steps=10", "data.views=3"]`` → nested dict (values parsed as YAML)."""
+    nested: dict = {}
+    for item in overrides:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"override {item!r} is not key=value")
+        node = nested
+        *parents, leaf = key.split(".")
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = yaml.safe_load(value)
+    return nested
+
+
+def load_config(path: str | Path | None = None, overrides: list[str] | None = None) -> dict:
+    config = DEFAULTS
+    if path is not None:
+        with open(path) as f:
+            config = merge(config, yaml.safe_load(f) or {})
+    return merge(config, parse_overrides(overrides or []))
+
+
+def save_config(config: dict, directory: str | Path) -> Path:
+    path = Path(directory) / CONFIG_NAME
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w") as f:
+        yaml.safe_dump(config, f, sort_keys=False)
+    return path

@@ -1,0 +1,182 @@
+"""Export a trained run's two branches to ONNX (docs/conventions.md, "ONNX models").
+
+    python -m train.export --run ../runs/skeleton [--out ../models]
+
+Writes image.onnx (input ``image``), map.onnx (input ``map``): float32 N×3×S×S raw 0–255 RGB,
+output ``descriptor`` N×16, and model.yaml. Before a file takes its final name, torch and
+onnxruntime must agree on real val crops within --tolerance; otherwise nothing is written.
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+import onnx
+import onnxruntime
+import torch
+import yaml
+
+from .config import CONFIG_NAME, REPO_ROOT, load_config
+from .data import TileStore, evaluation_poses, render_poses
+from .model import EmbeddingModel
+from .train import CHECKPOINT_NAME
+
+BRANCHES = {"image": "image.onnx", "map": "map.onnx"}
+MODEL_YAML = "model.yaml"
+
+
+class ExportError(RuntimeError):
+    pass
+
+
+def load_run(run_dir: Path) -> tuple[dict, EmbeddingModel, int]:
+    """(config, model in eval mode with the checkpoint's weights, trained steps)."""
+    if not run_dir.is_dir():
+        raise ExportError(f"run directory {run_dir} does not exist")
+    for name in (CONFIG_NAME, CHECKPOINT_NAME):
+        if not (run_dir / name).is_file():
+            raise ExportError(f"{run_dir / name} is missing")
+    config = load_config(run_dir / CONFIG_NAME)
+    state = torch.load(run_dir / CHECKPOINT_NAME, map_location="cpu", weights_only=False)
+    model = EmbeddingModel.build(config)
+    model.load_state_dict(state["model"])
+    return config, model.eval(), state["step"]
+
+
+def remove_identity_nodes(model: onnx.ModelProto) -> onnx.ModelProto:
+    """OpenCV 4.6 rejects Identity nodes (toolchain.md); the exporter emits them when equal
+    constants are merged. An Identity of an initializer becomes a copy of that initializer;
+    any other Identity is bypassed by renaming its output to its input."""
+    graph = model.graph
+    initializers = {init.name: init for init in graph.initializer}
+    outputs = {o.name for o in graph.output}
+    for node in [n for n in graph.node if n.op_type == "Identity"]:
+        source, target = node.input[0], node.output[0]
+        if source in initializers:
+            copy = onnx.TensorProto()
+            copy.CopyFrom(initializers[source])
+            copy.name = target
+            graph.initializer.append(copy)
+            initializers[target] = copy
+        elif target in outputs:  # keep the graph output's name: its producer writes it directly
+            for other in graph.node:
+                other.output[:] = [target if o == source else o for o in other.output]
+                if other is not node:
+                    other.input[:] = [target if i == source else i for i in other.input]
+        else:
+            for other in graph.node:
+                other.input[:] = [source if i == target else i for i in other.input]
+        graph.node.remove(node)
+    return model
+
+
+def export_branch(branch: torch.nn.Module, input_name: str, input_px: int, path: Path) -> None:
+    dummy = torch.zeros(1, 3, input_px, input_px)
+    # The TorchScript exporter is deprecated, but its single-file opset-17 output is what
+    # OpenCV 4.6 loads (toolchain.md).
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        torch.onnx.export(branch, (dummy,), str(path), input_names=[input_name],
+                          output_names=["descriptor"],
+                          dynamic_axes={input_name: {0: "batch"}, "descriptor": {0: "batch"}},
+                          dynamo=False, opset_version=17)
+    model = remove_identity_nodes(onnx.load(str(path)))
+    onnx.checker.check_model(model)
+    onnx.save(model, str(path))
+
+
+def onnx_descriptors(path: Path, input_name: str, views: torch.Tensor) -> np.ndarray:
+    session = onnxruntime.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    return session.run(["descriptor"], {input_name: views.numpy().astype(np.float32)})[0]
+
+
+def parity_error(branch: torch.nn.Module, path: Path, input_name: str,
+                 views: torch.Tensor) -> float:
+    """Largest |torch − onnxruntime| over the descriptors of ``views``."""
+    with torch.no_grad():
+        expected = branch(views).numpy()
+    return float(np.abs(onnx_descriptors(path, input_name, views) - expected).max())
+
+
+def sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def parity_views(config: dict, count: int = 32, seed: int = 1, val_tiles: int | None = None):
+    """Real (aerial, map) crops from val tiles for the parity check."""
+    store = TileStore.from_config(config, "val", val_tiles)
+    poses = evaluation_poses(store, count, config["data"]["footprint_m"], seed)
+    return render_poses(store, poses, config["data"]["input_px"])
+
+
+def export_models(model: EmbeddingModel, config: dict, out_dir: Path, views: dict,
+                  tolerance: float = 1e-4, trained_steps: int | None = None) -> dict:
+    """Export both branches into ``out_dir``; ``views`` maps branch name → (N, 3, S, S) real
+    crops for the parity check. Files are written under temporary names and renamed only
+    after both branches pass, so a failure leaves no file under a final name."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    model = model.eval().to(memory_format=torch.contiguous_format)
+    input_px = config["data"]["input_px"]
+    tmp_paths, errors = {}, {}
+    try:
+        for name, filename in BRANCHES.items():
+            tmp = out_dir / f".{filename}.tmp{os.getpid()}"
+            tmp_paths[name] = tmp
+            branch = getattr(model, name)
+            export_branch(branch, name, input_px, tmp)
+            errors[name] = parity_error(branch, tmp, name, views[name])
+            if not errors[name] <= tolerance:
+                raise ExportError(f"{name} branch: torch vs onnxruntime max abs diff "
+                                  f"{errors[name]:.3g} > {tolerance:g}")
+        for name, filename in BRANCHES.items():
+            os.replace(tmp_paths[name], out_dir / filename)
+    finally:
+        for tmp in tmp_paths.values():
+            tmp.unlink(missing_ok=True)
+    card = {
+        "input_px": input_px,
+        "footprint_m": config["data"]["footprint_m"],
+        "gsd_m": config["data"]["footprint_m"] / input_px,
+        "radius": config["model"]["radius"],
+        "embedding_dim": config["model"]["embedding_dim"],
+        "trained_steps": trained_steps,
+        "onnx": {name: {"file": filename, "input": name, "output": "descriptor",
+                        "sha256": sha256(out_dir / filename),
+                        "parity_max_abs_diff": errors[name]}
+                 for name, filename in BRANCHES.items()},
+        "training_config": config,
+    }
+    tmp = out_dir / f".{MODEL_YAML}.tmp{os.getpid()}"
+    with open(tmp, "w") as f:
+        yaml.safe_dump(card, f, sort_keys=False)
+    os.replace(tmp, out_dir / MODEL_YAML)
+    return card
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--run", required=True, type=Path, help="training run directory")
+    parser.add_argument("--out", type=Path, default=REPO_ROOT / "models")
+    parser.add_argument("--tolerance", type=float, default=1e-4,
+                        help="max abs descriptor difference torch vs onnxruntime")
+    parser.add_argument("--parity-crops", type=int, default=32)
+    args = parser.parse_args(argv)
+    torch.set_num_threads(2)
+    try:
+        config, model, steps = load_run(args.run)
+        images, maps = parity_views(config, args.parity_crops)
+        card = export_models(model, config, args.out, {"image": images, "map": maps},
+                             args.tolerance, steps)
+    except ExportError as error:
+        raise SystemExit(f"export: error: {error}")
+    for name, info in card["onnx"].items():
+        print(f"{args.out / info['file']}: parity {info['parity_max_abs_diff']:.2e}, "
+              f"sha256 {info['sha256'][:16]}…")
+
+
+if __name__ == "__main__":
+    main()

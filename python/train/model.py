@@ -1,0 +1,150 @@
+"""Two-branch embedding network of paper §IV.A: an image branch and a map branch, each a ResNet
+feature extractor, global average pooling and a Linear projection to D dimensions, scaled onto
+the sphere of radius 32. Each branch takes raw 0–255 RGB and normalises inside ``forward`` so
+the exported ONNX graphs need no preprocessing (docs/conventions.md)."""
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from .loss import embedding_loss
+
+
+def conv_bn(in_ch: int, out_ch: int, kernel: int, stride: int = 1) -> nn.Sequential:
+    return nn.Sequential(nn.Conv2d(in_ch, out_ch, kernel, stride, kernel // 2, bias=False),
+                         nn.BatchNorm2d(out_ch))
+
+
+class BasicBlock(nn.Module):
+    """Two 3×3 convolutions (ResNet18/34)."""
+
+    expansion = 1
+
+    def __init__(self, in_ch: int, width: int, stride: int):
+        super().__init__()
+        out_ch = width * self.expansion
+        self.residual = nn.Sequential(conv_bn(in_ch, width, 3, stride), nn.ReLU(inplace=True),
+                                      conv_bn(width, out_ch, 3))
+        self.shortcut = (conv_bn(in_ch, out_ch, 1, stride)
+                         if stride != 1 or in_ch != out_ch else nn.Identity())
+
+    def forward(self, x):
+        return F.relu(self.residual(x) + self.shortcut(x))
+
+
+class Bottleneck(BasicBlock):
+    """1×1 reduce, 3×3 (strided, as torchvision's ResNet v1.5), 1×1 expand ×4 (ResNet50+)."""
+
+    expansion = 4
+
+    def __init__(self, in_ch: int, width: int, stride: int):
+        nn.Module.__init__(self)
+        out_ch = width * self.expansion
+        self.residual = nn.Sequential(conv_bn(in_ch, width, 1), nn.ReLU(inplace=True),
+                                      conv_bn(width, width, 3, stride), nn.ReLU(inplace=True),
+                                      conv_bn(width, out_ch, 1))
+        self.shortcut = (conv_bn(in_ch, out_ch, 1, stride)
+                         if stride != 1 or in_ch != out_ch else nn.Identity())
+
+
+BLOCKS = {"basic": BasicBlock, "bottleneck": Bottleneck}
+
+
+class ResNet(nn.Module):
+    """ResNet feature extractor: stride-2 stem (optionally followed by a stride-2 max-pool),
+    then stages of ``blocks[s]`` residual blocks of width ``widths[s]``; stage s > 0 halves
+    the resolution. Output (N, out_channels, h, w)."""
+
+    def __init__(self, block: str, stem_width: int, stem_kernel: int, stem_pool: bool,
+                 widths: list[int], blocks: list[int]):
+        super().__init__()
+        block_type = BLOCKS[block]
+        layers = [conv_bn(3, stem_width, stem_kernel, 2), nn.ReLU(inplace=True)]
+        if stem_pool:
+            layers.append(nn.MaxPool2d(3, 2, 1))
+        channels = stem_width
+        for stage, (width, count) in enumerate(zip(widths, blocks)):
+            for index in range(count):
+                stride = 2 if stage > 0 and index == 0 else 1
+                layers.append(block_type(channels, width, stride))
+                channels = width * block_type.expansion
+        self.layers = nn.Sequential(*layers)
+        self.out_channels = channels
+        for module in self.modules():
+            if isinstance(module, nn.Conv2d):
+                nn.init.kaiming_normal_(module.weight, mode="fan_out", nonlinearity="relu")
+
+    def forward(self, x):
+        return self.layers(x)
+
+
+class EmbeddingBranch(nn.Module):
+    """Raw 0–255 RGB (N, 3, S, S) → descriptor (N, D) with L2 norm ``radius``."""
+
+    def __init__(self, config: dict, embedding_dim: int, radius: float):
+        super().__init__()
+        self.register_buffer("mean", torch.tensor(config["mean"]).view(1, 3, 1, 1) * 255)
+        self.register_buffer("std", torch.tensor(config["std"]).view(1, 3, 1, 1) * 255)
+        self.features = ResNet(config["block"], config["stem_width"], config["stem_kernel"],
+                               config["stem_pool"], config["widths"], config["blocks"])
+        self.projection = nn.Linear(self.features.out_channels, embedding_dim)
+        self.radius = radius
+
+    def forward(self, rgb):
+        x = (rgb - self.mean) / self.std
+        x = self.projection(self.features(x).mean(dim=(2, 3)))
+        if x.dtype != torch.float32:  # bf16 under autocast; the fp32 export emits no Cast
+            x = x.float()
+        # F.normalize exports to ONNX ops OpenCV 4.6 loads (a sum()-based norm does not).
+        return F.normalize(x, dim=1) * self.radius
+
+
+class EmbeddingModel(nn.Module):
+    """The two branches plus the training loss (eq. 1) and retrieval metrics."""
+
+    def __init__(self, config: dict):
+        super().__init__()
+        model = config["model"]
+        self.image = EmbeddingBranch(model["image"], model["embedding_dim"], model["radius"])
+        self.map = EmbeddingBranch(model["map"], model["embedding_dim"], model["radius"])
+        self.loss_config = config["loss"]
+
+    @classmethod
+    def build(cls, config: dict) -> "EmbeddingModel":
+        return cls(config)
+
+    def forward(self, images, maps) -> dict:
+        return {"image": self.image(images), "map": self.map(maps)}
+
+    def loss(self, output: dict, location: torch.Tensor) -> torch.Tensor:
+        return embedding_loss(output["map"], output["image"], location,
+                              self.loss_config["alpha"], self.loss_config["intra_weight"])
+
+    @staticmethod
+    def metrics(output: dict, fractions=(0.01, 0.05)) -> dict:
+        ranks = true_match_ranks(output["image"], output["map"])
+        return {f"top{100 * f:g}%": recall_at_fraction(ranks, f) for f in fractions}
+
+
+def true_match_ranks(image_desc: torch.Tensor, map_desc: torch.Tensor) -> torch.Tensor:
+    """For pair i, the number of map descriptors strictly closer to image descriptor i than its
+    own map descriptor i (0 = retrieved first). Computed in chunks to bound memory."""
+    image_desc, map_desc = image_desc.double(), map_desc.double()
+    ranks = []
+    for start in range(0, len(image_desc), 1024):
+        query = image_desc[start:start + 1024]
+        dist = torch.cdist(query, map_desc)
+        true = dist[torch.arange(len(query)), torch.arange(start, start + len(query))]
+        ranks.append((dist < true[:, None]).sum(dim=1))
+    return torch.cat(ranks)
+
+
+def recall_at_fraction(ranks: torch.Tensor, fraction: float) -> float:
+    """Share of queries whose true match is among the first ``fraction`` × N retrieved (its
+    1-based position ≤ fraction · N; the database holds one map per query)."""
+    return (ranks + 1 <= fraction * len(ranks)).double().mean().item()
+
+
+def parameter_count(module: nn.Module) -> int:
+    return sum(p.numel() for p in module.parameters())

@@ -1,0 +1,25 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# Data the tests read (they skip when it is absent).
+set(AERLOC_TEST_DEFINITIONS
+  AERLOC_DATASET_DIR="${CMAKE_SOURCE_DIR}/../shared/data/pix2pix-maps/val"
+  AERLOC_IMAGE_MODEL="${CMAKE_SOURCE_DIR}/models/image.onnx"
+  AERLOC_TINY_MODEL="${CMAKE_CURRENT_SOURCE_DIR}/data/tiny_embedder.onnx"
+  AERLOC_TEST_TMP_DIR="${CMAKE_CURRENT_BINARY_DIR}")
+
+# One test file per header of cpp/include/aerloc.
+foreach(name grid georeference embedder odometry motion_model measurement_model
+             particle_filter localiser)
+  add_executable(test_${name} test_${name}.cpp)
+  target_link_libraries(test_${name} PRIVATE aerloc_core GTest::gtest GTest::gtest_main)
+  target_compile_definitions(test_${name} PRIVATE ${AERLOC_TEST_DEFINITIONS})
+  target_include_directories(test_${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  set_target_properties(test_${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+  gtest_discover_tests(test_${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+endforeach()
+
+# Command-line contract of the executables (no network needed).
+add_test(NAME cli_contract
+         COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/test_cli.sh $<TARGET_FILE:aerloc_node>
+                 $<TARGET_FILE:aerloc_grid_query> ${CMAKE_CURRENT_BINARY_DIR})

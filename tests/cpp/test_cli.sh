@@ -1,0 +1,31 @@
+#!/bin/sh
+# Command-line contract of aerloc_node and aerloc_grid_query that needs no network:
+# exit 0 for --help, 2 for bad usage, 1 for a missing or corrupt grid.
+# usage: test_cli.sh AERLOC_NODE AERLOC_GRID_QUERY TMPDIR
+node=$1 query=$2 tmp=$3
+fail=0
+expect() {  # expect RC DESCRIPTION CMD...
+  want=$1; what=$2; shift 2
+  "$@" >"$tmp/cli_out.txt" 2>"$tmp/cli_err.txt"; got=$?
+  if [ "$got" -ne "$want" ]; then
+    echo "FAIL: $what: exit $got, expected $want"; cat "$tmp/cli_err.txt"; fail=1
+  else
+    echo "ok: $what (exit $got)"
+  fi
+}
+expect 0 "node --help" "$node" --help
+grep -q -- "--max-images" "$tmp/cli_out.txt" || { echo "FAIL: --help does not document --max-images"; fail=1; }
+expect 2 "node unknown option" "$node" --grid x --bogus
+expect 2 "node missing value" "$node" --grid
+expect 2 "node bad number" "$node" --grid x --particles 12a
+expect 2 "node negative max-images" "$node" --grid x --max-images -1
+expect 2 "node without --grid" "$node"
+expect 1 "node missing grid" "$node" --grid "$tmp/no_such_grid.bin"
+grep -q "no_such_grid.bin" "$tmp/cli_err.txt" || { echo "FAIL: error does not name the grid"; fail=1; }
+[ "$(wc -l <"$tmp/cli_err.txt")" -eq 1 ] || { echo "FAIL: error is not one line"; fail=1; }
+head -c 700 /dev/zero >"$tmp/zero_grid.bin"
+expect 1 "node corrupt grid" "$node" --grid "$tmp/zero_grid.bin"
+grep -q "magic" "$tmp/cli_err.txt" || { echo "FAIL: corrupt grid error does not say magic"; fail=1; }
+expect 1 "grid_query missing grid" "$query" "$tmp/no_such_grid.bin" 0 0 0
+expect 1 "grid_query usage" "$query" "$tmp/no_such_grid.bin" 0 0
+exit $fail

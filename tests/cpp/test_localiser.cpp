@@ -1,0 +1,128 @@
+// Copyright aerloc authors.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <memory>
+
+#include "aerloc/localiser.hpp"
+#include "test_util.hpp"
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kGsd = 0.9;
+
+bool exists(const std::string& path) { return std::ifstream(path).good(); }
+
+// A descriptor grid made with the tiny embedder from the aerial image itself (the test's
+// "map" is the aerial tile), so the camera and the map agree where the aircraft is.
+std::shared_ptr<const aerloc::DescriptorGrid> grid_from_aerial(const cv::Mat& aerial,
+                                                               aerloc::ImageEmbedder& embedder) {
+  const int w = 19, h = 19, th = 8, px = 64;
+  const double x0 = 90.0, y0 = -90.0, spacing = 20.0;
+  std::vector<float> data;
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i)
+      for (int k = 0; k < th; ++k) {
+        const cv::Mat crop = aerloc_test::render_view(aerial, 0, 0, kGsd, x0 + i * spacing,
+                                                      y0 - j * spacing, k * 2 * kPi / th, px, kGsd);
+        const Eigen::VectorXf d = embedder.embed(crop, kGsd);
+        data.insert(data.end(), d.data(), d.data() + d.size());
+      }
+  return std::make_shared<const aerloc::DescriptorGrid>(
+      w, h, th, 16, std::array<double, 6>{x0, spacing, 0.0, y0, 0.0, -spacing}, data,
+      px * kGsd, 32.0, px, "EPSG:32618");
+}
+}  // namespace
+
+TEST(Localiser, SyntheticFlightEndToEnd) {
+  const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
+  if (aerial.empty() || !exists(AERLOC_TINY_MODEL)) GTEST_SKIP() << "dataset or tiny model missing";
+  aerloc::ImageEmbedderParams ep;
+  ep.model_path = AERLOC_TINY_MODEL;
+  ep.input_px = 64;
+  ep.footprint_m = 64 * kGsd;
+  aerloc::ImageEmbedder map_embedder(ep);
+  auto grid = grid_from_aerial(aerial, map_embedder);
+
+  aerloc::LocaliserParams params;
+  params.embedder.model_path = AERLOC_TINY_MODEL;
+  params.filter.initial_particles = 5000;
+  params.filter.min_particles = 2000;
+  params.filter.seed = 4;
+  aerloc::Localiser loc(params, grid);
+  EXPECT_DOUBLE_EQ(loc.params().embedder.footprint_m, 64 * kGsd);  // from the grid header
+  loc.initialise_at(250.0, -250.0, 0.5, 20.0, 0.3);                   // tracking start
+
+  double x = 250.0, y = -250.0, yaw = 0.5;
+  const double forward = 8.0, dyaw = 2.0 * kPi / 180.0;
+  aerloc::LocaliserResult r;
+  int valid_odometry = 0;
+  for (int step = 0; step < 12; ++step) {
+    if (step > 0) {
+      x += std::cos(yaw) * forward;
+      y += std::sin(yaw) * forward;
+      yaw += dyaw;
+    }
+    const cv::Mat frame = aerloc_test::render_view(aerial, 0, 0, kGsd, x, y, yaw, 128, kGsd);
+    r = loc.step(frame, kGsd, 1000000LL * step);
+    EXPECT_EQ(r.utime, 1000000LL * step);
+    EXPECT_EQ(r.steps, step + 1);
+    if (step == 0) EXPECT_FALSE(r.odometry.valid);
+    if (step > 0 && r.odometry.valid) {
+      ++valid_odometry;
+      EXPECT_NEAR(r.odometry.forward_m, forward, 1.5);
+      EXPECT_NEAR(r.odometry.dyaw_rad, dyaw, 1.0 * kPi / 180.0);
+    }
+    EXPECT_TRUE(std::isfinite(r.estimate.x) && std::isfinite(r.estimate.y));
+    EXPECT_GE(r.timings.total, r.timings.embed);
+    EXPECT_GE(r.timings.embed, 0.0);
+  }
+  EXPECT_GE(valid_odometry, 9);
+  EXPECT_EQ(r.odometry_failures, 11 - valid_odometry);
+  EXPECT_LT(std::hypot(r.estimate.x - x, r.estimate.y - y), 30.0)
+      << "estimate " << r.estimate.x << ", " << r.estimate.y << " truth " << x << ", " << y;
+  EXPECT_LT(std::abs(aerloc::wrap_angle(r.estimate.yaw - yaw)), 15.0 * kPi / 180.0);
+  EXPECT_GT(r.estimate.effective_particles, 1.0);
+  EXPECT_LE(r.estimate.particles, 5000);
+}
+
+TEST(Localiser, CustomEmbedFunctionAndUnknownScale) {
+  // No model: a constant descriptor; frames with unknown scale; textureless frames make the
+  // odometry fail, which the localiser must count and survive.
+  std::vector<float> data(5 * 5 * 8 * 16, 0.f);
+  for (size_t n = 0; n < data.size(); n += 16) data[n] = 32.f;
+  auto grid = std::make_shared<const aerloc::DescriptorGrid>(
+      5, 5, 8, 16, std::array<double, 6>{0.0, 10.0, 0.0, 40.0, 0.0, -10.0}, data, 50.0, 32.0, 64,
+      "EPSG:32618");
+  aerloc::LocaliserParams params;
+  params.filter.initial_particles = 1000;
+  params.filter.min_particles = 500;
+  int calls = 0;
+  aerloc::Localiser loc(params, grid, [&](const cv::Mat&, double mpp) {
+    ++calls;
+    EXPECT_EQ(mpp, 0.0);  // passed through: the embedder decides what unknown means
+    Eigen::VectorXf d = Eigen::VectorXf::Zero(16);
+    d[0] = 32.f;
+    return d;
+  });
+  const cv::Mat blank(100, 100, CV_8UC1, cv::Scalar(90));
+  aerloc::LocaliserResult r;
+  for (int s = 0; s < 4; ++s) r = loc.step(blank, 0.0, s);
+  EXPECT_EQ(calls, 4);
+  EXPECT_EQ(r.odometry_failures, 3);
+  EXPECT_FALSE(r.odometry.valid);
+  const aerloc::Bounds b = grid->bounds();
+  EXPECT_GT(r.estimate.x, b.min_x - 50);
+  EXPECT_LT(r.estimate.x, b.max_x + 50);
+  EXPECT_THROW(loc.step(cv::Mat(), 1.0, 9), std::invalid_argument);
+}
+
+TEST(Localiser, MissingModelThrows) {
+  std::vector<float> data(2 * 2 * 8 * 16, 1.f);
+  auto grid = std::make_shared<const aerloc::DescriptorGrid>(
+      2, 2, 8, 16, std::array<double, 6>{0.0, 10.0, 0.0, 10.0, 0.0, -10.0}, data);
+  aerloc::LocaliserParams params;
+  params.embedder.model_path = "/nonexistent/image.onnx";
+  EXPECT_THROW(aerloc::Localiser(params, grid), std::runtime_error);
+}

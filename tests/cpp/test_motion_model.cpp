@@ -1,0 +1,100 @@
+// Copyright aerloc authors.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "aerloc/motion_model.hpp"
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+
+aerloc::Particles cloud(int n, double x, double y, double yaw) {
+  aerloc::Particles p;
+  p.resize(n);
+  p.x.setConstant(x);
+  p.y.setConstant(y);
+  p.yaw.setConstant(yaw);
+  p.log_weight.setConstant(-std::log(n));
+  return p;
+}
+
+double stddev(const Eigen::ArrayXd& a) { return std::sqrt((a - a.mean()).square().mean()); }
+
+aerloc::OdometryResult odo(double forward, double left, double dyaw, bool valid = true) {
+  aerloc::OdometryResult r;
+  r.valid = valid;
+  r.forward_m = forward;
+  r.left_m = left;
+  r.dyaw_rad = dyaw;
+  return r;
+}
+}  // namespace
+
+TEST(MotionModel, DefaultsArePaperValues) {
+  const aerloc::OdometryMotionModelParams p;
+  EXPECT_NEAR(p.sigma_yaw_rad, 5.0 * kPi / 180.0, 1e-12);
+  EXPECT_DOUBLE_EQ(p.sigma_xy_m, 10.0);
+  EXPECT_GT(p.failure_inflation, 1.0);
+}
+
+TEST(MotionModel, NoiseFreeMotionIsRotatedByPreviousYaw) {
+  aerloc::OdometryMotionModelParams params;
+  params.sigma_xy_m = 0;
+  params.sigma_yaw_rad = 0;
+  aerloc::OdometryMotionModel model(params);
+  std::mt19937_64 rng(3);
+  // Flying north (yaw = π/2): forward is +y, left is −x.
+  aerloc::Particles p = cloud(1, 100.0, 200.0, kPi / 2);
+  model.apply(p, odo(10.0, 2.0, 0.1), rng);
+  EXPECT_NEAR(p.x[0], 100.0 - 2.0, 1e-12);
+  EXPECT_NEAR(p.y[0], 200.0 + 10.0, 1e-12);
+  EXPECT_NEAR(p.yaw[0], kPi / 2 + 0.1, 1e-12);
+  // General yaw: p += R(yaw_{t−1})·(forward, left), using the yaw BEFORE the rotation.
+  p = cloud(1, 0.0, 0.0, 0.5);
+  model.apply(p, odo(10.0, -3.0, 1.0), rng);
+  EXPECT_NEAR(p.x[0], std::cos(0.5) * 10.0 + std::sin(0.5) * 3.0, 1e-12);
+  EXPECT_NEAR(p.y[0], std::sin(0.5) * 10.0 - std::cos(0.5) * 3.0, 1e-12);
+  EXPECT_NEAR(p.yaw[0], 1.5, 1e-12);
+  // Yaw stays wrapped to (−π, π].
+  p = cloud(1, 0.0, 0.0, 3.0);
+  model.apply(p, odo(0.0, 0.0, 0.5), rng);
+  EXPECT_NEAR(p.yaw[0], 3.5 - 2 * kPi, 1e-12);
+}
+
+TEST(MotionModel, NoiseHasTheConfiguredSpread) {
+  aerloc::OdometryMotionModel model;  // σ_xy = 10 m, σ_yaw = 5°
+  std::mt19937_64 rng(7);
+  aerloc::Particles p = cloud(40000, 0.0, 0.0, 0.0);
+  model.apply(p, odo(20.0, 0.0, 0.0), rng);
+  EXPECT_NEAR(p.x.mean(), 20.0, 0.3);
+  EXPECT_NEAR(p.y.mean(), 0.0, 0.3);
+  EXPECT_NEAR(stddev(p.x), 10.0, 0.3);
+  EXPECT_NEAR(stddev(p.y), 10.0, 0.3);
+  EXPECT_NEAR(stddev(p.yaw), 5.0 * kPi / 180.0, 0.003);
+}
+
+TEST(MotionModel, FailureUsesLastValidMotionWithInflatedNoise) {
+  aerloc::OdometryMotionModel model;
+  std::mt19937_64 rng(11);
+  aerloc::Particles p = cloud(40000, 0.0, 0.0, 0.0);
+  model.apply(p, odo(30.0, 0.0, 0.0), rng);  // remembered
+  p = cloud(40000, 0.0, 0.0, 0.0);
+  model.apply(p, odo(0.0, 0.0, 0.0, /*valid=*/false), rng);
+  EXPECT_NEAR(model.last_applied().forward_m, 30.0, 1e-12);
+  EXPECT_NEAR(p.x.mean(), 30.0, 1.0);
+  EXPECT_NEAR(stddev(p.x), 30.0, 1.0);  // 3 × 10 m
+  EXPECT_NEAR(stddev(p.yaw), 3 * 5.0 * kPi / 180.0, 0.01);
+}
+
+TEST(MotionModel, FailureWithZeroPriorHoldsStill) {
+  aerloc::OdometryMotionModelParams params;
+  params.failure_prior = aerloc::MotionPrior::kZero;
+  aerloc::OdometryMotionModel model(params);
+  std::mt19937_64 rng(5);
+  aerloc::Particles p = cloud(20000, 0.0, 0.0, 0.0);
+  model.apply(p, odo(30.0, 0.0, 0.0), rng);
+  p = cloud(20000, 0.0, 0.0, 0.0);
+  model.apply(p, odo(99.0, 99.0, 1.0, false), rng);  // values of invalid odometry are ignored
+  EXPECT_NEAR(p.x.mean(), 0.0, 1.0);
+  EXPECT_NEAR(p.yaw.mean(), 0.0, 0.01);
+}

@@ -1,0 +1,126 @@
+// Copyright aerloc authors.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "aerloc/odometry.hpp"
+#include "test_util.hpp"
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDeg = kPi / 180.0;
+constexpr double kGsd = 0.9;  // pix2pix-maps: ~0.9 m per pixel
+constexpr int kS = 128;
+
+struct Motion {
+  double forward, left, dyaw;
+};
+
+// Renders frames at p1 and p2 = p1 + R(yaw1)(forward, left), yaw2 = yaw1 + dyaw.
+void render_pair(const cv::Mat& aerial, double yaw1, const Motion& m, cv::Mat* f1, cv::Mat* f2) {
+  const double x1 = 300 * kGsd, y1 = -300 * kGsd;  // raster corner at (0, 0): centre of the tile
+  const double x2 = x1 + std::cos(yaw1) * m.forward - std::sin(yaw1) * m.left;
+  const double y2 = y1 + std::sin(yaw1) * m.forward + std::cos(yaw1) * m.left;
+  cv::Mat c1 = aerloc_test::render_view(aerial, 0, 0, kGsd, x1, y1, yaw1, kS, kGsd);
+  cv::Mat c2 = aerloc_test::render_view(aerial, 0, 0, kGsd, x2, y2, yaw1 + m.dyaw, kS, kGsd);
+  cv::cvtColor(c1, *f1, cv::COLOR_BGR2GRAY);
+  cv::cvtColor(c2, *f2, cv::COLOR_BGR2GRAY);
+}
+
+}  // namespace
+
+TEST(Odometry, DecomposeFollowsConventions) {
+  // Pure translation: the ground moves down in the image when flying forward.
+  aerloc::HomographyOdometry odo;
+  const double c = 64.0;
+  cv::Matx33d H(1, 0, 0, 0, 1, 10, 0, 0, 1);  // content shifted 10 px down = flew 10 px forward
+  aerloc::OdometryResult r = odo.decompose(H, c, c, 0.5);
+  ASSERT_TRUE(r.valid);
+  EXPECT_NEAR(r.forward_m, 5.0, 1e-12);
+  EXPECT_NEAR(r.left_m, 0.0, 1e-12);
+  EXPECT_NEAR(r.dyaw_rad, 0.0, 1e-12);
+  // Content shifted right = flew left.
+  H = cv::Matx33d(1, 0, 4, 0, 1, 0, 0, 0, 1);
+  r = odo.decompose(H, c, c, 1.0);
+  EXPECT_NEAR(r.left_m, 4.0, 1e-12);
+  // Rotation about the centre: H = T(c)·R(φ)·T(−c) in (u, v) maps to dyaw = φ, no translation.
+  const double phi = 0.1;
+  const cv::Matx33d T(1, 0, c, 0, 1, c, 0, 0, 1), Ti(1, 0, -c, 0, 1, -c, 0, 0, 1);
+  const cv::Matx33d R(std::cos(phi), -std::sin(phi), 0, std::sin(phi), std::cos(phi), 0, 0, 0, 1);
+  r = odo.decompose(T * R * Ti, c, c, 1.0);
+  ASSERT_TRUE(r.valid);
+  EXPECT_NEAR(r.dyaw_rad, phi, 1e-12);
+  EXPECT_NEAR(r.forward_m, 0.0, 1e-9);
+  EXPECT_NEAR(r.left_m, 0.0, 1e-9);
+}
+
+TEST(Odometry, DegenerateHomographiesAreInvalid) {
+  aerloc::HomographyOdometry odo;
+  const double nan = std::nan("");
+  EXPECT_FALSE(odo.decompose(cv::Matx33d(nan, 0, 0, 0, 1, 0, 0, 0, 1), 64, 64, 1).valid);
+  EXPECT_FALSE(odo.decompose(cv::Matx33d(3, 0, 0, 0, 3, 0, 0, 0, 1), 64, 64, 1).valid);      // scale 3
+  EXPECT_FALSE(odo.decompose(cv::Matx33d(0.3, 0, 0, 0, 0.3, 0, 0, 0, 1), 64, 64, 1).valid);  // scale 0.3
+  EXPECT_FALSE(odo.decompose(cv::Matx33d(-1, 0, 0, 0, 1, 0, 0, 0, 1), 64, 64, 1).valid);     // mirror
+  EXPECT_FALSE(odo.decompose(cv::Matx33d(1, 0.6, 0, 0, 1, 0, 0, 0, 1), 64, 64, 1).valid);    // shear
+  EXPECT_FALSE(odo.decompose(cv::Matx33d(1, 0, 0, 0, 1, 0, 0.1, 0, 1), 64, 64, 1).valid);    // perspective
+  EXPECT_FALSE(odo.decompose(cv::Matx33d(0, 0, 0, 0, 0, 0, 0, 0, 0), 64, 64, 1).valid);
+}
+
+TEST(Odometry, RecoversKnownMotionOnRealAerialImage) {
+  const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
+  if (aerial.empty()) GTEST_SKIP() << "dataset not found under " << AERLOC_DATASET_DIR;
+  const Motion motions[] = {{12.0, 0.0, 0.0},     {5.0, -3.0, 3 * kDeg}, {-4.0, 8.0, -4 * kDeg},
+                            {15.0, 4.0, 2 * kDeg}, {0.0, 0.0, 5 * kDeg}, {9.0, -9.0, -2 * kDeg}};
+  int n = 0;
+  for (const Motion& m : motions) {
+    for (double yaw1 : {0.0, 0.7, -2.0}) {
+      cv::Mat f1, f2;
+      render_pair(aerial, yaw1, m, &f1, &f2);
+      aerloc::HomographyOdometry odo;
+      const aerloc::OdometryResult r = odo.estimate(f1, f2, kGsd);
+      ASSERT_TRUE(r.valid) << "case " << n << " matches " << r.matches << " inliers " << r.inliers;
+      EXPECT_NEAR(r.forward_m, m.forward, 1.0) << "case " << n;
+      EXPECT_NEAR(r.left_m, m.left, 1.0) << "case " << n;
+      EXPECT_NEAR(r.dyaw_rad, m.dyaw, 0.5 * kDeg) << "case " << n;
+      EXPECT_GE(r.inliers, 10);
+      EXPECT_LE(r.inliers, r.matches);
+      ++n;
+    }
+  }
+}
+
+TEST(Odometry, StatefulUpdateMatchesStateless) {
+  const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
+  if (aerial.empty()) GTEST_SKIP() << "dataset not found";
+  cv::Mat f1, f2;
+  render_pair(aerial, 0.3, {10.0, 2.0, 2 * kDeg}, &f1, &f2);
+  aerloc::HomographyOdometry stateful, stateless;
+  EXPECT_FALSE(stateful.update(f1, kGsd).valid);  // first frame: nothing to compare with
+  const aerloc::OdometryResult a = stateful.update(f2, kGsd);
+  const aerloc::OdometryResult b = stateless.estimate(f1, f2, kGsd);
+  ASSERT_TRUE(a.valid);
+  EXPECT_NEAR(a.forward_m, b.forward_m, 1e-9);
+  EXPECT_NEAR(a.left_m, b.left_m, 1e-9);
+  EXPECT_NEAR(a.dyaw_rad, b.dyaw_rad, 1e-12);
+  EXPECT_NEAR(a.forward_m, 10.0, 1.0);
+  stateful.reset();
+  EXPECT_FALSE(stateful.update(f2, kGsd).valid);
+}
+
+TEST(Odometry, TexturelessAndBadInputFailCleanly) {
+  aerloc::HomographyOdometry odo;
+  const cv::Mat grey(kS, kS, CV_8UC1, cv::Scalar(128));
+  aerloc::OdometryResult r = odo.estimate(grey, grey, kGsd);
+  EXPECT_FALSE(r.valid);
+  EXPECT_EQ(r.forward_m, 0.0);
+  EXPECT_FALSE(odo.update(grey, kGsd).valid);
+  EXPECT_FALSE(odo.update(grey, kGsd).valid);
+  EXPECT_FALSE(odo.estimate(cv::Mat(), grey, kGsd).valid);                       // empty frame
+  EXPECT_FALSE(odo.estimate(grey, cv::Mat(64, 64, CV_8UC1, cv::Scalar(0)), kGsd).valid);  // sizes differ
+  cv::Mat noise(kS, kS, CV_8UC1);
+  cv::randu(noise, 0, 255);
+  EXPECT_FALSE(odo.estimate(noise, noise, std::nan("")).valid);  // unknown scale
+  cv::Mat other(kS, kS, CV_8UC1);
+  cv::randu(other, 0, 255);
+  EXPECT_NO_THROW(odo.estimate(noise, other, kGsd));  // unrelated frames: whatever, no crash
+}

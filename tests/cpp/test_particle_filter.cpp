@@ -1,0 +1,241 @@
+// Copyright aerloc authors.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <memory>
+#include <random>
+#include <cstdio>
+#include <cstdlib>
+
+#include "aerloc/particle_filter.hpp"
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+
+aerloc::ParticleFilterParams small_params(int n, int min, uint64_t seed = 1) {
+  aerloc::ParticleFilterParams p;
+  p.initial_particles = n;
+  p.min_particles = min;
+  p.seed = seed;
+  return p;
+}
+
+// A smooth synthetic map: each of the 16 components is a sum of a few plane waves in (x, y)
+// (wavelengths 100-250 m, like real descriptors whose footprint is much larger than the node
+// spacing) with a first-harmonic dependence on yaw, normalised to the sphere of radius 32.
+std::shared_ptr<const aerloc::DescriptorGrid> smooth_grid(int w, int h, double spacing, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  struct Wave { double kx, ky, phase, amp; int n; };
+  std::vector<Wave> waves(16 * 4);
+  for (Wave& wv : waves) {
+    const double lambda = 100.0 + 150.0 * u(rng), dir = 2 * kPi * u(rng);
+    wv = {2 * kPi / lambda * std::cos(dir), 2 * kPi / lambda * std::sin(dir), 2 * kPi * u(rng),
+          0.5 + u(rng), u(rng) < 0.5 ? 1 : 0};
+  }
+  std::vector<float> data;
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i)
+      for (int k = 0; k < 8; ++k) {
+        const double x = i * spacing, y = (h - 1 - j) * spacing, yaw = k * 2 * kPi / 8;
+        double v[16], s = 0;
+        for (int d = 0; d < 16; ++d) {
+          v[d] = 0;
+          for (int m = 0; m < 4; ++m) {
+            const Wave& wv = waves[d * 4 + m];
+            v[d] += wv.amp * std::cos(wv.kx * x + wv.ky * y + wv.n * yaw + wv.phase);
+          }
+          s += v[d] * v[d];
+        }
+        for (int d = 0; d < 16; ++d) data.push_back(static_cast<float>(32.0 * v[d] / std::sqrt(s)));
+      }
+  return std::make_shared<const aerloc::DescriptorGrid>(
+      w, h, 8, 16, std::array<double, 6>{0.0, spacing, 0.0, (h - 1) * spacing, 0.0, -spacing}, data);
+}
+}  // namespace
+
+TEST(ParticleFilter, DefaultsArePaperValues) {
+  const aerloc::ParticleFilterParams p;
+  EXPECT_EQ(p.initial_particles, 20000);
+  EXPECT_EQ(p.min_particles, 5000);
+  EXPECT_DOUBLE_EQ(p.reduction, 0.9);
+  EXPECT_NEAR(p.resample_threshold, 2.0 / 3.0, 1e-15);
+}
+
+TEST(ParticleFilter, UniformInitialisationCoversTheBounds) {
+  aerloc::ParticleFilter f(small_params(20000, 5000));
+  f.init_uniform({100.0, 200.0, 500.0, 400.0});
+  const auto& p = f.particles();
+  ASSERT_EQ(p.size(), 20000);
+  EXPECT_GE(p.x.minCoeff(), 100.0);
+  EXPECT_LE(p.x.maxCoeff(), 500.0);
+  EXPECT_GE(p.y.minCoeff(), 200.0);
+  EXPECT_LE(p.y.maxCoeff(), 400.0);
+  EXPECT_NEAR(p.x.mean(), 300.0, 4.0);
+  EXPECT_GT(p.yaw.minCoeff(), -kPi);
+  EXPECT_LE(p.yaw.maxCoeff(), kPi);
+  EXPECT_NEAR(p.yaw.mean(), 0.0, 0.05);
+  EXPECT_NEAR(f.weights().sum(), 1.0, 1e-9);
+  EXPECT_NEAR(f.effective_particles(), 20000.0, 1e-6);
+}
+
+TEST(ParticleFilter, NormaliseIsLogSumExp) {
+  aerloc::ParticleFilter f(small_params(4, 1));
+  f.init_uniform({0, 0, 1, 1});
+  f.particles().log_weight << -1000.0, -1000.0 + std::log(3.0), -2000.0, -1000.0;
+  const double neff = f.normalise();
+  const Eigen::ArrayXd w = f.weights();
+  EXPECT_NEAR(w[0], 0.2, 1e-12);
+  EXPECT_NEAR(w[1], 0.6, 1e-12);
+  EXPECT_NEAR(w[2], 0.0, 1e-12);
+  EXPECT_NEAR(neff, 1.0 / (0.04 + 0.36 + 0.04), 1e-9);
+}
+
+TEST(ParticleFilter, LowVarianceResamplingPreservesProportions) {
+  const int n = 1000, trials = 400;
+  aerloc::ParticleFilter f(small_params(n, 10, 42));
+  // Particle i is identified by x = i and has weight ∝ (i mod 4) + 1.
+  Eigen::ArrayXd w(n);
+  for (int i = 0; i < n; ++i) w[i] = (i % 4) + 1;
+  w /= w.sum();
+  std::vector<double> mean_copies(n, 0.0);
+  for (int t = 0; t < trials; ++t) {
+    f.init_uniform({0, 0, 1, 1});
+    auto& p = f.particles();
+    for (int i = 0; i < n; ++i) p.x[i] = i;
+    p.log_weight = w.log();
+    f.resample(n);
+    ASSERT_EQ(f.particles().size(), n);
+    std::vector<int> copies(n, 0);
+    for (int m = 0; m < n; ++m) ++copies[static_cast<int>(f.particles().x[m])];
+    // Low variance: the cumulative copy count never strays a whole particle from M·Σw.
+    double expected = 0.0;
+    int cumulative = 0;
+    for (int i = 0; i < n; ++i) {
+      expected += n * w[i];
+      cumulative += copies[i];
+      ASSERT_LE(std::abs(cumulative - expected), 1.0 + 1e-6) << "trial " << t << " particle " << i;
+      mean_copies[i] += copies[i] / static_cast<double>(trials);
+    }
+    EXPECT_NEAR(f.weights().sum(), 1.0, 1e-9);
+    EXPECT_NEAR(f.effective_particles(), n, 1e-6);
+  }
+  // Unbiased: on average each particle is copied M·w times (0.4, 0.8, 1.2, 1.6).
+  std::vector<double> per_class(4, 0.0);
+  for (int i = 0; i < n; ++i) per_class[i % 4] += mean_copies[i] / (n / 4);
+  for (int c = 0; c < 4; ++c) EXPECT_NEAR(per_class[c], 0.4 * (c + 1), 0.04) << "class " << c;
+}
+
+TEST(ParticleFilter, ResamplingShrinksByTenPercentDownToMinimum) {
+  aerloc::ParticleFilter f(small_params(20000, 5000, 3));
+  f.init_uniform({0, 0, 100, 100});
+  std::vector<int> sizes;
+  for (int step = 0; step < 20; ++step) {
+    // Very uneven weights: Neff ≪ 2N/3.
+    auto& p = f.particles();
+    for (int i = 0; i < p.size(); ++i) p.log_weight[i] = (i % 10 == 0) ? 0.0 : -50.0;
+    f.normalise();
+    ASSERT_TRUE(f.resample_if_needed());
+    sizes.push_back(f.particles().size());
+  }
+  EXPECT_EQ(sizes[0], 18000);
+  EXPECT_EQ(sizes[1], 16200);
+  EXPECT_EQ(sizes[2], 14580);
+  for (size_t s = 1; s < sizes.size(); ++s) EXPECT_LE(sizes[s], sizes[s - 1]);
+  EXPECT_EQ(sizes.back(), 5000);
+  // Uniform weights: Neff = N, no resampling.
+  EXPECT_FALSE(f.resample_if_needed());
+  EXPECT_EQ(f.particles().size(), 5000);
+}
+
+TEST(ParticleFilter, CircularMeanAcrossPi) {
+  aerloc::ParticleFilter f(small_params(1000, 10));
+  f.init_uniform({0, 0, 1, 1});
+  auto& p = f.particles();
+  for (int i = 0; i < p.size(); ++i) {
+    p.yaw[i] = (i % 2 == 0) ? kPi - 0.1 : -kPi + 0.1;
+    p.x[i] = 10.0 + (i % 2);
+    p.y[i] = 5.0;
+  }
+  f.normalise();
+  const aerloc::Estimate e = f.estimate();
+  EXPECT_NEAR(std::abs(e.yaw), kPi, 1e-9);  // not 0
+  EXPECT_NEAR(e.covariance(2, 2), 0.01, 1e-9);  // residuals wrapped: ±0.1, not ±(π − 0.1)
+  EXPECT_NEAR(e.x, 10.5, 1e-9);
+  EXPECT_NEAR(e.covariance(0, 0), 0.25, 1e-9);
+  EXPECT_NEAR(e.covariance(1, 1), 0.0, 1e-12);
+  EXPECT_NEAR(e.spread_m, 0.5, 1e-9);
+  EXPECT_TRUE(e.converged);
+  EXPECT_NEAR(e.effective_particles, 1000.0, 1e-6);
+  EXPECT_EQ(e.particles, 1000);
+}
+
+TEST(ParticleFilter, SameSeedSameRunDifferentSeedDifferentRun) {
+  auto grid = smooth_grid(11, 11, 10.0, 5);
+  auto run = [&](uint64_t seed) {
+    aerloc::ParticleFilter f(small_params(3000, 1000, seed));
+    aerloc::OdometryMotionModel motion;
+    aerloc::DescriptorMeasurementModel measurement(grid);
+    f.init_uniform(grid->bounds());
+    Eigen::VectorXf z(16);
+    grid->interpolate(50.0, 50.0, 0.5, z.data());
+    aerloc::OdometryResult u;
+    u.valid = true;
+    u.forward_m = 3.0;
+    for (int s = 0; s < 5; ++s) {
+      f.predict(motion, u);
+      f.update(measurement, z);
+      f.normalise();
+      f.resample_if_needed();
+    }
+    return f.particles();
+  };
+  const aerloc::Particles a = run(9), b = run(9), c = run(10);
+  ASSERT_EQ(a.size(), b.size());
+  EXPECT_TRUE((a.x == b.x).all());
+  EXPECT_TRUE((a.yaw == b.yaw).all());
+  EXPECT_TRUE((a.log_weight == b.log_weight).all());
+  EXPECT_FALSE(a.size() == c.size() && (a.x == c.x).all());
+}
+
+TEST(ParticleFilter, SyntheticGlobalLocalisationConverges) {
+  // 400 m × 400 m synthetic map; the aircraft flies a gentle arc; the camera descriptor is the
+  // map's descriptor at the true pose plus noise; the odometry is exact (the motion model adds
+  // the paper's noise). Started uniformly over the map, the filter must find the aircraft.
+  auto grid = smooth_grid(41, 41, 10.0, 17);
+  aerloc::ParticleFilter f(small_params(20000, 5000, 1));
+  aerloc::OdometryMotionModel motion;
+  aerloc::DescriptorMeasurementModel measurement(grid);
+  f.init_uniform(grid->bounds());
+  std::mt19937_64 rng(99);
+  std::normal_distribution<float> noise(0.f, 1.0f);
+  double x = 150.0, y = 120.0, yaw = 0.4;
+  aerloc::OdometryResult u;
+  u.valid = true;
+  u.forward_m = 6.0;
+  u.left_m = 0.5;
+  u.dyaw_rad = 2.0 * kPi / 180.0;
+  aerloc::Estimate e;
+  for (int step = 0; step < 25; ++step) {
+    if (step > 0) {
+      x += std::cos(yaw) * u.forward_m - std::sin(yaw) * u.left_m;
+      y += std::sin(yaw) * u.forward_m + std::cos(yaw) * u.left_m;
+      yaw = aerloc::wrap_angle(yaw + u.dyaw_rad);
+      f.predict(motion, u);
+    }
+    Eigen::VectorXf z(16);
+    ASSERT_TRUE(grid->interpolate(x, y, yaw, z.data()));
+    for (int d = 0; d < 16; ++d) z[d] += noise(rng);
+    f.update(measurement, z);
+    f.normalise();
+    e = f.estimate();
+    if (std::getenv("AERLOC_TEST_VERBOSE"))
+      std::printf("step %d error %.1f m spread %.1f m N %d\n", step, std::hypot(e.x - x, e.y - y),
+                  e.spread_m, e.particles);
+    f.resample_if_needed();
+  }
+  EXPECT_LT(std::hypot(e.x - x, e.y - y), 10.0) << "estimate " << e.x << ", " << e.y << " truth " << x << ", " << y;
+  EXPECT_LT(std::abs(aerloc::wrap_angle(e.yaw - yaw)), 10.0 * kPi / 180.0);
+  EXPECT_TRUE(e.converged) << "spread " << e.spread_m;
+  EXPECT_LT(f.particles().size(), 20000);
+}

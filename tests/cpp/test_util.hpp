@@ -1,0 +1,114 @@
+// Copyright aerloc authors.
+//
+// Helpers shared by the C++ tests: an independent writer of the grid file format (so that the
+// reader is checked against docs/grid_format.md, not against the library's own writer), and a
+// renderer of camera frames that follows docs/conventions.md.
+#pragma once
+
+#include <zlib.h>
+
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <string>
+#include <vector>
+
+#include "aerloc/grid.hpp"
+
+namespace aerloc_test {
+
+struct GridSpec {
+  uint32_t width = 4, height = 3, orientations = 8, dim = 4;
+  uint32_t dtype = 1;  // 1 float32, 2 float16
+  std::array<double, 6> gt{1000.0, 10.0, 0.0, 5000.0, 0.0, -10.0};
+  double footprint_m = 115.2;
+  double radius = 32.0;
+  uint32_t input_px = 64;
+  std::string sha256 = "0123456789abcdef0123456789abcdef0123456789abcdef0123456789abcdef";
+  std::string crs = "EPSG:32618";
+};
+
+inline void put32(std::vector<unsigned char>& b, size_t off, uint32_t v) {
+  for (int n = 0; n < 4; ++n) b[off + n] = static_cast<unsigned char>(v >> (8 * n));
+}
+inline void put64f(std::vector<unsigned char>& b, size_t off, double v) {
+  uint64_t bits;
+  std::memcpy(&bits, &v, 8);
+  for (int n = 0; n < 8; ++n) b[off + n] = static_cast<unsigned char>(bits >> (8 * n));
+}
+
+/// The bytes of a grid file; `values` is [j][i][k][d] (float; converted to half for dtype 2).
+inline std::vector<unsigned char> grid_bytes(const GridSpec& s, const std::vector<float>& values) {
+  const size_t item = s.dtype == 2 ? 2 : 4;
+  std::vector<unsigned char> data(values.size() * item);
+  for (size_t n = 0; n < values.size(); ++n) {
+    if (item == 4) {
+      uint32_t bits;
+      std::memcpy(&bits, &values[n], 4);
+      for (int b = 0; b < 4; ++b) data[4 * n + b] = static_cast<unsigned char>(bits >> (8 * b));
+    } else {
+      const uint16_t h = aerloc::float_to_half(values[n]);
+      data[2 * n] = static_cast<unsigned char>(h & 0xff);
+      data[2 * n + 1] = static_cast<unsigned char>(h >> 8);
+    }
+  }
+  std::vector<unsigned char> out(512, 0);
+  std::memcpy(out.data(), "AERLGRID", 8);
+  put32(out, 8, 1);
+  put32(out, 12, 512);
+  put32(out, 16, s.width);
+  put32(out, 20, s.height);
+  put32(out, 24, s.orientations);
+  put32(out, 28, s.dim);
+  put32(out, 32, s.dtype);
+  put32(out, 36, static_cast<uint32_t>(crc32(0L, data.data(), static_cast<uInt>(data.size()))));
+  for (int n = 0; n < 6; ++n) put64f(out, 40 + 8 * n, s.gt[n]);
+  put64f(out, 88, s.footprint_m);
+  put64f(out, 96, s.radius);
+  put32(out, 104, s.input_px);
+  std::memcpy(out.data() + 112, s.sha256.data(), std::min<size_t>(64, s.sha256.size()));
+  std::memcpy(out.data() + 176, s.crs.data(), std::min<size_t>(127, s.crs.size()));
+  out.insert(out.end(), data.begin(), data.end());
+  return out;
+}
+
+inline void write_bytes(const std::string& path, const std::vector<unsigned char>& bytes) {
+  std::ofstream f(path, std::ios::binary | std::ios::trunc);
+  f.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+}
+
+inline std::string tmp_path(const std::string& name) {
+  return std::string(AERLOC_TEST_TMP_DIR) + "/" + name;
+}
+
+/// The aerial (left) half of a pix2pix-maps sample, or empty if the dataset is absent.
+inline cv::Mat load_aerial(const std::string& name = "1.jpg") {
+  const cv::Mat pair = cv::imread(std::string(AERLOC_DATASET_DIR) + "/" + name, cv::IMREAD_COLOR);
+  if (pair.empty() || pair.cols < 2 * pair.rows - 2) return {};
+  return pair(cv::Rect(0, 0, pair.cols / 2, pair.rows)).clone();
+}
+
+/// Renders the S×S camera frame seen at pose (x, y, yaw) with `gsd_image` m/px from a
+/// north-up raster whose top-left corner is at (x0, y0) with `gsd_raster` m/px, following
+/// docs/conventions.md: pixel (u, v) sees x_b = −(v + 0.5 − c)·g, y_b = −(u + 0.5 − c)·g,
+/// world = p + R(yaw)·(x_b, y_b).
+inline cv::Mat render_view(const cv::Mat& raster, double x0, double y0, double gsd_raster,
+                           double x, double y, double yaw, int S, double gsd_image) {
+  const double c = S / 2.0, k = gsd_image / gsd_raster;
+  const double cs = std::cos(yaw), sn = std::sin(yaw);
+  // Raster pixel index (centre at integers, OpenCV) of output index (u, v).
+  const double A = (x - x0) / gsd_raster - 0.5, B = (y0 - y) / gsd_raster - 0.5;
+  const double o = 0.5 - c;  // u + 0.5 − c at u = 0
+  cv::Matx23d M(k * sn, -k * cs, A + k * (sn * o - cs * o),
+                k * cs, k * sn, B + k * (cs * o + sn * o));
+  cv::Mat out;
+  cv::warpAffine(raster, out, M, cv::Size(S, S), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
+                 cv::BORDER_REFLECT);
+  return out;
+}
+
+}  // namespace aerloc_test

@@ -1,0 +1,47 @@
+import json
+
+import pytest
+import torch
+
+from train import evaluate, export
+from train.model import EmbeddingModel, true_match_ranks
+
+
+def test_perfect_embedding_has_full_recall():
+    descriptors = torch.randn(1000, 16)
+    curve = evaluate.recall_curve(true_match_ranks(descriptors, descriptors.clone()))
+    assert set(curve.values()) == {1.0}
+
+
+def test_random_embedding_recall_is_about_k_percent():
+    generator = torch.Generator().manual_seed(0)
+    images, maps = torch.randn(4000, 16, generator=generator), torch.randn(4000, 16, generator=generator)
+    curve = evaluate.recall_curve(true_match_ranks(images, maps))
+    assert curve[1.0] == pytest.approx(0.01, abs=0.006)
+    assert curve[5.0] == pytest.approx(0.05, abs=0.012)
+    assert curve[20.0] == pytest.approx(0.20, abs=0.025)
+    values = list(curve.values())
+    assert values == sorted(values)
+
+
+def test_pairs_are_aligned(tiny_config):
+    """The synthetic map half is 255 − aerial: an oracle that inverts it retrieves every pair."""
+    def oracle(branch, views):
+        return (views if branch == "image" else 255 - views).flatten(1)
+
+    result = evaluate.evaluate_recall(oracle, tiny_config, pairs=200, split="val", seed=0)
+    assert result["top1_percent_recall"] == 1.0 and result["median_rank"] == 0
+
+
+def test_recall_cli_on_exported_models(tiny_config, tmp_path, capsys):
+    out = tmp_path / "models"
+    model = EmbeddingModel.build(tiny_config)
+    views = export.parity_views(tiny_config, count=4)
+    export.export_models(model, tiny_config, out, {"image": views[0], "map": views[1]})
+    evaluate.main(["recall", "--models", str(out), "--pairs", "100"])
+    result = json.loads((out / "recall_val.json").read_text())
+    assert result["pairs"] == 100 and 0 <= result["top1_percent_recall"] <= 1
+    assert (out / "recall_val.png").stat().st_size > 0
+    assert "top-1% recall" in capsys.readouterr().out
+    with pytest.raises(SystemExit, match="evaluate: error"):
+        evaluate.main(["recall", "--models", str(tmp_path / "missing")])
