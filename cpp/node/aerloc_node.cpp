@@ -50,6 +50,7 @@ struct Options {
   std::string odometry_channel = "AERLOC_ODOMETRY";
   std::string status_channel = "AERLOC_STATUS";
   long long max_images = 0;
+  double sharpness = 1.0;
 };
 
 void print_help() {
@@ -71,6 +72,8 @@ void print_help() {
       "  --pose-channel NAME      pose estimates out (default AERLOC_POSE)\n"
       "  --odometry-channel NAME  visual odometry out (default AERLOC_ODOMETRY)\n"
       "  --status-channel NAME    node health out (default AERLOC_STATUS)\n"
+      "  --sharpness K            measurement likelihood exponent, P(z|x)^K; 1 = the paper's\n"
+      "                           (64 - z)/64 (default 1)\n"
       "  --max-images N           exit after N images received, 0 = run until SIGINT/SIGTERM (default 0)\n"
       "  --help                   show this help and exit\n"
       "\n"
@@ -89,6 +92,16 @@ long long parse_int(const std::string& option, const char* text, long long min, 
   const long long v = std::strtoll(text, &end, 10);
   if (end == text || *end != '\0' || errno == ERANGE || v < min || v > max)
     usage_error("bad value '" + std::string(text) + "' for " + option + " (need an integer in [" +
+                std::to_string(min) + ", " + std::to_string(max) + "])");
+  return v;
+}
+
+double parse_double(const std::string& option, const char* text, double min, double max) {
+  errno = 0;
+  char* end = nullptr;
+  const double v = std::strtod(text, &end);
+  if (end == text || *end != '\0' || errno == ERANGE || !(v >= min && v <= max))
+    usage_error("bad value '" + std::string(text) + "' for " + option + " (need a number in [" +
                 std::to_string(min) + ", " + std::to_string(max) + "])");
   return v;
 }
@@ -122,6 +135,7 @@ Options parse_options(int argc, char** argv) {
     else if (arg == "--odometry-channel") o.odometry_channel = value();
     else if (arg == "--status-channel") o.status_channel = value();
     else if (arg == "--max-images") o.max_images = parse_int(arg, value(), 0, LLONG_MAX);
+    else if (arg == "--sharpness") o.sharpness = parse_double(arg, value(), 0.01, 100.0);
     else usage_error("unknown option '" + arg + "'");
   }
   if (o.grid.empty()) usage_error("missing required option --grid FILE");
@@ -334,6 +348,7 @@ int main(int argc, char** argv) {
   params.filter.initial_particles = o.particles;
   params.filter.min_particles = o.min_particles;
   params.filter.seed = o.seed;
+  params.measurement.sharpness = o.sharpness;
   std::unique_ptr<aerloc::Localiser> localiser;
   try {
     localiser = std::make_unique<aerloc::Localiser>(params, grid);

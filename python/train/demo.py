@@ -13,6 +13,7 @@ import argparse
 import json
 import math
 import os
+import shlex
 import subprocess
 import sys
 import threading
@@ -147,6 +148,7 @@ def run_demo(args) -> dict:
                     "--max-images", str(args.steps)]
     if args.lcm_url:
         node_command += ["--lcm-url", args.lcm_url]
+    node_command += shlex.split(args.node_args)
     node_process = subprocess.Popen(node_command, stderr=subprocess.PIPE, text=True)
     node_log = []
     ready = threading.Event()
@@ -194,6 +196,7 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--rate", type=float, default=10.0, help="images per second")
     parser.add_argument("--lcm-url", default="")
+    parser.add_argument("--node-args", default="", help="extra aerloc_node options, e.g. '--particles 5000'")
     parser.add_argument("--out", type=Path, default=Path("out/demo"))
     args = parser.parse_args(argv)
     args.area, args.grid, args.model, args.node, args.out = (p.resolve() for p in (args.area, args.grid, args.model, args.node, args.out))
