@@ -72,25 +72,19 @@ LocaliserResult Localiser::step(const cv::Mat& image, double metres_per_pixel, i
   const Eigen::VectorXf descriptor = embed_(image, metres_per_pixel);
   r.timings.embed = ms_since(t0);
 
-  // 2. Visual odometry u_t between t−1 and t (§V.B), on a grey, possibly downscaled frame.
+  // 2. Visual odometry u_t between t−1 and t (§V.B); very large frames are downscaled first
+  // (the odometry converts to grey itself).
   t0 = Clock::now();
-  const cv::Mat* gray = &image;
-  if (image.channels() == 3) {
-    cv::cvtColor(image, gray_, cv::COLOR_BGR2GRAY);
-    gray = &gray_;
-  } else if (image.channels() == 4) {
-    cv::cvtColor(image, gray_, cv::COLOR_BGRA2GRAY);
-    gray = &gray_;
-  }
+  const cv::Mat* frame = &image;
   double odo_mpp = mpp;
   const int longest = std::max(image.cols, image.rows);
   if (params_.odometry_max_side > 0 && longest > params_.odometry_max_side) {
     const double f = static_cast<double>(params_.odometry_max_side) / longest;
-    cv::resize(*gray, small_, cv::Size(), f, f, cv::INTER_AREA);
-    odo_mpp = mpp * gray->cols / small_.cols;
-    gray = &small_;
+    cv::resize(image, small_, cv::Size(), f, f, cv::INTER_AREA);
+    odo_mpp = mpp * image.cols / small_.cols;
+    frame = &small_;
   }
-  r.odometry = odometry_.update(*gray, odo_mpp);
+  r.odometry = odometry_.update(*frame, odo_mpp);
   r.timings.odometry = ms_since(t0);
 
   // 3. Predict with the motion model (eq. 3). The first frame has no motion to apply.

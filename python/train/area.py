@@ -18,9 +18,9 @@ import torch
 import yaml
 from PIL import Image
 
+from .config import data_root
 from .geometry import GeoTransform
 
-DEFAULT_DATA_ROOT = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "pix2pix-maps"
 TILE_PX = 600  # each pix2pix file is two 600×600 halves: aerial | map
 
 
@@ -45,10 +45,6 @@ class Area:
             image = image.reduce(factor)
         tensor = torch.from_numpy(np.asarray(image).copy()).permute(2, 0, 1).float()
         return tensor, self.transform.downsampled(factor)
-
-
-def data_root() -> Path:
-    return Path(os.environ.get("AERLOC_DATA", DEFAULT_DATA_ROOT))
 
 
 def build_mosaics(tiles: list[str], columns: int, root: Path) -> tuple[np.ndarray, np.ndarray]:

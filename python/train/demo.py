@@ -23,10 +23,10 @@ from pathlib import Path
 import numpy as np
 
 from .area import load_area
+from .config import REPO_ROOT
 from .geometry import wrap_angle
 from .simulate import read_truth
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
 CONVERGED_M = 95.0  # paper 1, §VI: a trajectory has converged when its error stays below 95 m
 
 

@@ -3,9 +3,10 @@ build/lcm_gen/python. Import them from here: ``from train.messages import aerloc
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
-GENERATED = Path(__file__).resolve().parents[2] / "build" / "lcm_gen" / "python"
+from .config import REPO_ROOT
+
+GENERATED = REPO_ROOT / "build" / "lcm_gen" / "python"
 
 try:
     import aerloc  # noqa: F401  (already on the path, e.g. an installed build)

@@ -46,7 +46,7 @@ def test_corrupt_grid_is_rejected(executable, tmp_path):
     raw[len(raw) // 2] ^= 0xFF
     (tmp_path / "bad.bin").write_bytes(bytes(raw))
     result = run_node(executable, "--grid", str(tmp_path / "bad.bin"))
-    assert result.returncode == 1 and "checksum" in result.stderr
+    assert result.returncode == 1 and "crc32 mismatch" in result.stderr
 
 
 def test_missing_multicast_route_is_reported(executable):

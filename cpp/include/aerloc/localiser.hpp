@@ -88,7 +88,7 @@ class Localiser {
   bool has_previous_frame_ = false;
   int64_t steps_ = 0;
   int64_t odometry_failures_ = 0;
-  cv::Mat gray_, small_;
+  cv::Mat small_;
 };
 
 }  // namespace aerloc

@@ -9,7 +9,7 @@ import yaml
 
 from train.area import load_area
 from train.geometry import render_views
-from train.grid import compute_grid, main, node_lattice
+from train.grid import compute_grid, main, node_lattice, sha256
 from train.gridfile import read_grid
 
 AREA_DIR = Path(__file__).resolve().parents[3] / "demo"
@@ -71,3 +71,12 @@ def test_missing_model_is_a_one_line_error(tmp_path, capsys):
     assert main(["--area", str(AREA_DIR), "--models", str(tmp_path), "--out", str(tmp_path / "g.bin")]) == 1
     assert "no model description" in capsys.readouterr().err
     assert not (tmp_path / "g.bin").exists()
+
+
+def test_shipped_demo_grid_was_made_by_the_shipped_map_model():
+    # A retrained model without a recomputed grid would localise against stale descriptors.
+    models = AREA_DIR.parent / "models"
+    grid = read_grid(AREA_DIR / "grid.bin")
+    assert grid.model_hash == sha256(models / "map.onnx")
+    description = yaml.safe_load((models / "model.yaml").read_text())
+    assert (grid.footprint_m, grid.input_px) == (description["footprint_m"], description["input_px"])
