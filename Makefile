@@ -3,7 +3,7 @@ PYTHON := .venv/bin/python
 BUILD  := build
 NETNS  := scripts/in_netns.sh
 
-.PHONY: all install build demo test clean
+.PHONY: all install build demo test grid clean
 
 all: build
 
@@ -23,6 +23,10 @@ demo: build
 test: build
 	$(NETNS) sh -c 'cd $(BUILD) && ctest --output-on-failure'
 	$(NETNS) $(PYTHON) -m pytest -q tests
+
+# Recompute the demo area's descriptor grid after retraining (models/map.onnx changed).
+grid: install
+	$(PYTHON) -m train.grid --area demo --models models --spacing 20 --dtype float16 --out demo/grid.bin
 
 clean:
 	rm -rf $(BUILD) out
