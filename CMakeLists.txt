@@ -88,6 +88,12 @@ add_executable(aerloc_lcm_echo tests/cpp/aerloc_lcm_echo.cpp)
 target_link_libraries(aerloc_lcm_echo PRIVATE aerloc_lcm_types)
 target_compile_options(aerloc_lcm_echo PRIVATE ${AERLOC_WARNINGS})
 
+# Benchmark (bench/README.md): run by hand, not a test; timings are not asserted.
+add_executable(aerloc_bench bench/bench_localiser.cpp)
+target_link_libraries(aerloc_bench PRIVATE aerloc_core)
+target_compile_definitions(aerloc_bench PRIVATE AERLOC_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+target_compile_options(aerloc_bench PRIVATE ${AERLOC_WARNINGS})
+
 # ---------------------------------------------------------------------------------------------
 if(AERLOC_BUILD_TESTS)
   enable_testing()

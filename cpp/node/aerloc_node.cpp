@@ -4,6 +4,11 @@
 // (aerloc.image_t), publishes one aerloc.pose_t, aerloc.odometry_t and aerloc.status_t per
 // processed frame. All the localisation logic lives in aerloc_core; this file only parses
 // options, validates and converts messages, and reports.
+//
+// Offline mode (--log-in/--log-out) runs the same handler on an LCM log instead of the
+// network: the input is LCM's file provider in read mode at speed=0 (as fast as the handler
+// returns), the output a second LCM instance on the file provider in write mode, so the logs
+// are the standard format that lcm-logger writes and lcm-logplayer / lcm.EventLog read.
 #include <arpa/inet.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
@@ -12,6 +17,7 @@
 #include <lcm/lcm-cpp.hpp>
 
 #include <cerrno>
+#include <cstdint>
 #include <climits>
 #include <cmath>
 #include <csignal>
@@ -51,6 +57,9 @@ struct Options {
   std::string status_channel = "AERLOC_STATUS";
   long long max_images = 0;
   double sharpness = 1.0;
+  std::string log_in;   // offline mode when set: LCM log to read images from
+  std::string log_out;  // offline mode: LCM log to write the output messages to
+  bool offline() const { return !log_in.empty(); }
 };
 
 void print_help() {
@@ -74,10 +83,18 @@ void print_help() {
       "  --status-channel NAME    node health out (default AERLOC_STATUS)\n"
       "  --sharpness K            measurement likelihood exponent, P(z|x)^K; 1 = the paper's\n"
       "                           (64 - z)/64 (default 1)\n"
-      "  --max-images N           exit after N images received, 0 = run until SIGINT/SIGTERM (default 0)\n"
+      "  --max-images N           exit after N images received, 0 = run until SIGINT/SIGTERM or the\n"
+      "                           end of --log-in (default 0)\n"
+      "  --log-in FILE            offline mode: read the images from this LCM log (lcm-logger's\n"
+      "                           format) as fast as they are processed, instead of from --lcm-url;\n"
+      "                           needs --log-out; no network is used\n"
+      "  --log-out FILE           offline mode: write the pose, odometry and status messages to this\n"
+      "                           LCM log (replaced; it appears only once complete); exit 0 at the\n"
+      "                           end of --log-in\n"
       "  --help                   show this help and exit\n"
       "\n"
-      "exit status: 0 normal end, 1 missing/corrupt grid or model or no multicast route, 2 bad usage\n",
+      "exit status: 0 normal end, 1 missing/corrupt grid, model or input log, unwritable output log\n"
+      "or no multicast route, 2 bad usage\n",
       kDefaultUrl);
 }
 
@@ -136,15 +153,47 @@ Options parse_options(int argc, char** argv) {
     else if (arg == "--status-channel") o.status_channel = value();
     else if (arg == "--max-images") o.max_images = parse_int(arg, value(), 0, LLONG_MAX);
     else if (arg == "--sharpness") o.sharpness = parse_double(arg, value(), 0.01, 100.0);
+    else if (arg == "--log-in") o.log_in = value();
+    else if (arg == "--log-out") o.log_out = value();
     else usage_error("unknown option '" + arg + "'");
   }
   if (o.grid.empty()) usage_error("missing required option --grid FILE");
+  if (o.log_in.empty() != o.log_out.empty()) usage_error("--log-in and --log-out go together");
+  if (o.offline() && !o.lcm_url.empty()) usage_error("--lcm-url cannot be combined with --log-in");
+  // The path becomes an LCM URL, where '?' starts the provider's options.
+  for (const std::string* p : {&o.log_in, &o.log_out})
+    if (p->find('?') != std::string::npos) usage_error("log path '" + *p + "' must not contain '?'");
   for (const std::string* c : {&o.image_channel, &o.pose_channel, &o.odometry_channel, &o.status_channel})
     if (c->empty()) usage_error("channel names must not be empty");
   return o;
 }
 
 bool file_exists(const std::string& path) { return access(path.c_str(), R_OK) == 0; }
+
+// LCM's file provider reports an unreadable or empty log on stderr in its own words and then
+// ignores every call: check the log first, so the error is one line naming the file.
+// Returns an empty string when `path` starts like an LCM log, else what is wrong with it.
+std::string check_lcm_log(const std::string& path) {
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (f == nullptr) return "cannot read LCM log '" + path + "': " + std::strerror(errno);
+  unsigned char head[4] = {0, 0, 0, 0};
+  const size_t n = std::fread(head, 1, sizeof head, f);
+  const int read_error = std::ferror(f) ? errno : 0;  // e.g. EISDIR
+  std::fclose(f);
+  if (read_error != 0) return "cannot read LCM log '" + path + "': " + std::strerror(read_error);
+  // Every event of an LCM log starts with the big-endian sync word 0xEDA1DA01.
+  const uint32_t sync = static_cast<uint32_t>(head[0]) << 24 | static_cast<uint32_t>(head[1]) << 16 |
+                        static_cast<uint32_t>(head[2]) << 8 | head[3];
+  if (n == 0) return "LCM log '" + path + "' is empty (no events)";
+  if (n < sizeof head || sync != 0xEDA1DA01u)
+    return "'" + path + "' is not an LCM log (no event sync word at the start)";
+  return {};
+}
+
+// The LCM URL of a log file: file:// followed by the path (absolute paths give file:///...).
+std::string log_url(const std::string& path, const char* options) {
+  return "file://" + path + "?" + options;
+}
 
 std::string default_model_path() {
   char buf[4096];
@@ -204,8 +253,9 @@ struct Totals {
 
 class Node {
  public:
-  Node(const Options& o, lcm::LCM& lcm, aerloc::Localiser& localiser, aerloc::Georeference& geo)
-      : o_(o), lcm_(lcm), localiser_(localiser), geo_(geo) {}
+  /// Publishes on `out`: the live LCM instance itself, or the output log in offline mode.
+  Node(const Options& o, lcm::LCM& out, aerloc::Localiser& localiser, aerloc::Georeference& geo)
+      : o_(o), lcm_(out), localiser_(localiser), geo_(geo) {}
 
   void on_image(const lcm::ReceiveBuffer*, const std::string& channel, const aerloc::image_t* msg) {
     ++t_.received;
@@ -319,6 +369,78 @@ class Node {
   Totals t_;
 };
 
+int run_live(const Options& o, aerloc::Localiser& localiser, aerloc::Georeference& geo,
+             const std::string& ready) {
+  std::string url = o.lcm_url;
+  if (url.empty()) {
+    const char* env = std::getenv("LCM_DEFAULT_URL");
+    url = env != nullptr && *env != '\0' ? env : kDefaultUrl;
+  }
+  if (!check_multicast_route(url)) return 1;
+  lcm::LCM lcm(url);
+  if (!lcm.good()) {
+    std::fprintf(stderr, "aerloc_node: cannot open LCM provider '%s'\n", url.c_str());
+    return 1;
+  }
+  Node node(o, lcm, localiser, geo);
+  lcm.subscribe(o.image_channel, &Node::on_image, &node);
+  std::fprintf(stderr, "%s, listening on %s\n", ready.c_str(), o.image_channel.c_str());
+  while (!g_stop) {
+    if (lcm.handleTimeout(100) < 0) {
+      if (errno == EINTR) continue;
+      std::fprintf(stderr, "aerloc_node: LCM error while waiting for messages\n");
+      break;
+    }
+  }
+  node.print_summary();
+  return 0;
+}
+
+// Offline: no network, so no multicast route is needed or checked.
+int run_offline(const Options& o, aerloc::Localiser& localiser, aerloc::Georeference& geo,
+                const std::string& ready) {
+  const std::string problem = check_lcm_log(o.log_in);
+  if (!problem.empty()) {
+    std::fprintf(stderr, "aerloc_node: %s\n", problem.c_str());
+    return 1;
+  }
+  // Written beside the destination and renamed once complete, so that no reader ever sees a
+  // half-written log. Created here first so that an unwritable place is a one-line error.
+  const std::string partial = o.log_out + ".partial." + std::to_string(getpid());
+  std::FILE* probe = std::fopen(partial.c_str(), "wb");
+  if (probe == nullptr) {
+    std::fprintf(stderr, "aerloc_node: cannot write LCM log '%s': %s\n", o.log_out.c_str(),
+                 std::strerror(errno));
+    return 1;
+  }
+  std::fclose(probe);
+  lcm::LCM in(log_url(o.log_in, "speed=0"));
+  auto out = std::make_unique<lcm::LCM>(log_url(partial, "mode=w"));
+  if (!in.good() || !out->good()) {
+    std::fprintf(stderr, "aerloc_node: cannot open LCM log '%s'\n",
+                 (in.good() ? o.log_out : o.log_in).c_str());
+    std::remove(partial.c_str());
+    return 1;
+  }
+  Node node(o, *out, localiser, geo);
+  in.subscribe(o.image_channel, &Node::on_image, &node);
+  std::fprintf(stderr, "%s, reading %s from log %s, writing log %s\n", ready.c_str(),
+               o.image_channel.c_str(), o.log_in.c_str(), o.log_out.c_str());
+  // At speed=0 handle() dispatches the next event at once; it returns -1 after the last one
+  // (LCM's file provider also ends a log at a truncated or corrupt event).
+  while (!g_stop && in.handle() == 0) {
+  }
+  out.reset();  // closes the log, flushing it, before it is renamed
+  if (std::rename(partial.c_str(), o.log_out.c_str()) != 0) {
+    std::fprintf(stderr, "aerloc_node: cannot write LCM log '%s': %s\n", o.log_out.c_str(),
+                 std::strerror(errno));
+    std::remove(partial.c_str());
+    return 1;
+  }
+  node.print_summary();
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -357,38 +479,18 @@ int main(int argc, char** argv) {
     return 1;
   }
 
-  std::string url = o.lcm_url;
-  if (url.empty()) {
-    const char* env = std::getenv("LCM_DEFAULT_URL");
-    url = env != nullptr && *env != '\0' ? env : kDefaultUrl;
-  }
-  if (!check_multicast_route(url)) return 1;
-  lcm::LCM lcm(url);
-  if (!lcm.good()) {
-    std::fprintf(stderr, "aerloc_node: cannot open LCM provider '%s'\n", url.c_str());
-    return 1;
-  }
-
   struct sigaction sa{};
   sa.sa_handler = on_signal;
   sigemptyset(&sa.sa_mask);
   sigaction(SIGINT, &sa, nullptr);
   sigaction(SIGTERM, &sa, nullptr);
 
-  Node node(o, lcm, *localiser, *geo);
-  lcm.subscribe(o.image_channel, &Node::on_image, &node);
   // "ready" tells a supervising process (the demo, the tests) that images will now be heard.
-  std::fprintf(stderr, "aerloc_node: ready: grid %s (%dx%dx%d, %.1f m spacing, %s), model %s, listening on %s\n",
-               o.grid.c_str(), grid->width(), grid->height(), grid->orientations(),
-               grid->spacing(), grid->crs().c_str(), params.embedder.model_path.c_str(),
-               o.image_channel.c_str());
-  while (!g_stop) {
-    if (lcm.handleTimeout(100) < 0) {
-      if (errno == EINTR) continue;
-      std::fprintf(stderr, "aerloc_node: LCM error while waiting for messages\n");
-      break;
-    }
-  }
-  node.print_summary();
-  return 0;
+  char spacing[32];
+  std::snprintf(spacing, sizeof spacing, "%.1f", grid->spacing());
+  const std::string ready = "aerloc_node: ready: grid " + o.grid + " (" + std::to_string(grid->width()) +
+                            "x" + std::to_string(grid->height()) + "x" +
+                            std::to_string(grid->orientations()) + ", " + spacing + " m spacing, " +
+                            grid->crs() + "), model " + params.embedder.model_path;
+  return o.offline() ? run_offline(o, *localiser, *geo, ready) : run_live(o, *localiser, *geo, ready);
 }

@@ -47,8 +47,9 @@ OdometryResult HomographyOdometry::update(const cv::Mat& frame, double metres_pe
   Features current = detect(frame);
   OdometryResult r;
   if (has_previous_ && previous_.size == current.size)
-    r = match(previous_, current, metres_per_pixel);
+    r = match(previous_, current, previous_metres_per_pixel_);
   previous_ = std::move(current);
+  previous_metres_per_pixel_ = metres_per_pixel;
   has_previous_ = true;
   return r;
 }

@@ -6,6 +6,7 @@
 #include <memory>
 
 #include "aerloc/localiser.hpp"
+#include "aerloc/camera_view.hpp"
 #include "test_util.hpp"
 
 namespace {
@@ -24,7 +25,7 @@ std::shared_ptr<const aerloc::DescriptorGrid> grid_from_aerial(const cv::Mat& ae
   for (int j = 0; j < h; ++j)
     for (int i = 0; i < w; ++i)
       for (int k = 0; k < th; ++k) {
-        const cv::Mat crop = aerloc_test::render_view(aerial, 0, 0, kGsd, x0 + i * spacing,
+        const cv::Mat crop = aerloc::render_camera_view({aerial, 0, 0, kGsd}, x0 + i * spacing,
                                                       y0 - j * spacing, k * 2 * kPi / th, px, kGsd);
         const Eigen::VectorXf d = embedder.embed(crop, kGsd);
         data.insert(data.end(), d.data(), d.data() + d.size());
@@ -64,7 +65,7 @@ TEST(Localiser, SyntheticFlightEndToEnd) {
       y += std::sin(yaw) * forward;
       yaw += dyaw;
     }
-    const cv::Mat frame = aerloc_test::render_view(aerial, 0, 0, kGsd, x, y, yaw, 128, kGsd);
+    const cv::Mat frame = aerloc::render_camera_view({aerial, 0, 0, kGsd}, x, y, yaw, 128, kGsd);
     r = loc.step(frame, kGsd, 1000000LL * step);
     EXPECT_EQ(r.utime, 1000000LL * step);
     EXPECT_EQ(r.steps, step + 1);

@@ -3,6 +3,7 @@
 
 #include <cmath>
 
+#include "aerloc/camera_view.hpp"
 #include "aerloc/odometry.hpp"
 #include "test_util.hpp"
 
@@ -16,13 +17,15 @@ struct Motion {
   double forward, left, dyaw;
 };
 
-// Renders frames at p1 and p2 = p1 + R(yaw1)(forward, left), yaw2 = yaw1 + dyaw.
-void render_pair(const cv::Mat& aerial, double yaw1, const Motion& m, cv::Mat* f1, cv::Mat* f2) {
+// Renders frames at p1 and p2 = p1 + R(yaw1)(forward, left), yaw2 = yaw1 + dyaw; frame 2 at
+// `scale` times frame 1's ground sample distance (an altitude change: scale 1.1 = 10 % higher).
+void render_pair(const cv::Mat& aerial, double yaw1, const Motion& m, cv::Mat* f1, cv::Mat* f2,
+                 double scale = 1.0) {
   const double x1 = 300 * kGsd, y1 = -300 * kGsd;  // raster corner at (0, 0): centre of the tile
   const double x2 = x1 + std::cos(yaw1) * m.forward - std::sin(yaw1) * m.left;
   const double y2 = y1 + std::sin(yaw1) * m.forward + std::cos(yaw1) * m.left;
-  cv::Mat c1 = aerloc_test::render_view(aerial, 0, 0, kGsd, x1, y1, yaw1, kS, kGsd);
-  cv::Mat c2 = aerloc_test::render_view(aerial, 0, 0, kGsd, x2, y2, yaw1 + m.dyaw, kS, kGsd);
+  cv::Mat c1 = aerloc::render_camera_view({aerial, 0, 0, kGsd}, x1, y1, yaw1, kS, kGsd);
+  cv::Mat c2 = aerloc::render_camera_view({aerial, 0, 0, kGsd}, x2, y2, yaw1 + m.dyaw, kS, kGsd * scale);
   cv::cvtColor(c1, *f1, cv::COLOR_BGR2GRAY);
   cv::cvtColor(c2, *f2, cv::COLOR_BGR2GRAY);
 }
@@ -85,6 +88,41 @@ TEST(Odometry, RecoversKnownMotionOnRealAerialImage) {
       EXPECT_GE(r.inliers, 10);
       EXPECT_LE(r.inliers, r.matches);
       ++n;
+    }
+  }
+}
+
+TEST(Odometry, ToleratesAltitudeChangeBetweenFrames) {
+  // A ×1.1 and ×1/1.1 footprint change between consecutive frames (10 % higher / lower; the
+  // simulator's altitude factor drifts far less per step). The similarity fit absorbs the
+  // scale; the translation is measured in frame t−1's pixels, so metres_per_pixel is frame
+  // t−1's ground sample distance. Same tolerances as at constant height, 1 m and 0.5°
+  // (measured: at most 0.21 m and 0.33° over these 24 cases).
+  const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
+  if (aerial.empty()) GTEST_SKIP() << "dataset not found under " << AERLOC_DATASET_DIR;
+  const Motion motions[] = {{12.0, 0.0, 0.0}, {5.0, -3.0, 3 * kDeg}, {-4.0, 8.0, -4 * kDeg},
+                            {0.0, 0.0, 0.0}};
+  int n = 0;
+  for (double scale : {1.1, 1.0 / 1.1}) {
+    for (const Motion& m : motions) {
+      for (double yaw1 : {0.0, 0.7, -2.0}) {
+        cv::Mat f1, f2;
+        render_pair(aerial, yaw1, m, &f1, &f2, scale);
+        aerloc::HomographyOdometry odo;
+        const aerloc::OdometryResult r = odo.estimate(f1, f2, kGsd);
+        ASSERT_TRUE(r.valid) << "case " << n << " matches " << r.matches << " inliers " << r.inliers;
+        EXPECT_NEAR(r.forward_m, m.forward, 1.0) << "case " << n << " scale " << scale;
+        EXPECT_NEAR(r.left_m, m.left, 1.0) << "case " << n << " scale " << scale;
+        EXPECT_NEAR(r.dyaw_rad, m.dyaw, 0.5 * kDeg) << "case " << n << " scale " << scale;
+        EXPECT_GE(r.inliers, 10);
+        // Stateful, as the localiser runs it: each frame comes with its own scale.
+        aerloc::HomographyOdometry stateful;
+        stateful.update(f1, kGsd);
+        const aerloc::OdometryResult s = stateful.update(f2, kGsd * scale);
+        EXPECT_NEAR(s.forward_m, r.forward_m, 1e-9) << "case " << n;
+        EXPECT_NEAR(s.left_m, r.left_m, 1e-9) << "case " << n;
+        ++n;
+      }
     }
   }
 }

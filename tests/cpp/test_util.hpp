@@ -1,8 +1,8 @@
 // Copyright aerloc authors.
 //
 // Helpers shared by the C++ tests: an independent writer of the grid file format (so that the
-// reader is checked against docs/grid_format.md, not against the library's own writer), and a
-// renderer of camera frames that follows docs/conventions.md.
+// reader is checked against docs/grid_format.md, not against the library's own writer), and
+// the dataset's aerial photos.
 #pragma once
 
 #include <zlib.h>
@@ -90,25 +90,6 @@ inline cv::Mat load_aerial(const std::string& name = "1.jpg") {
   const cv::Mat pair = cv::imread(std::string(AERLOC_DATASET_DIR) + "/" + name, cv::IMREAD_COLOR);
   if (pair.empty() || pair.cols < 2 * pair.rows - 2) return {};
   return pair(cv::Rect(0, 0, pair.cols / 2, pair.rows)).clone();
-}
-
-/// Renders the S×S camera frame seen at pose (x, y, yaw) with `gsd_image` m/px from a
-/// north-up raster whose top-left corner is at (x0, y0) with `gsd_raster` m/px, following
-/// docs/conventions.md: pixel (u, v) sees x_b = −(v + 0.5 − c)·g, y_b = −(u + 0.5 − c)·g,
-/// world = p + R(yaw)·(x_b, y_b).
-inline cv::Mat render_view(const cv::Mat& raster, double x0, double y0, double gsd_raster,
-                           double x, double y, double yaw, int S, double gsd_image) {
-  const double c = S / 2.0, k = gsd_image / gsd_raster;
-  const double cs = std::cos(yaw), sn = std::sin(yaw);
-  // Raster pixel index (centre at integers, OpenCV) of output index (u, v).
-  const double A = (x - x0) / gsd_raster - 0.5, B = (y0 - y) / gsd_raster - 0.5;
-  const double o = 0.5 - c;  // u + 0.5 − c at u = 0
-  cv::Matx23d M(k * sn, -k * cs, A + k * (sn * o - cs * o),
-                k * cs, k * sn, B + k * (cs * o + sn * o));
-  cv::Mat out;
-  cv::warpAffine(raster, out, M, cv::Size(S, S), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
-                 cv::BORDER_REFLECT);
-  return out;
 }
 
 }  // namespace aerloc_test

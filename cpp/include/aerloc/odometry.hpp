@@ -56,7 +56,8 @@ struct OdometryResult {
 /// homography that is close to a similarity (rotation + translation + near-unit scale). The
 /// rotation of its upper-left 2×2 block is the yaw change, and mapping frame t's centre back
 /// into frame t−1 (q = H⁻¹·(c, c, 1)) tells where the aircraft now is, seen from where it was;
-/// the pixel offset times the ground sample distance gives metres in the body frame at t−1.
+/// the pixel offset times frame t−1's ground sample distance gives metres in the body frame at
+/// t−1.
 ///
 /// Pixel coordinates follow docs/conventions.md: pixel (u, v)'s centre is at (u + 0.5, v + 0.5)
 /// and the image centre at c = S/2, so OpenCV keypoints (centre at integer coordinates) are
@@ -67,10 +68,13 @@ class HomographyOdometry {
 
   /// Stateful use: detects features in `frame` once, estimates the motion from the previous
   /// frame given to update() (invalid on the first call) and keeps this frame's features.
-  /// `metres_per_pixel` is the ground sample distance of the frames.
+  /// `metres_per_pixel` is this frame's ground sample distance; the translation is measured
+  /// in the previous frame's pixels, so it is scaled by the previous frame's (they differ
+  /// when the altitude changes).
   OdometryResult update(const cv::Mat& frame, double metres_per_pixel);
 
-  /// Stateless: the motion between two frames (features of both are computed).
+  /// Stateless: the motion between two frames (features of both are computed);
+  /// `metres_per_pixel` is the ground sample distance of `previous`.
   OdometryResult estimate(const cv::Mat& previous, const cv::Mat& current,
                           double metres_per_pixel);
 
@@ -100,6 +104,7 @@ class HomographyOdometry {
   cv::Ptr<cv::ORB> orb_;
   cv::BFMatcher matcher_;
   Features previous_;
+  double previous_metres_per_pixel_ = 0;
   bool has_previous_ = false;
   cv::Mat gray_;
 };
