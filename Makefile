@@ -3,7 +3,7 @@ PYTHON := .venv/bin/python
 BUILD  := build
 NETNS  := scripts/in_netns.sh
 
-.PHONY: all install build demo test grid clean
+.PHONY: all install build demo test grid bench clean
 
 all: build
 
@@ -23,6 +23,10 @@ demo: build
 test: build
 	$(NETNS) sh -c 'cd $(BUILD) && ctest --output-on-failure'
 	$(NETNS) $(PYTHON) -m pytest -q tests
+
+# Per-stage time of a localiser step at 20000 particles (bench/README.md).
+bench: build
+	$(BUILD)/aerloc_bench
 
 # Recompute the demo area's descriptor grid after retraining (models/map.onnx changed).
 grid: install

@@ -47,22 +47,23 @@ void on_signal(int) { g_stop = 1; }
 struct Options {
   std::string grid;
   std::string model;  // empty: default search
-  int particles = 20000;
-  int min_particles = 5000;
-  unsigned long long seed = 1;
+  // Filter, motion and measurement parameters; their struct defaults are the node's defaults.
+  aerloc::LocaliserParams localiser;
   std::string lcm_url;  // empty: $LCM_DEFAULT_URL or the LCM default
   std::string image_channel = "AERLOC_IMAGE";
   std::string pose_channel = "AERLOC_POSE";
   std::string odometry_channel = "AERLOC_ODOMETRY";
   std::string status_channel = "AERLOC_STATUS";
   long long max_images = 0;
-  double sharpness = 1.0;
   std::string log_in;   // offline mode when set: LCM log to read images from
   std::string log_out;  // offline mode: LCM log to write the output messages to
   bool offline() const { return !log_in.empty(); }
 };
 
+constexpr double kDegree = 3.14159265358979323846 / 180.0;
+
 void print_help() {
+  const aerloc::LocaliserParams d;  // the documented defaults of the library's structs
   std::printf(
       "usage: aerloc_node --grid FILE [options]\n"
       "\n"
@@ -73,16 +74,11 @@ void print_help() {
       "  --grid FILE              descriptor grid (.bin, docs/grid_format.md); required\n"
       "  --model FILE             image ONNX model (default: <executable dir>/../models/image.onnx\n"
       "                           if it exists, else ./models/image.onnx)\n"
-      "  --particles N            initial particle count (default 20000)\n"
-      "  --min-particles N        particle count floor when resampling shrinks the set (default 5000)\n"
-      "  --seed S                 random seed; same seed and input, same output (default 1)\n"
       "  --lcm-url URL            LCM provider (default $LCM_DEFAULT_URL or %s)\n"
       "  --image-channel NAME     camera frames in (default AERLOC_IMAGE)\n"
       "  --pose-channel NAME      pose estimates out (default AERLOC_POSE)\n"
       "  --odometry-channel NAME  visual odometry out (default AERLOC_ODOMETRY)\n"
       "  --status-channel NAME    node health out (default AERLOC_STATUS)\n"
-      "  --sharpness K            measurement likelihood exponent, P(z|x)^K; 1 = the paper's\n"
-      "                           (64 - z)/64 (default 1)\n"
       "  --max-images N           exit after N images received, 0 = run until SIGINT/SIGTERM or the\n"
       "                           end of --log-in (default 0)\n"
       "  --log-in FILE            offline mode: read the images from this LCM log (lcm-logger's\n"
@@ -91,11 +87,26 @@ void print_help() {
       "  --log-out FILE           offline mode: write the pose, odometry and status messages to this\n"
       "                           LCM log (replaced; it appears only once complete); exit 0 at the\n"
       "                           end of --log-in\n"
+      "\n"
+      "filter (defaults: paper 1, section V):\n"
+      "  --particles N            initial particle count (default %d)\n"
+      "  --min-particles N        floor of the particle count, which drops by 10%% at each\n"
+      "                           resampling (default %d)\n"
+      "  --resample-threshold F   resample when Neff < F*N (default %.4g)\n"
+      "  --sigma-xy M             position noise per step and axis, metres (default %g)\n"
+      "  --sigma-yaw DEG          yaw noise per step, degrees (default %g)\n"
+      "  --sharpness K            measurement likelihood exponent, P(z|x)^K; 1 = the paper's\n"
+      "                           (64 - z)/64 (default %g)\n"
+      "  --converged-spread M     report converged when the particles' position spread (largest\n"
+      "                           standard deviation) is below M metres (default %g)\n"
+      "  --seed S                 random seed; same seed and input, same output (default %llu)\n"
       "  --help                   show this help and exit\n"
       "\n"
       "exit status: 0 normal end, 1 missing/corrupt grid, model or input log, unwritable output log\n"
       "or no multicast route, 2 bad usage\n",
-      kDefaultUrl);
+      kDefaultUrl, d.filter.initial_particles, d.filter.min_particles, d.filter.resample_threshold,
+      d.motion.sigma_xy_m, d.motion.sigma_yaw_rad / kDegree, d.measurement.sharpness,
+      d.filter.convergence_threshold_m, static_cast<unsigned long long>(d.filter.seed));
 }
 
 [[noreturn]] void usage_error(const std::string& what) {
@@ -137,13 +148,22 @@ Options parse_options(int argc, char** argv) {
     };
     if (arg == "--grid") o.grid = value();
     else if (arg == "--model") o.model = value();
-    else if (arg == "--particles") o.particles = static_cast<int>(parse_int(arg, value(), 1, 10000000));
-    else if (arg == "--min-particles") o.min_particles = static_cast<int>(parse_int(arg, value(), 1, 10000000));
+    else if (arg == "--particles")
+      o.localiser.filter.initial_particles = static_cast<int>(parse_int(arg, value(), 1, 10000000));
+    else if (arg == "--min-particles")
+      o.localiser.filter.min_particles = static_cast<int>(parse_int(arg, value(), 1, 10000000));
+    else if (arg == "--resample-threshold")
+      o.localiser.filter.resample_threshold = parse_double(arg, value(), 0.0, 1.0);
+    else if (arg == "--sigma-xy") o.localiser.motion.sigma_xy_m = parse_double(arg, value(), 0.0, 1e4);
+    else if (arg == "--sigma-yaw")
+      o.localiser.motion.sigma_yaw_rad = parse_double(arg, value(), 0.0, 180.0) * kDegree;
+    else if (arg == "--converged-spread")
+      o.localiser.filter.convergence_threshold_m = parse_double(arg, value(), 0.0, 1e6);
     else if (arg == "--seed") {
       const char* v = value();
       errno = 0;
       char* end = nullptr;
-      o.seed = std::strtoull(v, &end, 10);
+      o.localiser.filter.seed = std::strtoull(v, &end, 10);
       if (end == v || *end != '\0' || errno == ERANGE || v[0] == '-')
         usage_error("bad value '" + std::string(v) + "' for --seed (need a non-negative integer)");
     } else if (arg == "--lcm-url") o.lcm_url = value();
@@ -152,7 +172,7 @@ Options parse_options(int argc, char** argv) {
     else if (arg == "--odometry-channel") o.odometry_channel = value();
     else if (arg == "--status-channel") o.status_channel = value();
     else if (arg == "--max-images") o.max_images = parse_int(arg, value(), 0, LLONG_MAX);
-    else if (arg == "--sharpness") o.sharpness = parse_double(arg, value(), 0.01, 100.0);
+    else if (arg == "--sharpness") o.localiser.measurement.sharpness = parse_double(arg, value(), 0.01, 100.0);
     else if (arg == "--log-in") o.log_in = value();
     else if (arg == "--log-out") o.log_out = value();
     else usage_error("unknown option '" + arg + "'");
@@ -465,12 +485,8 @@ int main(int argc, char** argv) {
     return 1;
   }
 
-  aerloc::LocaliserParams params;
+  aerloc::LocaliserParams params = o.localiser;
   params.embedder.model_path = o.model.empty() ? default_model_path() : o.model;
-  params.filter.initial_particles = o.particles;
-  params.filter.min_particles = o.min_particles;
-  params.filter.seed = o.seed;
-  params.measurement.sharpness = o.sharpness;
   std::unique_ptr<aerloc::Localiser> localiser;
   try {
     localiser = std::make_unique<aerloc::Localiser>(params, grid);
