@@ -3,20 +3,20 @@ footprint_m: 115.2
 gsd_m: 1.8
 radius: 32.0
 embedding_dim: 16
-trained_steps: 1400
+trained_steps: 4000
 onnx:
   image:
     file: image.onnx
     input: image
     output: descriptor
-    sha256: 37a89e139dcdf3a3db8ee91b77269e924dd5e1038034bfdeb7a9659628a4b96b
+    sha256: 62c76a324c85b5c4f4116299539792c9076a24c6d5aaf6b860fb72118640c518
     parity_max_abs_diff: 1.049041748046875e-05
   map:
     file: map.onnx
     input: map
     output: descriptor
-    sha256: 1cfce699188a6ed999cf1eb3aa1eb8b39ca8a2bf9b6469262339c4b95fe65eaf
-    parity_max_abs_diff: 9.5367431640625e-06
+    sha256: 1f8e8df8c0dc5392154ba98badd39b7c424bebfa244c4599b8224b8e4a77310c
+    parity_max_abs_diff: 1.1444091796875e-05
 training_config:
   seed: 0
   data:
@@ -94,10 +94,10 @@ training_config:
     alpha: 0.15
     intra_weight: 0.5
   train:
-    steps: 1400
+    steps: 4000
     lr: 0.001
     schedule: cosine
-    warmup_steps: 100
+    warmup_steps: 200
     min_lr_ratio: 0.01
     weight_decay: 0.0
     bf16: auto
@@ -105,7 +105,7 @@ training_config:
     threads: 2
     log_every: 10
     checkpoint_every: 100
-    val_every: 100
+    val_every: 250
     val_pairs: 500
     val_tiles: null
     train_tiles: null

@@ -117,7 +117,7 @@ def plot(area, truth, estimate, vo, summary, path: Path) -> None:
     ax_map.imshow(area.map[::4, ::4], extent=(0, width_m, -height_m, 0))
     ax_map.imshow(area.aerial[::4, ::4], extent=(0, width_m, -height_m, 0), alpha=0.35)
     for track, style, label in ((np.stack([truth["x"], truth["y"]], 1), "k-", "ground truth"),
-                                (vo, "b--", "visual odometry alone"),
+                                (vo, "b--", "visual odometry alone (from the true start)"),
                                 (estimate, "r-", "aerloc (filter)")):
         ax_map.plot(track[:, 0] - t.x0, track[:, 1] - t.y0, style, lw=1.6, label=label)
     ax_map.plot(truth["x"][0] - t.x0, truth["y"][0] - t.y0, "ko", ms=6)

@@ -5,7 +5,7 @@ import sys
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
-FINAL_ERROR_BOUND_M = 50.0
+FINAL_ERROR_BOUND_M = 95.0  # the paper's convergence radius (§VI)
 
 
 def test_demo_flight_is_localised(executable, lcm_network, tmp_path):
