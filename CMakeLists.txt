@@ -84,6 +84,10 @@ add_executable(aerloc_grid_query cpp/tools/aerloc_grid_query.cpp)
 target_link_libraries(aerloc_grid_query PRIVATE aerloc_core)
 target_compile_options(aerloc_grid_query PRIVATE ${AERLOC_WARNINGS})
 
+add_executable(aerloc_embed cpp/tools/aerloc_embed.cpp)
+target_link_libraries(aerloc_embed PRIVATE aerloc_core)
+target_compile_options(aerloc_embed PRIVATE ${AERLOC_WARNINGS})
+
 add_executable(aerloc_lcm_echo tests/cpp/aerloc_lcm_echo.cpp)
 target_link_libraries(aerloc_lcm_echo PRIVATE aerloc_lcm_types)
 target_compile_options(aerloc_lcm_echo PRIVATE ${AERLOC_WARNINGS})
