@@ -1,7 +1,7 @@
 # Walking-skeleton model: toolchain.md's measured baseline. Two separate small ResNets
 # (~1.2 M parameters each), 64 px inputs covering 115.2 m (128 px at 0.9 m/px), 32 locations
 # × K = 2 views, α = 0.15, intra-domain weight 0.5, Adam 1e-3 with warm-up and cosine decay.
-# Steps sized for ~20 min on 2 AVX2 cores (0.8 s/step measured).
+# 4000 steps: about one hour on 2 AVX2 cores (0.79 s/step measured); the shipped models/.
 seed: 0
 data:
   footprint_m: 115.2
@@ -35,14 +35,14 @@ loss:
   alpha: 0.15
   intra_weight: 0.5
 train:
-  steps: 1400
+  steps: 4000
   lr: 1.0e-3
   schedule: cosine
-  warmup_steps: 100
+  warmup_steps: 200
   min_lr_ratio: 0.01
   bf16: auto
   channels_last: true
   log_every: 10
   checkpoint_every: 100
-  val_every: 100
+  val_every: 250
   val_pairs: 500
