@@ -2,16 +2,24 @@
 
     python -m train.evaluate recall --run ../runs/skeleton      (torch checkpoint)
     python -m train.evaluate recall --models ../models          (exported ONNX, onnxruntime)
+    python -m train.evaluate orientation --models ../models
 
-Draws N random unaugmented (aerial, map) pairs from val tiles (random tile, position and yaw,
-nominal footprint), embeds both and, for each image descriptor, ranks its true map descriptor
-among all N map descriptors. Writes recall_<split>.json and recall_<split>.png: the share of
-queries whose match is within the top k% of the database, for k up to 20%.
+recall: draws N random unaugmented (aerial, map) pairs from val tiles (random tile, position and
+yaw, nominal footprint), embeds both and, for each image descriptor, ranks its true map
+descriptor among all N map descriptors (paper 1, Fig. 4). Writes recall_<split>.json and
+recall_<split>.png: the share of queries whose match is within the top k% of the database, for
+k up to 20%.
+
+orientation: the descriptor grid stores each place at 8 orientations, so the map branch must
+tell them apart. For N random places, the image at yaw θ is compared with the map of the same
+place at θ + k·45°, k = 0…7. Writes orientation_<split>.json: how often k = 0 is the nearest,
+how often the nearest is within ±45°, and the mean descriptor distance per offset.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +27,7 @@ import torch
 import yaml
 
 from .config import DEFAULTS, merge
-from .data import TileStore, evaluation_poses, render_poses
+from .data import Poses, TileStore, evaluation_poses, render_poses
 from .export import BRANCHES, MODEL_YAML, ExportError, load_run
 from .model import recall_at_fraction, true_match_ranks
 
@@ -80,6 +88,30 @@ def evaluate_recall(encoder, config: dict, pairs: int, split: str, seed: int,
             "median_rank": float(ranks.double().median()), "recall_by_percent": curve}
 
 
+def evaluate_orientation(encoder, config: dict, places: int, split: str, seed: int,
+                         orientations: int = 8, tiles: int | None = None) -> dict:
+    """Orientation selectivity of ``encoder`` at ``places`` random places of ``split``."""
+    store = TileStore.from_config(config, split, tiles)
+    poses = evaluation_poses(store, places, config["data"]["footprint_m"], seed)
+    input_px = config["data"]["input_px"]
+    images, _ = render_poses(store, poses, input_px)
+    image_descriptors = encoder("image", images)
+    distances = []
+    for offset in range(orientations):
+        rotated = Poses(poses.tile, poses.x, poses.y, poses.yaw + offset * 2 * math.pi / orientations,
+                        poses.footprint)
+        _, maps = render_poses(store, rotated, input_px)
+        distances.append(torch.linalg.vector_norm(encoder("map", maps) - image_descriptors, dim=1))
+    distances = torch.stack(distances, 1)  # places × offsets
+    nearest = distances.argmin(1)
+    within_one_bin = (nearest <= 1) | (nearest == orientations - 1)
+    return {"split": split, "places": places, "seed": seed, "orientations": orientations,
+            "nearest_is_true_orientation": float((nearest == 0).double().mean()),
+            "nearest_within_one_bin": float(within_one_bin.double().mean()),
+            "mean_distance_by_offset_deg": {round(360 * k / orientations): float(distances[:, k].mean())
+                                            for k in range(orientations)}}
+
+
 def plot_recall(result: dict, path: Path, label: str) -> None:
     import matplotlib
     matplotlib.use("Agg")
@@ -103,14 +135,16 @@ def plot_recall(result: dict, path: Path, label: str) -> None:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    recall = sub.add_parser("recall", help="top-k%% recall curve on random val pairs")
-    source = recall.add_mutually_exclusive_group(required=True)
-    source.add_argument("--run", type=Path, help="training run directory (torch)")
-    source.add_argument("--models", type=Path, help="directory with image/map.onnx, model.yaml")
-    recall.add_argument("--pairs", type=int, default=5000)
-    recall.add_argument("--split", default="val", choices=["val", "train"])
-    recall.add_argument("--seed", type=int, default=2026)
-    recall.add_argument("--out", type=Path, help="output directory (default: the source's)")
+    for command, help_text, count in (("recall", "top-k%% recall curve on random val pairs", 5000),
+                                      ("orientation", "does the map branch tell 45° rotations apart", 2000)):
+        tool = sub.add_parser(command, help=help_text)
+        source = tool.add_mutually_exclusive_group(required=True)
+        source.add_argument("--run", type=Path, help="training run directory (torch)")
+        source.add_argument("--models", type=Path, help="directory with image/map.onnx, model.yaml")
+        tool.add_argument("--pairs", type=int, default=count, help="random pairs (places)")
+        tool.add_argument("--split", default="val", choices=["val", "train"])
+        tool.add_argument("--seed", type=int, default=2026)
+        tool.add_argument("--out", type=Path, help="output directory (default: the source's)")
     args = parser.parse_args(argv)
     torch.set_num_threads(2)
     try:
@@ -119,13 +153,19 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(f"evaluate: error: {error}")
     out = args.out or args.run or args.models
     out.mkdir(parents=True, exist_ok=True)
-    result = evaluate_recall(encoder, encoder.config, args.pairs, args.split, args.seed)
+    stem = out / f"{args.command}_{args.split}"
+    if args.command == "orientation":
+        result = evaluate_orientation(encoder, encoder.config, args.pairs, args.split, args.seed)
+        summary = (f"nearest orientation correct {100 * result['nearest_is_true_orientation']:.1f}%, "
+                   f"within ±45° {100 * result['nearest_within_one_bin']:.1f}%")
+    else:
+        result = evaluate_recall(encoder, encoder.config, args.pairs, args.split, args.seed)
+        plot_recall(result, stem.with_suffix(".png"), "run" if args.run else "onnx")
+        summary = (f"top-1% recall {100 * result['top1_percent_recall']:.1f}%, "
+                   f"top-5% {100 * result['top5_percent_recall']:.1f}%, median rank {result['median_rank']:.0f}")
     result["source"] = str(args.run or args.models)
-    stem = out / f"recall_{args.split}"
     stem.with_suffix(".json").write_text(json.dumps(result, indent=1) + "\n")
-    plot_recall(result, stem.with_suffix(".png"), "run" if args.run else "onnx")
-    print(f"{args.split} ({args.pairs} pairs): top-1% recall {100 * result['top1_percent_recall']:.1f}%, "
-          f"top-5% {100 * result['top5_percent_recall']:.1f}%, median rank {result['median_rank']:.0f}"
+    print(f"{args.split} ({args.pairs} {args.command == 'orientation' and 'places' or 'pairs'}): {summary}"
           f" → {stem}.json")
 
 

@@ -45,3 +45,27 @@ def test_recall_cli_on_exported_models(tiny_config, tmp_path, capsys):
     assert "top-1% recall" in capsys.readouterr().out
     with pytest.raises(SystemExit, match="evaluate: error"):
         evaluate.main(["recall", "--models", str(tmp_path / "missing")])
+
+
+def test_orientation_oracle_finds_the_true_orientation(tiny_config):
+    """With the pixel oracle, only the map at the image's own yaw matches (up to the synthetic
+    tiles' JPEG noise)."""
+    def oracle(branch, views):
+        return (views if branch == "image" else 255 - views).flatten(1)
+
+    result = evaluate.evaluate_orientation(oracle, tiny_config, places=50, split="val", seed=0)
+    assert result["nearest_is_true_orientation"] == 1.0 and result["nearest_within_one_bin"] == 1.0
+    distances = result["mean_distance_by_offset_deg"]
+    assert list(distances) == [0, 45, 90, 135, 180, 225, 270, 315]
+    assert distances[0] < 0.2 * min(list(distances.values())[1:])
+
+
+def test_orientation_cli_writes_its_json(tiny_config, tmp_path, capsys):
+    out = tmp_path / "models"
+    model = EmbeddingModel.build(tiny_config)
+    views = export.parity_views(tiny_config, count=4)
+    export.export_models(model, tiny_config, out, {"image": views[0], "map": views[1]})
+    evaluate.main(["orientation", "--models", str(out), "--pairs", "20"])
+    result = json.loads((out / "orientation_val.json").read_text())
+    assert result["places"] == 20 and 0 <= result["nearest_is_true_orientation"] <= 1
+    assert "nearest orientation correct" in capsys.readouterr().out
