@@ -24,20 +24,27 @@ def test_random_embedding_recall_is_about_k_percent():
     assert values == sorted(values)
 
 
+def oracle(branch, views):
+    """The synthetic map half is 255 − aerial: inverting it recovers the aerial pixels."""
+    return (views if branch == "image" else 255 - views).flatten(1)
+
+
+@pytest.fixture
+def exported_models(tiny_config, tmp_path):
+    out = tmp_path / "models"
+    views = export.parity_views(tiny_config, count=4)
+    export.export_models(EmbeddingModel.build(tiny_config), tiny_config, out, {"image": views[0], "map": views[1]})
+    return out
+
+
 def test_pairs_are_aligned(tiny_config):
     """The synthetic map half is 255 − aerial: an oracle that inverts it retrieves every pair."""
-    def oracle(branch, views):
-        return (views if branch == "image" else 255 - views).flatten(1)
-
     result = evaluate.evaluate_recall(oracle, tiny_config, pairs=200, split="val", seed=0)
     assert result["top1_percent_recall"] == 1.0 and result["median_rank"] == 0
 
 
-def test_recall_cli_on_exported_models(tiny_config, tmp_path, capsys):
-    out = tmp_path / "models"
-    model = EmbeddingModel.build(tiny_config)
-    views = export.parity_views(tiny_config, count=4)
-    export.export_models(model, tiny_config, out, {"image": views[0], "map": views[1]})
+def test_recall_cli_on_exported_models(exported_models, tmp_path, capsys):
+    out = exported_models
     evaluate.main(["recall", "--models", str(out), "--pairs", "100"])
     result = json.loads((out / "recall_val.json").read_text())
     assert result["pairs"] == 100 and 0 <= result["top1_percent_recall"] <= 1
@@ -50,9 +57,6 @@ def test_recall_cli_on_exported_models(tiny_config, tmp_path, capsys):
 def test_orientation_oracle_finds_the_true_orientation(tiny_config):
     """With the pixel oracle, only the map at the image's own yaw matches (up to the synthetic
     tiles' JPEG noise)."""
-    def oracle(branch, views):
-        return (views if branch == "image" else 255 - views).flatten(1)
-
     result = evaluate.evaluate_orientation(oracle, tiny_config, places=50, split="val", seed=0)
     assert result["nearest_is_true_orientation"] == 1.0 and result["nearest_within_one_bin"] == 1.0
     distances = result["mean_distance_by_offset_deg"]
@@ -60,11 +64,8 @@ def test_orientation_oracle_finds_the_true_orientation(tiny_config):
     assert distances[0] < 0.2 * min(list(distances.values())[1:])
 
 
-def test_orientation_cli_writes_its_json(tiny_config, tmp_path, capsys):
-    out = tmp_path / "models"
-    model = EmbeddingModel.build(tiny_config)
-    views = export.parity_views(tiny_config, count=4)
-    export.export_models(model, tiny_config, out, {"image": views[0], "map": views[1]})
+def test_orientation_cli_writes_its_json(exported_models, capsys):
+    out = exported_models
     evaluate.main(["orientation", "--models", str(out), "--pairs", "20"])
     result = json.loads((out / "orientation_val.json").read_text())
     assert result["places"] == 20 and 0 <= result["nearest_is_true_orientation"] <= 1
