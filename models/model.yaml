@@ -4,18 +4,19 @@ gsd_m: 1.8
 radius: 32.0
 embedding_dim: 16
 trained_steps: 4000
+model_version: f35ae306e123fd99
 onnx:
   image:
     file: image.onnx
     input: image
     output: descriptor
-    sha256: 62c76a324c85b5c4f4116299539792c9076a24c6d5aaf6b860fb72118640c518
+    sha256: eb57de64953814b017329e164d3ae1efb67f31c8a731e6e54fd866e4eef069f2
     parity_max_abs_diff: 1.049041748046875e-05
   map:
     file: map.onnx
     input: map
     output: descriptor
-    sha256: 1f8e8df8c0dc5392154ba98badd39b7c424bebfa244c4599b8224b8e4a77310c
+    sha256: 7bb9560f3ee1991a3046815007b534650c6154cb5398ebb58ff73bd7c3587d4e
     parity_max_abs_diff: 1.1444091796875e-05
 training_config:
   seed: 0

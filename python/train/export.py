@@ -74,7 +74,41 @@ def remove_identity_nodes(model: onnx.ModelProto) -> onnx.ModelProto:
     return model
 
 
-def export_branch(branch: torch.nn.Module, input_name: str, input_px: int, path: Path) -> None:
+def weights_version(model: EmbeddingModel) -> str:
+    """16 hex digits identifying the trained weights of both branches (docs/model_format.md)."""
+    digest = hashlib.sha256()
+    for name, tensor in sorted(model.state_dict().items()):
+        digest.update(name.encode())
+        digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+    return digest.hexdigest()[:16]
+
+
+def branch_metadata(branch_name: str, config: dict, version: str) -> dict[str, str]:
+    """The preprocessing contract stored in each ONNX file (docs/model_format.md)."""
+    data, model = config["data"], config["model"]
+    return {
+        "aerloc.branch": branch_name,
+        "aerloc.input_px": str(data["input_px"]),
+        "aerloc.channel_order": "RGB",
+        "aerloc.input_range": "0-255",
+        "aerloc.mean": ",".join(f"{v:g}" for v in model[branch_name]["mean"]),
+        "aerloc.std": ",".join(f"{v:g}" for v in model[branch_name]["std"]),
+        "aerloc.footprint_m": f"{data['footprint_m']:g}",
+        "aerloc.metres_per_pixel": f"{data['footprint_m'] / data['input_px']:g}",
+        "aerloc.embedding_dim": str(model["embedding_dim"]),
+        "aerloc.radius": f"{model['radius']:g}",
+        "aerloc.model_version": version,
+    }
+
+
+def read_metadata(path: Path) -> dict[str, str]:
+    """The ``aerloc.*`` metadata of an exported ONNX file (empty when it has none)."""
+    model = onnx.load(str(path), load_external_data=False)
+    return {entry.key: entry.value for entry in model.metadata_props}
+
+
+def export_branch(branch: torch.nn.Module, input_name: str, input_px: int, path: Path,
+                  metadata: dict[str, str]) -> None:
     dummy = torch.zeros(1, 3, input_px, input_px)
     # The TorchScript exporter is deprecated, but its single-file opset-17 output is what
     # OpenCV 4.6 loads (toolchain.md).
@@ -85,6 +119,7 @@ def export_branch(branch: torch.nn.Module, input_name: str, input_px: int, path:
                           dynamic_axes={input_name: {0: "batch"}, "descriptor": {0: "batch"}},
                           dynamo=False, opset_version=17)
     model = remove_identity_nodes(onnx.load(str(path)))
+    onnx.helper.set_model_props(model, metadata)
     onnx.checker.check_model(model)
     onnx.save(model, str(path))
 
@@ -121,13 +156,20 @@ def export_models(model: EmbeddingModel, config: dict, out_dir: Path, views: dic
     out_dir.mkdir(parents=True, exist_ok=True)
     model = model.eval().to(memory_format=torch.contiguous_format)
     input_px = config["data"]["input_px"]
+    version = weights_version(model)
     tmp_paths, errors = {}, {}
     try:
-        for name, filename in BRANCHES.items():
+        # The map branch first: the image branch records the map file's SHA-256, which a grid
+        # also stores, so the node can refuse a grid made by another model.
+        for name in ("map", "image"):
+            filename = BRANCHES[name]
             tmp = out_dir / f".{filename}.tmp{os.getpid()}"
             tmp_paths[name] = tmp
             branch = getattr(model, name)
-            export_branch(branch, name, input_px, tmp)
+            metadata = branch_metadata(name, config, version)
+            if name == "image":
+                metadata["aerloc.map_model_sha256"] = sha256(tmp_paths["map"])
+            export_branch(branch, name, input_px, tmp, metadata)
             errors[name] = parity_error(branch, tmp, name, views[name])
             if not errors[name] <= tolerance:
                 raise ExportError(f"{name} branch: torch vs onnxruntime max abs diff "
@@ -144,6 +186,7 @@ def export_models(model: EmbeddingModel, config: dict, out_dir: Path, views: dic
         "radius": config["model"]["radius"],
         "embedding_dim": config["model"]["embedding_dim"],
         "trained_steps": trained_steps,
+        "model_version": version,
         "onnx": {name: {"file": filename, "input": name, "output": "descriptor",
                         "sha256": sha256(out_dir / filename),
                         "parity_max_abs_diff": errors[name]}

@@ -43,6 +43,18 @@ def test_export_matches_torch_on_real_crops(real_crop_setup, tmp_path):
             np.testing.assert_allclose(np.linalg.norm(descriptor, axis=1), 32, rtol=1e-5)
         assert card["onnx"][name]["parity_max_abs_diff"] <= 1e-4
         assert card["onnx"][name]["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
+    metadata = {name: export.read_metadata(out / filename) for name, filename in export.BRANCHES.items()}
+    for name in export.BRANCHES:
+        assert metadata[name]["aerloc.branch"] == name
+        assert (metadata[name]["aerloc.input_px"], metadata[name]["aerloc.embedding_dim"],
+                metadata[name]["aerloc.radius"], metadata[name]["aerloc.footprint_m"]) == ("16", "16", "32", "115.2")
+        assert float(metadata[name]["aerloc.metres_per_pixel"]) == pytest.approx(115.2 / 16)
+        assert metadata[name]["aerloc.channel_order"] == "RGB"
+        assert [float(v) for v in metadata[name]["aerloc.mean"].split(",")] == config["model"][name]["mean"]
+    # One version for the pair; the image model names the map file it goes with.
+    assert metadata["image"]["aerloc.model_version"] == metadata["map"]["aerloc.model_version"] \
+        == card["model_version"]
+    assert metadata["image"]["aerloc.map_model_sha256"] == card["onnx"]["map"]["sha256"]
     saved = yaml.safe_load((out / export.MODEL_YAML).read_text())
     assert (saved["input_px"], saved["footprint_m"], saved["radius"], saved["embedding_dim"]) \
         == (16, 115.2, 32.0, 16)
