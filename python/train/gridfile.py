@@ -14,10 +14,12 @@ import numpy as np
 MAGIC = b"AERLGRID"
 VERSION = 1
 HEADER_BYTES = 512
-DTYPES = {1: np.dtype("<f4"), 2: np.dtype("<f2")}
+DTYPES = {1: np.dtype("<f4"), 2: np.dtype("<f2"), 3: np.dtype("i1")}
+DTYPE_CODES = {"float32": 1, "float16": 2, "int8": 3}
+INT8_LEVELS = 127  # int8 stores round(v / quant_scale) in [-127, 127], quant_scale = radius / 127
 # magic, version, header_bytes, W, H, orientations, dim, dtype, crc32, geotransform[6],
-# footprint_m, radius, input_px, reserved, model hash, crs
-_HEADER = struct.Struct("<8sIIIIIIII6dddII64s128s")
+# footprint_m, radius, input_px, reserved, model hash, crs, quant_scale
+_HEADER = struct.Struct("<8sIIIIIIII6dddII64s128sd")
 
 
 class GridFormatError(ValueError):
@@ -76,14 +78,25 @@ class DescriptorGrid:
         return value
 
 
+def encode(descriptors: np.ndarray, dtype: str, radius: float) -> tuple[bytes, float]:
+    """The data bytes of ``descriptors`` in ``dtype`` and the int8 quant_scale (0 otherwise)."""
+    if dtype == "int8":
+        scale = radius / INT8_LEVELS
+        quantised = np.clip(np.rint(descriptors / scale), -INT8_LEVELS, INT8_LEVELS).astype(DTYPES[3])
+        return np.ascontiguousarray(quantised).tobytes(), scale
+    return np.ascontiguousarray(descriptors, dtype=DTYPES[DTYPE_CODES[dtype]]).tobytes(), 0.0
+
+
 def write_grid(grid: DescriptorGrid, path: Path | str, dtype: str = "float32") -> None:
     """Write atomically (temporary file, then rename)."""
-    code = {"float32": 1, "float16": 2}[dtype]
-    data = np.ascontiguousarray(grid.descriptors, dtype=DTYPES[code]).tobytes()
+    if dtype not in DTYPE_CODES:
+        raise ValueError(f"unknown grid element type {dtype!r} (one of {', '.join(DTYPE_CODES)})")
+    code = DTYPE_CODES[dtype]
+    data, quant_scale = encode(grid.descriptors, dtype, grid.radius)
     gt = (grid.origin[0], grid.spacing, 0.0, grid.origin[1], 0.0, -grid.spacing)
     header = _HEADER.pack(MAGIC, VERSION, HEADER_BYTES, grid.width, grid.height, grid.orientations,
                           grid.dim, code, zlib.crc32(data), *gt, grid.footprint_m, grid.radius,
-                          grid.input_px, 0, grid.model_hash.encode(), grid.crs.encode())
+                          grid.input_px, 0, grid.model_hash.encode(), grid.crs.encode(), quant_scale)
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp")
     with open(tmp, "wb") as f:
@@ -99,7 +112,7 @@ def read_grid(path: Path | str) -> DescriptorGrid:
         raise GridFormatError(f"{path}: file too short for a grid header ({len(raw)} bytes)")
     (magic, version, header_bytes, width, height, orientations, dim, code, crc, *rest) = \
         _HEADER.unpack_from(raw)
-    gt, (footprint, radius, input_px, _, model_hash, crs) = rest[:6], rest[6:]
+    gt, (footprint, radius, input_px, _, model_hash, crs, quant_scale) = rest[:6], rest[6:]
     if magic != MAGIC:
         raise GridFormatError(f"{path}: not a descriptor grid (bad magic {magic!r})")
     if version != VERSION or header_bytes != HEADER_BYTES:
@@ -116,7 +129,11 @@ def read_grid(path: Path | str) -> DescriptorGrid:
     data = raw[HEADER_BYTES:]
     if zlib.crc32(data) != crc:
         raise GridFormatError(f"{path}: checksum mismatch, the data is corrupt")
+    if code == 3 and not (math.isfinite(quant_scale) and quant_scale > 0):
+        raise GridFormatError(f"{path}: int8 grid with invalid quant_scale {quant_scale}")
     descriptors = np.frombuffer(data, DTYPES[code]).astype(np.float32)
+    if code == 3:
+        descriptors *= np.float32(quant_scale)
     return DescriptorGrid(descriptors.reshape(height, width, orientations, dim), (gt[0], gt[3]), gt[1],
                           footprint, radius, input_px, crs.rstrip(b"\0").decode(),
                           model_hash.rstrip(b"\0").decode())

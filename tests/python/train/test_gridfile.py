@@ -27,6 +27,34 @@ def test_round_trip(tmp_path, dtype):
     assert (tmp_path / "g.bin").stat().st_size == HEADER_BYTES + grid.descriptors.size * (4 if dtype == "float32" else 2)
 
 
+def test_int8_round_trip_is_within_half_a_step(tmp_path):
+    rng = np.random.default_rng(0)
+    values = rng.normal(size=(4, 5, 8, 16))
+    values = (32 * values / np.linalg.norm(values, axis=-1, keepdims=True)).astype(np.float32)
+    grid = DescriptorGrid(values, (0.0, 0.0), 10.0, 115.2, 32.0, 64, "EPSG:32618")
+    write_grid(grid, tmp_path / "g.bin", "int8")
+    loaded = read_grid(tmp_path / "g.bin")
+    step = 32.0 / 127
+    assert np.abs(loaded.descriptors - values).max() <= step / 2 + 1e-6
+    assert np.abs(loaded.descriptors - values).max() > 0  # it is quantised, not stored exactly
+    assert np.allclose(loaded.descriptors / step, np.rint(loaded.descriptors / step), atol=1e-4)
+    assert (tmp_path / "g.bin").stat().st_size == HEADER_BYTES + values.size
+
+
+def test_int8_without_a_quant_scale_is_rejected(tmp_path):
+    path = tmp_path / "g.bin"
+    write_grid(linear_grid(), path, "int8")
+    raw = path.read_bytes()
+    path.write_bytes(raw[:304] + struct.pack("<d", 0.0) + raw[312:])
+    with pytest.raises(GridFormatError, match="quant_scale"):
+        read_grid(path)
+
+
+def test_unknown_dtype_name_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="unknown grid element type"):
+        write_grid(linear_grid(), tmp_path / "g.bin", "int4")
+
+
 def test_interpolation_is_trilinear():
     grid = linear_grid()
     x, y = grid.node_position(1.25, 2.5)
