@@ -2,15 +2,19 @@ import math
 from pathlib import Path
 
 import numpy as np
-import onnxruntime
+import onnx
 import pytest
+import rasterio
 import torch
-import yaml
+from PIL import Image
+from rasterio.transform import from_origin
 
+from train import grid as grid_tool
 from train.area import load_area
 from train.geometry import render_views
-from train.grid import compute_grid, main, node_lattice, sha256
+from train.grid import ChunkStore, MapModel, compute_grid, main, node_lattice, sha256
 from train.gridfile import read_grid
+from train.raster import MapRaster, raster_tensor
 
 AREA_DIR = Path(__file__).resolve().parents[3] / "demo"
 
@@ -34,10 +38,19 @@ def models(tmp_path_factory):
     net = TinyMapNet()
     example = torch.zeros(2, 3, 32, 32)
     net(example)
-    torch.onnx.export(net, example, directory / "map.onnx", dynamo=False, opset_version=17, input_names=["map"],
+    path = directory / "map.onnx"
+    torch.onnx.export(net, example, path, dynamo=False, opset_version=17, input_names=["map"],
                       output_names=["descriptor"], dynamic_axes={"map": {0: "n"}, "descriptor": {0: "n"}})
-    (directory / "model.yaml").write_text(yaml.safe_dump({"footprint_m": 115.2, "input_px": 32, "radius": 32.0}))
+    model = onnx.load(str(path))
+    onnx.helper.set_model_props(model, {"aerloc.footprint_m": "115.2", "aerloc.input_px": "32", "aerloc.radius": "32"})
+    onnx.save(model, str(path))
     return directory
+
+
+@pytest.fixture(scope="module")
+def demo_map():
+    area = load_area(AREA_DIR)
+    return MapRaster(area.map, area.transform, area.crs)
 
 
 def test_node_lattice_is_centred():
@@ -45,32 +58,116 @@ def test_node_lattice_is_centred():
     assert node_lattice(90.0, 30.0) == (4, 0.0)
 
 
-def test_grid_holds_the_map_branch_descriptor_of_every_node_and_orientation(models):
-    area = load_area(AREA_DIR)
-    session = onnxruntime.InferenceSession(str(models / "map.onnx"))
-    grid = compute_grid(area, session, 115.2, 32, 32.0, spacing=200.0, orientations=8, progress=False)
+def test_grid_holds_the_map_branch_descriptor_of_every_node_and_orientation(models, demo_map):
+    model = MapModel.load(models / "map.onnx")
+    grid = compute_grid(demo_map, model, spacing=200.0, orientations=8, progress=False)
     assert grid.descriptors.shape == (9, 9, 8, 16)
-    raster, transform = area.raster("map", factor=4)  # 115.2 m / 32 px ≈ 3.6 m ≈ 4 × 0.9 m
+    raster, transform = raster_tensor(demo_map.image, demo_map.transform, 4)  # 115.2 m / 32 px ≈ 4 × 0.9 m
     for i, j, k in [(0, 0, 0), (4, 7, 3), (8, 8, 7)]:
         x, y = grid.node_position(i, j)
         view = render_views(raster, transform, x, y, k * 2 * math.pi / 8, 115.2, 32)
-        (expected,) = session.run(None, {"map": view.numpy()})
-        np.testing.assert_allclose(grid.descriptors[j, i, k], expected[0], atol=1e-5)
+        np.testing.assert_allclose(grid.descriptors[j, i, k], model.describe(view.numpy())[0], atol=1e-5)
     assert np.linalg.norm(grid.descriptors, axis=-1) == pytest.approx(32.0, abs=1e-3)
+    assert grid.model_hash == sha256(models / "map.onnx")
 
 
-def test_tool_writes_a_grid_with_the_model_hash(models, tmp_path):
+def test_tool_writes_a_grid_with_the_model_hash(models, tmp_path, capsys):
     out = tmp_path / "grid.bin"
     assert main(["--area", str(AREA_DIR), "--models", str(models), "--spacing", "400", "--out", str(out),
                  "--dtype", "float16"]) == 0
     grid = read_grid(out)
     assert grid.crs == "EPSG:32618" and len(grid.model_hash) == 64 and grid.descriptors.shape[1:] == (5, 8, 16)
+    assert "crops/s" in capsys.readouterr().out
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["grid.bin"]  # the chunks are gone
+
+
+def test_an_interrupted_run_resumes_from_its_chunks(models, demo_map, tmp_path, monkeypatch):
+    model = MapModel.load(models / "map.onnx")
+    job = {"model_sha256": model.sha256, "spacing": 400.0}
+    full = compute_grid(demo_map, model, 400.0, 8, progress=False)
+    chunks = ChunkStore(tmp_path / "g.partial", job)
+    computed = []
+    real = grid_tool.describe_rows
+
+    def interrupted(*args):
+        if computed:
+            raise KeyboardInterrupt  # the second chunk never finishes
+        computed.append(args[3])
+        return real(*args)
+
+    monkeypatch.setattr(grid_tool, "describe_rows", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        compute_grid(demo_map, model, 400.0, 8, chunks, rows_per_chunk=2, progress=False)
+    assert [p.name for p in sorted((tmp_path / "g.partial").glob("rows_*.npy"))] == ["rows_00000.npy"]
+
+    computed.clear()
+    monkeypatch.setattr(grid_tool, "describe_rows", lambda *args: computed.append(args[3]) or real(*args))
+    resumed = compute_grid(demo_map, model, 400.0, 8, ChunkStore(tmp_path / "g.partial", job),
+                           rows_per_chunk=2, progress=False)
+    assert computed == [range(2, 4), range(4, 5)]  # only the unfinished rows
+    np.testing.assert_allclose(resumed.descriptors, full.descriptors, atol=1e-5)
+    # Chunks of another job (another spacing here) are discarded, not mixed in.
+    ChunkStore(tmp_path / "g.partial", {**job, "spacing": 200.0})
+    assert not list((tmp_path / "g.partial").glob("rows_*.npy"))
+
+
+def write_geotiff(path, image, x0, y0, gsd, crs="EPSG:32618"):
+    with rasterio.open(path, "w", driver="GTiff", width=image.shape[1], height=image.shape[0], count=3,
+                       dtype="uint8", crs=crs, transform=from_origin(x0, y0, gsd, gsd)) as dataset:
+        dataset.write(np.moveaxis(image, -1, 0))
+
+
+def test_geotiff_and_world_file_inputs_give_the_area_grid(models, demo_map, tmp_path):
+    reference = tmp_path / "area.bin"
+    assert main(["--area", str(AREA_DIR), "--models", str(models), "--spacing", "400", "--out", str(reference)]) == 0
+    tif = tmp_path / "map.tif"
+    write_geotiff(tif, demo_map.image, demo_map.transform.x0, demo_map.transform.y0, demo_map.transform.gsd)
+    assert main(["--map", str(tif), "--models", str(models), "--spacing", "400", "--out", str(tmp_path / "tif.bin")]) == 0
+    # PNG + world file (pixel-centre convention: the first line's coordinates are pixel (0, 0)'s centre)
+    png = tmp_path / "map.png"
+    Image.fromarray(demo_map.image).save(png)
+    t = demo_map.transform
+    png.with_suffix(".pgw").write_text(f"{t.gsd}\n0\n0\n{-t.gsd}\n{t.x0 + t.gsd / 2}\n{t.y0 - t.gsd / 2}\n")
+    assert main(["--map", str(png), "--crs", "EPSG:32618", "--models", str(models), "--spacing", "400",
+                 "--out", str(tmp_path / "png.bin")]) == 0
+    expected = read_grid(reference)
+    for name in ("tif.bin", "png.bin"):
+        grid = read_grid(tmp_path / name)
+        assert grid.origin == pytest.approx(expected.origin) and (grid.spacing, grid.crs) == (400.0, "EPSG:32618")
+        np.testing.assert_array_equal(grid.descriptors, expected.descriptors)
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda p: p.write_text("not an image"), "not a raster"),
+    (lambda p: Image.new("RGB", (64, 64)).save(p, format="PNG"), "no georeference"),
+])
+def test_bad_rasters_are_one_line_errors(models, tmp_path, capsys, make, message):
+    path = tmp_path / "map.png"
+    make(path)
+    assert main(["--map", str(path), "--models", str(models), "--out", str(tmp_path / "g.bin")]) == 1
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "g.bin").exists()
+
+
+def test_missing_crs_is_asked_for(models, tmp_path, capsys):
+    path = tmp_path / "map.tif"
+    write_geotiff(path, np.zeros((64, 64, 3), np.uint8), 0.0, 0.0, 1.0, crs=None)
+    assert main(["--map", str(path), "--models", str(models), "--out", str(tmp_path / "g.bin")]) == 1
+    assert "pass --crs" in capsys.readouterr().err
 
 
 def test_missing_model_is_a_one_line_error(tmp_path, capsys):
     assert main(["--area", str(AREA_DIR), "--models", str(tmp_path), "--out", str(tmp_path / "g.bin")]) == 1
-    assert "no model description" in capsys.readouterr().err
+    assert "no map model" in capsys.readouterr().err
     assert not (tmp_path / "g.bin").exists()
+
+
+def test_a_model_without_metadata_is_refused(tmp_path, capsys, models):
+    bare = onnx.load(str(models / "map.onnx"))
+    del bare.metadata_props[:]
+    onnx.save(bare, str(tmp_path / "map.onnx"))
+    assert main(["--area", str(AREA_DIR), "--models", str(tmp_path), "--out", str(tmp_path / "g.bin")]) == 1
+    assert "ONNX metadata" in capsys.readouterr().err
 
 
 def test_shipped_demo_grid_was_made_by_the_shipped_map_model():
@@ -78,5 +175,5 @@ def test_shipped_demo_grid_was_made_by_the_shipped_map_model():
     models = AREA_DIR.parent / "models"
     grid = read_grid(AREA_DIR / "grid.bin")
     assert grid.model_hash == sha256(models / "map.onnx")
-    description = yaml.safe_load((models / "model.yaml").read_text())
-    assert (grid.footprint_m, grid.input_px) == (description["footprint_m"], description["input_px"])
+    model = MapModel.load(models / "map.onnx")
+    assert (grid.footprint_m, grid.input_px) == (model.footprint_m, model.input_px)
