@@ -30,7 +30,7 @@ bench: build
 
 # Recompute the demo area's descriptor grid after retraining (models/map.onnx changed).
 grid: install
-	$(PYTHON) -m train.grid --area demo --models models --spacing 20 --dtype float16 --out demo/grid.bin
+	$(PYTHON) -m train.grid --area demo --models models --out demo/grid.bin
 
 clean:
 	rm -rf $(BUILD) out

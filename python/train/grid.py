@@ -33,9 +33,11 @@ from .geometry import GeoTransform, render_views
 from .gridfile import DTYPE_CODES, DescriptorGrid, write_grid
 from .raster import MapRaster, raster_tensor, read_map_raster
 
-# Defaults chosen from the interpolation-accuracy study (docs/grid_accuracy.md): int8 at 50 m is
-# 2.6 MB per 50 km² and its interpolation error stays far below the image/map matching distance.
-DEFAULT_SPACING_M = 50.0
+# Defaults chosen from the interpolation-accuracy study (docs/grid_accuracy.md): the descriptors
+# change slowly with position but fast with yaw, so 16 orientations at 80 m interpolate better
+# than the paper's 8 at 20 m, and in int8 take 2.0 MB per 50 km² (paper: 5.8 MB).
+DEFAULT_SPACING_M = 80.0
+DEFAULT_ORIENTATIONS = 16
 DEFAULT_DTYPE = "int8"
 
 
@@ -178,7 +180,7 @@ def main(argv=None) -> int:
     parser.add_argument("--crs", help="CRS of --map when the file does not record it, e.g. EPSG:32618")
     parser.add_argument("--models", type=Path, default=Path("models"), help="directory with map.onnx")
     parser.add_argument("--spacing", type=float, default=DEFAULT_SPACING_M, help="metres between grid nodes")
-    parser.add_argument("--orientations", type=int, default=8)
+    parser.add_argument("--orientations", type=int, default=DEFAULT_ORIENTATIONS, help="Θ, yaw bins over 360°")
     parser.add_argument("--dtype", choices=tuple(DTYPE_CODES), default=DEFAULT_DTYPE)
     parser.add_argument("--threads", type=int, default=0, help="onnxruntime threads (0: all cores)")
     parser.add_argument("--out", required=True, type=Path)
