@@ -203,7 +203,7 @@ def main(argv=None) -> int:
         print(f"train.grid: {error}", file=sys.stderr)
         return 1
     crops = grid.width * grid.height * grid.orientations
-    area_km2 = grid.width * grid.height * args.spacing ** 2 / 1e6
+    area_km2 = math.prod(raster.size_m) / 1e6
     print(f"train.grid: {args.out}: {grid.width}×{grid.height} nodes × {grid.orientations} orientations × {grid.dim} "
           f"{args.dtype}, spacing {args.spacing:g} m, {args.out.stat().st_size / 1e6:.2f} MB for ≈{area_km2:.1f} km²; "
           f"{crops} map crops in {seconds:.0f} s ({crops / max(seconds, 1e-9):.0f} crops/s)")

@@ -139,19 +139,25 @@ def plot(result: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     figure, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2))
-    for orientations in sorted({r["orientations"] for r in result["rows"]}):
+    counts = sorted({r["orientations"] for r in result["rows"]})
+    colours = dict(zip(counts, plt.rcParams["axes.prop_cycle"].by_key()["color"]))
+    for orientations in counts:
         rows = [r for r in result["rows"] if r["orientations"] == orientations]
         spacing = [r["spacing_m"] for r in rows]
-        left.plot(spacing, [r["descriptor_error_median"] for r in rows], "o-", label=f"|Δd| median, Θ={orientations}")
-        left.plot(spacing, [r["z_error_median"] for r in rows], "s--", label=f"|Δz| median, Θ={orientations}")
-    left.axhline(result["z_true_median"], color="g", lw=1, label="z at the true pose (median)")
-    left.axhline(result["z_wrong_median"], color="r", lw=1, label="z at a wrong pose (median)")
-    left.set(xlabel="grid spacing Δ (m)", ylabel="descriptor units (radius 32)",
-             title=f"Interpolation error, {result['poses']} random poses")
-    left.legend(fontsize=7)
-    rows = [r for r in result["rows"] if r["orientations"] == 8]
-    for dtype in DTYPE_CODES:
-        right.semilogy([r["spacing_m"] for r in rows], [r["mb_per_50km2"][dtype] for r in rows], "o-", label=f"{dtype}, Θ=8")
+        left.plot(spacing, [r["descriptor_error_median"] for r in rows], "o-", color=colours[orientations],
+                  label=f"Θ={orientations}: |Δd|")
+        left.plot(spacing, [r["z_error_median"] for r in rows], "s--", color=colours[orientations],
+                  label=f"Θ={orientations}: |Δz|")
+    left.axhline(result["z_true_median"], color="k", lw=1, label="z at the true pose")
+    left.axhline(result["z_wrong_median"], color="k", lw=1, ls=":", label="z at a wrong pose")
+    left.set(xlabel="grid spacing Δ (m)", ylabel="descriptor units (radius 32), medians",
+             title=f"Interpolation error at {result['poses']} random poses")
+    left.legend(fontsize=7, ncol=2)
+    for orientations in (o for o in (8, 16) if o in counts):
+        rows = [r for r in result["rows"] if r["orientations"] == orientations]
+        for dtype, style in (("float16", "--"), ("int8", "-")):
+            right.semilogy([r["spacing_m"] for r in rows], [r["mb_per_50km2"][dtype] for r in rows], "o" + style,
+                           color=colours[orientations], label=f"Θ={orientations}, {dtype}")
     right.axhline(result["paper_mb_per_50km2"], color="k", ls=":", label="paper: 5.8 MB")
     right.axhline(3.0, color="r", ls=":", label="goal: 3 MB")
     right.set(xlabel="grid spacing Δ (m)", ylabel="MB per 50 km²", title="Storage")
