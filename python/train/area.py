@@ -66,7 +66,43 @@ def build_mosaics(tiles: list[str], columns: int, root: Path) -> tuple[np.ndarra
     return aerial, cartographic
 
 
+def pick_tiles(split: str, available: int, seed: int, exclude: list[str], start: int, count: int) -> list[str]:
+    """Tiles ``start … start+count`` of a seeded shuffle of ``split``/1…available.jpg minus ``exclude``:
+    how the evaluation areas' tile lists were drawn (their specs record the arguments), so that
+    areas drawn from the same shuffle at disjoint positions share no tile."""
+    pool = [f"{split}/{index}.jpg" for index in range(1, available + 1) if f"{split}/{index}.jpg" not in set(exclude)]
+    order = np.random.default_rng(seed).permutation(len(pool))
+    if start < 0 or start + count > len(pool):
+        raise ValueError(f"tiles {start}…{start + count} requested from a pool of {len(pool)}")
+    return [pool[i] for i in order[start:start + count]]
+
+
+REQUIRED_KEYS = ("name", "tiles", "columns", "crs", "origin", "gsd")
+
+
+def check_spec(spec) -> None:
+    """One-line errors for a malformed area spec."""
+    if not isinstance(spec, dict):
+        raise ValueError("area spec is not a YAML mapping")
+    missing = [key for key in REQUIRED_KEYS if key not in spec]
+    if missing:
+        raise ValueError(f"area spec lacks {', '.join(missing)}")
+    tiles, columns = spec["tiles"], spec["columns"]
+    if not isinstance(tiles, list) or not tiles:
+        raise ValueError("area spec: tiles must be a non-empty list")
+    if not isinstance(columns, int) or columns < 1:
+        raise ValueError(f"area spec: columns must be a positive integer, not {columns!r}")
+    if len(tiles) % columns:
+        raise ValueError(f"area spec: {len(tiles)} tiles do not fill rows of {columns} columns")
+    repeated = sorted({tile for tile in tiles if tiles.count(tile) > 1})
+    if repeated:
+        raise ValueError(f"area spec: tiles repeated: {', '.join(repeated[:5])}")
+    if not (isinstance(spec["origin"], list) and len(spec["origin"]) == 2) or not spec["gsd"] > 0:
+        raise ValueError("area spec: origin must be [x0, y0] and gsd > 0")
+
+
 def write_area(spec: dict, out: Path, root: Path) -> None:
+    check_spec(spec)
     aerial, cartographic = build_mosaics(spec["tiles"], spec["columns"], root)
     out.mkdir(parents=True, exist_ok=True)
     description = {

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import shlex
 import subprocess
@@ -24,10 +23,8 @@ import numpy as np
 
 from .area import load_area
 from .config import REPO_ROOT
-from .geometry import wrap_angle
+from .metrics import CONVERGED_M, dead_reckoning, first_converged_step, summarise  # noqa: F401 (re-exported)
 from .simulate import read_truth
-
-CONVERGED_M = 95.0  # paper 1, §VI: a trajectory has converged when its error stays below 95 m
 
 
 class Listener:
@@ -58,51 +55,6 @@ class Listener:
     def stop(self):
         self._running = False
         self._thread.join()
-
-
-def dead_reckoning(truth: dict, odometry: dict) -> np.ndarray:
-    """Visual odometry alone, integrated from the true initial pose (zero motion where it failed)."""
-    x, y, yaw = truth["x"][0], truth["y"][0], truth["yaw"][0]
-    track = [(x, y, yaw)]
-    for utime in truth["utime"][1:].astype(np.int64):
-        step = odometry.get(int(utime))
-        if step is not None and step.valid:
-            x += math.cos(yaw) * step.forward - math.sin(yaw) * step.left
-            y += math.sin(yaw) * step.forward + math.cos(yaw) * step.left
-            yaw = wrap_angle(yaw + step.dyaw)
-        track.append((x, y, yaw))
-    return np.array(track)
-
-
-def first_converged_step(errors: np.ndarray) -> int | None:
-    """First step from which the error stays below CONVERGED_M until the end."""
-    above = np.flatnonzero(~(errors < CONVERGED_M))
-    if len(above) == 0:
-        return 0
-    return int(above[-1]) + 1 if above[-1] + 1 < len(errors) else None
-
-
-def summarise(truth: dict, poses: dict, odometry: dict, status) -> tuple[dict, np.ndarray, np.ndarray]:
-    utimes = truth["utime"].astype(np.int64)
-    estimate = np.array([(poses[u].x, poses[u].y, poses[u].yaw) if u in poses else (np.nan,) * 3
-                         for u in map(int, utimes)])
-    errors = np.hypot(estimate[:, 0] - truth["x"], estimate[:, 1] - truth["y"])
-    vo = dead_reckoning(truth, odometry)
-    vo_errors = np.hypot(vo[:, 0] - truth["x"], vo[:, 1] - truth["y"])
-    final = utimes[-1]
-    summary = {
-        "steps": len(utimes),
-        "poses_received": len(poses),
-        "final_error_m": float(errors[-1]),
-        "final_yaw_error_deg": float(abs(math.degrees(wrap_angle(estimate[-1, 2] - truth["yaw"][-1])))),
-        "converged_step": first_converged_step(errors),
-        "converged_flag_at_end": bool(poses[int(final)].converged) if int(final) in poses else None,
-        "vo_only_final_error_m": float(vo_errors[-1]),
-        "mean_step_ms": float(status.mean_step_ms) if status is not None else None,
-        "odometry_failures": int(status.odometry_failures) if status is not None else None,
-        "distance_flown_m": float(np.hypot(np.diff(truth["x"]), np.diff(truth["y"])).sum()),
-    }
-    return summary, estimate, vo
 
 
 def plot(area, truth, estimate, vo, summary, path: Path) -> None:

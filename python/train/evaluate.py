@@ -3,6 +3,7 @@
     python -m train.evaluate recall --run ../runs/skeleton      (torch checkpoint)
     python -m train.evaluate recall --models ../models          (exported ONNX, onnxruntime)
     python -m train.evaluate orientation --models ../models
+    python -m train.evaluate flights --config python/train/configs/eval/paper.yaml --out out/eval/paper
 
 recall: draws N random unaugmented (aerial, map) pairs from val tiles (random tile, position and
 yaw, nominal footprint), embeds both and, for each image descriptor, ranks its true map
@@ -14,6 +15,9 @@ orientation: the descriptor grid stores each place at 8 orientations, so the map
 tell them apart. For N random places, the image at yaw θ is compared with the map of the same
 place at θ + k·45°, k = 0…7. Writes orientation_<split>.json: how often k = 0 is the nearest,
 how often the nearest is within ±45°, and the mean descriptor distance per offset.
+
+flights: the paper's localisation experiment, simulated flights over the evaluation areas run
+through aerloc_node offline (train.flights; docs/evaluation.md).
 """
 from __future__ import annotations
 
@@ -145,7 +149,12 @@ def main(argv: list[str] | None = None) -> None:
         tool.add_argument("--split", default="val", choices=["val", "train"])
         tool.add_argument("--seed", type=int, default=2026)
         tool.add_argument("--out", type=Path, help="output directory (default: the source's)")
+    from . import flights
+
+    flights.add_arguments(sub.add_parser("flights", help="simulated flights through aerloc_node (docs/evaluation.md)"))
     args = parser.parse_args(argv)
+    if args.command == "flights":
+        raise SystemExit(flights.run(args))
     torch.set_num_threads(2)
     try:
         encoder = TorchEncoder(args.run) if args.run else OnnxEncoder(args.models)

@@ -1,12 +1,15 @@
 """Simulated flights over an area (paper 1, §V.C): a nadir camera over the aerial mosaic.
 
-    python -m train.simulate --area demo --steps 200 --seed 0 --rate 10 --truth out/truth.csv
+    python -m train.simulate --area demo --steps 200 --seed 0 --rate 10 --truth out/truth.csv   # live
+    python -m train.simulate --area demo --distance 4000 --seed 0 --truth t.csv --log-out f.lcmlog  # offline
 
 The aircraft flies parallel to the ground with 1 s steps: initial speed N(5, 1) m/s, an
 acceleration command N(0, 0.33) m/s² and a turn command N(0, 5°) at each step, speed kept within
 bounds; altitude changes are simulated by scaling the camera footprint. The paper's text lost
-the exact bounds in conversion: the values below are our choice (FlightParameters). Images go out
-over LCM as aerloc.image_t at a fixed rate; the ground truth goes to a CSV file.
+the exact bounds in conversion: the values below are our choice (FlightParameters). A flight
+lasts --steps steps or, with --distance, until it has flown that many metres. Images go out over
+LCM as aerloc.image_t at a fixed rate, or with --log-out into an LCM log (lcm-logger's format)
+that `aerloc_node --log-in` reads offline; the ground truth goes to a CSV file.
 """
 from __future__ import annotations
 
@@ -16,7 +19,7 @@ import math
 import os
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +27,9 @@ import torch
 
 from .area import Area, load_area
 from .geometry import render_views, wrap_angle
+
+
+START_UTIME = 1_700_000_000_000_000  # µs: the first frame's timestamp
 
 
 @dataclass(frozen=True)
@@ -54,8 +60,11 @@ class Flight:
 
 
 def simulate_flight(area: Area, steps: int, rng: np.random.Generator,
-                    params: FlightParameters = FlightParameters()) -> Flight:
-    """Newtonian kinematics in the map frame, steering back towards the centre near the edges."""
+                    params: FlightParameters = FlightParameters(), distance_m: float | None = None) -> Flight:
+    """Newtonian kinematics in the map frame, steering back towards the centre near the edges.
+
+    ``steps`` poses, or with ``distance_m`` as many as it takes to fly that far (``steps`` is
+    then a cap)."""
     width_m, height_m = area.size_m
     x_min, x_max = area.transform.x0 + params.margin_m, area.transform.x0 + width_m - params.margin_m
     y_min, y_max = area.transform.y0 - height_m + params.margin_m, area.transform.y0 - params.margin_m
@@ -67,8 +76,11 @@ def simulate_flight(area: Area, steps: int, rng: np.random.Generator,
     speed = float(np.clip(rng.normal(params.speed_mean, params.speed_std), params.speed_min, params.speed_max))
     scale = rng.uniform(params.scale_min, params.scale_max)
     poses = []
+    flown = 0.0
     for _ in range(steps):
         poses.append((x, y, yaw, scale))
+        if distance_m is not None and flown >= distance_m:
+            break
         speed = float(np.clip(speed + rng.normal(0, params.acceleration_std) * params.step_s,
                               params.speed_min, params.speed_max))
         turn = math.radians(rng.normal(0, params.turn_std_deg))
@@ -81,13 +93,16 @@ def simulate_flight(area: Area, steps: int, rng: np.random.Generator,
         yaw = wrap_angle(yaw + turn)
         x += speed * params.step_s * math.cos(yaw)
         y += speed * params.step_s * math.sin(yaw)
+        flown += speed * params.step_s
         scale = float(np.clip(scale + rng.normal(0, params.scale_step_std), params.scale_min, params.scale_max))
     return Flight(*(np.array(values) for values in zip(*poses)))
 
 
-def render_camera(area: Area, flight: Flight, footprint_m: float, image_px: int) -> np.ndarray:
-    """The nadir camera's frames: N×S×S×3 uint8 RGB, footprint scaled by the altitude factor."""
-    raster, transform = area.raster("aerial")
+def render_camera(area: Area, flight: Flight, footprint_m: float, image_px: int, raster=None) -> np.ndarray:
+    """The nadir camera's frames: N×S×S×3 uint8 RGB, footprint scaled by the altitude factor.
+    ``raster``: the aerial mosaic as (tensor, transform) from ``area.raster("aerial")``, when the
+    caller renders many flights from one area."""
+    raster, transform = raster if raster is not None else area.raster("aerial")
     frames = []
     for start in range(0, len(flight), 64):
         window = slice(start, start + 64)
@@ -114,6 +129,27 @@ def read_truth(path: Path) -> dict[str, np.ndarray]:
     return {key: np.array([float(row[key]) for row in rows]) for key in rows[0]}
 
 
+def step_utimes(count: int, start_utime: int = START_UTIME) -> list[int]:
+    return [start_utime + int(step * FlightParameters.step_s * 1e6) for step in range(count)]
+
+
+def write_image_log(path: Path, frames: np.ndarray, utimes, metres_per_pixel, channel: str = "AERLOC_IMAGE") -> None:
+    """The camera frames as an LCM log of aerloc.image_t (event timestamps = image utimes),
+    written to a temporary name and renamed when complete."""
+    import lcm
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    log = lcm.EventLog(str(tmp), "w", overwrite=True)
+    try:
+        for frame, utime, mpp in zip(frames, utimes, metres_per_pixel):
+            log.write_event(int(utime), channel, image_message(frame, int(utime), float(mpp)).encode())
+    finally:
+        log.close()
+    os.replace(tmp, path)
+
+
 def image_message(frame: np.ndarray, utime: int, metres_per_pixel: float):
     from .messages import aerloc
 
@@ -130,7 +166,8 @@ def image_message(frame: np.ndarray, utime: int, metres_per_pixel: float):
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--area", required=True, type=Path)
-    parser.add_argument("--steps", type=int, default=200)
+    parser.add_argument("--steps", type=int, default=200, help="steps (with --distance: at most this many)")
+    parser.add_argument("--distance", type=float, default=None, help="fly until this many metres are flown")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--rate", type=float, default=10.0, help="messages per second (simulated time is 1 s per step)")
     parser.add_argument("--footprint", type=float, default=115.2, help="camera footprint at scale 1, metres")
@@ -138,20 +175,32 @@ def main(argv=None) -> int:
     parser.add_argument("--truth", required=True, type=Path, help="CSV of the true poses")
     parser.add_argument("--lcm-url", default="", help="LCM provider URL (default: LCM's default udpm)")
     parser.add_argument("--channel", default="AERLOC_IMAGE")
+    parser.add_argument("--log-out", type=Path, default=None,
+                        help="offline: write the images to this LCM log instead of publishing them")
+    parser.add_argument("--variant", default=None, help="appearance variant of the aerial imagery (train.appearance)")
     args = parser.parse_args(argv)
     try:
         if args.steps < 1 or args.rate <= 0 or args.footprint <= 0 or args.image_px < 16:
             raise ValueError("--steps ≥ 1, --rate > 0, --footprint > 0 and --image-px ≥ 16 required")
+        if args.distance is not None and args.distance <= 0:
+            raise ValueError("--distance must be > 0")
         area = load_area(args.area)
-        flight = simulate_flight(area, args.steps, np.random.default_rng(args.seed))
+        if args.variant:
+            from .appearance import apply_variant
+
+            area = replace(area, aerial=apply_variant(area.aerial, args.variant, area.transform.gsd))
+        steps = args.steps if args.distance is None else max(args.steps, 100_000)
+        flight = simulate_flight(area, steps, np.random.default_rng(args.seed), distance_m=args.distance)
         frames = render_camera(area, flight, args.footprint, args.image_px)
+        metres_per_pixel = args.footprint * flight.scale / args.image_px
+        utimes = step_utimes(len(flight))
+        write_truth(args.truth, utimes, flight, metres_per_pixel)
+        if args.log_out is not None:
+            write_image_log(args.log_out, frames, utimes, metres_per_pixel, args.channel)
+            return 0
     except (OSError, ValueError) as error:
         print(f"train.simulate: {error}", file=sys.stderr)
         return 1
-    metres_per_pixel = args.footprint * flight.scale / args.image_px
-    start_utime = 1_700_000_000_000_000
-    utimes = [start_utime + int(step * FlightParameters.step_s * 1e6) for step in range(len(flight))]
-    write_truth(args.truth, utimes, flight, metres_per_pixel)
 
     import lcm
 

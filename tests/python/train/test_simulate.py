@@ -54,3 +54,62 @@ def test_image_message_encodes_the_frame():
     decoded = aerloc.image_t.decode(image_message(frame, 7, 0.8).encode())
     assert (decoded.width, decoded.height, decoded.size, decoded.encoding) == (6, 4, 72, aerloc.image_t.ENCODING_RGB8)
     assert np.frombuffer(decoded.data, np.uint8).reshape(4, 6, 3).tolist() == frame.tolist()
+
+
+def test_distance_flights_stop_once_the_distance_is_flown():
+    flight = simulate_flight(DEMO, 10_000, np.random.default_rng(5), distance_m=700.0)
+    flown = np.cumsum(np.hypot(np.diff(flight.x), np.diff(flight.y)))
+    assert flown[-1] >= 700.0 - 1e-6 and flown[-2] < 700.0
+    assert len(simulate_flight(DEMO, 20, np.random.default_rng(5), distance_m=1e6)) == 20  # steps cap it
+
+
+def test_kinematics_follow_the_paper_statistics():
+    """Initial speed ~ N(5, 1) m/s, acceleration commands ~ N(0, 0.33) m/s² (paper 1, §V.C)."""
+    params = FlightParameters()
+    first_steps, accelerations = [], []
+    for seed in range(300):
+        flight = simulate_flight(DEMO, 12, np.random.default_rng(seed))
+        speed = np.hypot(np.diff(flight.x), np.diff(flight.y)) / params.step_s
+        first_steps.append(speed[0])
+        inside = (speed[:-1] > params.speed_min + 1) & (speed[:-1] < params.speed_max - 1)
+        accelerations += list(np.diff(speed)[inside[: len(speed) - 1]])
+    # The first step already carries one acceleration command: N(5, sqrt(1 + 0.33²)).
+    assert np.mean(first_steps) == pytest.approx(5.0, abs=0.15)
+    assert np.std(first_steps) == pytest.approx(np.hypot(1.0, 0.33), abs=0.12)
+    assert np.mean(accelerations) == pytest.approx(0.0, abs=0.03)
+    assert np.std(accelerations) == pytest.approx(0.33, abs=0.03)
+
+
+def test_image_log_holds_one_frame_per_step(tmp_path):
+    import lcm
+
+    from train.simulate import step_utimes, write_image_log
+
+    frames = np.random.default_rng(0).integers(0, 255, (4, 8, 8, 3), dtype=np.uint8)
+    utimes = step_utimes(4)
+    write_image_log(tmp_path / "f.lcmlog", frames, utimes, [0.9, 0.8, 0.9, 1.0])
+    events = list(lcm.EventLog(str(tmp_path / "f.lcmlog"), "r"))
+    assert [e.channel for e in events] == ["AERLOC_IMAGE"] * 4 and [e.timestamp for e in events] == utimes
+    decoded = [aerloc.image_t.decode(e.data) for e in events]
+    assert [d.metres_per_pixel for d in decoded] == [0.9, 0.8, 0.9, 1.0]
+    assert np.frombuffer(decoded[2].data, np.uint8).reshape(8, 8, 3).tolist() == frames[2].tolist()
+    assert utimes[1] - utimes[0] == 1_000_000  # 1 s steps
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f.lcmlog"]  # written under a temporary name
+
+
+def test_cli_writes_an_offline_log_and_rejects_bad_input(tmp_path, capsys):
+    import lcm
+
+    from train.simulate import main
+
+    demo = Path(__file__).resolve().parents[3] / "demo"
+    assert main(["--area", str(demo), "--distance", "60", "--seed", "1", "--truth", str(tmp_path / "t.csv"),
+                 "--log-out", str(tmp_path / "f.lcmlog"), "--image-px", "32", "--variant", "blur"]) == 0
+    truth = read_truth(tmp_path / "t.csv")
+    assert len(list(lcm.EventLog(str(tmp_path / "f.lcmlog"), "r"))) == len(truth["x"]) >= 7
+    assert main(["--area", str(demo), "--distance", "-5", "--truth", str(tmp_path / "u.csv")]) == 1
+    assert main(["--area", str(demo), "--variant", "fog", "--truth", str(tmp_path / "u.csv"),
+                 "--log-out", str(tmp_path / "u.lcmlog")]) == 1
+    error = capsys.readouterr().err.strip().splitlines()
+    assert len(error) == 2 and "--distance" in error[0] and "fog" in error[1]
+    assert not (tmp_path / "u.csv").exists() and not (tmp_path / "u.lcmlog").exists()

@@ -1,0 +1,75 @@
+"""The evaluation harness end to end: simulated flights → LCM logs → aerloc_node offline → metrics,
+table and figures (python -m train.evaluate flights, docs/evaluation.md)."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+
+
+def evaluate(config_path, out, *extra):
+    return subprocess.run([sys.executable, "-m", "train.evaluate", "flights", "--config", str(config_path),
+                           "--out", str(out), "--no-progress", *extra], capture_output=True, text=True, timeout=600)
+
+
+def test_short_flights_through_the_real_node(executable, tmp_path):
+    executable("aerloc_node")
+    config = {"name": "smoke", "seed": 1, "cache": str(tmp_path / "cache"), "workers": 2, "length_km": [0.25, 0.35],
+              "node_args": ["--particles", "4000", "--min-particles", "2000"], "embedding_every": 5,
+              "areas": [{"dir": "demo", "grid": "demo/grid.bin", "trajectories": 2, "variants": {"blur": 1}}]}
+    (tmp_path / "eval.yaml").write_text(yaml.safe_dump(config))
+    result = evaluate(tmp_path / "eval.yaml", tmp_path / "out")
+    assert result.returncode == 0, result.stderr
+    out = tmp_path / "out"
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["planned"] == summary["done"] == 3
+    assert [(row["variant"], row["trajectories"], row["failed_runs"]) for row in summary["rows"]] == [("none", 2, 0), ("blur", 1, 0)]
+    for name in ("demo__none__000", "demo__none__001", "demo__blur__000"):
+        trajectory = json.loads((out / "trajectories" / f"{name}.json").read_text())
+        assert "error" not in trajectory, trajectory
+        assert trajectory["poses_received"] == trajectory["steps"] > 40
+        assert 250 <= trajectory["distance_flown_m"] <= 360
+        tracks = np.load(out / "trajectories" / f"{name}.npz")
+        errors = np.hypot(*(tracks["estimate"][:, :2] - tracks["truth"][:, :2]).T)
+        assert trajectory["final_error_m"] == np.float64(errors[-1]).item()
+        below = np.flatnonzero(errors < 95)
+        assert trajectory["converged_step"] == (int(below[0]) if len(below) else None)
+        # Odometry alone starts at the truth and the simulated frames are clean: it drifts little.
+        if "none" in name:
+            assert trajectory["vo_final_error_m"] < 0.2 * trajectory["distance_flown_m"], trajectory
+        assert len(tracks["embedding_rank"]) >= 8 and 0 <= trajectory["embedding_median_rank"] <= 1
+        assert trajectory["mean_step_ms"] > 0
+    # The blurred flight is the same trajectory as the first base one.
+    base, blurred = (np.load(out / "trajectories" / f"{n}.npz")["truth"] for n in ("demo__none__000", "demo__blur__000"))
+    np.testing.assert_array_equal(base, blurred)
+    table = (out / "summary.md").read_text()
+    assert "| demo | none | 2 " in table and "78.2%" in table
+    for figure in ("fig5_demo.png", "convergence_rmse.png", "variants.png", "variant_examples.png"):
+        assert (out / figure).stat().st_size > 10_000, figure
+    assert yaml.safe_load((out / "config.yaml").read_text())["areas"][0]["trajectories"] == 2
+    assert not list(out.glob("aerloc_flight_*")) and not list(out.rglob(".*.tmp*"))  # no leftovers
+
+    # Resumable: a second run finds every trajectory done and runs none.
+    before = (out / "trajectories" / "demo__none__000.json").stat().st_mtime_ns
+    again = evaluate(tmp_path / "eval.yaml", out)
+    assert again.returncode == 0, again.stderr
+    assert (out / "trajectories" / "demo__none__000.json").stat().st_mtime_ns == before
+    runs = [json.loads(line) for line in (out / "runs.jsonl").read_text().splitlines()]
+    assert [run["trajectories_run"] for run in runs] == [3, 0]
+
+    published = tmp_path / "published"
+    assert evaluate(tmp_path / "eval.yaml", out, "--report-only", "--publish", str(published)).returncode == 0
+    assert {"summary.md", "summary.json", "config.yaml", "fig5_demo.png"} <= {p.name for p in published.iterdir()}
+
+
+def test_bad_config_is_a_one_line_error(tmp_path):
+    (tmp_path / "eval.yaml").write_text(yaml.safe_dump({"areas": [{"dir": "demo", "variants": {"fog": 3}}]}))
+    result = evaluate(tmp_path / "eval.yaml", tmp_path / "out")
+    assert result.returncode == 1
+    assert "fog" in result.stderr and len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert evaluate(tmp_path / "missing.yaml", tmp_path / "out").returncode == 1
+    assert not (tmp_path / "out").exists()

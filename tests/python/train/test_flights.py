@@ -1,0 +1,99 @@
+"""The evaluation harness's planning, configuration and summary (train.flights); the end-to-end run
+through aerloc_node is tests/integration/test_flights.py."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from train.flights import (ConfigError, group_summary, load_eval_config, markdown_table, plan, summarise_results,
+                           trajectory_seed)
+
+REPO_ROOT = Path(__file__).resolve().parents[3]
+PAPER_CONFIG = REPO_ROOT / "python" / "train" / "configs" / "eval" / "paper.yaml"
+
+
+def write_config(tmp_path, **config):
+    path = tmp_path / "eval.yaml"
+    path.write_text(yaml.safe_dump(config))
+    return path
+
+
+def test_the_paper_config_plans_100_trajectories_per_area_of_1_to_7_km():
+    config = load_eval_config(PAPER_CONFIG)
+    jobs = plan(config)
+    assert plan(config) == jobs  # deterministic
+    assert len({job["id"] for job in jobs}) == len(jobs)
+    for area in config["areas"]:
+        base = [job for job in jobs if job["area"] == area["name"] and job["variant"] == "none"]
+        assert len(base) == 100
+        lengths = np.array([job["length_m"] for job in base])
+        assert lengths.min() >= 1000 and lengths.max() <= 7000 and 3500 < lengths.mean() < 4500
+    # The variants fly the same trajectories as the base imagery (paired comparison).
+    base = {(job["area"], job["index"]): (job["seed"], job["length_m"]) for job in jobs if job["variant"] == "none"}
+    variants = [job for job in jobs if job["variant"] != "none"]
+    assert variants and all(base[(job["area"], job["index"])] == (job["seed"], job["length_m"]) for job in variants)
+    # Areas differ in their seeds; the base imagery of every area comes before any variant.
+    assert trajectory_seed(6, "val_a", 0) != trajectory_seed(6, "val_b", 0)
+    first_variant = next(i for i, job in enumerate(jobs) if job["variant"] != "none")
+    assert all(job["variant"] == "none" for job in jobs[:first_variant]) and first_variant == 300
+    assert {job["area"] for job in jobs[:30]} == {area["name"] for area in config["areas"]}
+
+
+@pytest.mark.parametrize("config, words", [
+    ({"areas": []}, "no areas"),
+    ({"areas": [{"dir": "demo"}], "particles": 5}, "unknown keys particles"),
+    ({"areas": [{"dir": "demo", "variants": {"fog": 5}}]}, "unknown appearance variant 'fog'"),
+    ({"areas": [{"dir": "demo", "grid": "nowhere.bin"}]}, "grid not found"),
+    ({"areas": [{"dir": "nowhere"}]}, "area.yaml missing"),
+    ({"areas": [{"dir": "demo"}, {"dir": "demo"}]}, "appears twice"),
+    ({"areas": [{"dir": "demo", "spec": "demo/spec.yaml"}]}, "either a spec"),
+    ({"areas": [{"dir": "demo"}], "length_km": [3, 1]}, "length_km"),
+])
+def test_bad_configs_are_rejected(tmp_path, config, words):
+    with pytest.raises(ConfigError, match=words):
+        load_eval_config(write_config(tmp_path, **config))
+
+
+def test_training_tiles_are_refused(tmp_path):
+    spec = yaml.safe_load((REPO_ROOT / "demo" / "spec.yaml").read_text())
+    spec["tiles"] = ["train/1.jpg"] + spec["tiles"][1:]
+    (tmp_path / "spec.yaml").write_text(yaml.safe_dump(spec))
+    with pytest.raises(ConfigError, match="val tiles only"):
+        load_eval_config(write_config(tmp_path, areas=[{"spec": str(tmp_path / "spec.yaml")}]))
+
+
+def result(converged_step, rmse=40.0, yaw=4.0, steps=600):
+    return {"steps": steps, "distance_flown_m": 3000.0, "converged_step": converged_step,
+            "stays_converged_step": converged_step, "rmse_m": rmse if converged_step is not None else None,
+            "yaw_rmse_deg": yaw if converged_step is not None else None,
+            "lost_fraction_after_convergence": 0.0 if converged_step is not None else None,
+            "mean_error_m": 100.0, "final_error_m": 30.0, "vo_final_error_m": 80.0, "vo_drift_percent": 2.0,
+            "vo_rmse_m": 50.0, "odometry_failures": 6, "embedding_median_rank": 0.01, "embedding_top1_percent": 0.5,
+            "flag_wrong_fraction": 0.1, "mean_step_ms": 12.0}
+
+
+def test_group_summary_counts_convergence_as_the_paper():
+    results = [result(50), result(150), result(250, rmse=80.0, yaw=9.0), result(None), {"id": "x", "error": "boom"}]
+    summary = group_summary(results)
+    assert summary["trajectories"] == 4 and summary["failed_runs"] == 1
+    assert summary["converged_percent"] == 75.0 and summary["within_200_percent"] == 50.0
+    assert summary["median_rmse_m"] == 40.0 and summary["median_yaw_rmse_deg"] == 4.0
+    assert summary["median_converged_step"] == 150.0
+    assert summary["odometry_failure_percent"] == pytest.approx(100 * 24 / 2400)
+
+
+def test_summary_table_sits_beside_the_paper_and_the_targets(tmp_path):
+    config = load_eval_config(write_config(tmp_path, areas=[{"dir": "demo", "trajectories": 4}]))
+    jobs = plan(config)
+    import json
+
+    for job, item in zip(jobs, [result(50), result(120), result(None), result(300)]):
+        job["result"] = str(tmp_path / f"{job['id']}.json")
+        Path(job["result"]).write_text(json.dumps(item))
+    summary = summarise_results(config, jobs)
+    assert summary["overall"]["converged_percent"] == 75.0
+    assert summary["targets"]["converged_percent"] == {"target": 90.0, "value": 75.0, "met": False}
+    assert summary["targets"]["median_rmse_m"]["met"] is True
+    table = markdown_table(summary)
+    assert "78.2%" in table and "61.4%" in table and "| demo | none | 4 (3.0) | 75.0% | 50.0% |" in table
