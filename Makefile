@@ -3,7 +3,7 @@ PYTHON := .venv/bin/python
 BUILD  := build
 NETNS  := scripts/in_netns.sh
 
-.PHONY: all install build demo test grid bench clean
+.PHONY: all install build demo test grid bench evaluate clean
 
 all: build
 
@@ -31,6 +31,12 @@ bench: build
 # Recompute the demo area's descriptor grid after retraining (models/map.onnx changed).
 grid: install
 	$(PYTHON) -m train.grid --area demo --models models --out demo/grid.bin
+
+# The paper's experiment on the evaluation areas (docs/evaluation.md): builds the three 26 km² areas
+# and their grids once (out/eval/cache), flies 300 + 120 trajectories through aerloc_node offline on
+# every core, and writes the table and figures to out/eval/paper and docs/results. Resumable.
+evaluate: build
+	$(PYTHON) -m train.evaluate flights --config python/train/configs/eval/paper.yaml --out out/eval/paper --publish docs/results
 
 clean:
 	rm -rf $(BUILD) out

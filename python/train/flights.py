@@ -225,12 +225,13 @@ def ensure_area(config: dict, area: dict, log=print) -> Path:
 
 
 def ensure_grid(config: dict, area: dict, area_dir: Path, models: Path, log=print) -> Path:
-    """The area's descriptor grid (python -m train.grid, its default spacing and type) under
-    cache/grids/NAME.MAPHASH.bin, computed once per map model."""
+    """The area's descriptor grid (python -m train.grid with its defaults) under
+    cache/grids/NAME.MAPHASH.SPACING-ORIENTATIONS-DTYPE.bin, computed once per map model and per
+    set of grid defaults (they change as the grid tool evolves)."""
     if "grid" in area:
         return resolve_path(area["grid"])
     map_hash = file_hash(models / "map.onnx")[:12]
-    path = resolve_path(config["cache"]) / "grids" / f"{area['name']}.{map_hash}.bin"
+    path = resolve_path(config["cache"]) / "grids" / f"{area['name']}.{map_hash}.{grid_defaults()}.bin"
     if not path.is_file():
         path.parent.mkdir(parents=True, exist_ok=True)
         log(f"flights: computing the grid of {area['name']} → {path} (minutes)")
@@ -241,6 +242,16 @@ def ensure_grid(config: dict, area: dict, area_dir: Path, models: Path, log=prin
             raise RuntimeError(f"train.grid failed for {area['name']}: {result.stderr.strip().splitlines()[-1:]}")
         log(f"flights: grid of {area['name']} took {time.monotonic() - start:.0f} s")
     return path
+
+
+def grid_defaults() -> str:
+    """train.grid's default spacing, orientations and element type, e.g. '80m-16-int8'."""
+    from . import grid
+
+    values = [getattr(grid, name, None) for name in ("DEFAULT_SPACING_M", "DEFAULT_ORIENTATIONS", "DEFAULT_DTYPE")]
+    if None in values:
+        return "default"
+    return f"{values[0]:g}m-{values[1]}-{values[2]}"
 
 
 # ---------------------------------------------------------------- one trajectory (worker)
@@ -435,6 +446,12 @@ def finished(job: dict) -> bool:
     return result.get("seed") == job["seed"] and result.get("length_m") == job["length_m"] and "error" not in result
 
 
+def _worker_init() -> None:
+    import torch
+
+    torch.set_num_threads(1)  # one core per worker: the node runs beside it
+
+
 def run_jobs(jobs: list[dict], workers: int, progress: bool = True) -> list[dict]:
     from tqdm import tqdm
 
@@ -448,7 +465,7 @@ def run_jobs(jobs: list[dict], workers: int, progress: bool = True) -> list[dict
             results.append(run_trajectory(job))
             bar.update()
     else:
-        with ProcessPoolExecutor(workers) as pool:
+        with ProcessPoolExecutor(workers, initializer=_worker_init) as pool:
             futures = {pool.submit(run_trajectory, job): job for job in todo}
             for future in as_completed(futures):
                 try:
@@ -480,6 +497,8 @@ def group_summary(results: list[dict]) -> dict:
         "median_converged_step": percentile([r["converged_step"] for r in converged], 50),
         "median_rmse_m": percentile([r["rmse_m"] for r in converged], 50),
         "median_yaw_rmse_deg": percentile([r["yaw_rmse_deg"] for r in converged], 50),
+        "median_rmse_stays_m": percentile([r.get("rmse_stays_m") for r in ok], 50),
+        "median_yaw_rmse_stays_deg": percentile([r.get("yaw_rmse_stays_deg") for r in ok], 50),
         "yaw_rmse_below_45_percent": (100.0 * np.mean([r["yaw_rmse_deg"] < 45 for r in converged])
                                       if converged else None),
         "median_lost_fraction": percentile([r["lost_fraction_after_convergence"] for r in converged], 50),
@@ -531,19 +550,20 @@ def fmt(value, digits=1, suffix=""):
 
 def markdown_table(summary: dict) -> str:
     header = ("| area | variant | trajectories (mean km) | converged < 95 m | within 200 steps | stays converged | "
-              "median RMSE (m) | median yaw RMSE (°) | VO alone: median final error (m) | embedding: truth's median rank | ms/step |")
-    lines = [header, "|" + "---|" * 11]
+              "median RMSE (m) | median yaw RMSE (°) | mean error (m) | VO alone: median final error (m) | embedding: truth's median rank | ms/step |")
+    lines = [header, "|" + "---|" * 12]
     rows = list(summary["rows"]) + ([summary["overall"]] if summary["overall"] else [])
     for row in rows:
         name = f"**{row['area']}**" if row["area"] == "all areas" else row["area"]
         lines.append(f"| {name} | {row['variant']} | {row['trajectories']} ({fmt(row['mean_length_km'])}) | "
                      f"{fmt(row['converged_percent'], 1, '%')} | {fmt(row['within_200_percent'], 1, '%')} | "
                      f"{fmt(row['stays_converged_percent'], 1, '%')} | {fmt(row['median_rmse_m'])} | "
-                     f"{fmt(row['median_yaw_rmse_deg'])} | {fmt(row['vo_median_final_error_m'], 0)} | "
+                     f"{fmt(row['median_yaw_rmse_deg'])} | {fmt(row['mean_error_m'], 0)} | "
+                     f"{fmt(row['vo_median_final_error_m'], 0)} | "
                      f"{fmt(row['embedding_median_rank'] * 100 if row['embedding_median_rank'] is not None else None, 2, '%')} | "
                      f"{fmt(row['mean_step_ms'])} |")
     lines.append(f"| *paper 1 (§VI)* | 3 years (Bristol) | {PAPER['trajectories']} (≈ 4) | {PAPER['converged_percent']}% | "
-                 f"{PAPER['within_200_percent']}% | – | {PAPER['rmse_m']} | {PAPER['yaw_rmse_deg']} | – | – | "
+                 f"{PAPER['within_200_percent']}% | – | {PAPER['rmse_m']} | {PAPER['yaw_rmse_deg']} | ≈ 100 after convergence | – | – | "
                  f"{PAPER['step_ms']:g} (8-core i7) |")
     if summary["targets"]:
         lines += ["", "| target (issue 6), all base areas | bound | measured | met |", "|---|---|---|---|"]
@@ -636,11 +656,15 @@ def plot_figures(config: dict, jobs: list[dict], out: Path) -> list[Path]:
             continue
         steps = [r["converged_step"] for r in items if r["converged_step"] is not None]
         label = f"{name} ({len(steps)}/{len(items)})"
-        axes[0].hist(steps, bins=bins, histtype="step", lw=1.5, label=label, color=f"C{k}")
+        # Values past the last bin are counted in it (so every trajectory shows).
+        axes[0].hist(np.clip(steps, 0, bins[-1] - 1), bins=bins, histtype="step", lw=1.5, label=label, color=f"C{k}")
         rmse = [r["rmse_m"] for r in items if r["rmse_m"] is not None]
-        axes[1].hist(rmse, bins=np.arange(0, 410, 20), histtype="step", lw=1.5, label=name, color=f"C{k}")
+        rmse_bins = np.arange(0, 1025, 25)
+        axes[1].hist(np.clip(rmse, 0, rmse_bins[-1] - 1), bins=rmse_bins, histtype="step", lw=1.5, label=name,
+                     color=f"C{k}")
         yaw = [r["yaw_rmse_deg"] for r in items if r["yaw_rmse_deg"] is not None]
-        axes[2].hist(yaw, bins=np.arange(0, 92, 4), histtype="step", lw=1.5, label=name, color=f"C{k}")
+        yaw_bins = np.arange(0, 93, 3)
+        axes[2].hist(np.clip(yaw, 0, yaw_bins[-1] - 1), bins=yaw_bins, histtype="step", lw=1.5, label=name, color=f"C{k}")
         curves = []
         for job in jobs:
             if job["area"] == name and job["variant"] == "none" and job["id"] in results:
@@ -655,9 +679,9 @@ def plot_figures(config: dict, jobs: list[dict], out: Path) -> list[Path]:
         mean = np.nanmean(padded[:, counts >= 10], 0)
         axes[3].plot(np.arange(len(mean)), mean, color=f"C{k}", label=name)
     axes[0].axvline(200, color="grey", ls="--", lw=0.8)
-    axes[0].set(xlabel="step of convergence (error < 95 m)", ylabel="trajectories", title="convergence (Fig. 5g)")
-    axes[1].set(xlabel="position RMSE after convergence (m)", ylabel="trajectories", title="position RMSE (Fig. 5h)")
-    axes[2].set(xlabel="yaw RMSE after convergence (°)", ylabel="trajectories", title="yaw RMSE (Fig. 5i)")
+    axes[0].set(xlabel="step of convergence (error < 95 m)", ylabel="trajectories", title="convergence (Fig. 5g; last bin: ≥ 1000)")
+    axes[1].set(xlabel="position RMSE after convergence (m)", ylabel="trajectories", title="position RMSE (Fig. 5h; last bin: ≥ 1000 m)")
+    axes[2].set(xlabel="yaw RMSE after convergence (°)", ylabel="trajectories", title="yaw RMSE (Fig. 5i; last bin: ≥ 90°)")
     axes[3].axhline(CONVERGED_M, color="grey", ls="--", lw=0.8)
     axes[3].set(yscale="log", xlabel="step (1 s)", ylabel="mean localisation error (m)",
                 title="mean error per step (≥ 10 trajectories)")
@@ -745,7 +769,15 @@ def report(config: dict, jobs: list[dict], out: Path, log=print) -> dict:
     summary["models"] = {name: file_hash(out / "models" / name) for name in ("image.onnx", "map.onnx")}
     summary["node_sha256"] = file_hash(out / "bin" / "aerloc_node") if (out / "bin" / "aerloc_node").is_file() else None
     grids = sorted({job["grid"] for job in jobs})
-    summary["grids"] = {Path(g).name: {"bytes": Path(g).stat().st_size} for g in grids if Path(g).is_file()}
+    from .gridfile import read_grid
+
+    summary["grids"] = {}
+    for g in grids:
+        if Path(g).is_file():
+            header = read_grid(g)
+            summary["grids"][Path(g).name] = {"bytes": Path(g).stat().st_size, "spacing_m": header.spacing,
+                                              "orientations": header.orientations,
+                                              "nodes": [header.width, header.height]}
     figures = plot_figures(config, jobs, out)
     example = plot_variant_examples(config, jobs, out)
     if example:

@@ -92,6 +92,9 @@ def trajectory_metrics(truth: dict, estimate: np.ndarray, vo: np.ndarray) -> dic
         "stays_converged_step": first_converged_step(errors),
         "rmse_m": rmse_after(errors, converged),
         "yaw_rmse_deg": rmse_after(yaw_errors, converged),
+        # The same from the strict convergence step on (tracking accuracy once locked).
+        "rmse_stays_m": rmse_after(errors, first_converged_step(errors)),
+        "yaw_rmse_stays_deg": rmse_after(yaw_errors, first_converged_step(errors)),
         # After convergence, the share of steps back above 95 m (the filter lost track).
         "lost_fraction_after_convergence": float(np.mean(after >= CONVERGED_M)) if len(after) else None,
         "mean_error_m": float(np.nanmean(errors)),
