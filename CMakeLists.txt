@@ -63,6 +63,7 @@ add_library(aerloc_core STATIC
   cpp/src/grid.cpp
   cpp/src/georeference.cpp
   cpp/src/embedder.cpp
+  cpp/src/onnx_metadata.cpp
   cpp/src/odometry.cpp
   cpp/src/motion_model.cpp
   cpp/src/measurement_model.cpp

@@ -4,9 +4,15 @@
 // image model, the demo grid and camera frames rendered from the demo aerial mosaic along a
 // circular flight at 5 m/s — at a fixed particle count (min_particles = initial, so
 // resampling never shrinks N). Prints a Markdown table of median and p90 per stage, with
-// OpenCV single-threaded and at its default thread count. See bench/README.md.
+// OpenCV single-threaded and at its default thread count; then the update stage with the
+// demo grid stored in each dtype, and the load and interpolation time of generated 50 km²
+// grids in each dtype. See bench/README.md.
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <cerrno>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -16,6 +22,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <random>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -39,7 +46,18 @@ struct BenchParams {
   double footprint_m = 115.2;  ///< camera frame side on the ground, metres (0.9 m/px)
   double speed_mps = 5.0;      ///< ground speed; one frame per second as in the paper
   double turn_deg = 1.5;       ///< yaw change per frame: a circle of radius ~190 m
+  double large_km2 = 50.0;     ///< area of the generated grids whose load time is measured
+  int loads = 5;               ///< loads of the large grid per dtype (best reported)
+  std::string tmp_dir;         ///< where generated grids go; empty: $TMPDIR or /tmp
 };
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+const aerloc::GridDtype kDtypes[] = {aerloc::GridDtype::kFloat32, aerloc::GridDtype::kFloat16,
+                                     aerloc::GridDtype::kInt8};
 
 [[noreturn]] void fail(const std::string& what, int code) {
   std::fprintf(stderr, "aerloc_bench: %s\n", what.c_str());
@@ -64,8 +82,10 @@ BenchParams parse_options(int argc, char** argv) {
     if (arg == "--help" || arg == "-h") {
       std::printf(
           "usage: aerloc_bench [--area DIR] [--model FILE] [--particles N] [--steps N] [--warmup N]\n"
-          "defaults: --area %s --model %s --particles %d --steps %d --warmup %d\n",
-          p.area_dir.c_str(), p.model.c_str(), p.particles, p.steps, p.warmup);
+          "                    [--large-km2 A] [--tmp DIR]\n"
+          "defaults: --area %s --model %s --particles %d --steps %d --warmup %d --large-km2 %g\n"
+          "--tmp: where the generated grids are written (default $TMPDIR or /tmp)\n",
+          p.area_dir.c_str(), p.model.c_str(), p.particles, p.steps, p.warmup, p.large_km2);
       std::exit(0);
     }
     if (a + 1 >= argc) fail("option " + arg + " needs a value (see aerloc_bench --help)", 2);
@@ -75,6 +95,8 @@ BenchParams parse_options(int argc, char** argv) {
     else if (arg == "--particles") p.particles = parse_count(arg, v, 1);
     else if (arg == "--steps") p.steps = parse_count(arg, v, 1);
     else if (arg == "--warmup") p.warmup = parse_count(arg, v, 0);
+    else if (arg == "--large-km2") p.large_km2 = parse_count(arg, v, 1);
+    else if (arg == "--tmp") p.tmp_dir = v;
     else fail("unknown option '" + arg + "' (see aerloc_bench --help)", 2);
   }
   return p;
@@ -173,6 +195,118 @@ Run run(const BenchParams& p, std::shared_ptr<const aerloc::DescriptorGrid> grid
   return out;
 }
 
+// A temporary directory for the generated grid files, removed with them at exit.
+class TempDir {
+ public:
+  explicit TempDir(const std::string& parent) {
+    std::string base = parent;
+    if (base.empty()) {
+      const char* env = std::getenv("TMPDIR");
+      base = env != nullptr && *env != '\0' ? env : "/tmp";
+    }
+    std::string tmpl = base + "/aerloc_bench.XXXXXX";
+    if (mkdtemp(tmpl.data()) == nullptr) fail("cannot create a directory in '" + base + "'", 1);
+    dir_ = tmpl;
+  }
+  ~TempDir() {
+    for (const std::string& f : files_) std::remove(f.c_str());
+    rmdir(dir_.c_str());
+  }
+  std::string file(const std::string& name) {
+    files_.push_back(dir_ + "/" + name);
+    return files_.back();
+  }
+
+ private:
+  std::string dir_;
+  std::vector<std::string> files_;
+};
+
+// The grid `g` written in `dtype` and loaded back, as the node would see that file.
+std::shared_ptr<const aerloc::DescriptorGrid> as_dtype(const aerloc::DescriptorGrid& g, aerloc::GridDtype dtype,
+                                                       TempDir& tmp) {
+  const std::string path = tmp.file(std::string("demo_") + aerloc::grid_dtype_name(dtype) + ".bin");
+  aerloc::write_grid_file(path, g, dtype);
+  return std::make_shared<const aerloc::DescriptorGrid>(aerloc::DescriptorGrid::load(path));
+}
+
+// The generated grids: python -m train.grid's defaults, and the demo's denser layout (16 times
+// the nodes, 8 times the data), where the lookups no longer fit the cache.
+struct LargeGridLayout {
+  double spacing_m;
+  int orientations;
+};
+const LargeGridLayout kLargeLayouts[] = {{80.0, 16}, {20.0, 8}};
+
+// A square grid of `km2` with random descriptors on the sphere of radius 32.
+aerloc::DescriptorGrid random_grid(double km2, const LargeGridLayout& layout) {
+  const double spacing = layout.spacing_m;
+  const int side = static_cast<int>(std::lround(std::sqrt(km2) * 1000.0 / spacing)) + 1;
+  std::mt19937 rng(7);
+  std::normal_distribution<float> normal;
+  std::vector<float> data(static_cast<size_t>(side) * side * layout.orientations * 16);
+  for (size_t n = 0; n < data.size(); n += 16) {
+    float sq = 0;
+    for (int d = 0; d < 16; ++d) sq += (data[n + d] = normal(rng)) * data[n + d];
+    for (int d = 0; d < 16; ++d) data[n + d] *= 32.f / std::sqrt(sq);
+  }
+  return aerloc::DescriptorGrid(side, side, layout.orientations, 16,
+                                {500000.0, spacing, 0.0, 4500000.0, 0.0, -spacing},
+                                std::move(data), 115.2, 32.0, 64, "EPSG:32618", std::string(64, '0'));
+}
+
+struct LargeGridRow {
+  double file_mb = 0, memory_mb = 0, load_warm_ms = 0, load_cold_ms = 0, interpolate_ms = 0;
+};
+
+// Load time (page cache warm: best of p.loads; cold: after posix_fadvise DONTNEED drops the
+// file's pages) and the time of one update stage's worth of interpolations (p.particles
+// random points over the whole grid, best of 20 batches). Best rather than median: these are
+// short, memory-bound loops that other processes on the machine slow down at random.
+LargeGridRow large_grid_row(const aerloc::DescriptorGrid& g, aerloc::GridDtype dtype, const BenchParams& p,
+                            TempDir& tmp) {
+  const std::string path = tmp.file("large_" + std::to_string(g.orientations()) + "_" +
+                                    aerloc::grid_dtype_name(dtype) + ".bin");
+  aerloc::write_grid_file(path, g, dtype);  // fsyncs: its pages are clean and can be dropped
+  LargeGridRow row;
+  std::vector<double> warm;
+  for (int n = 0; n < p.loads; ++n) {
+    const auto t0 = Clock::now();
+    const aerloc::DescriptorGrid loaded = aerloc::DescriptorGrid::load(path);
+    warm.push_back(ms_since(t0));
+    row.memory_mb = loaded.data_bytes() / 1e6;
+  }
+  row.load_warm_ms = *std::min_element(warm.begin(), warm.end());
+  const int fd = open(path.c_str(), O_RDONLY);
+  if (fd >= 0) {
+    posix_fadvise(fd, 0, 0, POSIX_FADV_DONTNEED);
+    row.file_mb = lseek(fd, 0, SEEK_END) / 1e6;
+    close(fd);
+  }
+  auto t0 = Clock::now();
+  const aerloc::DescriptorGrid loaded = aerloc::DescriptorGrid::load(path);
+  row.load_cold_ms = ms_since(t0);
+
+  const aerloc::Bounds b = loaded.bounds();
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> ux(b.min_x, b.max_x), uy(b.min_y, b.max_y), uyaw(-kPi, kPi);
+  std::vector<double> x(p.particles), y(p.particles), yaw(p.particles);
+  for (int n = 0; n < p.particles; ++n) x[n] = ux(rng), y[n] = uy(rng), yaw[n] = uyaw(rng);
+  std::vector<float> out(16);
+  std::vector<double> batches;
+  float sink = 0;
+  for (int batch = 0; batch < 20; ++batch) {
+    t0 = Clock::now();
+    for (int n = 0; n < p.particles; ++n) {
+      loaded.interpolate(x[n], y[n], yaw[n], out.data());
+      sink += out[0];
+    }
+    batches.push_back(ms_since(t0));
+  }
+  if (std::isnan(sink)) fail("NaN descriptor", 1);  // keeps the loop from being optimised away
+  row.interpolate_ms = *std::min_element(batches.begin(), batches.end());
+  return row;
+}
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -224,5 +358,39 @@ int main(int argc, char** argv) {
                 p.steps, static_cast<long long>(r.odometry_failures), p.warmup + p.steps - 1, r.threads,
                 r.threads == 1 ? "" : "s");
   std::printf("\n");
+
+  TempDir tmp(p.tmp_dir);
+  std::printf("\nupdate stage with the demo grid (%dx%dx%d) stored as each dtype, 1 thread:\n\n",
+              grid->width(), grid->height(), grid->orientations());
+  std::printf("| grid dtype | in memory MB | update median ms | p90 |\n|---|---:|---:|---:|\n");
+  try {
+    for (aerloc::GridDtype dtype : kDtypes) {
+      const auto g = as_dtype(*grid, dtype, tmp);
+      const Stats s = stats(run(p, g, frames, 1).stages[3]);
+      std::printf("| %s | %.2f | %.2f | %.2f |\n", aerloc::grid_dtype_name(dtype), g->data_bytes() / 1e6, s.median, s.p90);
+    }
+  } catch (const std::exception& e) {
+    fail(e.what(), 1);
+  }
+
+  std::printf("\ngenerated %.0f km2 grids of random descriptors (D = 16); load = mmap + header checks + "
+              "crc32 (+ float16 conversion), best of %d; %d interpolations at random points, best of "
+              "20:\n\n| grid | dtype | file MB | in memory MB | load ms, page cache warm | load ms, cold | "
+              "%d interpolations ms |\n|---|---|---:|---:|---:|---:|---:|\n",
+              p.large_km2, p.loads, p.particles, p.particles);
+  try {
+    for (const LargeGridLayout& layout : kLargeLayouts) {
+      const aerloc::DescriptorGrid large = random_grid(p.large_km2, layout);
+      for (aerloc::GridDtype dtype : kDtypes) {
+        const LargeGridRow r = large_grid_row(large, dtype, p, tmp);
+        std::printf("| %dx%dx%d, %.0f m | %s | %.1f | %.1f | %.2f | %.2f | %.2f |\n", large.width(),
+                    large.height(), large.orientations(), layout.spacing_m,
+                    aerloc::grid_dtype_name(dtype), r.file_mb, r.memory_mb, r.load_warm_ms,
+                    r.load_cold_ms, r.interpolate_ms);
+      }
+    }
+  } catch (const std::exception& e) {
+    fail(e.what(), 1);
+  }
   return 0;
 }

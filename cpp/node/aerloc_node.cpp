@@ -17,6 +17,7 @@
 #include <lcm/lcm-cpp.hpp>
 
 #include <cerrno>
+#include <chrono>
 #include <cstdint>
 #include <climits>
 #include <cmath>
@@ -27,8 +28,10 @@
 #include <exception>
 #include <memory>
 #include <opencv2/imgproc.hpp>
+#include <sstream>
 #include <string>
 
+#include "aerloc/embedder.hpp"
 #include "aerloc/georeference.hpp"
 #include "aerloc/grid.hpp"
 #include "aerloc/image_t.hpp"
@@ -102,8 +105,9 @@ void print_help() {
       "  --seed S                 random seed; same seed and input, same output (default %llu)\n"
       "  --help                   show this help and exit\n"
       "\n"
-      "exit status: 0 normal end, 1 missing/corrupt grid, model or input log, unwritable output log\n"
-      "or no multicast route, 2 bad usage\n",
+      "exit status: 0 normal end, 1 missing/corrupt grid, model or input log, a grid made for another\n"
+      "model (descriptor dimension, map model sha256, footprint), unwritable output log or no\n"
+      "multicast route, 2 bad usage\n",
       kDefaultUrl, d.filter.initial_particles, d.filter.min_particles, d.filter.resample_threshold,
       d.motion.sigma_xy_m, d.motion.sigma_yaw_rad / kDegree, d.measurement.sharpness,
       d.filter.convergence_threshold_m, static_cast<unsigned long long>(d.filter.seed));
@@ -461,18 +465,47 @@ int run_offline(const Options& o, aerloc::Localiser& localiser, aerloc::Georefer
   return 0;
 }
 
+// A grid made for another model would give meaningless likelihoods (or none at all): refuse
+// it at start-up. Checks only what the model declares in its metadata (docs/model_format.md);
+// a model without metadata is checked by the embedder's first forward pass (its dimension).
+// Returns an empty string when the grid fits the model, else the one-line problem.
+std::string check_grid_fits_model(const aerloc::DescriptorGrid& grid, const std::string& grid_path,
+                                  const aerloc::EmbedderInfo& model, const std::string& model_path) {
+  const std::string g = "descriptor grid '" + grid_path + "'", m = "image model '" + model_path + "'";
+  if (model.declares("aerloc.embedding_dim") && grid.dim() != model.embedding_dim)
+    return g + " has " + std::to_string(grid.dim()) + "-D descriptors but " + m + " makes " +
+           std::to_string(model.embedding_dim) + "-D ones";
+  if (!model.map_model_sha256.empty() && !grid.model_sha256().empty() &&
+      grid.model_sha256() != model.map_model_sha256)
+    return g + " was made by another map model (sha256 " + grid.model_sha256() + ", " + m +
+           " goes with " + model.map_model_sha256 +
+           "): rerun python -m train.grid with this model's map.onnx";
+  // Both are decimal metres written by the same export; allow for rounding in the text form.
+  if (model.declares("aerloc.footprint_m") && grid.footprint_m() > 0 &&
+      std::fabs(grid.footprint_m() - model.footprint_m) > 1e-6 * model.footprint_m) {
+    std::ostringstream os;
+    os << g << " describes " << grid.footprint_m() << " m crops but " << m << " was trained on "
+       << model.footprint_m << " m ones: make the grid with this model's footprint";
+    return os.str();
+  }
+  return {};
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   const Options o = parse_options(argc, argv);
 
   std::shared_ptr<const aerloc::DescriptorGrid> grid;
+  const auto load_start = std::chrono::steady_clock::now();
   try {
     grid = std::make_shared<const aerloc::DescriptorGrid>(aerloc::DescriptorGrid::load(o.grid));
   } catch (const std::exception& e) {
     std::fprintf(stderr, "aerloc_node: %s\n", e.what());
     return 1;
   }
+  const double load_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - load_start).count();
   if (grid->crs().empty()) {
     std::fprintf(stderr, "aerloc_node: descriptor grid '%s': no CRS in the header\n", o.grid.c_str());
     return 1;
@@ -489,6 +522,12 @@ int main(int argc, char** argv) {
   params.embedder.model_path = o.model.empty() ? default_model_path() : o.model;
   std::unique_ptr<aerloc::Localiser> localiser;
   try {
+    const std::string problem = check_grid_fits_model(
+        *grid, o.grid, aerloc::read_embedder_info(params.embedder), params.embedder.model_path);
+    if (!problem.empty()) {
+      std::fprintf(stderr, "aerloc_node: %s\n", problem.c_str());
+      return 1;
+    }
     localiser = std::make_unique<aerloc::Localiser>(params, grid);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "aerloc_node: %s\n", e.what());
@@ -502,11 +541,12 @@ int main(int argc, char** argv) {
   sigaction(SIGTERM, &sa, nullptr);
 
   // "ready" tells a supervising process (the demo, the tests) that images will now be heard.
-  char spacing[32];
-  std::snprintf(spacing, sizeof spacing, "%.1f", grid->spacing());
+  char numbers[96];
+  std::snprintf(numbers, sizeof numbers, "%.1f m spacing, %s, loaded in %.1f ms", grid->spacing(),
+                aerloc::grid_dtype_name(grid->file_dtype()), load_ms);
   const std::string ready = "aerloc_node: ready: grid " + o.grid + " (" + std::to_string(grid->width()) +
                             "x" + std::to_string(grid->height()) + "x" +
-                            std::to_string(grid->orientations()) + ", " + spacing + " m spacing, " +
+                            std::to_string(grid->orientations()) + ", " + numbers + ", " +
                             grid->crs() + "), model " + params.embedder.model_path;
   return o.offline() ? run_offline(o, *localiser, *geo, ready) : run_live(o, *localiser, *geo, ready);
 }

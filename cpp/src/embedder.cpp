@@ -2,19 +2,61 @@
 #include "aerloc/embedder.hpp"
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
-#include <fstream>
+#include <cstdlib>
 #include <opencv2/imgproc.hpp>
+#include <sstream>
 #include <stdexcept>
 
+#include "aerloc/onnx_metadata.hpp"
+
 namespace aerloc {
+namespace {
+
+// The metadata value of `key` as a number in [lo, hi], or `fallback` when the key is absent.
+double metadata_number(const EmbedderInfo& info, const std::string& model, const std::string& key,
+                       double fallback, double lo, double hi, bool integer) {
+  const auto it = info.metadata.find(key);
+  if (it == info.metadata.end()) return fallback;
+  const char* text = it->second.c_str();
+  errno = 0;
+  char* end = nullptr;
+  const double v = std::strtod(text, &end);
+  if (end == text || *end != '\0' || errno == ERANGE || !(v >= lo && v <= hi) ||
+      (integer && v != std::floor(v))) {
+    std::ostringstream os;
+    os << "ONNX model '" << model << "': metadata " << key << " = '" << it->second << "' is not "
+       << (integer ? "an integer" : "a number") << " in [" << lo << ", " << hi << "]";
+    throw std::runtime_error(os.str());
+  }
+  return v;
+}
+
+}  // namespace
+
+EmbedderInfo read_embedder_info(const ImageEmbedderParams& params) {
+  EmbedderInfo info;
+  info.metadata = read_onnx_metadata(params.model_path);
+  const std::string& m = params.model_path;
+  info.input_px = static_cast<int>(
+      metadata_number(info, m, "aerloc.input_px", params.input_px, 1, 16384, true));
+  info.embedding_dim = static_cast<int>(
+      metadata_number(info, m, "aerloc.embedding_dim", params.descriptor_dim, 1, 4096, true));
+  info.footprint_m =
+      metadata_number(info, m, "aerloc.footprint_m", params.footprint_m, 1e-6, 1e9, false);
+  info.metres_per_pixel = metadata_number(info, m, "aerloc.metres_per_pixel",
+                                          info.footprint_m / info.input_px, 1e-9, 1e9, false);
+  info.radius = metadata_number(info, m, "aerloc.radius", info.radius, 1e-9, 1e9, false);
+  const auto sha = info.metadata.find("aerloc.map_model_sha256");
+  if (sha != info.metadata.end()) info.map_model_sha256 = sha->second;
+  return info;
+}
 
 ImageEmbedder::ImageEmbedder(const ImageEmbedderParams& params) : params_(params) {
   if (params_.input_px <= 0) throw std::invalid_argument("ImageEmbedder: input_px must be > 0");
-  {
-    std::ifstream probe(params_.model_path, std::ios::binary);
-    if (!probe) throw std::runtime_error("cannot read ONNX model '" + params_.model_path + "'");
-  }
+  // Reads the file first, so that a missing or non-ONNX file is a one-line error naming it.
+  info_ = read_embedder_info(params_);
   try {
     net_ = cv::dnn::readNetFromONNX(params_.model_path);
   } catch (const cv::Exception& e) {
@@ -25,7 +67,7 @@ ImageEmbedder::ImageEmbedder(const ImageEmbedderParams& params) : params_(params
   net_.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
   net_.setPreferableTarget(cv::dnn::DNN_TARGET_CPU);
   // One forward pass now, so that a model with the wrong output fails at start-up.
-  const int s = params_.input_px;
+  const int s = info_.input_px;
   cv::Mat grey(s, s, CV_8UC3, cv::Scalar(128, 128, 128));
   Eigen::VectorXf d;
   try {
@@ -48,7 +90,7 @@ cv::Rect ImageEmbedder::centre_crop(const cv::Size& size, double side_px) {
 double ImageEmbedder::crop_side_px(const cv::Size& size, double metres_per_pixel) const {
   const double max_side = std::min(size.width, size.height);
   if (metres_per_pixel > 0.0 && std::isfinite(metres_per_pixel))
-    return std::min(max_side, params_.footprint_m / metres_per_pixel);
+    return std::min(max_side, info_.footprint_m / metres_per_pixel);
   return max_side;
 }
 
@@ -63,20 +105,20 @@ Eigen::VectorXf ImageEmbedder::embed(const cv::Mat& image, double metres_per_pix
     case 4: cv::cvtColor(crop, rgb_, cv::COLOR_BGRA2RGB); break;
     default: throw std::invalid_argument("ImageEmbedder::embed: need 1, 3 or 4 channels");
   }
-  const int s = params_.input_px;
+  const int s = info_.input_px;
   cv::resize(rgb_, resized_, cv::Size(s, s), 0, 0, cv::INTER_AREA);
   resized_.convertTo(floats_, CV_32F);  // raw 0-255: normalisation is inside the graph
   const cv::Mat blob = cv::dnn::blobFromImage(floats_, 1.0, cv::Size(), cv::Scalar(), false, false,
                                               CV_32F);
   net_.setInput(blob, "image");
   const cv::Mat out = net_.forward();
-  if (static_cast<int>(out.total()) != params_.descriptor_dim)
+  if (static_cast<int>(out.total()) != info_.embedding_dim)
     throw std::runtime_error("ONNX model '" + params_.model_path + "' produced " +
                              std::to_string(out.total()) + " values, expected " +
-                             std::to_string(params_.descriptor_dim));
+                             std::to_string(info_.embedding_dim));
   const cv::Mat flat = out.reshape(1, 1);
-  Eigen::VectorXf d(params_.descriptor_dim);
-  for (int n = 0; n < params_.descriptor_dim; ++n) d[n] = flat.at<float>(0, n);
+  Eigen::VectorXf d(info_.embedding_dim);
+  for (int n = 0; n < info_.embedding_dim; ++n) d[n] = flat.at<float>(0, n);
   return d;
 }
 

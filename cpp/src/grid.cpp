@@ -1,16 +1,27 @@
 // Copyright aerloc authors.
 #include "aerloc/grid.hpp"
 
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
 #include <zlib.h>
 
+#include <algorithm>
+#include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
-#include <fstream>
 #include <limits>
 #include <sstream>
 #include <stdexcept>
 
 namespace aerloc {
+
+// The format is little-endian and float32 / int8 data is read in place from the mapping.
+static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__,
+              "grid files are read in place: little-endian hosts only");
+
 namespace {
 
 constexpr char kMagic[8] = {'A', 'E', 'R', 'L', 'G', 'R', 'I', 'D'};
@@ -18,28 +29,18 @@ constexpr uint32_t kVersion = 1;
 constexpr uint32_t kHeaderBytes = 512;
 constexpr double kTwoPi = 6.283185307179586476925286766559;
 
-// Little-endian readers (the format is little-endian whatever the host).
 uint32_t read_u32(const unsigned char* p) {
-  return static_cast<uint32_t>(p[0]) | (static_cast<uint32_t>(p[1]) << 8) |
-         (static_cast<uint32_t>(p[2]) << 16) | (static_cast<uint32_t>(p[3]) << 24);
-}
-uint64_t read_u64(const unsigned char* p) {
-  return static_cast<uint64_t>(read_u32(p)) | (static_cast<uint64_t>(read_u32(p + 4)) << 32);
-}
-double read_f64(const unsigned char* p) {
-  const uint64_t bits = read_u64(p);
-  double v;
-  std::memcpy(&v, &bits, sizeof v);
+  uint32_t v;
+  std::memcpy(&v, p, sizeof v);
   return v;
 }
-void put_u32(unsigned char* p, uint32_t v) {
-  for (int b = 0; b < 4; ++b) p[b] = static_cast<unsigned char>(v >> (8 * b));
+double read_f64(const unsigned char* p) {
+  double v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
 }
-void put_f64(unsigned char* p, double v) {
-  uint64_t bits;
-  std::memcpy(&bits, &v, sizeof v);
-  for (int b = 0; b < 8; ++b) p[b] = static_cast<unsigned char>(bits >> (8 * b));
-}
+void put_u32(unsigned char* p, uint32_t v) { std::memcpy(p, &v, sizeof v); }
+void put_f64(unsigned char* p, double v) { std::memcpy(p, &v, sizeof v); }
 std::string fixed_string(const unsigned char* p, size_t n) {
   size_t len = 0;
   while (len < n && p[len] != 0) ++len;
@@ -50,7 +51,102 @@ std::string fixed_string(const unsigned char* p, size_t n) {
   throw std::runtime_error("descriptor grid '" + path + "': " + problem);
 }
 
+size_t item_bytes(GridDtype t) {
+  switch (t) {
+    case GridDtype::kFloat32: return 4;
+    case GridDtype::kFloat16: return 2;
+    case GridDtype::kInt8: return 1;
+  }
+  return 0;
+}
+
+// zlib's crc32 takes uInt lengths: feed large buffers in chunks.
+uint32_t crc32_of(const unsigned char* p, size_t n) {
+  uLong c = crc32(0L, Z_NULL, 0);
+  for (size_t off = 0; off < n;) {
+    const size_t chunk = std::min<size_t>(n - off, size_t{1} << 30);
+    c = crc32(c, p + off, static_cast<uInt>(chunk));
+    off += chunk;
+  }
+  return static_cast<uint32_t>(c);
+}
+
+// A read-only private mapping of a whole file, unmapped when the last grid sharing it goes.
+class Mapping {
+ public:
+  Mapping(void* addr, size_t size) : addr_(addr), size_(size) {}
+  ~Mapping() { munmap(addr_, size_); }
+  Mapping(const Mapping&) = delete;
+  Mapping& operator=(const Mapping&) = delete;
+  const unsigned char* bytes() const { return static_cast<const unsigned char*>(addr_); }
+  size_t size() const { return size_; }
+
+ private:
+  void* addr_;
+  size_t size_;
+};
+
+std::shared_ptr<const Mapping> map_file(const std::string& path) {
+  const int fd = open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) fail(path, std::string("cannot open file: ") + std::strerror(errno));
+  struct stat st {};
+  if (fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+    close(fd);
+    fail(path, "cannot open file: not a regular file");
+  }
+  const size_t size = static_cast<size_t>(st.st_size);
+  if (size < kHeaderBytes) {
+    close(fd);
+    fail(path, "truncated header (" + std::to_string(size) + " bytes, need 512)");
+  }
+  void* addr = mmap(nullptr, size, PROT_READ, MAP_PRIVATE, fd, 0);
+  const int err = errno;
+  close(fd);  // the mapping keeps the file open
+  if (addr == MAP_FAILED) fail(path, std::string("cannot map file: ") + std::strerror(err));
+  return std::make_shared<const Mapping>(addr, size);
+}
+
+// Whether any of `count` float32 components has all exponent bits set (inf or NaN).
+// Written as an integer OR-reduction, which the compiler vectorises.
+bool any_non_finite_f32(const unsigned char* p, uint64_t count) {
+  uint32_t bad = 0;
+  for (uint64_t n = 0; n < count; ++n) bad |= (read_u32(p + 4 * n) & 0x7f800000u) == 0x7f800000u;
+  return bad != 0;
+}
+
+// Every binary16 bit pattern's float value: converting a large float16 grid costs one load
+// per component instead of the bit manipulation of half_to_float.
+const float* half_table() {
+  static const std::vector<float> table = [] {
+    std::vector<float> t(65536);
+    for (uint32_t h = 0; h < 65536; ++h) t[h] = half_to_float(static_cast<uint16_t>(h));
+    return t;
+  }();
+  return table.data();
+}
+
+// Σ c[n]·p[n][d] over the 8 neighbours; int8 components are dequantised through c, which the
+// caller has scaled by quant_scale.
+template <typename T>
+void blend(const T* const p[8], const float c[8], int dim, float* out) {
+  for (int d = 0; d < dim; ++d) {
+    out[d] = c[0] * static_cast<float>(p[0][d]) + c[1] * static_cast<float>(p[1][d]) +
+             c[2] * static_cast<float>(p[2][d]) + c[3] * static_cast<float>(p[3][d]) +
+             c[4] * static_cast<float>(p[4][d]) + c[5] * static_cast<float>(p[5][d]) +
+             c[6] * static_cast<float>(p[6][d]) + c[7] * static_cast<float>(p[7][d]);
+  }
+}
+
 }  // namespace
+
+const char* grid_dtype_name(GridDtype dtype) {
+  switch (dtype) {
+    case GridDtype::kFloat32: return "float32";
+    case GridDtype::kFloat16: return "float16";
+    case GridDtype::kInt8: return "int8";
+  }
+  return "unknown";
+}
 
 float half_to_float(uint16_t h) {
   const uint32_t sign = static_cast<uint32_t>(h & 0x8000u) << 16;
@@ -107,18 +203,22 @@ DescriptorGrid::DescriptorGrid(int width, int height, int orientations, int dim,
                                std::vector<float> data, double footprint_m, double radius,
                                int input_px, std::string crs, std::string model_sha256)
     : width_(width), height_(height), orientations_(orientations), dim_(dim),
-      gt_(geotransform), footprint_m_(footprint_m), radius_(radius), input_px_(input_px),
-      crs_(std::move(crs)), model_sha256_(std::move(model_sha256)), data_(std::move(data)) {
+      gt_(geotransform), spacing_(geotransform[1]), footprint_m_(footprint_m), radius_(radius),
+      input_px_(input_px), crs_(std::move(crs)), model_sha256_(std::move(model_sha256)) {
   if (width <= 0 || height <= 0 || orientations <= 0 || dim <= 0)
     throw std::invalid_argument("DescriptorGrid: dimensions must be > 0");
-  if (data_.size() != static_cast<size_t>(width) * height * orientations * dim)
+  if (data.size() != static_cast<size_t>(width) * height * orientations * dim)
     throw std::invalid_argument("DescriptorGrid: data size does not match W*H*Θ*D");
   if (!(gt_[1] > 0.0) || gt_[2] != 0.0 || gt_[4] != 0.0 || gt_[5] != -gt_[1])
     throw std::invalid_argument("DescriptorGrid: geotransform must be north-up (gt1 = -gt5 > 0)");
-  finish();
+  auto owned = std::make_shared<const std::vector<float>>(std::move(data));
+  f32_ = owned->data();
+  storage_ = std::move(owned);
 }
 
-void DescriptorGrid::finish() { spacing_ = gt_[1]; }
+size_t DescriptorGrid::data_bytes() const {
+  return static_cast<size_t>(width_) * height_ * orientations_ * dim_ * (f32_ ? 4 : 1);
+}
 
 Bounds DescriptorGrid::bounds() const {
   Bounds b;
@@ -130,16 +230,8 @@ Bounds DescriptorGrid::bounds() const {
 }
 
 DescriptorGrid DescriptorGrid::load(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) fail(path, "cannot open file");
-  in.seekg(0, std::ios::end);
-  const std::streamoff file_size = in.tellg();
-  in.seekg(0, std::ios::beg);
-  if (file_size < static_cast<std::streamoff>(kHeaderBytes))
-    fail(path, "truncated header (" + std::to_string(file_size) + " bytes, need 512)");
-
-  unsigned char h[kHeaderBytes];
-  if (!in.read(reinterpret_cast<char*>(h), kHeaderBytes)) fail(path, "cannot read header");
+  std::shared_ptr<const Mapping> map = map_file(path);
+  const unsigned char* h = map->bytes();
   if (std::memcmp(h, kMagic, 8) != 0) fail(path, "bad magic (not an AERLGRID file)");
   const uint32_t version = read_u32(h + 8);
   if (version != kVersion)
@@ -153,10 +245,12 @@ DescriptorGrid DescriptorGrid::load(const std::string& path) {
       th > 4096 || d > 4096)
     fail(path, "bad dimensions W=" + std::to_string(w) + " H=" + std::to_string(hh) +
                    " orientations=" + std::to_string(th) + " D=" + std::to_string(d));
-  if (dtype != 1 && dtype != 2)
-    fail(path, "bad dtype " + std::to_string(dtype) + " (expected 1 = float32 or 2 = float16)");
+  if (dtype < 1 || dtype > 3)
+    fail(path, "bad dtype " + std::to_string(dtype) +
+                   " (expected 1 = float32, 2 = float16 or 3 = int8)");
 
   DescriptorGrid g;
+  g.file_dtype_ = static_cast<GridDtype>(dtype);
   for (int n = 0; n < 6; ++n) g.gt_[n] = read_f64(h + 40 + 8 * n);
   if (!(g.gt_[1] > 0.0) || !std::isfinite(g.gt_[1]) || !std::isfinite(g.gt_[0]) ||
       !std::isfinite(g.gt_[3]) || g.gt_[2] != 0.0 || g.gt_[4] != 0.0 || g.gt_[5] != -g.gt_[1]) {
@@ -166,56 +260,87 @@ DescriptorGrid DescriptorGrid::load(const std::string& path) {
        << ", " << g.gt_[2] << ", " << g.gt_[4] << ", " << g.gt_[5] << ")";
     fail(path, os.str());
   }
+  g.spacing_ = g.gt_[1];
   g.footprint_m_ = read_f64(h + 88);
   g.radius_ = read_f64(h + 96);
   g.input_px_ = static_cast<int>(read_u32(h + 104));
   g.model_sha256_ = fixed_string(h + 112, 64);
   g.crs_ = fixed_string(h + 176, 128);
+  if (g.file_dtype_ == GridDtype::kInt8) {
+    g.quant_scale_ = read_f64(h + 304);
+    if (!(g.quant_scale_ > 0.0) || !std::isfinite(g.quant_scale_)) {
+      std::ostringstream os;
+      os.precision(17);
+      os << "bad quant_scale " << g.quant_scale_ << " for int8 data (need a finite value > 0)";
+      fail(path, os.str());
+    }
+  }
 
-  const uint64_t count = static_cast<uint64_t>(w) * hh * th * d;
-  const uint64_t item = dtype == 1 ? 4 : 2;
+  // W·H·Θ ≤ 2^60 cannot overflow; the last factor can, and such a size is no real file anyway.
+  const uint64_t item = item_bytes(g.file_dtype_);
+  const uint64_t cells = static_cast<uint64_t>(w) * hh * th;
+  if (cells > std::numeric_limits<uint64_t>::max() / 8 / d)
+    fail(path, "bad dimensions: W·H·Θ·D overflows");
+  const uint64_t count = cells * d;
   const uint64_t data_bytes = count * item;
   const uint64_t expected = kHeaderBytes + data_bytes;
-  if (static_cast<uint64_t>(file_size) != expected)
+  const uint64_t file_size = map->size();
+  if (file_size != expected)
     fail(path, "file size " + std::to_string(file_size) + " bytes does not match header (expected " +
                    std::to_string(expected) + ")" +
-                   (static_cast<uint64_t>(file_size) < expected ? ": truncated" : ": trailing bytes"));
+                   (file_size < expected ? ": truncated" : ": trailing bytes"));
 
-  std::vector<unsigned char> raw(data_bytes);
-  if (!in.read(reinterpret_cast<char*>(raw.data()), static_cast<std::streamsize>(data_bytes)))
-    fail(path, "cannot read descriptor data");
-  // zlib's crc32 takes uInt lengths: feed large buffers in chunks.
-  uLong c = crc32(0L, Z_NULL, 0);
-  for (uint64_t off = 0; off < data_bytes;) {
-    const uint64_t n = std::min<uint64_t>(data_bytes - off, 1u << 30);
-    c = crc32(c, raw.data() + off, static_cast<uInt>(n));
-    off += n;
-  }
-  if (static_cast<uint32_t>(c) != crc) {
+  const unsigned char* raw = h + kHeaderBytes;
+  const uint32_t actual_crc = crc32_of(raw, data_bytes);
+  if (actual_crc != crc) {
     char buf[96];
-    std::snprintf(buf, sizeof buf, "crc32 mismatch (header 0x%08x, data 0x%08x)", crc,
-                  static_cast<uint32_t>(c));
+    std::snprintf(buf, sizeof buf, "crc32 mismatch (header 0x%08x, data 0x%08x)", crc, actual_crc);
     fail(path, buf);
   }
 
+  // Non-finite components would turn every weight they touch into NaN: reject them here.
   g.width_ = static_cast<int>(w);
   g.height_ = static_cast<int>(hh);
   g.orientations_ = static_cast<int>(th);
   g.dim_ = static_cast<int>(d);
-  g.data_.resize(count);
-  if (dtype == 1) {
-    for (uint64_t n = 0; n < count; ++n) {
-      const uint32_t bits = read_u32(raw.data() + 4 * n);
-      std::memcpy(&g.data_[n], &bits, 4);
+  bool non_finite = false;
+  switch (g.file_dtype_) {
+    case GridDtype::kFloat32:
+      non_finite = any_non_finite_f32(raw, count);
+      g.f32_ = reinterpret_cast<const float*>(raw);  // offset 512 of a page-aligned mapping
+      g.storage_ = std::move(map);
+      break;
+    case GridDtype::kFloat16: {
+      auto values = std::make_shared<std::vector<float>>(count);
+      float* out = values->data();
+      const float* table = half_table();
+      for (uint64_t n = 0; n < count; ++n) {
+        uint16_t bits;
+        std::memcpy(&bits, raw + 2 * n, 2);
+        out[n] = table[bits];
+      }
+      non_finite = any_non_finite_f32(reinterpret_cast<const unsigned char*>(out), count);
+      g.f32_ = out;
+      g.storage_ = std::move(values);  // the mapping goes here: the floats are all it held
+      break;
     }
-  } else {
-    for (uint64_t n = 0; n < count; ++n)
-      g.data_[n] = half_to_float(static_cast<uint16_t>(raw[2 * n] | (raw[2 * n + 1] << 8)));
+    case GridDtype::kInt8:
+      g.i8_ = reinterpret_cast<const int8_t*>(raw);
+      g.storage_ = std::move(map);
+      break;
   }
-  for (float v : g.data_)
-    if (!std::isfinite(v)) fail(path, "descriptor data contains non-finite values");
-  g.finish();
+  if (non_finite) fail(path, "descriptor data contains non-finite values");
   return g;
+}
+
+void DescriptorGrid::descriptor(int i, int j, int k, float* out) const {
+  const size_t o = offset(i, j, k);
+  if (f32_ != nullptr) {
+    std::memcpy(out, f32_ + o, sizeof(float) * dim_);
+  } else {
+    const float s = static_cast<float>(quant_scale_);
+    for (int d = 0; d < dim_; ++d) out[d] = s * static_cast<float>(i8_[o + d]);
+  }
 }
 
 bool DescriptorGrid::interpolate(double x, double y, double yaw, float* out) const {
@@ -242,41 +367,78 @@ bool DescriptorGrid::interpolate(double x, double y, double yaw, float* out) con
   const float tk = static_cast<float>(fk - k0);
   const int k1 = k0 + 1 == orientations_ ? 0 : k0 + 1;
 
-  const float w00 = (1.f - ti) * (1.f - tj), w10 = ti * (1.f - tj);
-  const float w01 = (1.f - ti) * tj, w11 = ti * tj;
+  // int8: Σ c·(s·q) = Σ (c·s)·q, so the scale folds into the 8 weights.
+  const float s = f32_ != nullptr ? 1.f : static_cast<float>(quant_scale_);
+  const float w00 = (1.f - ti) * (1.f - tj) * s, w10 = ti * (1.f - tj) * s;
+  const float w01 = (1.f - ti) * tj * s, w11 = ti * tj * s;
   const float a = 1.f - tk, b = tk;
-  const float* p000 = at(i0, j0, k0);
-  const float* p001 = at(i0, j0, k1);
-  const float* p100 = at(i1, j0, k0);
-  const float* p101 = at(i1, j0, k1);
-  const float* p010 = at(i0, j1, k0);
-  const float* p011 = at(i0, j1, k1);
-  const float* p110 = at(i1, j1, k0);
-  const float* p111 = at(i1, j1, k1);
-  const float c000 = w00 * a, c001 = w00 * b, c100 = w10 * a, c101 = w10 * b;
-  const float c010 = w01 * a, c011 = w01 * b, c110 = w11 * a, c111 = w11 * b;
-  for (int d = 0; d < dim_; ++d) {
-    out[d] = c000 * p000[d] + c001 * p001[d] + c100 * p100[d] + c101 * p101[d] +
-             c010 * p010[d] + c011 * p011[d] + c110 * p110[d] + c111 * p111[d];
+  const float c[8] = {w00 * a, w00 * b, w10 * a, w10 * b, w01 * a, w01 * b, w11 * a, w11 * b};
+  const size_t o[8] = {offset(i0, j0, k0), offset(i0, j0, k1), offset(i1, j0, k0),
+                       offset(i1, j0, k1), offset(i0, j1, k0), offset(i0, j1, k1),
+                       offset(i1, j1, k0), offset(i1, j1, k1)};
+  if (f32_ != nullptr) {
+    const float* const p[8] = {f32_ + o[0], f32_ + o[1], f32_ + o[2], f32_ + o[3],
+                               f32_ + o[4], f32_ + o[5], f32_ + o[6], f32_ + o[7]};
+    blend(p, c, dim_, out);
+  } else {
+    const int8_t* const p[8] = {i8_ + o[0], i8_ + o[1], i8_ + o[2], i8_ + o[3],
+                                i8_ + o[4], i8_ + o[5], i8_ + o[6], i8_ + o[7]};
+    blend(p, c, dim_, out);
   }
   return true;
 }
 
-void write_grid_file(const std::string& path, const DescriptorGrid& grid, uint32_t dtype) {
-  if (dtype != 1 && dtype != 2) throw std::invalid_argument("write_grid_file: dtype must be 1 or 2");
-  const auto& values = grid.data();
-  std::vector<unsigned char> data(values.size() * (dtype == 1 ? 4 : 2));
-  for (size_t n = 0; n < values.size(); ++n) {
-    if (dtype == 1) {
-      uint32_t bits;
-      std::memcpy(&bits, &values[n], 4);
-      put_u32(&data[4 * n], bits);
-    } else {
-      const uint16_t hb = float_to_half(values[n]);
-      data[2 * n] = static_cast<unsigned char>(hb & 0xff);
-      data[2 * n + 1] = static_cast<unsigned char>(hb >> 8);
-    }
+namespace {
+
+// Writes all of `bytes` to `fd`, retrying short writes.
+bool write_all(int fd, const unsigned char* bytes, size_t n) {
+  while (n > 0) {
+    const ssize_t w = ::write(fd, bytes, n);
+    if (w < 0 && errno == EINTR) continue;
+    if (w <= 0) return false;
+    bytes += w;
+    n -= static_cast<size_t>(w);
   }
+  return true;
+}
+
+}  // namespace
+
+void write_grid_file(const std::string& path, const DescriptorGrid& grid, GridDtype dtype) {
+  const size_t item = item_bytes(dtype);
+  if (item == 0) throw std::invalid_argument("write_grid_file: unknown dtype");
+  const double quant_scale = dtype == GridDtype::kInt8 ? grid.radius() / 127.0 : 0.0;
+  if (dtype == GridDtype::kInt8 && !(quant_scale > 0.0 && std::isfinite(quant_scale)))
+    throw std::invalid_argument("write_grid_file: int8 needs a grid radius > 0");
+
+  const int dim = grid.dim();
+  const size_t count = static_cast<size_t>(grid.width()) * grid.height() * grid.orientations() * dim;
+  std::vector<unsigned char> data(count * item);
+  std::vector<float> v(static_cast<size_t>(dim));
+  size_t n = 0;
+  for (int j = 0; j < grid.height(); ++j)
+    for (int i = 0; i < grid.width(); ++i)
+      for (int k = 0; k < grid.orientations(); ++k) {
+        grid.descriptor(i, j, k, v.data());
+        for (int d = 0; d < dim; ++d, ++n) {
+          if (!std::isfinite(v[d]))
+            throw std::invalid_argument("write_grid_file: descriptor data contains non-finite values");
+          switch (dtype) {
+            case GridDtype::kFloat32: std::memcpy(&data[4 * n], &v[d], 4); break;
+            case GridDtype::kFloat16: {
+              const uint16_t hb = float_to_half(v[d]);
+              std::memcpy(&data[2 * n], &hb, 2);
+              break;
+            }
+            case GridDtype::kInt8: {
+              const double q = std::clamp(std::round(v[d] / quant_scale), -127.0, 127.0);
+              data[n] = static_cast<unsigned char>(static_cast<int8_t>(q));
+              break;
+            }
+          }
+        }
+      }
+
   unsigned char h[kHeaderBytes] = {};
   std::memcpy(h, kMagic, 8);
   put_u32(h + 8, kVersion);
@@ -284,21 +446,30 @@ void write_grid_file(const std::string& path, const DescriptorGrid& grid, uint32
   put_u32(h + 16, static_cast<uint32_t>(grid.width()));
   put_u32(h + 20, static_cast<uint32_t>(grid.height()));
   put_u32(h + 24, static_cast<uint32_t>(grid.orientations()));
-  put_u32(h + 28, static_cast<uint32_t>(grid.dim()));
-  put_u32(h + 32, dtype);
-  put_u32(h + 36, static_cast<uint32_t>(crc32(crc32(0L, Z_NULL, 0), data.data(),
-                                              static_cast<uInt>(data.size()))));
-  for (int n = 0; n < 6; ++n) put_f64(h + 40 + 8 * n, grid.geotransform()[n]);
+  put_u32(h + 28, static_cast<uint32_t>(dim));
+  put_u32(h + 32, static_cast<uint32_t>(dtype));
+  put_u32(h + 36, crc32_of(data.data(), data.size()));
+  for (int m = 0; m < 6; ++m) put_f64(h + 40 + 8 * m, grid.geotransform()[m]);
   put_f64(h + 88, grid.footprint_m());
   put_f64(h + 96, grid.radius());
   put_u32(h + 104, static_cast<uint32_t>(grid.input_px()));
   std::strncpy(reinterpret_cast<char*>(h + 112), grid.model_sha256().c_str(), 64);
   std::strncpy(reinterpret_cast<char*>(h + 176), grid.crs().c_str(), 127);
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  if (!out) throw std::runtime_error("cannot write grid file '" + path + "'");
-  out.write(reinterpret_cast<const char*>(h), kHeaderBytes);
-  out.write(reinterpret_cast<const char*>(data.data()), static_cast<std::streamsize>(data.size()));
-  if (!out) throw std::runtime_error("cannot write grid file '" + path + "'");
+  put_f64(h + 304, quant_scale);
+
+  // Atomic replace: a unique temporary beside `path` (same file system, so rename is atomic),
+  // flushed to disk before the rename so that a crash leaves the old file or the new one.
+  std::string tmp = path + ".XXXXXX";
+  const int fd = mkstemp(tmp.data());
+  if (fd < 0) throw std::runtime_error("cannot write grid file '" + path + "': " + std::strerror(errno));
+  const bool ok = fchmod(fd, 0644) == 0 && write_all(fd, h, kHeaderBytes) &&
+                  write_all(fd, data.data(), data.size()) && fsync(fd) == 0;
+  const int err = errno;
+  if (close(fd) != 0 || !ok || std::rename(tmp.c_str(), path.c_str()) != 0) {
+    const int e = ok ? errno : err;
+    unlink(tmp.c_str());
+    throw std::runtime_error("cannot write grid file '" + path + "': " + std::strerror(e));
+  }
 }
 
 }  // namespace aerloc

@@ -26,6 +26,8 @@ grep -q "no_such_grid.bin" "$tmp/cli_err.txt" || { echo "FAIL: error does not na
 head -c 700 /dev/zero >"$tmp/zero_grid.bin"
 expect 1 "node corrupt grid" "$node" --grid "$tmp/zero_grid.bin"
 grep -q "magic" "$tmp/cli_err.txt" || { echo "FAIL: corrupt grid error does not say magic"; fail=1; }
+expect 1 "node grid is a directory" "$node" --grid "$tmp"
+grep -q "not a regular file" "$tmp/cli_err.txt" || { echo "FAIL: directory grid error does not say so"; fail=1; }
 expect 1 "grid_query missing grid" "$query" "$tmp/no_such_grid.bin" 0 0 0
 expect 1 "grid_query usage" "$query" "$tmp/no_such_grid.bin" 0 0
 exit $fail

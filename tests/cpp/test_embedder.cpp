@@ -2,6 +2,8 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <iterator>
+#include <map>
 #include <stdexcept>
 
 #include "aerloc/embedder.hpp"
@@ -10,6 +12,25 @@
 namespace {
 
 bool exists(const std::string& path) { return std::ifstream(path).good(); }
+
+// The tiny model with metadata_props entries appended: a protobuf message may end with more
+// fields of a repeated field, so the result is a valid ModelProto (docs/model_format.md).
+std::string tiny_model_with(const std::map<std::string, std::string>& props, const std::string& name) {
+  std::ifstream in(AERLOC_TINY_MODEL, std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  auto len = [](size_t n) {  // varint
+    std::string s;
+    for (; n > 0x7f; n >>= 7) s.push_back(static_cast<char>((n & 0x7f) | 0x80));
+    return s + static_cast<char>(n);
+  };
+  for (const auto& [key, value] : props) {
+    const std::string e = "\x0a" + len(key.size()) + key + "\x12" + len(value.size()) + value;
+    bytes += "\x72" + len(e.size()) + e;  // field 14, length-delimited
+  }
+  const std::string path = aerloc_test::tmp_path(name);
+  std::ofstream(path, std::ios::binary | std::ios::trunc) << bytes;
+  return path;
+}
 
 aerloc::ImageEmbedderParams params_for(const std::string& model) {
   aerloc::ImageEmbedderParams p;
@@ -117,4 +138,71 @@ TEST(EmbedderErrors, WrongOutputDimensionThrows) {
   aerloc::ImageEmbedderParams p = params_for(AERLOC_TINY_MODEL);
   p.descriptor_dim = 8;
   EXPECT_THROW(aerloc::ImageEmbedder e(p), std::runtime_error);
+}
+
+TEST(EmbedderInfo, WithoutMetadataTheParamsApply) {
+  aerloc::ImageEmbedderParams p = params_for(AERLOC_TINY_MODEL);
+  p.footprint_m = 96.0;
+  const aerloc::EmbedderInfo info = aerloc::read_embedder_info(p);
+  EXPECT_TRUE(info.metadata.empty());
+  EXPECT_FALSE(info.declares("aerloc.embedding_dim"));
+  EXPECT_EQ(info.input_px, 64);
+  EXPECT_EQ(info.embedding_dim, 16);
+  EXPECT_DOUBLE_EQ(info.footprint_m, 96.0);
+  EXPECT_DOUBLE_EQ(info.metres_per_pixel, 1.5);
+  EXPECT_DOUBLE_EQ(info.radius, 32.0);
+  EXPECT_EQ(info.map_model_sha256, "");
+}
+
+TEST(EmbedderInfo, MetadataOverridesTheParams) {
+  const std::string sha(64, 'e');
+  const std::string model = tiny_model_with({{"aerloc.input_px", "64"}, {"aerloc.embedding_dim", "16"},
+                                             {"aerloc.footprint_m", "57.6"}, {"aerloc.metres_per_pixel", "0.9"},
+                                             {"aerloc.radius", "32"}, {"aerloc.map_model_sha256", sha}},
+                                            "tiny_meta.onnx");
+  aerloc::ImageEmbedderParams p = params_for(model);
+  p.input_px = 128;  // what a caller guessed; the model knows better
+  p.descriptor_dim = 8;
+  aerloc::ImageEmbedder e(p);
+  EXPECT_EQ(e.info().input_px, 64);
+  EXPECT_EQ(e.info().embedding_dim, 16);
+  EXPECT_DOUBLE_EQ(e.info().footprint_m, 57.6);
+  EXPECT_DOUBLE_EQ(e.info().metres_per_pixel, 0.9);
+  EXPECT_EQ(e.info().map_model_sha256, sha);
+  EXPECT_TRUE(e.info().declares("aerloc.footprint_m"));
+  // The crop follows the model's footprint: 57.6 m at 0.9 m/px is 64 px.
+  EXPECT_DOUBLE_EQ(e.crop_side_px(cv::Size(300, 200), 0.9), 64.0);
+  cv::Mat img(200, 300, CV_8UC3);
+  cv::randu(img, 0, 255);
+  EXPECT_EQ(e.embed(img, 0.9).size(), 16);
+}
+
+TEST(EmbedderInfo, MissingKeysFallBackOneByOne) {
+  const std::string model = tiny_model_with({{"aerloc.footprint_m", "128"}}, "tiny_partial.onnx");
+  const aerloc::EmbedderInfo info = aerloc::read_embedder_info(params_for(model));
+  EXPECT_DOUBLE_EQ(info.footprint_m, 128.0);
+  EXPECT_EQ(info.input_px, 64);
+  EXPECT_DOUBLE_EQ(info.metres_per_pixel, 2.0);  // footprint_m / input_px
+}
+
+TEST(EmbedderInfo, BadValuesAreOneLineErrorsNamingTheKey) {
+  for (const auto& [key, value] : std::map<std::string, std::string>{
+           {"aerloc.input_px", "sixty-four"}, {"aerloc.embedding_dim", "16.5"}, {"aerloc.footprint_m", "-1"},
+           {"aerloc.metres_per_pixel", "nan"}, {"aerloc.radius", ""}}) {
+    const std::string model = tiny_model_with({{key, value}}, "tiny_bad.onnx");
+    try {
+      aerloc::read_embedder_info(params_for(model));
+      ADD_FAILURE() << key << " = '" << value << "' accepted";
+    } catch (const std::runtime_error& ex) {
+      const std::string msg = ex.what();
+      EXPECT_NE(msg.find(key), std::string::npos) << msg;
+      EXPECT_NE(msg.find(model), std::string::npos) << msg;
+      EXPECT_EQ(msg.find('\n'), std::string::npos) << msg;
+    }
+  }
+}
+
+TEST(EmbedderInfo, DeclaredDimensionIsCheckedAgainstTheOutput) {
+  const std::string model = tiny_model_with({{"aerloc.embedding_dim", "8"}}, "tiny_dim8.onnx");
+  EXPECT_THROW(aerloc::ImageEmbedder e(params_for(model)), std::runtime_error);
 }

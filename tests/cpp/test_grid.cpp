@@ -1,7 +1,10 @@
 // Copyright aerloc authors.
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 
 #include <cmath>
+#include <cstdio>
+#include <dirent.h>
 #include <limits>
 #include <stdexcept>
 
@@ -9,15 +12,20 @@
 #include "test_util.hpp"
 
 using aerloc::DescriptorGrid;
+using aerloc::GridDtype;
 using aerloc_test::GridSpec;
 
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kBin = 2 * kPi / 8;
+// The int8 step of the test files: every value() below is a multiple of it within ±127 steps.
+constexpr double kStep = 0.25;
 
-// Linear in i, j, k and d, and exactly representable in float16 for the small grid.
-float value(double i, double j, double k, int d) { return static_cast<float>(i + 4 * j + 16 * k + 0.25 * d); }
+// Linear in i, j, k and d, and exactly representable in float16 and in int8 at kStep.
+float value(double i, double j, double k, int d) {
+  return static_cast<float>(kStep * (i + 4 * j + 12 * k + 32 * d - 127));
+}
 
 std::vector<float> linear_values(const GridSpec& s) {
   std::vector<float> v;
@@ -28,11 +36,32 @@ std::vector<float> linear_values(const GridSpec& s) {
   return v;
 }
 
-std::string write_linear(const std::string& name, uint32_t dtype) {
+// The bytes of a dtype-3 file, written independently of the library: test_util's header
+// with the int8 data, dtype, quant_scale and crc32 of docs/grid_format.md patched in.
+std::vector<unsigned char> int8_grid_bytes(GridSpec s, const std::vector<float>& values,
+                                           double quant_scale) {
+  s.dtype = 1;
+  std::vector<unsigned char> out = aerloc_test::grid_bytes(s, values);
+  out.resize(512);
+  std::vector<unsigned char> data;
+  for (float v : values) data.push_back(static_cast<unsigned char>(static_cast<int8_t>(std::lround(v / quant_scale))));
+  aerloc_test::put32(out, 32, 3);
+  aerloc_test::put32(out, 36, static_cast<uint32_t>(crc32(0L, data.data(), static_cast<uInt>(data.size()))));
+  aerloc_test::put64f(out, 304, quant_scale);
+  out.insert(out.end(), data.begin(), data.end());
+  return out;
+}
+
+std::vector<unsigned char> linear_bytes(uint32_t dtype) {
   GridSpec s;
+  if (dtype == 3) return int8_grid_bytes(s, linear_values(s), kStep);
   s.dtype = dtype;
+  return aerloc_test::grid_bytes(s, linear_values(s));
+}
+
+std::string write_linear(const std::string& name, uint32_t dtype) {
   const std::string path = aerloc_test::tmp_path(name);
-  aerloc_test::write_bytes(path, aerloc_test::grid_bytes(s, linear_values(s)));
+  aerloc_test::write_bytes(path, linear_bytes(dtype));
   return path;
 }
 
@@ -45,11 +74,26 @@ std::string load_error(const std::string& path) {
   return "";
 }
 
-class GridDtype : public ::testing::TestWithParam<uint32_t> {};
+std::string write_bytes_error(const std::string& name, const std::vector<unsigned char>& bytes) {
+  const std::string path = aerloc_test::tmp_path(name);
+  aerloc_test::write_bytes(path, bytes);
+  return load_error(path);
+}
+
+std::vector<float> all_descriptors(const DescriptorGrid& g) {
+  std::vector<float> v(static_cast<size_t>(g.width()) * g.height() * g.orientations() * g.dim());
+  size_t n = 0;
+  for (int j = 0; j < g.height(); ++j)
+    for (int i = 0; i < g.width(); ++i)
+      for (int k = 0; k < g.orientations(); ++k, n += g.dim()) g.descriptor(i, j, k, &v[n]);
+  return v;
+}
+
+class GridByDtype : public ::testing::TestWithParam<uint32_t> {};
 
 }  // namespace
 
-TEST_P(GridDtype, HeaderAndAccessors) {
+TEST_P(GridByDtype, HeaderAndAccessors) {
   const DescriptorGrid g = DescriptorGrid::load(write_linear("acc.bin", GetParam()));
   EXPECT_EQ(g.width(), 4);
   EXPECT_EQ(g.height(), 3);
@@ -66,12 +110,16 @@ TEST_P(GridDtype, HeaderAndAccessors) {
   EXPECT_DOUBLE_EQ(b.max_x, 1030.0);
   EXPECT_DOUBLE_EQ(b.max_y, 5000.0);
   EXPECT_DOUBLE_EQ(b.min_y, 4980.0);
+  EXPECT_EQ(static_cast<uint32_t>(g.file_dtype()), GetParam());
+  EXPECT_EQ(g.quant_scale(), GetParam() == 3 ? kStep : 0.0);
   // Stored layout [j][i][k][d].
-  EXPECT_EQ(g.at(2, 1, 3)[1], value(2, 1, 3, 1));
-  EXPECT_EQ(g.data()[((1 * 4 + 2) * 8 + 3) * 4 + 1], value(2, 1, 3, 1));
+  float d[4];
+  g.descriptor(2, 1, 3, d);
+  for (int c = 0; c < 4; ++c) EXPECT_EQ(d[c], value(2, 1, 3, c));
+  EXPECT_EQ(all_descriptors(g), linear_values(GridSpec{}));
 }
 
-TEST_P(GridDtype, ExactAtNodes) {
+TEST_P(GridByDtype, ExactAtNodes) {
   const DescriptorGrid g = DescriptorGrid::load(write_linear("nodes.bin", GetParam()));
   float out[4];
   for (int j = 0; j < 3; ++j)
@@ -82,7 +130,7 @@ TEST_P(GridDtype, ExactAtNodes) {
       }
 }
 
-TEST_P(GridDtype, TrilinearAtMidpoints) {
+TEST_P(GridByDtype, TrilinearAtMidpoints) {
   const DescriptorGrid g = DescriptorGrid::load(write_linear("mid.bin", GetParam()));
   float out[4];
   // Midpoint of a cell, between bins 2 and 3.
@@ -96,23 +144,23 @@ TEST_P(GridDtype, TrilinearAtMidpoints) {
   for (int d = 0; d < 4; ++d) EXPECT_NEAR(out[d], value(3, 2, 0, d), 1e-4);
 }
 
-TEST_P(GridDtype, YawWrapsBetweenLastBinAndFirst) {
+TEST_P(GridByDtype, YawWrapsBetweenLastBinAndFirst) {
   const DescriptorGrid g = DescriptorGrid::load(write_linear("wrap.bin", GetParam()));
   float out[4];
-  // Halfway between bin 7 (k·16 = 112) and bin 0 (0): the k-term is 56, not 120 (extrapolation).
+  // Halfway between bin 7 and bin 0: the mean of the two, not an extrapolation past bin 7.
   for (double yaw : {7.5 * kBin, -0.5 * kBin, 7.5 * kBin - 4 * kPi}) {
     ASSERT_TRUE(g.interpolate(1000.0, 5000.0, yaw, out));
     for (int d = 0; d < 4; ++d) EXPECT_NEAR(out[d], 0.5 * value(0, 0, 7, d) + 0.5 * value(0, 0, 0, d), 1e-3) << yaw;
   }
   // A quarter of the way from bin 7 to bin 0.
   ASSERT_TRUE(g.interpolate(1000.0, 5000.0, 7.25 * kBin, out));
-  EXPECT_NEAR(out[0], 0.75 * 112.0, 1e-3);
+  EXPECT_NEAR(out[0], 0.75 * value(0, 0, 7, 0) + 0.25 * value(0, 0, 0, 0), 1e-3);
   // 2π is bin 0.
   ASSERT_TRUE(g.interpolate(1000.0, 5000.0, 2 * kPi, out));
-  EXPECT_NEAR(out[0], 0.0, 1e-4);
+  EXPECT_NEAR(out[0], value(0, 0, 0, 0), 1e-4);
 }
 
-TEST_P(GridDtype, OutsideReturnsFalse) {
+TEST_P(GridByDtype, OutsideReturnsFalse) {
   const DescriptorGrid g = DescriptorGrid::load(write_linear("out.bin", GetParam()));
   float out[4] = {-7, -7, -7, -7};
   EXPECT_FALSE(g.interpolate(999.99, 4990.0, 0.0, out));
@@ -124,13 +172,45 @@ TEST_P(GridDtype, OutsideReturnsFalse) {
   EXPECT_EQ(out[0], -7.f);  // untouched
 }
 
-INSTANTIATE_TEST_SUITE_P(Float32AndFloat16, GridDtype, ::testing::Values(1u, 2u));
+INSTANTIATE_TEST_SUITE_P(Float32Float16Int8, GridByDtype, ::testing::Values(1u, 2u, 3u));
 
-TEST(Grid, Float16ConversionMatchesFloat32) {
+TEST(Grid, Float16AndInt8InterpolateLikeFloat32) {
   const DescriptorGrid a = DescriptorGrid::load(write_linear("f32.bin", 1));
-  const DescriptorGrid b = DescriptorGrid::load(write_linear("f16.bin", 2));
-  ASSERT_EQ(a.data().size(), b.data().size());
-  for (size_t n = 0; n < a.data().size(); ++n) EXPECT_EQ(a.data()[n], b.data()[n]);
+  for (uint32_t dtype : {2u, 3u}) {
+    const DescriptorGrid b = DescriptorGrid::load(write_linear("other.bin", dtype));
+    EXPECT_EQ(all_descriptors(a), all_descriptors(b));
+    float fa[4], fb[4];
+    ASSERT_TRUE(a.interpolate(1012.3, 4987.6, 1.234, fa));
+    ASSERT_TRUE(b.interpolate(1012.3, 4987.6, 1.234, fb));
+    for (int d = 0; d < 4; ++d) EXPECT_NEAR(fa[d], fb[d], 1e-5) << dtype;
+  }
+}
+
+TEST(Grid, DtypeNamesAreTheToolsNames) {
+  EXPECT_STREQ(aerloc::grid_dtype_name(GridDtype::kFloat32), "float32");
+  EXPECT_STREQ(aerloc::grid_dtype_name(GridDtype::kFloat16), "float16");
+  EXPECT_STREQ(aerloc::grid_dtype_name(GridDtype::kInt8), "int8");
+}
+
+TEST(Grid, MemoryFootprintFollowsTheDtype) {
+  // float32 and int8 are read in place (4 and 1 bytes per component); float16 becomes float32.
+  EXPECT_EQ(DescriptorGrid::load(write_linear("b1.bin", 1)).data_bytes(), 4u * 4 * 3 * 8 * 4);
+  EXPECT_EQ(DescriptorGrid::load(write_linear("b2.bin", 2)).data_bytes(), 4u * 4 * 3 * 8 * 4);
+  EXPECT_EQ(DescriptorGrid::load(write_linear("b3.bin", 3)).data_bytes(), 1u * 4 * 3 * 8 * 4);
+}
+
+TEST(Grid, LoadedGridOutlivesTheFileBeingReplaced) {
+  // The descriptors stay mapped: renaming a new file over the old one (what the writers do)
+  // leaves a loaded grid and its copies reading the old data.
+  const std::string path = write_linear("replaced.bin", 3);
+  const DescriptorGrid g = DescriptorGrid::load(path);
+  const DescriptorGrid copy = g;
+  GridSpec s;
+  std::vector<float> zeros(linear_values(s).size(), 0.f);
+  aerloc::write_grid_file(path, DescriptorGrid(4, 3, 8, 4, s.gt, zeros), GridDtype::kInt8);
+  std::remove(path.c_str());
+  EXPECT_EQ(all_descriptors(g), linear_values(s));
+  EXPECT_EQ(all_descriptors(copy), linear_values(s));
 }
 
 TEST(Grid, HalfPrecisionConversion) {
@@ -145,15 +225,77 @@ TEST(Grid, HalfPrecisionConversion) {
 
 TEST(Grid, LibraryWriterRoundTrip) {
   const DescriptorGrid a = DescriptorGrid::load(write_linear("rt_src.bin", 1));
-  for (uint32_t dtype : {1u, 2u}) {
-    const std::string path = aerloc_test::tmp_path("rt_" + std::to_string(dtype) + ".bin");
+  for (GridDtype dtype : {GridDtype::kFloat32, GridDtype::kFloat16, GridDtype::kInt8}) {
+    const std::string path =
+        aerloc_test::tmp_path("rt_" + std::to_string(static_cast<int>(dtype)) + ".bin");
     aerloc::write_grid_file(path, a, dtype);
     const DescriptorGrid b = DescriptorGrid::load(path);
-    EXPECT_EQ(b.data(), a.data());
+    EXPECT_EQ(b.file_dtype(), dtype);
     EXPECT_EQ(b.crs(), a.crs());
     EXPECT_EQ(b.model_sha256(), a.model_sha256());
     EXPECT_EQ(b.geotransform(), a.geotransform());
+    EXPECT_EQ(b.footprint_m(), a.footprint_m());
+    EXPECT_EQ(b.input_px(), a.input_px());
+    const std::vector<float> va = all_descriptors(a), vb = all_descriptors(b);
+    if (dtype != GridDtype::kInt8) {
+      EXPECT_EQ(vb, va);
+      continue;
+    }
+    // int8: quant_scale = radius / 127; every component within half a step.
+    EXPECT_DOUBLE_EQ(b.quant_scale(), 32.0 / 127.0);
+    for (size_t n = 0; n < va.size(); ++n) EXPECT_LE(std::fabs(va[n] - vb[n]), 0.5 * 32.0 / 127.0 + 1e-6);
   }
+}
+
+TEST(Grid, Int8WriterRoundsAndClampsToPlusMinus127Steps) {
+  const double step = 32.0 / 127.0;
+  GridSpec s;
+  s.width = 2, s.height = 2, s.orientations = 1, s.dim = 4;
+  s.gt = {0.0, 10.0, 0.0, 10.0, 0.0, -10.0};
+  // Per node: just below half a step (rounds to 0), 3.6 steps (4), beyond ±radius (±127).
+  std::vector<float> v;
+  for (int n = 0; n < 4; ++n)
+    for (float x : {static_cast<float>(0.49 * step), static_cast<float>(-3.6 * step), 40.f, -1e6f}) v.push_back(x);
+  const std::string path = aerloc_test::tmp_path("clamp.bin");
+  aerloc::write_grid_file(path, DescriptorGrid(2, 2, 1, 4, s.gt, v, 115.2, 32.0), GridDtype::kInt8);
+  float d[4];
+  DescriptorGrid::load(path).descriptor(1, 1, 0, d);
+  EXPECT_EQ(d[0], 0.f);
+  EXPECT_FLOAT_EQ(d[1], static_cast<float>(-4 * step));
+  EXPECT_FLOAT_EQ(d[2], 32.f);
+  EXPECT_FLOAT_EQ(d[3], -32.f);
+}
+
+TEST(Grid, WriterIsAtomic) {
+  // The file is created beside its destination and renamed: nothing else is left behind, and
+  // a failed write leaves no file.
+  const std::string dir = aerloc_test::tmp_path("atomic_dir");
+  mkdir(dir.c_str(), 0755);
+  const DescriptorGrid a = DescriptorGrid::load(write_linear("atomic_src.bin", 1));
+  aerloc::write_grid_file(dir + "/grid.bin", a, GridDtype::kInt8);
+  aerloc::write_grid_file(dir + "/grid.bin", a, GridDtype::kFloat16);  // replaces it
+  std::vector<std::string> names;
+  DIR* d = opendir(dir.c_str());
+  ASSERT_NE(d, nullptr);
+  while (const dirent* e = readdir(d))
+    if (e->d_name[0] != '.') names.push_back(e->d_name);
+  closedir(d);
+  EXPECT_EQ(names, std::vector<std::string>{"grid.bin"});
+  EXPECT_EQ(DescriptorGrid::load(dir + "/grid.bin").file_dtype(), GridDtype::kFloat16);
+  try {
+    aerloc::write_grid_file(dir + "/no_such_dir/grid.bin", a);
+    FAIL() << "expected an exception";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("no_such_dir/grid.bin"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Grid, WriterRejectsNonFiniteValues) {
+  GridSpec s;
+  std::vector<float> v = linear_values(s);
+  v[5] = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_THROW(aerloc::write_grid_file(aerloc_test::tmp_path("nan.bin"), DescriptorGrid(4, 3, 8, 4, s.gt, v)),
+               std::invalid_argument);
 }
 
 TEST(GridErrors, MissingFile) {
@@ -212,12 +354,49 @@ TEST(GridErrors, BadCrc) {
 }
 
 TEST(GridErrors, BadDtype) {
-  GridSpec s;
-  auto bytes = aerloc_test::grid_bytes(s, linear_values(s));
+  for (uint32_t dtype : {0u, 4u}) {
+    auto bytes = linear_bytes(1);
+    aerloc_test::put32(bytes, 32, dtype);
+    EXPECT_NE(write_bytes_error("bad_dtype.bin", bytes).find("bad dtype " + std::to_string(dtype)),
+              std::string::npos);
+  }
+}
+
+TEST(GridErrors, BadQuantScale) {
+  for (double q : {0.0, -0.25, std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity()}) {
+    auto bytes = linear_bytes(3);
+    aerloc_test::put64f(bytes, 304, q);
+    const std::string msg = write_bytes_error("bad_quant.bin", bytes);
+    EXPECT_NE(msg.find("quant_scale"), std::string::npos) << q << ": " << msg;
+    EXPECT_EQ(msg.find('\n'), std::string::npos);
+  }
+  // float32 and float16 ignore the field.
+  auto bytes = linear_bytes(1);
+  aerloc_test::put64f(bytes, 304, -1.0);
+  EXPECT_EQ(write_bytes_error("f32_quant.bin", bytes), "");
+}
+
+TEST(GridErrors, Int8SizeFollowsTheDtype) {
+  // An int8 header over float32-sized data is trailing bytes, not a valid file.
+  auto bytes = linear_bytes(1);
   aerloc_test::put32(bytes, 32, 3);
-  const std::string path = aerloc_test::tmp_path("bad_dtype.bin");
-  aerloc_test::write_bytes(path, bytes);
-  EXPECT_NE(load_error(path).find("dtype"), std::string::npos);
+  aerloc_test::put64f(bytes, 304, kStep);
+  EXPECT_NE(write_bytes_error("int8_size.bin", bytes).find("trailing bytes"), std::string::npos);
+}
+
+TEST(GridErrors, NonFiniteFloatValues) {
+  GridSpec s;
+  std::vector<float> v = linear_values(s);
+  v[7] = std::numeric_limits<float>::infinity();
+  for (uint32_t dtype : {1u, 2u}) {
+    s.dtype = dtype;
+    EXPECT_NE(write_bytes_error("inf.bin", aerloc_test::grid_bytes(s, v)).find("non-finite"), std::string::npos);
+  }
+}
+
+TEST(GridErrors, DirectoryIsNotAGrid) {
+  const std::string msg = load_error(AERLOC_TEST_TMP_DIR);
+  EXPECT_NE(msg.find("not a regular file"), std::string::npos) << msg;
 }
 
 TEST(GridErrors, BadVersionHeaderSizeDimsGeotransform) {

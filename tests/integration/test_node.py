@@ -6,15 +6,19 @@ from pathlib import Path
 
 import lcm
 import numpy as np
+import onnx
 import pytest
 
 from train.area import load_area
+from train.gridfile import DescriptorGrid, write_grid
 from train.messages import aerloc
 from train.simulate import image_message, render_camera, simulate_flight
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 GRID = REPO_ROOT / "demo" / "grid.bin"
 MODEL = REPO_ROOT / "models" / "image.onnx"
+TINY_MODEL = REPO_ROOT / "tests" / "cpp" / "data" / "tiny_embedder.onnx"  # 64 px in, 16-D out, no metadata
+MAP_SHA = "ab" * 32
 
 
 def run_node(executable, *arguments, timeout=30):
@@ -106,3 +110,76 @@ def test_bad_messages_are_dropped_and_good_ones_answered(executable, lcm_network
     assert [pose.utime for pose in poses] == [100, 101, 102]
     assert statuses[-1].images_dropped == 4 and statuses[-1].images_processed == 3
     assert node.returncode == 0
+
+
+def tiny_model_with_metadata(tmp_path, **overrides):
+    """The tiny test model carrying the export's metadata (docs/model_format.md)."""
+    props = {"aerloc.branch": "image", "aerloc.input_px": "64", "aerloc.embedding_dim": "16",
+             "aerloc.footprint_m": "115.2", "aerloc.metres_per_pixel": "1.8", "aerloc.radius": "32",
+             "aerloc.map_model_sha256": MAP_SHA, **overrides}
+    model = onnx.load(str(TINY_MODEL))
+    onnx.helper.set_model_props(model, props)
+    path = tmp_path / "image.onnx"
+    onnx.save(model, str(path))
+    return path
+
+
+def small_grid(tmp_path, dim=16, footprint_m=115.2, model_hash=MAP_SHA, dtype="float32"):
+    rng = np.random.default_rng(0)
+    grid = DescriptorGrid(rng.normal(size=(5, 5, 8, dim)).astype(np.float32), origin=(583000.0, 4507000.0),
+                          spacing=20.0, footprint_m=footprint_m, radius=32.0, input_px=64, crs="EPSG:32618",
+                          model_hash=model_hash)
+    path = tmp_path / "grid.bin"
+    write_grid(grid, path, dtype)
+    return path
+
+
+def one_event_log(tmp_path):
+    """An LCM log with no images (one event on another channel): the node starts and ends at once."""
+    path = tmp_path / "in.lcmlog"
+    log = lcm.EventLog(str(path), "w", overwrite=True)
+    log.write_event(0, "OTHER", b"x")
+    log.close()
+    return path
+
+
+@pytest.mark.parametrize("dtype", ["float32", "float16", "int8"])
+def test_matching_grid_and_model_start_and_report_the_load_time(executable, tmp_path, dtype):
+    result = run_node(executable, "--grid", str(small_grid(tmp_path, dtype=dtype)),
+                      "--model", str(tiny_model_with_metadata(tmp_path)),
+                      "--log-in", str(one_event_log(tmp_path)), "--log-out", str(tmp_path / "out.lcmlog"))
+    assert result.returncode == 0, result.stderr
+    assert f"{dtype}, loaded in " in result.stderr and " ms" in result.stderr
+
+
+@pytest.mark.parametrize("grid_args, model_args, words", [
+    ({"dim": 8}, {}, ["8-D descriptors", "16-D"]),
+    ({"model_hash": "cd" * 32}, {}, ["made by another map model", "python -m train.grid", "cd" * 32, MAP_SHA]),
+    ({"footprint_m": 100.0}, {}, ["100 m crops", "115.2 m"]),
+    ({}, {"aerloc.footprint_m": "230.4"}, ["115.2 m crops", "230.4 m"]),
+])
+def test_grid_made_for_another_model_is_refused(executable, tmp_path, grid_args, model_args, words):
+    grid = small_grid(tmp_path, **grid_args)
+    result = run_node(executable, "--grid", str(grid), "--model", str(tiny_model_with_metadata(tmp_path, **model_args)))
+    assert result.returncode == 1
+    assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert str(grid) in result.stderr
+    for word in words:
+        assert word in result.stderr, result.stderr
+
+
+def test_undeclared_facts_are_not_checked(executable, tmp_path):
+    """A grid without a model hash is accepted; a model without metadata is checked by its output."""
+    result = run_node(executable, "--grid", str(small_grid(tmp_path, model_hash="")),
+                      "--model", str(tiny_model_with_metadata(tmp_path)),
+                      "--log-in", str(one_event_log(tmp_path)), "--log-out", str(tmp_path / "out.lcmlog"))
+    assert result.returncode == 0, result.stderr
+    result = run_node(executable, "--grid", str(small_grid(tmp_path, dim=8)), "--model", str(TINY_MODEL))
+    assert result.returncode == 1 and "produced 16 values, expected 8" in result.stderr
+
+
+def test_bad_model_metadata_is_a_one_line_error(executable, tmp_path):
+    model = tiny_model_with_metadata(tmp_path, **{"aerloc.input_px": "sixty-four"})
+    result = run_node(executable, "--grid", str(small_grid(tmp_path)), "--model", str(model))
+    assert result.returncode == 1 and len(result.stderr.strip().splitlines()) == 1
+    assert "aerloc.input_px" in result.stderr and str(model) in result.stderr

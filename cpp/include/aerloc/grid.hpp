@@ -5,7 +5,9 @@
 #pragma once
 
 #include <array>
+#include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -19,21 +21,42 @@ struct Bounds {
   double max_y = 0.0;
 };
 
+/// How descriptor components are stored (the `dtype` header field of docs/grid_format.md).
+enum class GridDtype : uint32_t {
+  kFloat32 = 1,
+  kFloat16 = 2,  ///< IEEE binary16
+  kInt8 = 3,     ///< q in [−127, 127], value = q · quant_scale
+};
+
+/// "float32", "float16" or "int8" (the names python -m train.grid --dtype takes).
+const char* grid_dtype_name(GridDtype dtype);
+
 /// A loaded descriptor grid (docs/grid_format.md, version 1).
 ///
 /// Node (i, j) sits at x = x0 + i·Δ, y = y0 − j·Δ (north-up); orientation bin k holds the
-/// descriptor of the map crop seen at yaw k·2π/Θ (docs/conventions.md). Descriptors are kept
-/// as float32, laid out [j][i][k][d] exactly as in the file, so each node's Θ·D floats and
-/// each (node, bin)'s D floats are contiguous.
+/// descriptor of the map crop seen at yaw k·2π/Θ (docs/conventions.md). Descriptors are laid
+/// out [j][i][k][d] exactly as in the file, so each (node, bin)'s D components are contiguous.
+///
+/// A loaded grid reads its descriptors straight from a read-only memory mapping of the file
+/// (float32 and int8, which the interpolation reads as they are) or from float32 converted
+/// once at load (float16; see load()). Copies share the storage; the grid is immutable, so
+/// any number of threads may read it.
 class DescriptorGrid {
  public:
-  /// Loads and validates `path`. Every check of docs/grid_format.md is enforced (magic,
-  /// version, header size, dims > 0, dtype, north-up geotransform, exact file size, crc32);
-  /// a failure throws std::runtime_error with one line naming the file and the problem.
-  /// float16 data is converted to float32 here, once.
+  /// Memory-maps and validates `path`. Every check of docs/grid_format.md is enforced (magic,
+  /// version, header size, dims > 0, dtype, north-up geotransform, quant_scale > 0 and finite
+  /// for int8, exact file size, crc32, finite float values); a failure throws
+  /// std::runtime_error with one line naming the file and the problem.
+  ///
+  /// float16 is converted to float32 here, once: half → float in the interpolation costs
+  /// more per step than the conversion costs once (bench/README.md), at twice the memory.
+  ///
+  /// The file must not be truncated or rewritten in place while the grid is alive (a mapped
+  /// page that disappears raises SIGBUS); write_grid_file and python -m train.grid replace
+  /// a file by renaming a new one over it, which leaves a loaded grid intact.
   static DescriptorGrid load(const std::string& path);
 
-  /// Builds a grid from memory (tests, tools). `data` is [j][i][k][d], size W·H·Θ·D.
+  /// Builds a float32 grid from memory (tests, tools). `data` is [j][i][k][d], size W·H·Θ·D.
   DescriptorGrid(int width, int height, int orientations, int dim,
                  const std::array<double, 6>& geotransform, std::vector<float> data,
                  double footprint_m = 0.0, double radius = 32.0, int input_px = 0,
@@ -50,6 +73,12 @@ class DescriptorGrid {
   const std::string& crs() const { return crs_; }
   const std::string& model_sha256() const { return model_sha256_; }
   const std::array<double, 6>& geotransform() const { return gt_; }
+  /// The dtype of the file the grid was loaded from (float32 for a grid built in memory).
+  GridDtype file_dtype() const { return file_dtype_; }
+  /// int8 grids: the value of one step; 0 otherwise.
+  double quant_scale() const { return quant_scale_; }
+  /// Bytes of descriptor data the grid holds (mapped or in memory).
+  size_t data_bytes() const;
   /// The node rectangle: interpolation is defined inside it (inclusive).
   Bounds bounds() const;
 
@@ -57,10 +86,9 @@ class DescriptorGrid {
   double node_x(int i) const { return gt_[0] + i * spacing_; }
   double node_y(int j) const { return gt_[3] - j * spacing_; }
 
-  /// The stored descriptor at node (i, j), bin k (D contiguous floats).
-  const float* at(int i, int j, int k) const {
-    return data_.data() + ((static_cast<size_t>(j) * width_ + i) * orientations_ + k) * dim_;
-  }
+  /// The stored descriptor at node (i, j), bin k, as dim() floats written to `out` (int8
+  /// dequantised). Indices are not checked.
+  void descriptor(int i, int j, int k, float* out) const;
 
   /// Trilinear interpolation among the 8 neighbours of (x, y, yaw) — 2 columns × 2 rows ×
   /// 2 orientation bins (paper 1, §V.A). Yaw wraps: bin Θ−1 interpolates into bin 0.
@@ -68,11 +96,11 @@ class DescriptorGrid {
   /// the node rectangle. No allocation: called for every particle at every step.
   bool interpolate(double x, double y, double yaw, float* out) const;
 
-  const std::vector<float>& data() const { return data_; }
-
  private:
   DescriptorGrid() = default;
-  void finish();
+  size_t offset(int i, int j, int k) const {
+    return ((static_cast<size_t>(j) * width_ + i) * orientations_ + k) * dim_;
+  }
 
   int width_ = 0, height_ = 0, orientations_ = 0, dim_ = 0;
   std::array<double, 6> gt_{};
@@ -82,15 +110,24 @@ class DescriptorGrid {
   int input_px_ = 0;
   std::string crs_;
   std::string model_sha256_;
-  std::vector<float> data_;
+  GridDtype file_dtype_ = GridDtype::kFloat32;
+  double quant_scale_ = 0.0;
+  // Exactly one of these is set: float32 components, or int8 ones (times quant_scale_).
+  const float* f32_ = nullptr;
+  const int8_t* i8_ = nullptr;
+  std::shared_ptr<const void> storage_;  // owns what f32_ / i8_ point into
 };
 
 /// IEEE 754 binary16 <-> binary32 (round to nearest even), exposed for tests and tools.
 float half_to_float(uint16_t h);
 uint16_t float_to_half(float f);
 
-/// Writes a version-1 grid file (docs/grid_format.md); dtype 1 = float32, 2 = float16.
-/// Used by tests and tools; throws std::runtime_error on I/O failure.
-void write_grid_file(const std::string& path, const DescriptorGrid& grid, uint32_t dtype = 1);
+/// Writes a version-1 grid file (docs/grid_format.md) in `dtype`. int8 uses quant_scale =
+/// radius / 127, q = round(v / quant_scale) clamped to ±127. Atomic: the data goes to a
+/// temporary file in the same directory, renamed over `path` once complete, so a reader never
+/// sees a partial file. Throws std::invalid_argument for an int8 grid whose radius is not
+/// > 0, std::runtime_error naming the file on I/O failure.
+void write_grid_file(const std::string& path, const DescriptorGrid& grid,
+                     GridDtype dtype = GridDtype::kFloat32);
 
 }  // namespace aerloc
