@@ -76,7 +76,7 @@ def test_tool_writes_a_grid_with_the_model_hash(models, tmp_path, capsys):
     assert main(["--area", str(AREA_DIR), "--models", str(models), "--spacing", "400", "--out", str(out),
                  "--dtype", "float16"]) == 0
     grid = read_grid(out)
-    assert grid.crs == "EPSG:32618" and len(grid.model_hash) == 64 and grid.descriptors.shape[1:] == (5, 8, 16)
+    assert grid.crs == "EPSG:32618" and len(grid.model_hash) == 64 and grid.descriptors.shape[1:] == (5, 16, 16)  # default: 16 orientations
     assert "crops/s" in capsys.readouterr().out
     assert sorted(p.name for p in tmp_path.iterdir()) == ["grid.bin"]  # the chunks are gone
 
