@@ -64,6 +64,7 @@ DEFAULT_CONFIG: dict = {
     "workers": 2,
     "cache": "out/eval/cache",
     "data_root": None,
+    "grid_args": {},             # e.g. {spacing: 50, orientations: 8}; {} = train.grid's defaults
     "camera": {"footprint_m": 115.2, "image_px": 128},
     "length_km": [1.0, 7.0],
     "max_steps": 3000,
@@ -134,6 +135,9 @@ def load_eval_config(path: Path) -> dict:
                 resolve(variant_operations(variant, value))
             except ValueError as error:
                 raise ConfigError(f"area {area['name']}: {error}") from None
+    unknown = sorted(set(config["grid_args"]) - {"spacing", "orientations", "dtype"})
+    if unknown:
+        raise ConfigError(f"{path}: grid_args takes spacing, orientations and dtype, not {', '.join(unknown)}")
     lo, hi = config["length_km"]
     if not 0 < lo <= hi:
         raise ConfigError(f"{path}: length_km must be [lo, hi] with 0 < lo ≤ hi")
@@ -231,27 +235,32 @@ def ensure_grid(config: dict, area: dict, area_dir: Path, models: Path, log=prin
     if "grid" in area:
         return resolve_path(area["grid"])
     map_hash = file_hash(models / "map.onnx")[:12]
-    path = resolve_path(config["cache"]) / "grids" / f"{area['name']}.{map_hash}.{grid_defaults()}.bin"
+    label, arguments = grid_label(config["grid_args"])
+    path = resolve_path(config["cache"]) / "grids" / f"{area['name']}.{map_hash}.{label}.bin"
     if not path.is_file():
         path.parent.mkdir(parents=True, exist_ok=True)
         log(f"flights: computing the grid of {area['name']} → {path} (minutes)")
         start = time.monotonic()
         result = subprocess.run([sys.executable, "-m", "train.grid", "--area", str(area_dir), "--models", str(models),
-                                 "--out", str(path)], cwd=REPO_ROOT / "python", stderr=subprocess.PIPE, text=True)
+                                 "--out", str(path), *arguments], cwd=REPO_ROOT / "python", stderr=subprocess.PIPE,
+                                text=True)
         if result.returncode != 0:
             raise RuntimeError(f"train.grid failed for {area['name']}: {result.stderr.strip().splitlines()[-1:]}")
         log(f"flights: grid of {area['name']} took {time.monotonic() - start:.0f} s")
     return path
 
 
-def grid_defaults() -> str:
-    """train.grid's default spacing, orientations and element type, e.g. '80m-16-int8'."""
+def grid_label(grid_args: dict | None = None) -> tuple[str, list[str]]:
+    """The grid's spacing, orientations and element type as a cache label (e.g. '80m-16-int8':
+    train.grid's defaults, overridden by ``grid_args``) and the train.grid options for them."""
     from . import grid
 
-    values = [getattr(grid, name, None) for name in ("DEFAULT_SPACING_M", "DEFAULT_ORIENTATIONS", "DEFAULT_DTYPE")]
-    if None in values:
-        return "default"
-    return f"{values[0]:g}m-{values[1]}-{values[2]}"
+    names = {"spacing": "DEFAULT_SPACING_M", "orientations": "DEFAULT_ORIENTATIONS", "dtype": "DEFAULT_DTYPE"}
+    values = {key: (grid_args or {}).get(key, getattr(grid, name, None)) for key, name in names.items()}
+    arguments = [item for key, value in (grid_args or {}).items() for item in (f"--{key}", str(value))]
+    if None in values.values():
+        return "default" + "".join(arguments).replace("--", "-"), arguments
+    return f"{float(values['spacing']):g}m-{values['orientations']}-{values['dtype']}", arguments
 
 
 # ---------------------------------------------------------------- one trajectory (worker)
@@ -513,6 +522,7 @@ def group_summary(results: list[dict]) -> dict:
         "embedding_top1_percent": (100.0 * float(np.mean([r["embedding_top1_percent"] for r in ok
                                                           if r["embedding_top1_percent"] is not None]))
                                    if any(r.get("embedding_top1_percent") is not None for r in ok) else None),
+        "node_flag_at_end_percent": pct(sum(bool(r.get("node_converged_flag_at_end")) for r in ok)),
         "flag_wrong_percent": (100.0 * percentile([r["flag_wrong_fraction"] for r in ok], 50)
                                if any(r.get("flag_wrong_fraction") is not None for r in ok) else None),
         "mean_step_ms": float(np.mean([r["mean_step_ms"] for r in ok if r["mean_step_ms"] is not None])) if n else None,
@@ -578,13 +588,14 @@ def markdown_table(summary: dict) -> str:
 def stage_table(summary: dict) -> str:
     """Where it falls short, stage by stage."""
     lines = ["| area | variant | odometry failures | VO drift (median, % of distance) | embedding: truth in top 1% of grid entries | "
-             "lost after convergence (median share of steps) | node's converged flag wrong (median share) | median step of convergence |",
-             "|" + "---|" * 8]
+             "lost after convergence (median share of steps) | node's converged flag set at the end | flag set while > 95 m (median share) | median step of convergence |",
+             "|" + "---|" * 9]
     for row in summary["rows"]:
         lines.append(f"| {row['area']} | {row['variant']} | {fmt(row['odometry_failure_percent'], 1, '%')} | "
                      f"{fmt(row['vo_median_drift_percent'], 1, '%')} | {fmt(row['embedding_top1_percent'], 1, '%')} | "
                      f"{fmt(row['median_lost_fraction'] * 100 if row['median_lost_fraction'] is not None else None, 1, '%')} | "
-                     f"{fmt(row['flag_wrong_percent'], 1, '%')} | {fmt(row['median_converged_step'], 0)} |")
+                     f"{fmt(row['node_flag_at_end_percent'], 0, '%')} | {fmt(row['flag_wrong_percent'], 1, '%')} | "
+                     f"{fmt(row['median_converged_step'], 0)} |")
     return "\n".join(lines) + "\n"
 
 

@@ -97,3 +97,15 @@ def test_summary_table_sits_beside_the_paper_and_the_targets(tmp_path):
     assert summary["targets"]["median_rmse_m"]["met"] is True
     table = markdown_table(summary)
     assert "78.2%" in table and "61.4%" in table and "| demo | none | 4 (3.0) | 75.0% | 50.0% |" in table
+
+
+def test_grids_are_cached_per_model_and_grid_parameters(tmp_path):
+    from train import grid
+    from train.flights import grid_label
+
+    default, arguments = grid_label()
+    assert arguments == [] and default == f"{grid.DEFAULT_SPACING_M:g}m-{grid.DEFAULT_ORIENTATIONS}-{grid.DEFAULT_DTYPE}"
+    label, arguments = grid_label({"spacing": 50, "orientations": 8})
+    assert label == f"50m-8-{grid.DEFAULT_DTYPE}" and arguments == ["--spacing", "50", "--orientations", "8"]
+    with pytest.raises(ConfigError, match="grid_args"):
+        load_eval_config(write_config(tmp_path, areas=[{"dir": "demo"}], grid_args={"threads": 2}))
