@@ -137,3 +137,52 @@ def read_grid(path: Path | str) -> DescriptorGrid:
     return DescriptorGrid(descriptors.reshape(height, width, orientations, dim), (gt[0], gt[3]), gt[1],
                           footprint, radius, input_px, crs.rstrip(b"\0").decode(),
                           model_hash.rstrip(b"\0").decode())
+
+
+def check_models(grid: DescriptorGrid, path: Path | str, models: Path | str) -> None:
+    """Refuse a grid that the exported models in ``models`` cannot use: another embedding
+    dimension or footprint, or descriptors made by another map model (docs/model_format.md)."""
+    import onnx
+
+    image_model = Path(models) / "image.onnx"
+    if not image_model.is_file():
+        raise FileNotFoundError(f"no image model: {image_model}")
+    metadata = {p.key: p.value for p in onnx.load(str(image_model), load_external_data=False).metadata_props}
+    dim = metadata.get("aerloc.embedding_dim")
+    if dim is not None and int(dim) != grid.dim:
+        raise GridFormatError(f"{path}: descriptors of dimension {grid.dim}, the model's are {dim}")
+    footprint = metadata.get("aerloc.footprint_m")
+    if footprint is not None and not math.isclose(float(footprint), grid.footprint_m, rel_tol=1e-6):
+        raise GridFormatError(f"{path}: made for a {grid.footprint_m:g} m footprint, the model's is {footprint} m")
+    expected = metadata.get("aerloc.map_model_sha256")
+    if expected and grid.model_hash and expected != grid.model_hash:
+        raise GridFormatError(f"{path}: made by another map model (sha256 {grid.model_hash[:12]}…, the models in "
+                              f"{models} expect {expected[:12]}…); rerun python -m train.grid")
+
+
+def main(argv=None) -> int:
+    """``python -m train.gridfile GRID [--models DIR]``: validate a grid and describe it."""
+    import argparse
+    import sys
+
+    parser = argparse.ArgumentParser(description="Validate a descriptor grid file and print its header.")
+    parser.add_argument("grid", type=Path)
+    parser.add_argument("--models", type=Path, help="also check it against these exported models")
+    args = parser.parse_args(argv)
+    try:
+        grid = read_grid(args.grid)
+        if args.models:
+            check_models(grid, args.grid, args.models)
+    except (OSError, GridFormatError) as error:
+        print(f"train.gridfile: {error}", file=sys.stderr)
+        return 1
+    width_m, height_m = (grid.width - 1) * grid.spacing, (grid.height - 1) * grid.spacing
+    print(f"{args.grid}: {grid.width}×{grid.height} nodes × {grid.orientations} orientations × {grid.dim}, "
+          f"spacing {grid.spacing:g} m ({width_m / 1e3:.2f} km × {height_m / 1e3:.2f} km), {grid.crs}, "
+          f"origin ({grid.origin[0]:.1f}, {grid.origin[1]:.1f}), footprint {grid.footprint_m:g} m, "
+          f"map model {grid.model_hash[:12] or 'unknown'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

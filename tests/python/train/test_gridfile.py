@@ -98,3 +98,34 @@ def test_damaged_files_are_rejected(tmp_path, damage, message):
     path.write_bytes(damage(path.read_bytes()))
     with pytest.raises(GridFormatError, match=message):
         read_grid(path)
+
+
+REPO = __import__("pathlib").Path(__file__).resolve().parents[3]
+
+
+def test_cli_accepts_the_shipped_demo_grid_with_the_shipped_models(capsys):
+    from train.gridfile import main
+    assert main([str(REPO / "demo" / "grid.bin"), "--models", str(REPO / "models")]) == 0
+    assert "EPSG:32618" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda g: setattr(g, "model_hash", "cd" * 32), "another map model"),
+    (lambda g: setattr(g, "descriptors", g.descriptors[..., :8]), "dimension 8"),
+    (lambda g: setattr(g, "footprint_m", 200.0), "200 m footprint"),
+])
+def test_cli_refuses_a_grid_the_models_cannot_use(tmp_path, capsys, change, message):
+    from train.gridfile import main
+    grid = read_grid(REPO / "demo" / "grid.bin")
+    change(grid)
+    write_grid(grid, tmp_path / "g.bin", "int8")
+    assert main([str(tmp_path / "g.bin"), "--models", str(REPO / "models")]) == 1
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+def test_cli_reports_a_damaged_file(tmp_path, capsys):
+    from train.gridfile import main
+    (tmp_path / "g.bin").write_bytes(b"AERLGRID" + bytes(600))
+    assert main([str(tmp_path / "g.bin")]) == 1
+    assert "train.gridfile:" in capsys.readouterr().err
