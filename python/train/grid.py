@@ -106,6 +106,7 @@ class ChunkStore:
         if directory.is_dir() and (not manifest.is_file() or yaml.safe_load(manifest.read_text()) != job):
             shutil.rmtree(directory)  # chunks of another model, raster or lattice: start again
         directory.mkdir(parents=True, exist_ok=True)
+        self.reused_nodes = 0  # nodes taken from an earlier, interrupted run
         if not manifest.is_file():
             manifest.write_text(yaml.safe_dump(job))
 
@@ -114,7 +115,11 @@ class ChunkStore:
 
     def load(self, index: int) -> np.ndarray | None:
         path = self.path(index)
-        return np.load(path) if path.is_file() else None
+        if not path.is_file():
+            return None
+        part = np.load(path)
+        self.reused_nodes += part.shape[0] * part.shape[1]
+        return part
 
     def save(self, index: int, descriptors: np.ndarray) -> None:
         tmp = self.directory / f".rows_{index:05d}.tmp.npy"
@@ -202,11 +207,16 @@ def main(argv=None) -> int:
     except (OSError, ValueError, KeyError) as error:
         print(f"train.grid: {error}", file=sys.stderr)
         return 1
-    crops = grid.width * grid.height * grid.orientations
+    except KeyboardInterrupt:
+        print(f"train.grid: interrupted; finished chunks are kept in {chunks.directory}, run the same "
+              f"command again to resume", file=sys.stderr)
+        return 130
+    crops = (grid.width * grid.height - chunks.reused_nodes) * grid.orientations
+    resumed = f", resumed after {chunks.reused_nodes} nodes" if chunks.reused_nodes else ""
     area_km2 = math.prod(raster.size_m) / 1e6
     print(f"train.grid: {args.out}: {grid.width}×{grid.height} nodes × {grid.orientations} orientations × {grid.dim} "
           f"{args.dtype}, spacing {args.spacing:g} m, {args.out.stat().st_size / 1e6:.2f} MB for ≈{area_km2:.1f} km²; "
-          f"{crops} map crops in {seconds:.0f} s ({crops / max(seconds, 1e-9):.0f} crops/s)")
+          f"{crops} map crops in {seconds:.0f} s ({crops / max(seconds, 1e-9):.0f} crops/s{resumed})")
     return 0
 
 

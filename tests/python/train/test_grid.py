@@ -102,13 +102,25 @@ def test_an_interrupted_run_resumes_from_its_chunks(models, demo_map, tmp_path, 
 
     computed.clear()
     monkeypatch.setattr(grid_tool, "describe_rows", lambda *args: computed.append(args[3]) or real(*args))
-    resumed = compute_grid(demo_map, model, 400.0, 8, ChunkStore(tmp_path / "g.partial", job),
-                           rows_per_chunk=2, progress=False)
+    store = ChunkStore(tmp_path / "g.partial", job)
+    resumed = compute_grid(demo_map, model, 400.0, 8, store, rows_per_chunk=2, progress=False)
     assert computed == [range(2, 4), range(4, 5)]  # only the unfinished rows
+    assert store.reused_nodes == 2 * resumed.width
     np.testing.assert_allclose(resumed.descriptors, full.descriptors, atol=1e-5)
     # Chunks of another job (another spacing here) are discarded, not mixed in.
     ChunkStore(tmp_path / "g.partial", {**job, "spacing": 200.0})
     assert not list((tmp_path / "g.partial").glob("rows_*.npy"))
+
+
+def test_interrupting_the_tool_keeps_the_chunks_and_says_how_to_resume(models, tmp_path, monkeypatch, capsys):
+    def interrupted(*args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(grid_tool, "describe_rows", interrupted)
+    out = tmp_path / "grid.bin"
+    assert main(["--area", str(AREA_DIR), "--models", str(models), "--spacing", "400", "--out", str(out)]) == 130
+    assert "run the same command again to resume" in capsys.readouterr().err
+    assert not out.exists() and (tmp_path / "grid.bin.partial" / "job.yaml").is_file()
 
 
 def write_geotiff(path, image, x0, y0, gsd, crs="EPSG:32618"):
