@@ -20,6 +20,7 @@ from PIL import Image
 
 from .config import data_root
 from .geometry import GeoTransform
+from .raster import raster_tensor
 
 TILE_PX = 600  # each pix2pix file is two 600×600 halves: aerial | map
 
@@ -39,12 +40,8 @@ class Area:
         return width * self.transform.gsd, height * self.transform.gsd
 
     def raster(self, which: str, factor: int = 1) -> tuple[torch.Tensor, GeoTransform]:
-        """One mosaic as a float C×H×W tensor of 0–255 values, box-downsampled by ``factor``."""
-        image = Image.fromarray(getattr(self, which))
-        if factor > 1:
-            image = image.reduce(factor)
-        tensor = torch.from_numpy(np.asarray(image).copy()).permute(2, 0, 1).float()
-        return tensor, self.transform.downsampled(factor)
+        """One mosaic ('aerial' or 'map') as a float C×H×W tensor of 0–255 values, box-downsampled by ``factor``."""
+        return raster_tensor(getattr(self, which), self.transform, factor)
 
 
 def build_mosaics(tiles: list[str], columns: int, root: Path) -> tuple[np.ndarray, np.ndarray]:
