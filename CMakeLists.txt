@@ -68,6 +68,7 @@ add_library(aerloc_core STATIC
   cpp/src/motion_model.cpp
   cpp/src/measurement_model.cpp
   cpp/src/particle_filter.cpp
+  cpp/src/recovery.cpp
   cpp/src/localiser.cpp)
 target_include_directories(aerloc_core PUBLIC ${CMAKE_SOURCE_DIR}/cpp/include)
 target_include_directories(aerloc_core SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})

@@ -36,6 +36,7 @@ Localiser::Localiser(const LocaliserParams& params, std::shared_ptr<const Descri
       motion_(params_.motion),
       measurement_(grid_, params_.measurement),
       filter_(params_.filter) {
+  if (grid_) filter_.set_injection_bounds(grid_->bounds());
   if (!embed_) {
     embedder_ = std::make_unique<ImageEmbedder>(params_.embedder);
     ImageEmbedder* e = embedder_.get();
@@ -67,14 +68,8 @@ LocaliserResult Localiser::step(const cv::Mat& image, double metres_per_pixel, i
   if (!(mpp > 0.0) || !std::isfinite(mpp))
     mpp = params_.embedder.footprint_m / std::min(image.cols, image.rows);
 
-  // 1. Embed the frame: F(Y_t) (paper 1, §V.A).
-  auto t0 = Clock::now();
-  const Eigen::VectorXf descriptor = embed_(image, metres_per_pixel);
-  r.timings.embed = ms_since(t0);
-
-  // 2. Visual odometry u_t between t−1 and t (§V.B); very large frames are downscaled first
-  // (the odometry converts to grey itself).
-  t0 = Clock::now();
+  // 0. Odometry-sized frame (very large frames are downscaled first; the odometry converts to
+  // grey itself) and its texture: a blank frame (water, fog) carries no place information.
   const cv::Mat* frame = &image;
   double odo_mpp = mpp;
   const int longest = std::max(image.cols, image.rows);
@@ -84,6 +79,21 @@ LocaliserResult Localiser::step(const cv::Mat& image, double metres_per_pixel, i
     odo_mpp = mpp * image.cols / small_.cols;
     frame = &small_;
   }
+  {
+    cv::Scalar mean, stddev;
+    cv::meanStdDev(*frame, mean, stddev);
+    r.texture_std = std::max({stddev[0], stddev[1], stddev[2]});
+  }
+  r.update_skipped = params_.min_texture_std > 0.0 && r.texture_std < params_.min_texture_std;
+
+  // 1. Embed the frame: F(Y_t) (paper 1, §V.A).
+  auto t0 = Clock::now();
+  Eigen::VectorXf descriptor;
+  if (!r.update_skipped) descriptor = embed_(image, metres_per_pixel);
+  r.timings.embed = ms_since(t0);
+
+  // 2. Visual odometry u_t between t−1 and t (§V.B).
+  t0 = Clock::now();
   r.odometry = odometry_.update(*frame, odo_mpp);
   r.timings.odometry = ms_since(t0);
 
@@ -97,19 +107,29 @@ LocaliserResult Localiser::step(const cv::Mat& image, double metres_per_pixel, i
   r.timings.predict = ms_since(t0);
 
   // 4. Update: ω_t = ω_{t−1} P(z_t | x_t), then normalise (§V.A); estimate from the weighted set.
+  // A textureless frame leaves the (normalised) weights as they are.
   t0 = Clock::now();
-  r.off_grid = filter_.update(measurement_, descriptor);
-  filter_.normalise();
+  if (!r.update_skipped) {
+    r.off_grid = filter_.update(measurement_, descriptor);
+    filter_.normalise();
+  } else {
+    ++updates_skipped_;
+  }
   r.estimate = filter_.estimate();
   r.timings.update = ms_since(t0);
 
-  // 5. Low-variance resampling when Neff < 2N/3, dropping 10 % of the particles (§V).
+  // 5. Low-variance resampling when Neff < 2N/3, dropping 10 % of the particles (§V); while the
+  // likelihood monitor says the filter is lost, resampling with uniform injection instead.
   t0 = Clock::now();
-  r.resampled = filter_.resample_if_needed();
+  if (!r.update_skipped) {
+    r.injected = filter_.inject_if_lost();
+    r.resampled = r.injected > 0 || filter_.resample_if_needed();
+  }
   r.timings.resample = ms_since(t0);
 
   r.steps = ++steps_;
   r.odometry_failures = odometry_failures_;
+  r.updates_skipped = updates_skipped_;
   r.timings.total = ms_since(t_start);
   return r;
 }

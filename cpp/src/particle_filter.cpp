@@ -12,14 +12,21 @@ constexpr double kPi = 3.141592653589793238462643383279502884;
 }
 
 ParticleFilter::ParticleFilter(const ParticleFilterParams& params)
-    : params_(params), rng_(params.seed) {
+    : params_(params), rng_(params.seed), monitor_(params.recovery) {
   if (params_.initial_particles <= 0 || params_.min_particles <= 0)
     throw std::invalid_argument("ParticleFilter: particle counts must be > 0");
   if (!(params_.reduction > 0.0 && params_.reduction <= 1.0))
     throw std::invalid_argument("ParticleFilter: reduction must be in (0, 1]");
 }
 
+void ParticleFilter::set_injection_bounds(const Bounds& b) {
+  injection_bounds_ = b;
+  has_injection_bounds_ = true;
+}
+
 void ParticleFilter::init_uniform(const Bounds& b) {
+  set_injection_bounds(b);
+  monitor_.reset();
   const int n = params_.initial_particles;
   particles_.resize(n);
   std::uniform_real_distribution<double> ux(b.min_x, b.max_x), uy(b.min_y, b.max_y),
@@ -34,6 +41,7 @@ void ParticleFilter::init_uniform(const Bounds& b) {
 
 void ParticleFilter::init_gaussian(double x, double y, double yaw, double sigma_xy,
                                    double sigma_yaw) {
+  monitor_.reset();
   const int n = params_.initial_particles;
   particles_.resize(n);
   std::normal_distribution<double> normal(0.0, 1.0);
@@ -51,7 +59,9 @@ void ParticleFilter::predict(OdometryMotionModel& motion, const OdometryResult& 
 
 int ParticleFilter::update(DescriptorMeasurementModel& measurement,
                            const Eigen::VectorXf& descriptor) {
-  return measurement.update(particles_, descriptor);
+  const int off_grid = measurement.update(particles_, descriptor);
+  updated_ = true;
+  return off_grid;
 }
 
 double ParticleFilter::normalise() {
@@ -61,8 +71,16 @@ double ParticleFilter::normalise() {
     particles_.log_weight.setConstant(-std::log(static_cast<double>(particles_.size())));
   } else {
     const double sum = (particles_.log_weight - max).exp().sum();
-    particles_.log_weight -= max + std::log(sum);
+    const double log_total = max + std::log(sum);
+    // The weights were normalised before the update, so their new total is the weighted
+    // average likelihood of the observation: what the lost-aircraft monitor follows.
+    if (updated_) {
+      average_likelihood_ = std::exp(log_total);
+      monitor_.observe(average_likelihood_);
+    }
+    particles_.log_weight -= log_total;
   }
+  updated_ = false;
   return effective_particles();
 }
 
@@ -91,7 +109,9 @@ Estimate ParticleFilter::estimate() const {
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(e.covariance.topLeftCorner<2, 2>(),
                                                            Eigen::EigenvaluesOnly);
   e.spread_m = std::sqrt(std::max(0.0, eig.eigenvalues().maxCoeff()));
-  e.converged = e.spread_m < params_.convergence_threshold_m;
+  e.lost_probability = monitor_.lost_probability();
+  e.recovering = monitor_.injection_probability() > 0.0;
+  e.converged = e.spread_m < params_.convergence_threshold_m && !e.recovering;
   e.effective_particles = 1.0 / (w * w).sum() * sw * sw;
   return e;
 }
@@ -104,6 +124,31 @@ bool ParticleFilter::resample_if_needed() {
   const int reduced = static_cast<int>(std::lround(params_.reduction * n));
   resample(std::min(n, std::max(params_.min_particles, reduced)));
   return true;
+}
+
+int ParticleFilter::inject_if_lost() {
+  const double p = monitor_.injection_probability();
+  const int n = particles_.size();
+  if (!(p > 0.0) || n == 0 || !has_injection_bounds_) return 0;
+  // Thrun's augmented MCL resamples every step and draws each new particle at random with
+  // probability p; the size reduction of paper 1 still applies when Neff is low.
+  int count = n;
+  if (effective_particles() < params_.resample_threshold * n)
+    count = std::min(n, std::max(params_.min_particles,
+                                 static_cast<int>(std::lround(params_.reduction * n))));
+  resample(count);
+  const Bounds& b = injection_bounds_;
+  std::bernoulli_distribution inject(p);
+  std::uniform_real_distribution<double> ux(b.min_x, b.max_x), uy(b.min_y, b.max_y), uyaw(-kPi, kPi);
+  int injected = 0;
+  for (int i = 0; i < count; ++i) {
+    if (!inject(rng_)) continue;
+    particles_.x[i] = ux(rng_);
+    particles_.y[i] = uy(rng_);
+    particles_.yaw[i] = wrap_angle(uyaw(rng_));
+    ++injected;
+  }
+  return injected;
 }
 
 void ParticleFilter::resample(int count) {

@@ -10,7 +10,7 @@ set(AERLOC_TEST_DEFINITIONS
 
 # One test file per header of cpp/include/aerloc.
 foreach(name grid onnx_metadata georeference embedder odometry motion_model measurement_model
-             particle_filter localiser camera_view)
+             particle_filter recovery localiser camera_view)
   add_executable(test_${name} test_${name}.cpp)
   target_link_libraries(test_${name} PRIVATE aerloc_core GTest::gtest GTest::gtest_main)
   target_compile_definitions(test_${name} PRIVATE ${AERLOC_TEST_DEFINITIONS})

@@ -110,9 +110,24 @@ TEST(Localiser, CustomEmbedFunctionAndUnknownScale) {
   const cv::Mat blank(100, 100, CV_8UC1, cv::Scalar(90));
   aerloc::LocaliserResult r;
   for (int s = 0; s < 4; ++s) r = loc.step(blank, 0.0, s);
-  EXPECT_EQ(calls, 4);
+  // Textureless (fog, water): no embedding, no update, the weights stay uniform; the filter
+  // only predicts, with the odometry-failure noise.
+  EXPECT_EQ(calls, 0);
+  EXPECT_TRUE(r.update_skipped);
+  EXPECT_EQ(r.updates_skipped, 4);
+  EXPECT_LT(r.texture_std, 1e-9);
+  EXPECT_NEAR(r.estimate.effective_particles, 1000.0, 1e-6);
+  EXPECT_FALSE(r.resampled);
   EXPECT_EQ(r.odometry_failures, 3);
   EXPECT_FALSE(r.odometry.valid);
+  EXPECT_FALSE(r.estimate.converged);
+  cv::Mat textured(100, 100, CV_8UC1);
+  cv::randu(textured, 0, 255);
+  r = loc.step(textured, 0.0, 4);
+  EXPECT_EQ(calls, 1);
+  EXPECT_FALSE(r.update_skipped);
+  EXPECT_EQ(r.updates_skipped, 4);
+  EXPECT_TRUE(std::isfinite(r.estimate.x) && std::isfinite(r.estimate.y));
   const aerloc::Bounds b = grid->bounds();
   EXPECT_GT(r.estimate.x, b.min_x - 50);
   EXPECT_LT(r.estimate.x, b.max_x + 50);

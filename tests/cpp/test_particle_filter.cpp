@@ -239,3 +239,117 @@ TEST(ParticleFilter, SyntheticGlobalLocalisationConverges) {
   EXPECT_TRUE(e.converged) << "spread " << e.spread_m;
   EXPECT_LT(f.particles().size(), 20000);
 }
+
+namespace {
+// One flight over the synthetic map: converges from a uniform start, then at `teleport_step`
+// the aircraft is moved (kidnapped) by (jump_x, jump_y) without the odometry knowing. Returns
+// the position error after each step and whether the estimate claimed convergence.
+struct Flight {
+  std::vector<double> error;
+  std::vector<bool> converged, recovering;
+  int injected = 0;
+};
+Flight kidnapped_flight(bool recovery, int steps, int teleport_step, double jump_x, double jump_y,
+                        uint64_t seed = 1) {
+  auto grid = smooth_grid(41, 41, 10.0, 17);
+  aerloc::ParticleFilterParams params = small_params(20000, 5000, seed);
+  params.recovery.enabled = recovery;
+  aerloc::ParticleFilter f(params);
+  // Good odometry (3 m, 2° per step): the particle cloud cannot random-walk its way back to
+  // the aircraft, so only a recovery mechanism can find it after the jump.
+  aerloc::OdometryMotionModelParams mp;
+  mp.sigma_xy_m = 3.0;
+  mp.sigma_yaw_rad = 2.0 * kPi / 180.0;
+  aerloc::OdometryMotionModel motion(mp);
+  aerloc::DescriptorMeasurementModel measurement(grid);
+  f.init_uniform(grid->bounds());
+  std::mt19937_64 rng(99);
+  std::normal_distribution<float> noise(0.f, 1.0f);
+  // A slow circle around the map centre, so that the aircraft stays over the map.
+  double x = 150.0, y = 120.0, yaw = 0.4;
+  aerloc::OdometryResult u;
+  u.valid = true;
+  u.forward_m = 6.0;
+  u.dyaw_rad = 3.0 * kPi / 180.0;
+  Flight out;
+  for (int step = 0; step < steps; ++step) {
+    if (step > 0) {
+      x += std::cos(yaw) * u.forward_m;
+      y += std::sin(yaw) * u.forward_m;
+      yaw = aerloc::wrap_angle(yaw + u.dyaw_rad);
+      f.predict(motion, u);
+    }
+    if (step == teleport_step) {
+      x += jump_x;
+      y += jump_y;
+    }
+    Eigen::VectorXf z(16);
+    if (!grid->interpolate(x, y, yaw, z.data())) ADD_FAILURE() << "flew off the map at step " << step;
+    for (int d = 0; d < 16; ++d) z[d] += noise(rng);
+    f.update(measurement, z);
+    f.normalise();
+    const aerloc::Estimate e = f.estimate();
+    out.error.push_back(std::hypot(e.x - x, e.y - y));
+    out.converged.push_back(e.converged);
+    out.recovering.push_back(e.recovering);
+    if (std::getenv("AERLOC_TEST_VERBOSE"))
+      std::printf("recovery %d step %d error %.1f m spread %.1f m N %d lost %.3f conv %d\n", recovery,
+                  step, out.error.back(), e.spread_m, e.particles, e.lost_probability, e.converged);
+    const int injected = f.inject_if_lost();
+    out.injected += injected;
+    if (injected == 0) f.resample_if_needed();
+  }
+  return out;
+}
+}  // namespace
+
+TEST(ParticleFilter, KidnappedAircraftRelocalisesWithRecoveryAndStaysLostWithout) {
+  const int teleport = 40, steps = 40 + 60;
+  const Flight on = kidnapped_flight(true, steps, teleport, 170.0, -100.0);
+  const Flight off = kidnapped_flight(false, steps, teleport, 170.0, -100.0);
+  // Before the jump both converge, and recovery has not touched the converging filter.
+  EXPECT_LT(on.error[teleport - 1], 15.0);
+  EXPECT_LT(off.error[teleport - 1], 15.0);
+  EXPECT_TRUE(on.converged[teleport - 1] && off.converged[teleport - 1]);
+  for (int s = 0; s < teleport; ++s) EXPECT_FALSE(on.recovering[s]) << "step " << s;
+  // After it: with recovery the filter notices, stops claiming convergence, and finds the
+  // aircraft again within the remaining 60 steps; without it, it stays lost.
+  EXPECT_GT(on.injected, 0);
+  bool noticed = false;
+  for (int s = teleport; s < steps; ++s) noticed = noticed || (on.recovering[s] && !on.converged[s]);
+  EXPECT_TRUE(noticed);
+  EXPECT_LT(on.error.back(), 15.0);
+  EXPECT_TRUE(on.converged.back());
+  EXPECT_GT(off.error.back(), 100.0);
+  EXPECT_EQ(off.injected, 0);
+}
+
+TEST(ParticleFilter, RecoveryOffIsExactlyThePlainFilter) {
+  // Same seed, recovery disabled vs. a tracking flight where the monitor never fires: same run.
+  const Flight a = kidnapped_flight(false, 30, 1000, 0.0, 0.0, 3);
+  const Flight b = kidnapped_flight(true, 30, 1000, 0.0, 0.0, 3);
+  EXPECT_EQ(b.injected, 0);
+  EXPECT_EQ(a.error, b.error);
+}
+
+TEST(ParticleFilter, AverageLikelihoodIsTheWeightedMeanOfTheUpdate) {
+  auto grid = smooth_grid(11, 11, 10.0, 5);
+  aerloc::ParticleFilter f(small_params(2, 1));
+  f.init_uniform(grid->bounds());
+  aerloc::DescriptorMeasurementModel measurement(grid);
+  auto& p = f.particles();
+  p.x << 20.0, 70.0;
+  p.y << 30.0, 60.0;
+  p.yaw << 0.1, 1.0;
+  p.log_weight << std::log(0.25), std::log(0.75);
+  Eigen::VectorXf z(16), g(16);
+  grid->interpolate(20.0, 30.0, 0.1, z.data());
+  grid->interpolate(70.0, 60.0, 1.0, g.data());
+  f.update(measurement, z);
+  f.normalise();
+  const double expected = 0.25 * measurement.likelihood(0.0) + 0.75 * measurement.likelihood((z - g).norm());
+  EXPECT_NEAR(f.average_likelihood(), expected, 1e-6);
+  EXPECT_EQ(f.monitor().updates(), 1);
+  f.normalise();  // without an update: not observed again
+  EXPECT_EQ(f.monitor().updates(), 1);
+}

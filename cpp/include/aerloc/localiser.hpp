@@ -30,6 +30,11 @@ struct LocaliserParams {
   /// Frames larger than this (longest side, pixels) are downscaled (INTER_AREA) before ORB:
   /// odometry needs only a few hundred features. 0 = never.
   int odometry_max_side = 640;
+  /// A frame whose grey-level standard deviation (over the odometry-sized frame) is below this
+  /// is textureless (water, fog, a lens cap): its embedding says nothing about the place, so
+  /// the measurement update (and the embedding) is skipped and the filter only predicts, with
+  /// the motion model's failure noise when odometry fails too. 0 = never skip.
+  double min_texture_std = 2.0;
 };
 
 /// Wall time of each stage of one step, milliseconds.
@@ -47,6 +52,10 @@ struct LocaliserResult {
   int off_grid = 0;           ///< particles outside the grid at the update
   int64_t steps = 0;          ///< steps so far, including this one
   int64_t odometry_failures = 0;  ///< steps so far where the motion prior replaced odometry
+  bool update_skipped = false;    ///< textureless frame: predict only (min_texture_std)
+  int64_t updates_skipped = 0;    ///< steps so far with update_skipped
+  int injected = 0;               ///< uniform particles injected by recovery at this step
+  double texture_std = 0;         ///< grey-level standard deviation of the frame
 };
 
 /// F(image) for a frame and its ground sample distance (metres per pixel, ≤ 0/NaN: unknown).
@@ -88,7 +97,8 @@ class Localiser {
   bool has_previous_frame_ = false;
   int64_t steps_ = 0;
   int64_t odometry_failures_ = 0;
-  cv::Mat small_;
+  int64_t updates_skipped_ = 0;
+  cv::Mat small_, grey_;
 };
 
 }  // namespace aerloc

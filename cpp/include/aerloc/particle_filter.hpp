@@ -13,6 +13,7 @@
 #include "aerloc/measurement_model.hpp"
 #include "aerloc/motion_model.hpp"
 #include "aerloc/particles.hpp"
+#include "aerloc/recovery.hpp"
 
 namespace aerloc {
 
@@ -25,6 +26,9 @@ struct ParticleFilterParams {
   uint64_t seed = 1;                 ///< std::mt19937_64 seed: same seed, same run.
   /// converged when sqrt(largest eigenvalue of the 2×2 position covariance) is below this.
   double convergence_threshold_m = 30.0;
+  /// Lost-aircraft recovery (augmented MCL, recovery.hpp): uniform particles are injected over
+  /// the bounds of init_uniform() / set_injection_bounds() when the likelihood collapses.
+  RecoveryParams recovery;
 };
 
 /// The filter's summary of the particle set.
@@ -34,7 +38,12 @@ struct Estimate {
   double effective_particles = 0;   ///< Neff = 1/Σw² of the normalised weights
   int particles = 0;                ///< N
   double spread_m = 0;              ///< sqrt(largest eigenvalue of the position covariance)
-  bool converged = false;           ///< spread_m < convergence_threshold_m
+  /// spread_m < convergence_threshold_m and not recovering: a filter that is injecting random
+  /// particles because its observations stopped matching does not claim to know where it is.
+  bool converged = false;
+  /// The likelihood monitor says the filter is lost and injection is enabled (recovery.hpp).
+  bool recovering = false;
+  double lost_probability = 0;      ///< max(0, 1 − w_fast/(tolerance·w_slow)), injection or not
 };
 
 class ParticleFilter {
@@ -58,6 +67,17 @@ class ParticleFilter {
   bool resample_if_needed();
   /// Low-variance (systematic) resampling to `count` particles; weights become uniform.
   void resample(int count);
+  /// Step 5, recovery variant (augmented MCL): when the likelihood monitor gives an injection
+  /// probability p > 0, resample (with the usual size reduction if Neff is low) and replace
+  /// each particle with probability p by one drawn uniformly over the injection bounds and
+  /// yaw. Returns the number injected (0: nothing happened, call resample_if_needed()).
+  int inject_if_lost();
+  /// Where inject_if_lost() draws from (init_uniform() sets it too).
+  void set_injection_bounds(const Bounds& bounds);
+
+  /// Average measurement likelihood of the last update, Σ ω_{t−1} P(z|x) (0 before any).
+  double average_likelihood() const { return average_likelihood_; }
+  const LikelihoodMonitor& monitor() const { return monitor_; }
 
   /// Normalised weights (exp of the log-weights), assuming normalise() ran.
   Eigen::ArrayXd weights() const { return particles_.log_weight.exp(); }
@@ -73,6 +93,11 @@ class ParticleFilter {
   std::mt19937_64 rng_;
   Particles particles_;
   Particles scratch_;  // resampling target, swapped in
+  LikelihoodMonitor monitor_;
+  Bounds injection_bounds_;
+  bool has_injection_bounds_ = false;
+  bool updated_ = false;  // update() ran since the last normalise()
+  double average_likelihood_ = 0.0;
 };
 
 }  // namespace aerloc

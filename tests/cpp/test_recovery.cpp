@@ -1,0 +1,77 @@
+// Copyright aerloc authors.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "aerloc/recovery.hpp"
+
+TEST(LikelihoodMonitor, StartsAtTheFirstLevelAndNeverInjectsWhileSteady) {
+  aerloc::LikelihoodMonitor m;
+  for (int t = 0; t < 200; ++t) m.observe(0.7);
+  EXPECT_DOUBLE_EQ(m.w_slow(), 0.7);
+  EXPECT_DOUBLE_EQ(m.w_fast(), 0.7);
+  EXPECT_EQ(m.injection_probability(), 0.0);
+  EXPECT_EQ(m.lost_probability(), 0.0);
+}
+
+TEST(LikelihoodMonitor, RisingLikelihoodNeverInjects) {
+  // Convergence from a global start: the average likelihood grows, w_fast leads w_slow.
+  aerloc::LikelihoodMonitor m;
+  for (int t = 0; t < 200; ++t) m.observe(0.4 + 0.002 * t);
+  EXPECT_GT(m.w_fast(), m.w_slow());
+  EXPECT_EQ(m.injection_probability(), 0.0);
+}
+
+TEST(LikelihoodMonitor, CollapseInjectsThenSettles) {
+  aerloc::RecoveryParams p;
+  p.max_injection_fraction = 1.0;
+  aerloc::LikelihoodMonitor m(p);
+  for (int t = 0; t < 100; ++t) m.observe(0.8);
+  for (int t = 0; t < 10; ++t) m.observe(0.4);  // kidnapped: observations stop matching
+  const double expected = 1.0 - m.w_fast() / (p.tolerance * m.w_slow());
+  EXPECT_GT(expected, 0.2);
+  EXPECT_DOUBLE_EQ(m.injection_probability(), expected);
+  for (int t = 0; t < 2000; ++t) m.observe(0.4);  // the new level becomes the usual one
+  EXPECT_EQ(m.injection_probability(), 0.0);
+}
+
+TEST(LikelihoodMonitor, CapWarmupDisableAndBadInput) {
+  aerloc::RecoveryParams p;
+  p.max_injection_fraction = 0.1;
+  p.warmup_updates = 5;
+  aerloc::LikelihoodMonitor m(p);
+  m.observe(0.9);
+  m.observe(0.01);
+  EXPECT_EQ(m.injection_probability(), 0.0);  // still warming up
+  for (int t = 0; t < 5; ++t) m.observe(0.01);
+  EXPECT_DOUBLE_EQ(m.injection_probability(), 0.1);  // capped
+  const int64_t n = m.updates();
+  m.observe(std::nan(""));
+  m.observe(-1.0);
+  m.observe(0.0);
+  m.observe(HUGE_VAL);
+  EXPECT_EQ(m.updates(), n);  // ignored
+  m.reset();
+  EXPECT_EQ(m.updates(), 0);
+  EXPECT_EQ(m.injection_probability(), 0.0);
+
+  p.enabled = false;
+  aerloc::LikelihoodMonitor off(p);
+  for (int t = 0; t < 10; ++t) off.observe(0.9);
+  for (int t = 0; t < 10; ++t) off.observe(0.1);
+  EXPECT_EQ(off.injection_probability(), 0.0);
+  EXPECT_GT(off.lost_probability(), 0.0);  // still reported
+}
+
+TEST(LikelihoodMonitor, RejectsBadParameters) {
+  aerloc::RecoveryParams p;
+  p.alpha_slow = 0.5;
+  p.alpha_fast = 0.1;
+  EXPECT_THROW(aerloc::LikelihoodMonitor{p}, std::invalid_argument);
+  p = {};
+  p.tolerance = 0.0;
+  EXPECT_THROW(aerloc::LikelihoodMonitor{p}, std::invalid_argument);
+  p = {};
+  p.max_injection_fraction = 1.5;
+  EXPECT_THROW(aerloc::LikelihoodMonitor{p}, std::invalid_argument);
+}
