@@ -12,6 +12,18 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 
 option(AERLOC_BUILD_TESTS "Build the GoogleTest suite" ON)
+# libFuzzer targets (fuzz/, docs/reliability.md): clang only, everything built with ASan +
+# UBSan and fuzzer coverage. Off by default; the default build stays gcc and unchanged.
+#   CC=clang-14 CXX=clang++-14 cmake -S . -B build-fuzz -DAERLOC_FUZZ=ON -DAERLOC_BUILD_TESTS=OFF
+option(AERLOC_FUZZ "Build the libFuzzer targets in fuzz/ (clang)" OFF)
+if(AERLOC_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "AERLOC_FUZZ needs clang (CC=clang-14 CXX=clang++-14), not ${CMAKE_CXX_COMPILER_ID}")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d dnn)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -104,4 +116,23 @@ target_compile_options(aerloc_bench PRIVATE ${AERLOC_WARNINGS})
 if(AERLOC_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests/cpp)
+endif()
+
+# ---------------------------------------------------------------------------------------------
+if(AERLOC_FUZZ)
+  foreach(name grid_load image_message)
+    add_executable(fuzz_${name} fuzz/fuzz_${name}.cpp)
+    target_link_libraries(fuzz_${name} PRIVATE aerloc_core aerloc_lcm_types ZLIB::ZLIB)
+    target_include_directories(fuzz_${name} PRIVATE ${CMAKE_SOURCE_DIR}/cpp/node)
+    target_compile_definitions(fuzz_${name} PRIVATE
+      AERLOC_TINY_MODEL="${CMAKE_SOURCE_DIR}/tests/cpp/data/tiny_embedder.onnx")
+    target_link_options(fuzz_${name} PRIVATE -fsanitize=fuzzer)
+  endforeach()
+  # The same image target on lcm-gen's decoder alone, to show the finding it guards against.
+  add_executable(fuzz_image_message_raw_decode fuzz/fuzz_image_message.cpp)
+  target_link_libraries(fuzz_image_message_raw_decode PRIVATE aerloc_core aerloc_lcm_types)
+  target_include_directories(fuzz_image_message_raw_decode PRIVATE ${CMAKE_SOURCE_DIR}/cpp/node)
+  target_compile_definitions(fuzz_image_message_raw_decode PRIVATE AERLOC_FUZZ_RAW_LCM_DECODE
+    AERLOC_TINY_MODEL="${CMAKE_SOURCE_DIR}/tests/cpp/data/tiny_embedder.onnx")
+  target_link_options(fuzz_image_message_raw_decode PRIVATE -fsanitize=fuzzer)
 endif()

@@ -39,6 +39,7 @@
 #include "aerloc/odometry_t.hpp"
 #include "aerloc/pose_t.hpp"
 #include "aerloc/status_t.hpp"
+#include "image_message.hpp"
 
 namespace {
 
@@ -61,6 +62,8 @@ struct Options {
   std::string log_in;   // offline mode when set: LCM log to read images from
   std::string log_out;  // offline mode: LCM log to write the output messages to
   bool offline() const { return !log_in.empty(); }
+  aerloc_node::ImageLimits limits;
+  bool process_all = false;  // live: process every image instead of only the newest
 };
 
 constexpr double kDegree = 3.14159265358979323846 / 180.0;
@@ -103,6 +106,24 @@ void print_help() {
       "  --converged-spread M     report converged when the particles' position spread (largest\n"
       "                           standard deviation) is below M metres (default %g)\n"
       "  --seed S                 random seed; same seed and input, same output (default %llu)\n"
+      "  --min-texture-std V      frames whose grey-level standard deviation is below V (fog, water,\n"
+      "                           a blank frame) skip the measurement update: predict only (default %g;\n"
+      "                           0 = never skip)\n"
+      "\n"
+      "lost-aircraft recovery (augmented MCL, docs/reliability.md):\n"
+      "  --recovery on|off        inject particles uniformly over the grid when the short-term\n"
+      "                           average likelihood w_fast falls below tolerance*w_slow; converged\n"
+      "                           is reported false meanwhile (default %s)\n"
+      "  --recovery-alpha-slow A  long-term average rate (default %g)\n"
+      "  --recovery-alpha-fast A  short-term average rate, > alpha-slow (default %g)\n"
+      "  --recovery-tolerance T   inject with probability max(0, 1 - w_fast/(T*w_slow)) (default %g)\n"
+      "  --recovery-max-fraction F  at most this fraction of the particles per step (default %g)\n"
+      "\n"
+      "input:\n"
+      "  --max-image-pixels N     drop frames with more than N pixels (default %lld)\n"
+      "  --process-all            live mode: process every frame, even when newer ones wait (default:\n"
+      "                           only the newest waiting frame is processed, older ones are counted\n"
+      "                           as stale in status_t); offline mode always processes every frame\n"
       "  --help                   show this help and exit\n"
       "\n"
       "exit status: 0 normal end, 1 missing/corrupt grid, model or input log, a grid made for another\n"
@@ -110,7 +131,10 @@ void print_help() {
       "multicast route, 2 bad usage\n",
       kDefaultUrl, d.filter.initial_particles, d.filter.min_particles, d.filter.resample_threshold,
       d.motion.sigma_xy_m, d.motion.sigma_yaw_rad / kDegree, d.measurement.sharpness,
-      d.filter.convergence_threshold_m, static_cast<unsigned long long>(d.filter.seed));
+      d.filter.convergence_threshold_m, static_cast<unsigned long long>(d.filter.seed),
+      d.min_texture_std, d.filter.recovery.enabled ? "on" : "off", d.filter.recovery.alpha_slow,
+      d.filter.recovery.alpha_fast, d.filter.recovery.tolerance,
+      d.filter.recovery.max_injection_fraction, aerloc_node::ImageLimits{}.max_pixels);
 }
 
 [[noreturn]] void usage_error(const std::string& what) {
@@ -177,11 +201,28 @@ Options parse_options(int argc, char** argv) {
     else if (arg == "--status-channel") o.status_channel = value();
     else if (arg == "--max-images") o.max_images = parse_int(arg, value(), 0, LLONG_MAX);
     else if (arg == "--sharpness") o.localiser.measurement.sharpness = parse_double(arg, value(), 0.01, 100.0);
+    else if (arg == "--min-texture-std") o.localiser.min_texture_std = parse_double(arg, value(), 0.0, 255.0);
+    else if (arg == "--recovery") {
+      const std::string v = value();
+      if (v != "on" && v != "off") usage_error("bad value '" + v + "' for --recovery (need on or off)");
+      o.localiser.filter.recovery.enabled = v == "on";
+    } else if (arg == "--recovery-alpha-slow")
+      o.localiser.filter.recovery.alpha_slow = parse_double(arg, value(), 1e-6, 1.0);
+    else if (arg == "--recovery-alpha-fast")
+      o.localiser.filter.recovery.alpha_fast = parse_double(arg, value(), 1e-6, 1.0);
+    else if (arg == "--recovery-tolerance")
+      o.localiser.filter.recovery.tolerance = parse_double(arg, value(), 1e-6, 1.0);
+    else if (arg == "--recovery-max-fraction")
+      o.localiser.filter.recovery.max_injection_fraction = parse_double(arg, value(), 0.0, 1.0);
+    else if (arg == "--max-image-pixels") o.limits.max_pixels = parse_int(arg, value(), 1, 1LL << 40);
+    else if (arg == "--process-all") o.process_all = true;
     else if (arg == "--log-in") o.log_in = value();
     else if (arg == "--log-out") o.log_out = value();
     else usage_error("unknown option '" + arg + "'");
   }
   if (o.grid.empty()) usage_error("missing required option --grid FILE");
+  if (!(o.localiser.filter.recovery.alpha_slow < o.localiser.filter.recovery.alpha_fast))
+    usage_error("--recovery-alpha-slow must be below --recovery-alpha-fast");
   if (o.log_in.empty() != o.log_out.empty()) usage_error("--log-in and --log-out go together");
   if (o.offline() && !o.lcm_url.empty()) usage_error("--lcm-url cannot be combined with --log-in");
   // The path becomes an LCM URL, where '?' starts the provider's options.
@@ -272,6 +313,7 @@ bool check_multicast_route(const std::string& url) {
 
 struct Totals {
   long long received = 0, processed = 0, dropped = 0, odometry_failures = 0;
+  long long stale = 0, out_of_order = 0, unknown_scale = 0, updates_skipped = 0;
   aerloc::StageTimings sum;
 };
 
@@ -281,70 +323,93 @@ class Node {
   Node(const Options& o, lcm::LCM& out, aerloc::Localiser& localiser, aerloc::Georeference& geo)
       : o_(o), lcm_(out), localiser_(localiser), geo_(geo) {}
 
-  void on_image(const lcm::ReceiveBuffer*, const std::string& channel, const aerloc::image_t* msg) {
+  /// Every message on the image channel: decoded and validated at once (malformed ones are
+  /// dropped here). Offline, or with --process-all, a valid image is processed at once; live,
+  /// it waits as the pending image, replacing (and counting as stale) one that was waiting.
+  void on_message(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
     ++t_.received;
-    cv::Mat frame;
-    const std::string problem = to_mat(*msg, &frame);
+    const std::string problem = aerloc_node::decode_image(rbuf->data, rbuf->data_size, &incoming_);
     if (!problem.empty()) {
-      drop(channel, msg->utime, problem);
+      drop(channel, 0, problem);
+    } else if (const std::string bad = validate(incoming_); !bad.empty()) {
+      drop(channel, incoming_.utime, bad);
     } else {
-      double mpp = msg->metres_per_pixel;
-      if (!(mpp > 0.0) || !std::isfinite(mpp)) mpp = 0.0;  // unknown
-      try {
-        const aerloc::LocaliserResult r = localiser_.step(frame, mpp, msg->utime);
-        ++t_.processed;
-        t_.odometry_failures = r.odometry_failures;
-        t_.sum.embed += r.timings.embed;
-        t_.sum.odometry += r.timings.odometry;
-        t_.sum.predict += r.timings.predict;
-        t_.sum.update += r.timings.update;
-        t_.sum.resample += r.timings.resample;
-        t_.sum.total += r.timings.total;
-        publish(r);
-      } catch (const std::exception& e) {
-        drop(channel, msg->utime, e.what());
-      }
+      if (has_pending_) ++t_.stale;
+      std::swap(pending_, incoming_);
+      has_pending_ = true;
+      cv::swap(pending_frame_, incoming_frame_);
+      latest_utime_ = pending_.utime;
+      has_latest_ = true;
+      if (o_.offline() || o_.process_all) process_pending(channel);
     }
-    if (o_.max_images > 0 && t_.received >= o_.max_images) g_stop = 1;
+    if (o_.max_images > 0 && t_.received >= o_.max_images) stop_after_pending_ = true;
+    if (stop_after_pending_ && !has_pending_) g_stop = 1;
+  }
+
+  /// Processes the image waiting, if any (live mode calls it once the LCM queue is drained).
+  void process_pending(const std::string& channel) {
+    if (!has_pending_) return;
+    has_pending_ = false;
+    const aerloc::image_t& msg = pending_;
+    try {
+      const aerloc::LocaliserResult r =
+          localiser_.step(pending_frame_, aerloc_node::usable_metres_per_pixel(msg.metres_per_pixel), msg.utime);
+      ++t_.processed;
+      t_.odometry_failures = r.odometry_failures;
+      t_.updates_skipped = r.updates_skipped;
+      t_.sum.embed += r.timings.embed;
+      t_.sum.odometry += r.timings.odometry;
+      t_.sum.predict += r.timings.predict;
+      t_.sum.update += r.timings.update;
+      t_.sum.resample += r.timings.resample;
+      t_.sum.total += r.timings.total;
+      publish(r);
+    } catch (const std::exception& e) {
+      drop(channel, msg.utime, e.what());
+    }
+    if (stop_after_pending_) g_stop = 1;
   }
 
   void print_summary() const {
     const double n = t_.processed > 0 ? static_cast<double>(t_.processed) : 1.0;
     std::fprintf(stderr,
                  "aerloc_node: images processed %lld, dropped %lld, odometry failures %lld; mean ms "
-                 "embed %.2f odometry %.2f predict %.2f update %.2f resample %.2f total %.2f\n",
+                 "embed %.2f odometry %.2f predict %.2f update %.2f resample %.2f total %.2f; stale "
+                 "%lld, out of order %lld, unknown scale %lld, updates skipped %lld\n",
                  t_.processed, t_.dropped, t_.odometry_failures, t_.sum.embed / n,
                  t_.sum.odometry / n, t_.sum.predict / n, t_.sum.update / n, t_.sum.resample / n,
-                 t_.sum.total / n);
+                 t_.sum.total / n, t_.stale, t_.out_of_order, t_.unknown_scale, t_.updates_skipped);
   }
 
  private:
+  // Logged on stderr: the first 20 drops, then one in 1000, so that a flood of bad messages
+  // cannot flood the log too; every drop is counted in status_t.
   void drop(const std::string& channel, int64_t utime, const std::string& why) {
     ++t_.dropped;
-    std::fprintf(stderr, "aerloc_node: dropped image on %s (utime %lld): %s\n", channel.c_str(),
-                 static_cast<long long>(utime), why.c_str());
+    if (t_.dropped <= 20 || t_.dropped % 1000 == 0)
+      std::fprintf(stderr, "aerloc_node: dropped image on %s (utime %lld): %s%s\n", channel.c_str(),
+                   static_cast<long long>(utime), why.c_str(),
+                   t_.dropped == 20 ? " (further drops: one line per 1000)" : "");
   }
 
-  // Returns an empty string on success, else what is wrong with the message.
-  static std::string to_mat(const aerloc::image_t& m, cv::Mat* out) {
-    if (m.width <= 0 || m.height <= 0)
-      return "bad size " + std::to_string(m.width) + "x" + std::to_string(m.height);
-    int channels = 0;
-    switch (m.encoding) {
-      case aerloc::image_t::ENCODING_GRAY8: channels = 1; break;
-      case aerloc::image_t::ENCODING_RGB8:
-      case aerloc::image_t::ENCODING_BGR8: channels = 3; break;
-      default: return "unknown encoding " + std::to_string(m.encoding);
+  // Content checks of a decoded message; fills incoming_frame_. Empty string: usable.
+  std::string validate(const aerloc::image_t& m) {
+    std::string problem = aerloc_node::image_to_mat(m, &incoming_frame_, o_.limits);
+    if (!problem.empty()) return problem;
+    // Odometry and the motion model assume time moves forward: a repeated or older utime is a
+    // duplicate or a reordered frame.
+    if (has_latest_ && m.utime <= latest_utime_) {
+      ++t_.out_of_order;
+      return "utime " + std::to_string(m.utime) + " is not after the last accepted image's " +
+             std::to_string(latest_utime_);
     }
-    const long long expected = static_cast<long long>(m.width) * m.height * channels;
-    if (m.size != expected)
-      return "size " + std::to_string(m.size) + " != width*height*channels " + std::to_string(expected);
-    if (static_cast<long long>(m.data.size()) != expected)
-      return "data length " + std::to_string(m.data.size()) + " != " + std::to_string(expected);
-    const cv::Mat wrapped(m.height, m.width, channels == 1 ? CV_8UC1 : CV_8UC3,
-                          const_cast<uint8_t*>(m.data.data()));
-    if (m.encoding == aerloc::image_t::ENCODING_RGB8) cv::cvtColor(wrapped, *out, cv::COLOR_RGB2BGR);
-    else *out = wrapped.clone();
+    if (aerloc_node::usable_metres_per_pixel(m.metres_per_pixel) == 0.0) {
+      if (m.metres_per_pixel != 0.0 && t_.unknown_scale == 0)
+        std::fprintf(stderr, "aerloc_node: image utime %lld has metres_per_pixel %g: treated as unknown "
+                     "(counted in status_t.images_unknown_scale, logged once)\n",
+                     static_cast<long long>(m.utime), m.metres_per_pixel);
+      ++t_.unknown_scale;
+    }
     return {};
   }
 
@@ -362,7 +427,7 @@ class Node {
       for (int b = 0; b < 3; ++b) pose.covariance[a][b] = e.covariance(a, b);
     pose.effective_particles = e.effective_particles;
     pose.particles = e.particles;
-    pose.converged = e.converged;
+    pose.converged = e.converged;  // false while recovering (particle_filter.hpp)
     lcm_.publish(o_.pose_channel, &pose);
 
     aerloc::odometry_t odo;
@@ -383,6 +448,14 @@ class Node {
     st.odometry_failures = t_.odometry_failures;
     st.step_ms = r.timings.total;
     st.mean_step_ms = t_.sum.total / static_cast<double>(t_.processed);
+    st.images_stale = t_.stale;
+    st.images_out_of_order = t_.out_of_order;
+    st.images_unknown_scale = t_.unknown_scale;
+    st.updates_skipped = t_.updates_skipped;
+    st.recovering = e.recovering;
+    st.particles_injected = r.injected;
+    st.lost_probability = e.lost_probability;
+    st.average_likelihood = r.update_skipped ? 0.0 : localiser_.filter().average_likelihood();
     lcm_.publish(o_.status_channel, &st);
   }
 
@@ -391,6 +464,13 @@ class Node {
   aerloc::Localiser& localiser_;
   aerloc::Georeference& geo_;
   Totals t_;
+  // Decoded messages, swapped rather than copied so that steady state allocates nothing.
+  aerloc::image_t incoming_, pending_;
+  cv::Mat incoming_frame_, pending_frame_;
+  bool has_pending_ = false;
+  bool has_latest_ = false;
+  int64_t latest_utime_ = 0;
+  bool stop_after_pending_ = false;
 };
 
 int run_live(const Options& o, aerloc::Localiser& localiser, aerloc::Georeference& geo,
@@ -407,14 +487,21 @@ int run_live(const Options& o, aerloc::Localiser& localiser, aerloc::Georeferenc
     return 1;
   }
   Node node(o, lcm, localiser, geo);
-  lcm.subscribe(o.image_channel, &Node::on_image, &node);
+  lcm.subscribe(o.image_channel, &Node::on_message, &node);
   std::fprintf(stderr, "%s, listening on %s\n", ready.c_str(), o.image_channel.c_str());
+  // Wait for a message, then drain what else has queued up (handleTimeout(0) dispatches one
+  // waiting message or returns 0 at once) before stepping the filter on the newest image only:
+  // a node that falls behind skips frames instead of falling further behind.
   while (!g_stop) {
-    if (lcm.handleTimeout(100) < 0) {
+    int rc = lcm.handleTimeout(100);
+    // Bounded, so that a sender faster than decoding cannot keep the filter from ever running.
+    for (int drained = 0; rc > 0 && !g_stop && drained < 10000; ++drained) rc = lcm.handleTimeout(0);
+    if (rc < 0) {
       if (errno == EINTR) continue;
       std::fprintf(stderr, "aerloc_node: LCM error while waiting for messages\n");
       break;
     }
+    node.process_pending(o.image_channel);
   }
   node.print_summary();
   return 0;
@@ -447,7 +534,7 @@ int run_offline(const Options& o, aerloc::Localiser& localiser, aerloc::Georefer
     return 1;
   }
   Node node(o, *out, localiser, geo);
-  in.subscribe(o.image_channel, &Node::on_image, &node);
+  in.subscribe(o.image_channel, &Node::on_message, &node);
   std::fprintf(stderr, "%s, reading %s from log %s, writing log %s\n", ready.c_str(),
                o.image_channel.c_str(), o.log_in.c_str(), o.log_out.c_str());
   // At speed=0 handle() dispatches the next event at once; it returns -1 after the last one

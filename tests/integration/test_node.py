@@ -183,3 +183,121 @@ def test_bad_model_metadata_is_a_one_line_error(executable, tmp_path):
     result = run_node(executable, "--grid", str(small_grid(tmp_path)), "--model", str(model))
     assert result.returncode == 1 and len(result.stderr.strip().splitlines()) == 1
     assert "aerloc.input_px" in result.stderr and str(model) in result.stderr
+
+
+# --- issue 8: bad input is logged, dropped or handled, counted in status_t, never a crash ------
+
+def raw_image(utime, width=64, height=64, encoding=0, mpp=0.9, data=None, size=None):
+    message = aerloc.image_t()
+    message.utime, message.width, message.height, message.encoding = utime, width, height, encoding
+    message.metres_per_pixel = mpp
+    channels = 1 if encoding == 0 else 3
+    message.data = bytes(width * height * channels) if data is None else data
+    message.size = len(message.data) if size is None else size
+    return message
+
+
+def decoder_bomb(utime):
+    """lcm-gen's decoder allocates the size field's bytes before checking them (fuzz finding)."""
+    raw = bytearray(raw_image(utime, 4, 4).encode())
+    raw[36:40] = (2**31 - 1).to_bytes(4, "big")
+    return bytes(raw)
+
+
+def read_output(path):
+    types = {"AERLOC_POSE": aerloc.pose_t, "AERLOC_ODOMETRY": aerloc.odometry_t, "AERLOC_STATUS": aerloc.status_t}
+    out = {channel: [] for channel in types}
+    for event in lcm.EventLog(str(path), "r"):
+        out[event.channel].append(types[event.channel].decode(event.data))
+    return out
+
+
+def test_every_kind_of_bad_image_is_dropped_or_handled_and_counted(executable, tmp_path):
+    area = load_area(REPO_ROOT / "demo")
+    frames = render_camera(area, simulate_flight(area, 4, np.random.default_rng(0)), 115.2, 128)
+    good = [image_message(frame, 1000 + 10 * step, 0.9) for step, frame in enumerate(frames)]
+    grey = np.full((128, 128, 3), 128, np.uint8)  # fog / water: no texture at all
+    events = [
+        good[0].encode(),
+        raw_image(1001, width=0).encode(),                       # wrong dimensions
+        raw_image(1002, width=-5, height=3, data=b"").encode(),  # negative dimensions, empty data
+        raw_image(1003, encoding=7).encode(),                     # unknown encoding
+        raw_image(1004, data=b"").encode(),                       # empty data
+        raw_image(1005, width=64, height=64, data=bytes(100)).encode(),  # size != w*h*channels
+        raw_image(1006, width=5000, height=5000, data=b"").encode(),     # too large, no data
+        decoder_bomb(1007),                                       # size field claims 2 GB
+        b"\x00" * 3,                                              # not an LCM message at all
+        b"\xff" * 64,                                             # wrong fingerprint
+        good[1].encode(),
+        image_message(frames[1], 1010, 0.9).encode(),             # repeated utime
+        image_message(frames[1], 995, 0.9).encode(),              # utime backwards
+        image_message(grey, 1020, 0.9).encode(),                  # textureless: predict only
+        image_message(grey, 1021, 0.9).encode(),
+        image_message(frames[2], 1030, float("nan")).encode(),    # unknown scale: handled
+        image_message(frames[3], 1040, float("inf")).encode(),
+        image_message(frames[3], 1050, -1.0).encode(),
+    ]
+    log = lcm.EventLog(str(tmp_path / "in.lcmlog"), "w", overwrite=True)
+    for n, data in enumerate(events):
+        log.write_event(n, "AERLOC_IMAGE", data)
+    log.close()
+    result = run_node(executable, "--grid", str(GRID), "--model", str(MODEL), "--particles", "2000",
+                      "--min-particles", "1000", "--log-in", str(tmp_path / "in.lcmlog"),
+                      "--log-out", str(tmp_path / "out.lcmlog"))
+    assert result.returncode == 0, result.stderr
+    for words in ("bad size 0x64", "unknown encoding 7", "size 100 != width*height*channels 4096",
+                  "image too large: 5000x5000", "size field 2147483647 disagrees", "message too short",
+                  "utime 1010 is not after the last accepted image's 1010", "utime 995 is not after",
+                  "metres_per_pixel nan: treated as unknown"):
+        assert words in result.stderr, words
+    out = read_output(tmp_path / "out.lcmlog")
+    processed = [1000, 1010, 1020, 1021, 1030, 1040, 1050]
+    assert [pose.utime for pose in out["AERLOC_POSE"]] == processed
+    status = out["AERLOC_STATUS"][-1]
+    assert status.images_received == len(events)
+    assert status.images_processed == len(processed)
+    assert status.images_dropped == len(events) - len(processed) == 11
+    assert status.images_out_of_order == 2
+    assert status.images_unknown_scale == 3
+    assert status.updates_skipped == 2
+    odometry = {o.utime: o for o in out["AERLOC_ODOMETRY"]}
+    assert not odometry[1020].valid and not odometry[1021].valid  # odometry reports the failure
+    by_utime = {s.utime: s for s in out["AERLOC_STATUS"]}
+    assert by_utime[1020].average_likelihood == 0.0  # no update on a blank frame
+    for pose in out["AERLOC_POSE"]:
+        assert all(np.isfinite([pose.x, pose.y, pose.yaw, pose.latitude, pose.longitude]))
+        assert np.isfinite(np.array(pose.covariance)).all()
+
+
+@pytest.mark.parametrize("arguments, words", [
+    (["--recovery", "maybe"], "--recovery"),
+    (["--recovery-alpha-slow", "0.5", "--recovery-alpha-fast", "0.1"], "alpha-slow must be below"),
+    (["--recovery-tolerance", "2"], "--recovery-tolerance"),
+    (["--max-image-pixels", "0"], "--max-image-pixels"),
+])
+def test_bad_reliability_options_are_usage_errors(executable, arguments, words):
+    result = run_node(executable, "--grid", str(GRID), *arguments)
+    assert result.returncode == 2 and words in result.stderr
+
+
+def test_help_documents_the_reliability_options(executable):
+    out = run_node(executable, "--help").stdout
+    for option in ("--recovery ", "--recovery-alpha-slow", "--recovery-alpha-fast", "--recovery-tolerance",
+                   "--recovery-max-fraction", "--min-texture-std", "--max-image-pixels", "--process-all"):
+        assert option in out, option
+
+
+def test_recovery_off_reports_but_never_injects(executable, tmp_path):
+    """With --recovery off the monitor is still reported, nothing is injected."""
+    area = load_area(REPO_ROOT / "demo")
+    frames = render_camera(area, simulate_flight(area, 30, np.random.default_rng(3)), 115.2, 128)
+    log = lcm.EventLog(str(tmp_path / "in.lcmlog"), "w", overwrite=True)
+    for step, frame in enumerate(frames):
+        log.write_event(step, "AERLOC_IMAGE", image_message(frame, 1000 + step, 0.9).encode())
+    log.close()
+    result = run_node(executable, "--grid", str(GRID), "--model", str(MODEL), "--particles", "2000",
+                      "--recovery", "off", "--log-in", str(tmp_path / "in.lcmlog"), "--log-out", str(tmp_path / "out.lcmlog"))
+    assert result.returncode == 0, result.stderr
+    statuses = read_output(tmp_path / "out.lcmlog")["AERLOC_STATUS"]
+    assert all(s.particles_injected == 0 and not s.recovering for s in statuses)
+    assert all(0.0 < s.average_likelihood <= 1.0 for s in statuses)

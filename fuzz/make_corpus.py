@@ -1,0 +1,51 @@
+"""Writes the small seed corpus of the fuzz targets (fuzz/corpus/, committed; ~10 files, < 8 kB).
+
+    .venv/bin/python fuzz/make_corpus.py
+"""
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "python"))
+from train.gridfile import DescriptorGrid, write_grid  # noqa: E402
+from train.messages import aerloc  # noqa: E402
+
+CORPUS = Path(__file__).resolve().parent / "corpus"
+
+
+def grids():
+    rng = np.random.default_rng(0)
+    for dtype in ("float32", "float16", "int8"):
+        grid = DescriptorGrid(rng.normal(size=(2, 3, 2, 4)).astype(np.float32), origin=(583000.0, 4507000.0),
+                              spacing=20.0, footprint_m=115.2, radius=32.0, input_px=64, crs="EPSG:32618",
+                              model_hash="ab" * 32)
+        write_grid(grid, CORPUS / "grid" / f"{dtype}.bin", dtype)
+
+
+def image(width, height, encoding, mpp, pixels, utime=1):
+    message = aerloc.image_t()
+    message.utime, message.width, message.height, message.encoding = utime, width, height, encoding
+    message.metres_per_pixel = mpp
+    message.data = bytes(pixels)
+    message.size = len(message.data)
+    return message.encode()
+
+
+def images():
+    rng = np.random.default_rng(1)
+    out = CORPUS / "image"
+    out.joinpath("gray16.bin").write_bytes(image(16, 16, 0, 0.9, rng.integers(0, 256, 256, dtype=np.uint8)))
+    out.joinpath("rgb8.bin").write_bytes(image(8, 8, 1, 1.8, rng.integers(0, 256, 192, dtype=np.uint8)))
+    out.joinpath("bgr12x10.bin").write_bytes(image(12, 10, 2, 0.0, rng.integers(0, 256, 360, dtype=np.uint8)))
+    out.joinpath("grey_uniform.bin").write_bytes(image(16, 16, 0, 0.9, np.full(256, 128, np.uint8)))
+    out.joinpath("nan_scale.bin").write_bytes(image(4, 4, 0, float("nan"), rng.integers(0, 256, 16, dtype=np.uint8)))
+
+
+if __name__ == "__main__":
+    (CORPUS / "grid").mkdir(parents=True, exist_ok=True)
+    (CORPUS / "image").mkdir(parents=True, exist_ok=True)
+    grids()
+    images()
+    print(sorted(str(p.relative_to(CORPUS)) for p in CORPUS.rglob("*.bin")))
