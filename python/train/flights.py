@@ -539,7 +539,20 @@ def summarise_results(config: dict, jobs: list[dict]) -> dict:
     for job in jobs:
         if job["id"] in results:
             groups.setdefault((job["area"], job["variant"]), []).append(results[job["id"]])
-    rows = [{"area": area, "variant": variant, **group_summary(items)} for (area, variant), items in groups.items()]
+    rows = []
+    for (area, variant), items in groups.items():
+        if variant == "none":
+            rows.append({"area": area, "variant": variant, **group_summary(items)})
+    # The variants fly the first N base trajectories: the base row restricted to those is their baseline.
+    for (area, variant), items in groups.items():
+        if variant == "none":
+            continue
+        if not any(r["area"] == area and r["variant"].startswith("none (first") for r in rows):
+            count = max(len(v) for (a, name), v in groups.items() if a == area and name != "none")
+            paired = [r for r in groups.get((area, "none"), []) if r.get("index", 0) < count]
+            if paired:
+                rows.append({"area": area, "variant": f"none (first {count})", **group_summary(paired)})
+        rows.append({"area": area, "variant": variant, **group_summary(items)})
     base = [r for (area, variant), items in groups.items() if variant == "none" for r in items]
     overall = {"area": "all areas", "variant": "none", **group_summary(base)} if base else None
     targets = {}
@@ -549,7 +562,35 @@ def summarise_results(config: dict, jobs: list[dict]) -> dict:
             ok = value is not None and (value >= bound if key.endswith("percent") else value <= bound)
             targets[key] = {"target": bound, "value": value, "met": bool(ok)}
     return {"config": config["name"], "planned": len(jobs), "done": len(results), "rows": rows, "overall": overall,
-            "targets": targets, "paper": PAPER}
+            "targets": targets, "paper": PAPER, "diagnosis": diagnosis(base)}
+
+
+LENGTH_BINS_KM = (1.0, 2.5, 4.0, 5.5, 7.0)
+
+
+def diagnosis(base: list[dict]) -> dict:
+    """Where the base-imagery trajectories fall short: convergence by trajectory length (a short
+    flight has fewer steps to converge in) and the embedding's rank for the trajectories that
+    converged and those that did not."""
+    ok = [r for r in base if "error" not in r]
+    by_length = []
+    for lo, hi in zip(LENGTH_BINS_KM[:-1], LENGTH_BINS_KM[1:]):
+        items = [r for r in ok if lo * 1000 <= r["distance_flown_m"] < hi * 1000 + 1]
+        if items:
+            by_length.append({"km": [lo, hi], "trajectories": len(items),
+                              "converged_percent": 100.0 * np.mean([r["converged_step"] is not None for r in items]),
+                              "within_200_percent": 100.0 * np.mean([r["converged_step"] is not None and r["converged_step"] < 200
+                                                                     for r in items])})
+    converged = [r for r in ok if r["converged_step"] is not None]
+    never = [r for r in ok if r["converged_step"] is None]
+    late = [r for r in converged if r["converged_step"] >= 200]
+    return {"by_length": by_length,
+            "embedding_median_rank": {"converged": percentile([r["embedding_median_rank"] for r in converged], 50),
+                                      "converged_after_200": percentile([r["embedding_median_rank"] for r in late], 50),
+                                      "never_converged": percentile([r["embedding_median_rank"] for r in never], 50)},
+            "never_converged": [{"id": r["id"], "km": round(r["distance_flown_m"] / 1000, 2), "steps": r["steps"],
+                                 "embedding_median_rank": r["embedding_median_rank"],
+                                 "odometry_failures": r["odometry_failures"]} for r in never]}
 
 
 def fmt(value, digits=1, suffix=""):
@@ -596,12 +637,32 @@ def stage_table(summary: dict) -> str:
                      f"{fmt(row['median_lost_fraction'] * 100 if row['median_lost_fraction'] is not None else None, 1, '%')} | "
                      f"{fmt(row['node_flag_at_end_percent'], 0, '%')} | {fmt(row['flag_wrong_percent'], 1, '%')} | "
                      f"{fmt(row['median_converged_step'], 0)} |")
+    diag = summary.get("diagnosis") or {}
+    if diag.get("by_length"):
+        lines += ["", "| base imagery, by length | trajectories | converged | within 200 steps |", "|---|---|---|---|"]
+        for item in diag["by_length"]:
+            lines.append(f"| {item['km'][0]:g}–{item['km'][1]:g} km | {item['trajectories']} | "
+                         f"{fmt(item['converged_percent'], 1, '%')} | {fmt(item['within_200_percent'], 1, '%')} |")
+        ranks = diag["embedding_median_rank"]
+        lines += ["", "Embedding rank of the truth (median over trajectories of the per-trajectory median): "
+                  f"converged {fmt(100 * ranks['converged'] if ranks['converged'] is not None else None, 2, '%')}, "
+                  f"converged only after step 200 {fmt(100 * ranks['converged_after_200'] if ranks['converged_after_200'] is not None else None, 2, '%')}, "
+                  f"never converged {fmt(100 * ranks['never_converged'] if ranks['never_converged'] is not None else None, 2, '%')} "
+                  f"({len(diag['never_converged'])} trajectories)."]
     return "\n".join(lines) + "\n"
 
 
 def _save(figure, path: Path) -> None:
+    """Atomically, as a 256-colour PNG (the figures go into the repository: keep them small)."""
+    import io
+
+    from PIL import Image
+
+    buffer = io.BytesIO()
+    figure.savefig(buffer, dpi=80, format="png")
+    image = Image.open(buffer).convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT)
     tmp = path.with_name(f".{path.stem}.tmp.png")
-    figure.savefig(tmp, dpi=80)
+    image.save(tmp, format="PNG", optimize=True)
     os.replace(tmp, path)
 
 
@@ -628,7 +689,7 @@ def plot_figures(config: dict, jobs: list[dict], out: Path) -> list[Path]:
         figure, axes = plt.subplots(1, 3, figsize=(17, 5.2), gridspec_kw={"width_ratios": [1.15, 1, 1]})
         width_m, height_m = area.size_m
         t = area.transform
-        axes[0].imshow(area.map[::8, ::8], extent=(0, width_m, -height_m, 0))
+        axes[0].imshow(area.map[::12, ::12], extent=(0, width_m, -height_m, 0))
         colours = plt.cm.tab10(np.arange(len(examples)))
         for job, colour in zip(examples, colours):
             tracks = np.load(Path(job["result"]).with_suffix(".npz"))
@@ -648,7 +709,7 @@ def plot_figures(config: dict, jobs: list[dict], out: Path) -> list[Path]:
                     title=f"{name}: {len(examples)} example trajectories")
         axes[0].legend(loc="lower right", fontsize=7)
         axes[1].axhline(CONVERGED_M, color="grey", ls="--", lw=0.8)
-        axes[1].set(yscale="log", xlabel="step (1 s)", ylabel="localisation error (m)",
+        axes[1].set(yscale="log", ylim=(1, None), xlabel="step (1 s)", ylabel="localisation error (m)",
                     title="error (solid: aerloc, dotted: VO alone)")
         axes[2].set(xlabel="step (1 s)", ylabel="yaw error (°)", ylim=(0, 180), title="yaw error (aerloc)")
         figure.tight_layout()
@@ -688,14 +749,16 @@ def plot_figures(config: dict, jobs: list[dict], out: Path) -> list[Path]:
             padded[i, :len(c)] = c
         counts = np.sum(~np.isnan(padded), 0)
         mean = np.nanmean(padded[:, counts >= 10], 0)
-        axes[3].plot(np.arange(len(mean)), mean, color=f"C{k}", label=name)
+        median = np.nanmedian(padded[:, counts >= 10], 0)
+        axes[3].plot(np.arange(len(mean)), mean, color=f"C{k}", label=f"{name} mean")
+        axes[3].plot(np.arange(len(median)), median, "--", color=f"C{k}", lw=1, label=f"{name} median")
     axes[0].axvline(200, color="grey", ls="--", lw=0.8)
     axes[0].set(xlabel="step of convergence (error < 95 m)", ylabel="trajectories", title="convergence (Fig. 5g; last bin: ≥ 1000)")
     axes[1].set(xlabel="position RMSE after convergence (m)", ylabel="trajectories", title="position RMSE (Fig. 5h; last bin: ≥ 1000 m)")
     axes[2].set(xlabel="yaw RMSE after convergence (°)", ylabel="trajectories", title="yaw RMSE (Fig. 5i; last bin: ≥ 90°)")
     axes[3].axhline(CONVERGED_M, color="grey", ls="--", lw=0.8)
-    axes[3].set(yscale="log", xlabel="step (1 s)", ylabel="mean localisation error (m)",
-                title="mean error per step (≥ 10 trajectories)")
+    axes[3].set(yscale="log", xlabel="step (1 s)", ylabel="localisation error (m)",
+                title="mean / median error per step (≥ 10 trajectories)")
     for ax in axes:
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
@@ -707,8 +770,7 @@ def plot_figures(config: dict, jobs: list[dict], out: Path) -> list[Path]:
 
     # Appearance variants: the same trajectories under each variant.
     summary = summarise_results(config, jobs)
-    variant_rows = [row for row in summary["rows"]
-                    if any(r["area"] == row["area"] and r["variant"] != "none" for r in summary["rows"])]
+    variant_rows = [row for row in summary["rows"] if row["variant"] != "none"]
     if variant_rows:
         figure, axes = plt.subplots(1, 3, figsize=(16, 4.2))
         labels = [f"{r['variant']}\n({r['trajectories']})" for r in variant_rows]
@@ -756,10 +818,10 @@ def plot_variant_examples(config: dict, jobs: list[dict], out: Path) -> Path | N
         for ax, name in zip(axes, names):
             operations = "none" if name == "none" else variant_operations(name, area_config["variants"][name])
             crop = apply_variant(area.aerial[window].copy(), operations, area.transform.gsd)
-            ax.imshow(crop)
+            ax.imshow(crop[::2, ::2])
             ax.set_title(name, fontsize=9)
             ax.axis("off")
-        axes[-1].imshow(area.map[window])
+        axes[-1].imshow(area.map[window][::2, ::2])
         axes[-1].set_title("map", fontsize=9)
         axes[-1].axis("off")
         figure.tight_layout()
