@@ -588,7 +588,7 @@ def diagnosis(base: list[dict]) -> dict:
             "embedding_median_rank": {"converged": percentile([r["embedding_median_rank"] for r in converged], 50),
                                       "converged_after_200": percentile([r["embedding_median_rank"] for r in late], 50),
                                       "never_converged": percentile([r["embedding_median_rank"] for r in never], 50)},
-            "never_converged": [{"id": r["id"], "km": round(r["distance_flown_m"] / 1000, 2), "steps": r["steps"],
+            "never_converged": [{"id": r.get("id"), "km": round(r["distance_flown_m"] / 1000, 2), "steps": r["steps"],
                                  "embedding_median_rank": r["embedding_median_rank"],
                                  "odometry_failures": r["odometry_failures"]} for r in never]}
 
