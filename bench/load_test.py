@@ -198,7 +198,7 @@ def burst(seconds: float, rate_hz: float, oversized_every: int, particles: int, 
     }
     if verbose:
         print(f"burst: {elapsed:.1f} s, offered {figures['offered_hz']:.0f} msg/s ({sent_images} frames at "
-              f"{rate_hz:g} Hz = 10x the demo rate, {sent_bad} oversized), {particles} particles")
+              f"{rate_hz:g} Hz = {rate_hz / 10:g}x the demo rate, {sent_bad} oversized), {particles} particles")
         print(f"  handled {figures['handled_per_s']:.1f} frames/s ({figures['processed']} processed), "
               f"stale {figures['stale']}, dropped {figures['dropped']}, received {figures['received']}")
         print(f"  newest frame answered: {figures['newest_answered']}; latency utime->pose p50 "

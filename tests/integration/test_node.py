@@ -197,10 +197,12 @@ def raw_image(utime, width=64, height=64, encoding=0, mpp=0.9, data=None, size=N
     return message
 
 
-def decoder_bomb(utime):
-    """lcm-gen's decoder allocates the size field's bytes before checking them (fuzz finding)."""
+def decoder_bomb(utime, size=2**31 - 1):
+    """lcm-gen's decoder resizes the data to the size field before checking it against the
+    message (fuzz finding, docs/reliability.md): 2^31 - 1 allocates 2 GB, -1 throws
+    std::length_error out of LCM's dispatch, which used to terminate the node."""
     raw = bytearray(raw_image(utime, 4, 4).encode())
-    raw[36:40] = (2**31 - 1).to_bytes(4, "big")
+    raw[36:40] = size.to_bytes(4, "big", signed=True)
     return bytes(raw)
 
 
@@ -226,6 +228,7 @@ def test_every_kind_of_bad_image_is_dropped_or_handled_and_counted(executable, t
         raw_image(1005, width=64, height=64, data=bytes(100)).encode(),  # size != w*h*channels
         raw_image(1006, width=5000, height=5000, data=b"").encode(),     # too large, no data
         decoder_bomb(1007),                                       # size field claims 2 GB
+        decoder_bomb(1008, size=-1),                              # negative size field
         b"\x00" * 3,                                              # not an LCM message at all
         b"\xff" * 64,                                             # wrong fingerprint
         good[1].encode(),
@@ -246,7 +249,7 @@ def test_every_kind_of_bad_image_is_dropped_or_handled_and_counted(executable, t
                       "--log-out", str(tmp_path / "out.lcmlog"))
     assert result.returncode == 0, result.stderr
     for words in ("bad size 0x64", "unknown encoding 7", "size 100 != width*height*channels 4096",
-                  "image too large: 5000x5000", "size field 2147483647 disagrees", "message too short",
+                  "image too large: 5000x5000", "size field 2147483647 disagrees", "size field -1 disagrees", "message too short",
                   "utime 1010 is not after the last accepted image's 1010", "utime 995 is not after",
                   "metres_per_pixel nan: treated as unknown"):
         assert words in result.stderr, words
@@ -256,7 +259,7 @@ def test_every_kind_of_bad_image_is_dropped_or_handled_and_counted(executable, t
     status = out["AERLOC_STATUS"][-1]
     assert status.images_received == len(events)
     assert status.images_processed == len(processed)
-    assert status.images_dropped == len(events) - len(processed) == 11
+    assert status.images_dropped == len(events) - len(processed) == 12
     assert status.images_out_of_order == 2
     assert status.images_unknown_scale == 3
     assert status.updates_skipped == 2
