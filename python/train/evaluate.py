@@ -2,6 +2,7 @@
 
     python -m train.evaluate recall --run ../runs/skeleton      (torch checkpoint)
     python -m train.evaluate recall --models ../models          (exported ONNX, onnxruntime)
+    python -m train.evaluate recall --models ../models --rotated  (+ rotated-pair recall)
     python -m train.evaluate orientation --models ../models
     python -m train.evaluate flights --config python/train/configs/eval/paper.yaml --out out/eval/paper
 
@@ -14,7 +15,17 @@ k up to 20%.
 orientation: the descriptor grid stores each place at 8 orientations, so the map branch must
 tell them apart. For N random places, the image at yaw θ is compared with the map of the same
 place at θ + k·45°, k = 0…7. Writes orientation_<split>.json: how often k = 0 is the nearest,
-how often the nearest is within ±45°, and the mean descriptor distance per offset.
+how often the nearest is within ±45°, the mean descriptor distance per offset, and two
+rotated-pair recalls (also written by ``recall --rotated`` under "rotated", on the recall's own
+pairs):
+  top1_percent_recall_by_offset_deg[k·45°]: top-1% recall when every map crop is rotated by k·45°
+    relative to its image (database: the N maps at θ_j + k·45°). k = 0 is the plain recall; for
+    k ≠ 0 a model that tells orientations apart should fall to chance (1%): a high value means
+    it takes a turned map for a match.
+  top1_percent_recall_all_orientations: the grid's situation. Database: all N places × 8
+    orientations (8N map descriptors); query: the image; match: its own place at its own
+    orientation, so the same place turned by 45°…315° competes with it. Recall within the top
+    1% of the 8N database.
 
 flights: the paper's localisation experiment, simulated flights over the evaluation areas run
 through aerloc_node offline (train.flights; docs/evaluation.md).
@@ -100,20 +111,59 @@ def evaluate_orientation(encoder, config: dict, places: int, split: str, seed: i
     input_px = config["data"]["input_px"]
     images, _ = render_poses(store, poses, input_px)
     image_descriptors = encoder("image", images)
-    distances = []
+    distances, map_descriptors = [], []
     for offset in range(orientations):
         rotated = Poses(poses.tile, poses.x, poses.y, poses.yaw + offset * 2 * math.pi / orientations,
                         poses.footprint)
         _, maps = render_poses(store, rotated, input_px)
-        distances.append(torch.linalg.vector_norm(encoder("map", maps) - image_descriptors, dim=1))
+        descriptors = encoder("map", maps)
+        distances.append(torch.linalg.vector_norm(descriptors - image_descriptors, dim=1))
+        map_descriptors.append(descriptors)
     distances = torch.stack(distances, 1)  # places × offsets
     nearest = distances.argmin(1)
     within_one_bin = (nearest <= 1) | (nearest == orientations - 1)
+    degrees = [round(360 * k / orientations) for k in range(orientations)]
+    # Rank of each image's true map (place i, offset 0) among all places × orientations.
+    database = torch.cat(map_descriptors)  # offset-major: row k·places + i
+    all_ranks = database_ranks(image_descriptors, database, torch.arange(places))
     return {"split": split, "places": places, "seed": seed, "orientations": orientations,
             "nearest_is_true_orientation": float((nearest == 0).double().mean()),
             "nearest_within_one_bin": float(within_one_bin.double().mean()),
-            "mean_distance_by_offset_deg": {round(360 * k / orientations): float(distances[:, k].mean())
-                                            for k in range(orientations)}}
+            "mean_distance_by_offset_deg": {deg: float(distances[:, k].mean())
+                                            for k, deg in enumerate(degrees)},
+            "top1_percent_recall_by_offset_deg": {
+                deg: recall_at_fraction(true_match_ranks(image_descriptors, map_descriptors[k]), 0.01)
+                for k, deg in enumerate(degrees)},
+            "top1_percent_recall_all_orientations": database_recall(all_ranks, len(database), 0.01),
+            "top5_percent_recall_all_orientations": database_recall(all_ranks, len(database), 0.05),
+            "median_rank_all_orientations": float(all_ranks.double().median()),
+            "database_all_orientations": len(database)}
+
+
+def database_ranks(queries: torch.Tensor, database: torch.Tensor, true_rows: torch.Tensor,
+                   chunk: int = 1024) -> torch.Tensor:
+    """For query i, how many database rows are strictly closer than its true row."""
+    queries, database = queries.double(), database.double()
+    ranks = []
+    for start in range(0, len(queries), chunk):
+        dist = torch.cdist(queries[start:start + chunk], database)
+        rows = true_rows[start:start + chunk]
+        true = dist[torch.arange(len(rows)), rows]
+        ranks.append((dist < true[:, None]).sum(dim=1))
+    return torch.cat(ranks)
+
+
+def database_recall(ranks: torch.Tensor, database_size: int, fraction: float) -> float:
+    """Share of queries whose true row is among the first ``fraction`` × database_size."""
+    return (ranks + 1 <= fraction * database_size).double().mean().item()
+
+
+def rotated_summary(result: dict) -> str:
+    by_offset = " ".join(f"{deg}° {100 * value:.1f}%"
+                         for deg, value in result["top1_percent_recall_by_offset_deg"].items())
+    return (f"top-1% recall with the map turned by {by_offset}; against all "
+            f"{result['orientations']} orientations of every place "
+            f"{100 * result['top1_percent_recall_all_orientations']:.1f}%")
 
 
 def plot_recall(result: dict, path: Path, label: str) -> None:
@@ -149,6 +199,10 @@ def main(argv: list[str] | None = None) -> None:
         tool.add_argument("--split", default="val", choices=["val", "train"])
         tool.add_argument("--seed", type=int, default=2026)
         tool.add_argument("--out", type=Path, help="output directory (default: the source's)")
+        if command == "recall":
+            tool.add_argument("--rotated", action="store_true",
+                              help="also the recall with maps rotated by k·45° and against all "
+                                   "8 orientations of every place (JSON key 'rotated')")
     from . import flights
 
     flights.add_arguments(sub.add_parser("flights", help="simulated flights through aerloc_node (docs/evaluation.md)"))
@@ -166,12 +220,18 @@ def main(argv: list[str] | None = None) -> None:
     if args.command == "orientation":
         result = evaluate_orientation(encoder, encoder.config, args.pairs, args.split, args.seed)
         summary = (f"nearest orientation correct {100 * result['nearest_is_true_orientation']:.1f}%, "
-                   f"within ±45° {100 * result['nearest_within_one_bin']:.1f}%")
+                   f"within ±45° {100 * result['nearest_within_one_bin']:.1f}%; "
+                   + rotated_summary(result))
     else:
         result = evaluate_recall(encoder, encoder.config, args.pairs, args.split, args.seed)
         plot_recall(result, stem.with_suffix(".png"), "run" if args.run else "onnx")
         summary = (f"top-1% recall {100 * result['top1_percent_recall']:.1f}%, "
                    f"top-5% {100 * result['top5_percent_recall']:.1f}%, median rank {result['median_rank']:.0f}")
+        if args.rotated:
+            # Same seed and count: the same places as the pairs above (offset 0 = the recall).
+            result["rotated"] = evaluate_orientation(encoder, encoder.config, args.pairs,
+                                                     args.split, args.seed)
+            summary += "\nrotated: " + rotated_summary(result["rotated"])
     result["source"] = str(args.run or args.models)
     stem.with_suffix(".json").write_text(json.dumps(result, indent=1) + "\n")
     print(f"{args.split} ({args.pairs} {args.command == 'orientation' and 'places' or 'pairs'}): {summary}"

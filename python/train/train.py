@@ -1,23 +1,38 @@
 """Train the embedding network (paper §IV.B).
 
     python -m train.train --config train/configs/skeleton.yaml --out ../runs/skeleton
+    torchrun --nproc_per_node=4 -m train.train --config train/configs/paper.yaml --out ../runs/paper
 
-Rerunning the same command resumes from the run's last checkpoint. The run directory holds
+Rerunning the same command resumes from the run's last checkpoint (``--until-step N`` stops
+after step N with a checkpoint, e.g. to fit a job's time limit). The run directory holds
 config.yaml, checkpoint.pt (written atomically), log.csv (loss, learning rate, throughput and
 periodic val recall) and curves.png.
+
+Under torchrun (its RANK / WORLD_SIZE / LOCAL_RANK environment) every process is one rank of a
+DistributedDataParallel job: NCCL on CUDA (rank r uses GPU LOCAL_RANK), gloo on CPU. Each rank
+samples its own ``data.locations × data.views`` pairs per step from its own seed (rank 0: the
+config's seed, so a 1-process job samples as a plain run), gradients are averaged over the
+ranks, so one optimiser step sees ``WORLD_SIZE × locations × views`` pairs (triplets are formed
+within each rank's batch; the learning rate is not rescaled). Only rank 0 writes the run
+directory and shows the progress bar; logged loss is the mean over ranks and samples_per_s the
+total. The checkpoint holds every rank's sampler and RNG state, so a resumed job with the same
+WORLD_SIZE continues exactly where it stopped. ``train.threads`` is per process.
 """
 from __future__ import annotations
 
 import argparse
 import csv
+import hashlib
 import math
 import os
 import sys
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import torch
+import torch.distributed as dist
 from tqdm import tqdm
 
 from .config import CONFIG_NAME, load_config, save_config
@@ -30,11 +45,91 @@ PLOT_NAME = "curves.png"
 LOG_FIELDS = ["step", "loss", "lr", "samples_per_s", "elapsed_s", "val_top1", "val_top5"]
 
 
-def bf16_enabled(train_config: dict) -> bool:
+@dataclass
+class Distributed:
+    """Where this process stands in a torchrun job; the defaults are a plain single process."""
+
+    rank: int = 0
+    world_size: int = 1
+    local_rank: int = 0
+    device: torch.device = field(default_factory=lambda: torch.device("cpu"))
+    enabled: bool = False
+    owns_group: bool = False
+
+    @property
+    def is_main(self) -> bool:
+        return self.rank == 0
+
+    def barrier(self) -> None:
+        if self.enabled:
+            dist.barrier()
+
+    def mean(self, value: float) -> float:
+        """The mean of ``value`` over the ranks."""
+        if not self.enabled:
+            return value
+        tensor = torch.tensor([value], dtype=torch.float64, device=self.device)
+        dist.all_reduce(tensor)
+        return tensor.item() / self.world_size
+
+    def gather(self, obj) -> list:
+        """[obj of rank 0, obj of rank 1, …] (on every rank)."""
+        if not self.enabled:
+            return [obj]
+        objects = [None] * self.world_size
+        dist.all_gather_object(objects, obj)
+        return objects
+
+    def close(self) -> None:
+        if self.owns_group:
+            dist.destroy_process_group()
+
+
+def distributed_from_env() -> Distributed:
+    """A plain process unless torchrun's RANK and WORLD_SIZE are set; then join (or reuse) the
+    process group: NCCL with one GPU per rank where CUDA is available, else gloo on CPU."""
+    if "RANK" not in os.environ or "WORLD_SIZE" not in os.environ:
+        return Distributed()
+    rank, world_size = int(os.environ["RANK"]), int(os.environ["WORLD_SIZE"])
+    local_rank = int(os.environ.get("LOCAL_RANK", 0))
+    if torch.cuda.is_available():
+        device, backend = torch.device("cuda", local_rank), "nccl"
+        torch.cuda.set_device(device)
+    else:
+        device, backend = torch.device("cpu"), "gloo"
+    owns_group = not dist.is_initialized()
+    if owns_group:
+        dist.init_process_group(backend)
+    return Distributed(rank, world_size, local_rank, device, True, owns_group)
+
+
+def sampling_seed(seed: int, rank: int) -> int:
+    """The sampler seed of ``rank``: the config's seed for rank 0 (a plain run), an independent
+    stream (NumPy SeedSequence spawn key) for every other rank."""
+    if rank == 0:
+        return seed
+    return int(np.random.SeedSequence(seed, spawn_key=(rank,)).generate_state(1, np.uint64)[0]
+               % 2**63)
+
+
+def parameter_checksum(model: torch.nn.Module) -> str:
+    """SHA-256 (16 hex digits) of every parameter's bytes: equal on every rank of a job that
+    stayed in sync, and equal to that of the checkpoint rank 0 saved."""
+    digest = hashlib.sha256()
+    for name, parameter in model.named_parameters():
+        digest.update(name.encode())
+        digest.update(parameter.detach().cpu().contiguous().numpy().tobytes())
+    return digest.hexdigest()[:16]
+
+
+def bf16_enabled(train_config: dict, device: torch.device | None = None) -> bool:
     """``bf16: auto`` enables bf16 autocast only where the CPU has AVX-512 (BF16): on an
-    AVX2-only CPU autocast emulates bf16 and a step is ~10× slower than fp32."""
+    AVX2-only CPU autocast emulates bf16 and a step is ~10× slower than fp32. On CUDA, auto
+    means the GPU supports bf16."""
     setting = train_config["bf16"]
     if setting == "auto":
+        if device is not None and device.type == "cuda":
+            return torch.cuda.is_bf16_supported()
         return "AVX512" in torch.backends.cpu.get_cpu_capability()
     return bool(setting)
 
@@ -58,7 +153,9 @@ def to_input(batch: torch.Tensor, channels_last: bool) -> torch.Tensor:
 
 @torch.no_grad()
 def describe(branch: torch.nn.Module, views: torch.Tensor, chunk: int = 250) -> torch.Tensor:
-    return torch.cat([branch(views[i:i + chunk]) for i in range(0, len(views), chunk)])
+    device = next(branch.parameters()).device
+    return torch.cat([branch(views[i:i + chunk].to(device)).cpu()
+                      for i in range(0, len(views), chunk)])
 
 
 @torch.no_grad()
@@ -126,63 +223,125 @@ def prepare_run_dir(config: dict, out: Path) -> None:
         save_config(config, out)
 
 
-def train(config: dict, out: Path) -> dict:
-    """Train (or resume) the run in ``out``; returns the last log row."""
+class Trainer:
+    """Model, optimiser, schedule and sampler of one process, and the training step itself
+    (sampling + forward + loss + backward + optimiser): used by :func:`train` and by the
+    throughput benchmark (train.bench_throughput), so both time the same code."""
+
+    def __init__(self, config: dict, train_store: TileStore, ctx: Distributed | None = None):
+        """The caller seeds torch's global RNG (model initialisation) beforehand."""
+        ctx = ctx or Distributed()
+        tcfg = config["train"]
+        self.ctx, self.device = ctx, ctx.device
+        self.seed = sampling_seed(config["seed"], ctx.rank)
+        self.sampler = TripletBatchSampler(train_store, config, self.seed)
+        model = EmbeddingModel.build(config)
+        self.channels_last, self.use_bf16 = tcfg["channels_last"], bf16_enabled(tcfg, ctx.device)
+        if self.channels_last:
+            model = model.to(memory_format=torch.channels_last)
+        self.model = model.to(ctx.device)   # unwrapped: checkpoints, validation
+        self.net = self.model                # what the step runs forward through
+        if ctx.enabled:
+            self.net = torch.nn.parallel.DistributedDataParallel(
+                self.model, device_ids=[ctx.device.index] if ctx.device.type == "cuda" else None)
+        self.optimizer = torch.optim.Adam(self.model.parameters(), lr=tcfg["lr"],
+                                          weight_decay=tcfg["weight_decay"])
+        self.scheduler = torch.optim.lr_scheduler.LambdaLR(
+            self.optimizer, lambda step: learning_rate_factor(step, tcfg))
+        self.pairs_per_step = config["data"]["locations"] * config["data"]["views"]
+
+    def step(self) -> torch.Tensor:
+        """One optimiser step on a fresh batch; returns the (detached) loss."""
+        batch = self.sampler.sample()
+        images = to_input(batch["images"].to(self.device, non_blocking=True), self.channels_last)
+        maps = to_input(batch["maps"].to(self.device, non_blocking=True), self.channels_last)
+        with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.use_bf16):
+            output = self.net(images, maps)
+        loss = self.model.loss(output, batch["location"].to(self.device))
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.optimizer.step()
+        self.scheduler.step()
+        return loss.detach()
+
+    def rank_state(self) -> dict:
+        return {"sampler": self.sampler.state_dict(), "torch_rng": torch.get_rng_state()}
+
+    def load_rank_state(self, state: dict) -> None:
+        self.sampler.load_state_dict(state["sampler"])
+        torch.set_rng_state(state["torch_rng"])
+
+
+def train(config: dict, out: Path, until_step: int | None = None) -> dict:
+    """Train (or resume) the run in ``out``, up to ``until_step`` if given (then the run can be
+    resumed); returns the last log row (rank 0; other ranks of a torchrun job return {})."""
+    ctx = distributed_from_env()
+    try:
+        return _train(config, out, until_step, ctx)
+    finally:
+        ctx.close()
+
+
+def _train(config: dict, out: Path, until_step: int | None, ctx: Distributed) -> dict:
     tcfg = config["train"]
     torch.set_num_threads(tcfg["threads"])
-    out.mkdir(parents=True, exist_ok=True)
-    prepare_run_dir(config, out)
+    if ctx.is_main:
+        out.mkdir(parents=True, exist_ok=True)
+        prepare_run_dir(config, out)
+    ctx.barrier()
+    if not ctx.is_main:
+        prepare_run_dir(config, out)  # rank 0 wrote it: this only compares
     torch.manual_seed(config["seed"])
 
     train_store = TileStore.from_config(config, "train", tcfg["train_tiles"])
-    val_store = TileStore.from_config(config, "val", tcfg["val_tiles"])
-    val_images, val_maps = render_poses(
-        val_store, evaluation_poses(val_store, tcfg["val_pairs"], config["data"]["footprint_m"],
-                                    config["seed"]), config["data"]["input_px"])
-    sampler = TripletBatchSampler(train_store, config, config["seed"])
-    model = EmbeddingModel.build(config)
-    channels_last, use_bf16 = tcfg["channels_last"], bf16_enabled(tcfg)
-    if channels_last:
-        model = model.to(memory_format=torch.channels_last)
-    optimizer = torch.optim.Adam(model.parameters(), lr=tcfg["lr"],
-                                 weight_decay=tcfg["weight_decay"])
-    scheduler = torch.optim.lr_scheduler.LambdaLR(
-        optimizer, lambda step: learning_rate_factor(step, tcfg))
+    if ctx.is_main:
+        val_store = TileStore.from_config(config, "val", tcfg["val_tiles"])
+        val_images, val_maps = render_poses(
+            val_store, evaluation_poses(val_store, tcfg["val_pairs"], config["data"]["footprint_m"],
+                                        config["seed"]), config["data"]["input_px"])
+    trainer = Trainer(config, train_store, ctx)
+    model, optimizer, scheduler = trainer.model, trainer.optimizer, trainer.scheduler
 
     checkpoint_path, log_path = out / CHECKPOINT_NAME, out / LOG_NAME
     step, elapsed = 0, 0.0
     if checkpoint_path.exists():
-        state = torch.load(checkpoint_path, weights_only=False)
+        state = torch.load(checkpoint_path, map_location="cpu", weights_only=False)
         model.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
         scheduler.load_state_dict(state["scheduler"])
-        sampler.load_state_dict(state["sampler"])
-        torch.set_rng_state(state["torch_rng"])
+        saved_ranks = state.get("ranks") or [{"sampler": state["sampler"],
+                                              "torch_rng": state["torch_rng"]}]
+        if ctx.rank < len(saved_ranks):
+            trainer.load_rank_state(saved_ranks[ctx.rank])
         step, elapsed = state["step"], state["elapsed_s"]
-        print(f"resuming {out} from step {step}", file=sys.stderr)
-    rows = read_log(log_path, step)
+        if ctx.is_main:
+            print(f"resuming {out} from step {step}", file=sys.stderr)
+            if len(saved_ranks) != ctx.world_size:
+                print(f"train: note: the checkpoint was written by {len(saved_ranks)} process(es), "
+                      f"this job has {ctx.world_size}: ranks ≥ {len(saved_ranks)} start fresh "
+                      "sampling streams and the effective batch changes", file=sys.stderr)
+    rows = read_log(log_path, step) if ctx.is_main else []
+    stop = tcfg["steps"] if until_step is None else min(tcfg["steps"], until_step)
 
     def save_checkpoint():
-        atomic_save({"step": step, "elapsed_s": elapsed, "model": model.state_dict(),
-                     "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
-                     "sampler": sampler.state_dict(), "torch_rng": torch.get_rng_state()},
-                    checkpoint_path)
+        rank_states = ctx.gather(trainer.rank_state())  # a collective: every rank calls it
+        if not ctx.is_main:
+            return
+        state = {"step": step, "elapsed_s": elapsed, "model": model.state_dict(),
+                 "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
+                 **rank_states[0]}
+        if ctx.enabled:
+            state.update(world_size=ctx.world_size, ranks=rank_states)
+        atomic_save(state, checkpoint_path)
 
-    samples_per_step = config["data"]["locations"] * config["data"]["views"]
+    samples_per_step = trainer.pairs_per_step * ctx.world_size
     model.train()
     losses, window_start = [], time.perf_counter()
-    bar = tqdm(total=tcfg["steps"], initial=step, unit="it", mininterval=2, dynamic_ncols=True)
-    while step < tcfg["steps"]:
+    bar = tqdm(total=tcfg["steps"], initial=step, unit="it", mininterval=2, dynamic_ncols=True,
+               disable=not ctx.is_main)
+    while step < stop:
         start = time.perf_counter()
-        batch = sampler.sample()
-        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=use_bf16):
-            output = model(to_input(batch["images"], channels_last),
-                           to_input(batch["maps"], channels_last))
-        loss = model.loss(output, batch["location"])
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        optimizer.step()
-        scheduler.step()
+        loss = trainer.step()
         step += 1
         elapsed += time.perf_counter() - start
         losses.append(loss.item())
@@ -192,24 +351,32 @@ def train(config: dict, out: Path) -> dict:
         log_now = step % tcfg["log_every"] == 0 or step == tcfg["steps"]
         val_now = step % tcfg["val_every"] == 0 or step == tcfg["steps"]
         if log_now or val_now:
+            mean_loss = ctx.mean(float(np.mean(losses)))
             now = time.perf_counter()
-            row = {"step": step, "loss": f"{np.mean(losses):.6f}",
-                   "lr": f"{scheduler.get_last_lr()[0]:.3e}",
-                   "samples_per_s": f"{len(losses) * samples_per_step / (now - window_start):.1f}",
-                   "elapsed_s": f"{elapsed:.1f}", "val_top1": "", "val_top5": ""}
-            if val_now:
-                recall = validation_recall(model, val_images, val_maps)
-                row.update({k: f"{v:.4f}" for k, v in recall.items()})
-                bar.write(f"step {step}: loss {row['loss']} val top-1% {recall['val_top1']:.3f} "
-                          f"top-5% {recall['val_top5']:.3f}")
-            rows.append(row)
-            write_log(log_path, rows)
+            if ctx.is_main:
+                row = {"step": step, "loss": f"{mean_loss:.6f}",
+                       "lr": f"{scheduler.get_last_lr()[0]:.3e}",
+                       "samples_per_s": f"{len(losses) * samples_per_step / (now - window_start):.1f}",
+                       "elapsed_s": f"{elapsed:.1f}", "val_top1": "", "val_top5": ""}
+                if val_now:
+                    recall = validation_recall(model, val_images, val_maps)
+                    row.update({k: f"{v:.4f}" for k, v in recall.items()})
+                    bar.write(f"step {step}: loss {row['loss']} val top-1% {recall['val_top1']:.3f} "
+                              f"top-5% {recall['val_top5']:.3f}")
+                rows.append(row)
+                write_log(log_path, rows)
             losses, window_start = [], time.perf_counter()
-            if val_now:
+            if val_now and ctx.is_main:
                 plot_curves(rows, out / PLOT_NAME)
-        if step % tcfg["checkpoint_every"] == 0 or step == tcfg["steps"]:
+        if step % tcfg["checkpoint_every"] == 0 or step == stop:
             save_checkpoint()
     bar.close()
+    if ctx.enabled:
+        print(f"rank {ctx.rank}/{ctx.world_size}: step {step}, sampling seed {trainer.seed}, "
+              f"parameter checksum {parameter_checksum(model)}", file=sys.stderr)
+    ctx.barrier()
+    if not ctx.is_main:
+        return {}
     if rows:
         plot_curves(rows, out / PLOT_NAME)
     return rows[-1] if rows else {}
@@ -221,10 +388,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", required=True, type=Path, help="run directory")
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                         help="config overrides, e.g. train.steps=10")
+    parser.add_argument("--until-step", type=int, metavar="N",
+                        help="stop after step N with a checkpoint; run again to continue")
     args = parser.parse_args(argv)
     if not args.config.is_file():
         raise SystemExit(f"train: error: config {args.config} not found")
-    train(load_config(args.config, args.set), args.out)
+    if args.until_step is not None and args.until_step < 1:
+        raise SystemExit(f"train: error: --until-step must be ≥ 1, got {args.until_step}")
+    train(load_config(args.config, args.set), args.out, args.until_step)
 
 
 if __name__ == "__main__":

@@ -3,6 +3,13 @@
 # ImageNet weights; none are available here, so this trains from scratch (ImageNet channel
 # statistics kept for a later switch to pretrained weights). 128 px over the same 115.2 m
 # footprint as the skeleton means full-resolution tiles (downsample 1, 0.9 m/px).
+# α: the paper does not print its value; 0.15 as the skeleton (--set loss.alpha=…).
+# Multi-GPU: `torchrun --nproc_per_node=N -m train.train --config train/configs/paper.yaml
+# --out …` samples 25 × 10 pairs on *each* rank: one Adam step then averages the gradients of
+# N × 250 pairs (triplets stay within a rank's batch; lr is not rescaled). For the paper's
+# 250-pair step on N GPUs, pass --set data.locations=… so that N × locations ≈ 25.
+# On the 2-core dev CPU a step takes ~45 s idle (148 s measured under load; models/README.md):
+# a GPU configuration.
 seed: 0
 data:
   footprint_m: 115.2

@@ -70,3 +70,46 @@ def test_orientation_cli_writes_its_json(exported_models, capsys):
     result = json.loads((out / "orientation_val.json").read_text())
     assert result["places"] == 20 and 0 <= result["nearest_is_true_orientation"] <= 1
     assert "nearest orientation correct" in capsys.readouterr().out
+
+
+def test_rotated_recall_oracle_matches_only_the_true_orientation(tiny_config):
+    """The pixel oracle retrieves every pair at offset 0 and, against all 8 orientations of
+    every place, still finds the true one; a map turned by k·45° is no longer its match."""
+    result = evaluate.evaluate_orientation(oracle, tiny_config, places=200, split="val", seed=0)
+    by_offset = result["top1_percent_recall_by_offset_deg"]
+    assert list(by_offset) == [0, 45, 90, 135, 180, 225, 270, 315]
+    assert by_offset[0] == 1.0
+    assert max(by_offset[d] for d in (90, 135, 180, 225, 270)) < 0.1
+    assert max(by_offset[45], by_offset[315]) < 0.5   # 8 px blocks: 45° turns still overlap
+    assert result["database_all_orientations"] == 1600
+    assert result["top1_percent_recall_all_orientations"] == 1.0
+    assert result["median_rank_all_orientations"] == 0
+
+
+def colour_means(branch, views):
+    """Rotation-blind: the mean colour of a square crop is (almost) the same at 90° turns."""
+    return (views if branch == "image" else 255 - views).mean(dim=(2, 3))
+
+
+def test_rotated_recall_exposes_a_quarter_turn_blind_encoder(tiny_config):
+    result = evaluate.evaluate_orientation(colour_means, tiny_config, places=200, split="val", seed=0)
+    by_offset = result["top1_percent_recall_by_offset_deg"]
+    assert by_offset[0] > 0.3
+    for quarter_turn in (90, 180, 270):   # the same ground: taken for a match
+        assert by_offset[quarter_turn] > 0.8 * by_offset[0]
+    # against every orientation of every place the 3 quarter-turned copies tie with the true
+    # map (median rank 1, the oracle's is 0); they are too few to leave the top 1% of 8N
+    assert result["nearest_is_true_orientation"] < 0.5
+    assert result["median_rank_all_orientations"] >= 1
+
+
+def test_recall_cli_rotated_reports_the_same_places(exported_models, capsys):
+    out = exported_models
+    evaluate.main(["recall", "--models", str(out), "--pairs", "100", "--rotated"])
+    result = json.loads((out / "recall_val.json").read_text())
+    rotated = result["rotated"]
+    assert rotated["places"] == 100 and rotated["seed"] == result["seed"]
+    assert list(rotated["top1_percent_recall_by_offset_deg"]) == [str(d) for d in range(0, 360, 45)]
+    assert rotated["top1_percent_recall_by_offset_deg"]["0"] == result["top1_percent_recall"]
+    assert 0 <= rotated["top1_percent_recall_all_orientations"] <= 1
+    assert "rotated: top-1% recall with the map turned by 0°" in capsys.readouterr().out
