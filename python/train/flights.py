@@ -554,6 +554,15 @@ def summarise_results(config: dict, jobs: list[dict]) -> dict:
                 rows.append({"area": area, "variant": f"none (first {count})", **group_summary(paired)})
         rows.append({"area": area, "variant": variant, **group_summary(items)})
     base = [r for (area, variant), items in groups.items() if variant == "none" for r in items]
+    # The embedding where convergence is decided: the truth's rank over the first 200 steps.
+    for job in jobs:
+        result = results.get(job["id"])
+        npz = Path(job["result"]).with_suffix(".npz")
+        if result is not None and job["variant"] == "none" and "error" not in result and npz.is_file():
+            tracks = np.load(npz)
+            early = tracks["embedding_rank"][tracks["embedding_steps"] < 200]
+            result["embedding_top1_first200"] = float(np.mean(early < 0.01)) if len(early) else None
+            result["odometry_failure_rate"] = result["odometry_failures"] / result["steps"] if result["steps"] else None
     overall = {"area": "all areas", "variant": "none", **group_summary(base)} if base else None
     targets = {}
     if overall and overall["trajectories"]:
@@ -584,7 +593,15 @@ def diagnosis(base: list[dict]) -> dict:
     converged = [r for r in ok if r["converged_step"] is not None]
     never = [r for r in ok if r["converged_step"] is None]
     late = [r for r in converged if r["converged_step"] >= 200]
+    def share(items, key):
+        return percentile([r.get(key) for r in items], 50)
+
     return {"by_length": by_length,
+            "embedding_top1_first200_median": {"converged": share(converged, "embedding_top1_first200"),
+                                               "never_converged": share(never, "embedding_top1_first200")},
+            "odometry_failure_rate_mean": {
+                "converged": float(np.mean([r.get("odometry_failure_rate") or 0 for r in converged])) if converged else None,
+                "never_converged": float(np.mean([r.get("odometry_failure_rate") or 0 for r in never])) if never else None},
             "embedding_median_rank": {"converged": percentile([r["embedding_median_rank"] for r in converged], 50),
                                       "converged_after_200": percentile([r["embedding_median_rank"] for r in late], 50),
                                       "never_converged": percentile([r["embedding_median_rank"] for r in never], 50)},
@@ -649,6 +666,12 @@ def stage_table(summary: dict) -> str:
                   f"converged only after step 200 {fmt(100 * ranks['converged_after_200'] if ranks['converged_after_200'] is not None else None, 2, '%')}, "
                   f"never converged {fmt(100 * ranks['never_converged'] if ranks['never_converged'] is not None else None, 2, '%')} "
                   f"({len(diag['never_converged'])} trajectories)."]
+        early, odometry = diag["embedding_top1_first200_median"], diag["odometry_failure_rate_mean"]
+        if early["converged"] is not None and early["never_converged"] is not None:
+            lines += ["", "Over the first 200 steps, the truth is within the top 1% of grid entries in "
+                      f"{100 * early['converged']:.0f}% of the sampled frames (median) of the trajectories that converge "
+                      f"and {100 * early['never_converged']:.0f}% of those that never do; odometry fails on "
+                      f"{100 * odometry['converged']:.1f}% vs {100 * odometry['never_converged']:.1f}% of their frames."]
     return "\n".join(lines) + "\n"
 
 
