@@ -7,6 +7,7 @@ are refused rather than resampled silently.
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -48,7 +49,11 @@ def read_map_raster(path: Path | str, crs: str | None = None) -> MapRaster:
     if not path.is_file():
         raise FileNotFoundError(f"map raster not found: {path}")
     try:
-        with rasterio.open(path) as dataset:
+        with warnings.catch_warnings():
+            # A raster without georeference is reported below as a one-line error, not a warning.
+            warnings.simplefilter("ignore", rasterio.errors.NotGeoreferencedWarning)
+            dataset = rasterio.open(path)
+        with dataset:
             if dataset.count < 3:
                 raise ValueError(f"{path}: {dataset.count} band(s), an RGB map needs 3")
             if dataset.dtypes[0] != "uint8":

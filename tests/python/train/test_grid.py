@@ -163,7 +163,7 @@ def test_bad_rasters_are_one_line_errors(models, tmp_path, capsys, make, message
 
 def test_missing_crs_is_asked_for(models, tmp_path, capsys):
     path = tmp_path / "map.tif"
-    write_geotiff(path, np.zeros((64, 64, 3), np.uint8), 0.0, 0.0, 1.0, crs=None)
+    write_geotiff(path, np.zeros((64, 64, 3), np.uint8), 1000.0, 2000.0, 1.0, crs=None)
     assert main(["--map", str(path), "--models", str(models), "--out", str(tmp_path / "g.bin")]) == 1
     assert "pass --crs" in capsys.readouterr().err
 
