@@ -783,7 +783,8 @@ def plot_figures(config: dict, jobs: list[dict], out: Path) -> list[Path]:
     axes[3].set(yscale="log", xlabel="step (1 s)", ylabel="localisation error (m)",
                 title="mean / median error per step (≥ 10 trajectories)")
     for ax in axes:
-        ax.legend(fontsize=7)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
     figure.tight_layout()
     path = out / "convergence_rmse.png"
