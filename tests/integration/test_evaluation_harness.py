@@ -27,7 +27,8 @@ def test_short_flights_through_the_real_node(executable, tmp_path):
     out = tmp_path / "out"
     summary = json.loads((out / "summary.json").read_text())
     assert summary["planned"] == summary["done"] == 3
-    assert [(row["variant"], row["trajectories"], row["failed_runs"]) for row in summary["rows"]] == [("none", 2, 0), ("blur", 1, 0)]
+    assert [(row["variant"], row["trajectories"], row["failed_runs"]) for row in summary["rows"]] == [
+        ("none", 2, 0), ("none (first 1)", 1, 0), ("blur", 1, 0)]  # the variant beside the same flights unchanged
     for name in ("demo__none__000", "demo__none__001", "demo__blur__000"):
         trajectory = json.loads((out / "trajectories" / f"{name}.json").read_text())
         assert "error" not in trajectory, trajectory
