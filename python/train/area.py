@@ -36,8 +36,7 @@ class Area:
 
     @property
     def size_m(self) -> tuple[float, float]:
-        height, width = self.aerial.shape[:2]
-        return width * self.transform.gsd, height * self.transform.gsd
+        return self.transform.extent_m(self.aerial.shape)
 
     def raster(self, which: str, factor: int = 1) -> tuple[torch.Tensor, GeoTransform]:
         """One mosaic ('aerial' or 'map') as a float C×H×W tensor of 0–255 values, box-downsampled by ``factor``."""

@@ -28,6 +28,10 @@ class GeoTransform:
     def world_to_pixel(self, x, y):
         return (x - self.x0) / self.gsd, (self.y0 - y) / self.gsd
 
+    def extent_m(self, shape) -> tuple[float, float]:
+        """Ground width and height in metres of a raster of ``shape`` (H, W, ...)."""
+        return shape[1] * self.gsd, shape[0] * self.gsd
+
     def downsampled(self, factor: int) -> "GeoTransform":
         return GeoTransform(self.x0, self.y0, self.gsd * factor)
 

@@ -28,8 +28,7 @@ class MapRaster:
 
     @property
     def size_m(self) -> tuple[float, float]:
-        height, width = self.image.shape[:2]
-        return width * self.transform.gsd, height * self.transform.gsd
+        return self.transform.extent_m(self.image.shape)
 
 
 def raster_tensor(image: np.ndarray, transform: GeoTransform, factor: int = 1) -> tuple[torch.Tensor, GeoTransform]:
