@@ -32,6 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "python"))
 from train.area import load_area  # noqa: E402
 from train.messages import aerloc  # noqa: E402
+from train.node import start_node as start_node_command  # noqa: E402
 from train.simulate import image_message, render_camera, simulate_flight, step_utimes, write_image_log  # noqa: E402
 
 NODE = ROOT / "build" / "aerloc_node"
@@ -95,21 +96,7 @@ def percentile(values, q):
 
 
 def start_node(arguments, url=URL):
-    node = subprocess.Popen([str(NODE), "--grid", str(GRID), "--model", str(MODEL), "--lcm-url", url, *arguments],
-                            stderr=subprocess.PIPE, text=True)
-    log, ready = [], threading.Event()
-
-    def read():
-        for line in node.stderr:
-            log.append(line)
-            if "ready" in line:
-                ready.set()
-
-    threading.Thread(target=read, daemon=True).start()
-    if not ready.wait(60):
-        node.kill()
-        raise RuntimeError("node never became ready: " + "".join(log))
-    return node, log
+    return start_node_command([str(NODE), "--grid", str(GRID), "--model", str(MODEL), "--lcm-url", url, *arguments])
 
 
 def burst(seconds: float, rate_hz: float, oversized_every: int, particles: int, oversize_side: int = 2100,

@@ -24,6 +24,7 @@ import numpy as np
 from .area import load_area
 from .config import REPO_ROOT
 from .metrics import CONVERGED_M, dead_reckoning, first_converged_step, summarise  # noqa: F401 (re-exported)
+from .node import start_node
 from .simulate import read_truth
 
 
@@ -101,20 +102,7 @@ def run_demo(args) -> dict:
     if args.lcm_url:
         node_command += ["--lcm-url", args.lcm_url]
     node_command += shlex.split(args.node_args)
-    node_process = subprocess.Popen(node_command, stderr=subprocess.PIPE, text=True)
-    node_log = []
-    ready = threading.Event()
-
-    def read_node_log():
-        for line in node_process.stderr:
-            node_log.append(line.rstrip())
-            if "ready" in line:
-                ready.set()
-
-    threading.Thread(target=read_node_log, daemon=True).start()
-    if not ready.wait(30) or node_process.poll() is not None:
-        node_process.kill()
-        raise RuntimeError("aerloc_node did not start: " + " | ".join(node_log[-3:]))
+    node_process, node_log = start_node(node_command, timeout_s=30)
     truth_path = args.out / "truth.csv"
     publisher = [sys.executable, "-m", "train.simulate", "--area", str(args.area), "--steps", str(args.steps),
                  "--seed", str(args.seed), "--rate", str(args.rate), "--truth", str(truth_path)]
@@ -132,7 +120,7 @@ def run_demo(args) -> dict:
     statuses = listener.messages["status"]
     status = statuses[max(statuses)] if statuses else None
     summary, estimate, vo = summarise(truth, listener.messages["pose"], listener.messages["odometry"], status)
-    summary["node_log"] = node_log[-1] if node_log else ""
+    summary["node_log"] = node_log[-1].rstrip() if node_log else ""
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
     plot(load_area(args.area), truth, estimate, vo, summary, args.out / "demo.png")
     return summary

@@ -1,6 +1,5 @@
 """aerloc_node's contract at its edges: options, bad files, no multicast route, bad messages."""
 import subprocess
-import threading
 import time
 from pathlib import Path
 
@@ -12,6 +11,7 @@ import pytest
 from train.area import load_area
 from train.gridfile import DescriptorGrid, write_grid
 from train.messages import aerloc
+from train.node import start_node
 from train.simulate import image_message, render_camera, simulate_flight
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -75,25 +75,13 @@ def malformed_images():
 def test_bad_messages_are_dropped_and_good_ones_answered(executable, lcm_network):
     area = load_area(REPO_ROOT / "demo")
     frames = render_camera(area, simulate_flight(area, 3, np.random.default_rng(0)), 115.2, 128)
-    node = subprocess.Popen([str(executable("aerloc_node")), "--grid", str(GRID), "--model", str(MODEL),
-                             "--lcm-url", lcm_network, "--particles", "2000", "--min-particles", "1000"],
-                            stderr=subprocess.PIPE, text=True)
-    log = []
-    ready = threading.Event()
-
-    def read_log():
-        for line in node.stderr:
-            log.append(line)
-            if "ready" in line:
-                ready.set()
-
-    threading.Thread(target=read_log, daemon=True).start()
+    node, log = start_node([str(executable("aerloc_node")), "--grid", str(GRID), "--model", str(MODEL),
+                            "--lcm-url", lcm_network, "--particles", "2000", "--min-particles", "1000"])
     connection = lcm.LCM(lcm_network)
     poses, statuses = [], []
     connection.subscribe("AERLOC_POSE", lambda _, data: poses.append(aerloc.pose_t.decode(data)))
     connection.subscribe("AERLOC_STATUS", lambda _, data: statuses.append(aerloc.status_t.decode(data)))
     try:
-        assert ready.wait(30), "node never became ready: " + "".join(log)
         for message in malformed_images():
             connection.publish("AERLOC_IMAGE", message.encode())
         for step, frame in enumerate(frames):
