@@ -57,13 +57,6 @@ void ParticleFilter::predict(OdometryMotionModel& motion, const OdometryResult& 
   motion.apply(particles_, odometry, rng_);
 }
 
-int ParticleFilter::update(DescriptorMeasurementModel& measurement,
-                           const Eigen::VectorXf& descriptor) {
-  const int off_grid = measurement.update(particles_, descriptor);
-  updated_ = true;
-  return off_grid;
-}
-
 double ParticleFilter::normalise() {
   // log-sum-exp: subtract the maximum before exponentiating so nothing underflows to 0/0.
   const double max = particles_.log_weight.maxCoeff();

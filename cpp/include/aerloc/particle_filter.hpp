@@ -10,7 +10,6 @@
 #include <random>
 
 #include "aerloc/grid.hpp"
-#include "aerloc/measurement_model.hpp"
 #include "aerloc/motion_model.hpp"
 #include "aerloc/particles.hpp"
 #include "aerloc/recovery.hpp"
@@ -57,8 +56,16 @@ class ParticleFilter {
 
   /// Step 1 — predict: sample from the motion model (eq. 3).
   void predict(OdometryMotionModel& motion, const OdometryResult& odometry);
-  /// Step 2 — update: log ω ← log ω + log P(z|x) (§V.A). Returns particles off the grid.
-  int update(DescriptorMeasurementModel& measurement, const Eigen::VectorXf& descriptor);
+  /// Step 2 — update: log ω ← log ω + log P(z|x) (§V.A). Returns particles off the map.
+  /// A measurement model is any type with `int update(Particles&, const Observation&)` that
+  /// adds log P(z|x) to every particle's log-weight and returns how many were off its map
+  /// (the descriptor model of paper 1, the terrain models of paper 2).
+  template <class MeasurementModel, class Observation>
+  int update(MeasurementModel& measurement, const Observation& observation) {
+    const int off_map = measurement.update(particles_, observation);
+    updated_ = true;
+    return off_map;
+  }
   /// Step 3 — normalise: ω ← η ω (log-sum-exp). Returns Neff = 1/Σω².
   double normalise();
   /// Step 4 — estimate from the weighted set.
