@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <cstdlib>
 
+#include "aerloc/measurement_model.hpp"
 #include "aerloc/particle_filter.hpp"
 
 namespace {
