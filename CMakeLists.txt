@@ -25,7 +25,7 @@ if(AERLOC_FUZZ)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d dnn)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d video dnn)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(ZLIB REQUIRED)
 find_package(PkgConfig REQUIRED)
@@ -77,6 +77,7 @@ add_library(aerloc_core STATIC
   cpp/src/embedder.cpp
   cpp/src/onnx_metadata.cpp
   cpp/src/odometry.cpp
+  cpp/src/flow_odometry.cpp
   cpp/src/motion_model.cpp
   cpp/src/measurement_model.cpp
   cpp/src/particle_filter.cpp

@@ -23,19 +23,10 @@ HomographyOdometry::Features HomographyOdometry::detect(const cv::Mat& frame) {
   Features f;
   if (frame.empty()) return f;
   f.size = frame.size();
-  const cv::Mat* gray = &frame;
-  if (frame.channels() == 3) {
-    cv::cvtColor(frame, gray_, cv::COLOR_BGR2GRAY);
-    gray = &gray_;
-  } else if (frame.channels() == 4) {
-    cv::cvtColor(frame, gray_, cv::COLOR_BGRA2GRAY);
-    gray = &gray_;
-  } else if (frame.channels() != 1) {
-    return f;
-  }
-  if (gray->depth() != CV_8U) return f;
+  const cv::Mat gray = odometry_grey(frame, gray_);
+  if (gray.empty()) return f;
   try {
-    orb_->detectAndCompute(*gray, cv::noArray(), f.keypoints, f.descriptors);
+    orb_->detectAndCompute(gray, cv::noArray(), f.keypoints, f.descriptors);
   } catch (const cv::Exception&) {
     f.keypoints.clear();
     f.descriptors.release();
@@ -173,22 +164,35 @@ bool HomographyOdometry::fit_similarity(const std::vector<cv::Point2f>& a,
   return true;
 }
 
-OdometryResult HomographyOdometry::decompose(const cv::Matx33d& Hin, double cx, double cy,
-                                             double metres_per_pixel) const {
+cv::Mat odometry_grey(const cv::Mat& frame, cv::Mat& buffer) {
+  if (frame.empty() || frame.depth() != CV_8U) return {};
+  if (frame.channels() == 1) return frame;
+  if (frame.channels() == 3) {
+    cv::cvtColor(frame, buffer, cv::COLOR_BGR2GRAY);
+  } else if (frame.channels() == 4) {
+    cv::cvtColor(frame, buffer, cv::COLOR_BGRA2GRAY);
+  } else {
+    return {};
+  }
+  return buffer;
+}
+
+OdometryResult decompose_motion(const cv::Matx33d& Hin, double cx, double cy,
+                                double metres_per_pixel, const OdometryLimits& limits) {
   OdometryResult r;
   for (int n = 0; n < 9; ++n)
     if (!std::isfinite(Hin.val[n])) return r;
   if (std::abs(Hin(2, 2)) < 1e-12) return r;
   const cv::Matx33d H = Hin * (1.0 / Hin(2, 2));
-  if (std::abs(H(2, 0)) > params_.max_perspective || std::abs(H(2, 1)) > params_.max_perspective)
+  if (std::abs(H(2, 0)) > limits.max_perspective || std::abs(H(2, 1)) > limits.max_perspective)
     return r;
   // Upper-left block [[a, b], [c, d]]; a similarity has a = d, b = −c.
   const double a = H(0, 0), b = H(0, 1), c = H(1, 0), d = H(1, 1);
   const double det = a * d - b * c;
   if (!(det > 0.0)) return r;  // reflection or singular
   const double scale = std::sqrt(det);
-  if (scale < params_.min_scale || scale > params_.max_scale) return r;
-  if ((std::abs(a - d) + std::abs(b + c)) / scale > params_.max_similarity_error) return r;
+  if (scale < limits.min_scale || scale > limits.max_scale) return r;
+  if ((std::abs(a - d) + std::abs(b + c)) / scale > limits.max_similarity_error) return r;
 
   // docs/conventions.md: dyaw = atan2(H10 − H01, H00 + H11).
   r.dyaw_rad = std::atan2(c - b, a + d);

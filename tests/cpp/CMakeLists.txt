@@ -9,7 +9,7 @@ set(AERLOC_TEST_DEFINITIONS
   AERLOC_TEST_TMP_DIR="${CMAKE_CURRENT_BINARY_DIR}")
 
 # One test file per header of cpp/include/aerloc.
-foreach(name grid onnx_metadata georeference embedder odometry motion_model measurement_model
+foreach(name grid onnx_metadata georeference embedder odometry flow_odometry motion_model measurement_model
              particle_filter recovery localiser camera_view)
   add_executable(test_${name} test_${name}.cpp)
   target_link_libraries(test_${name} PRIVATE aerloc_core GTest::gtest GTest::gtest_main)

@@ -3,7 +3,6 @@
 
 #include <cmath>
 
-#include "aerloc/camera_view.hpp"
 #include "aerloc/odometry.hpp"
 #include "test_util.hpp"
 
@@ -13,21 +12,11 @@ constexpr double kDeg = kPi / 180.0;
 constexpr double kGsd = 0.9;  // pix2pix-maps: ~0.9 m per pixel
 constexpr int kS = 128;
 
-struct Motion {
-  double forward, left, dyaw;
-};
+using aerloc_test::Motion;
 
-// Renders frames at p1 and p2 = p1 + R(yaw1)(forward, left), yaw2 = yaw1 + dyaw; frame 2 at
-// `scale` times frame 1's ground sample distance (an altitude change: scale 1.1 = 10 % higher).
 void render_pair(const cv::Mat& aerial, double yaw1, const Motion& m, cv::Mat* f1, cv::Mat* f2,
                  double scale = 1.0) {
-  const double x1 = 300 * kGsd, y1 = -300 * kGsd;  // raster corner at (0, 0): centre of the tile
-  const double x2 = x1 + std::cos(yaw1) * m.forward - std::sin(yaw1) * m.left;
-  const double y2 = y1 + std::sin(yaw1) * m.forward + std::cos(yaw1) * m.left;
-  cv::Mat c1 = aerloc::render_camera_view({aerial, 0, 0, kGsd}, x1, y1, yaw1, kS, kGsd);
-  cv::Mat c2 = aerloc::render_camera_view({aerial, 0, 0, kGsd}, x2, y2, yaw1 + m.dyaw, kS, kGsd * scale);
-  cv::cvtColor(c1, *f1, cv::COLOR_BGR2GRAY);
-  cv::cvtColor(c2, *f2, cv::COLOR_BGR2GRAY);
+  aerloc_test::render_motion_pair(aerial, kGsd, kS, yaw1, m, f1, f2, scale);
 }
 
 }  // namespace

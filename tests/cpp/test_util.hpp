@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "aerloc/camera_view.hpp"
 #include "aerloc/grid.hpp"
 
 namespace aerloc_test {
@@ -90,6 +91,27 @@ inline cv::Mat load_aerial(const std::string& name = "1.jpg") {
   const cv::Mat pair = cv::imread(std::string(AERLOC_DATASET_DIR) + "/" + name, cv::IMREAD_COLOR);
   if (pair.empty() || pair.cols < 2 * pair.rows - 2) return {};
   return pair(cv::Rect(0, 0, pair.cols / 2, pair.rows)).clone();
+}
+
+/// Aircraft motion between two frames, in the body frame at t−1 (docs/conventions.md).
+struct Motion {
+  double forward, left, dyaw;
+};
+
+/// Grey size × size frames of `aerial` (a north-up raster at `gsd` m/px, corner at (0, 0)) seen
+/// from p1 = the raster's centre with yaw1 and from p2 = p1 + R(yaw1)(forward, left), yaw1 +
+/// dyaw; frame 2 at `scale` times frame 1's ground sample distance `gsd` (an altitude change:
+/// scale 1.1 = 10 % higher). For the odometry tests.
+inline void render_motion_pair(const cv::Mat& aerial, double gsd, int size, double yaw1,
+                               const Motion& m, cv::Mat* f1, cv::Mat* f2, double scale = 1.0) {
+  const double x1 = aerial.cols / 2 * gsd, y1 = -aerial.rows / 2 * gsd;
+  const double x2 = x1 + std::cos(yaw1) * m.forward - std::sin(yaw1) * m.left;
+  const double y2 = y1 + std::sin(yaw1) * m.forward + std::cos(yaw1) * m.left;
+  const cv::Mat c1 = aerloc::render_camera_view({aerial, 0, 0, gsd}, x1, y1, yaw1, size, gsd);
+  const cv::Mat c2 =
+      aerloc::render_camera_view({aerial, 0, 0, gsd}, x2, y2, yaw1 + m.dyaw, size, gsd * scale);
+  cv::cvtColor(c1, *f1, cv::COLOR_BGR2GRAY);
+  cv::cvtColor(c2, *f2, cv::COLOR_BGR2GRAY);
 }
 
 }  // namespace aerloc_test

@@ -11,6 +11,20 @@
 
 namespace aerloc {
 
+/// Validity limits of a fitted inter-frame motion (a homography or a similarity), shared by
+/// every odometry: estimates outside them are rejected (valid = false) by decompose_motion().
+struct OdometryLimits {
+  /// Accepted range of the scale of the upper-left 2×2 block (sqrt|det|): a nadir camera at
+  /// roughly constant height gives ≈1; far from it means a wrong fit.
+  double min_scale = 0.5;
+  double max_scale = 2.0;
+  /// Maximum |a−d|+|b+c| relative to the scale of the 2×2 block [[a,b],[c,d]]: how far it may
+  /// be from a similarity (rotation × scale) before the estimate is rejected.
+  double max_similarity_error = 0.25;
+  /// Maximum |H20|, |H21| (perspective terms, 1/px) accepted.
+  double max_perspective = 2e-3;
+};
+
 /// Parameters of HomographyOdometry.
 struct HomographyOdometryParams {
   int orb_features = 500;            ///< ORB keypoints per frame.
@@ -21,15 +35,7 @@ struct HomographyOdometryParams {
   int min_matches = 15;              ///< fewer matches -> invalid.
   int min_inliers = 10;              ///< fewer RANSAC inliers -> invalid.
   double ransac_threshold_px = 3.0;  ///< RANSAC reprojection threshold in pixels.
-  /// Accepted range of the scale of the upper-left 2×2 block (sqrt|det|): a nadir camera at
-  /// roughly constant height gives ≈1; far from it means a wrong homography.
-  double min_scale = 0.5;
-  double max_scale = 2.0;
-  /// Maximum |a−d|+|b+c| relative to the scale of the 2×2 block [[a,b],[c,d]]: how far it may
-  /// be from a similarity (rotation × scale) before the estimate is rejected.
-  double max_similarity_error = 0.25;
-  /// Maximum |H20|, |H21| (perspective terms, 1/px) accepted.
-  double max_perspective = 2e-3;
+  OdometryLimits limits;             ///< validity checks of the fitted motion.
   /// After RANSAC has selected (and validated) the homography's inliers, re-fit the motion
   /// on them as a least-squares similarity (H20 = H21 = 0), then decompose that. For a nadir
   /// camera over flat ground the true H is a similarity; on small frames the 4 extra degrees
@@ -41,13 +47,27 @@ struct HomographyOdometryParams {
 
 /// Relative motion of the aircraft between two frames, in the body frame at t−1.
 struct OdometryResult {
-  bool valid = false;    ///< false: too few matches/inliers or a degenerate homography.
+  bool valid = false;    ///< false: too few matches/inliers or a degenerate motion.
   double forward_m = 0;  ///< along the forward axis (image up) at t−1.
   double left_m = 0;     ///< to the left (image left) at t−1.
   double dyaw_rad = 0;   ///< counter-clockwise yaw change.
-  int matches = 0;       ///< descriptor matches that passed the ratio test.
-  int inliers = 0;       ///< RANSAC inliers of the homography.
+  /// Point correspondences fitted: descriptor matches that passed the ratio test
+  /// (HomographyOdometry), tracks that passed the forward–backward check (FlowOdometry).
+  int matches = 0;
+  int inliers = 0;       ///< RANSAC inliers of the fitted motion.
 };
+
+/// Decomposes a motion H (frame t−1 pixels -> frame t pixels, pixel centres at half-integers
+/// as docs/conventions.md says; a homography, or a similarity with H20 = H21 = 0) with image
+/// centre (cx, cy) into the body-frame motion at t−1 (docs/conventions.md, "Visual
+/// odometry"); `metres_per_pixel` is frame t−1's ground sample distance. valid = false when H
+/// is non-finite, singular, mirrored or outside `limits`; matches and inliers are left 0.
+OdometryResult decompose_motion(const cv::Matx33d& H, double cx, double cy,
+                                double metres_per_pixel, const OdometryLimits& limits);
+
+/// The 8-bit grey image of an 8-bit 1-, 3- (BGR) or 4-channel (BGRA) frame: `frame` itself when
+/// it is already grey, else converted into `buffer`. Empty for any other type or an empty frame.
+cv::Mat odometry_grey(const cv::Mat& frame, cv::Mat& buffer);
 
 /// ORB + RANSAC homography odometry.
 ///
@@ -81,10 +101,11 @@ class HomographyOdometry {
   /// Forgets the previous frame (next update() is invalid).
   void reset();
 
-  /// Decomposes a homography H (frame t−1 pixels -> frame t pixels, centre convention above)
-  /// with image centre (cx, cy) into a result (valid unless degenerate).
+  /// decompose_motion() with this odometry's limits.
   OdometryResult decompose(const cv::Matx33d& H, double cx, double cy,
-                           double metres_per_pixel) const;
+                           double metres_per_pixel) const {
+    return decompose_motion(H, cx, cy, metres_per_pixel, params_.limits);
+  }
 
   const HomographyOdometryParams& params() const { return params_; }
 

@@ -1,0 +1,93 @@
+// Copyright aerloc authors.
+//
+// Visual odometry by sparse optical flow (paper 2, "Motion model"): ORB keypoints detected in
+// frame t−1 are tracked into frame t by the iterative pyramidal Lucas–Kanade method, checked by
+// tracking them back, and the motion is fitted with RANSAC. The same interface, decomposition
+// and validity checks as HomographyOdometry (odometry.hpp), so either can drive the filter.
+#pragma once
+
+#include <opencv2/core.hpp>
+#include <opencv2/features2d.hpp>
+#include <vector>
+
+#include "aerloc/odometry.hpp"
+
+namespace aerloc {
+
+/// Parameters of FlowOdometry.
+struct FlowOdometryParams {
+  int orb_features = 300;       ///< ORB keypoints detected per frame (detection only: no descriptors).
+  float orb_scale_factor = 1.2f;  ///< ORB pyramid ratio.
+  int orb_levels = 3;           ///< ORB pyramid levels (LK only needs well-localised corners).
+  int orb_fast_threshold = 10;  ///< FAST threshold (low: aerial frames are soft).
+  /// No keypoint closer than this to the frame edge (ORB's edgeThreshold). Smaller than the
+  /// matcher's 31 px, which its descriptors need: on a 128-px frame that border alone would
+  /// leave only the central 66 × 66 px to detect in.
+  int orb_border_px = 8;
+  int lk_window_px = 21;        ///< side of the Lucas–Kanade integration window, pixels.
+  int lk_levels = 3;            ///< LK pyramid levels above the image (0 = the image only).
+  int lk_max_iterations = 30;   ///< LK termination: at most this many iterations per level ...
+  double lk_epsilon_px = 0.01;  ///< ... or an update smaller than this (pixels).
+  /// Forward–backward check: each point tracked t−1 -> t is tracked back t -> t−1 and rejected
+  /// when it lands farther than this from where it started (pixels).
+  double fb_threshold_px = 0.5;
+  int min_tracked = 15;              ///< fewer points surviving the checks -> invalid.
+  int min_inliers = 10;              ///< fewer RANSAC inliers -> invalid.
+  double ransac_threshold_px = 1.5;  ///< RANSAC reprojection threshold in pixels.
+  OdometryLimits limits;             ///< validity checks of the fitted motion.
+};
+
+/// ORB keypoints + pyramidal Lucas–Kanade + RANSAC similarity odometry.
+///
+/// Why a similarity (cv::estimateAffinePartial2D: rotation, uniform scale, translation) rather
+/// than a homography: a nadir camera over flat ground sees consecutive frames related by a
+/// similarity, and HomographyOdometry already has to re-fit one on its inliers because the 4
+/// extra degrees of freedom of a homography absorb noise and bias the yaw on small frames
+/// (odometry.hpp). Fitting the similarity directly needs 2-point instead of 4-point RANSAC
+/// samples, and the tracks are already filtered by the forward–backward check, which
+/// replaces the homography's "far from a similarity means bad matches" test.
+///
+/// The fitted similarity goes through decompose_motion() with `limits`, exactly as
+/// HomographyOdometry's does. Pixel coordinates follow docs/conventions.md (pixel centres at
+/// half-integers): OpenCV's points are shifted by +0.5 before the fit. Never throws on bad
+/// input: failures give valid = false.
+class FlowOdometry {
+ public:
+  explicit FlowOdometry(const FlowOdometryParams& params = {});
+
+  /// Stateful use: builds this frame's LK pyramid once, tracks the keypoints detected in the
+  /// previous frame given to update() into it (invalid on the first call), then detects this
+  /// frame's keypoints and keeps them with the pyramid for the next call.
+  /// `metres_per_pixel` is this frame's ground sample distance; the translation is measured
+  /// in the previous frame's pixels, so it is scaled by the previous frame's.
+  OdometryResult update(const cv::Mat& frame, double metres_per_pixel);
+
+  /// Stateless: the motion between two frames; `metres_per_pixel` is that of `previous`.
+  OdometryResult estimate(const cv::Mat& previous, const cv::Mat& current,
+                          double metres_per_pixel);
+
+  /// Forgets the previous frame (next update() is invalid).
+  void reset();
+
+  const FlowOdometryParams& params() const { return params_; }
+
+ private:
+  struct Frame {
+    std::vector<cv::Mat> pyramid;     // cv::buildOpticalFlowPyramid, with derivatives
+    std::vector<cv::Point2f> points;  // ORB keypoints (OpenCV pixel coordinates)
+    cv::Size size;
+  };
+  // Grey conversion, pyramid (reusing f's buffers) and keypoints; false on an unusable frame.
+  bool prepare(const cv::Mat& frame, Frame* f);
+  OdometryResult track(const Frame& previous, const Frame& current, double metres_per_pixel);
+
+  FlowOdometryParams params_;
+  cv::Ptr<cv::ORB> orb_;
+  cv::TermCriteria criteria_;
+  Frame previous_, current_;  // swapped after each update(): the pyramid buffers are reused
+  double previous_metres_per_pixel_ = 0;
+  bool has_previous_ = false;
+  cv::Mat grey_;
+};
+
+}  // namespace aerloc
