@@ -2,52 +2,26 @@
 #include "aerloc/embedder.hpp"
 
 #include <algorithm>
-#include <cerrno>
 #include <cmath>
-#include <cstdlib>
 #include <opencv2/imgproc.hpp>
-#include <sstream>
 #include <stdexcept>
 
 #include "aerloc/onnx_metadata.hpp"
 
 namespace aerloc {
-namespace {
-
-// The metadata value of `key` as a number in [lo, hi], or `fallback` when the key is absent.
-double metadata_number(const EmbedderInfo& info, const std::string& model, const std::string& key,
-                       double fallback, double lo, double hi, bool integer) {
-  const auto it = info.metadata.find(key);
-  if (it == info.metadata.end()) return fallback;
-  const char* text = it->second.c_str();
-  errno = 0;
-  char* end = nullptr;
-  const double v = std::strtod(text, &end);
-  if (end == text || *end != '\0' || errno == ERANGE || !(v >= lo && v <= hi) ||
-      (integer && v != std::floor(v))) {
-    std::ostringstream os;
-    os << "ONNX model '" << model << "': metadata " << key << " = '" << it->second << "' is not "
-       << (integer ? "an integer" : "a number") << " in [" << lo << ", " << hi << "]";
-    throw std::runtime_error(os.str());
-  }
-  return v;
-}
-
-}  // namespace
-
 EmbedderInfo read_embedder_info(const ImageEmbedderParams& params) {
   EmbedderInfo info;
   info.metadata = read_onnx_metadata(params.model_path);
   const std::string& m = params.model_path;
   info.input_px = static_cast<int>(
-      metadata_number(info, m, "aerloc.input_px", params.input_px, 1, 16384, true));
-  info.embedding_dim = static_cast<int>(
-      metadata_number(info, m, "aerloc.embedding_dim", params.descriptor_dim, 1, 4096, true));
+      metadata_number(info.metadata, m, "aerloc.input_px", params.input_px, 1, 16384, true));
+  info.embedding_dim = static_cast<int>(metadata_number(info.metadata, m, "aerloc.embedding_dim",
+                                                       params.descriptor_dim, 1, 4096, true));
   info.footprint_m =
-      metadata_number(info, m, "aerloc.footprint_m", params.footprint_m, 1e-6, 1e9, false);
-  info.metres_per_pixel = metadata_number(info, m, "aerloc.metres_per_pixel",
+      metadata_number(info.metadata, m, "aerloc.footprint_m", params.footprint_m, 1e-6, 1e9, false);
+  info.metres_per_pixel = metadata_number(info.metadata, m, "aerloc.metres_per_pixel",
                                           info.footprint_m / info.input_px, 1e-9, 1e9, false);
-  info.radius = metadata_number(info, m, "aerloc.radius", info.radius, 1e-9, 1e9, false);
+  info.radius = metadata_number(info.metadata, m, "aerloc.radius", info.radius, 1e-9, 1e9, false);
   const auto sha = info.metadata.find("aerloc.map_model_sha256");
   if (sha != info.metadata.end()) info.map_model_sha256 = sha->second;
   return info;
@@ -87,29 +61,37 @@ cv::Rect ImageEmbedder::centre_crop(const cv::Size& size, double side_px) {
   return cv::Rect((size.width - side) / 2, (size.height - side) / 2, side, side);
 }
 
-double ImageEmbedder::crop_side_px(const cv::Size& size, double metres_per_pixel) const {
+double ImageEmbedder::crop_side_px(const cv::Size& size, double metres_per_pixel,
+                                   double footprint_m) {
   const double max_side = std::min(size.width, size.height);
   if (metres_per_pixel > 0.0 && std::isfinite(metres_per_pixel))
-    return std::min(max_side, info_.footprint_m / metres_per_pixel);
+    return std::min(max_side, footprint_m / metres_per_pixel);
   return max_side;
 }
 
-Eigen::VectorXf ImageEmbedder::embed(const cv::Mat& image, double metres_per_pixel) {
-  if (image.empty()) throw std::invalid_argument("ImageEmbedder::embed: empty image");
-  if (image.depth() != CV_8U) throw std::invalid_argument("ImageEmbedder::embed: need 8-bit image");
-  const cv::Rect roi = centre_crop(image.size(), crop_side_px(image.size(), metres_per_pixel));
-  const cv::Mat crop = image(roi);
+double ImageEmbedder::crop_side_px(const cv::Size& size, double metres_per_pixel) const {
+  return crop_side_px(size, metres_per_pixel, info_.footprint_m);
+}
+
+cv::Mat ImageEmbedder::input_blob(const cv::Mat& image, double side_px, int input_px) {
+  if (image.empty()) throw std::invalid_argument("camera frame: empty image");
+  if (image.depth() != CV_8U) throw std::invalid_argument("camera frame: need an 8-bit image");
+  const cv::Mat crop = image(centre_crop(image.size(), side_px));
+  cv::Mat rgb, resized, floats;
   switch (crop.channels()) {
-    case 1: cv::cvtColor(crop, rgb_, cv::COLOR_GRAY2RGB); break;
-    case 3: cv::cvtColor(crop, rgb_, cv::COLOR_BGR2RGB); break;
-    case 4: cv::cvtColor(crop, rgb_, cv::COLOR_BGRA2RGB); break;
-    default: throw std::invalid_argument("ImageEmbedder::embed: need 1, 3 or 4 channels");
+    case 1: cv::cvtColor(crop, rgb, cv::COLOR_GRAY2RGB); break;
+    case 3: cv::cvtColor(crop, rgb, cv::COLOR_BGR2RGB); break;
+    case 4: cv::cvtColor(crop, rgb, cv::COLOR_BGRA2RGB); break;
+    default: throw std::invalid_argument("camera frame: need 1, 3 or 4 channels");
   }
-  const int s = info_.input_px;
-  cv::resize(rgb_, resized_, cv::Size(s, s), 0, 0, cv::INTER_AREA);
-  resized_.convertTo(floats_, CV_32F);  // raw 0-255: normalisation is inside the graph
-  const cv::Mat blob = cv::dnn::blobFromImage(floats_, 1.0, cv::Size(), cv::Scalar(), false, false,
-                                              CV_32F);
+  cv::resize(rgb, resized, cv::Size(input_px, input_px), 0, 0, cv::INTER_AREA);
+  resized.convertTo(floats, CV_32F);  // raw 0-255: normalisation is inside the graph
+  return cv::dnn::blobFromImage(floats, 1.0, cv::Size(), cv::Scalar(), false, false, CV_32F);
+}
+
+Eigen::VectorXf ImageEmbedder::embed(const cv::Mat& image, double metres_per_pixel) {
+  const cv::Mat blob =
+      input_blob(image, crop_side_px(image.size(), metres_per_pixel), info_.input_px);
   net_.setInput(blob, "image");
   const cv::Mat out = net_.forward();
   if (static_cast<int>(out.total()) != info_.embedding_dim)

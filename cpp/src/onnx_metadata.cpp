@@ -4,9 +4,12 @@
 #include <sys/stat.h>
 
 #include <cerrno>
+#include <cmath>
+#include <cstdlib>
 #include <cstdint>
 #include <cstring>
 #include <fstream>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -174,6 +177,24 @@ std::map<std::string, std::string> read_onnx_metadata(const std::string& path) {
   }
   if (!has_graph) top.not_onnx("no graph");
   return metadata;
+}
+
+double metadata_number(const std::map<std::string, std::string>& metadata, const std::string& model,
+                       const std::string& key, double fallback, double lo, double hi, bool integer) {
+  const auto it = metadata.find(key);
+  if (it == metadata.end()) return fallback;
+  const char* text = it->second.c_str();
+  errno = 0;
+  char* end = nullptr;
+  const double v = std::strtod(text, &end);
+  if (end == text || *end != '\0' || errno == ERANGE || !(v >= lo && v <= hi) ||
+      (integer && v != std::floor(v))) {
+    std::ostringstream os;
+    os << "ONNX model '" << model << "': metadata " << key << " = '" << it->second << "' is not "
+       << (integer ? "an integer" : "a number") << " in [" << lo << ", " << hi << "]";
+    throw std::runtime_error(os.str());
+  }
+  return v;
 }
 
 }  // namespace aerloc

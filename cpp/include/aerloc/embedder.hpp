@@ -72,6 +72,15 @@ class ImageEmbedder {
   static cv::Rect centre_crop(const cv::Size& size, double side_px);
   /// Side in pixels of the crop for `metres_per_pixel` (see embed()).
   double crop_side_px(const cv::Size& size, double metres_per_pixel) const;
+  /// The same for a model trained on `footprint_m`: footprint_m / metres_per_pixel clamped to
+  /// the shorter side, or the shorter side when metres_per_pixel is not > 0 and finite.
+  static double crop_side_px(const cv::Size& size, double metres_per_pixel, double footprint_m);
+  /// The network input for `image` (8-bit gray, BGR or BGRA): its centre square of side_px
+  /// (centre_crop), resized with INTER_AREA to input_px, as a 1×3×S×S RGB float 0–255 blob.
+  /// The input contract of every aerloc model (docs/model_format.md): the embedder, the
+  /// terrain classifier and the object detector share it. std::invalid_argument for an empty,
+  /// non-8-bit or 2-channel image.
+  static cv::Mat input_blob(const cv::Mat& image, double side_px, int input_px);
 
   const ImageEmbedderParams& params() const { return params_; }
   /// The geometry the embedder uses: the model's metadata, else params().
@@ -81,7 +90,6 @@ class ImageEmbedder {
   ImageEmbedderParams params_;
   EmbedderInfo info_;
   cv::dnn::Net net_;
-  cv::Mat rgb_, resized_, floats_;  // reused buffers
 };
 
 }  // namespace aerloc

@@ -21,4 +21,10 @@ namespace aerloc {
 /// entry is malformed or repeats a key (which onnx.checker rejects too).
 std::map<std::string, std::string> read_onnx_metadata(const std::string& path);
 
+/// The value of `key` in `metadata` (read from the model file `model`) as a number in
+/// [lo, hi], an integer when `integer`; `fallback` when the key is absent. Throws
+/// std::runtime_error with one line naming the file and the key for any other value.
+double metadata_number(const std::map<std::string, std::string>& metadata, const std::string& model,
+                       const std::string& key, double fallback, double lo, double hi, bool integer);
+
 }  // namespace aerloc
