@@ -113,6 +113,12 @@ target_link_libraries(aerloc_bench PRIVATE aerloc_core)
 target_compile_definitions(aerloc_bench PRIVATE AERLOC_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_compile_options(aerloc_bench PRIVATE ${AERLOC_WARNINGS})
 
+# Odometry benchmark (docs/odometry.md): accuracy and ms per frame of both odometries.
+add_executable(aerloc_bench_odometry bench/bench_odometry.cpp)
+target_link_libraries(aerloc_bench_odometry PRIVATE aerloc_core)
+target_compile_definitions(aerloc_bench_odometry PRIVATE AERLOC_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+target_compile_options(aerloc_bench_odometry PRIVATE ${AERLOC_WARNINGS})
+
 # ---------------------------------------------------------------------------------------------
 if(AERLOC_BUILD_TESTS)
   enable_testing()

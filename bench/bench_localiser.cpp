@@ -30,6 +30,7 @@
 #include "aerloc/camera_view.hpp"
 #include "aerloc/grid.hpp"
 #include "aerloc/localiser.hpp"
+#include "bench_area.hpp"
 
 namespace {
 
@@ -100,38 +101,6 @@ BenchParams parse_options(int argc, char** argv) {
     else fail("unknown option '" + arg + "' (see aerloc_bench --help)", 2);
   }
   return p;
-}
-
-// Reads `geotransform` (a block list of six numbers) and `aerial` from area.yaml as
-// python/train/area.py writes it; OpenCV's FileStorage rejects YAML without its own header.
-aerloc::NorthUpRaster load_aerial(const std::string& area_dir) {
-  const std::string yaml = area_dir + "/area.yaml";
-  std::ifstream in(yaml);
-  if (!in) fail("cannot read '" + yaml + "'", 1);
-  std::vector<double> gt;
-  std::string aerial, line;
-  bool in_gt = false;
-  while (std::getline(in, line)) {
-    if (in_gt && line.rfind("- ", 0) == 0) {
-      gt.push_back(std::strtod(line.c_str() + 2, nullptr));
-      continue;
-    }
-    in_gt = line == "geotransform:";
-    if (line.rfind("aerial:", 0) == 0) {
-      std::istringstream value(line.substr(7));
-      value >> aerial;
-    }
-  }
-  if (gt.size() != 6 || !(gt[1] > 0) || gt[2] != 0 || gt[4] != 0 || gt[5] != -gt[1])
-    fail("'" + yaml + "': no north-up geotransform (x0, gsd, 0, y0, 0, -gsd)", 1);
-  if (aerial.empty()) fail("'" + yaml + "': no 'aerial' image", 1);
-  aerloc::NorthUpRaster r;
-  r.image = cv::imread(area_dir + "/" + aerial, cv::IMREAD_COLOR);
-  if (r.image.empty()) fail("cannot read aerial mosaic '" + area_dir + "/" + aerial + "'", 1);
-  r.x0 = gt[0];
-  r.y0 = gt[3];
-  r.gsd = gt[1];
-  return r;
 }
 
 // A circle around the mosaic's centre, flown counter-clockwise at constant speed.
@@ -318,7 +287,12 @@ int main(int argc, char** argv) {
   } catch (const std::exception& e) {
     fail(e.what(), 1);
   }
-  const aerloc::NorthUpRaster aerial = load_aerial(p.area_dir);
+  aerloc::NorthUpRaster aerial;
+  try {
+    aerial = aerloc_bench::load_area_aerial(p.area_dir);
+  } catch (const std::exception& e) {
+    fail(e.what(), 1);
+  }
   const std::vector<cv::Mat> frames = render_flight(aerial, p, p.warmup + p.steps);
 
   const int default_threads = cv::getNumThreads();

@@ -1,0 +1,251 @@
+// Copyright aerloc authors.
+//
+// aerloc_bench_odometry: accuracy and time per frame of the two visual odometries,
+// HomographyOdometry (ORB descriptors + Hamming matching + RANSAC homography) and FlowOdometry
+// (ORB keypoints + pyramidal Lucas–Kanade + RANSAC similarity), on the same simulated flights
+// over the demo aerial mosaic, against the true motion. Prints a Markdown table. See
+// docs/odometry.md.
+#include <algorithm>
+#include <chrono>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <exception>
+#include <opencv2/core.hpp>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "aerloc/camera_view.hpp"
+#include "aerloc/flow_odometry.hpp"
+#include "aerloc/odometry.hpp"
+#include "bench_area.hpp"
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDeg = kPi / 180.0;
+
+/// What is benchmarked; defaults as in docs/odometry.md.
+struct BenchParams {
+  std::string area_dir = AERLOC_SOURCE_DIR "/demo";  ///< area.yaml and its aerial mosaic
+  int frames = 300;      ///< frames per flight (frames − 1 pairs)
+  int image_px = 128;    ///< camera frame side, pixels (the node's)
+  double gsd = 0.9;      ///< camera ground sample distance at the nominal height, m/px
+  unsigned seed = 1;     ///< flights and photometric noise
+};
+
+/// A simulated flight: one frame per second.
+struct Scenario {
+  const char* name;
+  double speed_min, speed_max;  ///< ground speed, m/s, uniform per frame
+  double turn_deg;              ///< yaw change per frame: exactly this (circle) or uniform ±
+  bool random_turn;
+  double altitude_step;  ///< relative height change per frame, uniform ± (clamped to ×0.8–1.25)
+  bool photometric;      ///< per-frame gain 0.9–1.1, offset ±10, Gaussian noise σ = 3 grey levels
+};
+
+const Scenario kScenarios[] = {
+    {"circle, 5 m/s, 1.5°/frame (aerloc_bench's flight)", 5, 5, 1.5, false, 0, false},
+    {"manoeuvring: 5–15 m/s, ±6°/frame, height ±3 %/frame", 5, 15, 6, true, 0.03, false},
+    {"manoeuvring + photometric noise", 5, 15, 6, true, 0.03, true},
+};
+
+struct Pose {
+  double x, y, yaw, gsd;
+};
+
+using Clock = std::chrono::steady_clock;
+
+[[noreturn]] void fail(const std::string& what, int code) {
+  std::fprintf(stderr, "aerloc_bench_odometry: %s\n", what.c_str());
+  std::exit(code);
+}
+
+double parse_number(const std::string& option, const char* text, double min, double max) {
+  errno = 0;
+  char* end = nullptr;
+  const double v = std::strtod(text, &end);
+  if (end == text || *end != '\0' || errno == ERANGE || !(v >= min && v <= max))
+    fail("bad value '" + std::string(text) + "' for " + option + " (need a number in [" +
+             std::to_string(min) + ", " + std::to_string(max) + "])",
+         2);
+  return v;
+}
+
+BenchParams parse_options(int argc, char** argv) {
+  BenchParams p;
+  for (int a = 1; a < argc; ++a) {
+    const std::string arg = argv[a];
+    if (arg == "--help" || arg == "-h") {
+      std::printf(
+          "usage: aerloc_bench_odometry [--area DIR] [--frames N] [--size PX] [--gsd M] [--seed S]\n"
+          "defaults: --area %s --frames %d --size %d --gsd %g --seed %u\n",
+          p.area_dir.c_str(), p.frames, p.image_px, p.gsd, p.seed);
+      std::exit(0);
+    }
+    if (a + 1 >= argc) fail("option " + arg + " needs a value (see aerloc_bench_odometry --help)", 2);
+    const char* v = argv[++a];
+    if (arg == "--area") p.area_dir = v;
+    else if (arg == "--frames") p.frames = static_cast<int>(parse_number(arg, v, 2, 100000));
+    else if (arg == "--size") p.image_px = static_cast<int>(parse_number(arg, v, 16, 4096));
+    else if (arg == "--gsd") p.gsd = parse_number(arg, v, 0.01, 100);
+    else if (arg == "--seed") p.seed = static_cast<unsigned>(parse_number(arg, v, 0, 4e9));
+    else fail("unknown option '" + arg + "' (see aerloc_bench_odometry --help)", 2);
+  }
+  return p;
+}
+
+// The poses of a flight over the mosaic, starting at its centre heading east; when it gets
+// close to the edge it turns towards the centre at the scenario's full turn rate, so that the
+// frames never leave the mosaic.
+std::vector<Pose> fly(const aerloc::NorthUpRaster& r, const Scenario& s, const BenchParams& p,
+                      std::mt19937& rng) {
+  const double cx = r.x0 + r.image.cols * r.gsd / 2, cy = r.y0 - r.image.rows * r.gsd / 2;
+  const double half = std::min(r.image.cols, r.image.rows) * r.gsd / 2;
+  // Frame half-diagonal at the highest altitude, plus one step.
+  const double margin = 1.25 * p.image_px * p.gsd / std::sqrt(2.0) + s.speed_max;
+  if (half - margin < s.speed_max) fail("the mosaic is too small for these frames", 1);
+  std::uniform_real_distribution<double> unit(-1.0, 1.0);
+  std::vector<Pose> poses;
+  // The circle is aerloc_bench's: around the centre, radius = speed / turn.
+  Pose q{cx, cy, 0, p.gsd};
+  if (!s.random_turn) q = {cx + s.speed_min / (s.turn_deg * kDeg), cy, kPi / 2, p.gsd};
+  double height = 1.0;
+  for (int t = 0; t < p.frames; ++t) {
+    poses.push_back(q);
+    const double speed = s.speed_min + (s.speed_max - s.speed_min) * 0.5 * (unit(rng) + 1.0);
+    double turn = s.turn_deg * kDeg;
+    if (s.random_turn) {
+      turn *= unit(rng);
+      const double ex = q.x - cx, ey = q.y - cy;
+      if (std::hypot(ex, ey) > half - margin) {
+        // Steer towards the centre.
+        const double to_centre = std::atan2(-ey, -ex);
+        const double off = std::remainder(to_centre - q.yaw, 2 * kPi);
+        turn = std::copysign(std::min(std::abs(off), s.turn_deg * kDeg), off);
+      }
+    }
+    q.x += speed * std::cos(q.yaw);
+    q.y += speed * std::sin(q.yaw);
+    q.yaw = std::remainder(q.yaw + turn, 2 * kPi);
+    height = std::clamp(height * (1.0 + s.altitude_step * unit(rng)), 0.8, 1.25);
+    q.gsd = p.gsd * height;
+  }
+  return poses;
+}
+
+std::vector<cv::Mat> render(const aerloc::NorthUpRaster& r, const std::vector<Pose>& poses,
+                            const Scenario& s, const BenchParams& p, unsigned seed) {
+  cv::RNG rng(seed);
+  std::vector<cv::Mat> frames;
+  for (const Pose& q : poses) {
+    cv::Mat f = aerloc::render_camera_view(r, q.x, q.y, q.yaw, p.image_px, q.gsd);
+    if (s.photometric) {
+      cv::Mat noisy;
+      f.convertTo(noisy, CV_32F, rng.uniform(0.9, 1.1), rng.uniform(-10.0, 10.0));
+      cv::Mat noise(noisy.size(), noisy.type());
+      rng.fill(noise, cv::RNG::NORMAL, 0.0, 3.0);
+      noisy += noise;
+      noisy.convertTo(f, CV_8U);  // saturating
+    }
+    frames.push_back(f);
+  }
+  return frames;
+}
+
+struct Quantiles {
+  double median = 0, p90 = 0, p95 = 0;
+};
+
+Quantiles quantiles(std::vector<double> v) {
+  if (v.empty()) return {};
+  std::sort(v.begin(), v.end());
+  auto at = [&](double q) { return v[static_cast<size_t>(std::lround(q * (v.size() - 1)))]; };
+  return {at(0.5), at(0.9), at(0.95)};
+}
+
+struct Row {
+  int pairs = 0, valid = 0, gross = 0;
+  std::vector<double> translation_error, yaw_error_deg, ms_one_thread, ms_default_threads;
+};
+
+// Valid estimates further than this from the truth are counted as gross errors: the filter
+// would take them as good (its odometry noise is a few metres and degrees).
+constexpr double kGrossMetres = 3.0, kGrossDeg = 2.0;
+
+template <class Odometry>
+Row measure(const std::vector<cv::Mat>& frames, const std::vector<Pose>& poses, int default_threads) {
+  Row row;
+  for (int threads : {1, default_threads}) {
+    cv::setNumThreads(threads);
+    Odometry odometry;
+    for (size_t t = 0; t < frames.size(); ++t) {
+      const auto t0 = Clock::now();
+      const aerloc::OdometryResult r = odometry.update(frames[t], poses[t].gsd);
+      const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+      if (t == 0) continue;  // nothing to compare with; not timed either
+      (threads == 1 ? row.ms_one_thread : row.ms_default_threads).push_back(ms);
+      if (threads != 1) continue;  // the estimates do not depend on the thread count
+      ++row.pairs;
+      if (!r.valid) continue;
+      ++row.valid;
+      // The true motion in the body frame at t−1 (docs/conventions.md).
+      const Pose& a = poses[t - 1];
+      const Pose& b = poses[t];
+      const double dx = b.x - a.x, dy = b.y - a.y;
+      const double forward = std::cos(a.yaw) * dx + std::sin(a.yaw) * dy;
+      const double left = -std::sin(a.yaw) * dx + std::cos(a.yaw) * dy;
+      const double dyaw = std::remainder(b.yaw - a.yaw, 2 * kPi);
+      const double e = std::hypot(r.forward_m - forward, r.left_m - left);
+      const double ey = std::abs(std::remainder(r.dyaw_rad - dyaw, 2 * kPi)) / kDeg;
+      row.translation_error.push_back(e);
+      row.yaw_error_deg.push_back(ey);
+      if (e > kGrossMetres || ey > kGrossDeg) ++row.gross;
+    }
+  }
+  return row;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const BenchParams p = parse_options(argc, argv);
+  aerloc::NorthUpRaster mosaic;
+  try {
+    mosaic = aerloc_bench::load_area_aerial(p.area_dir);
+  } catch (const std::exception& e) {
+    fail(e.what(), 1);
+  }
+  const int default_threads = cv::getNumThreads();
+  std::printf("aerloc_bench_odometry: %d frames per flight, %dx%d px BGR frames at %.2f m/px over %s, "
+              "one frame per second, seed %u, OpenCV %s (default %d threads)\n\n",
+              p.frames, p.image_px, p.image_px, p.gsd, p.area_dir.c_str(), p.seed, CV_VERSION,
+              default_threads);
+  std::printf("| flight | odometry | valid %% | translation error median m | p95 | yaw error median ° | "
+              "p95 | gross errors %% | ms/frame 1 thread median | p90 | ms/frame %d threads median |\n"
+              "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+              default_threads);
+  std::mt19937 rng(p.seed);
+  unsigned noise_seed = p.seed;
+  for (const Scenario& s : kScenarios) {
+    const std::vector<Pose> poses = fly(mosaic, s, p, rng);
+    const std::vector<cv::Mat> frames = render(mosaic, poses, s, p, ++noise_seed);
+    const Row rows[] = {measure<aerloc::HomographyOdometry>(frames, poses, default_threads),
+                        measure<aerloc::FlowOdometry>(frames, poses, default_threads)};
+    const char* names[] = {"homography", "flow"};
+    for (int k = 0; k < 2; ++k) {
+      const Row& r = rows[k];
+      const Quantiles te = quantiles(r.translation_error), ye = quantiles(r.yaw_error_deg);
+      const Quantiles t1 = quantiles(r.ms_one_thread), tn = quantiles(r.ms_default_threads);
+      std::printf("| %s | %s | %.1f | %.2f | %.2f | %.2f | %.2f | %.1f | %.2f | %.2f | %.2f |\n", s.name,
+                  names[k], 100.0 * r.valid / r.pairs, te.median, te.p95, ye.median, ye.p95,
+                  100.0 * r.gross / r.pairs, t1.median, t1.p90, tn.median);
+    }
+  }
+  std::printf("\nerrors over the valid estimates; gross errors: valid but > %.0f m or > %.0f° off, "
+              "as %% of all pairs\n",
+              kGrossMetres, kGrossDeg);
+  return 0;
+}
