@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import io
-import os
 import shutil
 import sys
 from pathlib import Path
@@ -33,6 +32,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 from PIL import Image, ImageFilter
+
+from .atomic import atomic_path, write_text
 
 VARIANTS: dict[str, list[dict]] = {
     "colour": [{"op": "colour", "gains": [1.15, 1.0, 0.8], "saturation": 0.6}],
@@ -131,17 +132,14 @@ def write_variant_area(area_dir: Path, variant, out: Path, name: str | None = No
     description = yaml.safe_load((area_dir / "area.yaml").read_text())
     aerial = apply_variant(area.aerial, variant, area.transform.gsd)
     out.mkdir(parents=True, exist_ok=True)
-    tmp = out / ".aerial.png.tmp"
-    Image.fromarray(aerial).save(tmp, format="PNG")  # lossless: the variant's own artefacts only
-    os.replace(tmp, out / "aerial.png")
+    with atomic_path(out / "aerial.png") as tmp:
+        Image.fromarray(aerial).save(tmp, format="PNG")  # lossless: the variant's own artefacts only
     if (out / description["map"]).resolve() != (area_dir / description["map"]).resolve():
-        shutil.copyfile(area_dir / description["map"], out / f".{description['map']}.tmp")
-        os.replace(out / f".{description['map']}.tmp", out / description["map"])
+        with atomic_path(out / description["map"]) as tmp:
+            shutil.copyfile(area_dir / description["map"], tmp)
     description.update(aerial="aerial.png", appearance={"variant": name or str(variant), "operations": resolve(variant),
                                                          "base": str(area_dir)})
-    tmp = out / ".area.yaml.tmp"
-    tmp.write_text(yaml.safe_dump(description, sort_keys=False))
-    os.replace(tmp, out / "area.yaml")
+    write_text(out / "area.yaml", yaml.safe_dump(description, sort_keys=False))
 
 
 def main(argv=None) -> int:

@@ -8,7 +8,6 @@ DIR/area.yaml; :func:`load_area` reads them back for the grid tool and the simul
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +17,7 @@ import torch
 import yaml
 from PIL import Image
 
+from .atomic import atomic_path, write_text
 from .config import data_root
 from .geometry import GeoTransform
 from .raster import raster_tensor
@@ -115,12 +115,9 @@ def write_area(spec: dict, out: Path, root: Path) -> None:
     # flat colours show compression artefacts sooner.
     for name, image, quality in (("aerial.jpg", aerial, spec.get("aerial_quality", 85)),
                                  ("map.jpg", cartographic, spec.get("map_quality", 90))):
-        tmp = out / f".{name}.tmp"
-        Image.fromarray(image).save(tmp, format="JPEG", quality=quality)
-        os.replace(tmp, out / name)
-    tmp = out / ".area.yaml.tmp"
-    tmp.write_text(yaml.safe_dump(description, sort_keys=False))
-    os.replace(tmp, out / "area.yaml")
+        with atomic_path(out / name) as tmp:
+            Image.fromarray(image).save(tmp, format="JPEG", quality=quality)
+    write_text(out / "area.yaml", yaml.safe_dump(description, sort_keys=False))
 
 
 def load_area(directory: Path | str) -> Area:

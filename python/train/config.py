@@ -8,6 +8,8 @@ from pathlib import Path
 
 import yaml
 
+from .atomic import write_text
+
 REPO_ROOT = Path(__file__).resolve().parents[2]
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 CONFIG_NAME = "config.yaml"
@@ -115,6 +117,5 @@ def load_config(path: str | Path | None = None, overrides: list[str] | None = No
 def save_config(config: dict, directory: str | Path) -> Path:
     path = Path(directory) / CONFIG_NAME
     path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w") as f:
-        yaml.safe_dump(config, f, sort_keys=False)
+    write_text(path, yaml.safe_dump(config, sort_keys=False))
     return path

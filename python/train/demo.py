@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import shlex
 import subprocess
 import sys
@@ -22,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from .area import load_area
+from .atomic import atomic_path, write_text
 from .config import REPO_ROOT
 from .metrics import CONVERGED_M, dead_reckoning, first_converged_step, summarise  # noqa: F401 (re-exported)
 from .node import start_node
@@ -84,9 +84,8 @@ def plot(area, truth, estimate, vo, summary, path: Path) -> None:
                  title=f"final error {summary['final_error_m']:.1f} m")
     ax_error.legend(fontsize=8)
     figure.tight_layout()
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    figure.savefig(tmp, dpi=110)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        figure.savefig(tmp, dpi=110)
 
 
 def run_demo(args) -> dict:
@@ -121,7 +120,7 @@ def run_demo(args) -> dict:
     status = statuses[max(statuses)] if statuses else None
     summary, estimate, vo = summarise(truth, listener.messages["pose"], listener.messages["odometry"], status)
     summary["node_log"] = node_log[-1].rstrip() if node_log else ""
-    (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_text(args.out / "summary.json", json.dumps(summary, indent=2))
     plot(load_area(args.area), truth, estimate, vo, summary, args.out / "demo.png")
     return summary
 

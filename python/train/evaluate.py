@@ -41,6 +41,7 @@ import numpy as np
 import torch
 import yaml
 
+from .atomic import atomic_path
 from .config import DEFAULTS, merge
 from .data import Poses, TileStore, evaluation_poses, render_poses
 from .export import BRANCHES, MODEL_YAML, ExportError, load_run
@@ -182,7 +183,8 @@ def plot_recall(result: dict, path: Path, label: str) -> None:
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=100)
     plt.close(fig)
 
 

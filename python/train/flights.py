@@ -47,9 +47,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from .atomic import atomic_path, write_text
 from .config import REPO_ROOT, data_root
-from .metrics import (CONVERGED_M, dead_reckoning, estimate_track, percentile, position_errors, trajectory_metrics,
-                      yaw_errors_deg)
+from .metrics import (CONVERGED_M, confidence_metrics, dead_reckoning, estimate_track, percentile, position_errors,
+                      recovery_metrics, trajectory_metrics, yaw_errors_deg)
 
 PAPER = {"converged_percent": 78.2, "within_200_percent": 61.4, "rmse_m": "50–100 (typical)",
          "yaw_rmse_deg": "5–10 (typical)", "step_ms": 75.0, "trajectories": 500}
@@ -70,6 +71,9 @@ DEFAULT_CONFIG: dict = {
     "max_steps": 3000,
     "embedding_every": 10,
     "examples": 5,
+    # Kidnapped aircraft (issue 8): {at_fraction: 0.5, distance_m: [2000, 3000]} makes every
+    # trajectory of the config jump that far half way (train.simulate.Teleport); null: none.
+    "teleport": None,
     "areas": [],
 }
 
@@ -141,7 +145,25 @@ def load_eval_config(path: Path) -> dict:
     lo, hi = config["length_km"]
     if not 0 < lo <= hi:
         raise ConfigError(f"{path}: length_km must be [lo, hi] with 0 < lo ≤ hi")
+    if config["teleport"] is not None:
+        config["teleport"] = teleport_config(config["teleport"], path)
     return config
+
+
+def teleport_config(value, path) -> dict:
+    """The config's teleport as {at_fraction, distance_m: [lo, hi]} (defaults: train.simulate.Teleport)."""
+    from .simulate import Teleport
+
+    if not isinstance(value, dict) or set(value) - {"at_fraction", "distance_m"}:
+        raise ConfigError(f"{path}: teleport takes at_fraction and distance_m: [lo, hi]")
+    default = Teleport()
+    at = value.get("at_fraction", default.at_fraction)
+    distance = value.get("distance_m", [default.distance_min_m, default.distance_max_m])
+    if not (isinstance(at, (int, float)) and 0 < at < 1):
+        raise ConfigError(f"{path}: teleport at_fraction must be in (0, 1)")
+    if not (isinstance(distance, list) and len(distance) == 2 and 0 < distance[0] <= distance[1]):
+        raise ConfigError(f"{path}: teleport distance_m must be [lo, hi] with 0 < lo ≤ hi")
+    return {"at_fraction": float(at), "distance_m": [float(distance[0]), float(distance[1])]}
 
 
 def resolve_path(value) -> Path:
@@ -224,7 +246,7 @@ def ensure_area(config: dict, area: dict, log=print) -> Path:
         log(f"flights: building area {area['name']} from {spec_path}")
         root = Path(config["data_root"]) if config["data_root"] else data_root()
         write_area(yaml.safe_load(spec_text), directory, root)
-        stamp.write_text(digest + "\n")
+        write_text(stamp, digest + "\n")
     return directory
 
 
@@ -347,17 +369,22 @@ def read_node_log(path: Path) -> dict:
 def run_trajectory(job: dict) -> dict:
     """simulate → LCM log → aerloc_node offline → metrics, for one trajectory; writes
     RESULT.json and RESULT.npz atomically and returns the metrics."""
-    from .simulate import FlightParameters, render_camera, simulate_flight, step_utimes, write_image_log
+    from .simulate import FlightParameters, Teleport, render_camera, simulate_flight, step_utimes, write_image_log
 
     started = time.monotonic()
     area, raster, grid, grid_flat = _area_for(job)
-    flight = simulate_flight(area, job["max_steps"], np.random.default_rng(job["seed"]), FlightParameters(),
-                             distance_m=job["length_m"])
+    teleport = job.get("teleport")
+    flight = simulate_flight(
+        area, job["max_steps"], np.random.default_rng(job["seed"]), FlightParameters(), distance_m=job["length_m"],
+        teleport=Teleport(teleport["at_fraction"], *teleport["distance_m"]) if teleport else None,
+        # Its own stream: before the jump the flight is the one the same seed flies without it.
+        teleport_rng=np.random.default_rng([job["seed"], 1]) if teleport else None)
     frames = render_camera(area, flight, job["footprint_m"], job["image_px"], raster=raster)
     mpp = job["footprint_m"] * flight.scale / job["image_px"]
     utimes = step_utimes(len(flight))
     truth = {"utime": np.array(utimes, dtype=np.int64), "x": flight.x, "y": flight.y, "yaw": flight.yaw}
     result = {key: job[key] for key in ("id", "area", "variant", "index", "seed", "length_m")}
+    result["teleport"] = teleport
     with tempfile.TemporaryDirectory(prefix="aerloc_flight_", dir=job.get("work_dir")) as work:
         log_in, log_out = Path(work) / "in.lcmlog", Path(work) / "out.lcmlog"
         write_image_log(log_in, frames, utimes, mpp)
@@ -379,6 +406,13 @@ def run_trajectory(job: dict) -> dict:
         result.update(trajectory_metrics(truth, estimate, vo))
         status = statuses[max(statuses)] if statuses else None
         flags = np.array([bool(poses[u].converged) if u in poses else False for u in utimes])
+        # The filter's state per step: the position spread the node's flag thresholds
+        # (sqrt of the largest eigenvalue of the x-y covariance), and the recovery monitor.
+        spread = np.array([math.sqrt(max(0.0, float(np.linalg.eigvalsh(np.array(poses[u].covariance)[:2, :2])[-1])))
+                           if u in poses else np.nan for u in utimes])
+        recovering = np.array([bool(statuses[u].recovering) if u in statuses else False for u in utimes])
+        injected = np.array([int(statuses[u].particles_injected) if u in statuses else 0 for u in utimes])
+        lost = np.array([float(statuses[u].lost_probability) if u in statuses else np.nan for u in utimes])
         errors = position_errors(estimate, truth)
         result.update({
             "poses_received": len(poses),
@@ -388,24 +422,25 @@ def run_trajectory(job: dict) -> dict:
             # The node claims convergence while the error is above 95 m: over-confidence.
             "flag_wrong_fraction": float(np.mean(errors[flags] >= CONVERGED_M)) if flags.any() else None,
             "final_particles": int(poses[utimes[-1]].particles) if utimes[-1] in poses else None,
+            "recovering_steps": int(recovering.sum()),
+            "particles_injected": int(injected.sum()),
+            "confidence": confidence_metrics(errors, flags, flight.teleport_step),
         })
+        if flight.teleport_step is not None:
+            result.update(teleport_m=flight.teleport_m, **recovery_metrics(errors, flags, flight.teleport_step))
         diagnostic = embedding_diagnostic(frames, flight, grid, grid_flat, job["model"], job["embedding_every"])
         ranks = diagnostic.get("embedding_rank", [])
         result["embedding_median_rank"] = float(np.median(ranks)) if ranks else None
         result["embedding_top1_percent"] = float(np.mean(np.array(ranks) < 0.01)) if ranks else None
         tracks = {"truth": np.stack([flight.x, flight.y, flight.yaw], 1), "estimate": estimate, "vo": vo,
-                  "scale": flight.scale, "node_converged": flags,
+                  "scale": flight.scale, "node_converged": flags, "spread": spread, "recovering": recovering,
+                  "injected": injected, "lost_probability": lost,
                   "embedding_steps": np.array(diagnostic.get("embedding_steps", []), dtype=np.int64),
                   "embedding_rank": np.array(ranks)}
-        npz = Path(job["result"]).with_suffix(".npz")
-        tmp = npz.with_name(f".{npz.stem}.tmp.npz")
-        np.savez_compressed(tmp, **tracks)
-        os.replace(tmp, npz)
+        with atomic_path(Path(job["result"]).with_suffix(".npz")) as tmp:
+            np.savez_compressed(tmp, **tracks)
     result.update(render_s=round(render_s, 2), node_s=round(node_s, 2), total_s=round(time.monotonic() - started, 2))
-    path = Path(job["result"])
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(result, indent=1) + "\n")
-    os.replace(tmp, path)
+    write_text(job["result"], json.dumps(result, indent=1) + "\n")
     return result
 
 
@@ -422,12 +457,10 @@ def prepare(config: dict, out: Path, log=print) -> list[dict]:
     node_copy = out / "bin" / "aerloc_node"
     if not node_copy.is_file():
         node_copy.parent.mkdir(exist_ok=True)
-        shutil.copy2(node, node_copy.with_name(".aerloc_node.tmp"))
-        os.replace(node_copy.with_name(".aerloc_node.tmp"), node_copy)
+        with atomic_path(node_copy) as tmp:
+            shutil.copy2(node, tmp)
     node = node_copy
-    tmp = out / ".config.yaml.tmp"
-    tmp.write_text(yaml.safe_dump(config, sort_keys=False))
-    os.replace(tmp, out / "config.yaml")
+    write_text(out / "config.yaml", yaml.safe_dump(config, sort_keys=False))
     paths = {}
     for area in config["areas"]:
         area_dir = ensure_area(config, area, log)
@@ -440,7 +473,7 @@ def prepare(config: dict, out: Path, log=print) -> list[dict]:
                    node_args=[str(a) for a in config["node_args"]], max_steps=config["max_steps"],
                    footprint_m=config["camera"]["footprint_m"], image_px=config["camera"]["image_px"],
                    embedding_every=config["embedding_every"], result=str(out / "trajectories" / f"{job['id']}.json"),
-                   work_dir=str(out))
+                   work_dir=str(out), teleport=config["teleport"])
     return jobs
 
 
@@ -452,7 +485,8 @@ def finished(job: dict) -> bool:
         result = json.loads(path.read_text())
     except json.JSONDecodeError:
         return False
-    return result.get("seed") == job["seed"] and result.get("length_m") == job["length_m"] and "error" not in result
+    return (result.get("seed") == job["seed"] and result.get("length_m") == job["length_m"]
+            and result.get("teleport") == job.get("teleport") and "error" not in result)
 
 
 def _worker_init() -> None:
@@ -526,7 +560,88 @@ def group_summary(results: list[dict]) -> dict:
         "flag_wrong_percent": (100.0 * percentile([r["flag_wrong_fraction"] for r in ok], 50)
                                if any(r.get("flag_wrong_fraction") is not None for r in ok) else None),
         "mean_step_ms": float(np.mean([r["mean_step_ms"] for r in ok if r["mean_step_ms"] is not None])) if n else None,
+        "confidence": {segment: value for segment in ("all", "before_teleport", "after_teleport")
+                       if (value := confidence_summary(ok, segment)) is not None},
+        "kidnapped": kidnap_summary(ok),
     }
+
+
+def confidence_summary(results: list[dict], segment: str = "all") -> dict | None:
+    """The node's converged flag over a group (metrics.confidence_metrics per trajectory):
+    false confidence = flagged while ≥ 95 m off, as a share of the trajectories where it happens
+    at least once, of all steps and of the flagged steps; true confidence = the share of the
+    steps below 95 m that are flagged."""
+    parts = [r["confidence"][segment] for r in results if segment in (r.get("confidence") or {})]
+    if not parts:
+        return None
+    total = {key: sum(part[key] for part in parts) for key in ("steps", "flagged", "false", "true", "below")}
+    share = lambda a, b: 100.0 * a / b if b else None  # noqa: E731
+    return {"trajectories": len(parts), "steps": total["steps"],
+            "flagged_steps_percent": share(total["flagged"], total["steps"]),
+            "false_trajectories_percent": share(sum(part["false"] > 0 for part in parts), len(parts)),
+            "false_steps_percent": share(total["false"], total["steps"]),
+            "flagged_wrong_percent": share(total["false"], total["flagged"]),
+            "true_confidence_percent": share(total["true"], total["below"])}
+
+
+def kidnap_summary(results: list[dict]) -> dict | None:
+    """Kidnapped trajectories (metrics.recovery_metrics): the share that recovered (error back
+    below 95 m from some step after the jump to the end), of all and of those that were tracking
+    just before the jump, and the steps it took (median and quartiles over the recovered)."""
+    kidnapped = [r for r in results if r.get("teleport_step") is not None]
+    if not kidnapped:
+        return None
+    tracking = [r for r in kidnapped if r["tracking_at_teleport"]]
+    steps = [r["recover_steps"] for r in kidnapped if r["recovered"]]
+    share = lambda items: 100.0 * np.mean([r["recovered"] for r in items]) if items else None  # noqa: E731
+    return {"trajectories": len(kidnapped),
+            "mean_jump_m": float(np.mean([r["teleport_m"] for r in kidnapped])),
+            "median_steps_after_teleport": percentile([r["steps_after_teleport"] for r in kidnapped], 50),
+            "tracking_at_teleport_percent": 100.0 * len(tracking) / len(kidnapped),
+            "recovered_percent": share(kidnapped), "recovered_of_tracking_percent": share(tracking),
+            "recover_steps": [percentile(steps, q) for q in (25, 50, 75)],
+            "flag_held_after_teleport_steps_median": percentile(
+                [r["flag_held_after_teleport_steps"] for r in tracking], 50)}
+
+
+SPREAD_THRESHOLDS_M = (20, 30, 40, 50, 60, 80, 100, 150, 200)
+
+
+def spread_sweep(jobs: list[dict]) -> dict | None:
+    """What the node's flag would say with other --converged-spread values, from the per-step
+    particle spread and recovery state of the finished trajectories (flag = spread < T and not
+    recovering, as particle_filter.cpp sets it): false and true confidence per threshold over all
+    their steps, and the spread's quartiles on the steps below and above 95 m."""
+    errors, spreads, recovering, owners = [], [], [], []
+    for k, job in enumerate(jobs):
+        npz = Path(job["result"]).with_suffix(".npz")
+        if not npz.is_file():
+            continue
+        tracks = np.load(npz)
+        if "spread" not in tracks:
+            continue
+        truth = {"x": tracks["truth"][:, 0], "y": tracks["truth"][:, 1]}
+        errors.append(position_errors(tracks["estimate"], truth))
+        spreads.append(tracks["spread"])
+        recovering.append(tracks["recovering"])
+        owners.append(np.full(len(tracks["spread"]), k))
+    if not errors:
+        return None
+    errors, spreads = np.concatenate(errors), np.concatenate(spreads)
+    recovering, owners = np.concatenate(recovering).astype(bool), np.concatenate(owners)
+    below = errors < CONVERGED_M
+    rows = []
+    for threshold in SPREAD_THRESHOLDS_M:
+        flag = (spreads < threshold) & ~recovering
+        false = flag & ~below
+        rows.append({"threshold_m": threshold, "flagged_steps_percent": 100.0 * flag.mean(),
+                     "false_steps_percent": 100.0 * false.mean(),
+                     "false_trajectories_percent": 100.0 * len(np.unique(owners[false])) / len(np.unique(owners)),
+                     "flagged_wrong_percent": 100.0 * false.sum() / flag.sum() if flag.any() else None,
+                     "true_confidence_percent": 100.0 * (flag & below).sum() / below.sum() if below.any() else None})
+    quartiles = lambda values: [float(v) for v in np.nanpercentile(values, [25, 50, 75])] if len(values) else None  # noqa: E731
+    return {"trajectories": int(len(np.unique(owners))), "steps": int(len(errors)), "rows": rows,
+            "spread_quartiles_m": {"below_95": quartiles(spreads[below]), "above_95": quartiles(spreads[~below])}}
 
 
 def summarise_results(config: dict, jobs: list[dict]) -> dict:
@@ -571,7 +686,8 @@ def summarise_results(config: dict, jobs: list[dict]) -> dict:
             ok = value is not None and (value >= bound if key.endswith("percent") else value <= bound)
             targets[key] = {"target": bound, "value": value, "met": bool(ok)}
     return {"config": config["name"], "planned": len(jobs), "done": len(results), "rows": rows, "overall": overall,
-            "targets": targets, "paper": PAPER, "diagnosis": diagnosis(base)}
+            "targets": targets, "paper": PAPER, "diagnosis": diagnosis(base),
+            "spread_sweep": spread_sweep([job for job in jobs if job["id"] in results])}
 
 
 LENGTH_BINS_KM = (1.0, 2.5, 4.0, 5.5, 7.0)
@@ -675,6 +791,47 @@ def stage_table(summary: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def confidence_table(summary: dict) -> str:
+    """The node's converged flag (pose_t.converged) against the truth, per row; kidnapped rows
+    also before / after the jump, and their recovery."""
+    lines = ["| area | variant | steps | flag set | false confidence: trajectories | false confidence: steps | "
+             "flagged steps that are wrong | true confidence (flagged, of steps < 95 m) |", "|" + "---|" * 8]
+    for row in summary["rows"] + ([summary["overall"]] if summary["overall"] else []):
+        for segment, value in (row.get("confidence") or {}).items():
+            label = row["variant"] if segment == "all" else f"{row['variant']}, {segment.replace('_', ' ')}"
+            lines.append(f"| {row['area']} | {label} | {value['steps']} | {fmt(value['flagged_steps_percent'], 1, '%')} | "
+                         f"{fmt(value['false_trajectories_percent'], 1, '%')} | {fmt(value['false_steps_percent'], 2, '%')} | "
+                         f"{fmt(value['flagged_wrong_percent'], 1, '%')} | {fmt(value['true_confidence_percent'], 1, '%')} |")
+    kidnapped = [row for row in summary["rows"] + ([summary["overall"]] if summary["overall"] else [])
+                 if row.get("kidnapped")]
+    if kidnapped:
+        lines += ["", "| area | variant | kidnapped (mean jump) | steps after the jump (median) | tracking at the jump | "
+                  "recovered | recovered, of those tracking | steps to recover: median [q25–q75] | "
+                  "flag still set after the jump (median steps) |", "|" + "---|" * 9]
+        for row in kidnapped:
+            k = row["kidnapped"]
+            q25, q50, q75 = k["recover_steps"]
+            lines.append(f"| {row['area']} | {row['variant']} | {k['trajectories']} ({k['mean_jump_m']:.0f} m) | "
+                         f"{fmt(k['median_steps_after_teleport'], 0)} | {fmt(k['tracking_at_teleport_percent'], 1, '%')} | "
+                         f"{fmt(k['recovered_percent'], 1, '%')} | {fmt(k['recovered_of_tracking_percent'], 1, '%')} | "
+                         f"{fmt(q50, 0)} [{fmt(q25, 0)}–{fmt(q75, 0)}] | {fmt(k['flag_held_after_teleport_steps_median'], 0)} |")
+    sweep = summary.get("spread_sweep")
+    if sweep:
+        quart = sweep["spread_quartiles_m"]
+        lines += ["", f"Particle spread (m, quartiles) on the steps below 95 m: "
+                  f"{' / '.join(fmt(v, 0) for v in quart['below_95'] or [])}; at or above 95 m: "
+                  f"{' / '.join(fmt(v, 0) for v in quart['above_95'] or [])} "
+                  f"({sweep['trajectories']} trajectories, {sweep['steps']} steps). The flag with other "
+                  "`--converged-spread` values (spread < T and not recovering):", "",
+                  "| T (m) | flag set | false confidence: trajectories | false confidence: steps | "
+                  "flagged steps that are wrong | true confidence |", "|" + "---|" * 6]
+        for r in sweep["rows"]:
+            lines.append(f"| {r['threshold_m']} | {fmt(r['flagged_steps_percent'], 1, '%')} | "
+                         f"{fmt(r['false_trajectories_percent'], 1, '%')} | {fmt(r['false_steps_percent'], 2, '%')} | "
+                         f"{fmt(r['flagged_wrong_percent'], 1, '%')} | {fmt(r['true_confidence_percent'], 1, '%')} |")
+    return "\n".join(lines) + "\n"
+
+
 def _save(figure, path: Path) -> None:
     """Atomically, as a 256-colour PNG (the figures go into the repository: keep them small)."""
     import io
@@ -684,9 +841,8 @@ def _save(figure, path: Path) -> None:
     buffer = io.BytesIO()
     figure.savefig(buffer, dpi=80, format="png")
     image = Image.open(buffer).convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT)
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    image.save(tmp, format="PNG", optimize=True)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        image.save(tmp, format="PNG", optimize=True)
 
 
 def plot_figures(config: dict, jobs: list[dict], out: Path) -> list[Path]:
@@ -880,16 +1036,13 @@ def report(config: dict, jobs: list[dict], out: Path, log=print) -> dict:
     if example:
         figures.append(example)
     summary["figures"] = [p.name for p in figures]
-    tmp = out / ".summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=1) + "\n")
-    os.replace(tmp, out / "summary.json")
+    write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
     text = (f"# Evaluation `{config['name']}`: {summary['done']}/{summary['planned']} trajectories\n\n"
             f"Wall time {summary['wall_s'] / 60:.1f} min over {summary['invocations']} run(s), "
             f"{config['workers']} workers; {summary['trajectory_compute_s'] / 60:.1f} min of trajectory compute.\n\n"
-            + markdown_table(summary) + "\n## Per stage\n\n" + stage_table(summary))
-    tmp = out / ".summary.md.tmp"
-    tmp.write_text(text)
-    os.replace(tmp, out / "summary.md")
+            + markdown_table(summary) + "\n## Per stage\n\n" + stage_table(summary)
+            + "\n## Confidence: the node's converged flag\n\n" + confidence_table(summary))
+    write_text(out / "summary.md", text)
     log(text)
     return summary
 
@@ -898,8 +1051,8 @@ def publish(out: Path, target: Path) -> None:
     target.mkdir(parents=True, exist_ok=True)
     summary = json.loads((out / "summary.json").read_text())
     for name in ["summary.json", "summary.md", "config.yaml", *summary["figures"]]:
-        shutil.copyfile(out / name, target / f".{name}.tmp")
-        os.replace(target / f".{name}.tmp", target / name)
+        with atomic_path(target / name) as tmp:
+            shutil.copyfile(out / name, tmp)
 
 
 def main(argv=None) -> int:
@@ -916,6 +1069,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--areas", default=None, help="comma-separated subset of the config's areas (staged runs)")
     parser.add_argument("--report-only", action="store_true", help="summarise the finished trajectories, run nothing")
     parser.add_argument("--publish", type=Path, default=None, help="copy the table and figures here (e.g. docs/results)")
+    parser.add_argument("--node", default=None, help="aerloc_node to snapshot (default: the config's node)")
+    parser.add_argument("--node-args", default=None,
+                        help="extra node flags appended to the config's, e.g. \"--recovery-alpha-slow 0.001\"")
     parser.add_argument("--no-progress", action="store_true")
 
 
@@ -933,6 +1089,10 @@ def run(args) -> int:
                 area["variants"] = {k: (min(variant_count(v), args.limit) if not isinstance(v, dict)
                                         else {**v, "trajectories": min(variant_count(v), args.limit)})
                                     for k, v in area["variants"].items()}
+        if args.node:
+            config["node"] = str(Path(args.node).resolve())  # relative to the current directory
+        if args.node_args:
+            config["node_args"] = [*config["node_args"], *args.node_args.split()]
         if args.areas:
             wanted = args.areas.split(",")
             unknown = sorted(set(wanted) - {area["name"] for area in config["areas"]})
@@ -947,10 +1107,12 @@ def run(args) -> int:
             failures = [r for r in results if "error" in r]
             for failure in failures[:5]:
                 print(f"flights: {failure['id']}: {failure['error']}", file=sys.stderr)
-            with open(out / "runs.jsonl", "a") as f:  # one line per invocation: the table's wall time
-                f.write(json.dumps({"finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-                                    "trajectories_run": len(results), "failed": len(failures), "workers": workers,
-                                    "wall_s": round(time.monotonic() - started, 1)}) + "\n")
+            # One line per invocation (the table's wall time), rewritten whole so a cut never leaves half a line.
+            runs = out / "runs.jsonl"
+            line = json.dumps({"finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                               "trajectories_run": len(results), "failed": len(failures), "workers": workers,
+                               "wall_s": round(time.monotonic() - started, 1)})
+            write_text(runs, (runs.read_text() if runs.is_file() else "") + line + "\n")
         report(config, jobs, out, log=lambda m: print(m))
         if args.publish:
             publish(out, args.publish)

@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import hashlib
 import math
-import os
 import shutil
 import sys
 import time
@@ -29,6 +28,7 @@ import torch
 import yaml
 from tqdm import tqdm
 
+from .atomic import atomic_path, write_text
 from .geometry import GeoTransform, render_views
 from .gridfile import DTYPE_CODES, DescriptorGrid, write_grid
 from .raster import MapRaster, raster_tensor, read_map_raster
@@ -108,7 +108,7 @@ class ChunkStore:
         directory.mkdir(parents=True, exist_ok=True)
         self.reused_nodes = 0  # nodes taken from an earlier, interrupted run
         if not manifest.is_file():
-            manifest.write_text(yaml.safe_dump(job))
+            write_text(manifest, yaml.safe_dump(job))
 
     def path(self, index: int) -> Path:
         return self.directory / f"rows_{index:05d}.npy"
@@ -122,9 +122,8 @@ class ChunkStore:
         return part
 
     def save(self, index: int, descriptors: np.ndarray) -> None:
-        tmp = self.directory / f".rows_{index:05d}.tmp.npy"
-        np.save(tmp, descriptors)
-        os.replace(tmp, self.path(index))
+        with atomic_path(self.path(index)) as tmp:
+            np.save(tmp, descriptors)
 
     def remove(self) -> None:
         shutil.rmtree(self.directory, ignore_errors=True)

@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 from pathlib import Path
 
@@ -25,6 +24,7 @@ import numpy as np
 import onnxruntime
 
 from .area import load_area
+from .atomic import atomic_path, write_text
 from .geometry import render_views
 from .grid import MapModel
 from .gridfile import DTYPES, DTYPE_CODES, DescriptorGrid, encode
@@ -163,9 +163,8 @@ def plot(result: dict, path: Path) -> None:
     right.set(xlabel="grid spacing Δ (m)", ylabel="MB per 50 km²", title="Storage")
     right.legend(fontsize=8)
     figure.tight_layout()
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    figure.savefig(tmp, dpi=110)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        figure.savefig(tmp, dpi=110)
 
 
 def main(argv=None) -> int:
@@ -187,9 +186,7 @@ def main(argv=None) -> int:
         return 1
     result["arguments"] = {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()}
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = args.out.with_name(f".{args.out.name}.json.tmp")
-    tmp.write_text(json.dumps(result, indent=2))
-    os.replace(tmp, args.out.with_suffix(".json"))
+    write_text(args.out.with_suffix(".json"), json.dumps(result, indent=2))
     plot(result, args.out.with_suffix(".png"))
     print(f"z at true pose {result['z_true_median']:.1f}, at a wrong pose {result['z_wrong_median']:.1f} (medians); "
           f"int8 error median {result['int8_error_median']:.3f}")

@@ -3,13 +3,14 @@ trilinear interpolation (paper 1, §V.A) that the C++ reader is tested against."
 from __future__ import annotations
 
 import math
-import os
 import struct
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from .atomic import atomic_path
 
 MAGIC = b"AERLGRID"
 VERSION = 1
@@ -98,11 +99,9 @@ def write_grid(grid: DescriptorGrid, path: Path | str, dtype: str = "float32") -
                           grid.dim, code, zlib.crc32(data), *gt, grid.footprint_m, grid.radius,
                           grid.input_px, 0, grid.model_hash.encode(), grid.crs.encode(), quant_scale)
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "wb") as f:
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
         f.write(header.ljust(HEADER_BYTES, b"\0"))
         f.write(data)
-    os.replace(tmp, path)
 
 
 def read_grid(path: Path | str) -> DescriptorGrid:

@@ -109,6 +109,42 @@ def trajectory_metrics(truth: dict, estimate: np.ndarray, vo: np.ndarray) -> dic
     }
 
 
+def confidence_metrics(errors: np.ndarray, flags: np.ndarray, teleport_step: int | None = None) -> dict:
+    """How far the node's ``converged`` flag can be trusted: per segment (the whole flight, and
+    with a teleport the steps before and from it), the steps, the flagged steps, the *false*
+    ones (flagged while the error is ≥ 95 m or unknown: false confidence), the *true* ones
+    (flagged and below 95 m) and the steps below 95 m (true confidence = true / below)."""
+    errors, flags = np.asarray(errors, dtype=float), np.asarray(flags, dtype=bool)
+    segments = {"all": slice(None)}
+    if teleport_step is not None:
+        segments.update(before_teleport=slice(None, teleport_step), after_teleport=slice(teleport_step, None))
+    out = {}
+    for name, window in segments.items():
+        e, f = errors[window], flags[window]
+        below = e < CONVERGED_M  # NaN (no pose) is not below
+        out[name] = {"steps": int(len(e)), "flagged": int(f.sum()), "false": int((f & ~below).sum()),
+                     "true": int((f & below).sum()), "below": int(below.sum())}
+    return out
+
+
+def recovery_metrics(errors: np.ndarray, flags: np.ndarray, teleport_step: int) -> dict:
+    """A kidnapped aircraft (the truth jumped at ``teleport_step``): it *recovered* when, from
+    the jump on, the error drops below 95 m and stays below to the end: the strict convergence
+    (:func:`first_converged_step`) of the errors from the jump; ``recover_steps`` counts steps
+    from the jump to the first step of that final stretch. Also: was it tracking (< 95 m) just
+    before the jump, the paper's looser first drop below 95 m after it, and how many steps the
+    flag stayed set after the jump (the node cannot know before its observations disagree)."""
+    after, flags_after = np.asarray(errors[teleport_step:]), np.asarray(flags[teleport_step:], dtype=bool)
+    recover = first_converged_step(after)
+    cleared = np.flatnonzero(~flags_after)
+    return {"teleport_step": int(teleport_step),
+            "tracking_at_teleport": bool(teleport_step > 0 and errors[teleport_step - 1] < CONVERGED_M),
+            "steps_after_teleport": int(len(after)),
+            "recovered": recover is not None, "recover_steps": recover,
+            "first_below_after_teleport_steps": first_below_step(after),
+            "flag_held_after_teleport_steps": int(cleared[0]) if len(cleared) else int(len(after))}
+
+
 def summarise(truth: dict, poses: dict, odometry: dict, status) -> tuple[dict, np.ndarray, np.ndarray]:
     """The demo's summary of one flight from the node's messages (keyed by image utime)."""
     utimes = truth["utime"].astype(np.int64)

@@ -10,13 +10,16 @@ the exact bounds in conversion: the values below are our choice (FlightParameter
 lasts --steps steps or, with --distance, until it has flown that many metres. Images go out over
 LCM as aerloc.image_t at a fixed rate, or with --log-out into an LCM log (lcm-logger's format)
 that `aerloc_node --log-in` reads offline; the ground truth goes to a CSV file.
+
+A kidnapped-aircraft flight (issue 8, `Teleport`) jumps half way: the true position moves by
+kilometres in a random direction, the camera frames follow it, and nothing else says so (the
+node's odometry sees two unrelated frames).
 """
 from __future__ import annotations
 
 import argparse
 import csv
 import math
-import os
 import sys
 import time
 from dataclasses import dataclass, replace
@@ -26,6 +29,7 @@ import numpy as np
 import torch
 
 from .area import Area, load_area
+from .atomic import atomic_path
 from .geometry import render_views, wrap_angle
 
 
@@ -48,23 +52,39 @@ class FlightParameters:
     margin_m: float = 150.0  # keep the camera footprint (rotated, scaled) inside the mosaic
 
 
+@dataclass(frozen=True)
+class Teleport:
+    """A kidnapped aircraft: once ``at_fraction`` of the flight is flown (of ``distance_m`` or of
+    the steps), the position jumps by a distance ~ U(distance_min_m, distance_max_m) in a uniform
+    random direction, to a point inside the area's margin (heading, speed and altitude carry on)."""
+    at_fraction: float = 0.5
+    distance_min_m: float = 2000.0
+    distance_max_m: float = 3000.0
+    max_draws: int = 1000  # direction/distance draws before giving up (the area is too small)
+
+
 @dataclass
 class Flight:
     x: np.ndarray
     y: np.ndarray
     yaw: np.ndarray
     scale: np.ndarray
+    teleport_step: int | None = None  # index of the first pose after the jump
+    teleport_m: float | None = None  # length of the jump
 
     def __len__(self) -> int:
         return len(self.x)
 
 
 def simulate_flight(area: Area, steps: int, rng: np.random.Generator,
-                    params: FlightParameters = FlightParameters(), distance_m: float | None = None) -> Flight:
+                    params: FlightParameters = FlightParameters(), distance_m: float | None = None,
+                    teleport: Teleport | None = None, teleport_rng: np.random.Generator | None = None) -> Flight:
     """Newtonian kinematics in the map frame, steering back towards the centre near the edges.
 
     ``steps`` poses, or with ``distance_m`` as many as it takes to fly that far (``steps`` is
-    then a cap)."""
+    then a cap). With ``teleport``, the jump is drawn from ``teleport_rng`` (required), so that
+    ``rng`` draws exactly what it draws without a jump: before the jump the flight is the one the
+    same seed flies without it."""
     width_m, height_m = area.size_m
     x_min, x_max = area.transform.x0 + params.margin_m, area.transform.x0 + width_m - params.margin_m
     y_min, y_max = area.transform.y0 - height_m + params.margin_m, area.transform.y0 - params.margin_m
@@ -75,9 +95,16 @@ def simulate_flight(area: Area, steps: int, rng: np.random.Generator,
     yaw = rng.uniform(-math.pi, math.pi)
     speed = float(np.clip(rng.normal(params.speed_mean, params.speed_std), params.speed_min, params.speed_max))
     scale = rng.uniform(params.scale_min, params.scale_max)
+    if teleport is not None and teleport_rng is None:
+        raise ValueError("a teleport needs its own teleport_rng")
+    jump_at = None if teleport is None else teleport.at_fraction * (distance_m if distance_m is not None else steps)
+    teleport_step = teleport_m = None
     poses = []
     flown = 0.0
-    for _ in range(steps):
+    for step in range(steps):
+        if jump_at is not None and teleport_step is None and (flown if distance_m is not None else step) >= jump_at:
+            x, y, teleport_m = _jump(x, y, (x_min, x_max, y_min, y_max), teleport, teleport_rng)
+            teleport_step = step
         poses.append((x, y, yaw, scale))
         if distance_m is not None and flown >= distance_m:
             break
@@ -95,7 +122,21 @@ def simulate_flight(area: Area, steps: int, rng: np.random.Generator,
         y += speed * params.step_s * math.sin(yaw)
         flown += speed * params.step_s
         scale = float(np.clip(scale + rng.normal(0, params.scale_step_std), params.scale_min, params.scale_max))
-    return Flight(*(np.array(values) for values in zip(*poses)))
+    return Flight(*(np.array(values) for values in zip(*poses)), teleport_step=teleport_step, teleport_m=teleport_m)
+
+
+def _jump(x: float, y: float, box, teleport: Teleport, rng: np.random.Generator) -> tuple[float, float, float]:
+    """A point at U(min, max) metres from (x, y) in a uniform direction, inside ``box``
+    (x_min, x_max, y_min, y_max): rejection sampling."""
+    x_min, x_max, y_min, y_max = box
+    for _ in range(teleport.max_draws):
+        direction = rng.uniform(-math.pi, math.pi)
+        length = rng.uniform(teleport.distance_min_m, teleport.distance_max_m)
+        nx, ny = x + length * math.cos(direction), y + length * math.sin(direction)
+        if x_min < nx < x_max and y_min < ny < y_max:
+            return nx, ny, length
+    raise ValueError(f"no teleport of {teleport.distance_min_m:g}–{teleport.distance_max_m:g} m stays inside "
+                     f"the area from ({x:.0f}, {y:.0f})")
 
 
 def render_camera(area: Area, flight: Flight, footprint_m: float, image_px: int, raster=None) -> np.ndarray:
@@ -114,13 +155,11 @@ def render_camera(area: Area, flight: Flight, footprint_m: float, image_px: int,
 
 def write_truth(path: Path, utimes, flight: Flight, metres_per_pixel) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w", newline="") as f:
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(["utime", "x", "y", "yaw", "scale", "metres_per_pixel"])
         for row in zip(utimes, flight.x, flight.y, flight.yaw, flight.scale, metres_per_pixel):
             writer.writerow([row[0]] + [f"{v:.6f}" for v in row[1:]])
-    os.replace(tmp, path)
 
 
 def read_truth(path: Path) -> dict[str, np.ndarray]:
@@ -140,14 +179,13 @@ def write_image_log(path: Path, frames: np.ndarray, utimes, metres_per_pixel, ch
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    log = lcm.EventLog(str(tmp), "w", overwrite=True)
-    try:
-        for frame, utime, mpp in zip(frames, utimes, metres_per_pixel):
-            log.write_event(int(utime), channel, image_message(frame, int(utime), float(mpp)).encode())
-    finally:
-        log.close()
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        log = lcm.EventLog(str(tmp), "w", overwrite=True)
+        try:
+            for frame, utime, mpp in zip(frames, utimes, metres_per_pixel):
+                log.write_event(int(utime), channel, image_message(frame, int(utime), float(mpp)).encode())
+        finally:
+            log.close()
 
 
 def image_message(frame: np.ndarray, utime: int, metres_per_pixel: float):

@@ -49,6 +49,9 @@ def test_the_paper_config_plans_100_trajectories_per_area_of_1_to_7_km():
     ({"areas": [{"dir": "demo"}, {"dir": "demo"}]}, "appears twice"),
     ({"areas": [{"dir": "demo", "spec": "demo/spec.yaml"}]}, "either a spec"),
     ({"areas": [{"dir": "demo"}], "length_km": [3, 1]}, "length_km"),
+    ({"areas": [{"dir": "demo"}], "teleport": {"at": 0.5}}, "teleport takes"),
+    ({"areas": [{"dir": "demo"}], "teleport": {"at_fraction": 1.5}}, "at_fraction"),
+    ({"areas": [{"dir": "demo"}], "teleport": {"distance_m": [3000, 2000]}}, "distance_m"),
 ])
 def test_bad_configs_are_rejected(tmp_path, config, words):
     with pytest.raises(ConfigError, match=words):
@@ -109,3 +112,44 @@ def test_grids_are_cached_per_model_and_grid_parameters(tmp_path):
     assert label == f"50m-8-{grid.DEFAULT_DTYPE}" and arguments == ["--spacing", "50", "--orientations", "8"]
     with pytest.raises(ConfigError, match="grid_args"):
         load_eval_config(write_config(tmp_path, areas=[{"dir": "demo"}], grid_args={"threads": 2}))
+
+
+def test_the_kidnapped_configs_jump_2_to_3_km_half_way_with_and_without_recovery():
+    configs = REPO_ROOT / "python" / "train" / "configs" / "eval"
+    on, off = (load_eval_config(configs / name) for name in ("kidnapped.yaml", "kidnapped_recovery_off.yaml"))
+    assert on["teleport"] == off["teleport"] == {"at_fraction": 0.5, "distance_m": [2000.0, 3000.0]}
+    assert on["node_args"] == [] and off["node_args"] == ["--recovery", "off"]
+    assert [(job["seed"], job["length_m"]) for job in plan(on)] == [(job["seed"], job["length_m"]) for job in plan(off)]
+
+
+def test_confidence_and_kidnapping_are_summarised_per_group(tmp_path):
+    from train.flights import confidence_table
+
+    def kidnapped(false_before, false_after, recovered, recover_steps, tracking=True):
+        item = result(50)
+        item.update(teleport_step=400, teleport_m=2500.0, steps_after_teleport=200, tracking_at_teleport=tracking,
+                    recovered=recovered, recover_steps=recover_steps, first_below_after_teleport_steps=recover_steps,
+                    flag_held_after_teleport_steps=6,
+                    confidence={"all": {"steps": 600, "flagged": 100, "false": false_before + false_after, "true": 80,
+                                        "below": 400},
+                                "before_teleport": {"steps": 400, "flagged": 60, "false": false_before, "true": 60,
+                                                    "below": 300},
+                                "after_teleport": {"steps": 200, "flagged": 40, "false": false_after, "true": 20,
+                                                   "below": 100}})
+        return item
+
+    items = [kidnapped(0, 6, True, 120), kidnapped(0, 14, True, 180), kidnapped(5, 5, False, None),
+             kidnapped(0, 0, False, None, tracking=False)]
+    summary = group_summary(items)
+    k = summary["kidnapped"]
+    assert k["trajectories"] == 4 and k["tracking_at_teleport_percent"] == 75.0
+    assert k["recovered_percent"] == 50.0 and k["recovered_of_tracking_percent"] == pytest.approx(200 / 3)
+    assert k["recover_steps"] == [135.0, 150.0, 165.0]
+    after, before = summary["confidence"]["after_teleport"], summary["confidence"]["before_teleport"]
+    assert after["false_trajectories_percent"] == 75.0 and after["false_steps_percent"] == 100 * 25 / 800
+    assert before["false_trajectories_percent"] == 25.0 and before["flagged_wrong_percent"] == 100 * 5 / 240
+    assert summary["confidence"]["all"]["true_confidence_percent"] == 100 * 320 / 1600
+    assert group_summary([result(50)])["kidnapped"] is None and group_summary([result(50)])["confidence"] == {}
+    table = confidence_table({"rows": [{"area": "demo", "variant": "none", **summary}], "overall": None})
+    assert "| demo | none, after teleport | 800 | 20.0% | 75.0% | 3.12% |" in table
+    assert "| demo | none | 4 (2500 m) | 200 | 75.0% | 50.0% | 66.7% | 150 [135–165] | 6 |" in table

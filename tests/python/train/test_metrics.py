@@ -74,3 +74,29 @@ def test_dead_reckoning_integrates_body_frame_odometry():
     np.testing.assert_allclose(track[1], [10.0, 25.0, math.pi], atol=1e-9)
     np.testing.assert_allclose(track[2, :2], [10.0, 23.0], atol=1e-9)
     np.testing.assert_allclose(track[3], track[2])  # invalid odometry: no motion
+
+
+def test_confidence_counts_flags_against_the_truth_before_and_after_a_jump():
+    from train.metrics import confidence_metrics
+
+    errors = np.array([500, 80, 40, 30, 2000, 1800, 60, np.nan])
+    flags = np.array([1, 0, 1, 1, 1, 0, 1, 1], bool)
+    whole = confidence_metrics(errors, flags)
+    assert whole == {"all": {"steps": 8, "flagged": 6, "false": 3, "true": 3, "below": 4}}  # NaN: no pose, not below
+    split = confidence_metrics(errors, flags, teleport_step=4)
+    assert split["before_teleport"] == {"steps": 4, "flagged": 3, "false": 1, "true": 2, "below": 3}
+    assert split["after_teleport"] == {"steps": 4, "flagged": 3, "false": 2, "true": 1, "below": 1}
+
+
+def test_recovery_after_a_jump_is_the_strict_convergence_from_the_jump():
+    from train.metrics import recovery_metrics
+
+    errors = np.array([40, 30, 2500, 2400, 90, 300, 60, 50, 40])
+    flags = np.array([1, 1, 1, 1, 0, 0, 0, 1, 1], bool)
+    got = recovery_metrics(errors, flags, teleport_step=2)
+    assert got["tracking_at_teleport"] and got["steps_after_teleport"] == 7
+    assert got["recovered"] and got["recover_steps"] == 4  # below 95 m from index 6 on, 4 steps after the jump
+    assert got["first_below_after_teleport_steps"] == 2  # the chance pass at 90 m
+    assert got["flag_held_after_teleport_steps"] == 2
+    lost = recovery_metrics(np.array([200, 2500, 80, 120]), np.zeros(4, bool), teleport_step=1)
+    assert not lost["recovered"] and lost["recover_steps"] is None and not lost["tracking_at_teleport"]

@@ -113,3 +113,41 @@ def test_cli_writes_an_offline_log_and_rejects_bad_input(tmp_path, capsys):
     error = capsys.readouterr().err.strip().splitlines()
     assert len(error) == 2 and "--distance" in error[0] and "fog" in error[1]
     assert not (tmp_path / "u.csv").exists() and not (tmp_path / "u.lcmlog").exists()
+
+
+def test_a_teleport_jumps_half_way_and_leaves_the_first_half_as_it_was():
+    from train.simulate import Teleport
+
+    params = FlightParameters()
+    plain = simulate_flight(DEMO, 10_000, np.random.default_rng(4), distance_m=900.0)
+    teleport = Teleport(distance_min_m=300.0, distance_max_m=400.0)
+    jumped = simulate_flight(DEMO, 10_000, np.random.default_rng(4), distance_m=900.0, teleport=teleport,
+                             teleport_rng=np.random.default_rng([4, 1]))
+    k = jumped.teleport_step
+    assert plain.teleport_step is None and k is not None
+    # Before the jump: the very flight the seed flies without one (same draws of the main rng).
+    np.testing.assert_array_equal(jumped.x[:k], plain.x[:k])
+    np.testing.assert_array_equal(jumped.yaw[:k + 1], plain.yaw[:k + 1])
+    flown = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(plain.x), np.diff(plain.y)))])
+    assert flown[k - 1] < 450.0 <= flown[k]  # half of the 900 m
+    jump = np.hypot(jumped.x[k] - plain.x[k], jumped.y[k] - plain.y[k])
+    assert 300.0 <= jump <= 400.0 and jump == pytest.approx(jumped.teleport_m)
+    # Inside the margin after the jump, and ordinary steps on both sides of it.
+    east, south = jumped.x[k] - DEMO.transform.x0, DEMO.transform.y0 - jumped.y[k]
+    width_m, height_m = DEMO.size_m
+    assert params.margin_m < east < width_m - params.margin_m and params.margin_m < south < height_m - params.margin_m
+    steps = np.hypot(np.diff(jumped.x), np.diff(jumped.y))
+    assert np.delete(steps, k - 1).max() <= params.speed_max + 1e-9
+    again = simulate_flight(DEMO, 10_000, np.random.default_rng(4), distance_m=900.0, teleport=teleport,
+                            teleport_rng=np.random.default_rng([4, 1]))
+    np.testing.assert_array_equal(again.x, jumped.x)  # seeded
+
+
+def test_a_teleport_that_cannot_fit_is_refused():
+    from train.simulate import Teleport
+
+    with pytest.raises(ValueError, match="stays inside"):
+        simulate_flight(DEMO, 100, np.random.default_rng(0), teleport=Teleport(distance_min_m=50_000, distance_max_m=60_000),
+                        teleport_rng=np.random.default_rng(1))
+    with pytest.raises(ValueError, match="teleport_rng"):
+        simulate_flight(DEMO, 100, np.random.default_rng(0), teleport=Teleport())
