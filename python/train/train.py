@@ -1,7 +1,13 @@
-"""Train the embedding network (paper §IV.B).
+"""Train a network: the embedding (paper §IV.B), the terrain classifier or the detector (issue 7).
 
     python -m train.train --config train/configs/skeleton.yaml --out ../runs/skeleton
     torchrun --nproc_per_node=4 -m train.train --config train/configs/paper.yaml --out ../runs/paper
+    python -m train.train --config train/configs/terrain.yaml --out ../runs/terrain
+
+A config's ``task`` key picks what is trained (:class:`Task`): absent, the embedding; otherwise
+the module ``train.<task>`` (:data:`TASK_MODULES`) supplies the task and its config defaults.
+Everything else (config handling, resume, progress bar, log.csv, curves, --until-step, torchrun)
+is shared by every task.
 
 Rerunning the same command resumes from the run's last checkpoint (``--until-step N`` stops
 after step N with a checkpoint, e.g. to fit a job's time limit). The run directory holds
@@ -23,26 +29,75 @@ from __future__ import annotations
 import argparse
 import csv
 import hashlib
+import importlib
 import math
 import os
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import torch
 import torch.distributed as dist
+import yaml
 from tqdm import tqdm
 
-from .config import CONFIG_NAME, load_config, save_config
+from .config import CONFIG_NAME, DEFAULTS, merge, parse_overrides, save_config
 from .data import TileStore, TripletBatchSampler, evaluation_poses, render_poses
 from .model import EmbeddingModel, recall_at_fraction, true_match_ranks
 
 CHECKPOINT_NAME = "checkpoint.pt"
 LOG_NAME = "log.csv"
 PLOT_NAME = "curves.png"
-LOG_FIELDS = ["step", "loss", "lr", "samples_per_s", "elapsed_s", "val_top1", "val_top5"]
+LOG_FIELDS = ["step", "loss", "lr", "samples_per_s", "elapsed_s"]  # then the task's metrics
+
+
+class Task:
+    """What the shared training loop needs from one kind of network. A task module
+    (:data:`TASK_MODULES`) defines a subclass and an instance ``TASK``.
+
+    ``defaults``: the full config defaults of the task (a YAML config overrides a subset; unknown
+    keys are rejected). The loop reads ``seed`` and, from ``train``: steps, lr, schedule,
+    warmup_steps, min_lr_ratio, weight_decay, bf16, channels_last, threads, log_every,
+    checkpoint_every, val_every. ``metrics``: the validation columns of log.csv → their legend
+    in curves.png (fractions, plotted in %)."""
+
+    name: str
+    defaults: dict
+    metrics: dict[str, str]
+    metrics_axis = "%"
+    loss_label = "loss"
+
+    def train_data(self, config: dict):
+        """The training data the sampler draws from (loaded once per process)."""
+        raise NotImplementedError
+
+    def build(self, config: dict) -> torch.nn.Module:
+        raise NotImplementedError
+
+    def sampler(self, data, config: dict, seed: int):
+        """An object with ``sample() → batch``, ``state_dict()`` and ``load_state_dict()``
+        (exact resume)."""
+        raise NotImplementedError
+
+    def samples_per_step(self, config: dict) -> int:
+        raise NotImplementedError
+
+    def forward(self, net: torch.nn.Module, batch: dict, device: torch.device,
+                channels_last: bool):
+        """The network's output on ``batch`` (run under autocast when bf16 is on)."""
+        raise NotImplementedError
+
+    def loss(self, model: torch.nn.Module, output, batch: dict,
+             device: torch.device) -> torch.Tensor:
+        raise NotImplementedError
+
+    def validator(self, config: dict) -> Callable[[torch.nn.Module], dict[str, float]]:
+        """Prepares the validation data once; the returned function scores the model (eval
+        mode is set by the caller) with one value per ``metrics`` column."""
+        raise NotImplementedError
 
 
 @dataclass
@@ -160,11 +215,74 @@ def describe(branch: torch.nn.Module, views: torch.Tensor, chunk: int = 250) -> 
 
 @torch.no_grad()
 def validation_recall(model: EmbeddingModel, images, maps) -> dict:
-    was_training = model.training
-    model.eval()
+    """Top-1% and top-5% recall of val pairs (the caller puts the model in eval mode)."""
     ranks = true_match_ranks(describe(model.image, images), describe(model.map, maps))
-    model.train(was_training)
     return {"val_top1": recall_at_fraction(ranks, 0.01), "val_top5": recall_at_fraction(ranks, 0.05)}
+
+
+class EmbeddingTask(Task):
+    """Paper 1 §IV.B: triplet batches of (aerial, map) views, loss eq. 1, val top-k% recall."""
+
+    name = "embedding"
+    defaults = DEFAULTS
+    metrics = {"val_top1": "top-1%", "val_top5": "top-5%"}
+    metrics_axis = "recall (%)"
+    loss_label = "loss (eq. 1)"
+
+    def train_data(self, config: dict) -> TileStore:
+        return TileStore.from_config(config, "train", config["train"]["train_tiles"])
+
+    def build(self, config: dict) -> EmbeddingModel:
+        return EmbeddingModel.build(config)
+
+    def sampler(self, data: TileStore, config: dict, seed: int) -> TripletBatchSampler:
+        return TripletBatchSampler(data, config, seed)
+
+    def samples_per_step(self, config: dict) -> int:
+        return config["data"]["locations"] * config["data"]["views"]
+
+    def forward(self, net, batch, device, channels_last):
+        images = to_input(batch["images"].to(device, non_blocking=True), channels_last)
+        maps = to_input(batch["maps"].to(device, non_blocking=True), channels_last)
+        return net(images, maps)
+
+    def loss(self, model, output, batch, device):
+        return model.loss(output, batch["location"].to(device))
+
+    def validator(self, config: dict):
+        tcfg = config["train"]
+        val_store = TileStore.from_config(config, "val", tcfg["val_tiles"])
+        images, maps = render_poses(
+            val_store, evaluation_poses(val_store, tcfg["val_pairs"], config["data"]["footprint_m"],
+                                        config["seed"]), config["data"]["input_px"])
+        return lambda model: validation_recall(model, images, maps)
+
+
+EMBEDDING = EmbeddingTask()
+TASK_MODULES = {"terrain": "train.terrain", "detector": "train.detector"}
+
+
+def task_by_name(name: str) -> Task:
+    if name == EMBEDDING.name:
+        return EMBEDDING
+    if name not in TASK_MODULES:
+        raise ValueError(f"unknown task {name!r} (known: embedding, {', '.join(TASK_MODULES)})")
+    return importlib.import_module(TASK_MODULES[name]).TASK
+
+
+def task_of(config: dict) -> Task:
+    return task_by_name(config.get("task", EMBEDDING.name))
+
+
+def load_task_config(path: str | Path, overrides: list[str] | None = None) -> dict:
+    """A run config: the YAML merged onto the defaults of its ``task`` (the embedding's
+    :data:`train.config.DEFAULTS` when there is no ``task`` key), then ``overrides``."""
+    with open(path) as f:
+        raw = yaml.safe_load(f) or {}
+    name = raw.get("task", EMBEDDING.name)
+    if name == EMBEDDING.name:
+        raw.pop("task", None)  # the embedding's configs carry no task key
+    return merge(merge(task_by_name(name).defaults, raw), parse_overrides(overrides or []))
 
 
 def atomic_save(obj, path: Path) -> None:
@@ -180,33 +298,33 @@ def read_log(path: Path, up_to_step: int) -> list[dict]:
         return [row for row in csv.DictReader(f) if int(row["step"]) <= up_to_step]
 
 
-def write_log(path: Path, rows: list[dict]) -> None:
+def write_log(path: Path, rows: list[dict], fields: list[str]) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
     with open(tmp, "w", newline="") as f:
-        writer = csv.DictWriter(f, LOG_FIELDS, lineterminator="\n")
+        writer = csv.DictWriter(f, fields, lineterminator="\n")
         writer.writeheader()
         writer.writerows(rows)
     os.replace(tmp, path)
 
 
-def plot_curves(rows: list[dict], path: Path) -> None:
+def plot_curves(rows: list[dict], path: Path, task: Task = EMBEDDING) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     steps = np.array([int(r["step"]) for r in rows])
     loss = np.array([float(r["loss"]) for r in rows])
-    val = [(int(r["step"]), float(r["val_top1"]), float(r["val_top5"]))
-           for r in rows if r["val_top1"] != ""]
     fig, (ax_loss, ax_val) = plt.subplots(1, 2, figsize=(10, 4))
     ax_loss.plot(steps, loss)
-    ax_loss.set(xlabel="step", ylabel="loss (eq. 1)", title="training loss")
-    if val:
-        vs, v1, v5 = map(np.array, zip(*val))
-        ax_val.plot(vs, 100 * v1, "o-", label="top-1%")
-        ax_val.plot(vs, 100 * v5, "s-", label="top-5%")
+    ax_loss.set(xlabel="step", ylabel=task.loss_label, title="training loss")
+    for (column, label), marker in zip(task.metrics.items(), "os^vD*"):
+        val = [(int(r["step"]), float(r[column])) for r in rows if r[column] != ""]
+        if val:
+            vs, values = map(np.array, zip(*val))
+            ax_val.plot(vs, 100 * values, f"{marker}-", label=label)
+    if ax_val.lines:
         ax_val.legend()
-    ax_val.set(xlabel="step", ylabel="recall (%)", title="val recall", ylim=(0, 100))
+    ax_val.set(xlabel="step", ylabel=task.metrics_axis, title="validation", ylim=(0, 100))
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -216,7 +334,7 @@ def prepare_run_dir(config: dict, out: Path) -> None:
     """A run directory belongs to one config: resuming with another one is refused."""
     saved = out / CONFIG_NAME
     if saved.exists():
-        if load_config(saved) != config:
+        if load_task_config(saved) != config:
             raise SystemExit(f"train: error: {out} holds a run with a different config; "
                              "pass a new --out")
     else:
@@ -225,17 +343,21 @@ def prepare_run_dir(config: dict, out: Path) -> None:
 
 class Trainer:
     """Model, optimiser, schedule and sampler of one process, and the training step itself
-    (sampling + forward + loss + backward + optimiser): used by :func:`train` and by the
-    throughput benchmark (train.bench_throughput), so both time the same code."""
+    (sampling + forward + loss + backward + optimiser) of the config's task: used by
+    :func:`train` and by the throughput benchmark (train.bench_throughput), so both time the
+    same code."""
 
-    def __init__(self, config: dict, train_store: TileStore, ctx: Distributed | None = None):
-        """The caller seeds torch's global RNG (model initialisation) beforehand."""
+    def __init__(self, config: dict, train_data, ctx: Distributed | None = None):
+        """``train_data``: the task's training data (``task.train_data(config)``; a TileStore
+        for the embedding). The caller seeds torch's global RNG (model initialisation)
+        beforehand."""
         ctx = ctx or Distributed()
         tcfg = config["train"]
+        self.task = task_of(config)
         self.ctx, self.device = ctx, ctx.device
         self.seed = sampling_seed(config["seed"], ctx.rank)
-        self.sampler = TripletBatchSampler(train_store, config, self.seed)
-        model = EmbeddingModel.build(config)
+        self.sampler = self.task.sampler(train_data, config, self.seed)
+        model = self.task.build(config)
         self.channels_last, self.use_bf16 = tcfg["channels_last"], bf16_enabled(tcfg, ctx.device)
         if self.channels_last:
             model = model.to(memory_format=torch.channels_last)
@@ -248,16 +370,15 @@ class Trainer:
                                           weight_decay=tcfg["weight_decay"])
         self.scheduler = torch.optim.lr_scheduler.LambdaLR(
             self.optimizer, lambda step: learning_rate_factor(step, tcfg))
-        self.pairs_per_step = config["data"]["locations"] * config["data"]["views"]
+        # Training samples per step: pairs for the embedding, patches or crops for the others.
+        self.pairs_per_step = self.task.samples_per_step(config)
 
     def step(self) -> torch.Tensor:
         """One optimiser step on a fresh batch; returns the (detached) loss."""
         batch = self.sampler.sample()
-        images = to_input(batch["images"].to(self.device, non_blocking=True), self.channels_last)
-        maps = to_input(batch["maps"].to(self.device, non_blocking=True), self.channels_last)
         with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.use_bf16):
-            output = self.net(images, maps)
-        loss = self.model.loss(output, batch["location"].to(self.device))
+            output = self.task.forward(self.net, batch, self.device, self.channels_last)
+        loss = self.task.loss(self.model, output, batch, self.device)
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         self.optimizer.step()
@@ -293,13 +414,11 @@ def _train(config: dict, out: Path, until_step: int | None, ctx: Distributed) ->
         prepare_run_dir(config, out)  # rank 0 wrote it: this only compares
     torch.manual_seed(config["seed"])
 
-    train_store = TileStore.from_config(config, "train", tcfg["train_tiles"])
+    task = task_of(config)
+    train_data = task.train_data(config)
     if ctx.is_main:
-        val_store = TileStore.from_config(config, "val", tcfg["val_tiles"])
-        val_images, val_maps = render_poses(
-            val_store, evaluation_poses(val_store, tcfg["val_pairs"], config["data"]["footprint_m"],
-                                        config["seed"]), config["data"]["input_px"])
-    trainer = Trainer(config, train_store, ctx)
+        validate = task.validator(config)
+    trainer = Trainer(config, train_data, ctx)
     model, optimizer, scheduler = trainer.model, trainer.optimizer, trainer.scheduler
 
     checkpoint_path, log_path = out / CHECKPOINT_NAME, out / LOG_NAME
@@ -321,6 +440,7 @@ def _train(config: dict, out: Path, until_step: int | None, ctx: Distributed) ->
                       f"this job has {ctx.world_size}: ranks ≥ {len(saved_ranks)} start fresh "
                       "sampling streams and the effective batch changes", file=sys.stderr)
     rows = read_log(log_path, step) if ctx.is_main else []
+    log_fields = LOG_FIELDS + list(task.metrics)
     stop = tcfg["steps"] if until_step is None else min(tcfg["steps"], until_step)
 
     def save_checkpoint():
@@ -357,17 +477,20 @@ def _train(config: dict, out: Path, until_step: int | None, ctx: Distributed) ->
                 row = {"step": step, "loss": f"{mean_loss:.6f}",
                        "lr": f"{scheduler.get_last_lr()[0]:.3e}",
                        "samples_per_s": f"{len(losses) * samples_per_step / (now - window_start):.1f}",
-                       "elapsed_s": f"{elapsed:.1f}", "val_top1": "", "val_top5": ""}
+                       "elapsed_s": f"{elapsed:.1f}", **{column: "" for column in task.metrics}}
                 if val_now:
-                    recall = validation_recall(model, val_images, val_maps)
-                    row.update({k: f"{v:.4f}" for k, v in recall.items()})
-                    bar.write(f"step {step}: loss {row['loss']} val top-1% {recall['val_top1']:.3f} "
-                              f"top-5% {recall['val_top5']:.3f}")
+                    was_training = model.training
+                    model.eval()
+                    scores = validate(model)
+                    model.train(was_training)
+                    row.update({k: f"{scores[k]:.4f}" for k in task.metrics})
+                    shown = " ".join(f"{label} {scores[k]:.3f}" for k, label in task.metrics.items())
+                    bar.write(f"step {step}: loss {row['loss']} val {shown}")
                 rows.append(row)
-                write_log(log_path, rows)
+                write_log(log_path, rows, log_fields)
             losses, window_start = [], time.perf_counter()
             if val_now and ctx.is_main:
-                plot_curves(rows, out / PLOT_NAME)
+                plot_curves(rows, out / PLOT_NAME, task)
         if step % tcfg["checkpoint_every"] == 0 or step == stop:
             save_checkpoint()
     bar.close()
@@ -378,7 +501,7 @@ def _train(config: dict, out: Path, until_step: int | None, ctx: Distributed) ->
     if not ctx.is_main:
         return {}
     if rows:
-        plot_curves(rows, out / PLOT_NAME)
+        plot_curves(rows, out / PLOT_NAME, task)
     return rows[-1] if rows else {}
 
 
@@ -395,7 +518,11 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(f"train: error: config {args.config} not found")
     if args.until_step is not None and args.until_step < 1:
         raise SystemExit(f"train: error: --until-step must be ≥ 1, got {args.until_step}")
-    train(load_config(args.config, args.set), args.out, args.until_step)
+    try:
+        config = load_task_config(args.config, args.set)
+    except (KeyError, ValueError) as error:
+        raise SystemExit(f"train: error: {args.config}: {error}")
+    train(config, args.out, args.until_step)
 
 
 if __name__ == "__main__":
