@@ -67,6 +67,36 @@ def test_short_flights_through_the_real_node(executable, tmp_path):
     assert {"summary.md", "summary.json", "config.yaml", "fig5_demo.png"} <= {p.name for p in published.iterdir()}
 
 
+def test_a_kidnapped_flight_jumps_and_is_scored_for_recovery_and_confidence(executable, tmp_path):
+    executable("aerloc_node")
+    config = {"name": "kidnap", "seed": 2, "cache": str(tmp_path / "cache"), "workers": 1, "length_km": [0.4, 0.4],
+              "node_args": ["--particles", "3000", "--min-particles", "1500", "--converged-spread", "60"],
+              "embedding_every": 0,
+              "teleport": {"at_fraction": 0.5, "distance_m": [500, 700]},
+              "areas": [{"dir": "demo", "grid": "demo/grid.bin", "trajectories": 1}]}
+    (tmp_path / "eval.yaml").write_text(yaml.safe_dump(config))
+    out = tmp_path / "out"
+    result = evaluate(tmp_path / "eval.yaml", out)
+    assert result.returncode == 0, result.stderr
+    trajectory = json.loads((out / "trajectories" / "demo__none__000.json").read_text())
+    tracks = np.load(out / "trajectories" / "demo__none__000.npz")
+    k = trajectory["teleport_step"]
+    truth = tracks["truth"]
+    assert 500 <= np.hypot(*(truth[k, :2] - truth[k - 1, :2])) <= 700 + 10  # the jump (+ one step of flight)
+    assert 0.35 * trajectory["steps"] < k < 0.65 * trajectory["steps"]
+    errors = np.hypot(*(tracks["estimate"][:, :2] - truth[:, :2]).T)
+    flags = tracks["node_converged"]
+    wrong_after = int(np.sum(flags[k:] & (errors[k:] >= 95)))
+    assert trajectory["confidence"]["after_teleport"]["false"] == wrong_after
+    assert trajectory["confidence"]["all"]["steps"] == trajectory["steps"] == len(tracks["spread"])
+    assert np.all(tracks["spread"] > 0) and tracks["lost_probability"].min() >= 0
+    # The node's flag is its own threshold on the spread the harness reads from pose_t.covariance.
+    assert not np.any(flags & (tracks["spread"] >= 60.0))
+    assert trajectory["recovered"] == (trajectory["recover_steps"] is not None)
+    table = (out / "summary.md").read_text()
+    assert "| demo | none, after teleport |" in table and "| demo | none | 1 (" in table
+
+
 def test_bad_config_is_a_one_line_error(tmp_path):
     (tmp_path / "eval.yaml").write_text(yaml.safe_dump({"areas": [{"dir": "demo", "variants": {"fog": 3}}]}))
     result = evaluate(tmp_path / "eval.yaml", tmp_path / "out")
