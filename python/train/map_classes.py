@@ -67,19 +67,21 @@ def decoding_sha256() -> str:
     return hashlib.sha256(json.dumps(table, sort_keys=True).encode()).hexdigest()
 
 
-def nearest_reference(image: np.ndarray, chunk_rows: int = 256) -> np.ndarray:
-    """H×W uint8: the class of each pixel's nearest reference colour, UNKNOWN beyond the cut."""
+def nearest_reference(image: np.ndarray) -> np.ndarray:
+    """H×W uint8: the class of each pixel's nearest reference colour, UNKNOWN beyond the cut.
+    A map has few distinct colours (tens of thousands per tile), so distances are computed
+    once per distinct colour."""
     if image.ndim != 3 or image.shape[2] != 3:
         raise ValueError(f"map image must be H×W×3 RGB, got shape {image.shape}")
-    out = np.empty(image.shape[:2], np.uint8)
-    for top in range(0, image.shape[0], chunk_rows):
-        pixels = image[top:top + chunk_rows].astype(np.float32)
-        distance = np.linalg.norm(pixels[:, :, None, :] - _COLOURS, axis=-1)
-        nearest = distance.argmin(-1)
-        rows = _CLASS_OF[nearest]
-        rows[np.take_along_axis(distance, nearest[..., None], -1)[..., 0] > DISTANCE_CUT] = UNKNOWN
-        out[top:top + chunk_rows] = rows
-    return out
+    pixels = image.astype(np.int32)
+    keys = (pixels[..., 0] << 16) | (pixels[..., 1] << 8) | pixels[..., 2]
+    colours, inverse = np.unique(keys, return_inverse=True)
+    rgb = np.stack([colours >> 16, (colours >> 8) & 255, colours & 255], -1).astype(np.float32)
+    distance = np.linalg.norm(rgb[:, None, :] - _COLOURS, axis=-1)
+    nearest = distance.argmin(-1)
+    classes = _CLASS_OF[nearest]
+    classes[distance[np.arange(len(colours)), nearest] > DISTANCE_CUT] = UNKNOWN
+    return classes[inverse.reshape(keys.shape)]
 
 
 def majority_vote(labels: np.ndarray, window: int = VOTE_PX) -> np.ndarray:
@@ -154,7 +156,9 @@ def main(argv: list[str] | None = None) -> None:
                                                  "and a figure of map vs decoded classes")
     parser.add_argument("--every", type=int, default=10, help="use every k-th tile of each split")
     parser.add_argument("--figure", type=Path, help="PNG: map | decoded classes | aerial")
-    parser.add_argument("--figure-tiles", nargs="*", default=["train/21", "train/345", "train/418"])
+    parser.add_argument("--figure-tiles", nargs="*",
+                        default=["train/21", "train/345", "train/221"],
+                        help="tiles whose top-left 300×300 pixels the figure shows")
     args = parser.parse_args(argv)
     root = data_root()
     print(f"decoding table sha256 {decoding_sha256()}")
@@ -174,11 +178,12 @@ def main(argv: list[str] | None = None) -> None:
 
         rows = []
         for name in args.figure_tiles:
-            tile = decode_tile(root / f"{name}.jpg", 1)
+            tile = decode_tile(root / f"{name}.jpg", 1)[:, :300, :300]
             aerial, cartographic = tile[:3].transpose(1, 2, 0), tile[3:].transpose(1, 2, 0)
             rows.append(np.concatenate([cartographic, CLASS_DISPLAY[decode_map(cartographic)],
                                         aerial], axis=1))
-        figure = Image.fromarray(np.concatenate(rows)).reduce(2)
+        # A 96-colour palette keeps the figure small (the map and class columns are flat).
+        figure = Image.fromarray(np.concatenate(rows)).quantize(96)
         with atomic_path(args.figure) as tmp:
             figure.save(tmp, optimize=True)
         print(f"figure → {args.figure}")
