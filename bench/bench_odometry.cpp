@@ -34,6 +34,7 @@ struct BenchParams {
   int image_px = 128;    ///< camera frame side, pixels (the node's)
   double gsd = 0.9;      ///< camera ground sample distance at the nominal height, m/px
   unsigned seed = 1;     ///< flights and photometric noise
+  aerloc::FlowOdometryParams flow;  ///< --flow-* options override its defaults
 };
 
 /// A simulated flight: one frame per second.
@@ -63,14 +64,18 @@ using Clock = std::chrono::steady_clock;
   std::exit(code);
 }
 
-double parse_number(const std::string& option, const char* text, double min, double max) {
+// A number in [min, max] (an integer if `integer`), or exit 2 naming the option.
+double parse_number(const std::string& option, const char* text, double min, double max,
+                    bool integer = true) {
   errno = 0;
   char* end = nullptr;
   const double v = std::strtod(text, &end);
-  if (end == text || *end != '\0' || errno == ERANGE || !(v >= min && v <= max))
-    fail("bad value '" + std::string(text) + "' for " + option + " (need a number in [" +
-             std::to_string(min) + ", " + std::to_string(max) + "])",
-         2);
+  if (end == text || *end != '\0' || errno == ERANGE || !(v >= min && v <= max) ||
+      (integer && v != std::floor(v))) {
+    char range[96];
+    std::snprintf(range, sizeof range, "%s in [%g, %g]", integer ? "an integer" : "a number", min, max);
+    fail("bad value '" + std::string(text) + "' for " + option + " (need " + range + ")", 2);
+  }
   return v;
 }
 
@@ -81,8 +86,13 @@ BenchParams parse_options(int argc, char** argv) {
     if (arg == "--help" || arg == "-h") {
       std::printf(
           "usage: aerloc_bench_odometry [--area DIR] [--frames N] [--size PX] [--gsd M] [--seed S]\n"
-          "defaults: --area %s --frames %d --size %d --gsd %g --seed %u\n",
-          p.area_dir.c_str(), p.frames, p.image_px, p.gsd, p.seed);
+          "                             [--flow-features N] [--flow-orb-levels N] [--flow-window PX]\n"
+          "                             [--flow-lk-levels N] [--flow-iterations N]\n"
+          "defaults: --area %s --frames %d --size %d --gsd %g --seed %u\n"
+          "          --flow-features %d --flow-orb-levels %d --flow-window %d --flow-lk-levels %d\n"
+          "          --flow-iterations %d (FlowOdometryParams)\n",
+          p.area_dir.c_str(), p.frames, p.image_px, p.gsd, p.seed, p.flow.orb_features,
+          p.flow.orb_levels, p.flow.lk_window_px, p.flow.lk_levels, p.flow.lk_max_iterations);
       std::exit(0);
     }
     if (a + 1 >= argc) fail("option " + arg + " needs a value (see aerloc_bench_odometry --help)", 2);
@@ -90,8 +100,13 @@ BenchParams parse_options(int argc, char** argv) {
     if (arg == "--area") p.area_dir = v;
     else if (arg == "--frames") p.frames = static_cast<int>(parse_number(arg, v, 2, 100000));
     else if (arg == "--size") p.image_px = static_cast<int>(parse_number(arg, v, 16, 4096));
-    else if (arg == "--gsd") p.gsd = parse_number(arg, v, 0.01, 100);
+    else if (arg == "--gsd") p.gsd = parse_number(arg, v, 0.01, 100, false);
     else if (arg == "--seed") p.seed = static_cast<unsigned>(parse_number(arg, v, 0, 4e9));
+    else if (arg == "--flow-features") p.flow.orb_features = static_cast<int>(parse_number(arg, v, 1, 100000));
+    else if (arg == "--flow-orb-levels") p.flow.orb_levels = static_cast<int>(parse_number(arg, v, 1, 16));
+    else if (arg == "--flow-window") p.flow.lk_window_px = static_cast<int>(parse_number(arg, v, 3, 101));
+    else if (arg == "--flow-lk-levels") p.flow.lk_levels = static_cast<int>(parse_number(arg, v, 0, 8));
+    else if (arg == "--flow-iterations") p.flow.lk_max_iterations = static_cast<int>(parse_number(arg, v, 1, 1000));
     else fail("unknown option '" + arg + "' (see aerloc_bench_odometry --help)", 2);
   }
   return p;
@@ -175,12 +190,13 @@ struct Row {
 // would take them as good (its odometry noise is a few metres and degrees).
 constexpr double kGrossMetres = 3.0, kGrossDeg = 2.0;
 
-template <class Odometry>
-Row measure(const std::vector<cv::Mat>& frames, const std::vector<Pose>& poses, int default_threads) {
+template <class Odometry, class Params>
+Row measure(const Params& params, const std::vector<cv::Mat>& frames, const std::vector<Pose>& poses,
+            int default_threads) {
   Row row;
   for (int threads : {1, default_threads}) {
     cv::setNumThreads(threads);
-    Odometry odometry;
+    Odometry odometry(params);
     for (size_t t = 0; t < frames.size(); ++t) {
       const auto t0 = Clock::now();
       const aerloc::OdometryResult r = odometry.update(frames[t], poses[t].gsd);
@@ -220,9 +236,11 @@ int main(int argc, char** argv) {
   }
   const int default_threads = cv::getNumThreads();
   std::printf("aerloc_bench_odometry: %d frames per flight, %dx%d px BGR frames at %.2f m/px over %s, "
-              "one frame per second, seed %u, OpenCV %s (default %d threads)\n\n",
+              "one frame per second, seed %u, OpenCV %s (default %d threads); flow: %d ORB features, "
+              "%d ORB levels, %d px LK window, %d LK levels, %d iterations\n\n",
               p.frames, p.image_px, p.image_px, p.gsd, p.area_dir.c_str(), p.seed, CV_VERSION,
-              default_threads);
+              default_threads, p.flow.orb_features, p.flow.orb_levels, p.flow.lk_window_px,
+              p.flow.lk_levels, p.flow.lk_max_iterations);
   std::printf("| flight | odometry | valid %% | translation error median m | p95 | yaw error median ° | "
               "p95 | gross errors %% | ms/frame 1 thread median | p90 | ms/frame %d threads median |\n"
               "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
@@ -232,8 +250,9 @@ int main(int argc, char** argv) {
   for (const Scenario& s : kScenarios) {
     const std::vector<Pose> poses = fly(mosaic, s, p, rng);
     const std::vector<cv::Mat> frames = render(mosaic, poses, s, p, ++noise_seed);
-    const Row rows[] = {measure<aerloc::HomographyOdometry>(frames, poses, default_threads),
-                        measure<aerloc::FlowOdometry>(frames, poses, default_threads)};
+    const Row rows[] = {
+        measure<aerloc::HomographyOdometry>(aerloc::HomographyOdometryParams{}, frames, poses, default_threads),
+        measure<aerloc::FlowOdometry>(p.flow, frames, poses, default_threads)};
     const char* names[] = {"homography", "flow"};
     for (int k = 0; k < 2; ++k) {
       const Row& r = rows[k];

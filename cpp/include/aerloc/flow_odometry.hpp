@@ -16,18 +16,27 @@ namespace aerloc {
 
 /// Parameters of FlowOdometry.
 struct FlowOdometryParams {
-  int orb_features = 300;       ///< ORB keypoints detected per frame (detection only: no descriptors).
-  float orb_scale_factor = 1.2f;  ///< ORB pyramid ratio.
-  int orb_levels = 3;           ///< ORB pyramid levels (LK only needs well-localised corners).
+  /// ORB keypoints detected per frame (detection only: no descriptors). Tracking cost is
+  /// linear in it; 150 tracked points fit the motion as well as 300 (docs/odometry.md).
+  int orb_features = 150;
+  float orb_scale_factor = 1.2f;  ///< ORB pyramid ratio (only used when orb_levels > 1).
+  /// ORB pyramid levels: LK needs well-localised corners at full resolution, not
+  /// scale-invariant ones; one level was as accurate as three and cheaper.
+  int orb_levels = 1;
   int orb_fast_threshold = 10;  ///< FAST threshold (low: aerial frames are soft).
   /// No keypoint closer than this to the frame edge (ORB's edgeThreshold). Smaller than the
   /// matcher's 31 px, which its descriptors need: on a 128-px frame that border alone would
   /// leave only the central 66 × 66 px to detect in.
   int orb_border_px = 8;
-  int lk_window_px = 21;        ///< side of the Lucas–Kanade integration window, pixels.
-  int lk_levels = 3;            ///< LK pyramid levels above the image (0 = the image only).
-  int lk_max_iterations = 30;   ///< LK termination: at most this many iterations per level ...
-  double lk_epsilon_px = 0.01;  ///< ... or an update smaller than this (pixels).
+  /// Side of the Lucas–Kanade integration window, pixels. Small windows track rotating and
+  /// scaling content better (the window is assumed to translate) and cost less: 11 px beat 15
+  /// and 21 px in accuracy on 128-px frames.
+  int lk_window_px = 11;
+  /// LK pyramid levels above the image (0 = the image only). Three (down to 16 px on a 128-px
+  /// frame) keep displacements of 25+ px (≈ 25 m/s at 0.9 m/px) trackable with an 11-px window.
+  int lk_levels = 3;
+  int lk_max_iterations = 10;   ///< LK termination: at most this many iterations per level ...
+  double lk_epsilon_px = 0.03;  ///< ... or an update smaller than this (pixels).
   /// Forward–backward check: each point tracked t−1 -> t is tracked back t -> t−1 and rejected
   /// when it lands farther than this from where it started (pixels).
   double fb_threshold_px = 0.5;
