@@ -108,15 +108,17 @@ def read_metadata(path: Path) -> dict[str, str]:
 
 
 def export_branch(branch: torch.nn.Module, input_name: str, input_px: int, path: Path,
-                  metadata: dict[str, str]) -> None:
+                  metadata: dict[str, str], output_names: tuple[str, ...] = ("descriptor",)) -> None:
+    """Export one network (N×3×S×S input ``input_name``, outputs ``output_names``, dynamic
+    batch) the way OpenCV 4.6 loads it, with ``metadata`` as metadata_props."""
     dummy = torch.zeros(1, 3, input_px, input_px)
     # The TorchScript exporter is deprecated, but its single-file opset-17 output is what
     # OpenCV 4.6 loads (toolchain.md).
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
         torch.onnx.export(branch, (dummy,), str(path), input_names=[input_name],
-                          output_names=["descriptor"],
-                          dynamic_axes={input_name: {0: "batch"}, "descriptor": {0: "batch"}},
+                          output_names=list(output_names),
+                          dynamic_axes={name: {0: "batch"} for name in (input_name, *output_names)},
                           dynamo=False, opset_version=17)
     model = remove_identity_nodes(onnx.load(str(path)))
     onnx.helper.set_model_props(model, metadata)
