@@ -80,6 +80,12 @@ add_library(aerloc_core STATIC
   cpp/src/flow_odometry.cpp
   cpp/src/motion_model.cpp
   cpp/src/measurement_model.cpp
+  cpp/src/terrain_map.cpp
+  cpp/src/dense_model.cpp
+  cpp/src/terrain_classifier.cpp
+  cpp/src/object_detector.cpp
+  cpp/src/brief_measurement_model.cpp
+  cpp/src/class_count_measurement_model.cpp
   cpp/src/particle_filter.cpp
   cpp/src/recovery.cpp
   cpp/src/localiser.cpp)

@@ -6,11 +6,15 @@ set(AERLOC_TEST_DEFINITIONS
   AERLOC_DATASET_DIR="${CMAKE_SOURCE_DIR}/../shared/data/pix2pix-maps/val"
   AERLOC_IMAGE_MODEL="${CMAKE_SOURCE_DIR}/models/image.onnx"
   AERLOC_TINY_MODEL="${CMAKE_CURRENT_SOURCE_DIR}/data/tiny_embedder.onnx"
+  AERLOC_TINY_TERRAIN="${CMAKE_CURRENT_SOURCE_DIR}/data/tiny_terrain.onnx"
+  AERLOC_TINY_DETECTOR="${CMAKE_CURRENT_SOURCE_DIR}/data/tiny_detector.onnx"
   AERLOC_TEST_TMP_DIR="${CMAKE_CURRENT_BINARY_DIR}")
 
 # One test file per header of cpp/include/aerloc.
 foreach(name grid onnx_metadata georeference embedder odometry flow_odometry motion_model measurement_model
-             particle_filter recovery localiser camera_view)
+             particle_filter recovery localiser camera_view
+             terrain_map dense_model terrain_classifier object_detector brief_measurement_model
+             class_count_measurement_model)
   add_executable(test_${name} test_${name}.cpp)
   target_link_libraries(test_${name} PRIVATE aerloc_core GTest::gtest GTest::gtest_main)
   target_compile_definitions(test_${name} PRIVATE ${AERLOC_TEST_DEFINITIONS})

@@ -1,0 +1,148 @@
+// Copyright aerloc authors.
+#include "aerloc/brief_measurement_model.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <random>
+#include <stdexcept>
+#include <string>
+
+namespace aerloc {
+namespace {
+
+// Set bits of every byte: the disagreements of one pair are popcount(camera ^ map).
+constexpr std::array<uint8_t, 256> kPopcount = [] {
+  std::array<uint8_t, 256> t{};
+  for (int b = 0; b < 256; ++b) t[b] = static_cast<uint8_t>((b & 1) + t[b / 2]);
+  return t;
+}();
+
+// The cell of a ClassProbabilities grid of `n` cells per side containing normalised t.
+int cell_of(double t, int n) { return std::clamp(static_cast<int>((t + 0.5) * n), 0, n - 1); }
+
+}  // namespace
+
+BriefMeasurementModel::BriefMeasurementModel(std::shared_ptr<const TerrainMap> map,
+                                             const BriefMeasurementModelParams& params)
+    : map_(std::move(map)), params_(params) {
+  if (!map_) throw std::invalid_argument("BriefMeasurementModel: null terrain map");
+  if (params_.pairs < 1) throw std::invalid_argument("BriefMeasurementModel: pairs must be >= 1");
+  if (!(params_.min_likelihood > 0.0) || !(params_.off_map_likelihood > 0.0))
+    throw std::invalid_argument("BriefMeasurementModel: likelihood floors must be > 0");
+  // BRIEF's pattern (Calonder et al.'s G I): both points uniform over the patch.
+  std::mt19937_64 rng(params_.seed);
+  std::uniform_real_distribution<double> uniform(-0.5, 0.5);
+  pairs_.resize(static_cast<size_t>(params_.pairs));
+  for (PointPair& p : pairs_) {
+    p.u1 = uniform(rng);
+    p.v1 = uniform(rng);
+    p.u2 = uniform(rng);
+    p.v2 = uniform(rng);
+  }
+  // One-hot map: [P_c(p1) > P_c(p2)] = [k1 = c and k2 ≠ c]; off the raster (k = C) all P = 0.
+  const int c = map_->classes();
+  map_mask_.assign(static_cast<size_t>(c + 1) * (c + 1), 0);
+  for (int k1 = 0; k1 < c; ++k1)
+    for (int k2 = 0; k2 <= c; ++k2)
+      if (k1 != k2) map_mask_[static_cast<size_t>(k1) * (c + 1) + k2] = static_cast<uint8_t>(1u << k1);
+  camera_mask_.resize(pairs_.size());
+  offsets_.resize(4 * pairs_.size());
+}
+
+void BriefMeasurementModel::prepare(const ClassProbabilities& camera) {
+  const int c = map_->classes();
+  if (camera.classes != c)
+    throw std::invalid_argument("BriefMeasurementModel: camera prediction has " +
+                                std::to_string(camera.classes) + " classes, the terrain map " +
+                                std::to_string(c));
+  if (!camera.names.empty() && camera.names != map_->class_names())
+    throw std::invalid_argument("BriefMeasurementModel: camera prediction's class names differ "
+                                "from the terrain map's");
+  if (camera.rows <= 0 || camera.cols <= 0 ||
+      camera.data.size() != static_cast<size_t>(c) * camera.rows * camera.cols)
+    throw std::invalid_argument("BriefMeasurementModel: camera prediction is not C x h x w");
+  if (!(camera.cell_m > 0.0) || !std::isfinite(camera.cell_m))
+    throw std::invalid_argument("BriefMeasurementModel: camera prediction needs cell_m > 0");
+  // Eq. 1, camera side: the C comparisons of each pair, once per frame.
+  for (size_t p = 0; p < pairs_.size(); ++p) {
+    const PointPair& q = pairs_[p];
+    const int r1 = cell_of(q.v1, camera.rows), c1 = cell_of(q.u1, camera.cols);
+    const int r2 = cell_of(q.v2, camera.rows), c2 = cell_of(q.u2, camera.cols);
+    uint8_t mask = 0;
+    for (int k = 0; k < c; ++k)
+      if (camera.at(k, r1, c1) > camera.at(k, r2, c2)) mask |= static_cast<uint8_t>(1u << k);
+    camera_mask_[p] = mask;
+  }
+  // docs/conventions.md: (u, v) sees x_b = −v·F forward, y_b = −u·F left; in map cells.
+  const double f_cells = camera.footprint_m() / map_->cell_size();
+  for (size_t p = 0; p < pairs_.size(); ++p) {
+    offsets_[4 * p + 0] = -pairs_[p].v1 * f_cells;
+    offsets_[4 * p + 1] = -pairs_[p].u1 * f_cells;
+    offsets_[4 * p + 2] = -pairs_[p].v2 * f_cells;
+    offsets_[4 * p + 3] = -pairs_[p].u2 * f_cells;
+  }
+}
+
+int BriefMeasurementModel::disagreements(double x, double y, double yaw) const {
+  const TerrainMap& m = *map_;
+  const std::array<double, 6>& gt = m.geotransform();
+  const double cell = m.cell_size();
+  const double col0 = (x - gt[0]) / cell, row0 = (gt[3] - y) / cell;
+  const double cs = std::cos(yaw), sn = std::sin(yaw);
+  const int w = m.width(), h = m.height(), c = m.classes(), stride = c + 1;
+  const uint8_t* cls = m.class_data();
+  // Class at body offset (a forward, b left) in cells: [east, north] = R(yaw)·[a, b], rows
+  // grow southward; C beyond the raster.
+  auto class_at = [&](double a, double b) {
+    const double col = col0 + cs * a - sn * b, row = row0 - (sn * a + cs * b);
+    return col >= 0.0 && col < w && row >= 0.0 && row < h
+               ? cls[static_cast<size_t>(row) * w + static_cast<size_t>(col)]
+               : c;
+  };
+  const double* o = offsets_.data();
+  const uint8_t* camera = camera_mask_.data();
+  const uint8_t* table = map_mask_.data();
+  int wrong = 0;
+  const size_t n = pairs_.size();
+  for (size_t p = 0; p < n; ++p, o += 4) {
+    const int k1 = class_at(o[0], o[1]), k2 = class_at(o[2], o[3]);
+    wrong += kPopcount[camera[p] ^ table[k1 * stride + k2]];  // eq. 1: XNOR = not XOR
+  }
+  return wrong;
+}
+
+double BriefMeasurementModel::similarity(const ClassProbabilities& camera, double x, double y,
+                                         double yaw) {
+  prepare(camera);
+  const double comparisons = static_cast<double>(pairs_.size()) * map_->classes();
+  return 1.0 - disagreements(x, y, yaw) / comparisons;  // eq. 2
+}
+
+double BriefMeasurementModel::likelihood(double w) const {
+  const double p = w >= params_.min_likelihood ? w : params_.min_likelihood;  // also NaN
+  return params_.sharpness == 1.0 ? p : std::pow(p, params_.sharpness);
+}
+
+int BriefMeasurementModel::update(Particles& particles, const ClassProbabilities& camera) {
+  prepare(camera);
+  const double comparisons = static_cast<double>(pairs_.size()) * map_->classes();
+  const double log_off_map = params_.sharpness * std::log(params_.off_map_likelihood);
+  const double log_floor = params_.sharpness * std::log(params_.min_likelihood);
+  const Bounds b = map_->bounds();
+  int off_map = 0;
+  const int n = particles.size();
+  for (int i = 0; i < n; ++i) {
+    const double x = particles.x[i], y = particles.y[i];
+    if (!(x >= b.min_x && x < b.max_x && y > b.min_y && y <= b.max_y)) {  // also NaN
+      particles.log_weight[i] += log_off_map;
+      ++off_map;
+      continue;
+    }
+    const double w = 1.0 - disagreements(x, y, particles.yaw[i]) / comparisons;  // eq. 2
+    particles.log_weight[i] += w > params_.min_likelihood ? params_.sharpness * std::log(w) : log_floor;
+  }
+  return off_map;
+}
+
+}  // namespace aerloc

@@ -1,0 +1,184 @@
+// Copyright aerloc authors.
+#include "aerloc/class_count_measurement_model.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <stdexcept>
+
+namespace aerloc {
+namespace {
+
+// ln(a/b) of eq. 6, with the zero terms of the paper's form managed as (a + 1)/(b + 1).
+double log_ratio_paper(double a, double b) {
+  return a > 0.0 && b > 0.0 ? std::log(a / b) : std::log((a + 1.0) / (b + 1.0));
+}
+
+}  // namespace
+
+ClassCounts class_sums(const ClassProbabilities& p) {
+  ClassCounts out;
+  out.source = CountSource::kTerrain;
+  out.names = p.names;
+  out.footprint_m = p.footprint_m();
+  out.cells_per_side = p.cols;
+  out.counts.assign(static_cast<size_t>(p.classes), 0.0);
+  const size_t cells = static_cast<size_t>(p.rows) * p.cols;
+  for (int c = 0; c < p.classes; ++c) {
+    double sum = 0.0;  // eq. 3
+    const float* channel = p.data.data() + c * cells;
+    for (size_t n = 0; n < cells; ++n) sum += channel[n];
+    out.counts[c] = sum;
+  }
+  return out;
+}
+
+ClassCountMeasurementModel::ClassCountMeasurementModel(std::shared_ptr<const TerrainMap> map,
+                                                       const ClassCountMeasurementModelParams& params)
+    : map_(std::move(map)), params_(params) {
+  if (!map_) throw std::invalid_argument("ClassCountMeasurementModel: null terrain map");
+  if (!(params_.min_likelihood > 0.0) || !(params_.off_map_likelihood > 0.0))
+    throw std::invalid_argument("ClassCountMeasurementModel: likelihood floors must be > 0");
+  if (!(params_.gain > 0.0) || !std::isfinite(params_.gain))
+    throw std::invalid_argument("ClassCountMeasurementModel: gain must be > 0");
+  if (params_.lattice < 0) throw std::invalid_argument("ClassCountMeasurementModel: lattice must be >= 0");
+  terrain_architecture_ = map_->class_index(params_.architecture_class);
+  if (terrain_architecture_ < 0)
+    throw std::invalid_argument("ClassCountMeasurementModel: the terrain map has no class '" +
+                                params_.architecture_class + "'");
+  histogram_.resize(static_cast<size_t>(map_->classes()) + 1);
+}
+
+double ClassCountMeasurementModel::sse(const double* s_image, const double* s_particle, int classes) {
+  double total_i = 0.0, total_p = 0.0;
+  for (int k = 0; k < classes; ++k) total_i += s_image[k], total_p += s_particle[k];
+  const double scale_i = total_i > 0.0 ? 1.0 / total_i : 0.0;
+  const double scale_p = total_p > 0.0 ? 1.0 / total_p : 0.0;
+  double sum = 0.0;  // eq. 5
+  for (int k = 0; k < classes; ++k) {
+    const double e = s_image[k] * scale_i - s_particle[k] * scale_p;
+    sum += e * e;
+  }
+  return sum;
+}
+
+double ClassCountMeasurementModel::weight(const double* s_image, const double* s_particle,
+                                          int classes, int architecture) const {
+  double total_i = 0.0, total_p = 0.0;
+  for (int k = 0; k < classes; ++k) total_i += s_image[k], total_p += s_particle[k];
+  const double e5 = sse(s_image, s_particle, classes);
+  const double s_a = s_image[architecture], p_a = s_particle[architecture];
+  if (params_.form == CountWeightForm::kPaper) {  // eq. 6
+    const double density = std::abs(log_ratio_paper(total_i, total_p));
+    const double architecture_ratio = std::abs(log_ratio_paper(s_a, p_a));
+    return 1.0 / (density * architecture_ratio * e5 + 1.0);
+  }
+  const double density = 1.0 + std::abs(std::log((total_i + 1.0) / (total_p + 1.0)));
+  const double architecture_ratio = 1.0 + std::abs(std::log((s_a + 1.0) / (p_a + 1.0)));
+  const double e = density * architecture_ratio * (1.0 + e5) - 1.0;
+  return 1.0 / (params_.gain * e + 1.0);
+}
+
+int ClassCountMeasurementModel::prepare(const ClassCounts& counts) {
+  if (!(counts.footprint_m > 0.0) || !std::isfinite(counts.footprint_m))
+    throw std::invalid_argument("ClassCountMeasurementModel: observation footprint_m must be > 0");
+  if (counts.names.size() != counts.counts.size())
+    throw std::invalid_argument("ClassCountMeasurementModel: observation has " +
+                                std::to_string(counts.names.size()) + " class names for " +
+                                std::to_string(counts.counts.size()) + " counts");
+  if (counts.source == CountSource::kObjects) {
+    for (size_t k = 0; k < counts.names.size(); ++k)
+      if (counts.names[k] == map_->object_class()) {
+        image_.assign(1, counts.counts[k]);
+        particle_.resize(1);
+        return 1;
+      }
+    throw std::invalid_argument("ClassCountMeasurementModel: the object counts have no class '" +
+                                map_->object_class() + "', the terrain map's object class");
+  }
+  const int classes = map_->classes();
+  if (counts.names != map_->class_names()) {
+    std::string a, b;
+    for (const std::string& n : counts.names) a += (a.empty() ? "" : ",") + n;
+    for (const std::string& n : map_->class_names()) b += (b.empty() ? "" : ",") + n;
+    throw std::invalid_argument("ClassCountMeasurementModel: observation classes (" + a +
+                                ") differ from the terrain map's (" + b + ")");
+  }
+  if (counts.cells_per_side <= 0)
+    throw std::invalid_argument("ClassCountMeasurementModel: terrain counts need cells_per_side > 0");
+  // The lattice: G×G cell centres of the footprint in normalised image coordinates (u, v),
+  // mapped to the body frame by docs/conventions.md (x_b = −v·F, y_b = −u·F), in map cells.
+  const int g = params_.lattice > 0 ? params_.lattice : counts.cells_per_side;
+  const double f_cells = counts.footprint_m / map_->cell_size();
+  lattice_a_.resize(static_cast<size_t>(g) * g);
+  lattice_b_.resize(lattice_a_.size());
+  for (int r = 0; r < g; ++r)
+    for (int c = 0; c < g; ++c) {
+      const double u = (c + 0.5) / g - 0.5, v = (r + 0.5) / g - 0.5;
+      lattice_a_[static_cast<size_t>(r) * g + c] = -v * f_cells;
+      lattice_b_[static_cast<size_t>(r) * g + c] = -u * f_cells;
+    }
+  lattice_scale_ = static_cast<double>(counts.cells_per_side) * counts.cells_per_side / (g * g);
+  image_.assign(counts.counts.begin(), counts.counts.end());
+  particle_.resize(static_cast<size_t>(classes));
+  return classes;
+}
+
+void ClassCountMeasurementModel::terrain_counts(double x, double y, double yaw, double* out) {
+  // Eq. 4 on the one-hot class raster: class counts at the lattice points of the footprint.
+  const TerrainMap& m = *map_;
+  const std::array<double, 6>& gt = m.geotransform();
+  const double cell = m.cell_size();
+  const double col0 = (x - gt[0]) / cell, row0 = (gt[3] - y) / cell;
+  const double c = std::cos(yaw), s = std::sin(yaw);
+  const int w = m.width(), h = m.height(), classes = m.classes();
+  const uint8_t* cls = m.class_data();
+  int* hist = histogram_.data();
+  std::fill(hist, hist + classes + 1, 0);
+  const size_t n = lattice_a_.size();
+  for (size_t p = 0; p < n; ++p) {
+    const double a = lattice_a_[p], b = lattice_b_[p];
+    // [east, north] = R(yaw)·[a, b]; the row index grows southward.
+    const double col = col0 + c * a - s * b, row = row0 - (s * a + c * b);
+    const bool inside = col >= 0.0 && col < w && row >= 0.0 && row < h;
+    ++hist[inside ? cls[static_cast<size_t>(row) * w + static_cast<size_t>(col)] : classes];
+  }
+  for (int k = 0; k < classes; ++k) out[k] = hist[k] * lattice_scale_;
+}
+
+void ClassCountMeasurementModel::particle_counts(const ClassCounts& counts, double x, double y,
+                                                 double yaw, double* out) {
+  prepare(counts);
+  if (counts.source == CountSource::kObjects)
+    out[0] = map_->count_objects(x, y, yaw, counts.footprint_m);
+  else
+    terrain_counts(x, y, yaw, out);
+}
+
+int ClassCountMeasurementModel::update(Particles& particles, const ClassCounts& counts) {
+  const int classes = prepare(counts);
+  const bool objects = counts.source == CountSource::kObjects;
+  const int architecture = objects ? 0 : terrain_architecture_;
+  const double log_off_map = params_.sharpness * std::log(params_.off_map_likelihood);
+  const Bounds b = map_->bounds();
+  double* s_p = particle_.data();
+  int off_map = 0;
+  const int n = particles.size();
+  for (int i = 0; i < n; ++i) {
+    const double x = particles.x[i], y = particles.y[i];
+    if (!(x >= b.min_x && x < b.max_x && y > b.min_y && y <= b.max_y)) {  // also NaN
+      particles.log_weight[i] += log_off_map;
+      ++off_map;
+      continue;
+    }
+    if (objects)
+      s_p[0] = map_->count_objects(x, y, particles.yaw[i], counts.footprint_m);
+    else
+      terrain_counts(x, y, particles.yaw[i], s_p);
+    const double w = std::max(weight(image_.data(), s_p, classes, architecture), params_.min_likelihood);
+    particles.log_weight[i] += params_.sharpness * std::log(w);
+  }
+  return off_map;
+}
+
+}  // namespace aerloc

@@ -1,0 +1,251 @@
+// Copyright aerloc authors.
+#include "aerloc/terrain_map.hpp"
+
+#include <zlib.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <iterator>
+#include <sstream>
+#include <stdexcept>
+
+namespace aerloc {
+namespace {
+
+constexpr char kMagic[8] = {'A', 'E', 'R', 'L', 'T', 'M', 'A', 'P'};
+constexpr uint32_t kVersion = 1;
+constexpr size_t kHeaderBytes = 1024;
+constexpr uint32_t kMaxClasses = 8;
+
+uint32_t read_u32(const unsigned char* p) {
+  uint32_t v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+uint64_t read_u64(const unsigned char* p) {
+  uint64_t v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+double read_f64(const unsigned char* p) {
+  double v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+std::string fixed_string(const unsigned char* p, size_t n) {
+  size_t len = 0;
+  while (len < n && p[len] != 0) ++len;
+  return std::string(reinterpret_cast<const char*>(p), len);
+}
+
+[[noreturn]] void fail(const std::string& path, const std::string& problem) {
+  throw std::runtime_error("terrain map '" + path + "': " + problem);
+}
+
+bool north_up(const std::array<double, 6>& gt) {
+  return gt[1] > 0.0 && std::isfinite(gt[1]) && std::isfinite(gt[0]) && std::isfinite(gt[3]) &&
+         gt[2] == 0.0 && gt[4] == 0.0 && gt[5] == -gt[1];
+}
+
+// Index of the first cell holding a value ≥ classes, or −1.
+int64_t first_bad_class(const uint8_t* cls, size_t n, int classes) {
+  uint8_t worst = 0;  // max-reduction first: vectorised, and almost always the whole answer
+  for (size_t i = 0; i < n; ++i) worst = std::max(worst, cls[i]);
+  if (worst < classes) return -1;
+  for (size_t i = 0; i < n; ++i)
+    if (cls[i] >= classes) return static_cast<int64_t>(i);
+  return -1;
+}
+
+}  // namespace
+
+TerrainMap::TerrainMap(int width, int height, int classes, const std::array<double, 6>& geotransform,
+                       std::vector<uint8_t> cls, std::vector<MapObject> objects,
+                       std::vector<std::string> class_names, std::string object_class,
+                       std::string crs, std::string decoding_sha256, double bucket_m)
+    : width_(width), height_(height), classes_(classes), gt_(geotransform), cls_(std::move(cls)),
+      class_names_(std::move(class_names)), object_class_(std::move(object_class)),
+      crs_(std::move(crs)), decoding_sha256_(std::move(decoding_sha256)),
+      objects_(std::move(objects)) {
+  if (width <= 0 || height <= 0) throw std::invalid_argument("TerrainMap: W and H must be > 0");
+  if (classes < 1 || classes > static_cast<int>(kMaxClasses))
+    throw std::invalid_argument("TerrainMap: C must be in [1, 8]");
+  if (cls_.size() != static_cast<size_t>(width) * height)
+    throw std::invalid_argument("TerrainMap: class raster size does not match W*H");
+  if (!north_up(gt_))
+    throw std::invalid_argument("TerrainMap: geotransform must be north-up (gt1 = -gt5 > 0)");
+  if (first_bad_class(cls_.data(), cls_.size(), classes_) >= 0)
+    throw std::invalid_argument("TerrainMap: class raster holds a value >= C");
+  if (class_names_.empty()) class_names_.resize(static_cast<size_t>(classes_));
+  if (class_names_.size() != static_cast<size_t>(classes_))
+    throw std::invalid_argument("TerrainMap: class_names must have C entries");
+  for (const MapObject& o : objects_)
+    if (!std::isfinite(o.x) || !std::isfinite(o.y))
+      throw std::invalid_argument("TerrainMap: object coordinates must be finite");
+  build_index(bucket_m);
+}
+
+TerrainMap TerrainMap::load(const std::string& path, double bucket_m) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) fail(path, std::string("cannot open file: ") + std::strerror(errno));
+  const std::vector<unsigned char> bytes((std::istreambuf_iterator<char>(in)),
+                                         std::istreambuf_iterator<char>());
+  if (in.bad()) fail(path, "read error");
+  if (bytes.size() < kHeaderBytes)
+    fail(path, "truncated header (" + std::to_string(bytes.size()) + " bytes, need 1024)");
+  const unsigned char* h = bytes.data();
+  if (std::memcmp(h, kMagic, 8) != 0) fail(path, "bad magic (not an AERLTMAP file)");
+  const uint32_t version = read_u32(h + 8);
+  if (version != kVersion)
+    fail(path, "unsupported version " + std::to_string(version) + " (expected 1)");
+  const uint32_t header_bytes = read_u32(h + 12);
+  if (header_bytes != kHeaderBytes)
+    fail(path, "bad header size " + std::to_string(header_bytes) + " (expected 1024)");
+  const uint32_t w = read_u32(h + 16), hh = read_u32(h + 20), c = read_u32(h + 24),
+                 crc = read_u32(h + 28);
+  if (w == 0 || hh == 0 || w > (1u << 20) || hh > (1u << 20))
+    fail(path, "bad dimensions W=" + std::to_string(w) + " H=" + std::to_string(hh));
+  if (c < 1 || c > kMaxClasses)
+    fail(path, "bad class count C=" + std::to_string(c) + " (expected 1 to 8)");
+
+  TerrainMap m;
+  for (int n = 0; n < 6; ++n) m.gt_[n] = read_f64(h + 32 + 8 * n);
+  if (!north_up(m.gt_)) {
+    std::ostringstream os;
+    os.precision(17);
+    os << "geotransform is not north-up (need gt2 = gt4 = 0, gt1 = -gt5 > 0; got " << m.gt_[1]
+       << ", " << m.gt_[2] << ", " << m.gt_[4] << ", " << m.gt_[5] << ")";
+    fail(path, os.str());
+  }
+  const uint64_t n_objects = read_u64(h + 80);
+  const uint64_t cells = static_cast<uint64_t>(w) * hh;  // ≤ 2^40
+  if (n_objects >= (uint64_t{1} << 32))  // the index counts objects in uint32
+    fail(path, "bad object count " + std::to_string(n_objects));
+  const uint64_t expected = kHeaderBytes + cells + 16 * n_objects;
+  if (bytes.size() != expected)
+    fail(path, "file size " + std::to_string(bytes.size()) +
+                   " bytes does not match header (expected " + std::to_string(expected) + ")" +
+                   (bytes.size() < expected ? ": truncated" : ": trailing bytes"));
+  const unsigned char* body = h + kHeaderBytes;
+  const uint32_t actual_crc =
+      static_cast<uint32_t>(crc32_z(crc32_z(0L, Z_NULL, 0), body, bytes.size() - kHeaderBytes));
+  if (actual_crc != crc) {
+    char buf[96];
+    std::snprintf(buf, sizeof buf, "crc32 mismatch (header 0x%08x, data 0x%08x)", crc, actual_crc);
+    fail(path, buf);
+  }
+  const int64_t bad = first_bad_class(body, cells, static_cast<int>(c));
+  if (bad >= 0)
+    fail(path, "class raster holds " + std::to_string(body[bad]) + " at row " +
+                   std::to_string(bad / w) + ", column " + std::to_string(bad % w) +
+                   " (C = " + std::to_string(c) + ")");
+
+  m.width_ = static_cast<int>(w);
+  m.height_ = static_cast<int>(hh);
+  m.classes_ = static_cast<int>(c);
+  m.crs_ = fixed_string(h + 88, 128);
+  for (uint32_t k = 0; k < c; ++k) m.class_names_.push_back(fixed_string(h + 216 + 32 * k, 32));
+  m.object_class_ = fixed_string(h + 472, 32);
+  m.decoding_sha256_ = fixed_string(h + 504, 64);
+  m.cls_.assign(body, body + cells);
+  m.objects_.resize(n_objects);
+  const unsigned char* obj = body + cells;
+  for (uint64_t n = 0; n < n_objects; ++n) {
+    m.objects_[n] = {read_f64(obj + 16 * n), read_f64(obj + 16 * n + 8)};
+    if (!std::isfinite(m.objects_[n].x) || !std::isfinite(m.objects_[n].y))
+      fail(path, "object " + std::to_string(n) + " has non-finite coordinates");
+  }
+  m.build_index(bucket_m);
+  return m;
+}
+
+void TerrainMap::build_index(double bucket_m) {
+  if (!(bucket_m > 0.0) || !std::isfinite(bucket_m))
+    throw std::invalid_argument("TerrainMap: bucket size must be > 0");
+  bucket_m_ = bucket_m;
+  double x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+  if (!objects_.empty()) {
+    x0 = x1 = objects_[0].x;
+    y0 = y1 = objects_[0].y;
+  }
+  for (const MapObject& o : objects_) {
+    x0 = std::min(x0, o.x), x1 = std::max(x1, o.x);
+    y0 = std::min(y0, o.y), y1 = std::max(y1, o.y);
+  }
+  index_x0_ = x0;
+  index_y0_ = y0;
+  // Capped so that an absurd spread of objects cannot allocate without bound; buckets then
+  // just grow.
+  const double span = std::max(x1 - x0, y1 - y0);
+  if (span / bucket_m_ > 4096) bucket_m_ = span / 4096;
+  buckets_x_ = static_cast<int>((x1 - x0) / bucket_m_) + 1;
+  buckets_y_ = static_cast<int>((y1 - y0) / bucket_m_) + 1;
+  auto bucket_of = [&](const MapObject& o) {
+    const int bx = std::min(static_cast<int>((o.x - index_x0_) / bucket_m_), buckets_x_ - 1);
+    const int by = std::min(static_cast<int>((o.y - index_y0_) / bucket_m_), buckets_y_ - 1);
+    return static_cast<size_t>(by) * buckets_x_ + bx;
+  };
+  // Counting sort by bucket (stable: objects of one bucket keep their file order).
+  bucket_start_.assign(static_cast<size_t>(buckets_x_) * buckets_y_ + 1, 0);
+  for (const MapObject& o : objects_) ++bucket_start_[bucket_of(o) + 1];
+  for (size_t b = 1; b < bucket_start_.size(); ++b) bucket_start_[b] += bucket_start_[b - 1];
+  std::vector<MapObject> sorted(objects_.size());
+  std::vector<uint32_t> next(bucket_start_.begin(), bucket_start_.end() - 1);
+  for (const MapObject& o : objects_) sorted[next[bucket_of(o)]++] = o;
+  objects_ = std::move(sorted);
+}
+
+int TerrainMap::class_index(const std::string& name) const {
+  for (size_t k = 0; k < class_names_.size(); ++k)
+    if (class_names_[k] == name) return static_cast<int>(k);
+  return -1;
+}
+
+Bounds TerrainMap::bounds() const {
+  Bounds b;
+  b.min_x = gt_[0];
+  b.max_x = gt_[0] + width_ * gt_[1];
+  b.max_y = gt_[3];
+  b.min_y = gt_[3] - height_ * gt_[1];
+  return b;
+}
+
+int TerrainMap::class_at(double x, double y) const {
+  const double col = (x - gt_[0]) / gt_[1], row = (gt_[3] - y) / gt_[1];
+  if (!(col >= 0.0 && col < width_ && row >= 0.0 && row < height_)) return -1;  // also NaN
+  return cls_[static_cast<size_t>(row) * width_ + static_cast<size_t>(col)];
+}
+
+int TerrainMap::count_objects(double x, double y, double yaw, double side_m) const {
+  if (objects_.empty() || !(side_m > 0.0)) return 0;
+  const double c = std::cos(yaw), s = std::sin(yaw), half = side_m / 2;
+  // The rotated square's axis-aligned bounding box, in buckets (clamped to the index).
+  const double reach = half * (std::abs(c) + std::abs(s));
+  const double fx0 = std::floor((x - reach - index_x0_) / bucket_m_);
+  const double fx1 = std::floor((x + reach - index_x0_) / bucket_m_);
+  const double fy0 = std::floor((y - reach - index_y0_) / bucket_m_);
+  const double fy1 = std::floor((y + reach - index_y0_) / bucket_m_);
+  if (!(fx1 >= 0 && fy1 >= 0 && fx0 < buckets_x_ && fy0 < buckets_y_)) return 0;  // also NaN
+  const int bx0 = static_cast<int>(std::max(fx0, 0.0));
+  const int bx1 = static_cast<int>(std::min(fx1, buckets_x_ - 1.0));
+  const int by0 = static_cast<int>(std::max(fy0, 0.0));
+  const int by1 = static_cast<int>(std::min(fy1, buckets_y_ - 1.0));
+  int count = 0;
+  for (int by = by0; by <= by1; ++by) {
+    // The buckets bx0..bx1 of one row are contiguous in objects_.
+    const size_t row = static_cast<size_t>(by) * buckets_x_;
+    const uint32_t end = bucket_start_[row + bx1 + 1];
+    for (uint32_t n = bucket_start_[row + bx0]; n < end; ++n) {
+      const double dx = objects_[n].x - x, dy = objects_[n].y - y;
+      const double forward = c * dx + s * dy, left = -s * dx + c * dy;
+      count += std::abs(forward) <= half && std::abs(left) <= half;
+    }
+  }
+  return count;
+}
+
+}  // namespace aerloc
