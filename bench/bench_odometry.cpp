@@ -5,6 +5,8 @@
 // (ORB keypoints + pyramidal Lucas–Kanade + RANSAC similarity), on the same simulated flights
 // over the demo aerial mosaic, against the true motion. Prints a Markdown table. See
 // docs/odometry.md.
+#include <time.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cerrno>
@@ -44,13 +46,14 @@ struct Scenario {
   double turn_deg;              ///< yaw change per frame: exactly this (circle) or uniform ±
   bool random_turn;
   double altitude_step;  ///< relative height change per frame, uniform ± (clamped to ×0.8–1.25)
-  bool photometric;      ///< per-frame gain 0.9–1.1, offset ±10, Gaussian noise σ = 3 grey levels
+  double noise_sigma;  ///< > 0: per-frame gain 0.9–1.1, offset ±10 and Gaussian noise of this σ
 };
 
 const Scenario kScenarios[] = {
-    {"circle, 5 m/s, 1.5°/frame (aerloc_bench's flight)", 5, 5, 1.5, false, 0, false},
-    {"manoeuvring: 5–15 m/s, ±6°/frame, height ±3 %/frame", 5, 15, 6, true, 0.03, false},
-    {"manoeuvring + photometric noise", 5, 15, 6, true, 0.03, true},
+    {"circle, 5 m/s, 1.5°/frame (aerloc_bench's flight)", 5, 5, 1.5, false, 0, 0},
+    {"manoeuvring: 5–15 m/s, ±6°/frame, height ±3 %/frame", 5, 15, 6, true, 0.03, 0},
+    {"manoeuvring + photometric noise σ 3", 5, 15, 6, true, 0.03, 3},
+    {"fast: 15–30 m/s, ±10°/frame, height ±5 %/frame, noise σ 6", 15, 30, 10, true, 0.05, 6},
 };
 
 struct Pose {
@@ -58,6 +61,14 @@ struct Pose {
 };
 
 using Clock = std::chrono::steady_clock;
+
+// CPU time of the calling thread, ms: with OpenCV on one thread this is the work itself, and it
+// does not count the time other processes on a shared machine take the core away.
+double thread_cpu_ms() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
 
 [[noreturn]] void fail(const std::string& what, int code) {
   std::fprintf(stderr, "aerloc_bench_odometry: %s\n", what.c_str());
@@ -157,11 +168,11 @@ std::vector<cv::Mat> render(const aerloc::NorthUpRaster& r, const std::vector<Po
   std::vector<cv::Mat> frames;
   for (const Pose& q : poses) {
     cv::Mat f = aerloc::render_camera_view(r, q.x, q.y, q.yaw, p.image_px, q.gsd);
-    if (s.photometric) {
+    if (s.noise_sigma > 0) {
       cv::Mat noisy;
       f.convertTo(noisy, CV_32F, rng.uniform(0.9, 1.1), rng.uniform(-10.0, 10.0));
       cv::Mat noise(noisy.size(), noisy.type());
-      rng.fill(noise, cv::RNG::NORMAL, 0.0, 3.0);
+      rng.fill(noise, cv::RNG::NORMAL, 0.0, s.noise_sigma);
       noisy += noise;
       noisy.convertTo(f, CV_8U);  // saturating
     }
@@ -184,44 +195,63 @@ Quantiles quantiles(std::vector<double> v) {
 struct Row {
   int pairs = 0, valid = 0, gross = 0;
   std::vector<double> translation_error, yaw_error_deg, ms_one_thread, ms_default_threads;
+  std::vector<double> cpu_ms_one_thread;  // CPU time of the calling thread
 };
 
 // Valid estimates further than this from the truth are counted as gross errors: the filter
 // would take them as good (its odometry noise is a few metres and degrees).
 constexpr double kGrossMetres = 3.0, kGrossDeg = 2.0;
 
-template <class Odometry, class Params>
-Row measure(const Params& params, const std::vector<cv::Mat>& frames, const std::vector<Pose>& poses,
-            int default_threads) {
-  Row row;
+// The true motion from pose a to pose b in the body frame at a (docs/conventions.md), and the
+// estimate's errors: translation (m) and |yaw| (degrees).
+void add_errors(const aerloc::OdometryResult& r, const Pose& a, const Pose& b, Row* row) {
+  ++row->pairs;
+  if (!r.valid) return;
+  ++row->valid;
+  const double dx = b.x - a.x, dy = b.y - a.y;
+  const double forward = std::cos(a.yaw) * dx + std::sin(a.yaw) * dy;
+  const double left = -std::sin(a.yaw) * dx + std::cos(a.yaw) * dy;
+  const double dyaw = std::remainder(b.yaw - a.yaw, 2 * kPi);
+  const double e = std::hypot(r.forward_m - forward, r.left_m - left);
+  const double ey = std::abs(std::remainder(r.dyaw_rad - dyaw, 2 * kPi)) / kDeg;
+  row->translation_error.push_back(e);
+  row->yaw_error_deg.push_back(ey);
+  if (e > kGrossMetres || ey > kGrossDeg) ++row->gross;
+}
+
+// Both odometries on the same frames, one after the other on each frame, so that both see
+// the same machine load (this machine is shared); once with OpenCV on one thread, once at its
+// default thread count. The estimates do not depend on the thread count: errors are taken
+// from the one-thread pass.
+void measure(const BenchParams& p, const std::vector<cv::Mat>& frames, const std::vector<Pose>& poses,
+             int default_threads, Row* homography_row, Row* flow_row) {
   for (int threads : {1, default_threads}) {
     cv::setNumThreads(threads);
-    Odometry odometry(params);
+    aerloc::HomographyOdometry homography;
+    aerloc::FlowOdometry flow(p.flow);
     for (size_t t = 0; t < frames.size(); ++t) {
-      const auto t0 = Clock::now();
-      const aerloc::OdometryResult r = odometry.update(frames[t], poses[t].gsd);
-      const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+      auto t0 = Clock::now();
+      double c0 = thread_cpu_ms();
+      const aerloc::OdometryResult h = homography.update(frames[t], poses[t].gsd);
+      const double h_cpu = thread_cpu_ms() - c0;
+      const double h_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+      t0 = Clock::now();
+      c0 = thread_cpu_ms();
+      const aerloc::OdometryResult f = flow.update(frames[t], poses[t].gsd);
+      const double f_cpu = thread_cpu_ms() - c0;
+      const double f_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
       if (t == 0) continue;  // nothing to compare with; not timed either
-      (threads == 1 ? row.ms_one_thread : row.ms_default_threads).push_back(ms);
-      if (threads != 1) continue;  // the estimates do not depend on the thread count
-      ++row.pairs;
-      if (!r.valid) continue;
-      ++row.valid;
-      // The true motion in the body frame at t−1 (docs/conventions.md).
-      const Pose& a = poses[t - 1];
-      const Pose& b = poses[t];
-      const double dx = b.x - a.x, dy = b.y - a.y;
-      const double forward = std::cos(a.yaw) * dx + std::sin(a.yaw) * dy;
-      const double left = -std::sin(a.yaw) * dx + std::cos(a.yaw) * dy;
-      const double dyaw = std::remainder(b.yaw - a.yaw, 2 * kPi);
-      const double e = std::hypot(r.forward_m - forward, r.left_m - left);
-      const double ey = std::abs(std::remainder(r.dyaw_rad - dyaw, 2 * kPi)) / kDeg;
-      row.translation_error.push_back(e);
-      row.yaw_error_deg.push_back(ey);
-      if (e > kGrossMetres || ey > kGrossDeg) ++row.gross;
+      if (threads == 1) {
+        homography_row->cpu_ms_one_thread.push_back(h_cpu);
+        flow_row->cpu_ms_one_thread.push_back(f_cpu);
+      }
+      (threads == 1 ? homography_row->ms_one_thread : homography_row->ms_default_threads).push_back(h_ms);
+      (threads == 1 ? flow_row->ms_one_thread : flow_row->ms_default_threads).push_back(f_ms);
+      if (threads != 1) continue;
+      add_errors(h, poses[t - 1], poses[t], homography_row);
+      add_errors(f, poses[t - 1], poses[t], flow_row);
     }
   }
-  return row;
 }
 
 }  // namespace
@@ -242,29 +272,32 @@ int main(int argc, char** argv) {
               default_threads, p.flow.orb_features, p.flow.orb_levels, p.flow.lk_window_px,
               p.flow.lk_levels, p.flow.lk_max_iterations);
   std::printf("| flight | odometry | valid %% | translation error median m | p95 | yaw error median ° | "
-              "p95 | gross errors %% | ms/frame 1 thread median | p90 | ms/frame %d threads median |\n"
-              "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+              "p95 | gross errors %% | CPU ms/frame 1 thread median | p90 | wall ms/frame 1 thread median | "
+              "wall ms/frame %d threads median |\n"
+              "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
               default_threads);
   std::mt19937 rng(p.seed);
   unsigned noise_seed = p.seed;
   for (const Scenario& s : kScenarios) {
     const std::vector<Pose> poses = fly(mosaic, s, p, rng);
     const std::vector<cv::Mat> frames = render(mosaic, poses, s, p, ++noise_seed);
-    const Row rows[] = {
-        measure<aerloc::HomographyOdometry>(aerloc::HomographyOdometryParams{}, frames, poses, default_threads),
-        measure<aerloc::FlowOdometry>(p.flow, frames, poses, default_threads)};
+    Row rows[2];
+    measure(p, frames, poses, default_threads, &rows[0], &rows[1]);
     const char* names[] = {"homography", "flow"};
     for (int k = 0; k < 2; ++k) {
       const Row& r = rows[k];
       const Quantiles te = quantiles(r.translation_error), ye = quantiles(r.yaw_error_deg);
-      const Quantiles t1 = quantiles(r.ms_one_thread), tn = quantiles(r.ms_default_threads);
-      std::printf("| %s | %s | %.1f | %.2f | %.2f | %.2f | %.2f | %.1f | %.2f | %.2f | %.2f |\n", s.name,
-                  names[k], 100.0 * r.valid / r.pairs, te.median, te.p95, ye.median, ye.p95,
-                  100.0 * r.gross / r.pairs, t1.median, t1.p90, tn.median);
+      const Quantiles c1 = quantiles(r.cpu_ms_one_thread), t1 = quantiles(r.ms_one_thread);
+      const Quantiles tn = quantiles(r.ms_default_threads);
+      std::printf("| %s | %s | %.1f | %.2f | %.2f | %.2f | %.2f | %.1f | %.2f | %.2f | %.2f | %.2f |\n",
+                  s.name, names[k], 100.0 * r.valid / r.pairs, te.median, te.p95, ye.median, ye.p95,
+                  100.0 * r.gross / r.pairs, c1.median, c1.p90, t1.median, tn.median);
     }
   }
+  double load[3] = {0, 0, 0};
+  getloadavg(load, 3);
   std::printf("\nerrors over the valid estimates; gross errors: valid but > %.0f m or > %.0f° off, "
-              "as %% of all pairs\n",
-              kGrossMetres, kGrossDeg);
+              "as %% of all pairs; load average at the end %.1f (1 min), %.1f (5 min)\n",
+              kGrossMetres, kGrossDeg, load[0], load[1]);
   return 0;
 }
