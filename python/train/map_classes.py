@@ -115,11 +115,12 @@ class Instance:
     area_px: int
 
 
-def building_instances(classes: np.ndarray, min_area_px: int = 20) -> list[Instance]:
-    """The map's objects: 4-connected components of the building class with at least
-    ``min_area_px`` pixels. 4-connectivity keeps row houses that touch only at a corner apart;
-    the darker outline the map draws between adjoining buildings decodes as non-building, so it
-    separates them too."""
+def building_instances(classes: np.ndarray, min_area_px: float = 20,
+                       max_area_px: float = float("inf")) -> list[Instance]:
+    """The map's objects: 4-connected components of the building class with ``min_area_px``
+    to ``max_area_px`` pixels. 4-connectivity keeps row houses that touch only at a corner
+    apart; the darker outline the map draws between adjoining buildings decodes as
+    non-building, so it separates them too."""
     components, count = ndimage.label(classes == BUILDING)
     if count == 0:
         return []
@@ -128,7 +129,7 @@ def building_instances(classes: np.ndarray, min_area_px: int = 20) -> list[Insta
     centres = ndimage.center_of_mass(np.ones_like(components), components, index)
     instances = []
     for slices, area, (row, col) in zip(ndimage.find_objects(components), areas, centres):
-        if area >= min_area_px:
+        if min_area_px <= area <= max_area_px:
             rows, cols = slices
             instances.append(Instance((cols.start, rows.start, cols.stop, rows.stop),
                                       (float(col) + 0.5, float(row) + 0.5), int(area)))

@@ -102,6 +102,7 @@ def test_building_instances_are_components_with_boxes_and_centroids():
     assert by_box[(75, 15, 95, 30)].area_px == 300
     assert by_box[(75, 15, 95, 30)].centroid == pytest.approx((85.0, 22.5))
     assert len(building_instances(classes, min_area_px=1)) == 6
+    assert [i.box for i in building_instances(classes, 20, max_area_px=299)] == [(75, 35, 85, 45)]
     assert building_instances(np.zeros((5, 5), np.uint8)) == []
 
 
