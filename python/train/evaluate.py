@@ -5,6 +5,7 @@
     python -m train.evaluate recall --models ../models --rotated  (+ rotated-pair recall)
     python -m train.evaluate orientation --models ../models
     python -m train.evaluate flights --config python/train/configs/eval/paper.yaml --out out/eval/paper
+    python -m train.evaluate detector --models ../models        (building detector, val crops)
 
 recall: draws N random unaugmented (aerial, map) pairs from val tiles (random tile, position and
 yaw, nominal footprint), embeds both and, for each image descriptor, ranks its true map
@@ -26,6 +27,11 @@ pairs):
     orientations (8N map descriptors); query: the image; match: its own place at its own
     orientation, so the same place turned by 45°…315° competes with it. Recall within the top
     1% of the 8N database.
+
+detector: the building detector (train.detector, docs/detection.md) on random unaugmented crops
+of val tiles (random tile, position, yaw; nominal footprint): precision, recall and F1 at IoU 0.5
+and the mean absolute error of the count of heatmap peaks per crop, at the threshold stored in
+detector.onnx and at a sweep of thresholds. Writes detector_<split>.json.
 
 flights: the paper's localisation experiment, simulated flights over the evaluation areas run
 through aerloc_node offline (train.flights; docs/evaluation.md).
@@ -188,6 +194,28 @@ def plot_recall(result: dict, path: Path, label: str) -> None:
     plt.close(fig)
 
 
+def evaluate_detector(args) -> None:
+    """``detector`` subcommand: writes <out>/detector_<split>.json (train.detector)."""
+    from .atomic import write_text
+    from .detector import evaluate_models
+
+    if args.crops < 1:
+        raise SystemExit(f"evaluate: error: --crops must be ≥ 1, got {args.crops}")
+    torch.set_num_threads(args.threads)
+    try:
+        result = evaluate_models(args.models, args.split, args.crops, args.seed)
+    except ExportError as error:
+        raise SystemExit(f"evaluate: error: {error}")
+    path = (args.out or args.models) / f"detector_{args.split}.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_text(path, json.dumps(result, indent=1) + "\n")
+    row = result["summary"]
+    print(f"{args.split} ({args.crops} crops, {result['objects_per_crop']:.1f} buildings per crop): "
+          f"threshold {row['threshold']:g}: precision {100 * row['precision']:.1f}%, recall "
+          f"{100 * row['recall']:.1f}%, F1 {100 * row['f1']:.1f}% at IoU 0.5; count error "
+          f"{row['count_mae']:.2f} per crop (bias {row['count_bias']:+.2f}) → {path}")
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -208,9 +236,21 @@ def main(argv: list[str] | None = None) -> None:
     from . import flights
 
     flights.add_arguments(sub.add_parser("flights", help="simulated flights through aerloc_node (docs/evaluation.md)"))
+    detector = sub.add_parser("detector", help="building detector: precision, recall, F1 at IoU "
+                                               "0.5 and count error on random crops")
+    detector.add_argument("--models", type=Path, required=True,
+                          help="directory with detector.onnx, detector.yaml")
+    detector.add_argument("--crops", type=int, default=2000, help="random crops")
+    detector.add_argument("--split", default="val", choices=["val", "train"])
+    detector.add_argument("--seed", type=int, default=2026)
+    detector.add_argument("--threads", type=int, default=1, help="torch / onnxruntime threads")
+    detector.add_argument("--out", type=Path, help="output directory (default: --models)")
     args = parser.parse_args(argv)
     if args.command == "flights":
         raise SystemExit(flights.run(args))
+    if args.command == "detector":
+        evaluate_detector(args)
+        return
     torch.set_num_threads(2)
     try:
         encoder = TorchEncoder(args.run) if args.run else OnnxEncoder(args.models)

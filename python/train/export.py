@@ -1,6 +1,7 @@
 """Export a trained run's two branches to ONNX (docs/conventions.md, "ONNX models").
 
     python -m train.export --run ../runs/skeleton [--out ../models]
+    python -m train.export --run ../runs/detector     (a detector run: models/detector.onnx, .yaml)
 
 Writes image.onnx (input ``image``), map.onnx (input ``map``): float32 N×3×S×S raw 0–255 RGB,
 output ``descriptor`` N×16, and model.yaml. Before a file takes its final name, torch and
@@ -202,6 +203,13 @@ def export_models(model: EmbeddingModel, config: dict, out_dir: Path, views: dic
     return card
 
 
+def run_task(run_dir: Path) -> str:
+    """The ``task`` a run directory's config names (``embedding`` when it names none)."""
+    path = run_dir / CONFIG_NAME
+    raw = yaml.safe_load(path.read_text()) if path.is_file() else None
+    return (raw or {}).get("task", "embedding")
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--run", required=True, type=Path, help="training run directory")
@@ -211,6 +219,17 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--parity-crops", type=int, default=32)
     args = parser.parse_args(argv)
     torch.set_num_threads(2)
+    if run_task(args.run) == "detector":
+        from .detector import export_run
+
+        try:
+            card = export_run(args.run, args.out, args.tolerance, parity_crops=args.parity_crops)
+        except ExportError as error:
+            raise SystemExit(f"export: error: {error}")
+        parity = ", ".join(f"{k} {v:.2e}" for k, v in card["parity_max_abs_diff"].items())
+        print(f"{args.out / card['file']}: parity {parity}, threshold "
+              f"{card['detection_threshold']:g}, sha256 {card['sha256'][:16]}…")
+        return
     try:
         config, model, steps = load_run(args.run)
         images, maps = parity_views(config, args.parity_crops)
