@@ -5,6 +5,7 @@
     python -m train.evaluate recall --models ../models --rotated  (+ rotated-pair recall)
     python -m train.evaluate orientation --models ../models
     python -m train.evaluate flights --config python/train/configs/eval/paper.yaml --out out/eval/paper
+    python -m train.evaluate terrain --models ../models --out ../models/terrain_val.json
     python -m train.evaluate detector --models ../models        (building detector, val crops)
 
 recall: draws N random unaugmented (aerial, map) pairs from val tiles (random tile, position and
@@ -216,6 +217,30 @@ def evaluate_detector(args) -> None:
           f"{row['count_mae']:.2f} per crop (bias {row['count_bias']:+.2f}) → {path}")
 
 
+def evaluate_terrain(args) -> None:
+    """``terrain`` subcommand: writes the JSON of train.terrain.evaluate_models to --out."""
+    from .atomic import write_text
+    from .terrain import evaluate_models
+
+    if args.per_tile < 1 or args.crops < 1:
+        raise SystemExit("evaluate: error: --per-tile and --crops must be ≥ 1")
+    torch.set_num_threads(args.threads)
+    try:
+        result = evaluate_models(args.models, args.split, args.per_tile, args.crops, args.seed)
+    except ExportError as error:
+        raise SystemExit(f"evaluate: error: {error}")
+    path = args.out or args.models / f"terrain_{args.split}.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_text(path, json.dumps(result, indent=1) + "\n")
+    patches, dense = result["patches"], result["dense"]
+    per_class = ", ".join(f"{name} {100 * row['accuracy']:.1f}%"
+                          for name, row in patches["per_class"].items() if row["accuracy"] is not None)
+    print(f"{args.split}: {patches['count']} patches: accuracy {100 * patches['accuracy']:.2f}% "
+          f"(mean per class {100 * patches['mean_class_accuracy']:.1f}%: {per_class}); dense on "
+          f"{dense['crops']} crops: {100 * dense['accuracy']:.2f}% (interior "
+          f"{100 * dense['interior']['accuracy']:.2f}%); paper (SAT6) 95.71% → {path}")
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -245,7 +270,20 @@ def main(argv: list[str] | None = None) -> None:
     detector.add_argument("--seed", type=int, default=2026)
     detector.add_argument("--threads", type=int, default=1, help="torch / onnxruntime threads")
     detector.add_argument("--out", type=Path, help="output directory (default: --models)")
+    terrain = sub.add_parser("terrain", help="terrain classifier: per-class and overall patch "
+                                             "accuracy, confusion, dense accuracy on whole crops")
+    terrain.add_argument("--models", type=Path, required=True,
+                         help="directory with terrain.onnx, terrain.yaml")
+    terrain.add_argument("--per-tile", type=int, default=20, help="random patches per tile")
+    terrain.add_argument("--crops", type=int, default=700, help="whole input crops (dense)")
+    terrain.add_argument("--split", default="val", choices=["val", "train"])
+    terrain.add_argument("--seed", type=int, default=2026)
+    terrain.add_argument("--threads", type=int, default=1, help="torch / onnxruntime threads")
+    terrain.add_argument("--out", type=Path, help="JSON file (default: --models/terrain_<split>.json)")
     args = parser.parse_args(argv)
+    if args.command == "terrain":
+        evaluate_terrain(args)
+        return
     if args.command == "flights":
         raise SystemExit(flights.run(args))
     if args.command == "detector":

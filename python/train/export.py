@@ -2,6 +2,7 @@
 
     python -m train.export --run ../runs/skeleton [--out ../models]
     python -m train.export --run ../runs/detector     (a detector run: models/detector.onnx, .yaml)
+    python -m train.export --run ../runs/terrain      (a terrain run: models/terrain.onnx, .yaml)
 
 Writes image.onnx (input ``image``), map.onnx (input ``map``): float32 N×3×S×S raw 0–255 RGB,
 output ``descriptor`` N×16, and model.yaml. Before a file takes its final name, torch and
@@ -229,6 +230,16 @@ def main(argv: list[str] | None = None) -> None:
         parity = ", ".join(f"{k} {v:.2e}" for k, v in card["parity_max_abs_diff"].items())
         print(f"{args.out / card['file']}: parity {parity}, threshold "
               f"{card['detection_threshold']:g}, sha256 {card['sha256'][:16]}…")
+        return
+    if run_task(args.run) == "terrain":
+        from .terrain import export_run as export_terrain_run
+
+        try:
+            card = export_terrain_run(args.run, args.out, args.tolerance, args.parity_crops)
+        except ExportError as error:
+            raise SystemExit(f"export: error: {error}")
+        print(f"{args.out / card['file']}: parity {card['parity_max_abs_diff']:.2e}, "
+              f"sha256 {card['sha256'][:16]}…")
         return
     try:
         config, model, steps = load_run(args.run)

@@ -441,3 +441,84 @@ def export_run(run_dir: Path, out_dir: Path, tolerance: float = 1e-4,
     crops, _ = val_crops(config, parity_crops, config["model"]["input_px"], seed,
                          config["train"]["val_tiles"])
     return export_terrain(net, config, out_dir, crops, tolerance, steps)
+
+
+# Patches laid out on a 128 px canvas so that each fills exactly the receptive field of one
+# output cell: offsets 0, 28, 56, 84 px are cells 3, 10, 17, 24 (offset = 4·cell − 12).
+CANVAS_OFFSETS_PX = (0, 28, 56, 84)
+
+
+def patch_canvases(patches: torch.Tensor, input_px: int) -> tuple[torch.Tensor, list[int]]:
+    """Pack (N, 3, 28, 28) patches 16 to an input_px canvas (N/16 canvases, the rest of each
+    canvas zero) so that the dense model classifies each patch exactly as the 28×28 patch
+    classifier does; returns (canvases, the output cell index of each offset)."""
+    if input_px < CANVAS_OFFSETS_PX[-1] + PATCH_PX:
+        raise ValueError(f"a {input_px} px input does not hold 4×4 patches of {PATCH_PX} px")
+    per = len(CANVAS_OFFSETS_PX) ** 2
+    count = -(-len(patches) // per)
+    canvases = torch.zeros(count, 3, input_px, input_px)
+    for index in range(len(patches)):
+        canvas, slot = divmod(index, per)
+        r, c = (CANVAS_OFFSETS_PX[k] for k in divmod(slot, len(CANVAS_OFFSETS_PX)))
+        canvases[canvas, :, r:r + PATCH_PX, c:c + PATCH_PX] = patches[index]
+    return canvases, [(offset + DENSE_PAD_PX) // STRIDE_PX for offset in CANVAS_OFFSETS_PX]
+
+
+def canvas_predictions(probabilities: np.ndarray, cells: list[int], count: int) -> np.ndarray:
+    """(count,) predicted class of each packed patch from the canvases' dense output."""
+    picked = probabilities[:, :, cells][:, :, :, cells]           # (canvases, C, 4, 4)
+    return picked.argmax(1).reshape(-1)[:count]
+
+
+def evaluate_models(models_dir: Path, split: str = "val", per_tile: int = 20, crops: int = 700,
+                    seed: int = 2026, tiles: int | None = None, chunk: int = 64) -> dict:
+    """Accuracy of ``models_dir/terrain.onnx`` (onnxruntime) on ``split``:
+
+    * ``patches``: ``per_tile`` seeded random 28×28 patches of every tile (the paper's
+      per-patch classification; label = majority of the central 4×4 block);
+    * ``dense``: ``crops`` whole input_px crops spread evenly over the tiles, every output cell
+      against the majority class of its 4×4 block of the decoded map (``interior``: without
+      the 3 border cells on each side that see the zero padding)."""
+    card_path, onnx_path = models_dir / CARD_NAME, models_dir / ONNX_NAME
+    for path in (card_path, onnx_path):
+        if not path.is_file():
+            raise ExportError(f"{path} is missing")
+    from .config import merge
+
+    config = merge(DEFAULTS, yaml.safe_load(card_path.read_text())["training_config"])
+    input_px = config["model"]["input_px"]
+    run = onnx_probabilities(onnx_path)
+    data = decoded_tiles(config, split, tiles)
+
+    patches, labels = even_patches(data, per_tile, seed)
+    canvases, cells = patch_canvases(patches, input_px)
+    probabilities = np.concatenate([run(canvases[i:i + chunk].numpy())
+                                    for i in range(0, len(canvases), chunk)])
+    patch_result = accuracy_summary(confusion_matrix(
+        labels.numpy(), canvas_predictions(probabilities, cells, len(patches))))
+
+    rng = np.random.default_rng(seed + 1)
+    tile = np.arange(crops) % len(data)
+    top = rng.integers(0, data.shape[2] - input_px + 1, crops)
+    left = rng.integers(0, data.shape[3] - input_px + 1, crops)
+    predicted, truth = [], []
+    for start in range(0, crops, chunk):
+        window = np.stack([data[t, :, r:r + input_px, c:c + input_px] for t, r, c in
+                           zip(tile[start:start + chunk], top[start:start + chunk],
+                               left[start:start + chunk])])
+        predicted.append(run(window[:, :3].astype(np.float32)).argmax(1))
+        truth.append(block_majority(window[:, 3], STRIDE_PX))
+    predicted, truth = np.concatenate(predicted), np.concatenate(truth)
+    border = DENSE_PAD_PX // STRIDE_PX
+    inner = np.s_[:, border:-border, border:-border]
+    dense = accuracy_summary(confusion_matrix(truth, predicted))
+    dense["interior"] = accuracy_summary(confusion_matrix(truth[inner], predicted[inner]))
+    return {"split": split, "tiles": len(data), "seed": seed, "model": str(onnx_path),
+            "sha256": sha256(onnx_path), "decoding_sha256": decoding_sha256(),
+            "patches": {"count": len(patches), "per_tile": per_tile, **patch_result},
+            "dense": {"crops": crops, "input_px": input_px, "cells_per_crop": truth[0].size,
+                      **dense},
+            "label_frequencies": {name: float(share) for name, share in
+                                  zip(CLASSES, np.bincount(labels.numpy(), minlength=len(CLASSES))
+                                      / len(labels))},
+            "paper_sat6_accuracy": 0.9571}

@@ -2,7 +2,8 @@
 # patches at the tiles' native 0.9 m/px, labels decoded from the map half (train.map_classes),
 # made fully convolutional (exported: 128 px camera crop → 32×32 class probabilities, stride 4).
 # 32 crops of 60 px per step = 2592 labelled patches; one torch thread (the development
-# machine has 2 cores shared by several jobs), about 20 min of wall time.
+# machine has 2 cores shared by several jobs): 1.5–1.8 s per step measured there under load,
+# 600 steps ≈ 17–20 min of wall time.
 task: terrain
 seed: 0
 data:
@@ -19,7 +20,7 @@ model:
   mean: [0.238, 0.248, 0.223]
   std: [0.151, 0.144, 0.146]
 train:
-  steps: 800
+  steps: 600
   lr: 2.0e-3
   schedule: cosine
   warmup_steps: 50

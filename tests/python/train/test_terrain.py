@@ -23,13 +23,13 @@ AERIAL_COLOUR = {OTHER: (130, 115, 100), BUILDING: (210, 210, 215), ROAD: (70, 7
 HALF_PX, BLOCK_PX = 64, 16
 
 
-def write_terrain_tiles(directory, count, seed):
+def write_terrain_tiles(directory, count, seed, half_px=HALF_PX):
     """pix2pix-style tiles whose map half is blocks of the real map colours and whose aerial
     half is the same blocks in a class colour with noise: a learnable terrain task."""
     rng = np.random.default_rng(seed)
     directory.mkdir(parents=True)
     for index in range(1, count + 1):
-        blocks = rng.integers(0, len(CLASSES), (HALF_PX // BLOCK_PX,) * 2)
+        blocks = rng.integers(0, len(CLASSES), (half_px // BLOCK_PX,) * 2)
         classes = np.kron(blocks, np.ones((BLOCK_PX, BLOCK_PX), int))
         cartographic = np.array([MAP_COLOUR[c] for c in range(5)], np.uint8)[classes]
         aerial = np.array([AERIAL_COLOUR[c] for c in range(5)], float)[classes]
@@ -229,3 +229,51 @@ def test_export_writes_the_contract_and_matches_torch(skeleton, tmp_path):
     (tmp_path / "embedding_run" / "checkpoint.pt").write_bytes(b"")
     with pytest.raises(terrain.ExportError, match="not a terrain run"):
         terrain.load_run(tmp_path / "embedding_run")
+
+
+def test_packed_canvases_classify_each_patch_as_the_patch_classifier():
+    torch.manual_seed(1)
+    net = TerrainNet(load_task_config(CONFIG_DIR / "terrain_skeleton.yaml",
+                                      ["model.input_px=128"])).eval()
+    patches = torch.rand(20, 3, 28, 28) * 255
+    canvases, cells = terrain.patch_canvases(patches, 128)
+    assert canvases.shape == (2, 3, 128, 128) and cells == [3, 10, 17, 24]
+    with torch.no_grad():
+        dense = TerrainProbabilities(net)(canvases).numpy()
+        single = torch.softmax(net(patches, dense=False)[:, :, 0, 0], 1).numpy()
+    picked = dense[:, :, cells][:, :, :, cells].transpose(0, 2, 3, 1).reshape(-1, 5)[:20]
+    np.testing.assert_allclose(picked, single, atol=1e-5)
+    assert np.array_equal(terrain.canvas_predictions(dense, cells, 20), single.argmax(1))
+    with pytest.raises(ValueError, match="does not hold 4×4 patches"):
+        terrain.patch_canvases(patches, 64)
+
+
+def test_evaluate_terrain_subcommand(skeleton, tmp_path, capsys):
+    import json
+
+    from train import evaluate
+
+    config = load_task_config(CONFIG_DIR / "terrain_skeleton.yaml",
+                              [f"data.root={skeleton['data']['root']}",
+                               f"data.cache_dir={skeleton['data']['cache_dir']}",
+                               "model.input_px=128", "train.steps=2"])
+    # 64 px synthetic tiles are smaller than a 128 px crop: use larger ones.
+    root = tmp_path / "big"
+    write_terrain_tiles(root / "train", 2, seed=3, half_px=128)
+    write_terrain_tiles(root / "val", 2, seed=4, half_px=128)
+    config["data"]["root"] = str(root)
+    train(config, tmp_path / "run")
+    terrain.export_run(tmp_path / "run", tmp_path / "models", parity_crops=2)
+    out = tmp_path / "terrain_val.json"
+    evaluate.main(["terrain", "--models", str(tmp_path / "models"), "--per-tile", "10",
+                   "--crops", "3", "--out", str(out)])
+    result = json.loads(out.read_text())
+    assert "patches: accuracy" in capsys.readouterr().out
+    patches, dense = result["patches"], result["dense"]
+    assert patches["count"] == 20 and sum(map(sum, patches["confusion"])) == 20
+    assert sum(map(sum, dense["confusion"])) == 3 * 32 * 32 == 3 * dense["cells_per_crop"]
+    assert sum(map(sum, dense["interior"]["confusion"])) == 3 * 26 * 26
+    assert 0 <= patches["accuracy"] <= 1 and result["paper_sat6_accuracy"] == 0.9571
+    assert sum(result["label_frequencies"].values()) == pytest.approx(1)
+    with pytest.raises(SystemExit, match="terrain.yaml is missing"):
+        evaluate.main(["terrain", "--models", str(tmp_path / "nowhere")])
