@@ -21,25 +21,43 @@ constexpr std::array<uint8_t, 256> kPopcount = [] {
 // The cell of a ClassProbabilities grid of `n` cells per side containing normalised t.
 int cell_of(double t, int n) { return std::clamp(static_cast<int>((t + 0.5) * n), 0, n - 1); }
 
-}  // namespace
-
-BriefMeasurementModel::BriefMeasurementModel(std::shared_ptr<const TerrainMap> map,
-                                             const BriefMeasurementModelParams& params)
-    : map_(std::move(map)), params_(params) {
-  if (!map_) throw std::invalid_argument("BriefMeasurementModel: null terrain map");
-  if (params_.pairs < 1) throw std::invalid_argument("BriefMeasurementModel: pairs must be >= 1");
-  if (!(params_.min_likelihood > 0.0) || !(params_.off_map_likelihood > 0.0))
-    throw std::invalid_argument("BriefMeasurementModel: likelihood floors must be > 0");
-  // BRIEF's pattern (Calonder et al.'s G I): both points uniform over the patch.
-  std::mt19937_64 rng(params_.seed);
+// BRIEF's pattern (Calonder et al.'s G I): both points of a pair uniform over the patch.
+std::vector<PointPair> draw_pairs(int count, uint64_t seed) {
+  if (count < 1) throw std::invalid_argument("BriefMeasurementModel: pairs must be >= 1");
+  std::mt19937_64 rng(seed);
   std::uniform_real_distribution<double> uniform(-0.5, 0.5);
-  pairs_.resize(static_cast<size_t>(params_.pairs));
-  for (PointPair& p : pairs_) {
+  std::vector<PointPair> pairs(static_cast<size_t>(count));
+  for (PointPair& p : pairs) {
     p.u1 = uniform(rng);
     p.v1 = uniform(rng);
     p.u2 = uniform(rng);
     p.v2 = uniform(rng);
   }
+  return pairs;
+}
+
+std::vector<std::array<double, 2>> pair_points(const std::vector<PointPair>& pairs) {
+  std::vector<std::array<double, 2>> points;
+  for (const PointPair& p : pairs) {
+    points.push_back({p.u1, p.v1});
+    points.push_back({p.u2, p.v2});
+  }
+  return points;
+}
+
+const TerrainMap& checked(const std::shared_ptr<const TerrainMap>& map) {
+  if (!map) throw std::invalid_argument("BriefMeasurementModel: null terrain map");
+  return *map;
+}
+
+}  // namespace
+
+BriefMeasurementModel::BriefMeasurementModel(std::shared_ptr<const TerrainMap> map,
+                                             const BriefMeasurementModelParams& params)
+    : map_(std::move(map)), params_(params), pairs_(draw_pairs(params.pairs, params.seed)),
+      sampler_(checked(map_), pair_points(pairs_), params.yaw_bins) {
+  if (!(params_.min_likelihood > 0.0) || !(params_.off_map_likelihood > 0.0))
+    throw std::invalid_argument("BriefMeasurementModel: likelihood floors must be > 0");
   // One-hot map: [P_c(p1) > P_c(p2)] = [k1 = c and k2 ≠ c]; off the raster (k = C) all P = 0.
   const int c = map_->classes();
   map_mask_.assign(static_cast<size_t>(c + 1) * (c + 1), 0);
@@ -47,7 +65,7 @@ BriefMeasurementModel::BriefMeasurementModel(std::shared_ptr<const TerrainMap> m
     for (int k2 = 0; k2 <= c; ++k2)
       if (k1 != k2) map_mask_[static_cast<size_t>(k1) * (c + 1) + k2] = static_cast<uint8_t>(1u << k1);
   camera_mask_.resize(pairs_.size());
-  offsets_.resize(4 * pairs_.size());
+  classes_.resize(2 * pairs_.size());
 }
 
 void BriefMeasurementModel::prepare(const ClassProbabilities& camera) {
@@ -74,41 +92,19 @@ void BriefMeasurementModel::prepare(const ClassProbabilities& camera) {
       if (camera.at(k, r1, c1) > camera.at(k, r2, c2)) mask |= static_cast<uint8_t>(1u << k);
     camera_mask_[p] = mask;
   }
-  // docs/conventions.md: (u, v) sees x_b = −v·F forward, y_b = −u·F left; in map cells.
-  const double f_cells = camera.footprint_m() / map_->cell_size();
-  for (size_t p = 0; p < pairs_.size(); ++p) {
-    offsets_[4 * p + 0] = -pairs_[p].v1 * f_cells;
-    offsets_[4 * p + 1] = -pairs_[p].u1 * f_cells;
-    offsets_[4 * p + 2] = -pairs_[p].v2 * f_cells;
-    offsets_[4 * p + 3] = -pairs_[p].u2 * f_cells;
-  }
+  sampler_.set_footprint(camera.footprint_m());
 }
 
-int BriefMeasurementModel::disagreements(double x, double y, double yaw) const {
-  const TerrainMap& m = *map_;
-  const std::array<double, 6>& gt = m.geotransform();
-  const double cell = m.cell_size();
-  const double col0 = (x - gt[0]) / cell, row0 = (gt[3] - y) / cell;
-  const double cs = std::cos(yaw), sn = std::sin(yaw);
-  const int w = m.width(), h = m.height(), c = m.classes(), stride = c + 1;
-  const uint8_t* cls = m.class_data();
-  // Class at body offset (a forward, b left) in cells: [east, north] = R(yaw)·[a, b], rows
-  // grow southward; C beyond the raster.
-  auto class_at = [&](double a, double b) {
-    const double col = col0 + cs * a - sn * b, row = row0 - (sn * a + cs * b);
-    return col >= 0.0 && col < w && row >= 0.0 && row < h
-               ? cls[static_cast<size_t>(row) * w + static_cast<size_t>(col)]
-               : c;
-  };
-  const double* o = offsets_.data();
+int BriefMeasurementModel::disagreements(double x, double y, double yaw) {
+  sampler_.sample(x, y, yaw, classes_.data());
+  const int stride = map_->classes() + 1;
+  const uint8_t* k = classes_.data();
   const uint8_t* camera = camera_mask_.data();
   const uint8_t* table = map_mask_.data();
   int wrong = 0;
   const size_t n = pairs_.size();
-  for (size_t p = 0; p < n; ++p, o += 4) {
-    const int k1 = class_at(o[0], o[1]), k2 = class_at(o[2], o[3]);
-    wrong += kPopcount[camera[p] ^ table[k1 * stride + k2]];  // eq. 1: XNOR = not XOR
-  }
+  for (size_t p = 0; p < n; ++p)
+    wrong += kPopcount[camera[p] ^ table[k[2 * p] * stride + k[2 * p + 1]]];  // eq. 1: XNOR = not XOR
   return wrong;
 }
 

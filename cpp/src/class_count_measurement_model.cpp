@@ -46,7 +46,7 @@ ClassCountMeasurementModel::ClassCountMeasurementModel(std::shared_ptr<const Ter
   if (terrain_architecture_ < 0)
     throw std::invalid_argument("ClassCountMeasurementModel: the terrain map has no class '" +
                                 params_.architecture_class + "'");
-  histogram_.resize(static_cast<size_t>(map_->classes()) + 1);
+  histogram_.resize(4 * (static_cast<size_t>(map_->classes()) + 1));
 }
 
 double ClassCountMeasurementModel::sse(const double* s_image, const double* s_particle, int classes) {
@@ -106,18 +106,17 @@ int ClassCountMeasurementModel::prepare(const ClassCounts& counts) {
   }
   if (counts.cells_per_side <= 0)
     throw std::invalid_argument("ClassCountMeasurementModel: terrain counts need cells_per_side > 0");
-  // The lattice: G×G cell centres of the footprint in normalised image coordinates (u, v),
-  // mapped to the body frame by docs/conventions.md (x_b = −v·F, y_b = −u·F), in map cells.
+  // The lattice: G×G cell centres of the footprint in normalised image coordinates.
   const int g = params_.lattice > 0 ? params_.lattice : counts.cells_per_side;
-  const double f_cells = counts.footprint_m / map_->cell_size();
-  lattice_a_.resize(static_cast<size_t>(g) * g);
-  lattice_b_.resize(lattice_a_.size());
-  for (int r = 0; r < g; ++r)
-    for (int c = 0; c < g; ++c) {
-      const double u = (c + 0.5) / g - 0.5, v = (r + 0.5) / g - 0.5;
-      lattice_a_[static_cast<size_t>(r) * g + c] = -v * f_cells;
-      lattice_b_[static_cast<size_t>(r) * g + c] = -u * f_cells;
-    }
+  if (!lattice_ || g != lattice_side_) {
+    std::vector<std::array<double, 2>> points;
+    for (int r = 0; r < g; ++r)
+      for (int c = 0; c < g; ++c) points.push_back({(c + 0.5) / g - 0.5, (r + 0.5) / g - 0.5});
+    lattice_.emplace(*map_, std::move(points), params_.yaw_bins);
+    lattice_side_ = g;
+    lattice_classes_.resize(static_cast<size_t>(g) * g);
+  }
+  lattice_->set_footprint(counts.footprint_m);
   lattice_scale_ = static_cast<double>(counts.cells_per_side) * counts.cells_per_side / (g * g);
   image_.assign(counts.counts.begin(), counts.counts.end());
   particle_.resize(static_cast<size_t>(classes));
@@ -126,24 +125,25 @@ int ClassCountMeasurementModel::prepare(const ClassCounts& counts) {
 
 void ClassCountMeasurementModel::terrain_counts(double x, double y, double yaw, double* out) {
   // Eq. 4 on the one-hot class raster: class counts at the lattice points of the footprint.
-  const TerrainMap& m = *map_;
-  const std::array<double, 6>& gt = m.geotransform();
-  const double cell = m.cell_size();
-  const double col0 = (x - gt[0]) / cell, row0 = (gt[3] - y) / cell;
-  const double c = std::cos(yaw), s = std::sin(yaw);
-  const int w = m.width(), h = m.height(), classes = m.classes();
-  const uint8_t* cls = m.class_data();
+  const int classes = map_->classes();
+  lattice_->sample(x, y, yaw, lattice_classes_.data());
+  // Four interleaved histograms: consecutive points of one class would otherwise wait on
+  // each other's increment.
   int* hist = histogram_.data();
-  std::fill(hist, hist + classes + 1, 0);
-  const size_t n = lattice_a_.size();
-  for (size_t p = 0; p < n; ++p) {
-    const double a = lattice_a_[p], b = lattice_b_[p];
-    // [east, north] = R(yaw)·[a, b]; the row index grows southward.
-    const double col = col0 + c * a - s * b, row = row0 - (s * a + c * b);
-    const bool inside = col >= 0.0 && col < w && row >= 0.0 && row < h;
-    ++hist[inside ? cls[static_cast<size_t>(row) * w + static_cast<size_t>(col)] : classes];
+  const int bins = classes + 1;
+  std::fill(hist, hist + 4 * bins, 0);
+  const uint8_t* k = lattice_classes_.data();
+  const size_t n = lattice_classes_.size();
+  size_t p = 0;
+  for (; p + 4 <= n; p += 4) {
+    ++hist[k[p]];
+    ++hist[bins + k[p + 1]];
+    ++hist[2 * bins + k[p + 2]];
+    ++hist[3 * bins + k[p + 3]];
   }
-  for (int k = 0; k < classes; ++k) out[k] = hist[k] * lattice_scale_;
+  for (; p < n; ++p) ++hist[k[p]];
+  for (int c = 0; c < classes; ++c)
+    out[c] = (hist[c] + hist[bins + c] + hist[2 * bins + c] + hist[3 * bins + c]) * lattice_scale_;
 }
 
 void ClassCountMeasurementModel::particle_counts(const ClassCounts& counts, double x, double y,

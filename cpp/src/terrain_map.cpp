@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
+#include <cstddef>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
@@ -20,6 +21,7 @@ constexpr char kMagic[8] = {'A', 'E', 'R', 'L', 'T', 'M', 'A', 'P'};
 constexpr uint32_t kVersion = 1;
 constexpr size_t kHeaderBytes = 1024;
 constexpr uint32_t kMaxClasses = 8;
+constexpr double kTwoPi = 6.283185307179586476925286766559;
 
 uint32_t read_u32(const unsigned char* p) {
   uint32_t v;
@@ -246,6 +248,77 @@ int TerrainMap::count_objects(double x, double y, double yaw, double side_m) con
     }
   }
   return count;
+}
+
+FootprintSampler::FootprintSampler(const TerrainMap& map, std::vector<std::array<double, 2>> points,
+                                   int yaw_bins)
+    : map_(&map), points_(std::move(points)), yaw_bins_(yaw_bins) {
+  if (points_.empty()) throw std::invalid_argument("FootprintSampler: no points");
+  if (yaw_bins_ < 1) throw std::invalid_argument("FootprintSampler: yaw_bins must be >= 1");
+  for (const auto& p : points_)
+    if (!(std::abs(p[0]) <= 0.5 && std::abs(p[1]) <= 0.5))
+      throw std::invalid_argument("FootprintSampler: points must lie in [-0.5, 0.5]^2");
+}
+
+void FootprintSampler::set_footprint(double side_m) {
+  if (!(side_m > 0.0) || !std::isfinite(side_m))
+    throw std::invalid_argument("FootprintSampler: footprint must be > 0");
+  if (side_m == footprint_m_) return;
+  const double f_cells = side_m / map_->cell_size();
+  if (f_cells > 32767.0) throw std::invalid_argument("FootprintSampler: footprint wider than 32767 cells");
+  const size_t n = points_.size();
+  offset_.resize(n * yaw_bins_);
+  offset_rc_.resize(2 * n * yaw_bins_);
+  const int w = map_->width();
+  int reach = 0;
+  for (int k = 0; k < yaw_bins_; ++k) {
+    const double yaw = k * (kTwoPi / yaw_bins_), c = std::cos(yaw), s = std::sin(yaw);
+    for (size_t p = 0; p < n; ++p) {
+      // docs/conventions.md: (u, v) sees forward a = −v·F, left b = −u·F; [east, north] =
+      // R(yaw)·[a, b], and rows grow southward.
+      const double a = -points_[p][1] * f_cells, b = -points_[p][0] * f_cells;
+      const int dcol = static_cast<int>(std::lround(c * a - s * b));
+      const int drow = static_cast<int>(std::lround(-(s * a + c * b)));
+      const size_t i = static_cast<size_t>(k) * n + p;
+      offset_[i] = drow * w + dcol;
+      offset_rc_[2 * i] = static_cast<int16_t>(drow);
+      offset_rc_[2 * i + 1] = static_cast<int16_t>(dcol);
+      reach = std::max({reach, std::abs(dcol), std::abs(drow)});
+    }
+  }
+  reach_ = reach;
+  footprint_m_ = side_m;
+}
+
+void FootprintSampler::sample(double x, double y, double yaw, uint8_t* out) const {
+  const TerrainMap& m = *map_;
+  const std::array<double, 6>& gt = m.geotransform();
+  const int w = m.width(), h = m.height();
+  const uint8_t none = static_cast<uint8_t>(m.classes());
+  const size_t n = points_.size();
+  const double fc = std::floor((x - gt[0]) / gt[1]), fr = std::floor((gt[3] - y) / gt[1]);
+  const double fk = std::floor(yaw * (yaw_bins_ / kTwoPi) + 0.5);
+  // Beyond the raster by more than the reach (or not finite): every point is off the map.
+  if (!(fc >= -reach_ && fc < w + reach_ && fr >= -reach_ && fr < h + reach_ && std::abs(fk) < 1e9)) {
+    std::fill(out, out + n, none);
+    return;
+  }
+  const int col = static_cast<int>(fc), row = static_cast<int>(fr);
+  int k = static_cast<int>(fk) % yaw_bins_;
+  if (k < 0) k += yaw_bins_;
+  const uint8_t* cls = m.class_data();
+  if (col >= reach_ && col + reach_ < w && row >= reach_ && row + reach_ < h) {
+    // The whole footprint is on the raster: no checks.
+    const uint8_t* centre = cls + static_cast<ptrdiff_t>(row) * w + col;
+    const int32_t* off = offset_.data() + static_cast<size_t>(k) * n;
+    for (size_t p = 0; p < n; ++p) out[p] = centre[off[p]];
+    return;
+  }
+  const int16_t* rc = offset_rc_.data() + 2 * static_cast<size_t>(k) * n;
+  for (size_t p = 0; p < n; ++p) {
+    const int r = row + rc[2 * p], c = col + rc[2 * p + 1];
+    out[p] = r >= 0 && r < h && c >= 0 && c < w ? cls[static_cast<size_t>(r) * w + c] : none;
+  }
 }
 
 }  // namespace aerloc

@@ -104,6 +104,8 @@ TEST(BriefMeasurementModel, PairsAreSeededAndCoverTheFootprint) {
 }
 
 TEST(BriefMeasurementModel, MatchesTheEquationsComputedDirectly) {
+  // (The sampler's placement of each point to its map cell is checked exactly in
+  // test_terrain_map.)
   const auto map = patchwork_map();
   aerloc::BriefMeasurementModel model(map);
   std::mt19937 rng(3);
@@ -118,7 +120,10 @@ TEST(BriefMeasurementModel, MatchesTheEquationsComputedDirectly) {
     cam.cell_m = 9.0;
     for (int n = 0; n < 4 * 64; ++n) cam.data.push_back(u01(rng));
     const double x = pos(rng), y = pos(rng), a = yaw(rng);
-    EXPECT_NEAR(model.similarity(cam, x, y, a), brute_force(model, cam, x, y, a), 1e-12) << trial;
+    // The model places points to the map cell (FootprintSampler); the brute force places them
+    // exactly, so a few points near class boundaries differ.
+    const double w = model.similarity(cam, x, y, a), exact = brute_force(model, cam, x, y, a);
+    EXPECT_NEAR(w, exact, 0.02) << trial;
   }
   // Identical one-hot inputs on a uniform map agree everywhere.
   const auto uniform = std::make_shared<const aerloc::TerrainMap>(
@@ -158,7 +163,8 @@ TEST(BriefMeasurementModel, FollowsTheCameraConvention) {
   for (int a = 0; a < 8; ++a)
     for (int b = 0; b < 8; ++b) cam.data[((a < 4 ? 1 : 0) * 8 + a) * 8 + b] = 1.f;
   aerloc::BriefMeasurementModel model(map);
-  EXPECT_DOUBLE_EQ(model.similarity(cam, 50, 50, kPi / 2), 1.0);
+  // (Not exactly 1: points within a cell of the centre line may be placed across it.)
+  EXPECT_GT(model.similarity(cam, 50, 50, kPi / 2), 0.97);
   EXPECT_LT(model.similarity(cam, 50, 50, -kPi / 2), 0.9);
   EXPECT_LT(model.similarity(cam, 50, 50, 0.0), model.similarity(cam, 50, 50, kPi / 2));
 }

@@ -220,3 +220,106 @@ TEST(TerrainMap, ObjectCountsMatchBruteForceForAnyBucketSize) {
     }
   }
 }
+
+namespace {
+
+// Random classes in every cell (the worst case for placement), 8 classes, 3 m cells.
+aerloc::TerrainMap random_map(int n) {
+  std::mt19937 rng(9);
+  std::uniform_int_distribution<int> klass(0, 7);
+  std::vector<uint8_t> cls(static_cast<size_t>(n) * n);
+  for (auto& c : cls) c = static_cast<uint8_t>(klass(rng));
+  return aerloc::TerrainMap(n, n, 8, {100.0, 3.0, 0.0, 900.0, 0.0, -3.0}, std::move(cls), {});
+}
+
+std::vector<std::array<double, 2>> random_points(int count) {
+  std::mt19937 rng(10);
+  std::uniform_real_distribution<double> u(-0.5, 0.5);
+  std::vector<std::array<double, 2>> points(count);
+  for (auto& p : points) p = {u(rng), u(rng)};
+  points.push_back({-0.5, -0.5});  // the corners
+  points.push_back({0.5, 0.5});
+  return points;
+}
+
+}  // namespace
+
+TEST(FootprintSampler, PlacesPointsAsDocumented) {
+  const aerloc::TerrainMap m = random_map(200);  // 600 m
+  const std::vector<std::array<double, 2>> points = random_points(200);
+  const int bins = 90;
+  aerloc::FootprintSampler sampler(m, points, bins);
+  const double f = 80.0;
+  sampler.set_footprint(f);
+  EXPECT_EQ(sampler.size(), points.size());
+  std::mt19937 rng(12);
+  std::uniform_real_distribution<double> pos(40.0, 1060.0), yaw(-10.0, 10.0);
+  std::vector<uint8_t> got(points.size());
+  for (int t = 0; t < 300; ++t) {
+    const double x = t == 0 ? 400.0 : pos(rng) - 100.0 * (t % 2), y = t == 0 ? 500.0 : pos(rng), a = yaw(rng);
+    sampler.sample(x, y, a, got.data());
+    // The rule of the header, written out: the particle's cell, the nearest yaw bin, each
+    // offset (forward −v·F, left −u·F, rotated by the bin's yaw) rounded to whole cells.
+    const int col = static_cast<int>(std::floor((x - 100.0) / 3.0)), row = static_cast<int>(std::floor((900.0 - y) / 3.0));
+    const long k = ((std::lround(a * bins / (2 * 3.14159265358979323846)) % bins) + bins) % bins;
+    const double q = k * (2 * 3.14159265358979323846 / bins);
+    for (size_t p = 0; p < points.size(); ++p) {
+      const double fwd = -points[p][1] * f / 3.0, left = -points[p][0] * f / 3.0;
+      const int c = col + static_cast<int>(std::lround(std::cos(q) * fwd - std::sin(q) * left));
+      const int r = row + static_cast<int>(std::lround(-(std::sin(q) * fwd + std::cos(q) * left)));
+      const int want = c >= 0 && c < 200 && r >= 0 && r < 200 ? m.class_data()[r * 200 + c] : 8;
+      ASSERT_EQ(got[p], want) << "pose " << t << " point " << p;
+    }
+  }
+  // Far away or not finite: every point is off the map.
+  for (const auto& pose : std::vector<std::array<double, 3>>{{-1e9, 500, 0}, {400, 1e300, 0}, {400, 500, std::nan("")}}) {
+    sampler.sample(pose[0], pose[1], pose[2], got.data());
+    for (const uint8_t c : got) ASSERT_EQ(c, 8);
+  }
+}
+
+TEST(FootprintSampler, SampledCellsLieNextToTheExactPoints) {
+  // Classes that encode the column (mod 8): the sampled class says how far the sampled cell is
+  // from the cell under the exact point. Along each axis: one cell, plus at most r·π/bins =
+  // 57 m · π/360 = 0.5 m here (a cell is 1 m), so never more than 2 cells.
+  const int n = 400;
+  std::vector<uint8_t> by_col(static_cast<size_t>(n) * n), by_row(by_col.size());
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) by_col[r * n + c] = static_cast<uint8_t>(c % 8), by_row[r * n + c] = static_cast<uint8_t>(r % 8);
+  const std::array<double, 6> gt{0.0, 1.0, 0.0, 400.0, 0.0, -1.0};
+  const aerloc::TerrainMap cols(n, n, 8, gt, by_col, {}), rows(n, n, 8, gt, by_row, {});
+  const std::vector<std::array<double, 2>> points = random_points(300);
+  aerloc::FootprintSampler sc(cols, points), sr(rows, points);
+  sc.set_footprint(80.0);
+  sr.set_footprint(80.0);
+  std::mt19937 rng(13);
+  std::uniform_real_distribution<double> pos(100.0, 300.0), yaw(-3.2, 3.2);
+  std::vector<uint8_t> gc(points.size()), gr(points.size());
+  int within_one = 0, total = 0;
+  for (int t = 0; t < 200; ++t) {
+    const double x = pos(rng), y = pos(rng), a = yaw(rng);
+    sc.sample(x, y, a, gc.data());
+    sr.sample(x, y, a, gr.data());
+    for (size_t p = 0; p < points.size(); ++p) {
+      const double fwd = -points[p][1] * 80.0, left = -points[p][0] * 80.0;  // docs/conventions.md
+      const double gx = x + std::cos(a) * fwd - std::sin(a) * left, gy = y + std::sin(a) * fwd + std::cos(a) * left;
+      const int dc = ((gc[p] - static_cast<int>(std::floor(gx)) % 8) + 12) % 8 - 4;  // in [−4, 3]
+      const int dr = ((gr[p] - static_cast<int>(std::floor(400.0 - gy)) % 8) + 12) % 8 - 4;
+      ASSERT_LE(std::abs(dc), 2) << t << " " << p;
+      ASSERT_LE(std::abs(dr), 2) << t << " " << p;
+      within_one += std::abs(dc) <= 1 && std::abs(dr) <= 1;
+      ++total;
+    }
+  }
+  EXPECT_GT(within_one, 0.98 * total);
+}
+
+TEST(FootprintSampler, RejectsBadInput) {
+  const aerloc::TerrainMap m = random_map(10);
+  EXPECT_THROW(aerloc::FootprintSampler(m, {}), std::invalid_argument);
+  EXPECT_THROW(aerloc::FootprintSampler(m, {{0.6, 0.0}}), std::invalid_argument);
+  EXPECT_THROW(aerloc::FootprintSampler(m, {{0.0, 0.0}}, 0), std::invalid_argument);
+  aerloc::FootprintSampler s(m, {{0.0, 0.0}});
+  EXPECT_THROW(s.set_footprint(0.0), std::invalid_argument);
+  EXPECT_THROW(s.set_footprint(1e6), std::invalid_argument);  // wider than 32767 cells
+}

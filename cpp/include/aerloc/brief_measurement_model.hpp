@@ -30,6 +30,9 @@ struct BriefMeasurementModelParams {
   double min_likelihood = 1e-3;
   /// Likelihood of a particle whose position lies outside the terrain map's bounds().
   double off_map_likelihood = 1e-3;
+  /// Yaw resolution of the precomputed point offsets (FootprintSampler): 360 bins place a
+  /// point of a 115 m footprint within 0.7 m of its exact position.
+  int yaw_bins = FootprintSampler::kDefaultYawBins;
 };
 
 /// One point pair in normalised image coordinates of the footprint: u to the image's right, v
@@ -42,7 +45,8 @@ struct PointPair {
 ///   w_brief = (1 / (n·C)) · Σ_pairs Σ_c XNOR([P̂_c(p1) > P̂_c(p2)], [Î_c(p1) > Î_c(p2)]),
 /// Î the camera's class probabilities (the cell containing each point), P̂ the terrain map's
 /// one-hot classes at the same points placed on the ground by docs/conventions.md at the
-/// particle's pose (footprint side: the observation's footprint_m()). The paper divides by n
+/// particle's pose (footprint side: the observation's footprint_m(); to the map cell, as
+/// FootprintSampler places them). The paper divides by n
 /// alone, which exceeds 1 with C channels; dividing by n·C keeps its w_max = 1. A point beyond
 /// the raster's edge has P̂ = 0 in every channel (the map says nothing there). Weights are
 /// updated in log space: log ω^n += log P(z|x^n).
@@ -72,20 +76,19 @@ class BriefMeasurementModel {
   const BriefMeasurementModelParams& params() const { return params_; }
 
  private:
-  // Checks `camera`; fills the per-frame camera masks and the pair offsets in map cells.
+  // Checks `camera`; fills the per-frame camera masks and sets the sampler's footprint.
   void prepare(const ClassProbabilities& camera);
   // Number of disagreeing comparisons at a pose (after prepare).
-  int disagreements(double x, double y, double yaw) const;
+  int disagreements(double x, double y, double yaw);
 
   std::shared_ptr<const TerrainMap> map_;
   BriefMeasurementModelParams params_;
   std::vector<PointPair> pairs_;
   // map_mask_[k1·(C+1) + k2]: the map-side mask of a pair of classes k1, k2 (C = off raster).
   std::vector<uint8_t> map_mask_;
-  // Per frame, reused: camera masks, and the 4 offsets (forward, left of p1 and p2) per pair
-  // in map cells.
-  std::vector<uint8_t> camera_mask_;
-  std::vector<double> offsets_;
+  FootprintSampler sampler_;            // the 2n points p1, p2, p1, p2, ...
+  std::vector<uint8_t> camera_mask_;    // per frame: the camera side of each pair
+  std::vector<uint8_t> classes_;        // per particle: the map class at each point
 };
 
 }  // namespace aerloc

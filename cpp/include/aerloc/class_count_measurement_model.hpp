@@ -6,6 +6,7 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -72,13 +73,15 @@ struct ClassCountMeasurementModelParams {
   double min_likelihood = 1e-3;
   /// Likelihood of a particle whose position lies outside the terrain map's bounds().
   double off_map_likelihood = 1e-3;
+  /// kTerrain: yaw resolution of the precomputed lattice offsets (FootprintSampler).
+  int yaw_bins = FootprintSampler::kDefaultYawBins;
 };
 
 /// P(z|x) = w_sse(s(Î), s(P̂(x)))^sharpness, eqs. 5–6, with s(P̂) from the terrain map:
 /// - kTerrain: the class raster sampled on a G×G lattice over the rotated footprint of side
-///   counts.footprint_m (docs/conventions.md), scaled to the camera's number of cells. Lattice
-///   points beyond the raster's edge count for no class (the map says nothing there), which
-///   lowers S_P near the edge.
+///   counts.footprint_m (docs/conventions.md; to the map cell, as FootprintSampler places
+///   them), scaled to the camera's number of cells. Lattice points beyond the raster's edge
+///   count for no class (the map says nothing there), which lowers S_P near the edge.
 /// - kObjects: the map's objects inside the rotated footprint (TerrainMap::count_objects),
 ///   compared with the camera count of the map's object class (the map shows one class).
 /// Weights are updated in log space: log ω^n += log P(z|x^n).
@@ -118,11 +121,13 @@ class ClassCountMeasurementModel {
   std::shared_ptr<const TerrainMap> map_;
   ClassCountMeasurementModelParams params_;
   int terrain_architecture_ = -1;  // index of architecture_class in the map's classes
-  // Reused buffers, never reallocated once sized.
-  std::vector<double> lattice_a_, lattice_b_;  // lattice offsets: body forward/left, in cells
-  double lattice_scale_ = 1.0;                 // cells_per_side² / G²
-  std::vector<double> image_, particle_;       // s(Î), s(P̂) of the compared classes
-  std::vector<int> histogram_;                 // C + 1 bins, the last for off the raster
+  // The G×G lattice (rebuilt only when G changes) and reused buffers.
+  std::optional<FootprintSampler> lattice_;
+  int lattice_side_ = 0;
+  double lattice_scale_ = 1.0;             // cells_per_side² / G²
+  std::vector<uint8_t> lattice_classes_;   // the class at each lattice point
+  std::vector<double> image_, particle_;   // s(Î), s(P̂) of the compared classes
+  std::vector<int> histogram_;             // 4 × (C + 1) bins, the last of each off the raster
 };
 
 }  // namespace aerloc

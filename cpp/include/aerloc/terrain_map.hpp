@@ -93,4 +93,48 @@ class TerrainMap {
   int buckets_x_ = 0, buckets_y_ = 0;
 };
 
+/// The classes of a terrain map at fixed points of a camera footprint, for a camera at any pose:
+/// the map side of the measurement models, run for every particle at every step.
+///
+/// A point is given in normalised image coordinates (u, v) ∈ [−0.5, 0.5]² (u to the image's
+/// right, v down, as ClassProbabilities); docs/conventions.md puts it at body offset
+/// (forward, left) = (−v·F, −u·F) for a footprint of side F. To cost one addition and one load
+/// per point, the offsets are precomputed in whole map cells for `yaw_bins` yaws: a pose's yaw
+/// is taken to the nearest bin k (yaw k·2π/yaw_bins), its position to the cell containing it,
+/// and each rotated offset is rounded to the nearest cell (std::lround). The centre of the
+/// sampled cell thus lies within one cell along each axis, plus r·π/yaw_bins (r the point's
+/// distance from the footprint's centre), of the exact point: about the resolution of the map's
+/// classes. The map must outlive the sampler.
+class FootprintSampler {
+ public:
+  static constexpr int kDefaultYawBins = 360;
+
+  /// `points`: (u, v) pairs. Throws std::invalid_argument for no points, a point outside
+  /// [−0.5, 0.5]² or yaw_bins < 1.
+  FootprintSampler(const TerrainMap& map, std::vector<std::array<double, 2>> points,
+                   int yaw_bins = kDefaultYawBins);
+
+  /// Precomputes the offsets for a footprint of side_m metres (nothing to do when it is the
+  /// current one). std::invalid_argument for side_m not > 0 or a footprint wider than 32767
+  /// cells.
+  void set_footprint(double side_m);
+  double footprint_m() const { return footprint_m_; }
+  size_t size() const { return points_.size(); }
+  int yaw_bins() const { return yaw_bins_; }
+
+  /// The class at every point (size() values written to `out`) for a camera at (x, y, yaw),
+  /// C = map.classes() for a point beyond the raster (and for every point of a non-finite
+  /// pose). Needs set_footprint(); no allocation.
+  void sample(double x, double y, double yaw, uint8_t* out) const;
+
+ private:
+  const TerrainMap* map_;
+  std::vector<std::array<double, 2>> points_;
+  int yaw_bins_;
+  double footprint_m_ = 0.0;
+  int reach_ = 0;                     // largest |offset| in cells over all points and bins
+  std::vector<int32_t> offset_;       // [bin][point]: row offset · W + column offset
+  std::vector<int16_t> offset_rc_;    // [bin][point][2]: (row, column) offsets, near the edge
+};
+
 }  // namespace aerloc
