@@ -15,6 +15,7 @@
 #include <cstdlib>
 #include <exception>
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 #include <random>
 #include <string>
 #include <vector>
@@ -47,13 +48,15 @@ struct Scenario {
   bool random_turn;
   double altitude_step;  ///< relative height change per frame, uniform ± (clamped to ×0.8–1.25)
   double noise_sigma;  ///< > 0: per-frame gain 0.9–1.1, offset ±10 and Gaussian noise of this σ
+  double blur_sigma;   ///< > 0: Gaussian blur of this σ (px), as train.appearance's "blur"
 };
 
 const Scenario kScenarios[] = {
-    {"circle, 5 m/s, 1.5°/frame (aerloc_bench's flight)", 5, 5, 1.5, false, 0, 0},
-    {"manoeuvring: 5–15 m/s, ±6°/frame, height ±3 %/frame", 5, 15, 6, true, 0.03, 0},
-    {"manoeuvring + photometric noise σ 3", 5, 15, 6, true, 0.03, 3},
-    {"fast: 15–30 m/s, ±10°/frame, height ±5 %/frame, noise σ 6", 15, 30, 10, true, 0.05, 6},
+    {"circle, 5 m/s, 1.5°/frame (aerloc_bench's flight)", 5, 5, 1.5, false, 0, 0, 0},
+    {"manoeuvring: 5–15 m/s, ±6°/frame, height ±3 %/frame", 5, 15, 6, true, 0.03, 0, 0},
+    {"manoeuvring + photometric noise σ 3", 5, 15, 6, true, 0.03, 3, 0},
+    {"manoeuvring + blur σ 2.5 px (docs/evaluation.md's blur)", 5, 15, 6, true, 0.03, 0, 2.5},
+    {"fast: 15–30 m/s, ±10°/frame, height ±5 %/frame, noise σ 6", 15, 30, 10, true, 0.05, 6, 0},
 };
 
 struct Pose {
@@ -168,6 +171,7 @@ std::vector<cv::Mat> render(const aerloc::NorthUpRaster& r, const std::vector<Po
   std::vector<cv::Mat> frames;
   for (const Pose& q : poses) {
     cv::Mat f = aerloc::render_camera_view(r, q.x, q.y, q.yaw, p.image_px, q.gsd);
+    if (s.blur_sigma > 0) cv::GaussianBlur(f, f, cv::Size(), s.blur_sigma);
     if (s.noise_sigma > 0) {
       cv::Mat noisy;
       f.convertTo(noisy, CV_32F, rng.uniform(0.9, 1.1), rng.uniform(-10.0, 10.0));
