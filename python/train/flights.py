@@ -604,35 +604,35 @@ def kidnap_summary(results: list[dict]) -> dict | None:
                 [r["flag_held_after_teleport_steps"] for r in tracking], 50)}
 
 
-SPREAD_THRESHOLDS_M = (20, 30, 40, 50, 60, 80, 100, 150, 200)
+SPREAD_THRESHOLDS_M = (30, 40, 50, 60, 70, 80, 100, 150, 200)
 
 
 def spread_sweep(jobs: list[dict]) -> dict | None:
     """What the node's flag would say with other --converged-spread values, from the per-step
-    particle spread and recovery state of the finished trajectories (flag = spread < T and not
-    recovering, as particle_filter.cpp sets it): false and true confidence per threshold over all
-    their steps, and the spread's quartiles on the steps below and above 95 m."""
-    errors, spreads, recovering, owners = [], [], [], []
+    particle spread and likelihood monitor of the finished trajectories (flag = spread < T and
+    lost_probability = 0, as particle_filter.cpp sets it): false and true confidence per
+    threshold over all their steps, and the spread's quartiles on the steps below and above 95 m."""
+    errors, spreads, lost, owners = [], [], [], []
     for k, job in enumerate(jobs):
         npz = Path(job["result"]).with_suffix(".npz")
         if not npz.is_file():
             continue
         tracks = np.load(npz)
-        if "spread" not in tracks:
+        if "lost_probability" not in tracks:
             continue
         truth = {"x": tracks["truth"][:, 0], "y": tracks["truth"][:, 1]}
         errors.append(position_errors(tracks["estimate"], truth))
         spreads.append(tracks["spread"])
-        recovering.append(tracks["recovering"])
+        lost.append(tracks["lost_probability"] > 0)
         owners.append(np.full(len(tracks["spread"]), k))
     if not errors:
         return None
     errors, spreads = np.concatenate(errors), np.concatenate(spreads)
-    recovering, owners = np.concatenate(recovering).astype(bool), np.concatenate(owners)
+    lost, owners = np.concatenate(lost), np.concatenate(owners)
     below = errors < CONVERGED_M
     rows = []
     for threshold in SPREAD_THRESHOLDS_M:
-        flag = (spreads < threshold) & ~recovering
+        flag = (spreads < threshold) & ~lost
         false = flag & ~below
         rows.append({"threshold_m": threshold, "flagged_steps_percent": 100.0 * flag.mean(),
                      "false_steps_percent": 100.0 * false.mean(),
@@ -822,7 +822,7 @@ def confidence_table(summary: dict) -> str:
                   f"{' / '.join(fmt(v, 0) for v in quart['below_95'] or [])}; at or above 95 m: "
                   f"{' / '.join(fmt(v, 0) for v in quart['above_95'] or [])} "
                   f"({sweep['trajectories']} trajectories, {sweep['steps']} steps). The flag with other "
-                  "`--converged-spread` values (spread < T and not recovering):", "",
+                  "`--converged-spread` values (spread < T and the likelihood monitor quiet):", "",
                   "| T (m) | flag set | false confidence: trajectories | false confidence: steps | "
                   "flagged steps that are wrong | true confidence |", "|" + "---|" * 6]
         for r in sweep["rows"]:

@@ -153,3 +153,25 @@ def test_confidence_and_kidnapping_are_summarised_per_group(tmp_path):
     table = confidence_table({"rows": [{"area": "demo", "variant": "none", **summary}], "overall": None})
     assert "| demo | none, after teleport | 800 | 20.0% | 75.0% | 3.12% |" in table
     assert "| demo | none | 4 (2500 m) | 200 | 75.0% | 50.0% | 66.7% | 150 [135–165] | 6 |" in table
+
+
+def test_the_spread_sweep_replays_the_flag_at_other_thresholds(tmp_path):
+    from train.flights import spread_sweep
+
+    truth = np.zeros((6, 3))
+    # Errors 10, 10, 10, 500, 500, 10 m; spreads 40, 70, 40, 40, 120, 40 m; the monitor says lost at step 2.
+    estimate = truth + np.array([[10, 0, 0]] * 3 + [[500, 0, 0]] * 2 + [[10, 0, 0]])
+    np.savez(tmp_path / "a.npz", truth=truth, estimate=estimate, spread=np.array([40, 70, 40, 40, 120, 40.0]),
+             lost_probability=np.array([0, 0, 0.3, 0, 0, 0.0]))
+    np.savez(tmp_path / "old.npz", truth=truth, estimate=estimate)  # from before the per-step state: skipped
+    sweep = spread_sweep([{"result": str(tmp_path / "a.json")}, {"result": str(tmp_path / "old.json")}])
+    assert sweep["trajectories"] == 1 and sweep["steps"] == 6
+    rows = {row["threshold_m"]: row for row in sweep["rows"]}
+    # T = 60: flagged at steps 0, 3, 5 (not 1: spread 70; not 2: lost); step 3 is 500 m off.
+    assert rows[60]["flagged_steps_percent"] == pytest.approx(50.0)
+    assert rows[60]["false_steps_percent"] == pytest.approx(100 / 6) and rows[60]["false_trajectories_percent"] == 100.0
+    assert rows[60]["flagged_wrong_percent"] == pytest.approx(100 / 3)
+    assert rows[60]["true_confidence_percent"] == pytest.approx(50.0)  # 2 of the 4 steps below 95 m
+    assert rows[30]["flagged_steps_percent"] == 0.0 and rows[30]["flagged_wrong_percent"] is None
+    assert rows[200]["true_confidence_percent"] == pytest.approx(75.0)  # all but the lost step
+    assert sweep["spread_quartiles_m"]["above_95"] == [60.0, 80.0, 100.0]
