@@ -51,6 +51,9 @@ void on_signal(int) { g_stop = 1; }
 struct Options {
   std::string grid;
   std::string model;  // empty: default search
+  std::string terrain_map;     // --terrain-map: the second paper's measurement kinds
+  std::string terrain_model;   // empty: default search
+  std::string detector_model;  // empty: default search
   // Filter, motion and measurement parameters; their struct defaults are the node's defaults.
   aerloc::LocaliserParams localiser;
   std::string lcm_url;  // empty: $LCM_DEFAULT_URL or the LCM default
@@ -80,6 +83,16 @@ void print_help() {
       "  --grid FILE              descriptor grid (.bin, docs/grid_format.md); required\n"
       "  --model FILE             image ONNX model (default: <executable dir>/../models/image.onnx\n"
       "                           if it exists, else ./models/image.onnx)\n"
+      "  --measurement KIND       what weighs the particles (docs/second_paper.md): embedding (paper 1,\n"
+      "                           default), brief (terrain classes, paper 2 eqs. 1-2), terrain-counts\n"
+      "                           or object-counts (class sums / detected buildings, paper 2 eqs. 3-6)\n"
+      "  --terrain-map FILE       terrain map (.tmap, docs/terrain_map_format.md); required by every\n"
+      "                           --measurement but embedding\n"
+      "  --terrain-model FILE     terrain classifier ONNX (default: models/terrain.onnx, searched as\n"
+      "                           --model)\n"
+      "  --detector-model FILE    object detector ONNX (default: models/detector.onnx, searched as --model)\n"
+      "  --odometry KIND          homography (ORB matching + RANSAC homography, paper 1, default) or\n"
+      "                           flow (ORB keypoints tracked by pyramidal Lucas-Kanade, paper 2)\n"
       "  --lcm-url URL            LCM provider (default $LCM_DEFAULT_URL or %s)\n"
       "  --image-channel NAME     camera frames in (default AERLOC_IMAGE)\n"
       "  --pose-channel NAME      pose estimates out (default AERLOC_POSE)\n"
@@ -176,6 +189,23 @@ Options parse_options(int argc, char** argv) {
     };
     if (arg == "--grid") o.grid = value();
     else if (arg == "--model") o.model = value();
+    else if (arg == "--terrain-map") o.terrain_map = value();
+    else if (arg == "--terrain-model") o.terrain_model = value();
+    else if (arg == "--detector-model") o.detector_model = value();
+    else if (arg == "--measurement") {
+      const std::string v = value();
+      using K = aerloc::MeasurementKind;
+      if (v == "embedding") o.localiser.measurement_kind = K::kEmbedding;
+      else if (v == "brief") o.localiser.measurement_kind = K::kBrief;
+      else if (v == "terrain-counts") o.localiser.measurement_kind = K::kTerrainCounts;
+      else if (v == "object-counts") o.localiser.measurement_kind = K::kObjectCounts;
+      else usage_error("bad value '" + v + "' for --measurement (need embedding, brief, terrain-counts or object-counts)");
+    } else if (arg == "--odometry") {
+      const std::string v = value();
+      if (v == "homography") o.localiser.odometry_kind = aerloc::OdometryKind::kHomography;
+      else if (v == "flow") o.localiser.odometry_kind = aerloc::OdometryKind::kFlow;
+      else usage_error("bad value '" + v + "' for --odometry (need homography or flow)");
+    }
     else if (arg == "--particles")
       o.localiser.filter.initial_particles = static_cast<int>(parse_int(arg, value(), 1, 10000000));
     else if (arg == "--min-particles")
@@ -200,7 +230,11 @@ Options parse_options(int argc, char** argv) {
     else if (arg == "--odometry-channel") o.odometry_channel = value();
     else if (arg == "--status-channel") o.status_channel = value();
     else if (arg == "--max-images") o.max_images = parse_int(arg, value(), 0, LLONG_MAX);
-    else if (arg == "--sharpness") o.localiser.measurement.sharpness = parse_double(arg, value(), 0.01, 100.0);
+    else if (arg == "--sharpness") {
+      // The likelihood exponent of whichever measurement model is chosen.
+      const double k = parse_double(arg, value(), 0.01, 100.0);
+      o.localiser.measurement.sharpness = o.localiser.brief.sharpness = o.localiser.class_counts.sharpness = k;
+    }
     else if (arg == "--min-texture-std") o.localiser.min_texture_std = parse_double(arg, value(), 0.0, 255.0);
     else if (arg == "--recovery") {
       const std::string v = value();
@@ -221,6 +255,9 @@ Options parse_options(int argc, char** argv) {
     else usage_error("unknown option '" + arg + "'");
   }
   if (o.grid.empty()) usage_error("missing required option --grid FILE");
+  const bool terrain = o.localiser.measurement_kind != aerloc::MeasurementKind::kEmbedding;
+  if (terrain && o.terrain_map.empty()) usage_error("this --measurement needs --terrain-map FILE");
+  if (!terrain && !o.terrain_map.empty()) usage_error("--terrain-map is used only with --measurement brief, terrain-counts or object-counts");
   if (!(o.localiser.filter.recovery.alpha_slow < o.localiser.filter.recovery.alpha_fast))
     usage_error("--recovery-alpha-slow must be below --recovery-alpha-fast");
   if (o.log_in.empty() != o.log_out.empty()) usage_error("--log-in and --log-out go together");
@@ -260,7 +297,8 @@ std::string log_url(const std::string& path, const char* options) {
   return "file://" + path + "?" + options;
 }
 
-std::string default_model_path() {
+// models/NAME beside the executable's directory (an installed or built tree), else ./models/NAME.
+std::string default_model_path(const std::string& name) {
   char buf[4096];
   const ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
   if (n > 0) {
@@ -268,11 +306,11 @@ std::string default_model_path() {
     std::string dir(buf);
     const auto slash = dir.rfind('/');
     if (slash != std::string::npos) {
-      const std::string candidate = dir.substr(0, slash) + "/../models/image.onnx";
+      const std::string candidate = dir.substr(0, slash) + "/../models/" + name;
       if (file_exists(candidate)) return candidate;
     }
   }
-  return "models/image.onnx";
+  return "models/" + name;
 }
 
 // LCM's udpm provider silently delivers nothing without a multicast route: detect it early.
@@ -580,6 +618,19 @@ std::string check_grid_fits_model(const aerloc::DescriptorGrid& grid, const std:
 
 }  // namespace
 
+// The terrain map must describe the grid's area in the grid's frame: the particles live in the
+// grid's bounds, and a terrain map elsewhere would weigh them all as off the map.
+std::string check_terrain_map_fits_grid(const aerloc::TerrainMap& map, const std::string& map_path,
+                                        const aerloc::DescriptorGrid& grid, const std::string& grid_path) {
+  const std::string t = "terrain map '" + map_path + "'", g = "descriptor grid '" + grid_path + "'";
+  if (!map.crs().empty() && map.crs() != grid.crs())
+    return t + " is in " + map.crs() + " but " + g + " in " + grid.crs();
+  const aerloc::Bounds a = map.bounds(), b = grid.bounds();
+  if (a.max_x <= b.min_x || b.max_x <= a.min_x || a.max_y <= b.min_y || b.max_y <= a.min_y)
+    return t + " does not overlap the area of " + g;
+  return {};
+}
+
 int main(int argc, char** argv) {
   const Options o = parse_options(argc, argv);
 
@@ -606,16 +657,31 @@ int main(int argc, char** argv) {
   }
 
   aerloc::LocaliserParams params = o.localiser;
-  params.embedder.model_path = o.model.empty() ? default_model_path() : o.model;
+  params.embedder.model_path = o.model.empty() ? default_model_path("image.onnx") : o.model;
+  params.terrain_classifier.model_path =
+      o.terrain_model.empty() ? default_model_path("terrain.onnx") : o.terrain_model;
+  params.object_detector.model_path =
+      o.detector_model.empty() ? default_model_path("detector.onnx") : o.detector_model;
   std::unique_ptr<aerloc::Localiser> localiser;
+  std::string model_used = params.embedder.model_path;
   try {
-    const std::string problem = check_grid_fits_model(
-        *grid, o.grid, aerloc::read_embedder_info(params.embedder), params.embedder.model_path);
+    std::shared_ptr<const aerloc::TerrainMap> terrain_map;
+    std::string problem;
+    if (params.measurement_kind == aerloc::MeasurementKind::kEmbedding) {
+      problem = check_grid_fits_model(*grid, o.grid, aerloc::read_embedder_info(params.embedder),
+                                      params.embedder.model_path);
+    } else {
+      terrain_map = std::make_shared<const aerloc::TerrainMap>(aerloc::TerrainMap::load(o.terrain_map));
+      problem = check_terrain_map_fits_grid(*terrain_map, o.terrain_map, *grid, o.grid);
+      model_used = params.measurement_kind == aerloc::MeasurementKind::kObjectCounts
+                       ? params.object_detector.model_path
+                       : params.terrain_classifier.model_path;
+    }
     if (!problem.empty()) {
       std::fprintf(stderr, "aerloc_node: %s\n", problem.c_str());
       return 1;
     }
-    localiser = std::make_unique<aerloc::Localiser>(params, grid);
+    localiser = std::make_unique<aerloc::Localiser>(params, grid, terrain_map);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "aerloc_node: %s\n", e.what());
     return 1;
@@ -634,6 +700,7 @@ int main(int argc, char** argv) {
   const std::string ready = "aerloc_node: ready: grid " + o.grid + " (" + std::to_string(grid->width()) +
                             "x" + std::to_string(grid->height()) + "x" +
                             std::to_string(grid->orientations()) + ", " + numbers + ", " +
-                            grid->crs() + "), model " + params.embedder.model_path;
+                            grid->crs() + "), model " + model_used +
+                            (o.terrain_map.empty() ? "" : ", terrain map " + o.terrain_map);
   return o.offline() ? run_offline(o, *localiser, *geo, ready) : run_live(o, *localiser, *geo, ready);
 }

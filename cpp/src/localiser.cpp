@@ -22,26 +22,81 @@ LocaliserParams with_grid_geometry(LocaliserParams p, const DescriptorGrid& grid
   return p;
 }
 
+std::variant<HomographyOdometry, FlowOdometry> make_odometry(const LocaliserParams& p) {
+  if (p.odometry_kind == OdometryKind::kFlow) return FlowOdometry(p.flow_odometry);
+  return HomographyOdometry(p.odometry);
+}
+
+bool uses_terrain_map(MeasurementKind kind) { return kind != MeasurementKind::kEmbedding; }
+
 }  // namespace
 
-Localiser::Localiser(const LocaliserParams& params, std::shared_ptr<const DescriptorGrid> grid)
-    : Localiser(params, grid, EmbedFunction{}) {}
+Localiser::Localiser(const LocaliserParams& params, std::shared_ptr<const DescriptorGrid> grid,
+                     std::shared_ptr<const TerrainMap> terrain_map)
+    : Localiser(params, std::move(grid), EmbedFunction{}) {
+  const MeasurementKind kind = params_.measurement_kind;
+  if (!uses_terrain_map(kind)) return;
+  if (!terrain_map)
+    throw std::invalid_argument("Localiser: this measurement model needs a terrain map");
+  terrain_map_ = std::move(terrain_map);
+  if (kind == MeasurementKind::kBrief)
+    brief_ = std::make_unique<BriefMeasurementModel>(terrain_map_, params_.brief);
+  else
+    class_counts_ = std::make_unique<ClassCountMeasurementModel>(terrain_map_, params_.class_counts);
+  if (kind == MeasurementKind::kObjectCounts)
+    object_detector_ = std::make_unique<ObjectDetector>(params_.object_detector);
+  else
+    terrain_classifier_ = std::make_unique<TerrainClassifier>(params_.terrain_classifier);
+}
 
 Localiser::Localiser(const LocaliserParams& params, std::shared_ptr<const DescriptorGrid> grid,
                      EmbedFunction embed)
     : params_(grid ? with_grid_geometry(params, *grid) : params),
       grid_(std::move(grid)),
       embed_(std::move(embed)),
-      odometry_(params_.odometry),
+      odometry_(make_odometry(params_)),
       motion_(params_.motion),
       measurement_(grid_, params_.measurement),
       filter_(params_.filter) {
   if (grid_) filter_.set_injection_bounds(grid_->bounds());
-  if (!embed_) {
+  if (!embed_ && params_.measurement_kind == MeasurementKind::kEmbedding) {
     embedder_ = std::make_unique<ImageEmbedder>(params_.embedder);
     ImageEmbedder* e = embedder_.get();
     embed_ = [e](const cv::Mat& image, double mpp) { return e->embed(image, mpp); };
   }
+}
+
+double Localiser::footprint_m() const {
+  if (terrain_classifier_) return terrain_classifier_->info().footprint_m;
+  if (object_detector_) return object_detector_->info().footprint_m;
+  return params_.embedder.footprint_m;
+}
+
+Observation Localiser::observe(const cv::Mat& image, double metres_per_pixel) {
+  Observation z;
+  switch (params_.measurement_kind) {
+    case MeasurementKind::kEmbedding: z.descriptor = embed_(image, metres_per_pixel); break;
+    case MeasurementKind::kBrief:
+      z.terrain = terrain_classifier_->classify(image, metres_per_pixel);
+      break;
+    case MeasurementKind::kTerrainCounts:
+      z.counts = class_sums(terrain_classifier_->classify(image, metres_per_pixel));
+      break;
+    case MeasurementKind::kObjectCounts:
+      z.counts = object_detector_->detect(image, metres_per_pixel);
+      break;
+  }
+  return z;
+}
+
+int Localiser::update(const Observation& z) {
+  switch (params_.measurement_kind) {
+    case MeasurementKind::kEmbedding: return filter_.update(measurement_, z.descriptor);
+    case MeasurementKind::kBrief: return filter_.update(*brief_, z.terrain);
+    case MeasurementKind::kTerrainCounts:
+    case MeasurementKind::kObjectCounts: return filter_.update(*class_counts_, z.counts);
+  }
+  return 0;
 }
 
 void Localiser::initialise_uniform() {
@@ -66,7 +121,7 @@ LocaliserResult Localiser::step(const cv::Mat& image, double metres_per_pixel, i
   // (the embedder then uses the largest centre square), which fixes the scale for odometry too.
   double mpp = metres_per_pixel;
   if (!(mpp > 0.0) || !std::isfinite(mpp))
-    mpp = params_.embedder.footprint_m / std::min(image.cols, image.rows);
+    mpp = footprint_m() / std::min(image.cols, image.rows);
 
   // 0. Odometry-sized frame (very large frames are downscaled first; the odometry converts to
   // grey itself) and its texture: a blank frame (water, fog) carries no place information.
@@ -86,15 +141,16 @@ LocaliserResult Localiser::step(const cv::Mat& image, double metres_per_pixel, i
   }
   r.update_skipped = params_.min_texture_std > 0.0 && r.texture_std < params_.min_texture_std;
 
-  // 1. Embed the frame: F(Y_t) (paper 1, §V.A).
+  // 1. Observe: the camera-side network on the frame, F(Y_t) (paper 1, §V.A) or the terrain
+  // classes / object detections Î (paper 2, §IV).
   auto t0 = Clock::now();
-  Eigen::VectorXf descriptor;
-  if (!r.update_skipped) descriptor = embed_(image, metres_per_pixel);
+  Observation observation;
+  if (!r.update_skipped) observation = observe(image, metres_per_pixel);
   r.timings.embed = ms_since(t0);
 
-  // 2. Visual odometry u_t between t−1 and t (§V.B).
+  // 2. Visual odometry u_t between t−1 and t (paper 1 §V.B, or paper 2's Lucas–Kanade flow).
   t0 = Clock::now();
-  r.odometry = odometry_.update(*frame, odo_mpp);
+  r.odometry = std::visit([&](auto& odometry) { return odometry.update(*frame, odo_mpp); }, odometry_);
   r.timings.odometry = ms_since(t0);
 
   // 3. Predict with the motion model (eq. 3). The first frame has no motion to apply.
@@ -110,7 +166,7 @@ LocaliserResult Localiser::step(const cv::Mat& image, double metres_per_pixel, i
   // A textureless frame leaves the (normalised) weights as they are.
   t0 = Clock::now();
   if (!r.update_skipped) {
-    r.off_grid = filter_.update(measurement_, descriptor);
+    r.off_grid = update(observation);
     filter_.normalise();
   } else {
     ++updates_skipped_;

@@ -20,6 +20,11 @@ expect 2 "node missing value" "$node" --grid
 expect 2 "node bad number" "$node" --grid x --particles 12a
 expect 2 "node negative max-images" "$node" --grid x --max-images -1
 expect 2 "node without --grid" "$node"
+expect 2 "node unknown measurement" "$node" --grid x --measurement sonar
+expect 2 "node unknown odometry" "$node" --grid x --odometry gps
+expect 2 "node brief without terrain map" "$node" --grid x --measurement brief
+grep -q -- "--terrain-map" "$tmp/cli_err.txt" || { echo "FAIL: error does not name --terrain-map"; fail=1; }
+expect 2 "node terrain map with the embedding" "$node" --grid x --terrain-map y.tmap
 expect 1 "node missing grid" "$node" --grid "$tmp/no_such_grid.bin"
 grep -q "no_such_grid.bin" "$tmp/cli_err.txt" || { echo "FAIL: error does not name the grid"; fail=1; }
 [ "$(wc -l <"$tmp/cli_err.txt")" -eq 1 ] || { echo "FAIL: error is not one line"; fail=1; }

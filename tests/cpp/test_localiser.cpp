@@ -99,6 +99,7 @@ TEST(Localiser, CustomEmbedFunctionAndUnknownScale) {
   aerloc::LocaliserParams params;
   params.filter.initial_particles = 1000;
   params.filter.min_particles = 500;
+  params.filter.convergence_threshold_m = 5.0;  // the 40 m area: converged means a tight cloud
   int calls = 0;
   aerloc::Localiser loc(params, grid, [&](const cv::Mat&, double mpp) {
     ++calls;
@@ -141,4 +142,95 @@ TEST(Localiser, MissingModelThrows) {
   aerloc::LocaliserParams params;
   params.embedder.model_path = "/nonexistent/image.onnx";
   EXPECT_THROW(aerloc::Localiser(params, grid), std::runtime_error);
+}
+
+namespace {
+// A 400 m square area of 16 m blocks of random terrain classes (the tiny terrain model's
+// building, vegetation, water, other), as a terrain map and as the colour image the tiny model
+// reads back as those classes (red, green, blue, grey): the camera and the map agree. The
+// camera image (0.5 m/px) has a texture of random 1.5 m speckles for the odometry to track.
+struct TerrainArea {
+  std::shared_ptr<const aerloc::TerrainMap> map;
+  aerloc::NorthUpRaster camera;  // BGR
+  std::shared_ptr<const aerloc::DescriptorGrid> grid;  // the area's extent (particle bounds)
+};
+
+TerrainArea terrain_area() {
+  const int cells = 200, block = 8;  // 2 m cells
+  const double cell = 2.0, side = cells * cell;
+  cv::RNG rng(7);
+  std::vector<uint8_t> cls(cells * cells);
+  cv::Mat image(cells, cells, CV_8UC3);
+  const cv::Vec3b colour[4] = {{0, 0, 200}, {0, 200, 0}, {200, 0, 0}, {128, 128, 128}};
+  for (int by = 0; by < cells / block; ++by)
+    for (int bx = 0; bx < cells / block; ++bx) {
+      const int c = rng.uniform(0, 4);
+      for (int r = by * block; r < (by + 1) * block; ++r)
+        for (int q = bx * block; q < (bx + 1) * block; ++q) {
+          cls[r * cells + q] = static_cast<uint8_t>(c);
+          image.at<cv::Vec3b>(r, q) = colour[c];
+        }
+    }
+  TerrainArea a;
+  a.map = std::make_shared<const aerloc::TerrainMap>(
+      cells, cells, 4, std::array<double, 6>{0.0, cell, 0.0, side, 0.0, -cell}, cls,
+      std::vector<aerloc::MapObject>{},
+      std::vector<std::string>{"building", "vegetation", "water", "other"});
+  const double gsd = 0.5;
+  cv::Mat fine, speckle(static_cast<int>(side / 1.5), static_cast<int>(side / 1.5), CV_8UC3);
+  cv::resize(image, fine, cv::Size(), cell / gsd, cell / gsd, cv::INTER_NEAREST);
+  rng.fill(speckle, cv::RNG::UNIFORM, 0, 55);
+  cv::resize(speckle, speckle, fine.size(), 0, 0, cv::INTER_NEAREST);
+  a.camera = {fine + speckle, 0.0, side, gsd};
+  std::vector<float> zeros(5 * 5 * 8 * 16, 0.f);
+  a.grid = std::make_shared<const aerloc::DescriptorGrid>(
+      5, 5, 8, 16, std::array<double, 6>{0.0, 100.0, 0.0, side, 0.0, -100.0}, zeros);
+  return a;
+}
+}  // namespace
+
+TEST(Localiser, TerrainMeasurementNeedsATerrainMap) {
+  const TerrainArea area = terrain_area();
+  aerloc::LocaliserParams params;
+  params.measurement_kind = aerloc::MeasurementKind::kBrief;
+  params.terrain_classifier.model_path = AERLOC_TINY_TERRAIN;
+  EXPECT_THROW(aerloc::Localiser(params, area.grid), std::invalid_argument);
+}
+
+TEST(Localiser, BriefOnTerrainClassesTracksAndFlowOdometryMeasuresTheMotion) {
+  if (!exists(AERLOC_TINY_TERRAIN)) GTEST_SKIP() << "tiny terrain model missing";
+  const TerrainArea area = terrain_area();
+  aerloc::LocaliserParams params;
+  params.measurement_kind = aerloc::MeasurementKind::kBrief;
+  params.odometry_kind = aerloc::OdometryKind::kFlow;
+  params.terrain_classifier.model_path = AERLOC_TINY_TERRAIN;
+  params.filter.initial_particles = 3000;
+  params.filter.min_particles = 2000;
+  params.filter.recovery.enabled = false;
+  params.filter.seed = 3;
+  aerloc::Localiser loc(params, area.grid, area.map);
+  EXPECT_DOUBLE_EQ(loc.footprint_m(), 64.0);  // the tiny model's 32 px × 2 m, not the grid's
+
+  // Fly east-north-east across the area, 6 m per step, starting 25 m from the initial guess.
+  double x = 100.0, y = 150.0, yaw = 0.3;
+  loc.initialise_at(x + 25.0, y - 10.0, yaw + 0.1, 30.0, 0.15);
+  const double mpp = 0.5, forward = 6.0;
+  aerloc::LocaliserResult r;
+  int valid_odometry = 0;
+  for (int s = 0; s < 30; ++s) {
+    if (s > 0) {
+      x += forward * std::cos(yaw);
+      y += forward * std::sin(yaw);
+    }
+    r = loc.step(aerloc::render_camera_view(area.camera, x, y, yaw, 128, mpp), mpp, s);
+    if (s > 0 && r.odometry.valid) {
+      ++valid_odometry;
+      EXPECT_NEAR(r.odometry.forward_m, forward, 1.0);
+      EXPECT_NEAR(r.odometry.left_m, 0.0, 1.0);
+    }
+  }
+  EXPECT_GE(valid_odometry, 25);
+  EXPECT_LT(std::hypot(r.estimate.x - x, r.estimate.y - y), 10.0);
+  // The tiny model sees 8×8 cells of 8 m: heading within the motion noise (5° per step).
+  EXPECT_LT(std::fabs(aerloc::wrap_angle(r.estimate.yaw - yaw)), 0.15);
 }

@@ -1,6 +1,7 @@
 // Copyright aerloc authors.
 //
-// The whole localiser: embedder F(·) + visual odometry + particle filter (paper 1, Fig. 1).
+// The whole localiser: camera-side network + visual odometry + particle filter (paper 1,
+// Fig. 1), with the second paper's measurement models and odometry as alternatives.
 #pragma once
 
 #include <Eigen/Core>
@@ -8,24 +9,54 @@
 #include <functional>
 #include <memory>
 #include <opencv2/core.hpp>
+#include <variant>
 
+#include "aerloc/brief_measurement_model.hpp"
+#include "aerloc/class_count_measurement_model.hpp"
 #include "aerloc/embedder.hpp"
+#include "aerloc/flow_odometry.hpp"
 #include "aerloc/grid.hpp"
 #include "aerloc/measurement_model.hpp"
 #include "aerloc/motion_model.hpp"
+#include "aerloc/object_detector.hpp"
 #include "aerloc/odometry.hpp"
 #include "aerloc/particle_filter.hpp"
+#include "aerloc/terrain_classifier.hpp"
+#include "aerloc/terrain_map.hpp"
 
 namespace aerloc {
 
-/// Parameters of Localiser: one struct per component.
+/// What weighs the particles: the camera-side network and the measurement model that compares
+/// its output with the map at each particle.
+enum class MeasurementKind {
+  kEmbedding,      ///< paper 1: image embedding vs the descriptor grid (DescriptorMeasurementModel)
+  kBrief,          ///< paper 2, eqs. 1–2: terrain classes, BRIEF vs the terrain map
+  kTerrainCounts,  ///< paper 2, eqs. 3–6: terrain class sums vs the terrain map's
+  kObjectCounts,   ///< paper 2, eqs. 3–6: detected objects vs the terrain map's objects
+};
+
+/// Which visual odometry measures u_t.
+enum class OdometryKind {
+  kHomography,  ///< paper 1: ORB matching + RANSAC homography (HomographyOdometry)
+  kFlow,        ///< paper 2: ORB keypoints tracked by pyramidal Lucas–Kanade (FlowOdometry)
+};
+
+/// Parameters of Localiser: the choice of measurement and odometry, then one struct per
+/// component (only the chosen ones are used).
 struct LocaliserParams {
+  MeasurementKind measurement_kind = MeasurementKind::kEmbedding;
+  OdometryKind odometry_kind = OdometryKind::kHomography;
   /// model_path is used; input_px and footprint_m are taken from the grid header when it
   /// declares them (> 0), so that the camera crop matches the map crops of the grid.
   ImageEmbedderParams embedder;
   HomographyOdometryParams odometry;
+  FlowOdometryParams flow_odometry;
   OdometryMotionModelParams motion;
   DescriptorMeasurementModelParams measurement;
+  TerrainClassifierParams terrain_classifier;  ///< kBrief, kTerrainCounts
+  ObjectDetectorParams object_detector;        ///< kObjectCounts
+  BriefMeasurementModelParams brief;
+  ClassCountMeasurementModelParams class_counts;
   ParticleFilterParams filter;
   /// Frames larger than this (longest side, pixels) are downscaled (INTER_AREA) before ORB:
   /// odometry needs only a few hundred features. 0 = never.
@@ -37,7 +68,8 @@ struct LocaliserParams {
   double min_texture_std = 2.0;
 };
 
-/// Wall time of each stage of one step, milliseconds.
+/// Wall time of each stage of one step, milliseconds. `embed` is the camera-side network,
+/// whichever it is (embedding, terrain classifier or object detector).
 struct StageTimings {
   double embed = 0, odometry = 0, predict = 0, update = 0, resample = 0, total = 0;
 };
@@ -49,7 +81,7 @@ struct LocaliserResult {
   OdometryResult odometry;    ///< as measured (invalid on the first frame)
   StageTimings timings;
   bool resampled = false;
-  int off_grid = 0;           ///< particles outside the grid at the update
+  int off_grid = 0;           ///< particles outside the grid (or terrain map) at the update
   int64_t steps = 0;          ///< steps so far, including this one
   int64_t odometry_failures = 0;  ///< steps so far where the motion prior replaced odometry
   bool update_skipped = false;    ///< textureless frame: predict only (min_texture_std)
@@ -61,11 +93,22 @@ struct LocaliserResult {
 /// F(image) for a frame and its ground sample distance (metres per pixel, ≤ 0/NaN: unknown).
 using EmbedFunction = std::function<Eigen::VectorXf(const cv::Mat&, double)>;
 
+/// What the camera-side network made of one frame: the field of the chosen measurement kind
+/// is filled.
+struct Observation {
+  Eigen::VectorXf descriptor;       ///< kEmbedding: F(Y_t)
+  ClassProbabilities terrain;       ///< kBrief: the prediction tensor Î
+  ClassCounts counts;               ///< kTerrainCounts, kObjectCounts: s(Î) (eq. 3)
+};
+
 class Localiser {
  public:
-  /// Loads the image model named in params.embedder (throws std::runtime_error on failure).
-  Localiser(const LocaliserParams& params, std::shared_ptr<const DescriptorGrid> grid);
-  /// With any embedding function (tests, alternative backends).
+  /// Loads the camera-side model of params.measurement_kind (throws std::runtime_error on
+  /// failure). The grid defines the area (particle bounds, camera footprint of the embedding);
+  /// the terrain map is needed by, and only by, the second paper's measurement kinds.
+  Localiser(const LocaliserParams& params, std::shared_ptr<const DescriptorGrid> grid,
+            std::shared_ptr<const TerrainMap> terrain_map = nullptr);
+  /// Embedding measurement with any embedding function (tests, alternative backends).
   Localiser(const LocaliserParams& params, std::shared_ptr<const DescriptorGrid> grid,
             EmbedFunction embed);
 
@@ -83,15 +126,28 @@ class Localiser {
   const ParticleFilter& filter() const { return filter_; }
   const DescriptorGrid& grid() const { return *grid_; }
   const LocaliserParams& params() const { return params_; }
+  /// Ground side of the camera square the chosen camera-side model looks at, metres.
+  double footprint_m() const;
 
  private:
+  Observation observe(const cv::Mat& image, double metres_per_pixel);
+  int update(const Observation& observation);
+
   LocaliserParams params_;
   std::shared_ptr<const DescriptorGrid> grid_;
+  std::shared_ptr<const TerrainMap> terrain_map_;
+  // Camera side: the one that params_.measurement_kind uses is set.
   std::unique_ptr<ImageEmbedder> embedder_;
   EmbedFunction embed_;
-  HomographyOdometry odometry_;
+  std::unique_ptr<TerrainClassifier> terrain_classifier_;
+  std::unique_ptr<ObjectDetector> object_detector_;
+  std::variant<HomographyOdometry, FlowOdometry> odometry_;
   OdometryMotionModel motion_;
+  // Map side: the descriptor model always exists (it is cheap and holds the grid); the
+  // terrain models only with a terrain map.
   DescriptorMeasurementModel measurement_;
+  std::unique_ptr<BriefMeasurementModel> brief_;
+  std::unique_ptr<ClassCountMeasurementModel> class_counts_;
   ParticleFilter filter_;
   bool initialised_ = false;
   bool has_previous_frame_ = false;
