@@ -66,6 +66,9 @@ DEFAULT_CONFIG: dict = {
     "cache": "out/eval/cache",
     "data_root": None,
     "grid_args": {},             # e.g. {spacing: 50, orientations: 8}; {} = train.grid's defaults
+    # The second paper's measurement kinds (node_args --measurement brief|terrain-counts|object-counts):
+    # each area's terrain map (python -m train.terrain_map) and the terrain and detector models.
+    "terrain_map": False,
     "camera": {"footprint_m": 115.2, "image_px": 128},
     "length_km": [1.0, 7.0],
     "max_steps": 3000,
@@ -219,13 +222,16 @@ def snapshot_models(config: dict, out: Path) -> Path:
     if (target / "map.onnx").is_file() and (target / "image.onnx").is_file():
         return target
     source = resolve_path(config["models"])
-    for name in ("image.onnx", "map.onnx", "model.yaml"):
+    names = ["image.onnx", "map.onnx", "model.yaml"]
+    if config["terrain_map"]:
+        names += ["terrain.onnx", "detector.onnx"]
+    for name in names:
         if not (source / name).is_file():
             raise FileNotFoundError(f"model file missing: {source / name}")
     tmp = out / ".models.tmp"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
-    for name in ("image.onnx", "map.onnx", "model.yaml"):
+    for name in names:
         shutil.copyfile(source / name, tmp / name)
     os.replace(tmp, target)
     return target
@@ -269,6 +275,22 @@ def ensure_grid(config: dict, area: dict, area_dir: Path, models: Path, log=prin
         if result.returncode != 0:
             raise RuntimeError(f"train.grid failed for {area['name']}: {result.stderr.strip().splitlines()[-1:]}")
         log(f"flights: grid of {area['name']} took {time.monotonic() - start:.0f} s")
+    return path
+
+
+def ensure_terrain_map(config: dict, area: dict, area_dir: Path, log=print) -> Path:
+    """The area's terrain map (python -m train.terrain_map with its defaults) under
+    cache/terrain_maps/NAME.DECODING.tmap, made once per colour-decoding table."""
+    from .map_classes import decoding_sha256
+
+    path = resolve_path(config["cache"]) / "terrain_maps" / f"{area['name']}.{decoding_sha256()[:12]}.tmap"
+    if not path.is_file():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        log(f"flights: decoding the terrain map of {area['name']} → {path}")
+        result = subprocess.run([sys.executable, "-m", "train.terrain_map", "--area", str(area_dir), "--out", str(path)],
+                                cwd=REPO_ROOT / "python", stderr=subprocess.PIPE, text=True)
+        if result.returncode != 0:
+            raise RuntimeError(f"train.terrain_map failed for {area['name']}: {result.stderr.strip().splitlines()[-1:]}")
     return path
 
 
@@ -461,16 +483,19 @@ def prepare(config: dict, out: Path, log=print) -> list[dict]:
             shutil.copy2(node, tmp)
     node = node_copy
     write_text(out / "config.yaml", yaml.safe_dump(config, sort_keys=False))
-    paths = {}
+    paths, terrain_args = {}, {}
     for area in config["areas"]:
         area_dir = ensure_area(config, area, log)
         paths[area["name"]] = (area_dir, ensure_grid(config, area, area_dir, models, log))
+        terrain_args[area["name"]] = ["--terrain-map", str(ensure_terrain_map(config, area, area_dir, log)),
+                                      "--terrain-model", str(models / "terrain.onnx"),
+                                      "--detector-model", str(models / "detector.onnx")] if config["terrain_map"] else []
     (out / "trajectories").mkdir(exist_ok=True)
     jobs = plan(config)
     for job in jobs:
         area_dir, grid = paths[job["area"]]
         job.update(area_dir=str(area_dir), grid=str(grid), model=str(models / "image.onnx"), node=str(node),
-                   node_args=[str(a) for a in config["node_args"]], max_steps=config["max_steps"],
+                   node_args=[str(a) for a in config["node_args"]] + terrain_args[job["area"]], max_steps=config["max_steps"],
                    footprint_m=config["camera"]["footprint_m"], image_px=config["camera"]["image_px"],
                    embedding_every=config["embedding_every"], result=str(out / "trajectories" / f"{job['id']}.json"),
                    work_dir=str(out), teleport=config["teleport"])
@@ -1019,7 +1044,9 @@ def report(config: dict, jobs: list[dict], out: Path, log=print) -> dict:
     summary["invocations"] = len(runs)
     done = [json.loads(Path(j["result"]).read_text()) for j in jobs if Path(j["result"]).is_file()]
     summary["trajectory_compute_s"] = round(sum(r.get("total_s", 0) for r in done), 1)
-    summary["models"] = {name: file_hash(out / "models" / name) for name in ("image.onnx", "map.onnx")}
+    summary["models"] = {name: file_hash(out / "models" / name)
+                         for name in ("image.onnx", "map.onnx", "terrain.onnx", "detector.onnx")
+                         if (out / "models" / name).is_file()}
     summary["node_sha256"] = file_hash(out / "bin" / "aerloc_node") if (out / "bin" / "aerloc_node").is_file() else None
     grids = sorted({job["grid"] for job in jobs})
     from .gridfile import read_grid
