@@ -258,9 +258,11 @@ def main(argv: list[str] | None = None) -> None:
             tool.add_argument("--rotated", action="store_true",
                               help="also the recall with maps rotated by k·45° and against all "
                                    "8 orientations of every place (JSON key 'rotated')")
-    from . import flights
+    from . import comparison, flights
 
     flights.add_arguments(sub.add_parser("flights", help="simulated flights through aerloc_node (docs/evaluation.md)"))
+    comparison.add_arguments(sub.add_parser("compare", help="measurement kinds × odometries on the same flights "
+                                                            "(docs/second_paper.md)"))
     detector = sub.add_parser("detector", help="building detector: precision, recall, F1 at IoU "
                                                "0.5 and count error on random crops")
     detector.add_argument("--models", type=Path, required=True,
@@ -286,6 +288,8 @@ def main(argv: list[str] | None = None) -> None:
         return
     if args.command == "flights":
         raise SystemExit(flights.run(args))
+    if args.command == "compare":
+        raise SystemExit(comparison.run(args))
     if args.command == "detector":
         evaluate_detector(args)
         return
