@@ -839,7 +839,8 @@ def confidence_table(summary: dict) -> str:
             lines.append(f"| {row['area']} | {row['variant']} | {k['trajectories']} ({k['mean_jump_m']:.0f} m) | "
                          f"{fmt(k['median_steps_after_teleport'], 0)} | {fmt(k['tracking_at_teleport_percent'], 1, '%')} | "
                          f"{fmt(k['recovered_percent'], 1, '%')} | {fmt(k['recovered_of_tracking_percent'], 1, '%')} | "
-                         f"{fmt(q50, 0)} [{fmt(q25, 0)}–{fmt(q75, 0)}] | {fmt(k['flag_held_after_teleport_steps_median'], 0)} |")
+                         + (f"{q50:.0f} [{q25:.0f}–{q75:.0f}]" if q50 is not None else "–")
+                         + f" | {fmt(k['flag_held_after_teleport_steps_median'], 0)} |")
     sweep = summary.get("spread_sweep")
     if sweep:
         quart = sweep["spread_quartiles_m"]
