@@ -43,10 +43,33 @@ Localiser::Localiser(const LocaliserParams& params, std::shared_ptr<const Descri
     brief_ = std::make_unique<BriefMeasurementModel>(terrain_map_, params_.brief);
   else
     class_counts_ = std::make_unique<ClassCountMeasurementModel>(terrain_map_, params_.class_counts);
-  if (kind == MeasurementKind::kObjectCounts)
+  // The camera's classes must be the map's, in the same order: the models compare them
+  // channel by channel. Refused here, at start-up, rather than at the first frame.
+  auto join = [](const std::vector<std::string>& names) {
+    std::string text;
+    for (const std::string& n : names) text += (text.empty() ? "" : ",") + n;
+    return text;
+  };
+  if (kind == MeasurementKind::kObjectCounts) {
     object_detector_ = std::make_unique<ObjectDetector>(params_.object_detector);
-  else
+    const std::vector<std::string>& classes = object_detector_->info().classes;
+    if (std::find(classes.begin(), classes.end(), terrain_map_->object_class()) == classes.end())
+      throw std::runtime_error("object detector '" + params_.object_detector.model_path +
+                               "' detects " + join(classes) + " but the terrain map's objects are " +
+                               terrain_map_->object_class());
+  } else {
     terrain_classifier_ = std::make_unique<TerrainClassifier>(params_.terrain_classifier);
+    const DenseModelInfo& info = terrain_classifier_->info();
+    if (info.classes != terrain_map_->class_names())
+      throw std::runtime_error("terrain classifier '" + params_.terrain_classifier.model_path +
+                               "' predicts " + join(info.classes) + " but the terrain map has " +
+                               join(terrain_map_->class_names()));
+    if (!info.decoding_sha256.empty() && !terrain_map_->decoding_sha256().empty() &&
+        info.decoding_sha256 != terrain_map_->decoding_sha256())
+      throw std::runtime_error("terrain classifier '" + params_.terrain_classifier.model_path +
+                               "' was trained on another colour decoding than the terrain map's "
+                               "(rerun python -m train.terrain_map)");
+  }
 }
 
 Localiser::Localiser(const LocaliserParams& params, std::shared_ptr<const DescriptorGrid> grid,

@@ -234,3 +234,23 @@ TEST(Localiser, BriefOnTerrainClassesTracksAndFlowOdometryMeasuresTheMotion) {
   // The tiny model sees 8×8 cells of 8 m: heading within the motion noise (5° per step).
   EXPECT_LT(std::fabs(aerloc::wrap_angle(r.estimate.yaw - yaw)), 0.15);
 }
+
+TEST(Localiser, RefusesATerrainMapWithOtherClassesThanTheClassifier) {
+  if (!exists(AERLOC_TINY_TERRAIN)) GTEST_SKIP() << "tiny terrain model missing";
+  const TerrainArea area = terrain_area();
+  auto renamed = std::make_shared<const aerloc::TerrainMap>(
+      area.map->width(), area.map->height(), 4, area.map->geotransform(),
+      std::vector<uint8_t>(area.map->class_data(),
+                           area.map->class_data() + area.map->width() * area.map->height()),
+      std::vector<aerloc::MapObject>{},
+      std::vector<std::string>{"building", "water", "vegetation", "other"});  // two swapped
+  aerloc::LocaliserParams params;
+  params.measurement_kind = aerloc::MeasurementKind::kTerrainCounts;
+  params.terrain_classifier.model_path = AERLOC_TINY_TERRAIN;
+  try {
+    aerloc::Localiser loc(params, area.grid, renamed);
+    FAIL() << "accepted a terrain map with swapped classes";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("building,vegetation,water,other"), std::string::npos) << e.what();
+  }
+}
