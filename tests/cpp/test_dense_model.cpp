@@ -3,8 +3,6 @@
 
 #include <gtest/gtest.h>
 
-#include <fstream>
-#include <iterator>
 #include <map>
 #include <stdexcept>
 
@@ -12,24 +10,9 @@
 
 namespace {
 
-// The metadata-free tiny embedder with `props` as metadata_props entries appended (a protobuf
-// message may end with more fields of a repeated field): a valid ModelProto whose metadata is
-// exactly `props`, to exercise the metadata checks.
+// The metadata-free tiny embedder with exactly `props` as its metadata, to exercise the checks.
 std::string model_with(const std::map<std::string, std::string>& props) {
-  std::ifstream in(AERLOC_TINY_MODEL, std::ios::binary);
-  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  auto len = [](size_t n) {  // varint
-    std::string s;
-    for (; n > 0x7f; n >>= 7) s.push_back(static_cast<char>((n & 0x7f) | 0x80));
-    return s + static_cast<char>(n);
-  };
-  for (const auto& [key, value] : props) {
-    const std::string e = "\x0a" + len(key.size()) + key + "\x12" + len(value.size()) + value;
-    bytes += "\x72" + len(e.size()) + e;  // field 14, length-delimited
-  }
-  const std::string path = aerloc_test::tmp_path("dense_meta.onnx");
-  std::ofstream(path, std::ios::binary | std::ios::trunc) << bytes;
-  return path;
+  return aerloc_test::model_with_metadata(AERLOC_TINY_MODEL, props, "dense_meta.onnx");
 }
 
 const std::map<std::string, std::string> kTerrain = {

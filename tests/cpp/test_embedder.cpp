@@ -2,7 +2,6 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
-#include <iterator>
 #include <map>
 #include <stdexcept>
 
@@ -13,23 +12,9 @@ namespace {
 
 bool exists(const std::string& path) { return std::ifstream(path).good(); }
 
-// The tiny model with metadata_props entries appended: a protobuf message may end with more
-// fields of a repeated field, so the result is a valid ModelProto (docs/model_format.md).
+// The tiny model (which has no metadata) with `props` as its metadata.
 std::string tiny_model_with(const std::map<std::string, std::string>& props, const std::string& name) {
-  std::ifstream in(AERLOC_TINY_MODEL, std::ios::binary);
-  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  auto len = [](size_t n) {  // varint
-    std::string s;
-    for (; n > 0x7f; n >>= 7) s.push_back(static_cast<char>((n & 0x7f) | 0x80));
-    return s + static_cast<char>(n);
-  };
-  for (const auto& [key, value] : props) {
-    const std::string e = "\x0a" + len(key.size()) + key + "\x12" + len(value.size()) + value;
-    bytes += "\x72" + len(e.size()) + e;  // field 14, length-delimited
-  }
-  const std::string path = aerloc_test::tmp_path(name);
-  std::ofstream(path, std::ios::binary | std::ios::trunc) << bytes;
-  return path;
+  return aerloc_test::model_with_metadata(AERLOC_TINY_MODEL, props, name);
 }
 
 aerloc::ImageEmbedderParams params_for(const std::string& model) {

@@ -12,6 +12,8 @@
 #include <cstdint>
 #include <cstring>
 #include <fstream>
+#include <iterator>
+#include <map>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <string>
@@ -84,6 +86,28 @@ inline void write_bytes(const std::string& path, const std::vector<unsigned char
 
 inline std::string tmp_path(const std::string& name) {
   return std::string(AERLOC_TEST_TMP_DIR) + "/" + name;
+}
+
+/// The ONNX file `base` with `props` appended as metadata_props entries, written to
+/// tmp_path(name): a protobuf message may end with more fields of a repeated field, so the
+/// result is a valid ModelProto (docs/model_format.md). `base` should have no metadata of its
+/// own (a repeated key is rejected).
+inline std::string model_with_metadata(const std::string& base, const std::map<std::string, std::string>& props,
+                                       const std::string& name) {
+  std::ifstream in(base, std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  auto len = [](size_t n) {  // varint
+    std::string s;
+    for (; n > 0x7f; n >>= 7) s.push_back(static_cast<char>((n & 0x7f) | 0x80));
+    return s + static_cast<char>(n);
+  };
+  for (const auto& [key, value] : props) {
+    const std::string e = "\x0a" + len(key.size()) + key + "\x12" + len(value.size()) + value;
+    bytes += "\x72" + len(e.size()) + e;  // field 14, length-delimited
+  }
+  const std::string path = tmp_path(name);
+  std::ofstream(path, std::ios::binary | std::ios::trunc) << bytes;
+  return path;
 }
 
 /// The aerial (left) half of a pix2pix-maps sample, or empty if the dataset is absent.
