@@ -11,7 +11,7 @@
 namespace aerloc {
 namespace {
 
-// Set bits of every byte: the disagreements of one pair are popcount(camera ^ map).
+// Set bits of every byte: the disagreements of one pair are popcount(camera mask ^ map mask).
 constexpr std::array<uint8_t, 256> kPopcount = [] {
   std::array<uint8_t, 256> t{};
   for (int b = 0; b < 256; ++b) t[b] = static_cast<uint8_t>((b & 1) + t[b / 2]);
@@ -64,7 +64,7 @@ BriefMeasurementModel::BriefMeasurementModel(std::shared_ptr<const TerrainMap> m
   for (int k1 = 0; k1 < c; ++k1)
     for (int k2 = 0; k2 <= c; ++k2)
       if (k1 != k2) map_mask_[static_cast<size_t>(k1) * (c + 1) + k2] = static_cast<uint8_t>(1u << k1);
-  camera_mask_.resize(pairs_.size());
+  disagreement_.resize(pairs_.size() * map_mask_.size());
   classes_.resize(2 * pairs_.size());
 }
 
@@ -90,7 +90,9 @@ void BriefMeasurementModel::prepare(const ClassProbabilities& camera) {
     uint8_t mask = 0;
     for (int k = 0; k < c; ++k)
       if (camera.at(k, r1, c1) > camera.at(k, r2, c2)) mask |= static_cast<uint8_t>(1u << k);
-    camera_mask_[p] = mask;
+    // Its disagreements with the map side of every pair of classes (eq. 1: XNOR = not XOR).
+    uint8_t* row = disagreement_.data() + p * map_mask_.size();
+    for (size_t m = 0; m < map_mask_.size(); ++m) row[m] = kPopcount[mask ^ map_mask_[m]];
   }
   sampler_.set_footprint(camera.footprint_m());
 }
@@ -98,13 +100,12 @@ void BriefMeasurementModel::prepare(const ClassProbabilities& camera) {
 int BriefMeasurementModel::disagreements(double x, double y, double yaw) {
   sampler_.sample(x, y, yaw, classes_.data());
   const int stride = map_->classes() + 1;
+  const size_t table = map_mask_.size();
   const uint8_t* k = classes_.data();
-  const uint8_t* camera = camera_mask_.data();
-  const uint8_t* table = map_mask_.data();
+  const uint8_t* row = disagreement_.data();
   int wrong = 0;
   const size_t n = pairs_.size();
-  for (size_t p = 0; p < n; ++p)
-    wrong += kPopcount[camera[p] ^ table[k[2 * p] * stride + k[2 * p + 1]]];  // eq. 1: XNOR = not XOR
+  for (size_t p = 0; p < n; ++p, row += table) wrong += row[k[2 * p] * stride + k[2 * p + 1]];
   return wrong;
 }
 

@@ -53,7 +53,8 @@ struct PointPair {
 ///
 /// With one-hot map classes, the comparison of pair (p1, p2) in channel c is 1 exactly when p1
 /// is of class c and p2 is not, so the map side of a pair is the C-bit mask of at most one bit,
-/// looked up from the two classes; the camera side is one C-bit mask per pair per frame.
+/// looked up from the two classes; the camera side is one C-bit mask per pair per frame, and
+/// their disagreements are tabulated per frame for every pair of map classes.
 class BriefMeasurementModel {
  public:
   /// Draws the pairs. Throws std::invalid_argument for a null map, pairs < 1 or floors ≤ 0.
@@ -76,7 +77,7 @@ class BriefMeasurementModel {
   const BriefMeasurementModelParams& params() const { return params_; }
 
  private:
-  // Checks `camera`; fills the per-frame camera masks and sets the sampler's footprint.
+  // Checks `camera`; tabulates the per-frame disagreements and sets the sampler's footprint.
   void prepare(const ClassProbabilities& camera);
   // Number of disagreeing comparisons at a pose (after prepare).
   int disagreements(double x, double y, double yaw);
@@ -87,7 +88,9 @@ class BriefMeasurementModel {
   // map_mask_[k1·(C+1) + k2]: the map-side mask of a pair of classes k1, k2 (C = off raster).
   std::vector<uint8_t> map_mask_;
   FootprintSampler sampler_;            // the 2n points p1, p2, p1, p2, ...
-  std::vector<uint8_t> camera_mask_;    // per frame: the camera side of each pair
+  // Per frame: disagreement_[p·(C+1)² + k1·(C+1) + k2], the comparisons of pair p on which the
+  // camera and a map with classes k1, k2 at its points disagree.
+  std::vector<uint8_t> disagreement_;
   std::vector<uint8_t> classes_;        // per particle: the map class at each point
 };
 
