@@ -280,11 +280,12 @@ int main(int argc, char** argv) {
               "wall ms/frame %d threads median |\n"
               "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
               default_threads);
-  std::mt19937 rng(p.seed);
-  unsigned noise_seed = p.seed;
+  unsigned scenario_seed = 1000 * p.seed;
   for (const Scenario& s : kScenarios) {
+    // Each flight its own seed: adding a scenario leaves the others' frames as they were.
+    std::mt19937 rng(++scenario_seed);
     const std::vector<Pose> poses = fly(mosaic, s, p, rng);
-    const std::vector<cv::Mat> frames = render(mosaic, poses, s, p, ++noise_seed);
+    const std::vector<cv::Mat> frames = render(mosaic, poses, s, p, scenario_seed);
     Row rows[2];
     measure(p, frames, poses, default_threads, &rows[0], &rows[1]);
     const char* names[] = {"homography", "flow"};
