@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <fstream>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 #include <vector>
@@ -76,4 +77,21 @@ TEST(ObjectDetector, RefusesATerrainClassifier) {
   aerloc::ObjectDetectorParams p;
   p.model_path = AERLOC_TINY_TERRAIN;
   EXPECT_THROW(aerloc::ObjectDetector d(p), std::runtime_error);
+}
+
+TEST(ObjectDetector, TheShippedModelCountsBuildingsInAnAerialPhoto) {
+  if (!std::ifstream(AERLOC_DETECTOR_MODEL).good()) GTEST_SKIP() << AERLOC_DETECTOR_MODEL << " not found";
+  const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
+  if (aerial.empty()) GTEST_SKIP() << "dataset not found";
+  aerloc::ObjectDetectorParams p;
+  p.model_path = AERLOC_DETECTOR_MODEL;
+  aerloc::ObjectDetector detector(p);
+  const aerloc::ClassCounts counts = detector.detect(aerial, 0.9);
+  ASSERT_EQ(counts.counts.size(), detector.info().classes.size());
+  EXPECT_NEAR(counts.footprint_m, std::min(detector.info().footprint_m, 600 * 0.9), 0.9);
+  const int cells = detector.info().cells();
+  for (double n : counts.counts) {
+    EXPECT_GE(n, 0.0);
+    EXPECT_LE(n, cells * cells);
+  }
 }

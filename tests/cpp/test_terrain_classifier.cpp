@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <fstream>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 
@@ -102,4 +103,23 @@ TEST(TerrainClassifier, RefusesADetectorOrAMissingFile) {
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find(p.model_path), std::string::npos) << e.what();
   }
+}
+
+TEST(TerrainClassifier, TheShippedModelClassifiesAnAerialPhoto) {
+  if (!std::ifstream(AERLOC_TERRAIN_MODEL).good()) GTEST_SKIP() << AERLOC_TERRAIN_MODEL << " not found";
+  const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
+  if (aerial.empty()) GTEST_SKIP() << "dataset not found";
+  aerloc::TerrainClassifierParams p;
+  p.model_path = AERLOC_TERRAIN_MODEL;
+  aerloc::TerrainClassifier classifier(p);
+  const aerloc::ClassProbabilities out = classifier.classify(aerial, 0.9);
+  EXPECT_EQ(out.names, classifier.info().classes);
+  EXPECT_EQ(out.rows, classifier.info().cells());
+  EXPECT_NEAR(out.footprint_m(), std::min(classifier.info().footprint_m, 600 * 0.9), 0.9);
+  for (int r = 0; r < out.rows; ++r)
+    for (int c = 0; c < out.cols; ++c) {
+      float sum = 0;
+      for (int k = 0; k < out.classes; ++k) sum += out.at(k, r, c);
+      ASSERT_NEAR(sum, 1.0f, 1e-4f);  // softmax over the classes
+    }
 }
