@@ -42,8 +42,9 @@ enum class CountWeightForm {
   /// architecture (building) class. A ratio with a zero term is taken as (a + 1)/(b + 1)
   /// ("managed by the software implementation"): no instance on one side is a large, finite
   /// disagreement, none on either side is agreement. Degenerate in aerloc's two uses: with
-  /// terrain sums S_I = S_P (both count the footprint's cells) so w ≡ 1 wherever the
-  /// footprint lies on the map, and with the map's single object class SSE ≡ 0 so w ≡ 1.
+  /// terrain sums S_I = S_P (a softmax sums to 1 per cell and the lattice counts are scaled to
+  /// the camera's cells) so w ≡ 1 wherever the footprint lies on the map, and with the map's
+  /// single object class SSE ≡ 0 so w ≡ 1. Offered to reproduce the paper, not to localise.
   kPaper,
   /// The default, each factor of eq. 6 made non-vanishing:
   ///   E = (1 + |ln((S_I + 1)/(S_P + 1))|)·(1 + |ln((s_a + 1)/(p_a + 1))|)·(1 + SSE) − 1,
@@ -57,8 +58,8 @@ enum class CountWeightForm {
 /// Parameters of ClassCountMeasurementModel.
 struct ClassCountMeasurementModelParams {
   CountWeightForm form = CountWeightForm::kSmoothed;
-  /// kSmoothed: the gain on E. 1 gives w = 1/2 at E = 1 (e.g. twice the buildings on one side,
-  /// |ln 2| ≈ 0.7, together with a normalised SSE of 0.2).
+  /// kSmoothed: the gain on E; 1 gives w = 1/2 at E = 1, e.g. equal totals, twice as many
+  /// buildings on one side and a normalised SSE of 0.2: E ≈ (1 + ln 2)·1.2 − 1 ≈ 1.
   double gain = 1.0;
   /// Exponent applied to the weight, w^sharpness (as DescriptorMeasurementModelParams).
   double sharpness = 1.0;
