@@ -46,10 +46,10 @@ struct PointPair {
 /// Î the camera's class probabilities (the cell containing each point), P̂ the terrain map's
 /// one-hot classes at the same points placed on the ground by docs/conventions.md at the
 /// particle's pose (footprint side: the observation's footprint_m(); to the map cell, as
-/// FootprintSampler places them). The paper divides by n
-/// alone, which exceeds 1 with C channels; dividing by n·C keeps its w_max = 1. A point beyond
-/// the raster's edge has P̂ = 0 in every channel (the map says nothing there). Weights are
-/// updated in log space: log ω^n += log P(z|x^n).
+/// FootprintSampler places them). The paper divides by n alone, which exceeds 1 with C
+/// channels; dividing by n·C keeps its w_max = 1. A point beyond the raster's edge has P̂ = 0
+/// in every channel (the map says nothing there). Weights are updated in log space:
+/// log ω^n += log P(z|x^n).
 ///
 /// With one-hot map classes, the comparison of pair (p1, p2) in channel c is 1 exactly when p1
 /// is of class c and p2 is not, so the map side of a pair is the C-bit mask of at most one bit,
