@@ -160,3 +160,46 @@ def test_standard_lcm_tools_interoperate(executable, lcm_network, tmp_path):
     finally:
         player.wait(20)
     assert [pose.utime for pose in poses] == [image.utime for image in images]
+
+
+@pytest.mark.parametrize("measurement, odometry", [("brief", "flow"), ("terrain-counts", "homography"),
+                                                   ("object-counts", "flow")])
+def test_second_paper_measurements_and_odometry_run_on_the_demo_terrain_map(executable, tmp_path, measurement,
+                                                                             odometry):
+    images = image_messages(6)
+    write_log(tmp_path / "in.lcmlog", [(image.utime, "AERLOC_IMAGE", image.encode()) for image in images])
+    result = run_offline(executable, tmp_path / "in.lcmlog", tmp_path / "out.lcmlog", *SMALL_FILTER,
+                         "--measurement", measurement, "--odometry", odometry,
+                         "--terrain-map", str(REPO_ROOT / "demo" / "terrain.tmap"),
+                         "--terrain-model", str(REPO_ROOT / "models" / "terrain.onnx"),
+                         "--detector-model", str(REPO_ROOT / "models" / "detector.onnx"))
+    assert result.returncode == 0, result.stderr
+    assert "terrain map" in result.stderr and "images processed 6, dropped 0" in result.stderr
+    run = read_log(tmp_path / "out.lcmlog")
+    assert [pose.utime for pose in run["AERLOC_POSE"]] == [image.utime for image in images]
+    assert sum(odometry.valid for odometry in run["AERLOC_ODOMETRY"]) >= 4
+    # The particles stay on the demo area (the terrain models weigh them, off-map ones die out).
+    area = load_area(REPO_ROOT / "demo")
+    width_m, height_m = area.size_m
+    x0, y0 = area.transform.x0, area.transform.y0
+    for pose in run["AERLOC_POSE"]:
+        assert x0 - 100 < pose.x < x0 + width_m + 100 and y0 - height_m - 100 < pose.y < y0 + 100
+
+
+def test_terrain_map_of_another_area_is_refused(executable, tmp_path):
+    import dataclasses
+
+    from train.geometry import GeoTransform
+    from train.terrain_map import read_terrain_map, write_terrain_map
+
+    terrain = read_terrain_map(REPO_ROOT / "demo" / "terrain.tmap")
+    t = terrain.transform
+    moved = dataclasses.replace(terrain, transform=GeoTransform(t.x0 + 50_000, t.y0, t.gsd))
+    write_terrain_map(moved, tmp_path / "elsewhere.tmap")
+    write_log(tmp_path / "in.lcmlog", [(m.utime, "AERLOC_IMAGE", m.encode()) for m in image_messages(2)])
+    result = run_offline(executable, tmp_path / "in.lcmlog", tmp_path / "out.lcmlog", "--measurement", "brief",
+                         "--terrain-map", str(tmp_path / "elsewhere.tmap"),
+                         "--terrain-model", str(REPO_ROOT / "models" / "terrain.onnx"))
+    assert result.returncode == 1
+    assert "does not overlap" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "out.lcmlog").exists()
