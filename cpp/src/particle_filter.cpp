@@ -104,7 +104,7 @@ Estimate ParticleFilter::estimate() const {
   e.spread_m = std::sqrt(std::max(0.0, eig.eigenvalues().maxCoeff()));
   e.lost_probability = monitor_.lost_probability();
   e.recovering = monitor_.injection_probability() > 0.0;
-  e.converged = e.spread_m < params_.convergence_threshold_m && !e.recovering;
+  e.converged = e.spread_m < params_.convergence_threshold_m && !(e.lost_probability > 0.0);
   e.effective_particles = 1.0 / (w * w).sum() * sw * sw;
   return e;
 }

@@ -3,6 +3,7 @@
 
 #include <cmath>
 
+#include "aerloc/particle_filter.hpp"
 #include "aerloc/recovery.hpp"
 
 TEST(LikelihoodMonitor, StartsAtTheFirstLevelAndNeverInjectsWhileSteady) {
@@ -74,4 +75,41 @@ TEST(LikelihoodMonitor, RejectsBadParameters) {
   p = {};
   p.max_injection_fraction = 1.5;
   EXPECT_THROW(aerloc::LikelihoodMonitor{p}, std::invalid_argument);
+}
+
+namespace {
+// A measurement model that gives every particle the same likelihood: the filter's average
+// likelihood is then exactly that value, which drives the monitor.
+struct ConstantLikelihood {
+  int update(aerloc::Particles& p, const double& likelihood) const {
+    p.log_weight += std::log(likelihood);
+    return 0;
+  }
+};
+}  // namespace
+
+TEST(LikelihoodMonitor, ConvergedFlagFollowsTheMonitorWithRecoveryOnOrOff) {
+  for (const bool enabled : {false, true}) {
+    aerloc::ParticleFilterParams params;
+    params.initial_particles = params.min_particles = 500;
+    params.recovery.enabled = enabled;
+    aerloc::ParticleFilter f(params);
+    f.set_injection_bounds({0.0, 0.0, 1000.0, 1000.0});
+    f.init_gaussian(500.0, 500.0, 0.0, 5.0, 0.05);  // spread ≈ 5 m, well below the threshold
+    const ConstantLikelihood model;
+    auto step = [&](double likelihood) {
+      f.update(model, likelihood);
+      f.normalise();
+      return f.estimate();
+    };
+    aerloc::Estimate e;
+    for (int t = 0; t < 100; ++t) e = step(0.8);
+    EXPECT_LT(e.spread_m, params.convergence_threshold_m);
+    EXPECT_TRUE(e.converged) << "steady likelihood, tight cloud, recovery " << enabled;
+    for (int t = 0; t < 5; ++t) e = step(0.4);  // the observations stop matching (a kidnap)
+    EXPECT_GT(e.lost_probability, 0.0);
+    EXPECT_LT(e.spread_m, params.convergence_threshold_m);  // still tight: the spread alone would say converged
+    EXPECT_FALSE(e.converged) << "recovery " << enabled;
+    EXPECT_EQ(e.recovering, enabled);
+  }
 }

@@ -23,8 +23,13 @@ struct ParticleFilterParams {
   double reduction = 0.9;            ///< N ← max(min, reduction·N) at each resampling.
   double resample_threshold = 2.0 / 3.0;  ///< resample when Neff < threshold·N.
   uint64_t seed = 1;                 ///< std::mt19937_64 seed: same seed, same run.
-  /// converged when sqrt(largest eigenvalue of the 2×2 position covariance) is below this.
-  double convergence_threshold_m = 30.0;
+  /// converged when sqrt(largest eigenvalue of the 2×2 position covariance) is below this
+  /// (and the likelihood monitor does not say lost). 60 m, from the evaluation harness's
+  /// flights (docs/reliability.md §1): the flat likelihood and 10 m / 5° of motion noise keep the
+  /// cloud wide, its spread while within 95 m of the truth has a median of ~75 m, so at 30 m the
+  /// flag was never set. At 60 m about a third of the steps within 95 m are flagged and under 2 %
+  /// of the flagged steps are more than 95 m off; at 80 m, half to two thirds and 6–7 %.
+  double convergence_threshold_m = 60.0;
   /// Lost-aircraft recovery (augmented MCL, recovery.hpp): uniform particles are injected over
   /// the bounds of init_uniform() / set_injection_bounds() when the likelihood collapses.
   RecoveryParams recovery;
@@ -37,8 +42,9 @@ struct Estimate {
   double effective_particles = 0;   ///< Neff = 1/Σw² of the normalised weights
   int particles = 0;                ///< N
   double spread_m = 0;              ///< sqrt(largest eigenvalue of the position covariance)
-  /// spread_m < convergence_threshold_m and not recovering: a filter that is injecting random
-  /// particles because its observations stopped matching does not claim to know where it is.
+  /// spread_m < convergence_threshold_m and lost_probability == 0: a filter whose observations
+  /// stopped matching (the monitor of recovery.hpp, which runs whether or not recovery injects)
+  /// does not claim to know where it is, so the flag means the same with recovery on or off.
   bool converged = false;
   /// The likelihood monitor says the filter is lost and injection is enabled (recovery.hpp).
   bool recovering = false;
