@@ -69,9 +69,9 @@ def test_short_flights_through_the_real_node(executable, tmp_path):
 
 def test_a_kidnapped_flight_jumps_and_is_scored_for_recovery_and_confidence(executable, tmp_path):
     executable("aerloc_node")
-    config = {"name": "kidnap", "seed": 2, "cache": str(tmp_path / "cache"), "workers": 1, "length_km": [0.4, 0.4],
-              "node_args": ["--particles", "3000", "--min-particles", "1500", "--converged-spread", "60"],
-              "embedding_every": 0,
+    # 1.5 km over the demo area: it converges in the first half (and, at this seed, after the jump).
+    config = {"name": "kidnap", "seed": 2, "cache": str(tmp_path / "cache"), "workers": 1, "length_km": [1.5, 1.5],
+              "node_args": ["--converged-spread", "60"], "embedding_every": 0,
               "teleport": {"at_fraction": 0.5, "distance_m": [500, 700]},
               "areas": [{"dir": "demo", "grid": "demo/grid.bin", "trajectories": 1}]}
     (tmp_path / "eval.yaml").write_text(yaml.safe_dump(config))
@@ -82,7 +82,7 @@ def test_a_kidnapped_flight_jumps_and_is_scored_for_recovery_and_confidence(exec
     tracks = np.load(out / "trajectories" / "demo__none__000.npz")
     k = trajectory["teleport_step"]
     truth = tracks["truth"]
-    assert 500 <= np.hypot(*(truth[k, :2] - truth[k - 1, :2])) <= 700 + 10  # the jump (+ one step of flight)
+    assert 500 - 10 <= np.hypot(*(truth[k, :2] - truth[k - 1, :2])) <= 700 + 10  # the jump, ± one step of flight
     assert 0.35 * trajectory["steps"] < k < 0.65 * trajectory["steps"]
     errors = np.hypot(*(tracks["estimate"][:, :2] - truth[:, :2]).T)
     flags = tracks["node_converged"]
@@ -90,8 +90,11 @@ def test_a_kidnapped_flight_jumps_and_is_scored_for_recovery_and_confidence(exec
     assert trajectory["confidence"]["after_teleport"]["false"] == wrong_after
     assert trajectory["confidence"]["all"]["steps"] == trajectory["steps"] == len(tracks["spread"])
     assert np.all(tracks["spread"] > 0) and tracks["lost_probability"].min() >= 0
-    # The node's flag is its own threshold on the spread the harness reads from pose_t.covariance.
-    assert not np.any(flags & (tracks["spread"] >= 60.0))
+    # The node's flag is its spread threshold (read here from pose_t.covariance) and a quiet
+    # likelihood monitor (status_t.lost_probability), step by step; up to rounding at the threshold.
+    expected = (tracks["spread"] < 60.0) & (tracks["lost_probability"] == 0)
+    assert np.all((flags == expected) | (np.abs(tracks["spread"] - 60.0) < 1e-6))
+    assert flags.any() and np.any(tracks["lost_probability"][k:] > 0)  # both parts of the rule are exercised
     assert trajectory["recovered"] == (trajectory["recover_steps"] is not None)
     table = (out / "summary.md").read_text()
     assert "| demo | none, after teleport |" in table and "| demo | none | 1 (" in table
