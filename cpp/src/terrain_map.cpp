@@ -1,6 +1,7 @@
 // Copyright aerloc authors.
 #include "aerloc/terrain_map.hpp"
 
+#include <sys/stat.h>
 #include <zlib.h>
 
 #include <algorithm>
@@ -10,7 +11,6 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
-#include <iterator>
 #include <sstream>
 #include <stdexcept>
 
@@ -92,11 +92,16 @@ TerrainMap::TerrainMap(int width, int height, int classes, const std::array<doub
 }
 
 TerrainMap TerrainMap::load(const std::string& path, double bucket_m) {
-  std::ifstream in(path, std::ios::binary);
+  struct stat st {};
+  if (stat(path.c_str(), &st) != 0) fail(path, std::string("cannot open file: ") + std::strerror(errno));
+  if (!S_ISREG(st.st_mode)) fail(path, "cannot open file: not a regular file");
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
   if (!in) fail(path, std::string("cannot open file: ") + std::strerror(errno));
-  const std::vector<unsigned char> bytes((std::istreambuf_iterator<char>(in)),
-                                         std::istreambuf_iterator<char>());
-  if (in.bad()) fail(path, "read error");
+  const std::streamoff size = in.tellg();
+  if (size < 0) fail(path, "read error");
+  std::vector<unsigned char> bytes(static_cast<size_t>(size));
+  in.seekg(0);
+  if (!in.read(reinterpret_cast<char*>(bytes.data()), size)) fail(path, "read error");
   if (bytes.size() < kHeaderBytes)
     fail(path, "truncated header (" + std::to_string(bytes.size()) + " bytes, need 1024)");
   const unsigned char* h = bytes.data();

@@ -165,6 +165,7 @@ TEST(TerrainMap, RejectsBadFilesWithOneLineErrors) {
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("cannot open"), std::string::npos) << e.what();
   }
+  EXPECT_THROW(aerloc::TerrainMap::load(AERLOC_TEST_TMP_DIR), std::runtime_error);  // a directory
 }
 
 TEST(TerrainMap, InMemoryConstructorChecksItsInput) {
