@@ -24,7 +24,7 @@ from scipy import ndimage
 from torch import nn
 from tqdm import tqdm
 
-from . import map_classes
+from . import map_classes, terrain_map
 from .atomic import atomic_path, write_text
 from .config import CONFIG_NAME, cache_dir, data_root, merge
 from .data import Poses, TileStore, evaluation_poses, render_poses
@@ -56,8 +56,10 @@ DEFAULTS: dict = {
         "mean": [0.238, 0.248, 0.223], "std": [0.151, 0.144, 0.146],
     },
     "detector": {
-        "min_area_m2": 16.0,     # map_classes.building_instances' 20 px: smaller are specks
-        "max_area_m2": 2000.0,   # larger components are mostly merged blocks: ignored
+        # The objects the map side counts (train.terrain_map): smaller components are
+        # decoding specks, larger ones mostly merged blocks (docs/detection.md), ignored.
+        "min_area_m2": terrain_map.DEFAULT_MIN_AREA_M2,
+        "max_area_m2": terrain_map.DEFAULT_MAX_AREA_M2,
         "tune_tiles": 50,        # last train tiles: never trained on, choose the threshold
         "scale_range": [0.9, 1.1],
         "colour_jitter": 0.2,
@@ -264,20 +266,27 @@ def detection_metrics(detections: list[np.ndarray], truth: list[np.ndarray],
     rows = []
     for threshold in thresholds:
         tp = fp = fn = 0
-        count_error = []
+        found_counts, true_counts = [], []
         for found, true_boxes, skipped in zip(detections, truth, ignore):
             kept = found[found[:, 0] >= threshold]
             t, f, n = match(kept, true_boxes, skipped, iou)
             tp, fp, fn = tp + t, fp + f, fn + n
-            count_error.append(len(kept) - len(true_boxes))
-        count_error = np.array(count_error, dtype=np.float64)
+            found_counts.append(len(kept))
+            true_counts.append(len(true_boxes))
+        found_counts, true_counts = np.array(found_counts, float), np.array(true_counts, float)
+        count_error = found_counts - true_counts
         precision = tp / (tp + fp) if tp + fp else 0.0
         recall = tp / (tp + fn) if tp + fn else 0.0
+        spread = found_counts.std() * true_counts.std()
         rows.append({"threshold": float(threshold), "precision": precision, "recall": recall,
                      "f1": 2 * precision * recall / (precision + recall) if tp else 0.0,
                      "true_positives": tp, "false_positives": fp, "false_negatives": fn,
                      "count_mae": float(np.abs(count_error).mean()),
-                     "count_bias": float(count_error.mean())})
+                     "count_bias": float(count_error.mean()),
+                     # what a count-based measurement model needs: counts that follow the truth
+                     "count_correlation": float(np.mean((found_counts - found_counts.mean())
+                                                        * (true_counts - true_counts.mean())) / spread)
+                                          if spread > 0 else 0.0})
     return rows
 
 
@@ -486,30 +495,40 @@ THRESHOLDS = np.round(np.arange(0.1, 0.91, 0.05), 2)
 
 
 @torch.no_grad()
-def evaluate(predict, store: BuildingStore, config: dict, crops: int, seed: int,
-             tiles: np.ndarray | None = None, thresholds=THRESHOLDS, chunk: int = 100) -> dict:
-    """Precision/recall/F1 at IoU 0.5 and count errors of ``predict(images) → (heatmap, box)``
-    on ``crops`` unaugmented crops (random tile among ``tiles`` (default all), position, yaw;
-    nominal footprint), per threshold."""
+def detect_crops(predict, store: BuildingStore, config: dict, crops: int, seed: int,
+                 tiles: np.ndarray | None, threshold: float, chunk: int = 100) -> dict:
+    """Detections (decoded at ``threshold``), objects and ignored boxes of ``crops``
+    unaugmented crops (random tile among ``tiles`` (default all), position, yaw; nominal
+    footprint) through ``predict(images) → (heatmap, box)``."""
     rng = np.random.default_rng(seed)
     footprint, input_px = config["data"]["footprint_m"], config["data"]["input_px"]
     tiles = np.arange(len(store)) if tiles is None else np.asarray(tiles)
     chosen = tiles[rng.integers(0, len(tiles), crops)]
     x, y = store.tiles.sample_centres(chosen, footprint / math.sqrt(2), rng)
     poses = Poses(chosen, x, y, rng.uniform(0, 2 * math.pi, crops), np.full(crops, footprint))
-    detections, truth, ignored = [], [], []
+    found = {"detections": [], "objects": [], "ignored": []}
     for start in range(0, crops, chunk):
-        images, objects, skipped = store.crops(poses[start:start + chunk], input_px)
+        images, objects, ignored = store.crops(poses[start:start + chunk], input_px)
         heatmap, box = (torch.as_tensor(np.asarray(v)) for v in predict(images))
-        detections += decode(heatmap, box, float(min(thresholds)))
-        truth += objects
-        ignored += skipped
-    rows = detection_metrics(detections, truth, ignored, thresholds)
-    counts = np.array([len(t) for t in truth])
-    return {"crops": crops, "seed": seed, "tiles": len(np.unique(chosen)),
-            "objects_per_crop": float(counts.mean()),
-            "ignored_per_crop": float(np.mean([len(i) for i in ignored])),
-            "by_threshold": rows}
+        found["detections"] += decode(heatmap, box, threshold)
+        found["objects"] += objects
+        found["ignored"] += ignored
+    found["tiles"] = len(np.unique(chosen))
+    return found
+
+
+def evaluate(predict, store: BuildingStore, config: dict, crops: int, seed: int,
+             tiles: np.ndarray | None = None, thresholds=THRESHOLDS, ious=(0.5,)) -> dict:
+    """Precision/recall/F1 and count errors of ``predict`` on the crops of
+    :func:`detect_crops`, per threshold, at the first of ``ious`` (``by_threshold``) and at
+    each of them (``by_iou``: {iou: rows})."""
+    found = detect_crops(predict, store, config, crops, seed, tiles, float(min(thresholds)))
+    by_iou = {float(iou): detection_metrics(found["detections"], found["objects"],
+                                            found["ignored"], thresholds, iou) for iou in ious}
+    return {"crops": crops, "seed": seed, "tiles": found["tiles"], "iou": float(ious[0]),
+            "objects_per_crop": float(np.mean([len(o) for o in found["objects"]])),
+            "ignored_per_crop": float(np.mean([len(i) for i in found["ignored"]])),
+            "by_threshold": by_iou[float(ious[0])], "by_iou": by_iou}
 
 
 def best_threshold(result: dict) -> dict:
@@ -708,11 +727,17 @@ def evaluate_models(models_dir: Path, split: str, crops: int, seed: int,
     threshold = float(read_metadata(onnx_path)["aerloc.detection_threshold"])
     store = BuildingStore(config, split, tiles)
     thresholds = np.union1d(THRESHOLDS, [threshold])
-    result = evaluate(onnx_predict(onnx_path), store, config, crops, seed, thresholds=thresholds)
-    summary = next(row for row in result["by_threshold"] if row["threshold"] == threshold)
-    return {"split": split, "iou": 0.5, "model": str(onnx_path), "sha256": sha256(onnx_path),
+    # IoU 0.3 as a diagnostic: a box a few pixels off on a 10 m house still counts there
+    # (localisation errors vs missed or invented buildings).
+    result = evaluate(onnx_predict(onnx_path), store, config, crops, seed, thresholds=thresholds,
+                      ious=(0.5, 0.3))
+    by_iou = result.pop("by_iou")
+    summary = {f"iou_{iou:g}": next(row for row in rows if row["threshold"] == threshold)
+               for iou, rows in by_iou.items()}
+    return {"split": split, "model": str(onnx_path), "sha256": sha256(onnx_path),
             **{k: v for k, v in result.items() if k != "by_threshold"},
-            "summary": summary, "by_threshold": result["by_threshold"]}
+            "summary": summary["iou_0.5"], "summary_iou_0.3": summary["iou_0.3"],
+            "by_threshold": result["by_threshold"]}
 
 
 # --- label statistics (docs/detection.md) ---------------------------------------------------

@@ -214,7 +214,10 @@ def evaluate_detector(args) -> None:
     print(f"{args.split} ({args.crops} crops, {result['objects_per_crop']:.1f} buildings per crop): "
           f"threshold {row['threshold']:g}: precision {100 * row['precision']:.1f}%, recall "
           f"{100 * row['recall']:.1f}%, F1 {100 * row['f1']:.1f}% at IoU 0.5; count error "
-          f"{row['count_mae']:.2f} per crop (bias {row['count_bias']:+.2f}) → {path}")
+          f"{row['count_mae']:.2f} per crop (bias {row['count_bias']:+.2f}, correlation "
+          f"{row['count_correlation']:.2f}); at IoU 0.3: precision "
+          f"{100 * result['summary_iou_0.3']['precision']:.1f}%, recall "
+          f"{100 * result['summary_iou_0.3']['recall']:.1f}% → {path}")
 
 
 def evaluate_terrain(args) -> None:
