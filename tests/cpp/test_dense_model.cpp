@@ -11,8 +11,10 @@
 namespace {
 
 // The metadata-free tiny embedder with exactly `props` as its metadata, to exercise the checks.
+// Named after the running test: ctest runs the tests of this file in parallel processes.
 std::string model_with(const std::map<std::string, std::string>& props) {
-  return aerloc_test::model_with_metadata(AERLOC_TINY_MODEL, props, "dense_meta.onnx");
+  const std::string test = ::testing::UnitTest::GetInstance()->current_test_info()->name();
+  return aerloc_test::model_with_metadata(AERLOC_TINY_MODEL, props, "dense_meta_" + test + ".onnx");
 }
 
 const std::map<std::string, std::string> kTerrain = {
