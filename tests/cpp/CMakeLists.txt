@@ -10,6 +10,7 @@ set(AERLOC_TEST_DEFINITIONS
   AERLOC_TINY_DETECTOR="${CMAKE_CURRENT_SOURCE_DIR}/data/tiny_detector.onnx"
   AERLOC_TERRAIN_MODEL="${CMAKE_SOURCE_DIR}/models/terrain.onnx"
   AERLOC_DETECTOR_MODEL="${CMAKE_SOURCE_DIR}/models/detector.onnx"
+  AERLOC_DEMO_TMAP="${CMAKE_SOURCE_DIR}/demo/terrain.tmap"
   AERLOC_TEST_TMP_DIR="${CMAKE_CURRENT_BINARY_DIR}")
 
 # One test file per header of cpp/include/aerloc.

@@ -5,6 +5,7 @@
 #include <zlib.h>
 
 #include <cmath>
+#include <fstream>
 #include <limits>
 #include <random>
 #include <stdexcept>
@@ -323,4 +324,28 @@ TEST(FootprintSampler, RejectsBadInput) {
   aerloc::FootprintSampler s(m, {{0.0, 0.0}});
   EXPECT_THROW(s.set_footprint(0.0), std::invalid_argument);
   EXPECT_THROW(s.set_footprint(1e6), std::invalid_argument);  // wider than 32767 cells
+}
+
+TEST(TerrainMap, ReadsTheDemoMapWrittenByPython) {
+  // demo/terrain.tmap comes from python -m train.terrain_map: the two sides agree on the format.
+  if (!std::ifstream(AERLOC_DEMO_TMAP).good()) GTEST_SKIP() << AERLOC_DEMO_TMAP << " not found";
+  const aerloc::TerrainMap m = aerloc::TerrainMap::load(AERLOC_DEMO_TMAP);
+  EXPECT_GE(m.class_index("building"), 0);
+  EXPECT_EQ(m.object_class(), "building");
+  EXPECT_EQ(m.crs(), "EPSG:32618");
+  const aerloc::Bounds b = m.bounds();
+  // Every object lies on the raster, and one footprint covering it all counts them all.
+  for (const aerloc::MapObject& o : m.objects()) {
+    ASSERT_GE(o.x, b.min_x);
+    ASSERT_LE(o.x, b.max_x);
+    ASSERT_GE(o.y, b.min_y);
+    ASSERT_LE(o.y, b.max_y);
+  }
+  const double side = 2 * std::max(b.max_x - b.min_x, b.max_y - b.min_y);
+  EXPECT_EQ(m.count_objects((b.min_x + b.max_x) / 2, (b.min_y + b.max_y) / 2, 0.3, side),
+            static_cast<int>(m.objects().size()));
+  // Building centroids mostly fall on building cells.
+  int on_building = 0;
+  for (const aerloc::MapObject& o : m.objects()) on_building += m.class_at(o.x, o.y) == m.class_index("building");
+  EXPECT_GT(on_building, 0.5 * m.objects().size());
 }
