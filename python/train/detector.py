@@ -134,7 +134,8 @@ class Detector(nn.Module):
         logits, box = self.raw(rgb)
         if self.training:
             return logits, box
-        logits, box = logits.float(), box.float()  # bf16 under autocast; no Cast in the export
+        if logits.dtype != torch.float32:  # bf16 under autocast; the fp32 export emits no Cast
+            logits, box = logits.float(), box.float()
         return torch.sigmoid(logits), torch.cat([box[:, :2], box[:, 2:].exp()], 1) * STRIDE
 
 
