@@ -128,6 +128,7 @@ target_compile_options(aerloc_bench_odometry PRIVATE ${AERLOC_WARNINGS})
 # Measurement-update time of the second paper's models (bench/README.md).
 add_executable(aerloc_bench_terrain bench/bench_terrain_models.cpp)
 target_link_libraries(aerloc_bench_terrain PRIVATE aerloc_core)
+target_compile_definitions(aerloc_bench_terrain PRIVATE AERLOC_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_compile_options(aerloc_bench_terrain PRIVATE ${AERLOC_WARNINGS})
 
 # ---------------------------------------------------------------------------------------------

@@ -6,7 +6,12 @@
 // localisation) or concentrated around one pose (tracking). The map is a .tmap file (--tmap) or
 // a synthetic patchwork of class rectangles with one building object per building rectangle.
 // The camera observation is what a perfect classifier would see at the map's centre. Prints a
-// Markdown table of median and p90. See bench/README.md.
+// Markdown table of median and p90.
+//
+// Then the paper's §V.A experiment, when the area (--area, default demo/) has a terrain.tmap and
+// the shipped models exist: camera frames rendered from the area's aerial mosaic at random
+// ground-truth poses go through the terrain classifier and the object detector, and each model's
+// weight at the true pose is compared with its weights at random poses. See bench/README.md.
 #include <time.h>
 
 #include <algorithm>
@@ -17,6 +22,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
+#include <fstream>
 #include <functional>
 #include <memory>
 #include <random>
@@ -24,8 +30,12 @@
 #include <vector>
 
 #include "aerloc/brief_measurement_model.hpp"
+#include "aerloc/camera_view.hpp"
 #include "aerloc/class_count_measurement_model.hpp"
+#include "aerloc/object_detector.hpp"
+#include "aerloc/terrain_classifier.hpp"
 #include "aerloc/terrain_map.hpp"
+#include "bench_area.hpp"
 
 namespace {
 
@@ -42,6 +52,11 @@ struct BenchParams {
   int lattice = 16;            ///< class-count lattice G (default: the camera's cells per side)
   int cells = 16;              ///< camera cells per side (128 px at stride 8)
   double footprint_m = 115.2;  ///< camera footprint
+  std::string area_dir = AERLOC_SOURCE_DIR "/demo";  ///< area.yaml, aerial mosaic, terrain.tmap
+  std::string terrain_model = AERLOC_SOURCE_DIR "/models/terrain.onnx";
+  std::string detector_model = AERLOC_SOURCE_DIR "/models/detector.onnx";
+  int poses = 40;              ///< ground-truth poses of the §V.A experiment
+  int random_poses = 500;      ///< random poses each true pose is compared with
 };
 
 using Clock = std::chrono::steady_clock;
@@ -76,9 +91,13 @@ BenchParams parse_options(int argc, char** argv) {
       std::printf(
           "usage: aerloc_bench_terrain [--tmap FILE] [--km2 A] [--cell-m M] [--particles N] [--repeats N]\n"
           "                            [--pairs N] [--lattice G] [--cells N] [--footprint-m M]\n"
+          "                            [--area DIR] [--terrain-model FILE] [--detector-model FILE]\n"
+          "                            [--poses N] [--random-poses N]\n"
           "defaults: synthetic map of --km2 %g at --cell-m %g, --particles %d --repeats %d --pairs %d\n"
-          "          --lattice %d --cells %d --footprint-m %g\n",
-          p.km2, p.cell_m, p.particles, p.repeats, p.pairs, p.lattice, p.cells, p.footprint_m);
+          "          --lattice %d --cells %d --footprint-m %g\n"
+          "          --area %s --terrain-model %s\n          --detector-model %s --poses %d --random-poses %d\n",
+          p.km2, p.cell_m, p.particles, p.repeats, p.pairs, p.lattice, p.cells, p.footprint_m, p.area_dir.c_str(),
+          p.terrain_model.c_str(), p.detector_model.c_str(), p.poses, p.random_poses);
       std::exit(0);
     }
     if (a + 1 >= argc) fail("option " + arg + " needs a value (see aerloc_bench_terrain --help)", 2);
@@ -92,6 +111,11 @@ BenchParams parse_options(int argc, char** argv) {
     else if (arg == "--lattice") p.lattice = parse_count(arg, v, 1, 1000);
     else if (arg == "--cells") p.cells = parse_count(arg, v, 1, 1000);
     else if (arg == "--footprint-m") p.footprint_m = parse_number(arg, v, 1, 10000);
+    else if (arg == "--area") p.area_dir = v;
+    else if (arg == "--terrain-model") p.terrain_model = v;
+    else if (arg == "--detector-model") p.detector_model = v;
+    else if (arg == "--poses") p.poses = parse_count(arg, v, 1, 100000);
+    else if (arg == "--random-poses") p.random_poses = parse_count(arg, v, 1, 10000000);
     else fail("unknown option '" + arg + "' (see aerloc_bench_terrain --help)", 2);
   }
   return p;
@@ -185,6 +209,84 @@ Row time_updates(const std::function<int(aerloc::Particles&)>& update, aerloc::P
   return row;
 }
 
+// The paper's §V.A experiment: particles at ground-truth poses against random ones.
+struct GroundTruthRow {
+  std::string model;
+  double w_true = 0, w_random = 0, above = 0;  // means over the true poses
+};
+
+void ground_truth_experiment(const BenchParams& p) {
+  const std::string tmap = p.area_dir + "/terrain.tmap";
+  for (const std::string& f : {tmap, p.terrain_model, p.detector_model})
+    if (!std::ifstream(f).good()) {
+      std::printf("\n(ground-truth experiment skipped: '%s' not found)\n", f.c_str());
+      return;
+    }
+  const auto map = std::make_shared<const aerloc::TerrainMap>(aerloc::TerrainMap::load(tmap));
+  const aerloc::NorthUpRaster aerial = aerloc_bench::load_area_aerial(p.area_dir);
+  aerloc::TerrainClassifierParams tp;
+  tp.model_path = p.terrain_model;
+  aerloc::TerrainClassifier classifier(tp);
+  aerloc::ObjectDetectorParams dp;
+  dp.model_path = p.detector_model;
+  aerloc::ObjectDetector detector(dp);
+  if (std::abs(classifier.info().metres_per_pixel - detector.info().metres_per_pixel) > 1e-9 ||
+      std::abs(classifier.info().footprint_m - detector.info().footprint_m) > 1e-9)
+    fail("the terrain classifier and the detector expect different frames", 1);
+  // Frames at the models' own resolution and footprint (the crop then is the whole frame).
+  const double mpp = classifier.info().metres_per_pixel;
+  const int side = classifier.info().input_px;
+  aerloc::BriefMeasurementModel brief(map);
+  aerloc::ClassCountMeasurementModelParams paper_params;
+  paper_params.form = aerloc::CountWeightForm::kPaper;
+  aerloc::ClassCountMeasurementModel smoothed(map), paper(map, paper_params);
+  std::vector<GroundTruthRow> rows{{"BRIEF (eqs. 1-2)"}, {"class counts, terrain, smoothed (default)"},
+                                   {"class counts, terrain, eq. 6 as written"}, {"class counts, objects, smoothed (default)"},
+                                   {"class counts, objects, eq. 6 as written"}};
+  // True poses keep the whole footprint on the mosaic (half a diagonal from the edge).
+  const aerloc::Bounds b = map->bounds();
+  const double margin = classifier.info().footprint_m * 0.7072;
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> ux(b.min_x + margin, b.max_x - margin), uy(b.min_y + margin, b.max_y - margin),
+      uyaw(-kPi, kPi);
+  for (int t = 0; t < p.poses; ++t) {
+    aerloc::Particles ps;
+    ps.resize(p.random_poses + 1);
+    for (int i = 0; i <= p.random_poses; ++i) ps.x[i] = ux(rng), ps.y[i] = uy(rng), ps.yaw[i] = uyaw(rng);
+    const cv::Mat frame = aerloc::render_camera_view(aerial, ps.x[0], ps.y[0], ps.yaw[0], side, mpp);
+    const aerloc::ClassProbabilities probabilities = classifier.classify(frame, mpp);
+    const aerloc::ClassCounts sums = aerloc::class_sums(probabilities), objects = detector.detect(frame, mpp);
+    const std::function<void(aerloc::Particles&)> updates[] = {
+        [&](aerloc::Particles& q) { brief.update(q, probabilities); },
+        [&](aerloc::Particles& q) { smoothed.update(q, sums); },
+        [&](aerloc::Particles& q) { paper.update(q, sums); },
+        [&](aerloc::Particles& q) { smoothed.update(q, objects); },
+        [&](aerloc::Particles& q) { paper.update(q, objects); }};
+    for (size_t r = 0; r < rows.size(); ++r) {
+      aerloc::Particles q = ps;
+      q.log_weight.setZero();
+      updates[r](q);
+      double w_random = 0;
+      double above = 0;  // ties count half: a model that weights every pose alike scores 50%
+      for (int i = 1; i <= p.random_poses; ++i) {
+        w_random += std::exp(q.log_weight[i]);
+        above += q.log_weight[i] > q.log_weight[0] ? 1.0 : q.log_weight[i] == q.log_weight[0] ? 0.5 : 0.0;
+      }
+      rows[r].w_true += std::exp(q.log_weight[0]) / p.poses;
+      rows[r].w_random += w_random / p.random_poses / p.poses;
+      rows[r].above += above / p.random_poses / p.poses;
+    }
+  }
+  std::printf("\nthe paper's §V.A experiment on %s: %d frames (%dx%d px, %.2f m/px) rendered at random true poses, "
+              "through %s and %s; each model's weight (sharpness 1) at the true pose against %d random poses:\n\n"
+              "| model | mean w, true pose | mean w, random poses | random poses weighted above the true one (ties: half) |\n"
+              "|---|---:|---:|---:|\n",
+              p.area_dir.c_str(), p.poses, side, side, mpp, p.terrain_model.c_str(), p.detector_model.c_str(),
+              p.random_poses);
+  for (const GroundTruthRow& r : rows)
+    std::printf("| %s | %.3f | %.3f | %.1f%% |\n", r.model.c_str(), r.w_true, r.w_random, 100 * r.above);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -232,6 +334,7 @@ int main(int argc, char** argv) {
         std::printf("| %s | %s | %.2f | %.2f | %.2f | %d |\n", names[r].c_str(), where, rows[r].median,
                     rows[r].p90, rows[r].cpu_median, rows[r].off_map);
     }
+    ground_truth_experiment(p);
   } catch (const std::exception& e) {
     fail(e.what(), 1);
   }

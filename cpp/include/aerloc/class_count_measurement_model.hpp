@@ -44,7 +44,8 @@ enum class CountWeightForm {
   /// disagreement, none on either side is agreement. Degenerate in aerloc's two uses: with
   /// terrain sums S_I = S_P (a softmax sums to 1 per cell and the lattice counts are scaled to
   /// the camera's cells) so w ≡ 1 wherever the footprint lies on the map, and with the map's
-  /// single object class SSE ≡ 0 so w ≡ 1. Offered to reproduce the paper, not to localise.
+  /// single object class SSE ≡ 0 so w ≡ 1 unless one side counts no object (its normalised
+  /// vector is then 0, SSE = 1). Offered to reproduce the paper, not to localise.
   kPaper,
   /// The default, each factor of eq. 6 made non-vanishing:
   ///   E = (1 + |ln((S_I + 1)/(S_P + 1))|)·(1 + |ln((s_a + 1)/(p_a + 1))|)·(1 + SSE) − 1,
