@@ -636,8 +636,9 @@ def spread_sweep(jobs: list[dict]) -> dict | None:
     """What the node's flag would say with other --converged-spread values, from the per-step
     particle spread and likelihood monitor of the finished trajectories (flag = spread < T and
     lost_probability = 0, as particle_filter.cpp sets it): false and true confidence per
-    threshold over all their steps, and the spread's quartiles on the steps below and above 95 m."""
-    errors, spreads, lost, owners = [], [], [], []
+    threshold over all their steps (and, for kidnapped trajectories, before and from the jump),
+    and the spread's quartiles on the steps below and above 95 m."""
+    errors, spreads, lost, owners, after = [], [], [], [], []
     for k, job in enumerate(jobs):
         npz = Path(job["result"]).with_suffix(".npz")
         if not npz.is_file():
@@ -650,22 +651,32 @@ def spread_sweep(jobs: list[dict]) -> dict | None:
         spreads.append(tracks["spread"])
         lost.append(tracks["lost_probability"] > 0)
         owners.append(np.full(len(tracks["spread"]), k))
+        jump = json.loads(Path(job["result"]).read_text()).get("teleport_step")
+        after.append(np.arange(len(tracks["spread"])) >= (jump if jump is not None else len(tracks["spread"])))
     if not errors:
         return None
     errors, spreads = np.concatenate(errors), np.concatenate(spreads)
-    lost, owners = np.concatenate(lost), np.concatenate(owners)
+    lost, owners, after = np.concatenate(lost), np.concatenate(owners), np.concatenate(after)
     below = errors < CONVERGED_M
-    rows = []
-    for threshold in SPREAD_THRESHOLDS_M:
-        flag = (spreads < threshold) & ~lost
-        false = flag & ~below
-        rows.append({"threshold_m": threshold, "flagged_steps_percent": 100.0 * flag.mean(),
-                     "false_steps_percent": 100.0 * false.mean(),
-                     "false_trajectories_percent": 100.0 * len(np.unique(owners[false])) / len(np.unique(owners)),
-                     "flagged_wrong_percent": 100.0 * false.sum() / flag.sum() if flag.any() else None,
-                     "true_confidence_percent": 100.0 * (flag & below).sum() / below.sum() if below.any() else None})
+
+    def rows_for(window: np.ndarray) -> list[dict]:
+        rows = []
+        for threshold in SPREAD_THRESHOLDS_M:
+            flag = (spreads < threshold) & ~lost & window
+            false = flag & ~below
+            rows.append({"threshold_m": threshold, "flagged_steps_percent": 100.0 * flag.sum() / window.sum(),
+                         "false_steps_percent": 100.0 * false.sum() / window.sum(),
+                         "false_trajectories_percent": (100.0 * len(np.unique(owners[false]))
+                                                        / len(np.unique(owners[window]))),
+                         "flagged_wrong_percent": 100.0 * false.sum() / flag.sum() if flag.any() else None,
+                         "true_confidence_percent": (100.0 * (flag & below).sum() / (below & window).sum()
+                                                     if (below & window).any() else None)})
+        return rows
+
     quartiles = lambda values: [float(v) for v in np.nanpercentile(values, [25, 50, 75])] if len(values) else None  # noqa: E731
-    return {"trajectories": int(len(np.unique(owners))), "steps": int(len(errors)), "rows": rows,
+    segments = {"before_teleport": rows_for(~after), "after_teleport": rows_for(after)} if after.any() else {}
+    return {"trajectories": int(len(np.unique(owners))), "steps": int(len(errors)),
+            "rows": rows_for(np.ones(len(errors), bool)), "segments": segments,
             "spread_quartiles_m": {"below_95": quartiles(spreads[below]), "above_95": quartiles(spreads[~below])}}
 
 
@@ -851,10 +862,12 @@ def confidence_table(summary: dict) -> str:
                   "`--converged-spread` values (spread < T and the likelihood monitor quiet):", "",
                   "| T (m) | flag set | false confidence: trajectories | false confidence: steps | "
                   "flagged steps that are wrong | true confidence |", "|" + "---|" * 6]
-        for r in sweep["rows"]:
-            lines.append(f"| {r['threshold_m']} | {fmt(r['flagged_steps_percent'], 1, '%')} | "
-                         f"{fmt(r['false_trajectories_percent'], 1, '%')} | {fmt(r['false_steps_percent'], 2, '%')} | "
-                         f"{fmt(r['flagged_wrong_percent'], 1, '%')} | {fmt(r['true_confidence_percent'], 1, '%')} |")
+        for segment, rows in {"": sweep["rows"], **sweep.get("segments", {})}.items():
+            for r in rows:
+                label = f"{r['threshold_m']}" + (f", {segment.replace('_', ' ')}" if segment else "")
+                lines.append(f"| {label} | {fmt(r['flagged_steps_percent'], 1, '%')} | "
+                             f"{fmt(r['false_trajectories_percent'], 1, '%')} | {fmt(r['false_steps_percent'], 2, '%')} | "
+                             f"{fmt(r['flagged_wrong_percent'], 1, '%')} | {fmt(r['true_confidence_percent'], 1, '%')} |")
     return "\n".join(lines) + "\n"
 
 

@@ -164,6 +164,7 @@ def test_the_spread_sweep_replays_the_flag_at_other_thresholds(tmp_path):
     np.savez(tmp_path / "a.npz", truth=truth, estimate=estimate, spread=np.array([40, 70, 40, 40, 120, 40.0]),
              lost_probability=np.array([0, 0, 0.3, 0, 0, 0.0]))
     np.savez(tmp_path / "old.npz", truth=truth, estimate=estimate)  # from before the per-step state: skipped
+    (tmp_path / "a.json").write_text("{}")
     sweep = spread_sweep([{"result": str(tmp_path / "a.json")}, {"result": str(tmp_path / "old.json")}])
     assert sweep["trajectories"] == 1 and sweep["steps"] == 6
     rows = {row["threshold_m"]: row for row in sweep["rows"]}
@@ -175,3 +176,9 @@ def test_the_spread_sweep_replays_the_flag_at_other_thresholds(tmp_path):
     assert rows[30]["flagged_steps_percent"] == 0.0 and rows[30]["flagged_wrong_percent"] is None
     assert rows[200]["true_confidence_percent"] == pytest.approx(75.0)  # all but the lost step
     assert sweep["spread_quartiles_m"]["above_95"] == [60.0, 80.0, 100.0]
+    assert sweep["segments"] == {}  # no teleport
+    (tmp_path / "a.json").write_text('{"teleport_step": 3}')
+    sweep = spread_sweep([{"result": str(tmp_path / "a.json")}])
+    before, after = ({row["threshold_m"]: row for row in sweep["segments"][name]} for name in ("before_teleport", "after_teleport"))
+    assert before[60]["flagged_steps_percent"] == pytest.approx(100 / 3) and before[60]["false_steps_percent"] == 0.0
+    assert after[60]["false_steps_percent"] == pytest.approx(100 / 3) and after[60]["true_confidence_percent"] == 100.0
