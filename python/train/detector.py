@@ -526,8 +526,11 @@ def evaluate(predict, store: BuildingStore, config: dict, crops: int, seed: int,
     found = detect_crops(predict, store, config, crops, seed, tiles, float(min(thresholds)))
     by_iou = {float(iou): detection_metrics(found["detections"], found["objects"],
                                             found["ignored"], thresholds, iou) for iou in ious}
+    counts = np.array([len(o) for o in found["objects"]], dtype=np.float64)
     return {"crops": crops, "seed": seed, "tiles": found["tiles"], "iou": float(ious[0]),
-            "objects_per_crop": float(np.mean([len(o) for o in found["objects"]])),
+            "objects_per_crop": float(counts.mean()),
+            # the count error of the best constant guess (the median), for scale
+            "constant_count_mae": float(np.abs(counts - np.median(counts)).mean()),
             "ignored_per_crop": float(np.mean([len(i) for i in found["ignored"]])),
             "by_threshold": by_iou[float(ious[0])], "by_iou": by_iou}
 
