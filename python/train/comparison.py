@@ -5,7 +5,8 @@
 
 A comparison config names a base evaluation (an eval config's keys: areas, trajectories, lengths,
 seed; python/train/configs/eval/*.yaml, docs/evaluation.md) and the node's measurement kinds and
-odometries to cross. Every measurement × odometry pair is one run of the harness
+odometries to cross, with optional node flags per measurement kind (``measurement_args``: e.g.
+a sharpness calibrated for that model, docs/second_paper.md). Every measurement × odometry pair is one run of the harness
 (train.flights) under OUT/<measurement>_<odometry>, with the same seed and so the same
 trajectories; each run's generated eval config is saved there (eval.yaml) beside its
 summary. Runs resume where they stopped. The table (OUT/comparison.md, .json) has one row per
@@ -58,8 +59,8 @@ def load_comparison_config(path: Path) -> dict:
         config = yaml.safe_load(Path(path).read_text())
     except (OSError, yaml.YAMLError) as error:
         raise ComparisonError(f"{path}: cannot read the comparison config ({str(error).splitlines()[0]})") from None
-    if not isinstance(config, dict) or set(config) - {"name", "base", "measurements", "odometry"}:
-        raise ComparisonError(f"{path}: a comparison config has name, base, measurements and odometry")
+    if not isinstance(config, dict) or set(config) - {"name", "base", "measurements", "odometry", "measurement_args"}:
+        raise ComparisonError(f"{path}: a comparison config has name, base, measurements, odometry and measurement_args")
     for key, known in (("measurements", MEASUREMENTS), ("odometry", ODOMETRIES)):
         values = config.get(key)
         if not values or not isinstance(values, list) or set(values) - set(known):
@@ -68,6 +69,10 @@ def load_comparison_config(path: Path) -> dict:
         raise ComparisonError(f"{path}: base must be an eval config mapping")
     if "node_args" in config["base"] and any(a in ("--measurement", "--odometry") for a in config["base"]["node_args"]):
         raise ComparisonError(f"{path}: base node_args must not choose --measurement or --odometry")
+    extra = config.setdefault("measurement_args", {})
+    if not isinstance(extra, dict) or set(extra) - set(config["measurements"]) or \
+            not all(isinstance(v, list) for v in extra.values()):
+        raise ComparisonError(f"{path}: measurement_args maps measurement kinds of this comparison to lists of node flags")
     config.setdefault("name", Path(path).stem)
     return config
 
@@ -77,7 +82,8 @@ def run_config(config: dict, measurement: str, odometry: str) -> dict:
     paper's kinds, each area's terrain map)."""
     run = copy.deepcopy(config["base"])
     run["name"] = f"{config['name']}_{measurement}_{odometry}"
-    run["node_args"] = [*run.get("node_args", []), "--measurement", measurement, "--odometry", odometry]
+    run["node_args"] = [*run.get("node_args", []), "--measurement", measurement, "--odometry", odometry,
+                        *map(str, config["measurement_args"].get(measurement, []))]
     run["terrain_map"] = measurement != "embedding"
     return run
 

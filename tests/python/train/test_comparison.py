@@ -18,17 +18,18 @@ def write_config(tmp_path, **overrides):
 
 
 def test_each_pair_is_the_base_with_the_node_kinds_and_terrain_maps_only_where_needed(tmp_path):
-    config = load_comparison_config(write_config(tmp_path))
+    config = load_comparison_config(write_config(tmp_path, measurement_args={"brief": ["--sharpness", 9]}))
     embedding = run_config(config, "embedding", "flow")
     brief = run_config(config, "brief", "homography")
     assert embedding["node_args"] == ["--measurement", "embedding", "--odometry", "flow"]
+    assert brief["node_args"] == ["--measurement", "brief", "--odometry", "homography", "--sharpness", "9"]
     assert embedding["terrain_map"] is False and brief["terrain_map"] is True
     assert embedding["seed"] == brief["seed"] == 3  # the same trajectories
     assert config["base"].get("node_args") is None  # the base is not modified
     # Every generated run is a valid eval config for the harness.
     path = tmp_path / "run.yaml"
     path.write_text(yaml.safe_dump(brief))
-    assert flights.load_eval_config(path)["node_args"][-2:] == ["--odometry", "homography"]
+    assert flights.load_eval_config(path)["node_args"][2:4] == ["--odometry", "homography"]
 
 
 @pytest.mark.parametrize("overrides, message", [
@@ -36,6 +37,7 @@ def test_each_pair_is_the_base_with_the_node_kinds_and_terrain_maps_only_where_n
     ({"odometry": []}, "odometry"),
     ({"base": {"node_args": ["--measurement", "brief"]}}, "must not choose"),
     ({"extra": 1}, "comparison config has"),
+    ({"measurement_args": {"object-counts": ["--sharpness", "2"]}}, "measurement_args"),
 ])
 def test_bad_configs_are_refused_with_the_reason(tmp_path, overrides, message):
     with pytest.raises(ComparisonError, match=message):
