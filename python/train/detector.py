@@ -798,6 +798,55 @@ def label_figure(config: dict, tiles: list[str], path: Path) -> None:
         image.quantize(64).save(tmp, optimize=True)
 
 
+@torch.no_grad()
+def peaks_on_components(predict, store: BuildingStore, config: dict, crops: int, seed: int,
+                        threshold: float, chunk: int = 100) -> dict:
+    """Do the aerial images show one building per map component? For random crops, the
+    detector's peaks (≥ ``threshold``) whose centre pixel lies on a counted object, on a
+    component above the size limit (a merged block) or off buildings, per 1000 m² of each
+    kind of ground, next to the map's own density of objects. A detector trained on single
+    buildings that fires as densely on merged blocks as on single buildings sees several roofs
+    where the map has one component."""
+    rng = np.random.default_rng(seed)
+    footprint, input_px = config["data"]["footprint_m"], config["data"]["input_px"]
+    tiles = rng.integers(0, len(store), crops)
+    x, y = store.tiles.sample_centres(tiles, footprint / math.sqrt(2), rng)
+    poses = Poses(tiles, x, y, rng.uniform(0, 2 * math.pi, crops), np.full(crops, footprint))
+    pixel_m2 = (footprint / input_px) ** 2
+    peaks = {"object": 0, "merged": 0, "other": 0}
+    area = {"object": 0, "merged": 0, "other": 0}
+    merged_components, objects = 0, 0
+    for start in range(0, crops, chunk):
+        part = poses[start:start + chunk]
+        images, found, _ = store.crops(part, input_px)
+        heatmap, box = (torch.as_tensor(np.asarray(v)) for v in predict(images))
+        detections = decode(heatmap, box, threshold)
+        for tile in np.unique(part.tile):
+            rows = np.flatnonzero(part.tile == tile)
+            table = store.table(int(tile))
+            crop_labels = render_labels(store.labels[tile], store.tiles.transform(int(tile)),
+                                        part[rows], input_px)
+            for labels, row in zip(crop_labels, rows):
+                size = table.area_px[labels]
+                kind = np.where(labels == 0, 0, np.where(size > store.max_area_px, 2,
+                                                         np.where(size >= store.min_area_px, 1, 0)))
+                for name, k in (("other", 0), ("object", 1), ("merged", 2)):
+                    area[name] += int((kind == k).sum()) * pixel_m2
+                merged_components += len(np.unique(labels[kind == 2]))
+                objects += len(found[row])
+                centres = detections[row][:, 1:5].reshape(-1, 2, 2).mean(1)
+                cols = np.clip(centres[:, 0].astype(int), 0, input_px - 1)
+                rws = np.clip(centres[:, 1].astype(int), 0, input_px - 1)
+                for k in kind[rws, cols]:
+                    peaks[("other", "object", "merged")[k]] += 1
+    per_1000 = {name: 1000 * peaks[name] / area[name] if area[name] else 0.0 for name in peaks}
+    return {"crops": crops, "seed": seed, "threshold": threshold, "peaks": peaks,
+            "area_m2": area, "peaks_per_1000_m2": per_1000,
+            "map_objects_per_1000_m2_of_object_ground": 1000 * objects / area["object"]
+            if area["object"] else 0.0,
+            "merged_components_seen": merged_components}
+
+
 def main(argv: list[str] | None = None) -> None:
     import argparse
     import json
@@ -810,9 +859,22 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--figure", type=Path, help="PNG: map | components | aerial")
     parser.add_argument("--figure-tiles", nargs="*", default=["train/1", "train/637", "train/349"])
     parser.add_argument("--json", type=Path, help="write the statistics here")
+    parser.add_argument("--models", type=Path, help="also: where detector.onnx fires on val "
+                                                    "crops (objects, merged blocks, elsewhere)")
+    parser.add_argument("--crops", type=int, default=500)
     args = parser.parse_args(argv)
+    torch.set_num_threads(1)
     config = load_task_config(args.config)
     result = {split: label_statistics(config, split) for split in ("train", "val")}
+    if args.models:
+        from .export import read_metadata
+
+        path = args.models / ONNX_NAME
+        if not path.is_file():
+            raise SystemExit(f"detector: error: {path} is missing")
+        threshold = float(read_metadata(path)["aerloc.detection_threshold"])
+        result["val_peaks"] = peaks_on_components(onnx_predict(path), BuildingStore(config, "val"),
+                                                  config, args.crops, 2026, threshold)
     print(json.dumps(result, indent=1))
     if args.json:
         write_text(args.json, json.dumps(result, indent=1) + "\n")
