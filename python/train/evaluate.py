@@ -34,6 +34,10 @@ of val tiles (random tile, position, yaw; nominal footprint): precision, recall 
 and the mean absolute error of the count of heatmap peaks per crop, at the threshold stored in
 detector.onnx and at a sweep of thresholds. Writes detector_<split>.json.
 
+terrain: the terrain classifier (models/terrain.onnx, onnxruntime): overall and per-class patch
+accuracy and the confusion matrix on seeded random 28×28 val patches, and the dense accuracy of
+whole 128 px crops against the decoded map (train.terrain.evaluate_models; docs/terrain.md).
+
 flights: the paper's localisation experiment, simulated flights over the evaluation areas run
 through aerloc_node offline (train.flights; docs/evaluation.md).
 """
