@@ -8,6 +8,11 @@ penalty-reduced focal loss, plus a box (offset and size) regressed at each centr
 side only counts heatmap peaks (docs/model_format.md, "Object detector"); the boxes give the
 precision and recall at IoU 0.5 reported here. Data, label quality and results:
 docs/detection.md.
+
+    python -m train.train --config train/configs/detector.yaml --out ../runs/detector-1000
+    python -m train.export --run ../runs/detector-1000       (threshold, models/detector.onnx)
+    python -m train.evaluate detector --models ../models     (models/detector_val.json)
+    python -m train.detector [--figure PNG] [--models ../models]   (label statistics)
 """
 from __future__ import annotations
 
@@ -514,7 +519,7 @@ def detect_crops(predict, store: BuildingStore, config: dict, crops: int, seed: 
         found["detections"] += decode(heatmap, box, threshold)
         found["objects"] += objects
         found["ignored"] += ignored
-    found["tiles"] = len(np.unique(chosen))
+    found["tiles"], found["poses"] = len(np.unique(chosen)), poses
     return found
 
 
@@ -807,38 +812,28 @@ def peaks_on_components(predict, store: BuildingStore, config: dict, crops: int,
     kind of ground, next to the map's own density of objects. A detector trained on single
     buildings that fires as densely on merged blocks as on single buildings sees several roofs
     where the map has one component."""
-    rng = np.random.default_rng(seed)
-    footprint, input_px = config["data"]["footprint_m"], config["data"]["input_px"]
-    tiles = rng.integers(0, len(store), crops)
-    x, y = store.tiles.sample_centres(tiles, footprint / math.sqrt(2), rng)
-    poses = Poses(tiles, x, y, rng.uniform(0, 2 * math.pi, crops), np.full(crops, footprint))
-    pixel_m2 = (footprint / input_px) ** 2
-    peaks = {"object": 0, "merged": 0, "other": 0}
-    area = {"object": 0, "merged": 0, "other": 0}
-    merged_components, objects = 0, 0
-    for start in range(0, crops, chunk):
-        part = poses[start:start + chunk]
-        images, found, _ = store.crops(part, input_px)
-        heatmap, box = (torch.as_tensor(np.asarray(v)) for v in predict(images))
-        detections = decode(heatmap, box, threshold)
-        for tile in np.unique(part.tile):
-            rows = np.flatnonzero(part.tile == tile)
-            table = store.table(int(tile))
-            crop_labels = render_labels(store.labels[tile], store.tiles.transform(int(tile)),
-                                        part[rows], input_px)
-            for labels, row in zip(crop_labels, rows):
-                size = table.area_px[labels]
-                kind = np.where(labels == 0, 0, np.where(size > store.max_area_px, 2,
-                                                         np.where(size >= store.min_area_px, 1, 0)))
-                for name, k in (("other", 0), ("object", 1), ("merged", 2)):
-                    area[name] += int((kind == k).sum()) * pixel_m2
-                merged_components += len(np.unique(labels[kind == 2]))
-                objects += len(found[row])
-                centres = detections[row][:, 1:5].reshape(-1, 2, 2).mean(1)
-                cols = np.clip(centres[:, 0].astype(int), 0, input_px - 1)
-                rws = np.clip(centres[:, 1].astype(int), 0, input_px - 1)
-                for k in kind[rws, cols]:
-                    peaks[("other", "object", "merged")[k]] += 1
+    found = detect_crops(predict, store, config, crops, seed, None, threshold, chunk)
+    poses, input_px = found["poses"], config["data"]["input_px"]
+    pixel_m2 = (config["data"]["footprint_m"] / input_px) ** 2
+    names = ("other", "object", "merged")
+    peaks, area = dict.fromkeys(names, 0), dict.fromkeys(names, 0.0)
+    merged_components = 0
+    for tile in np.unique(poses.tile):
+        rows = np.flatnonzero(poses.tile == tile)
+        size = store.table(int(tile)).area_px
+        crop_labels = render_labels(store.labels[tile], store.tiles.transform(int(tile)),
+                                    poses[rows], input_px)
+        for labels, row in zip(crop_labels, rows):
+            kind = np.where(labels == 0, 0, np.where(size[labels] > store.max_area_px, 2,
+                                                     (size[labels] >= store.min_area_px).astype(int)))
+            for k, name in enumerate(names):
+                area[name] += int((kind == k).sum()) * pixel_m2
+            merged_components += len(np.unique(labels[kind == 2]))
+            centres = found["detections"][row][:, 1:5].reshape(-1, 2, 2).mean(1)
+            cols, rws = (np.clip(centres[:, i].astype(int), 0, input_px - 1) for i in (0, 1))
+            for k in kind[rws, cols]:
+                peaks[names[k]] += 1
+    objects = sum(len(o) for o in found["objects"])
     per_1000 = {name: 1000 * peaks[name] / area[name] if area[name] else 0.0 for name in peaks}
     return {"crops": crops, "seed": seed, "threshold": threshold, "peaks": peaks,
             "area_m2": area, "peaks_per_1000_m2": per_1000,
