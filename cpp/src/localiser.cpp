@@ -43,33 +43,38 @@ Localiser::Localiser(const LocaliserParams& params, std::shared_ptr<const Descri
     brief_ = std::make_unique<BriefMeasurementModel>(terrain_map_, params_.brief);
   else
     class_counts_ = std::make_unique<ClassCountMeasurementModel>(terrain_map_, params_.class_counts);
-  // The camera's classes must be the map's, in the same order: the models compare them
-  // channel by channel. Refused here, at start-up, rather than at the first frame.
+  // The camera's classes must be the map's, in the same order, and come from the same colour
+  // decoding: the models compare them class by class. Refused here, at start-up, rather than at
+  // the first frame.
   auto join = [](const std::vector<std::string>& names) {
     std::string text;
     for (const std::string& n : names) text += (text.empty() ? "" : ",") + n;
     return text;
   };
+  const std::string& model_path = kind == MeasurementKind::kObjectCounts
+                                      ? params_.object_detector.model_path
+                                      : params_.terrain_classifier.model_path;
+  const DenseModelInfo* info = nullptr;
   if (kind == MeasurementKind::kObjectCounts) {
     object_detector_ = std::make_unique<ObjectDetector>(params_.object_detector);
-    const std::vector<std::string>& classes = object_detector_->info().classes;
-    if (std::find(classes.begin(), classes.end(), terrain_map_->object_class()) == classes.end())
-      throw std::runtime_error("object detector '" + params_.object_detector.model_path +
-                               "' detects " + join(classes) + " but the terrain map's objects are " +
+    info = &object_detector_->info();
+    if (std::find(info->classes.begin(), info->classes.end(), terrain_map_->object_class()) ==
+        info->classes.end())
+      throw std::runtime_error("object detector '" + model_path + "' detects " +
+                               join(info->classes) + " but the terrain map's objects are " +
                                terrain_map_->object_class());
   } else {
     terrain_classifier_ = std::make_unique<TerrainClassifier>(params_.terrain_classifier);
-    const DenseModelInfo& info = terrain_classifier_->info();
-    if (info.classes != terrain_map_->class_names())
-      throw std::runtime_error("terrain classifier '" + params_.terrain_classifier.model_path +
-                               "' predicts " + join(info.classes) + " but the terrain map has " +
+    info = &terrain_classifier_->info();
+    if (info->classes != terrain_map_->class_names())
+      throw std::runtime_error("terrain classifier '" + model_path + "' predicts " +
+                               join(info->classes) + " but the terrain map has " +
                                join(terrain_map_->class_names()));
-    if (!info.decoding_sha256.empty() && !terrain_map_->decoding_sha256().empty() &&
-        info.decoding_sha256 != terrain_map_->decoding_sha256())
-      throw std::runtime_error("terrain classifier '" + params_.terrain_classifier.model_path +
-                               "' was trained on another colour decoding than the terrain map's "
-                               "(rerun python -m train.terrain_map)");
   }
+  if (!info->decoding_sha256.empty() && !terrain_map_->decoding_sha256().empty() &&
+      info->decoding_sha256 != terrain_map_->decoding_sha256())
+    throw std::runtime_error("model '" + model_path + "' was trained on another map colour " +
+                             "decoding than the terrain map's (rerun python -m train.terrain_map)");
 }
 
 Localiser::Localiser(const LocaliserParams& params, std::shared_ptr<const DescriptorGrid> grid,

@@ -203,3 +203,20 @@ def test_terrain_map_of_another_area_is_refused(executable, tmp_path):
     assert result.returncode == 1
     assert "does not overlap" in result.stderr and len(result.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "out.lcmlog").exists()
+
+
+def test_terrain_map_from_another_colour_decoding_is_refused(executable, tmp_path):
+    import dataclasses
+
+    from train.terrain_map import read_terrain_map, write_terrain_map
+
+    terrain = read_terrain_map(REPO_ROOT / "demo" / "terrain.tmap")
+    write_terrain_map(dataclasses.replace(terrain, decoding_sha256="0" * 64), tmp_path / "other.tmap")
+    write_log(tmp_path / "in.lcmlog", [(m.utime, "AERLOC_IMAGE", m.encode()) for m in image_messages(2)])
+    for measurement in ("brief", "object-counts"):
+        result = run_offline(executable, tmp_path / "in.lcmlog", tmp_path / "out.lcmlog", "--measurement", measurement,
+                             "--terrain-map", str(tmp_path / "other.tmap"),
+                             "--terrain-model", str(REPO_ROOT / "models" / "terrain.onnx"),
+                             "--detector-model", str(REPO_ROOT / "models" / "detector.onnx"))
+        assert result.returncode == 1, measurement
+        assert "another map colour decoding" in result.stderr and len(result.stderr.strip().splitlines()) == 1
