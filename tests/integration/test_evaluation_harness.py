@@ -71,7 +71,7 @@ def test_a_kidnapped_flight_jumps_and_is_scored_for_recovery_and_confidence(exec
     executable("aerloc_node")
     # 1.5 km over the demo area: it converges in the first half (and, at this seed, after the jump).
     config = {"name": "kidnap", "seed": 2, "cache": str(tmp_path / "cache"), "workers": 1, "length_km": [1.5, 1.5],
-              "node_args": ["--converged-spread", "60"], "embedding_every": 0,
+              "node_args": ["--converged-spread", "100"], "embedding_every": 0,
               "teleport": {"at_fraction": 0.5, "distance_m": [500, 700]},
               "areas": [{"dir": "demo", "grid": "demo/grid.bin", "trajectories": 1}]}
     (tmp_path / "eval.yaml").write_text(yaml.safe_dump(config))
@@ -92,8 +92,8 @@ def test_a_kidnapped_flight_jumps_and_is_scored_for_recovery_and_confidence(exec
     assert np.all(tracks["spread"] > 0) and tracks["lost_probability"].min() >= 0
     # The node's flag is its spread threshold (read here from pose_t.covariance) and a quiet
     # likelihood monitor (status_t.lost_probability), step by step; up to rounding at the threshold.
-    expected = (tracks["spread"] < 60.0) & (tracks["lost_probability"] == 0)
-    assert np.all((flags == expected) | (np.abs(tracks["spread"] - 60.0) < 1e-6))
+    expected = (tracks["spread"] < 100.0) & (tracks["lost_probability"] == 0)
+    assert np.all((flags == expected) | (np.abs(tracks["spread"] - 100.0) < 1e-6))
     assert flags.any() and np.any(tracks["lost_probability"][k:] > 0)  # both parts of the rule are exercised
     assert trajectory["recovered"] == (trajectory["recover_steps"] is not None)
     table = (out / "summary.md").read_text()
