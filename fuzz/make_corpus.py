@@ -9,6 +9,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "python"))
+from train.atomic import write_bytes  # noqa: E402
 from train.gridfile import DescriptorGrid, write_grid  # noqa: E402
 from train.messages import aerloc  # noqa: E402
 
@@ -36,11 +37,11 @@ def image(width, height, encoding, mpp, pixels, utime=1):
 def images():
     rng = np.random.default_rng(1)
     out = CORPUS / "image"
-    out.joinpath("gray16.bin").write_bytes(image(16, 16, 0, 0.9, rng.integers(0, 256, 256, dtype=np.uint8)))
-    out.joinpath("rgb8.bin").write_bytes(image(8, 8, 1, 1.8, rng.integers(0, 256, 192, dtype=np.uint8)))
-    out.joinpath("bgr12x10.bin").write_bytes(image(12, 10, 2, 0.0, rng.integers(0, 256, 360, dtype=np.uint8)))
-    out.joinpath("grey_uniform.bin").write_bytes(image(16, 16, 0, 0.9, np.full(256, 128, np.uint8)))
-    out.joinpath("nan_scale.bin").write_bytes(image(4, 4, 0, float("nan"), rng.integers(0, 256, 16, dtype=np.uint8)))
+    write_bytes(out / "gray16.bin", image(16, 16, 0, 0.9, rng.integers(0, 256, 256, dtype=np.uint8)))
+    write_bytes(out / "rgb8.bin", image(8, 8, 1, 1.8, rng.integers(0, 256, 192, dtype=np.uint8)))
+    write_bytes(out / "bgr12x10.bin", image(12, 10, 2, 0.0, rng.integers(0, 256, 360, dtype=np.uint8)))
+    write_bytes(out / "grey_uniform.bin", image(16, 16, 0, 0.9, np.full(256, 128, np.uint8)))
+    write_bytes(out / "nan_scale.bin", image(4, 4, 0, float("nan"), rng.integers(0, 256, 16, dtype=np.uint8)))
 
 
 if __name__ == "__main__":

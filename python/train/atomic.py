@@ -18,11 +18,13 @@ from typing import Iterator
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """Yields a temporary path to write; renames it to ``path`` when the block succeeds.
 
-    The temporary name keeps the target's suffix (``.x.tmp.npz`` for ``x.npz``) because some
-    writers (numpy, PIL, matplotlib) choose the format or append a suffix from it.
+    The temporary name keeps the target's suffix (``.x.tmp123.npz`` for ``x.npz``) because some
+    writers (numpy, PIL, matplotlib) choose the format or append a suffix from it, and holds the
+    process id, so that two processes writing the same file (two workers filling one cache)
+    never write into each other's temporary file: the last complete one wins.
     """
     target = Path(path)
-    tmp = target.with_name(f".{target.stem}.tmp{target.suffix}")
+    tmp = target.with_name(f".{target.stem}.tmp{os.getpid()}{target.suffix}")
     try:
         yield tmp
         os.replace(tmp, target)

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import torch
 
+from .atomic import write_text
 from .config import CONFIG_DIR, load_config
 from .data import TileStore
 from .model import parameter_count
@@ -112,7 +113,7 @@ def main(argv: list[str] | None = None) -> None:
         print(f"ratio {reference} / {name}: {ratio:.2f} (pairs/s)")
     if args.json:
         payload = {"results": results, "ratios_to_first": ratios, "overrides": args.set}
-        args.json.write_text(json.dumps(payload, indent=1) + "\n")
+        write_text(args.json, json.dumps(payload, indent=1) + "\n")
 
 
 if __name__ == "__main__":

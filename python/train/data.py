@@ -9,7 +9,6 @@ sample come from the same pose.
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,6 +16,7 @@ import numpy as np
 import torch
 from PIL import Image
 
+from .atomic import atomic_path
 from .config import cache_dir, data_root
 from .geometry import GeoTransform, render_views
 
@@ -54,9 +54,8 @@ def load_tiles(split: str, factor: int, root: Path | None = None, cache: Path | 
     if not path.exists():
         cache.mkdir(parents=True, exist_ok=True)
         tiles = np.stack([decode_tile(p, factor) for p in paths])
-        tmp = path.with_suffix(f".tmp{os.getpid()}.npy")
-        np.save(tmp, tiles)
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:  # workers filling the cache at once: the last one wins
+            np.save(tmp, tiles)
     tiles = np.load(path, mmap_mode="r")
     if len(tiles) != len(paths):
         raise RuntimeError(f"{path} holds {len(tiles)} tiles, {root / split} has {len(paths)}; "

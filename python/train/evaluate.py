@@ -52,7 +52,7 @@ import numpy as np
 import torch
 import yaml
 
-from .atomic import atomic_path
+from .atomic import atomic_path, write_text
 from .config import DEFAULTS, merge
 from .data import Poses, TileStore, evaluation_poses, render_poses
 from .export import BRANCHES, MODEL_YAML, ExportError, load_run
@@ -201,7 +201,6 @@ def plot_recall(result: dict, path: Path, label: str) -> None:
 
 def evaluate_detector(args) -> None:
     """``detector`` subcommand: writes <out>/detector_<split>.json (train.detector)."""
-    from .atomic import write_text
     from .detector import evaluate_models
 
     if args.crops < 1:
@@ -226,7 +225,6 @@ def evaluate_detector(args) -> None:
 
 def evaluate_terrain(args) -> None:
     """``terrain`` subcommand: writes the JSON of train.terrain.evaluate_models to --out."""
-    from .atomic import write_text
     from .terrain import evaluate_models
 
     if args.per_tile < 1 or args.crops < 1:
@@ -324,7 +322,7 @@ def main(argv: list[str] | None = None) -> None:
                                                      args.split, args.seed)
             summary += "\nrotated: " + rotated_summary(result["rotated"])
     result["source"] = str(args.run or args.models)
-    stem.with_suffix(".json").write_text(json.dumps(result, indent=1) + "\n")
+    write_text(stem.with_suffix(".json"), json.dumps(result, indent=1) + "\n")
     print(f"{args.split} ({args.pairs} {args.command == 'orientation' and 'places' or 'pairs'}): {summary}"
           f" → {stem}.json")
 

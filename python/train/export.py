@@ -22,6 +22,7 @@ import onnxruntime
 import torch
 import yaml
 
+from .atomic import write_text
 from .config import CONFIG_NAME, REPO_ROOT, load_config
 from .data import TileStore, evaluation_poses, render_poses
 from .model import EmbeddingModel
@@ -197,10 +198,7 @@ def export_models(model: EmbeddingModel, config: dict, out_dir: Path, views: dic
                  for name, filename in BRANCHES.items()},
         "training_config": config,
     }
-    tmp = out_dir / f".{MODEL_YAML}.tmp{os.getpid()}"
-    with open(tmp, "w") as f:
-        yaml.safe_dump(card, f, sort_keys=False)
-    os.replace(tmp, out_dir / MODEL_YAML)
+    write_text(out_dir / MODEL_YAML, yaml.safe_dump(card, sort_keys=False))
     return card
 
 

@@ -44,6 +44,7 @@ import torch.distributed as dist
 import yaml
 from tqdm import tqdm
 
+from .atomic import atomic_path
 from .config import CONFIG_NAME, DEFAULTS, merge, parse_overrides, save_config
 from .data import TileStore, TripletBatchSampler, evaluation_poses, render_poses
 from .model import EmbeddingModel, recall_at_fraction, true_match_ranks
@@ -286,9 +287,8 @@ def load_task_config(path: str | Path, overrides: list[str] | None = None) -> di
 
 
 def atomic_save(obj, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        torch.save(obj, tmp)
 
 
 def read_log(path: Path, up_to_step: int) -> list[dict]:
@@ -299,12 +299,10 @@ def read_log(path: Path, up_to_step: int) -> list[dict]:
 
 
 def write_log(path: Path, rows: list[dict], fields: list[str]) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w", newline="") as f:
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
         writer = csv.DictWriter(f, fields, lineterminator="\n")
         writer.writeheader()
         writer.writerows(rows)
-    os.replace(tmp, path)
 
 
 def plot_curves(rows: list[dict], path: Path, task: Task = EMBEDDING) -> None:
@@ -326,7 +324,8 @@ def plot_curves(rows: list[dict], path: Path, task: Task = EMBEDDING) -> None:
         ax_val.legend()
     ax_val.set(xlabel="step", ylabel=task.metrics_axis, title="validation", ylim=(0, 100))
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=100)
     plt.close(fig)
 
 
