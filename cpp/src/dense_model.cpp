@@ -66,10 +66,10 @@ DenseModelInfo read_dense_model_info(const std::string& path, const std::string&
   for (const std::string& name : info.classes)
     if (name.empty()) fail(path, "metadata " + classes_key + " has an empty class name");
   if (info.classes.empty()) fail(path, "metadata " + classes_key + " names no class");
+  const auto sha = md.find("aerloc.decoding_sha256");  // both kinds learnt from decoded maps
+  if (sha != md.end()) info.decoding_sha256 = sha->second;
   if (kind == "terrain") {
     info.patch_px = static_cast<int>(required_number(md, path, "aerloc.patch_px", 1, 16384, true));
-    const auto sha = md.find("aerloc.decoding_sha256");
-    if (sha != md.end()) info.decoding_sha256 = sha->second;
   } else {
     info.detection_threshold =
         required_number(md, path, "aerloc.detection_threshold", 0.0, 1.0, false);

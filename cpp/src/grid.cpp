@@ -5,7 +5,6 @@
 #include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
-#include <zlib.h>
 
 #include <algorithm>
 #include <cerrno>
@@ -16,7 +15,14 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "file_header.hpp"
+
 namespace aerloc {
+
+using file_header::crc32_of;
+using file_header::fixed_string;
+using file_header::read;
+using file_header::write;
 
 // The format is little-endian and float32 / int8 data is read in place from the mapping.
 static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__,
@@ -29,23 +35,6 @@ constexpr uint32_t kVersion = 1;
 constexpr uint32_t kHeaderBytes = 512;
 constexpr double kTwoPi = 6.283185307179586476925286766559;
 
-uint32_t read_u32(const unsigned char* p) {
-  uint32_t v;
-  std::memcpy(&v, p, sizeof v);
-  return v;
-}
-double read_f64(const unsigned char* p) {
-  double v;
-  std::memcpy(&v, p, sizeof v);
-  return v;
-}
-void put_u32(unsigned char* p, uint32_t v) { std::memcpy(p, &v, sizeof v); }
-void put_f64(unsigned char* p, double v) { std::memcpy(p, &v, sizeof v); }
-std::string fixed_string(const unsigned char* p, size_t n) {
-  size_t len = 0;
-  while (len < n && p[len] != 0) ++len;
-  return std::string(reinterpret_cast<const char*>(p), len);
-}
 
 [[noreturn]] void fail(const std::string& path, const std::string& problem) {
   throw std::runtime_error("descriptor grid '" + path + "': " + problem);
@@ -60,16 +49,6 @@ size_t item_bytes(GridDtype t) {
   return 0;
 }
 
-// zlib's crc32 takes uInt lengths: feed large buffers in chunks.
-uint32_t crc32_of(const unsigned char* p, size_t n) {
-  uLong c = crc32(0L, Z_NULL, 0);
-  for (size_t off = 0; off < n;) {
-    const size_t chunk = std::min<size_t>(n - off, size_t{1} << 30);
-    c = crc32(c, p + off, static_cast<uInt>(chunk));
-    off += chunk;
-  }
-  return static_cast<uint32_t>(c);
-}
 
 // A read-only private mapping of a whole file, unmapped when the last grid sharing it goes.
 class Mapping {
@@ -110,7 +89,7 @@ std::shared_ptr<const Mapping> map_file(const std::string& path) {
 // Written as an integer OR-reduction, which the compiler vectorises.
 bool any_non_finite_f32(const unsigned char* p, uint64_t count) {
   uint32_t bad = 0;
-  for (uint64_t n = 0; n < count; ++n) bad |= (read_u32(p + 4 * n) & 0x7f800000u) == 0x7f800000u;
+  for (uint64_t n = 0; n < count; ++n) bad |= (read<uint32_t>(p + 4 * n) & 0x7f800000u) == 0x7f800000u;
   return bad != 0;
 }
 
@@ -233,14 +212,14 @@ DescriptorGrid DescriptorGrid::load(const std::string& path) {
   std::shared_ptr<const Mapping> map = map_file(path);
   const unsigned char* h = map->bytes();
   if (std::memcmp(h, kMagic, 8) != 0) fail(path, "bad magic (not an AERLGRID file)");
-  const uint32_t version = read_u32(h + 8);
+  const uint32_t version = read<uint32_t>(h + 8);
   if (version != kVersion)
     fail(path, "unsupported version " + std::to_string(version) + " (expected 1)");
-  const uint32_t header_bytes = read_u32(h + 12);
+  const uint32_t header_bytes = read<uint32_t>(h + 12);
   if (header_bytes != kHeaderBytes)
     fail(path, "bad header size " + std::to_string(header_bytes) + " (expected 512)");
-  const uint32_t w = read_u32(h + 16), hh = read_u32(h + 20), th = read_u32(h + 24),
-                 d = read_u32(h + 28), dtype = read_u32(h + 32), crc = read_u32(h + 36);
+  const uint32_t w = read<uint32_t>(h + 16), hh = read<uint32_t>(h + 20), th = read<uint32_t>(h + 24),
+                 d = read<uint32_t>(h + 28), dtype = read<uint32_t>(h + 32), crc = read<uint32_t>(h + 36);
   if (w == 0 || hh == 0 || th == 0 || d == 0 || w > (1u << 24) || hh > (1u << 24) ||
       th > 4096 || d > 4096)
     fail(path, "bad dimensions W=" + std::to_string(w) + " H=" + std::to_string(hh) +
@@ -251,7 +230,7 @@ DescriptorGrid DescriptorGrid::load(const std::string& path) {
 
   DescriptorGrid g;
   g.file_dtype_ = static_cast<GridDtype>(dtype);
-  for (int n = 0; n < 6; ++n) g.gt_[n] = read_f64(h + 40 + 8 * n);
+  for (int n = 0; n < 6; ++n) g.gt_[n] = read<double>(h + 40 + 8 * n);
   if (!(g.gt_[1] > 0.0) || !std::isfinite(g.gt_[1]) || !std::isfinite(g.gt_[0]) ||
       !std::isfinite(g.gt_[3]) || g.gt_[2] != 0.0 || g.gt_[4] != 0.0 || g.gt_[5] != -g.gt_[1]) {
     std::ostringstream os;
@@ -261,13 +240,13 @@ DescriptorGrid DescriptorGrid::load(const std::string& path) {
     fail(path, os.str());
   }
   g.spacing_ = g.gt_[1];
-  g.footprint_m_ = read_f64(h + 88);
-  g.radius_ = read_f64(h + 96);
-  g.input_px_ = static_cast<int>(read_u32(h + 104));
+  g.footprint_m_ = read<double>(h + 88);
+  g.radius_ = read<double>(h + 96);
+  g.input_px_ = static_cast<int>(read<uint32_t>(h + 104));
   g.model_sha256_ = fixed_string(h + 112, 64);
   g.crs_ = fixed_string(h + 176, 128);
   if (g.file_dtype_ == GridDtype::kInt8) {
-    g.quant_scale_ = read_f64(h + 304);
+    g.quant_scale_ = read<double>(h + 304);
     if (!(g.quant_scale_ > 0.0) || !std::isfinite(g.quant_scale_)) {
       std::ostringstream os;
       os.precision(17);
@@ -441,21 +420,21 @@ void write_grid_file(const std::string& path, const DescriptorGrid& grid, GridDt
 
   unsigned char h[kHeaderBytes] = {};
   std::memcpy(h, kMagic, 8);
-  put_u32(h + 8, kVersion);
-  put_u32(h + 12, kHeaderBytes);
-  put_u32(h + 16, static_cast<uint32_t>(grid.width()));
-  put_u32(h + 20, static_cast<uint32_t>(grid.height()));
-  put_u32(h + 24, static_cast<uint32_t>(grid.orientations()));
-  put_u32(h + 28, static_cast<uint32_t>(dim));
-  put_u32(h + 32, static_cast<uint32_t>(dtype));
-  put_u32(h + 36, crc32_of(data.data(), data.size()));
-  for (int m = 0; m < 6; ++m) put_f64(h + 40 + 8 * m, grid.geotransform()[m]);
-  put_f64(h + 88, grid.footprint_m());
-  put_f64(h + 96, grid.radius());
-  put_u32(h + 104, static_cast<uint32_t>(grid.input_px()));
+  write<uint32_t>(h + 8, kVersion);
+  write<uint32_t>(h + 12, kHeaderBytes);
+  write<uint32_t>(h + 16, static_cast<uint32_t>(grid.width()));
+  write<uint32_t>(h + 20, static_cast<uint32_t>(grid.height()));
+  write<uint32_t>(h + 24, static_cast<uint32_t>(grid.orientations()));
+  write<uint32_t>(h + 28, static_cast<uint32_t>(dim));
+  write<uint32_t>(h + 32, static_cast<uint32_t>(dtype));
+  write<uint32_t>(h + 36, crc32_of(data.data(), data.size()));
+  for (int m = 0; m < 6; ++m) write<double>(h + 40 + 8 * m, grid.geotransform()[m]);
+  write<double>(h + 88, grid.footprint_m());
+  write<double>(h + 96, grid.radius());
+  write<uint32_t>(h + 104, static_cast<uint32_t>(grid.input_px()));
   std::strncpy(reinterpret_cast<char*>(h + 112), grid.model_sha256().c_str(), 64);
   std::strncpy(reinterpret_cast<char*>(h + 176), grid.crs().c_str(), 127);
-  put_f64(h + 304, quant_scale);
+  write<double>(h + 304, quant_scale);
 
   // Atomic replace: a unique temporary beside `path` (same file system, so rename is atomic),
   // flushed to disk before the rename so that a crash leaves the old file or the new one.

@@ -2,7 +2,6 @@
 #include "aerloc/terrain_map.hpp"
 
 #include <sys/stat.h>
-#include <zlib.h>
 
 #include <algorithm>
 #include <cerrno>
@@ -14,7 +13,13 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "file_header.hpp"
+
 namespace aerloc {
+
+using file_header::crc32_of;
+using file_header::fixed_string;
+using file_header::read;
 namespace {
 
 constexpr char kMagic[8] = {'A', 'E', 'R', 'L', 'T', 'M', 'A', 'P'};
@@ -23,26 +28,6 @@ constexpr size_t kHeaderBytes = 1024;
 constexpr uint32_t kMaxClasses = 8;
 constexpr double kTwoPi = 6.283185307179586476925286766559;
 
-uint32_t read_u32(const unsigned char* p) {
-  uint32_t v;
-  std::memcpy(&v, p, sizeof v);
-  return v;
-}
-uint64_t read_u64(const unsigned char* p) {
-  uint64_t v;
-  std::memcpy(&v, p, sizeof v);
-  return v;
-}
-double read_f64(const unsigned char* p) {
-  double v;
-  std::memcpy(&v, p, sizeof v);
-  return v;
-}
-std::string fixed_string(const unsigned char* p, size_t n) {
-  size_t len = 0;
-  while (len < n && p[len] != 0) ++len;
-  return std::string(reinterpret_cast<const char*>(p), len);
-}
 
 [[noreturn]] void fail(const std::string& path, const std::string& problem) {
   throw std::runtime_error("terrain map '" + path + "': " + problem);
@@ -106,21 +91,21 @@ TerrainMap TerrainMap::load(const std::string& path, double bucket_m) {
     fail(path, "truncated header (" + std::to_string(bytes.size()) + " bytes, need 1024)");
   const unsigned char* h = bytes.data();
   if (std::memcmp(h, kMagic, 8) != 0) fail(path, "bad magic (not an AERLTMAP file)");
-  const uint32_t version = read_u32(h + 8);
+  const uint32_t version = read<uint32_t>(h + 8);
   if (version != kVersion)
     fail(path, "unsupported version " + std::to_string(version) + " (expected 1)");
-  const uint32_t header_bytes = read_u32(h + 12);
+  const uint32_t header_bytes = read<uint32_t>(h + 12);
   if (header_bytes != kHeaderBytes)
     fail(path, "bad header size " + std::to_string(header_bytes) + " (expected 1024)");
-  const uint32_t w = read_u32(h + 16), hh = read_u32(h + 20), c = read_u32(h + 24),
-                 crc = read_u32(h + 28);
+  const uint32_t w = read<uint32_t>(h + 16), hh = read<uint32_t>(h + 20), c = read<uint32_t>(h + 24),
+                 crc = read<uint32_t>(h + 28);
   if (w == 0 || hh == 0 || w > (1u << 20) || hh > (1u << 20))
     fail(path, "bad dimensions W=" + std::to_string(w) + " H=" + std::to_string(hh));
   if (c < 1 || c > kMaxClasses)
     fail(path, "bad class count C=" + std::to_string(c) + " (expected 1 to 8)");
 
   TerrainMap m;
-  for (int n = 0; n < 6; ++n) m.gt_[n] = read_f64(h + 32 + 8 * n);
+  for (int n = 0; n < 6; ++n) m.gt_[n] = read<double>(h + 32 + 8 * n);
   if (!north_up(m.gt_)) {
     std::ostringstream os;
     os.precision(17);
@@ -128,7 +113,7 @@ TerrainMap TerrainMap::load(const std::string& path, double bucket_m) {
        << ", " << m.gt_[2] << ", " << m.gt_[4] << ", " << m.gt_[5] << ")";
     fail(path, os.str());
   }
-  const uint64_t n_objects = read_u64(h + 80);
+  const uint64_t n_objects = read<uint64_t>(h + 80);
   const uint64_t cells = static_cast<uint64_t>(w) * hh;  // ≤ 2^40
   if (n_objects >= (uint64_t{1} << 32))  // the index counts objects in uint32
     fail(path, "bad object count " + std::to_string(n_objects));
@@ -138,8 +123,7 @@ TerrainMap TerrainMap::load(const std::string& path, double bucket_m) {
                    " bytes does not match header (expected " + std::to_string(expected) + ")" +
                    (bytes.size() < expected ? ": truncated" : ": trailing bytes"));
   const unsigned char* body = h + kHeaderBytes;
-  const uint32_t actual_crc =
-      static_cast<uint32_t>(crc32_z(crc32_z(0L, Z_NULL, 0), body, bytes.size() - kHeaderBytes));
+  const uint32_t actual_crc = crc32_of(body, bytes.size() - kHeaderBytes);
   if (actual_crc != crc) {
     char buf[96];
     std::snprintf(buf, sizeof buf, "crc32 mismatch (header 0x%08x, data 0x%08x)", crc, actual_crc);
@@ -162,7 +146,7 @@ TerrainMap TerrainMap::load(const std::string& path, double bucket_m) {
   m.objects_.resize(n_objects);
   const unsigned char* obj = body + cells;
   for (uint64_t n = 0; n < n_objects; ++n) {
-    m.objects_[n] = {read_f64(obj + 16 * n), read_f64(obj + 16 * n + 8)};
+    m.objects_[n] = {read<double>(obj + 16 * n), read<double>(obj + 16 * n + 8)};
     if (!std::isfinite(m.objects_[n].x) || !std::isfinite(m.objects_[n].y))
       fail(path, "object " + std::to_string(n) + " has non-finite coordinates");
   }

@@ -26,7 +26,7 @@ struct DenseModelInfo {
   std::vector<std::string> classes;
   int patch_px = 0;                ///< terrain: `aerloc.patch_px` (0 for a detector)
   double detection_threshold = 0;  ///< detector: `aerloc.detection_threshold` (0 for terrain)
-  std::string decoding_sha256;     ///< terrain: `aerloc.decoding_sha256` (may be empty)
+  std::string decoding_sha256;     ///< `aerloc.decoding_sha256` (may be empty)
   std::string model_version;       ///< `aerloc.model_version` (may be empty)
   std::map<std::string, std::string> metadata;  ///< the whole metadata_props
 
