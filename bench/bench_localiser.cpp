@@ -31,8 +31,11 @@
 #include "aerloc/grid.hpp"
 #include "aerloc/localiser.hpp"
 #include "bench_area.hpp"
+#include "bench_cli.hpp"
 
 namespace {
+
+const aerloc_bench::Cli kCli{"aerloc_bench"};
 
 constexpr double kPi = 3.14159265358979323846;
 
@@ -60,22 +63,6 @@ double ms_since(Clock::time_point t0) {
 const aerloc::GridDtype kDtypes[] = {aerloc::GridDtype::kFloat32, aerloc::GridDtype::kFloat16,
                                      aerloc::GridDtype::kInt8};
 
-[[noreturn]] void fail(const std::string& what, int code) {
-  std::fprintf(stderr, "aerloc_bench: %s\n", what.c_str());
-  std::exit(code);
-}
-
-int parse_count(const std::string& option, const char* text, int min) {
-  errno = 0;
-  char* end = nullptr;
-  const long v = std::strtol(text, &end, 10);
-  if (end == text || *end != '\0' || errno == ERANGE || v < min || v > 10000000)
-    fail("bad value '" + std::string(text) + "' for " + option + " (need an integer >= " +
-             std::to_string(min) + ")",
-         2);
-  return static_cast<int>(v);
-}
-
 BenchParams parse_options(int argc, char** argv) {
   BenchParams p;
   for (int a = 1; a < argc; ++a) {
@@ -89,16 +76,16 @@ BenchParams parse_options(int argc, char** argv) {
           p.area_dir.c_str(), p.model.c_str(), p.particles, p.steps, p.warmup, p.large_km2);
       std::exit(0);
     }
-    if (a + 1 >= argc) fail("option " + arg + " needs a value (see aerloc_bench --help)", 2);
+    if (a + 1 >= argc) kCli.fail("option " + arg + " needs a value (see aerloc_bench --help)", 2);
     const char* v = argv[++a];
     if (arg == "--area") p.area_dir = v;
     else if (arg == "--model") p.model = v;
-    else if (arg == "--particles") p.particles = parse_count(arg, v, 1);
-    else if (arg == "--steps") p.steps = parse_count(arg, v, 1);
-    else if (arg == "--warmup") p.warmup = parse_count(arg, v, 0);
-    else if (arg == "--large-km2") p.large_km2 = parse_count(arg, v, 1);
+    else if (arg == "--particles") p.particles = kCli.count(arg, v, 1, 10000000);
+    else if (arg == "--steps") p.steps = kCli.count(arg, v, 1, 10000000);
+    else if (arg == "--warmup") p.warmup = kCli.count(arg, v, 0, 10000000);
+    else if (arg == "--large-km2") p.large_km2 = kCli.count(arg, v, 1, 10000000);
     else if (arg == "--tmp") p.tmp_dir = v;
-    else fail("unknown option '" + arg + "' (see aerloc_bench --help)", 2);
+    else kCli.fail("unknown option '" + arg + "' (see aerloc_bench --help)", 2);
   }
   return p;
 }
@@ -152,7 +139,7 @@ Run run(const BenchParams& p, std::shared_ptr<const aerloc::DescriptorGrid> grid
   const double mpp = p.footprint_m / p.image_px;
   for (size_t t = 0; t < frames.size(); ++t) {
     const aerloc::LocaliserResult r = localiser.step(frames[t], mpp, static_cast<int64_t>(t) * 1000000);
-    if (r.estimate.particles != p.particles) fail("particle count changed: not a fixed-N benchmark", 1);
+    if (r.estimate.particles != p.particles) kCli.fail("particle count changed: not a fixed-N benchmark", 1);
     if (static_cast<int>(t) < p.warmup) continue;
     const aerloc::StageTimings& s = r.timings;
     const double values[] = {s.embed, s.odometry, s.predict, s.update, s.resample,
@@ -174,7 +161,7 @@ class TempDir {
       base = env != nullptr && *env != '\0' ? env : "/tmp";
     }
     std::string tmpl = base + "/aerloc_bench.XXXXXX";
-    if (mkdtemp(tmpl.data()) == nullptr) fail("cannot create a directory in '" + base + "'", 1);
+    if (mkdtemp(tmpl.data()) == nullptr) kCli.fail("cannot create a directory in '" + base + "'", 1);
     dir_ = tmpl;
   }
   ~TempDir() {
@@ -272,7 +259,7 @@ LargeGridRow large_grid_row(const aerloc::DescriptorGrid& g, aerloc::GridDtype d
     }
     batches.push_back(ms_since(t0));
   }
-  if (std::isnan(sink)) fail("NaN descriptor", 1);  // keeps the loop from being optimised away
+  if (std::isnan(sink)) kCli.fail("NaN descriptor", 1);  // keeps the loop from being optimised away
   row.interpolate_ms = *std::min_element(batches.begin(), batches.end());
   return row;
 }
@@ -285,13 +272,13 @@ int main(int argc, char** argv) {
     grid = std::make_shared<const aerloc::DescriptorGrid>(
         aerloc::DescriptorGrid::load(p.area_dir + "/grid.bin"));
   } catch (const std::exception& e) {
-    fail(e.what(), 1);
+    kCli.fail(e.what(), 1);
   }
   aerloc::NorthUpRaster aerial;
   try {
     aerial = aerloc_bench::load_area_aerial(p.area_dir);
   } catch (const std::exception& e) {
-    fail(e.what(), 1);
+    kCli.fail(e.what(), 1);
   }
   const std::vector<cv::Mat> frames = render_flight(aerial, p, p.warmup + p.steps);
 
@@ -301,7 +288,7 @@ int main(int argc, char** argv) {
     runs.push_back(run(p, grid, frames, 1));
     runs.push_back(run(p, grid, frames, default_threads));
   } catch (const std::exception& e) {
-    fail(e.what(), 1);
+    kCli.fail(e.what(), 1);
   }
 
   std::printf("aerloc_bench: %d particles (fixed), %d timed steps after %d warm-up, %dx%d px frames "
@@ -344,7 +331,7 @@ int main(int argc, char** argv) {
       std::printf("| %s | %.2f | %.2f | %.2f |\n", aerloc::grid_dtype_name(dtype), g->data_bytes() / 1e6, s.median, s.p90);
     }
   } catch (const std::exception& e) {
-    fail(e.what(), 1);
+    kCli.fail(e.what(), 1);
   }
 
   std::printf("\ngenerated %.0f km2 grids of random descriptors (D = 16); load = mmap + header checks + "
@@ -364,7 +351,7 @@ int main(int argc, char** argv) {
       }
     }
   } catch (const std::exception& e) {
-    fail(e.what(), 1);
+    kCli.fail(e.what(), 1);
   }
   return 0;
 }

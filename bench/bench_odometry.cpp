@@ -24,8 +24,11 @@
 #include "aerloc/flow_odometry.hpp"
 #include "aerloc/odometry.hpp"
 #include "bench_area.hpp"
+#include "bench_cli.hpp"
 
 namespace {
+
+const aerloc_bench::Cli kCli{"aerloc_bench_odometry"};
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kDeg = kPi / 180.0;
@@ -73,26 +76,6 @@ double thread_cpu_ms() {
   return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
 }
 
-[[noreturn]] void fail(const std::string& what, int code) {
-  std::fprintf(stderr, "aerloc_bench_odometry: %s\n", what.c_str());
-  std::exit(code);
-}
-
-// A number in [min, max] (an integer if `integer`), or exit 2 naming the option.
-double parse_number(const std::string& option, const char* text, double min, double max,
-                    bool integer = true) {
-  errno = 0;
-  char* end = nullptr;
-  const double v = std::strtod(text, &end);
-  if (end == text || *end != '\0' || errno == ERANGE || !(v >= min && v <= max) ||
-      (integer && v != std::floor(v))) {
-    char range[96];
-    std::snprintf(range, sizeof range, "%s in [%g, %g]", integer ? "an integer" : "a number", min, max);
-    fail("bad value '" + std::string(text) + "' for " + option + " (need " + range + ")", 2);
-  }
-  return v;
-}
-
 BenchParams parse_options(int argc, char** argv) {
   BenchParams p;
   for (int a = 1; a < argc; ++a) {
@@ -109,19 +92,19 @@ BenchParams parse_options(int argc, char** argv) {
           p.flow.orb_levels, p.flow.lk_window_px, p.flow.lk_levels, p.flow.lk_max_iterations);
       std::exit(0);
     }
-    if (a + 1 >= argc) fail("option " + arg + " needs a value (see aerloc_bench_odometry --help)", 2);
+    if (a + 1 >= argc) kCli.fail("option " + arg + " needs a value (see aerloc_bench_odometry --help)", 2);
     const char* v = argv[++a];
     if (arg == "--area") p.area_dir = v;
-    else if (arg == "--frames") p.frames = static_cast<int>(parse_number(arg, v, 2, 100000));
-    else if (arg == "--size") p.image_px = static_cast<int>(parse_number(arg, v, 16, 4096));
-    else if (arg == "--gsd") p.gsd = parse_number(arg, v, 0.01, 100, false);
-    else if (arg == "--seed") p.seed = static_cast<unsigned>(parse_number(arg, v, 0, 4e9));
-    else if (arg == "--flow-features") p.flow.orb_features = static_cast<int>(parse_number(arg, v, 1, 100000));
-    else if (arg == "--flow-orb-levels") p.flow.orb_levels = static_cast<int>(parse_number(arg, v, 1, 16));
-    else if (arg == "--flow-window") p.flow.lk_window_px = static_cast<int>(parse_number(arg, v, 3, 101));
-    else if (arg == "--flow-lk-levels") p.flow.lk_levels = static_cast<int>(parse_number(arg, v, 0, 8));
-    else if (arg == "--flow-iterations") p.flow.lk_max_iterations = static_cast<int>(parse_number(arg, v, 1, 1000));
-    else fail("unknown option '" + arg + "' (see aerloc_bench_odometry --help)", 2);
+    else if (arg == "--frames") p.frames = kCli.count(arg, v, 2, 100000);
+    else if (arg == "--size") p.image_px = kCli.count(arg, v, 16, 4096);
+    else if (arg == "--gsd") p.gsd = kCli.number(arg, v, 0.01, 100);
+    else if (arg == "--seed") p.seed = static_cast<unsigned>(kCli.number(arg, v, 0, 4e9, true));
+    else if (arg == "--flow-features") p.flow.orb_features = kCli.count(arg, v, 1, 100000);
+    else if (arg == "--flow-orb-levels") p.flow.orb_levels = kCli.count(arg, v, 1, 16);
+    else if (arg == "--flow-window") p.flow.lk_window_px = kCli.count(arg, v, 3, 101);
+    else if (arg == "--flow-lk-levels") p.flow.lk_levels = kCli.count(arg, v, 0, 8);
+    else if (arg == "--flow-iterations") p.flow.lk_max_iterations = kCli.count(arg, v, 1, 1000);
+    else kCli.fail("unknown option '" + arg + "' (see aerloc_bench_odometry --help)", 2);
   }
   return p;
 }
@@ -135,7 +118,7 @@ std::vector<Pose> fly(const aerloc::NorthUpRaster& r, const Scenario& s, const B
   const double half = std::min(r.image.cols, r.image.rows) * r.gsd / 2;
   // Frame half-diagonal at the highest altitude, plus one step.
   const double margin = 1.25 * p.image_px * p.gsd / std::sqrt(2.0) + s.speed_max;
-  if (half - margin < s.speed_max) fail("the mosaic is too small for these frames", 1);
+  if (half - margin < s.speed_max) kCli.fail("the mosaic is too small for these frames", 1);
   std::uniform_real_distribution<double> unit(-1.0, 1.0);
   std::vector<Pose> poses;
   // The circle is aerloc_bench's: around the centre, radius = speed / turn.
@@ -266,7 +249,7 @@ int main(int argc, char** argv) {
   try {
     mosaic = aerloc_bench::load_area_aerial(p.area_dir);
   } catch (const std::exception& e) {
-    fail(e.what(), 1);
+    kCli.fail(e.what(), 1);
   }
   const int default_threads = cv::getNumThreads();
   std::printf("aerloc_bench_odometry: %d frames per flight, %dx%d px BGR frames at %.2f m/px over %s, "

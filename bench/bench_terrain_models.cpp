@@ -36,8 +36,11 @@
 #include "aerloc/terrain_classifier.hpp"
 #include "aerloc/terrain_map.hpp"
 #include "bench_area.hpp"
+#include "bench_cli.hpp"
 
 namespace {
+
+const aerloc_bench::Cli kCli{"aerloc_bench_terrain"};
 
 constexpr double kPi = 3.14159265358979323846;
 
@@ -61,28 +64,6 @@ struct BenchParams {
 
 using Clock = std::chrono::steady_clock;
 
-[[noreturn]] void fail(const std::string& what, int code) {
-  std::fprintf(stderr, "aerloc_bench_terrain: %s\n", what.c_str());
-  std::exit(code);
-}
-
-double parse_number(const std::string& option, const char* text, double min, double max) {
-  errno = 0;
-  char* end = nullptr;
-  const double v = std::strtod(text, &end);
-  if (end == text || *end != '\0' || errno == ERANGE || !(v >= min && v <= max))
-    fail("bad value '" + std::string(text) + "' for " + option + " (need a number in [" +
-             std::to_string(min) + ", " + std::to_string(max) + "])",
-         2);
-  return v;
-}
-
-int parse_count(const std::string& option, const char* text, int min, int max) {
-  const double v = parse_number(option, text, min, max);
-  if (v != std::floor(v)) fail("bad value '" + std::string(text) + "' for " + option + " (need an integer)", 2);
-  return static_cast<int>(v);
-}
-
 BenchParams parse_options(int argc, char** argv) {
   BenchParams p;
   for (int a = 1; a < argc; ++a) {
@@ -100,23 +81,23 @@ BenchParams parse_options(int argc, char** argv) {
           p.terrain_model.c_str(), p.detector_model.c_str(), p.poses, p.random_poses);
       std::exit(0);
     }
-    if (a + 1 >= argc) fail("option " + arg + " needs a value (see aerloc_bench_terrain --help)", 2);
+    if (a + 1 >= argc) kCli.fail("option " + arg + " needs a value (see aerloc_bench_terrain --help)", 2);
     const char* v = argv[++a];
     if (arg == "--tmap") p.tmap = v;
-    else if (arg == "--km2") p.km2 = parse_number(arg, v, 0.01, 1000);
-    else if (arg == "--cell-m") p.cell_m = parse_number(arg, v, 0.1, 100);
-    else if (arg == "--particles") p.particles = parse_count(arg, v, 1, 10000000);
-    else if (arg == "--repeats") p.repeats = parse_count(arg, v, 1, 100000);
-    else if (arg == "--pairs") p.pairs = parse_count(arg, v, 1, 100000);
-    else if (arg == "--lattice") p.lattice = parse_count(arg, v, 1, 1000);
-    else if (arg == "--cells") p.cells = parse_count(arg, v, 1, 1000);
-    else if (arg == "--footprint-m") p.footprint_m = parse_number(arg, v, 1, 10000);
+    else if (arg == "--km2") p.km2 = kCli.number(arg, v, 0.01, 1000);
+    else if (arg == "--cell-m") p.cell_m = kCli.number(arg, v, 0.1, 100);
+    else if (arg == "--particles") p.particles = kCli.count(arg, v, 1, 10000000);
+    else if (arg == "--repeats") p.repeats = kCli.count(arg, v, 1, 100000);
+    else if (arg == "--pairs") p.pairs = kCli.count(arg, v, 1, 100000);
+    else if (arg == "--lattice") p.lattice = kCli.count(arg, v, 1, 1000);
+    else if (arg == "--cells") p.cells = kCli.count(arg, v, 1, 1000);
+    else if (arg == "--footprint-m") p.footprint_m = kCli.number(arg, v, 1, 10000);
     else if (arg == "--area") p.area_dir = v;
     else if (arg == "--terrain-model") p.terrain_model = v;
     else if (arg == "--detector-model") p.detector_model = v;
-    else if (arg == "--poses") p.poses = parse_count(arg, v, 1, 100000);
-    else if (arg == "--random-poses") p.random_poses = parse_count(arg, v, 1, 10000000);
-    else fail("unknown option '" + arg + "' (see aerloc_bench_terrain --help)", 2);
+    else if (arg == "--poses") p.poses = kCli.count(arg, v, 1, 100000);
+    else if (arg == "--random-poses") p.random_poses = kCli.count(arg, v, 1, 10000000);
+    else kCli.fail("unknown option '" + arg + "' (see aerloc_bench_terrain --help)", 2);
   }
   return p;
 }
@@ -232,7 +213,7 @@ void ground_truth_experiment(const BenchParams& p) {
   aerloc::ObjectDetector detector(dp);
   if (std::abs(classifier.info().metres_per_pixel - detector.info().metres_per_pixel) > 1e-9 ||
       std::abs(classifier.info().footprint_m - detector.info().footprint_m) > 1e-9)
-    fail("the terrain classifier and the detector expect different frames", 1);
+    kCli.fail("the terrain classifier and the detector expect different frames", 1);
   // Frames at the models' own resolution and footprint (the crop then is the whole frame).
   const double mpp = classifier.info().metres_per_pixel;
   const int side = classifier.info().input_px;
@@ -295,7 +276,7 @@ int main(int argc, char** argv) {
   try {
     map = std::make_shared<const aerloc::TerrainMap>(p.tmap.empty() ? synthetic_map(p) : aerloc::TerrainMap::load(p.tmap));
   } catch (const std::exception& e) {
-    fail(e.what(), 1);
+    kCli.fail(e.what(), 1);
   }
   const aerloc::Bounds b = map->bounds();
   const double cx = (b.min_x + b.max_x) / 2, cy = (b.min_y + b.max_y) / 2;
@@ -336,7 +317,7 @@ int main(int argc, char** argv) {
     }
     ground_truth_experiment(p);
   } catch (const std::exception& e) {
-    fail(e.what(), 1);
+    kCli.fail(e.what(), 1);
   }
   return 0;
 }

@@ -33,7 +33,7 @@ from . import map_classes, terrain_map
 from .atomic import atomic_path, write_text
 from .config import CONFIG_NAME, cache_dir, data_root, merge
 from .data import Poses, TileStore, evaluation_poses, render_poses
-from .export import ExportError, export_branch, sha256, weights_version
+from .export import ExportError, export_branch, load_run, sha256, weights_version
 from .geometry import GeoTransform, view_affines
 from .model import BasicBlock, conv_bn
 from .train import Task
@@ -602,22 +602,6 @@ ONNX_NAME, CARD_NAME = "detector.onnx", "detector.yaml"
 OUTPUTS = ("heatmap", "box")
 
 
-def load_run(run_dir: Path) -> tuple[dict, Detector, int]:
-    """(config, detector in eval mode with the checkpoint's weights, trained steps)."""
-    from .train import CHECKPOINT_NAME, load_task_config
-
-    for path in (run_dir, run_dir / CONFIG_NAME, run_dir / CHECKPOINT_NAME):
-        if not path.exists():
-            raise ExportError(f"{path} does not exist")
-    config = load_task_config(run_dir / CONFIG_NAME)
-    if config.get("task") != TASK.name:
-        raise ExportError(f"{run_dir} is not a detector run (task {config.get('task')!r})")
-    state = torch.load(run_dir / CHECKPOINT_NAME, map_location="cpu", weights_only=False)
-    model = TASK.build(config)
-    model.load_state_dict(state["model"])
-    return config, model.eval(), state["step"]
-
-
 def metadata(config: dict, version: str, threshold: float) -> dict[str, str]:
     """The contract of docs/model_format.md ("Object detector"), plus the object definition
     the labels used, so the map side can count the same objects."""
@@ -713,7 +697,7 @@ def choose_threshold(predict, config: dict, crops: int, seed: int) -> dict:
 def export_run(run_dir: Path, out_dir: Path, tolerance: float = 1e-4, tune_crops: int = 1000,
                parity_crops: int = 32, seed: int = 1) -> dict:
     """train.export for a detector run: threshold on the tune tiles, then export."""
-    config, model, steps = load_run(run_dir)
+    config, model, steps = load_run(run_dir, TASK.name)
     threshold = choose_threshold(torch_predict(model), config, tune_crops, seed)
     store = BuildingStore(config, "val", config["train"]["val_tiles"])
     poses = evaluation_poses(store.tiles, parity_crops, config["data"]["footprint_m"], seed)

@@ -23,7 +23,7 @@ import torch
 import yaml
 
 from .atomic import write_text
-from .config import CONFIG_NAME, REPO_ROOT, load_config
+from .config import CONFIG_NAME, REPO_ROOT
 from .data import TileStore, evaluation_poses, render_poses
 from .model import EmbeddingModel
 from .train import CHECKPOINT_NAME
@@ -36,16 +36,21 @@ class ExportError(RuntimeError):
     pass
 
 
-def load_run(run_dir: Path) -> tuple[dict, EmbeddingModel, int]:
-    """(config, model in eval mode with the checkpoint's weights, trained steps)."""
+def load_run(run_dir: Path, task_name: str = "embedding") -> tuple[dict, torch.nn.Module, int]:
+    """(config, the task's model in eval mode with the checkpoint's weights, trained steps) of a
+    training run of task ``task_name`` (train.train's tasks: embedding, terrain, detector)."""
+    from .train import load_task_config, task_by_name
+
     if not run_dir.is_dir():
         raise ExportError(f"run directory {run_dir} does not exist")
     for name in (CONFIG_NAME, CHECKPOINT_NAME):
         if not (run_dir / name).is_file():
             raise ExportError(f"{run_dir / name} is missing")
-    config = load_config(run_dir / CONFIG_NAME)
+    config = load_task_config(run_dir / CONFIG_NAME)
+    if config.get("task", "embedding") != task_name:
+        raise ExportError(f"{run_dir} is not a {task_name} run (task {config.get('task', 'embedding')!r})")
     state = torch.load(run_dir / CHECKPOINT_NAME, map_location="cpu", weights_only=False)
-    model = EmbeddingModel.build(config)
+    model = task_by_name(task_name).build(config)
     model.load_state_dict(state["model"])
     return config, model.eval(), state["step"]
 

@@ -34,7 +34,7 @@ from torch import nn
 from .atomic import atomic_path
 from .config import CONFIG_NAME, cache_dir, data_root
 from .data import decode_tile, tile_paths
-from .export import ExportError, export_branch, sha256, weights_version
+from .export import ExportError, export_branch, load_run, sha256, weights_version
 from .map_classes import CLASSES, decode_map, decoding_sha256
 from .train import Task
 
@@ -331,22 +331,6 @@ TASK = TerrainTask()
 ONNX_NAME, CARD_NAME, OUTPUT = "terrain.onnx", "terrain.yaml", "probabilities"
 
 
-def load_run(run_dir: Path) -> tuple[dict, TerrainNet, int]:
-    """(config, net in eval mode with the checkpoint's weights, trained steps)."""
-    from .train import CHECKPOINT_NAME, load_task_config
-
-    for path in (run_dir, run_dir / CONFIG_NAME, run_dir / CHECKPOINT_NAME):
-        if not path.exists():
-            raise ExportError(f"{path} does not exist")
-    config = load_task_config(run_dir / CONFIG_NAME)
-    if config.get("task") != TASK.name:
-        raise ExportError(f"{run_dir} is not a terrain run (task {config.get('task')!r})")
-    state = torch.load(run_dir / CHECKPOINT_NAME, map_location="cpu", weights_only=False)
-    net = TASK.build(config)
-    net.load_state_dict(state["model"])
-    return config, net.eval(), state["step"]
-
-
 def metadata(config: dict, version: str) -> dict[str, str]:
     """The contract of docs/model_format.md ("Terrain classifier")."""
     data, model = config["data"], config["model"]
@@ -437,7 +421,7 @@ def val_crops(config: dict, count: int, side: int, seed: int, tiles: int | None 
 def export_run(run_dir: Path, out_dir: Path, tolerance: float = 1e-4,
                parity_crops: int = 32, seed: int = 1) -> dict:
     """train.export for a terrain run."""
-    config, net, steps = load_run(run_dir)
+    config, net, steps = load_run(run_dir, TASK.name)
     crops, _ = val_crops(config, parity_crops, config["model"]["input_px"], seed,
                          config["train"]["val_tiles"])
     return export_terrain(net, config, out_dir, crops, tolerance, steps)

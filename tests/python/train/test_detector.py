@@ -243,7 +243,7 @@ def test_bad_inputs_fail_with_one_line_errors(tmp_path, skeleton_config):
     run = tmp_path / "run"
     run.mkdir()
     (run / CONFIG_NAME).write_text("task: detector\n")
-    with pytest.raises(SystemExit, match="checkpoint.pt does not exist"):
+    with pytest.raises(SystemExit, match="checkpoint.pt is missing"):
         export_main(["--run", str(run), "--out", str(tmp_path / "models")])
     with pytest.raises(ValueError, match="leaves no training tile"):
         detector.DetectionBatchSampler(detector.BuildingStore(skeleton_config, "val"),

@@ -220,15 +220,15 @@ def test_export_writes_the_contract_and_matches_torch(skeleton, tmp_path):
     out = terrain.onnx_probabilities(path)(crops.numpy())
     assert out.shape == (3, 5, 8, 8)
     np.testing.assert_allclose(out.sum(1), 1, atol=1e-5)
-    _, net, _ = terrain.load_run(run)
+    _, net, _ = terrain.load_run(run, terrain.TASK.name)
     with torch.no_grad():
         np.testing.assert_allclose(out, TerrainProbabilities(net)(crops).numpy(), atol=1e-4)
     with pytest.raises(terrain.ExportError, match="does not exist"):
-        terrain.load_run(tmp_path / "missing")
+        terrain.load_run(tmp_path / "missing", terrain.TASK.name)
     save_config({"seed": 0}, tmp_path / "embedding_run")
     (tmp_path / "embedding_run" / "checkpoint.pt").write_bytes(b"")
     with pytest.raises(terrain.ExportError, match="not a terrain run"):
-        terrain.load_run(tmp_path / "embedding_run")
+        terrain.load_run(tmp_path / "embedding_run", terrain.TASK.name)
 
 
 def test_packed_canvases_classify_each_patch_as_the_patch_classifier():
