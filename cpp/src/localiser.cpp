@@ -27,7 +27,30 @@ std::variant<HomographyOdometry, FlowOdometry> make_odometry(const LocaliserPara
   return HomographyOdometry(p.odometry);
 }
 
-bool uses_terrain_map(MeasurementKind kind) { return kind != MeasurementKind::kEmbedding; }
+std::string joined(const std::vector<std::string>& names) {
+  std::string text;
+  for (const std::string& n : names) text += (text.empty() ? "" : ",") + n;
+  return text;
+}
+
+// The camera model's classes must be the terrain map's (in the same order for the terrain
+// classifier, the map's object class among the detector's) and come from the same colour
+// decoding: the models compare them class by class. Refused at start-up, not at the first frame.
+void check_model_fits_terrain_map(MeasurementKind kind, const DenseModelInfo& model,
+                                  const std::string& path, const TerrainMap& map) {
+  if (kind == MeasurementKind::kObjectCounts) {
+    if (std::find(model.classes.begin(), model.classes.end(), map.object_class()) == model.classes.end())
+      throw std::runtime_error("object detector '" + path + "' detects " + joined(model.classes) +
+                               " but the terrain map's objects are " + map.object_class());
+  } else if (model.classes != map.class_names()) {
+    throw std::runtime_error("terrain classifier '" + path + "' predicts " + joined(model.classes) +
+                             " but the terrain map has " + joined(map.class_names()));
+  }
+  if (!model.decoding_sha256.empty() && !map.decoding_sha256().empty() &&
+      model.decoding_sha256 != map.decoding_sha256())
+    throw std::runtime_error("model '" + path + "' was trained on another map colour decoding " +
+                             "than the terrain map's (rerun python -m train.terrain_map)");
+}
 
 }  // namespace
 
@@ -35,46 +58,23 @@ Localiser::Localiser(const LocaliserParams& params, std::shared_ptr<const Descri
                      std::shared_ptr<const TerrainMap> terrain_map)
     : Localiser(params, std::move(grid), EmbedFunction{}) {
   const MeasurementKind kind = params_.measurement_kind;
-  if (!uses_terrain_map(kind)) return;
+  if (kind == MeasurementKind::kEmbedding) return;
   if (!terrain_map)
     throw std::invalid_argument("Localiser: this measurement model needs a terrain map");
   terrain_map_ = std::move(terrain_map);
+  if (kind == MeasurementKind::kObjectCounts) {
+    object_detector_ = std::make_unique<ObjectDetector>(params_.object_detector);
+    check_model_fits_terrain_map(kind, object_detector_->info(), params_.object_detector.model_path,
+                                 *terrain_map_);
+  } else {
+    terrain_classifier_ = std::make_unique<TerrainClassifier>(params_.terrain_classifier);
+    check_model_fits_terrain_map(kind, terrain_classifier_->info(),
+                                 params_.terrain_classifier.model_path, *terrain_map_);
+  }
   if (kind == MeasurementKind::kBrief)
     brief_ = std::make_unique<BriefMeasurementModel>(terrain_map_, params_.brief);
   else
     class_counts_ = std::make_unique<ClassCountMeasurementModel>(terrain_map_, params_.class_counts);
-  // The camera's classes must be the map's, in the same order, and come from the same colour
-  // decoding: the models compare them class by class. Refused here, at start-up, rather than at
-  // the first frame.
-  auto join = [](const std::vector<std::string>& names) {
-    std::string text;
-    for (const std::string& n : names) text += (text.empty() ? "" : ",") + n;
-    return text;
-  };
-  const std::string& model_path = kind == MeasurementKind::kObjectCounts
-                                      ? params_.object_detector.model_path
-                                      : params_.terrain_classifier.model_path;
-  const DenseModelInfo* info = nullptr;
-  if (kind == MeasurementKind::kObjectCounts) {
-    object_detector_ = std::make_unique<ObjectDetector>(params_.object_detector);
-    info = &object_detector_->info();
-    if (std::find(info->classes.begin(), info->classes.end(), terrain_map_->object_class()) ==
-        info->classes.end())
-      throw std::runtime_error("object detector '" + model_path + "' detects " +
-                               join(info->classes) + " but the terrain map's objects are " +
-                               terrain_map_->object_class());
-  } else {
-    terrain_classifier_ = std::make_unique<TerrainClassifier>(params_.terrain_classifier);
-    info = &terrain_classifier_->info();
-    if (info->classes != terrain_map_->class_names())
-      throw std::runtime_error("terrain classifier '" + model_path + "' predicts " +
-                               join(info->classes) + " but the terrain map has " +
-                               join(terrain_map_->class_names()));
-  }
-  if (!info->decoding_sha256.empty() && !terrain_map_->decoding_sha256().empty() &&
-      info->decoding_sha256 != terrain_map_->decoding_sha256())
-    throw std::runtime_error("model '" + model_path + "' was trained on another map colour " +
-                             "decoding than the terrain map's (rerun python -m train.terrain_map)");
 }
 
 Localiser::Localiser(const LocaliserParams& params, std::shared_ptr<const DescriptorGrid> grid,
