@@ -126,12 +126,11 @@ int BriefMeasurementModel::update(Particles& particles, const ClassProbabilities
   const double comparisons = static_cast<double>(pairs_.size()) * map_->classes();
   const double log_off_map = params_.sharpness * std::log(params_.off_map_likelihood);
   const double log_floor = params_.sharpness * std::log(params_.min_likelihood);
-  const Bounds b = map_->bounds();
   int off_map = 0;
   const int n = particles.size();
   for (int i = 0; i < n; ++i) {
     const double x = particles.x[i], y = particles.y[i];
-    if (!(x >= b.min_x && x < b.max_x && y > b.min_y && y <= b.max_y)) {  // also NaN
+    if (!map_->contains(x, y)) {
       particles.log_weight[i] += log_off_map;
       ++off_map;
       continue;

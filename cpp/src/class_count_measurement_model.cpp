@@ -160,13 +160,12 @@ int ClassCountMeasurementModel::update(Particles& particles, const ClassCounts& 
   const bool objects = counts.source == CountSource::kObjects;
   const int architecture = objects ? 0 : terrain_architecture_;
   const double log_off_map = params_.sharpness * std::log(params_.off_map_likelihood);
-  const Bounds b = map_->bounds();
   double* s_p = particle_.data();
   int off_map = 0;
   const int n = particles.size();
   for (int i = 0; i < n; ++i) {
     const double x = particles.x[i], y = particles.y[i];
-    if (!(x >= b.min_x && x < b.max_x && y > b.min_y && y <= b.max_y)) {  // also NaN
+    if (!map_->contains(x, y)) {
       particles.log_weight[i] += log_off_map;
       ++off_map;
       continue;

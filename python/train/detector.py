@@ -33,7 +33,7 @@ from . import map_classes, terrain_map
 from .atomic import atomic_path, write_text
 from .config import CONFIG_NAME, cache_dir, data_root, merge
 from .data import Poses, TileStore, evaluation_poses, render_poses
-from .export import ExportError, export_branch, load_run, sha256, weights_version
+from .export import ExportError, dense_model_metadata, export_branch, load_run, sha256, weights_version
 from .geometry import GeoTransform, view_affines
 from .model import BasicBlock, conv_bn
 from .train import Task
@@ -606,23 +606,12 @@ def metadata(config: dict, version: str, threshold: float) -> dict[str, str]:
     """The contract of docs/model_format.md ("Object detector"), plus the object definition
     the labels used, so the map side can count the same objects."""
     data, model, det = config["data"], config["model"], config["detector"]
-    return {
-        "aerloc.kind": "detector",
-        "aerloc.input_px": str(data["input_px"]),
-        "aerloc.channel_order": "RGB",
-        "aerloc.input_range": "0-255",
-        "aerloc.mean": ",".join(f"{v:g}" for v in model["mean"]),
-        "aerloc.std": ",".join(f"{v:g}" for v in model["std"]),
-        "aerloc.footprint_m": f"{data['footprint_m']:g}",
-        "aerloc.metres_per_pixel": f"{data['footprint_m'] / data['input_px']:g}",
-        "aerloc.object_classes": ",".join(OBJECT_CLASSES),
-        "aerloc.output_stride_px": str(STRIDE),
-        "aerloc.detection_threshold": f"{threshold:g}",
-        "aerloc.decoding_sha256": map_classes.decoding_sha256(),
-        "aerloc.object_min_area_m2": f"{det['min_area_m2']:g}",
-        "aerloc.object_max_area_m2": f"{det['max_area_m2']:g}",
-        "aerloc.model_version": version,
-    }
+    return {**dense_model_metadata("detector", data["input_px"], data["footprint_m"] / data["input_px"],
+                                   model["mean"], model["std"], STRIDE, version),
+            "aerloc.object_classes": ",".join(OBJECT_CLASSES),
+            "aerloc.detection_threshold": f"{threshold:g}",
+            "aerloc.object_min_area_m2": f"{det['min_area_m2']:g}",
+            "aerloc.object_max_area_m2": f"{det['max_area_m2']:g}"}
 
 
 def onnx_predict(path: Path):

@@ -109,6 +109,27 @@ def branch_metadata(branch_name: str, config: dict, version: str) -> dict[str, s
     }
 
 
+def dense_model_metadata(kind: str, input_px: int, metres_per_pixel: float, mean, std, stride_px: int,
+                         version: str) -> dict[str, str]:
+    """The keys the terrain classifier and the object detector share (docs/model_format.md,
+    "Second-paper models"); each adds its own."""
+    from .map_classes import decoding_sha256
+
+    return {
+        "aerloc.kind": kind,
+        "aerloc.input_px": str(input_px),
+        "aerloc.channel_order": "RGB",
+        "aerloc.input_range": "0-255",
+        "aerloc.mean": ",".join(f"{v:g}" for v in mean),
+        "aerloc.std": ",".join(f"{v:g}" for v in std),
+        "aerloc.metres_per_pixel": f"{metres_per_pixel:g}",
+        "aerloc.footprint_m": f"{input_px * metres_per_pixel:g}",
+        "aerloc.output_stride_px": str(stride_px),
+        "aerloc.decoding_sha256": decoding_sha256(),
+        "aerloc.model_version": version,
+    }
+
+
 def read_metadata(path: Path) -> dict[str, str]:
     """The ``aerloc.*`` metadata of an exported ONNX file (empty when it has none)."""
     model = onnx.load(str(path), load_external_data=False)

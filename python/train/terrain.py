@@ -34,7 +34,7 @@ from torch import nn
 from .atomic import atomic_path
 from .config import CONFIG_NAME, cache_dir, data_root
 from .data import decode_tile, tile_paths
-from .export import ExportError, export_branch, load_run, sha256, weights_version
+from .export import ExportError, dense_model_metadata, export_branch, load_run, sha256, weights_version
 from .map_classes import CLASSES, decode_map, decoding_sha256
 from .train import Task
 
@@ -334,21 +334,10 @@ ONNX_NAME, CARD_NAME, OUTPUT = "terrain.onnx", "terrain.yaml", "probabilities"
 def metadata(config: dict, version: str) -> dict[str, str]:
     """The contract of docs/model_format.md ("Terrain classifier")."""
     data, model = config["data"], config["model"]
-    return {
-        "aerloc.kind": "terrain",
-        "aerloc.input_px": str(model["input_px"]),
-        "aerloc.channel_order": "RGB",
-        "aerloc.input_range": "0-255",
-        "aerloc.mean": ",".join(f"{v:g}" for v in model["mean"]),
-        "aerloc.std": ",".join(f"{v:g}" for v in model["std"]),
-        "aerloc.metres_per_pixel": f"{data['tile_gsd_m']:g}",
-        "aerloc.footprint_m": f"{model['input_px'] * data['tile_gsd_m']:g}",
-        "aerloc.classes": ",".join(CLASSES),
-        "aerloc.patch_px": str(PATCH_PX),
-        "aerloc.output_stride_px": str(STRIDE_PX),
-        "aerloc.decoding_sha256": decoding_sha256(),
-        "aerloc.model_version": version,
-    }
+    return {**dense_model_metadata("terrain", model["input_px"], data["tile_gsd_m"], model["mean"],
+                                   model["std"], STRIDE_PX, version),
+            "aerloc.classes": ",".join(CLASSES),
+            "aerloc.patch_px": str(PATCH_PX)}
 
 
 def onnx_probabilities(path: Path):

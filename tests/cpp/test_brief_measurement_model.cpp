@@ -8,26 +8,12 @@
 #include <random>
 #include <stdexcept>
 
+#include "test_util.hpp"
+
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-const std::vector<std::string> kNames{"building", "road", "vegetation", "water"};
-
-// A 400 m × 400 m map of 2 m cells, 4 classes: background road with random rectangles of every
-// class, 10–60 m across.
-std::shared_ptr<const aerloc::TerrainMap> patchwork_map() {
-  const int n = 200;
-  std::vector<uint8_t> cls(n * n, 1);
-  std::mt19937 rng(11);
-  std::uniform_int_distribution<int> pos(0, n - 1), size(5, 30), klass(0, 3);
-  for (int r = 0; r < 150; ++r) {
-    const int c0 = pos(rng), r0 = pos(rng), w = size(rng), h = size(rng), k = klass(rng);
-    for (int row = r0; row < std::min(n, r0 + h); ++row)
-      for (int col = c0; col < std::min(n, c0 + w); ++col) cls[row * n + col] = static_cast<uint8_t>(k);
-  }
-  return std::make_shared<const aerloc::TerrainMap>(n, n, 4, std::array<double, 6>{0.0, 2.0, 0.0, 400.0, 0.0, -2.0},
-                                                    std::move(cls), std::vector<aerloc::MapObject>{}, kNames);
-}
+const std::vector<std::string>& kNames = aerloc_test::patchwork_class_names();
 
 // Ground point seen by normalised image coordinates (u, v) of a footprint of side f at a pose,
 // written out from docs/conventions.md.
@@ -81,7 +67,7 @@ double brute_force(const aerloc::BriefMeasurementModel& model, const aerloc::Cla
 }  // namespace
 
 TEST(BriefMeasurementModel, PairsAreSeededAndCoverTheFootprint) {
-  const auto map = patchwork_map();
+  const auto map = aerloc_test::patchwork_terrain_map();
   aerloc::BriefMeasurementModelParams p;
   p.pairs = 500;
   const aerloc::BriefMeasurementModel a(map, p), b(map, p);
@@ -106,7 +92,7 @@ TEST(BriefMeasurementModel, PairsAreSeededAndCoverTheFootprint) {
 TEST(BriefMeasurementModel, MatchesTheEquationsComputedDirectly) {
   // (The sampler's placement of each point to its map cell is checked exactly in
   // test_terrain_map.)
-  const auto map = patchwork_map();
+  const auto map = aerloc_test::patchwork_terrain_map();
   aerloc::BriefMeasurementModel model(map);
   std::mt19937 rng(3);
   std::uniform_real_distribution<float> u01(0.f, 1.f);
@@ -134,7 +120,7 @@ TEST(BriefMeasurementModel, MatchesTheEquationsComputedDirectly) {
 }
 
 TEST(BriefMeasurementModel, TheTruePoseScoresHighest) {
-  const auto map = patchwork_map();
+  const auto map = aerloc_test::patchwork_terrain_map();
   aerloc::BriefMeasurementModel model(map);
   const double x = 210.0, y = 190.0, yaw = 0.7;
   const aerloc::ClassProbabilities cam = camera_at(*map, x, y, yaw, 16, 4.0);  // 64 m footprint
@@ -170,7 +156,7 @@ TEST(BriefMeasurementModel, FollowsTheCameraConvention) {
 }
 
 TEST(BriefMeasurementModel, UpdateAddsTheLogLikelihood) {
-  const auto map = patchwork_map();
+  const auto map = aerloc_test::patchwork_terrain_map();
   aerloc::BriefMeasurementModelParams p;
   p.sharpness = 3.0;
   p.off_map_likelihood = 0.01;
@@ -196,7 +182,7 @@ TEST(BriefMeasurementModel, UpdateAddsTheLogLikelihood) {
 }
 
 TEST(BriefMeasurementModel, RejectsAPredictionThatDoesNotFitTheMap) {
-  const auto map = patchwork_map();
+  const auto map = aerloc_test::patchwork_terrain_map();
   aerloc::BriefMeasurementModel model(map);
   aerloc::Particles particles;
   particles.resize(1);

@@ -8,28 +8,12 @@
 #include <random>
 #include <stdexcept>
 
+#include "test_util.hpp"
+
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-const std::vector<std::string> kNames{"building", "road", "vegetation", "water"};
-
-// A 400 m × 400 m map of 2 m cells: road, with random rectangles of every class 10–60 m
-// across, and one object per building rectangle at its centre.
-std::shared_ptr<const aerloc::TerrainMap> patchwork_map() {
-  const int n = 200;
-  std::vector<uint8_t> cls(n * n, 1);
-  std::vector<aerloc::MapObject> objects;
-  std::mt19937 rng(11);
-  std::uniform_int_distribution<int> pos(0, n - 1), size(5, 30), klass(0, 3);
-  for (int r = 0; r < 150; ++r) {
-    const int c0 = pos(rng), r0 = pos(rng), w = size(rng), h = size(rng), k = klass(rng);
-    for (int row = r0; row < std::min(n, r0 + h); ++row)
-      for (int col = c0; col < std::min(n, c0 + w); ++col) cls[row * n + col] = static_cast<uint8_t>(k);
-    if (k == 0) objects.push_back({2.0 * (c0 + w / 2.0), 400.0 - 2.0 * (r0 + h / 2.0)});
-  }
-  return std::make_shared<const aerloc::TerrainMap>(n, n, 4, std::array<double, 6>{0.0, 2.0, 0.0, 400.0, 0.0, -2.0},
-                                                    std::move(cls), std::move(objects), kNames);
-}
+const std::vector<std::string>& kNames = aerloc_test::patchwork_class_names();
 
 // Eq. 4 at a pose computed directly: the map's class at each of the G×G lattice points of the
 // footprint (docs/conventions.md), scaled from G² to cells² samples.
@@ -102,7 +86,7 @@ TEST(ClassCountMeasurementModel, SseIsEquation5) {
 }
 
 TEST(ClassCountMeasurementModel, WeightIsEquation6AsWritten) {
-  const auto map = patchwork_map();
+  const auto map = aerloc_test::patchwork_terrain_map();
   const aerloc::ClassCountMeasurementModel paper(map, with_form(aerloc::CountWeightForm::kPaper));
   // Totals 8 and 4, buildings 4 and 1, normalised (.5, .25, .25) vs (.25, .5, .25): SSE 0.125.
   const double s_i[] = {4, 2, 2}, s_p[] = {1, 2, 1};
@@ -121,7 +105,7 @@ TEST(ClassCountMeasurementModel, WeightIsEquation6AsWritten) {
 }
 
 TEST(ClassCountMeasurementModel, SmoothedWeightIsTheDocumentedVariant) {
-  const auto map = patchwork_map();
+  const auto map = aerloc_test::patchwork_terrain_map();
   const aerloc::ClassCountMeasurementModel smoothed(map, with_form(aerloc::CountWeightForm::kSmoothed, 2.0));
   const double s_i[] = {4, 2, 2}, s_p[] = {1, 2, 1}, same_total[] = {2, 3, 3};
   // E = (1 + ln(9/5)) (1 + ln(5/2)) (1 + 0.125) − 1; w = 1 / (2 E + 1).
@@ -139,7 +123,7 @@ TEST(ClassCountMeasurementModel, SmoothedWeightIsTheDocumentedVariant) {
 }
 
 TEST(ClassCountMeasurementModel, TerrainCountsSampleTheRotatedFootprint) {
-  const auto map = patchwork_map();
+  const auto map = aerloc_test::patchwork_terrain_map();
   aerloc::ClassCountMeasurementModelParams p;
   p.lattice = 10;  // 10×10 samples scaled to the camera's 16×16 cells
   aerloc::ClassCountMeasurementModel model(map, p);
@@ -169,7 +153,7 @@ TEST(ClassCountMeasurementModel, TerrainCountsSampleTheRotatedFootprint) {
 }
 
 TEST(ClassCountMeasurementModel, SmoothedTerrainWeightPrefersTheTruePoseAndThePaperFormCannot) {
-  const auto map = patchwork_map();
+  const auto map = aerloc_test::patchwork_terrain_map();
   aerloc::ClassCountMeasurementModel smoothed(map, with_form(aerloc::CountWeightForm::kSmoothed, 5.0));
   aerloc::ClassCountMeasurementModel paper(map, with_form(aerloc::CountWeightForm::kPaper));
   const double x = 210, y = 190, yaw = 0.7;
@@ -193,7 +177,7 @@ TEST(ClassCountMeasurementModel, SmoothedTerrainWeightPrefersTheTruePoseAndThePa
 }
 
 TEST(ClassCountMeasurementModel, ObjectCountsComeFromTheMapObjects) {
-  const auto map = patchwork_map();
+  const auto map = aerloc_test::patchwork_terrain_map();
   ASSERT_GT(map->objects().size(), 20u);
   aerloc::ClassCountMeasurementModel smoothed(map);
   aerloc::ClassCountMeasurementModel paper(map, with_form(aerloc::CountWeightForm::kPaper));
@@ -230,7 +214,7 @@ TEST(ClassCountMeasurementModel, ObjectCountsComeFromTheMapObjects) {
 }
 
 TEST(ClassCountMeasurementModel, RejectsObservationsThatDoNotFitTheMap) {
-  const auto map = patchwork_map();
+  const auto map = aerloc_test::patchwork_terrain_map();
   aerloc::ClassCountMeasurementModel model(map);
   aerloc::Particles ps;
   ps.resize(1);

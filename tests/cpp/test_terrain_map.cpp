@@ -103,6 +103,13 @@ TEST(TerrainMap, LoadsWhatTheFormatDocumentSays) {
   EXPECT_DOUBLE_EQ(b.max_x, 1010.0);
   EXPECT_DOUBLE_EQ(b.min_y, 4992.0);
   EXPECT_DOUBLE_EQ(b.max_y, 5000.0);
+  // On the raster: the cells' half-open extent, as class_at() reads it.
+  EXPECT_TRUE(m.contains(1000.0, 5000.0));
+  EXPECT_TRUE(m.contains(1009.99, 4992.01));
+  EXPECT_FALSE(m.contains(1010.0, 4996.0));
+  EXPECT_FALSE(m.contains(1005.0, 4992.0));
+  EXPECT_FALSE(m.contains(999.99, 4996.0));
+  EXPECT_FALSE(m.contains(std::nan(""), 4996.0));
   // Pixel-corner convention: cell (col, row) spans x ∈ [1000 + 2 col, +2), y ∈ (5000 − 2 (row+1), 5000 − 2 row].
   for (int row = 0; row < 4; ++row)
     for (int col = 0; col < 5; ++col) {

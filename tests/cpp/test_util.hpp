@@ -7,6 +7,7 @@
 
 #include <zlib.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -14,6 +15,8 @@
 #include <fstream>
 #include <iterator>
 #include <map>
+#include <memory>
+#include <random>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <string>
@@ -21,6 +24,7 @@
 
 #include "aerloc/camera_view.hpp"
 #include "aerloc/grid.hpp"
+#include "aerloc/terrain_map.hpp"
 
 namespace aerloc_test {
 
@@ -136,6 +140,31 @@ inline void render_motion_pair(const cv::Mat& aerial, double gsd, int size, doub
       aerloc::render_camera_view({aerial, 0, 0, gsd}, x2, y2, yaw1 + m.dyaw, size, gsd * scale);
   cv::cvtColor(c1, *f1, cv::COLOR_BGR2GRAY);
   cv::cvtColor(c2, *f2, cv::COLOR_BGR2GRAY);
+}
+
+/// Class names of patchwork_terrain_map(), in index order.
+inline const std::vector<std::string>& patchwork_class_names() {
+  static const std::vector<std::string> names{"building", "road", "vegetation", "water"};
+  return names;
+}
+
+/// A 400 m × 400 m terrain map of 2 m cells for the terrain measurement models' tests: road,
+/// with random rectangles of every class 10–60 m across, and one object per building
+/// rectangle at its centre.
+inline std::shared_ptr<const aerloc::TerrainMap> patchwork_terrain_map() {
+  const int n = 200;
+  std::vector<uint8_t> cls(n * n, 1);
+  std::vector<aerloc::MapObject> objects;
+  std::mt19937 rng(11);
+  std::uniform_int_distribution<int> pos(0, n - 1), size(5, 30), klass(0, 3);
+  for (int r = 0; r < 150; ++r) {
+    const int c0 = pos(rng), r0 = pos(rng), w = size(rng), h = size(rng), k = klass(rng);
+    for (int row = r0; row < std::min(n, r0 + h); ++row)
+      for (int col = c0; col < std::min(n, c0 + w); ++col) cls[row * n + col] = static_cast<uint8_t>(k);
+    if (k == 0) objects.push_back({2.0 * (c0 + w / 2.0), 400.0 - 2.0 * (r0 + h / 2.0)});
+  }
+  return std::make_shared<const aerloc::TerrainMap>(n, n, 4, std::array<double, 6>{0.0, 2.0, 0.0, 400.0, 0.0, -2.0},
+                                                    std::move(cls), std::move(objects), patchwork_class_names());
 }
 
 }  // namespace aerloc_test

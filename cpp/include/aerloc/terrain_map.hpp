@@ -60,6 +60,12 @@ class TerrainMap {
   /// The raster's extent (its outer cell corners). Measurement models treat a particle whose
   /// position lies outside it as off the map.
   Bounds bounds() const;
+  /// Whether map point (x, y) lies on the raster: in bounds(), on the cells' half-open extent
+  /// (x ∈ [min_x, max_x), y ∈ (min_y, max_y]); false for NaN.
+  bool contains(double x, double y) const {
+    return x >= gt_[0] && x < gt_[0] + width_ * gt_[1] && y > gt_[3] - height_ * gt_[1] &&
+           y <= gt_[3];
+  }
 
   /// The class raster, row-major, W·H values < C.
   const uint8_t* class_data() const { return cls_.data(); }
