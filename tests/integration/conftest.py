@@ -5,6 +5,7 @@ network namespace that has one. Run these tests the same way:
     scripts/in_netns.sh .venv/bin/python -m pytest tests/integration
 """
 import errno
+import os
 import socket
 import sys
 from pathlib import Path
@@ -12,7 +13,8 @@ from pathlib import Path
 import pytest
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
-BUILD = REPO_ROOT / "build"
+# AERLOC_BUILD: another build directory (parallel work on one checkout); default build/.
+BUILD = Path(os.environ.get("AERLOC_BUILD", REPO_ROOT / "build")).resolve()
 sys.path.insert(0, str(REPO_ROOT / "python"))
 
 
