@@ -16,6 +16,7 @@ import numpy as np
 import torch
 from PIL import Image
 
+from . import photometric
 from .atomic import atomic_path
 from .config import cache_dir, data_root
 from .geometry import GeoTransform, render_views
@@ -168,10 +169,16 @@ def random_erasing(batch: torch.Tensor, fill: torch.Tensor, p: float, area: tupl
 
 
 class TripletBatchSampler:
-    """Batches of paper §IV.B: n random locations on random tiles, K augmented views each
-    (shift U(±shift) m per axis, footprint scale U(lo, hi), yaw = the location's base yaw,
-    uniform in [0, 2π) so the map branch learns every orientation, plus N(0, jitter)).
-    Every crop lies fully inside its tile. Samples are ordered location-major: row i·K + k."""
+    """Batches of paper §IV.B: n random locations on random tiles (different tiles with
+    ``distinct_tiles``, so no two locations share ground), K augmented views each (shift
+    U(±shift) m per axis, footprint scale U(lo, hi), yaw = the location's base yaw, uniform in
+    [0, 2π) so the map branch learns every orientation, plus N(0, jitter)). Every crop lies
+    fully inside its tile. Samples are ordered location-major: row i·K + k.
+
+    With ``rotation_negatives`` R > 0 the batch's maps gain n·R rows after the n·K paired ones:
+    location i's first view turned by R distinct multiples of 45° (the loss's rotation
+    negatives). With ``photometric.enabled`` the aerial views are augmented (train.photometric)
+    before random erasing."""
 
     def __init__(self, store: TileStore, config: dict, seed: int):
         self.store = store
@@ -183,11 +190,17 @@ class TripletBatchSampler:
         # Worst case over rotations: a square of side f reaches f/√2 from its centre.
         self.margin_m = (self.data["footprint_m"] * max(self.data["scale_range"]) / math.sqrt(2)
                          + self.data["shift_m"])
+        if self.data["distinct_tiles"] and self.data["locations"] > len(store):
+            raise ValueError(f"{self.data['locations']} locations need as many tiles; "
+                             f"{len(store)} given")
+        if not 0 <= self.data["rotation_negatives"] <= 7:
+            raise ValueError("data.rotation_negatives must be in 0..7 (other multiples of 45°)")
 
     def poses(self) -> Poses:
         n, k = self.data["locations"], self.data["views"]
         rng = self.rng
-        tiles = rng.integers(0, len(self.store), n)
+        tiles = (rng.choice(len(self.store), n, replace=False) if self.data["distinct_tiles"]
+                 else rng.integers(0, len(self.store), n))
         x, y = self.store.sample_centres(tiles, self.margin_m, rng)
         base_yaw = rng.uniform(0, 2 * math.pi, n)
         shift = rng.uniform(-self.data["shift_m"], self.data["shift_m"], (n, k, 2))
@@ -197,9 +210,23 @@ class TripletBatchSampler:
                      (y[:, None] + shift[..., 1]).ravel(), (base_yaw[:, None] + jitter).ravel(),
                      (self.data["footprint_m"] * scale).ravel())
 
+    def rotated(self, poses: Poses) -> Poses:
+        """Each location's first view turned by R distinct multiples of 45° (1..7)."""
+        n, k, r = self.data["locations"], self.data["views"], self.data["rotation_negatives"]
+        first = poses[np.arange(n) * k]
+        turns = np.argsort(self.rng.random((n, 7)), axis=1)[:, :r] + 1
+        rows = np.repeat(np.arange(n), r)
+        return Poses(first.tile[rows], first.x[rows], first.y[rows],
+                     first.yaw[rows] + turns.ravel() * (math.pi / 4), first.footprint[rows])
+
     def sample(self) -> dict:
         poses = self.poses()
         images, maps = render_poses(self.store, poses, self.data["input_px"])
+        if self.data["rotation_negatives"]:
+            _, rotated_maps = render_poses(self.store, self.rotated(poses), self.data["input_px"])
+            maps = torch.cat([maps, rotated_maps])
+        if self.data["photometric"]["enabled"]:
+            images = photometric.augment(images, self.data["photometric"], self.generator)
         erasing = self.data["erasing"]
         images, maps = (random_erasing(views, self.fill[branch], erasing["p"], erasing["area"],
                                        erasing["aspect"], self.generator)

@@ -79,6 +79,21 @@ class ResNet(nn.Module):
         return self.layers(x)
 
 
+def build_features(config: dict) -> nn.Module:
+    """A branch's feature extractor by its ``backbone``: ``resnet`` (the default; keys block,
+    stem_width, …) or ``efficientnet_lite0`` (keys pretrained, stages, head; train.efficientnet)."""
+    backbone = config.get("backbone", "resnet")
+    if backbone == "resnet":
+        return ResNet(config["block"], config["stem_width"], config["stem_kernel"],
+                      config["stem_pool"], config["widths"], config["blocks"])
+    if backbone == "efficientnet_lite0":
+        from .efficientnet import EfficientNetLite0
+
+        return EfficientNetLite0(config.get("stages", 7), config.get("head", True),
+                                 config.get("pretrained", False))
+    raise ValueError(f"unknown backbone {backbone!r} (resnet or efficientnet_lite0)")
+
+
 class EmbeddingBranch(nn.Module):
     """Raw 0–255 RGB (N, 3, S, S) → descriptor (N, D) with L2 norm ``radius``."""
 
@@ -86,8 +101,7 @@ class EmbeddingBranch(nn.Module):
         super().__init__()
         self.register_buffer("mean", torch.tensor(config["mean"]).view(1, 3, 1, 1) * 255)
         self.register_buffer("std", torch.tensor(config["std"]).view(1, 3, 1, 1) * 255)
-        self.features = ResNet(config["block"], config["stem_width"], config["stem_kernel"],
-                               config["stem_pool"], config["widths"], config["blocks"])
+        self.features = build_features(config)
         self.projection = nn.Linear(self.features.out_channels, embedding_dim)
         self.radius = radius
 
@@ -118,8 +132,12 @@ class EmbeddingModel(nn.Module):
         return {"image": self.image(images), "map": self.map(maps)}
 
     def loss(self, output: dict, location: torch.Tensor) -> torch.Tensor:
-        return embedding_loss(output["map"], output["image"], location,
-                              self.loss_config["alpha"], self.loss_config["intra_weight"])
+        """Eq. 1 over the batch; map rows beyond the first len(location) are the sampler's
+        rotation negatives (data.TripletBatchSampler)."""
+        n, cfg = len(location), self.loss_config
+        return embedding_loss(output["map"][:n], output["image"], location, cfg["alpha"],
+                              cfg["intra_weight"], cfg["reduction"],
+                              rotated_map_desc=output["map"][n:])
 
     @staticmethod
     def metrics(output: dict, fractions=(0.01, 0.05)) -> dict:

@@ -46,7 +46,7 @@ from tqdm import tqdm
 
 from .atomic import atomic_path
 from .config import CONFIG_NAME, DEFAULTS, merge, parse_overrides, save_config
-from .data import TileStore, TripletBatchSampler, evaluation_poses, render_poses
+from .data import Poses, TileStore, TripletBatchSampler, evaluation_poses, render_poses
 from .model import EmbeddingModel, recall_at_fraction, true_match_ranks
 
 CHECKPOINT_NAME = "checkpoint.pt"
@@ -215,10 +215,19 @@ def describe(branch: torch.nn.Module, views: torch.Tensor, chunk: int = 250) -> 
 
 
 @torch.no_grad()
-def validation_recall(model: EmbeddingModel, images, maps) -> dict:
-    """Top-1% and top-5% recall of val pairs (the caller puts the model in eval mode)."""
-    ranks = true_match_ranks(describe(model.image, images), describe(model.map, maps))
-    return {"val_top1": recall_at_fraction(ranks, 0.01), "val_top5": recall_at_fraction(ranks, 0.05)}
+def validation_recall(model: EmbeddingModel, images, maps, turned_maps=()) -> dict:
+    """Top-1% and top-5% recall of val pairs and, given the same places' maps turned by other
+    multiples of 45° (``turned_maps``, one batch per offset), the share of places whose true
+    orientation is the nearest (the caller puts the model in eval mode)."""
+    image_desc, map_desc = describe(model.image, images), describe(model.map, maps)
+    ranks = true_match_ranks(image_desc, map_desc)
+    metrics = {"val_top1": recall_at_fraction(ranks, 0.01),
+               "val_top5": recall_at_fraction(ranks, 0.05)}
+    if len(turned_maps):
+        distances = torch.stack([torch.linalg.vector_norm(describe(model.map, m) - image_desc, dim=1)
+                                 for m in (maps, *turned_maps)], dim=1)
+        metrics["val_orient"] = (distances.argmin(1) == 0).double().mean().item()
+    return metrics
 
 
 class EmbeddingTask(Task):
@@ -226,7 +235,7 @@ class EmbeddingTask(Task):
 
     name = "embedding"
     defaults = DEFAULTS
-    metrics = {"val_top1": "top-1%", "val_top5": "top-5%"}
+    metrics = {"val_top1": "top-1%", "val_top5": "top-5%", "val_orient": "true 45° bin nearest"}
     metrics_axis = "recall (%)"
     loss_label = "loss (eq. 1)"
 
@@ -253,10 +262,14 @@ class EmbeddingTask(Task):
     def validator(self, config: dict):
         tcfg = config["train"]
         val_store = TileStore.from_config(config, "val", tcfg["val_tiles"])
-        images, maps = render_poses(
-            val_store, evaluation_poses(val_store, tcfg["val_pairs"], config["data"]["footprint_m"],
-                                        config["seed"]), config["data"]["input_px"])
-        return lambda model: validation_recall(model, images, maps)
+        input_px = config["data"]["input_px"]
+        poses = evaluation_poses(val_store, tcfg["val_pairs"], config["data"]["footprint_m"],
+                                 config["seed"])
+        images, maps = render_poses(val_store, poses, input_px)
+        turned = [render_poses(val_store, Poses(poses.tile, poses.x, poses.y,
+                                                poses.yaw + k * math.pi / 4, poses.footprint),
+                               input_px)[1] for k in range(1, 8)]
+        return lambda model: validation_recall(model, images, maps, turned)
 
 
 EMBEDDING = EmbeddingTask()

@@ -14,6 +14,7 @@ data:
   downsample: 2
   locations: 32
   views: 2
+  distinct_tiles: false   # as the shipped skeleton was sampled
 model:
   embedding_dim: 16
   radius: 32.0

@@ -61,5 +61,5 @@ def tiny_config(synthetic_data_root, tmp_path) -> dict:
 def real_data_root() -> Path:
     root = data_root()
     if not (root / "val").is_dir():
-        pytest.skip(f"pix2pix maps data not found at {root} (set AERLOC_DATA)")
+        pytest.fail(f"pix2pix maps data not found at {root} (set AERLOC_DATA)")
     return root

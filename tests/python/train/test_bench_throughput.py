@@ -9,7 +9,8 @@ from train.train import Trainer
 
 def test_benchmark_times_the_training_step_of_each_config(tiny_config, tmp_path, monkeypatch, capsys):
     small = save_config(tiny_config, tmp_path / "small")
-    big = save_config(merge(tiny_config, {"data": {"locations": 6}}), tmp_path / "big")
+    big = save_config(merge(tiny_config, {"data": {"locations": 6, "distinct_tiles": False}}),
+                      tmp_path / "big")  # 6 locations on the 4 synthetic tiles
     calls = []
     real_step = Trainer.step
     monkeypatch.setattr(Trainer, "step", lambda self: calls.append(self.pairs_per_step) or real_step(self))

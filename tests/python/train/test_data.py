@@ -40,7 +40,7 @@ def test_batch_shapes_and_location_labels(tiny_config):
     assert batch["images"].shape == batch["maps"].shape == (n * k, 3, px, px)
     assert batch["images"].dtype == torch.float32
     torch.testing.assert_close(batch["location"], torch.tensor([0, 0, 1, 1, 2, 2, 3, 3]))
-    assert 0 <= batch["images"].min() and batch["images"].max() <= 255
+    assert 0 <= batch["images"].min() and batch["images"].max() <= 255 + 1e-3  # bilinear rounding
 
 
 def test_crops_stay_inside_their_tile(tiny_config):
@@ -77,6 +77,7 @@ def test_same_pose_renders_both_domains(tiny_config):
 
 def test_augmentations_follow_the_paper(tiny_config):
     tiny_config["data"]["locations"], tiny_config["data"]["views"] = 200, 5
+    tiny_config["data"]["distinct_tiles"] = False  # 200 locations on 4 tiles
     store = TileStore.from_config(tiny_config, "train")
     poses = TripletBatchSampler(store, tiny_config, seed=3).poses()
     yaw = poses.yaw.reshape(200, 5)
@@ -134,3 +135,50 @@ def test_margin_larger_than_tile_is_rejected(tiny_config):
     store = TileStore.from_config(tiny_config, "train")
     with pytest.raises(ValueError):
         evaluation_poses(store, 5, footprint_m=200.0, seed=0)
+
+
+def test_locations_of_a_batch_lie_on_distinct_tiles(tiny_config):
+    store = TileStore.from_config(tiny_config, "train")
+    sampler = TripletBatchSampler(store, tiny_config, seed=2)
+    k = tiny_config["data"]["views"]
+    for _ in range(10):
+        tiles = sampler.sample()["poses"].tile[::k]
+        assert len(set(tiles.tolist())) == len(tiles)
+
+
+def test_more_locations_than_tiles_is_refused_with_distinct_tiles(tiny_config):
+    store = TileStore.from_config(tiny_config, "train")
+    tiny_config["data"]["locations"] = len(store) + 1
+    with pytest.raises(ValueError, match="tiles"):
+        TripletBatchSampler(store, tiny_config, seed=0)
+
+
+def test_rotation_negatives_are_the_first_view_turned_by_other_multiples_of_45_degrees(tiny_config):
+    tiny_config["data"]["rotation_negatives"] = 3
+    config = no_erasing(tiny_config)
+    store = TileStore.from_config(config, "train")
+    sampler = TripletBatchSampler(store, config, seed=4)
+    batch = sampler.sample()
+    n, k, r = config["data"]["locations"], config["data"]["views"], 3
+    assert batch["maps"].shape[0] == n * k + n * r and batch["images"].shape[0] == n * k
+    # Re-draw the same batch's poses and check the rotated crops against a direct rendering.
+    sampler.load_state_dict(TripletBatchSampler(store, config, seed=4).state_dict())
+    poses = sampler.poses()
+    rotated = sampler.rotated(poses)
+    for i in range(n):
+        turns = (rotated.yaw[i * r:(i + 1) * r] - poses.yaw[i * k]) / (math.pi / 4)
+        np.testing.assert_allclose(turns, np.round(turns), atol=1e-9)
+        assert len(set(np.round(turns).astype(int))) == r and set(np.round(turns)) <= set(range(1, 8))
+        assert (rotated.x[i * r:(i + 1) * r] == poses.x[i * k]).all()
+    _, direct = render_poses(store, rotated, config["data"]["input_px"])
+    torch.testing.assert_close(batch["maps"][n * k:], direct)
+
+
+def test_photometric_augmentation_changes_the_images_only(tiny_config):
+    config = no_erasing(tiny_config)
+    store = TileStore.from_config(config, "train")
+    plain = TripletBatchSampler(store, config, seed=5).sample()
+    config["data"]["photometric"]["enabled"] = True
+    augmented = TripletBatchSampler(store, config, seed=5).sample()
+    torch.testing.assert_close(plain["maps"], augmented["maps"])
+    assert (plain["images"] - augmented["images"]).abs().mean() > 1.0

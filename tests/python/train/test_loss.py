@@ -92,3 +92,49 @@ def test_gradient_is_finite_for_coincident_descriptors():
 def test_pairwise_distances_are_euclidean():
     a, b = torch.randn(5, 16), torch.randn(7, 16)
     torch.testing.assert_close(pairwise_distances(a, b), torch.cdist(a, b), atol=1e-5, rtol=1e-5)
+
+
+def brute_force_eq1_sum(x, y, n, k, alpha, rotated=()):
+    """Eq. (1) as written: the plain sum of J over every triplet, with rotated map crops as
+    extra negatives of every map-negative triplet; returns (sum, number of triplets)."""
+    def J(a, p, q):
+        return softplus(alpha * ((a - p).norm() - (a - q).norm()).item())
+
+    total, count = 0.0, 0
+    for i in range(n):
+        for kk, ll in itertools.product(range(k), repeat=2):
+            a, p = i * k + kk, i * k + ll
+            map_negatives = [x[j * k + m] for j in range(n) if j != i for m in range(k)]
+            image_negatives = [y[j * k + m] for j in range(n) if j != i for m in range(k)]
+            terms = [J(x[a], y[p], q) for q in image_negatives]
+            terms += [J(y[a], x[p], q) for q in map_negatives + list(rotated)]
+            if kk != ll:
+                terms += [J(x[a], x[p], q) for q in map_negatives + list(rotated)]
+                terms += [J(y[a], y[p], q) for q in image_negatives]
+            total, count = total + sum(terms), count + len(terms)
+    return total, count
+
+
+@pytest.mark.parametrize("n,k,r", [(3, 2, 0), (2, 3, 2), (3, 1, 1)])
+def test_triplet_mean_is_eq1_divided_by_the_triplet_count(n, k, r):
+    generator = torch.Generator().manual_seed(7 * n + k + r)
+    x, y = torch.randn(n * k, 4, generator=generator), torch.randn(n * k, 4, generator=generator)
+    rotated = torch.randn(n * r, 4, generator=generator)
+    location = torch.arange(n).repeat_interleave(k)
+    loss = embedding_loss(x, y, location, 0.4, 1.0, "triplet_mean", rotated_map_desc=rotated)
+    total, count = brute_force_eq1_sum(x, y, n, k, 0.4, rotated)
+    assert loss.item() == pytest.approx(total / count, rel=1e-5)
+
+
+def test_rotated_map_near_the_image_costs_more_than_far_from_it():
+    generator = torch.Generator().manual_seed(3)
+    location = torch.arange(3).repeat_interleave(2)
+    x, y = torch.randn(6, 8, generator=generator), torch.randn(6, 8, generator=generator)
+    near = embedding_loss(x, y, location, 0.5, 1.0, "triplet_mean", rotated_map_desc=y[:1] + 0.01)
+    far = embedding_loss(x, y, location, 0.5, 1.0, "triplet_mean", rotated_map_desc=y[:1] + 50)
+    assert near > far
+
+
+def test_unknown_reduction_is_refused():
+    with pytest.raises(ValueError, match="reduction"):
+        embedding_loss(torch.zeros(2, 4), torch.zeros(2, 4), torch.tensor([0, 1]), 0.15, 0.5, "sum")
