@@ -74,6 +74,7 @@ add_dependencies(aerloc_lcm_types aerloc_lcm_gen)
 add_library(aerloc_core STATIC
   cpp/src/grid.cpp
   cpp/src/georeference.cpp
+  cpp/src/lcm_log_check.cpp
   cpp/src/embedder.cpp
   cpp/src/onnx_metadata.cpp
   cpp/src/odometry.cpp

@@ -3,10 +3,11 @@
 // libFuzzer target: the node's untrusted-input path for one LCM message on the image channel
 // (cpp/node/image_message.hpp: decode + validation + conversion, exactly what aerloc_node
 // runs), then a localiser step on what passes, with the tiny test ONNX model and a small
-// random descriptor grid (docs/reliability.md).
+// random descriptor grid, then the node's output checks (docs/reliability.md).
 //
 // Inputs are whole LCM message bodies (fingerprint first). The corpus holds valid messages,
 // so mutations explore the fields; the fuzzer also finds its way to the fingerprint.
+#include <cmath>
 #include <cstdint>
 #include <cstdlib>
 #include <memory>
@@ -14,8 +15,10 @@
 #include <stdexcept>
 #include <string>
 
+#include "aerloc/georeference.hpp"
 #include "aerloc/localiser.hpp"
 #include "image_message.hpp"
+#include "output_invariants.hpp"
 
 namespace {
 
@@ -52,7 +55,20 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (!aerloc_node::decode_image(data, size, &msg).empty()) return 0;
 #endif
   if (!aerloc_node::image_to_mat(msg, &frame, limits).empty()) return 0;
-  // The localiser must take any frame that passed validation without throwing.
-  localiser().step(frame, aerloc_node::usable_metres_per_pixel(msg.metres_per_pixel), ++utime);
+  // The localiser must take any frame that passed validation without throwing, and what the
+  // node would publish must keep its invariants (output_invariants.hpp).
+  aerloc::Localiser& loc = localiser();
+  const double mpp = aerloc_node::stated_scale(msg.metres_per_pixel, msg.width, msg.height, loc.footprint_m())
+                         .metres_per_pixel;
+  const aerloc::LocaliserResult r = loc.step(frame, mpp, ++utime);
+  static const aerloc::Georeference geo(loc.grid().crs());
+  const aerloc::pose_t pose = aerloc_node::checked_pose(r.estimate, r.utime, loc.grid().bounds(), geo).message;
+  const double fields[] = {pose.latitude, pose.longitude, pose.x, pose.y, pose.yaw, pose.effective_particles};
+  for (const double v : fields)
+    if (!std::isfinite(v)) std::abort();
+  for (const auto& row : pose.covariance)
+    for (const double v : row)
+      if (!std::isfinite(v)) std::abort();
+  if (std::fabs(pose.latitude) > 90.0 || std::fabs(pose.longitude) > 180.0) std::abort();
   return 0;
 }

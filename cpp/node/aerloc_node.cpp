@@ -10,8 +10,10 @@
 // returns), the output a second LCM instance on the file provider in write mode, so the logs
 // are the standard format that lcm-logger writes and lcm-logplayer / lcm.EventLog read.
 #include <arpa/inet.h>
+#include <fcntl.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <lcm/lcm-cpp.hpp>
@@ -30,23 +32,33 @@
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "aerloc/embedder.hpp"
 #include "aerloc/georeference.hpp"
 #include "aerloc/grid.hpp"
 #include "aerloc/image_t.hpp"
+#include "aerloc/lcm_log_check.hpp"
 #include "aerloc/localiser.hpp"
 #include "aerloc/odometry_t.hpp"
 #include "aerloc/pose_t.hpp"
 #include "aerloc/status_t.hpp"
 #include "image_message.hpp"
+#include "output_invariants.hpp"
 
 namespace {
 
 constexpr const char* kDefaultUrl = "udpm://239.255.76.67:7667";
 
+// g_stop: stop at the next message (a signal, or --max-images reached); g_signal: which signal,
+// 0 for none, so that an interrupted offline run can tell itself apart from a complete one.
 volatile std::sig_atomic_t g_stop = 0;
-void on_signal(int) { g_stop = 1; }
+volatile std::sig_atomic_t g_signal = 0;
+void on_signal(int signal) {
+  g_signal = signal;
+  g_stop = 1;
+}
 
 struct Options {
   std::string grid;
@@ -273,23 +285,29 @@ Options parse_options(int argc, char** argv) {
 
 bool file_exists(const std::string& path) { return access(path.c_str(), R_OK) == 0; }
 
-// LCM's file provider reports an unreadable or empty log on stderr in its own words and then
-// ignores every call: check the log first, so the error is one line naming the file.
-// Returns an empty string when `path` starts like an LCM log, else what is wrong with it.
-std::string check_lcm_log(const std::string& path) {
-  std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (f == nullptr) return "cannot read LCM log '" + path + "': " + std::strerror(errno);
-  unsigned char head[4] = {0, 0, 0, 0};
-  const size_t n = std::fread(head, 1, sizeof head, f);
-  const int read_error = std::ferror(f) ? errno : 0;  // e.g. EISDIR
-  std::fclose(f);
-  if (read_error != 0) return "cannot read LCM log '" + path + "': " + std::strerror(read_error);
-  // Every event of an LCM log starts with the big-endian sync word 0xEDA1DA01.
-  const uint32_t sync = static_cast<uint32_t>(head[0]) << 24 | static_cast<uint32_t>(head[1]) << 16 |
-                        static_cast<uint32_t>(head[2]) << 8 | head[3];
-  if (n == 0) return "LCM log '" + path + "' is empty (no events)";
-  if (n < sizeof head || sync != 0xEDA1DA01u)
-    return "'" + path + "' is not an LCM log (no event sync word at the start)";
+const char* sigabbrev(int signal) { return signal == SIGINT ? "SIGINT" : signal == SIGTERM ? "SIGTERM" : "a signal"; }
+
+// --log-out must destroy nothing: not an input of this run (the same file by device and inode,
+// whatever the paths say, so hard links and ../ spellings count), and not an existing file that
+// is not a regular one (rename() would replace a symlink, FIFO or device node by a regular
+// file). Returns the one-line problem, empty when there is none.
+std::string log_out_problem(const std::string& out, const std::vector<std::pair<std::string, std::string>>& inputs) {
+  struct stat o {};
+  if (lstat(out.c_str(), &o) != 0) return {};  // does not exist (or is unreachable: said when written)
+  if (!S_ISREG(o.st_mode)) {
+    const char* kind = S_ISLNK(o.st_mode)    ? "a symbolic link"
+                       : S_ISDIR(o.st_mode)  ? "a directory"
+                       : S_ISFIFO(o.st_mode) ? "a FIFO"
+                       : S_ISCHR(o.st_mode) || S_ISBLK(o.st_mode) ? "a device"
+                                                                  : "not a regular file";
+    return "--log-out '" + out + "' exists and is " + kind + ": refusing to replace it (give a new or regular file)";
+  }
+  for (const auto& [option, path] : inputs) {
+    struct stat i {};
+    if (!path.empty() && stat(path.c_str(), &i) == 0 && i.st_dev == o.st_dev && i.st_ino == o.st_ino)
+      return "--log-out '" + out + "' is the same file as " + option + " '" + path +
+             "': refusing to overwrite an input";
+  }
   return {};
 }
 
@@ -353,14 +371,21 @@ bool check_multicast_route(const std::string& url) {
 struct Totals {
   long long received = 0, processed = 0, dropped = 0, odometry_failures = 0;
   long long stale = 0, out_of_order = 0, unknown_scale = 0, updates_skipped = 0;
+  long long corrected = 0;  // published messages whose fields broke an invariant (output_invariants.hpp)
   aerloc::StageTimings sum;
 };
+
+// Repeated log lines: the first 20 one each, then one in 1000, so that a flood of bad messages
+// cannot flood the log too; every case is counted.
+bool log_this(long long count) { return count <= 20 || count % 1000 == 0; }
 
 class Node {
  public:
   /// Publishes on `out`: the live LCM instance itself, or the output log in offline mode.
   Node(const Options& o, lcm::LCM& out, aerloc::Localiser& localiser, aerloc::Georeference& geo)
-      : o_(o), lcm_(out), localiser_(localiser), geo_(geo) {}
+      : o_(o), lcm_(out), localiser_(localiser), geo_(geo), grid_bounds_(localiser.grid().bounds()) {}
+
+  long long processed() const { return t_.processed; }
 
   /// Every message on the image channel: decoded and validated at once (malformed ones are
   /// dropped here). Offline, or with --process-all, a valid image is processed at once; live,
@@ -377,6 +402,7 @@ class Node {
       std::swap(pending_, incoming_);
       has_pending_ = true;
       cv::swap(pending_frame_, incoming_frame_);
+      pending_mpp_ = incoming_mpp_;
       latest_utime_ = pending_.utime;
       has_latest_ = true;
       if (o_.offline() || o_.process_all) process_pending(channel);
@@ -391,8 +417,7 @@ class Node {
     has_pending_ = false;
     const aerloc::image_t& msg = pending_;
     try {
-      const aerloc::LocaliserResult r =
-          localiser_.step(pending_frame_, aerloc_node::usable_metres_per_pixel(msg.metres_per_pixel), msg.utime);
+      const aerloc::LocaliserResult r = localiser_.step(pending_frame_, pending_mpp_, msg.utime);
       ++t_.processed;
       t_.odometry_failures = r.odometry_failures;
       t_.updates_skipped = r.updates_skipped;
@@ -414,18 +439,18 @@ class Node {
     std::fprintf(stderr,
                  "aerloc_node: images processed %lld, dropped %lld, odometry failures %lld; mean ms "
                  "embed %.2f odometry %.2f predict %.2f update %.2f resample %.2f total %.2f; stale "
-                 "%lld, out of order %lld, unknown scale %lld, updates skipped %lld\n",
+                 "%lld, out of order %lld, unknown scale %lld, updates skipped %lld, outputs corrected %lld\n",
                  t_.processed, t_.dropped, t_.odometry_failures, t_.sum.embed / n,
                  t_.sum.odometry / n, t_.sum.predict / n, t_.sum.update / n, t_.sum.resample / n,
-                 t_.sum.total / n, t_.stale, t_.out_of_order, t_.unknown_scale, t_.updates_skipped);
+                 t_.sum.total / n, t_.stale, t_.out_of_order, t_.unknown_scale, t_.updates_skipped,
+                 t_.corrected);
   }
 
  private:
-  // Logged on stderr: the first 20 drops, then one in 1000, so that a flood of bad messages
-  // cannot flood the log too; every drop is counted in status_t.
+  // Logged on stderr (log_this) and counted in status_t.
   void drop(const std::string& channel, int64_t utime, const std::string& why) {
     ++t_.dropped;
-    if (t_.dropped <= 20 || t_.dropped % 1000 == 0)
+    if (log_this(t_.dropped))
       std::fprintf(stderr, "aerloc_node: dropped image on %s (utime %lld): %s%s\n", channel.c_str(),
                    static_cast<long long>(utime), why.c_str(),
                    t_.dropped == 20 ? " (further drops: one line per 1000)" : "");
@@ -442,42 +467,37 @@ class Node {
       return "utime " + std::to_string(m.utime) + " is not after the last accepted image's " +
              std::to_string(latest_utime_);
     }
-    if (aerloc_node::usable_metres_per_pixel(m.metres_per_pixel) == 0.0) {
-      if (m.metres_per_pixel != 0.0 && t_.unknown_scale == 0)
-        std::fprintf(stderr, "aerloc_node: image utime %lld has metres_per_pixel %g: treated as unknown "
-                     "(counted in status_t.images_unknown_scale, logged once)\n",
-                     static_cast<long long>(m.utime), m.metres_per_pixel);
+    // What the localiser gets as the scale: only a plausible one (image_message.hpp).
+    const aerloc_node::StatedScale scale =
+        aerloc_node::stated_scale(m.metres_per_pixel, m.width, m.height, localiser_.footprint_m());
+    incoming_mpp_ = scale.metres_per_pixel;
+    if (incoming_mpp_ == 0.0) {
+      if (!scale.problem.empty() && !logged_scale_)
+        std::fprintf(stderr, "aerloc_node: image utime %lld: %s; treated as unknown (counted in "
+                     "status_t.images_unknown_scale, logged once)\n",
+                     static_cast<long long>(m.utime), scale.problem.c_str());
+      logged_scale_ = logged_scale_ || !scale.problem.empty();
       ++t_.unknown_scale;
     }
     return {};
   }
 
+  // A message whose fields broke an invariant is published corrected (output_invariants.hpp);
+  // the correction is logged (log_this) and counted in the summary.
+  template <class Message>
+  const Message& corrected(const aerloc_node::Checked<Message>& c, const char* what, int64_t utime) {
+    if (!c.problem.empty() && log_this(++t_.corrected))
+      std::fprintf(stderr, "aerloc_node: %s for utime %lld corrected before publishing: %s\n", what,
+                   static_cast<long long>(utime), c.problem.c_str());
+    return c.message;
+  }
+
   void publish(const aerloc::LocaliserResult& r) {
     const aerloc::Estimate& e = r.estimate;
-    aerloc::pose_t pose;
-    pose.utime = r.utime;
-    const aerloc::LatLon ll = geo_.to_latlon(e.x, e.y);
-    pose.latitude = ll.latitude;
-    pose.longitude = ll.longitude;
-    pose.yaw = aerloc::wrap_angle(e.yaw);
-    pose.x = e.x;
-    pose.y = e.y;
-    for (int a = 0; a < 3; ++a)
-      for (int b = 0; b < 3; ++b) pose.covariance[a][b] = e.covariance(a, b);
-    pose.effective_particles = e.effective_particles;
-    pose.particles = e.particles;
-    pose.converged = e.converged;  // false while recovering (particle_filter.hpp)
-    lcm_.publish(o_.pose_channel, &pose);
-
-    aerloc::odometry_t odo;
-    odo.utime = r.utime;
-    odo.valid = r.odometry.valid;
-    odo.forward = r.odometry.valid ? r.odometry.forward_m : 0.0;
-    odo.left = r.odometry.valid ? r.odometry.left_m : 0.0;
-    odo.dyaw = r.odometry.valid ? r.odometry.dyaw_rad : 0.0;
-    odo.matches = r.odometry.matches;
-    odo.inliers = r.odometry.inliers;
-    lcm_.publish(o_.odometry_channel, &odo);
+    const auto pose = aerloc_node::checked_pose(e, r.utime, grid_bounds_, geo_);
+    lcm_.publish(o_.pose_channel, &corrected(pose, "pose (converged false)", r.utime));
+    const auto odometry = aerloc_node::checked_odometry(r.odometry, r.utime);
+    lcm_.publish(o_.odometry_channel, &corrected(odometry, "odometry (invalid)", r.utime));
 
     aerloc::status_t st;
     st.utime = r.utime;
@@ -495,17 +515,21 @@ class Node {
     st.particles_injected = r.injected;
     st.lost_probability = e.lost_probability;
     st.average_likelihood = r.update_skipped ? 0.0 : localiser_.filter().average_likelihood();
-    lcm_.publish(o_.status_channel, &st);
+    const auto status = aerloc_node::checked_status(st);
+    lcm_.publish(o_.status_channel, &corrected(status, "status", r.utime));
   }
 
   const Options& o_;
   lcm::LCM& lcm_;
   aerloc::Localiser& localiser_;
   aerloc::Georeference& geo_;
+  const aerloc::Bounds grid_bounds_;
   Totals t_;
   // Decoded messages, swapped rather than copied so that steady state allocates nothing.
   aerloc::image_t incoming_, pending_;
   cv::Mat incoming_frame_, pending_frame_;
+  double incoming_mpp_ = 0.0, pending_mpp_ = 0.0;  // as passed to the localiser (0: unknown)
+  bool logged_scale_ = false;
   bool has_pending_ = false;
   bool has_latest_ = false;
   int64_t latest_utime_ = 0;
@@ -549,21 +573,17 @@ int run_live(const Options& o, aerloc::Localiser& localiser, aerloc::Georeferenc
 // Offline: no network, so no multicast route is needed or checked.
 int run_offline(const Options& o, aerloc::Localiser& localiser, aerloc::Georeference& geo,
                 const std::string& ready) {
-  const std::string problem = check_lcm_log(o.log_in);
-  if (!problem.empty()) {
-    std::fprintf(stderr, "aerloc_node: %s\n", problem.c_str());
-    return 1;
-  }
   // Written beside the destination and renamed once complete, so that no reader ever sees a
-  // half-written log. Created here first so that an unwritable place is a one-line error.
+  // half-written log. Created here first so that an unwritable place is a one-line error, and
+  // exclusively, without following a link, so that nothing already there is written through.
   const std::string partial = o.log_out + ".partial." + std::to_string(getpid());
-  std::FILE* probe = std::fopen(partial.c_str(), "wb");
-  if (probe == nullptr) {
+  const int probe = open(partial.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
+  if (probe < 0) {
     std::fprintf(stderr, "aerloc_node: cannot write LCM log '%s': %s\n", o.log_out.c_str(),
                  std::strerror(errno));
     return 1;
   }
-  std::fclose(probe);
+  close(probe);
   lcm::LCM in(log_url(o.log_in, "speed=0"));
   auto out = std::make_unique<lcm::LCM>(log_url(partial, "mode=w"));
   if (!in.good() || !out->good()) {
@@ -576,11 +596,19 @@ int run_offline(const Options& o, aerloc::Localiser& localiser, aerloc::Georefer
   in.subscribe(o.image_channel, &Node::on_message, &node);
   std::fprintf(stderr, "%s, reading %s from log %s, writing log %s\n", ready.c_str(),
                o.image_channel.c_str(), o.log_in.c_str(), o.log_out.c_str());
-  // At speed=0 handle() dispatches the next event at once; it returns -1 after the last one
-  // (LCM's file provider also ends a log at a truncated or corrupt event).
+  // At speed=0 handle() dispatches the next event at once; it returns -1 after the last one.
+  // Every event is whole: main walked the log before liblcm opened it (lcm_log_check.hpp).
   while (!g_stop && in.handle() == 0) {
   }
   out.reset();  // closes the log, flushing it, before it is renamed
+  if (g_signal != 0) {
+    // An incomplete output must not look complete: it keeps its temporary name.
+    node.print_summary();
+    std::fprintf(stderr, "aerloc_node: interrupted by %s after %lld images: the incomplete output is left in "
+                 "'%s', '%s' was not written\n", sigabbrev(g_signal), node.processed(), partial.c_str(),
+                 o.log_out.c_str());
+    return 128 + g_signal;
+  }
   if (std::rename(partial.c_str(), o.log_out.c_str()) != 0) {
     std::fprintf(stderr, "aerloc_node: cannot write LCM log '%s': %s\n", o.log_out.c_str(),
                  std::strerror(errno));
@@ -633,7 +661,29 @@ std::string check_terrain_map_fits_grid(const aerloc::TerrainMap& map, const std
 }
 
 int main(int argc, char** argv) {
+  // A log line written to a pipe whose reader has gone must fail, not kill the node.
+  std::signal(SIGPIPE, SIG_IGN);
   const Options o = parse_options(argc, argv);
+  aerloc::LocaliserParams params = o.localiser;
+  params.embedder.model_path = o.model.empty() ? default_model_path("image.onnx") : o.model;
+  params.terrain_classifier.model_path =
+      o.terrain_model.empty() ? default_model_path("terrain.onnx") : o.terrain_model;
+  params.object_detector.model_path =
+      o.detector_model.empty() ? default_model_path("detector.onnx") : o.detector_model;
+
+  // Offline files first, before any work: an output that would destroy something, then every
+  // event header of the input log, so that liblcm never reads a log that lies about its sizes.
+  if (o.offline()) {
+    std::string problem = log_out_problem(
+        o.log_out, {{"--log-in", o.log_in}, {"--grid", o.grid}, {"--model", params.embedder.model_path},
+                    {"--terrain-map", o.terrain_map}, {"--terrain-model", params.terrain_classifier.model_path},
+                    {"--detector-model", params.object_detector.model_path}});
+    if (problem.empty()) problem = aerloc::check_lcm_log(o.log_in).problem;
+    if (!problem.empty()) {
+      std::fprintf(stderr, "aerloc_node: %s\n", problem.c_str());
+      return 1;
+    }
+  }
 
   std::shared_ptr<const aerloc::DescriptorGrid> grid;
   const auto load_start = std::chrono::steady_clock::now();
@@ -656,13 +706,17 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "aerloc_node: descriptor grid '%s': %s\n", o.grid.c_str(), e.what());
     return 1;
   }
-
-  aerloc::LocaliserParams params = o.localiser;
-  params.embedder.model_path = o.model.empty() ? default_model_path("image.onnx") : o.model;
-  params.terrain_classifier.model_path =
-      o.terrain_model.empty() ? default_model_path("terrain.onnx") : o.terrain_model;
-  params.object_detector.model_path =
-      o.detector_model.empty() ? default_model_path("detector.onnx") : o.detector_model;
+  // Particles, spacing and odometry are metres, and every published pose needs a latitude and
+  // longitude: a grid in degrees, or whose CRS does not describe its coordinates, is refused.
+  if (const std::string why = geo->metric_problem(); !why.empty()) {
+    std::fprintf(stderr, "aerloc_node: descriptor grid '%s': its CRS %s cannot be used: %s (remake the grid with "
+                 "python -m train.grid, which reprojects)\n", o.grid.c_str(), grid->crs().c_str(), why.c_str());
+    return 1;
+  }
+  if (const std::string why = aerloc_node::grid_georeference_problem(*grid, *geo); !why.empty()) {
+    std::fprintf(stderr, "aerloc_node: descriptor grid '%s' %s\n", o.grid.c_str(), why.c_str());
+    return 1;
+  }
   std::unique_ptr<aerloc::Localiser> localiser;
   std::string model_used = params.embedder.model_path;
   try {

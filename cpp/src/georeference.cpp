@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <limits>
+#include <string>
 #include <stdexcept>
 #include <utility>
 
@@ -66,6 +67,42 @@ LatLon Georeference::to_latlon(double x, double y) const {
     return {nan, nan};
   // Normalised for visualisation: first = longitude, second = latitude, both in degrees.
   return {r.xy.y, r.xy.x};
+}
+
+std::string Georeference::metric_problem() const {
+  // A bare PROJ string ("+proj=utm ...") is an operation to proj_create unless it says it is a CRS.
+  const bool proj_string = crs_.find("+proj=") != std::string::npos && crs_.find("+type=crs") == std::string::npos;
+  PJ* crs = proj_create(ctx_, (proj_string ? crs_ + " +type=crs" : crs_).c_str());
+  if (crs == nullptr) return "PROJ cannot read it as a CRS";
+  // A compound (horizontal + vertical) or bound (with a datum shift) CRS: judge its horizontal part.
+  const auto take = [&](PJ* inner) {
+    if (inner == nullptr) return;
+    proj_destroy(crs);
+    crs = inner;
+  };
+  if (proj_get_type(crs) == PJ_TYPE_BOUND_CRS) take(proj_get_source_crs(ctx_, crs));
+  if (proj_get_type(crs) == PJ_TYPE_COMPOUND_CRS) take(proj_crs_get_sub_crs(ctx_, crs, 0));
+  std::string problem;
+  const PJ_TYPE type = proj_get_type(crs);
+  if (type == PJ_TYPE_GEOGRAPHIC_2D_CRS || type == PJ_TYPE_GEOGRAPHIC_3D_CRS || type == PJ_TYPE_GEODETIC_CRS ||
+      type == PJ_TYPE_GEOCENTRIC_CRS) {
+    problem = "it is geographic (degrees), not projected in metres";
+  } else if (type != PJ_TYPE_PROJECTED_CRS) {
+    problem = "it is not a projected CRS";
+  } else if (PJ* cs = proj_crs_get_coordinate_system(ctx_, crs); cs == nullptr) {
+    problem = "PROJ cannot read its coordinate system";
+  } else {
+    for (int axis = 0; axis < 2 && problem.empty(); ++axis) {
+      const char* unit = nullptr;
+      double to_metres = 0.0;
+      if (!proj_cs_get_axis_info(ctx_, cs, axis, nullptr, nullptr, nullptr, &to_metres, &unit, nullptr, nullptr) ||
+          to_metres != 1.0)
+        problem = std::string("its axes are in ") + (unit != nullptr ? unit : "an unknown unit") + ", not metres";
+    }
+    proj_destroy(cs);
+  }
+  proj_destroy(crs);
+  return problem;
 }
 
 void Georeference::from_latlon(const LatLon& ll, double* x, double* y) const {

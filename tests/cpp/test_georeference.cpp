@@ -51,3 +51,14 @@ TEST(Georeference, UnknownCrsThrowsNamingIt) {
   }
   EXPECT_THROW(aerloc::Georeference("not a crs"), std::runtime_error);
 }
+
+// A grid's spacing and the particles are metres: only projected CRSs in metres will do.
+TEST(Georeference, MetricProblemNamesWhatIsNotMetres) {
+  EXPECT_EQ(aerloc::Georeference("EPSG:32618").metric_problem(), "");
+  EXPECT_EQ(aerloc::Georeference("+proj=utm +zone=33 +datum=WGS84 +units=m").metric_problem(), "");
+  EXPECT_EQ(aerloc::Georeference("EPSG:4326").metric_problem(), "it is geographic (degrees), not projected in metres");
+  // New York State Plane, Long Island, in US survey feet.
+  const std::string feet = aerloc::Georeference("EPSG:2263").metric_problem();
+  EXPECT_NE(feet.find("not metres"), std::string::npos) << feet;
+  EXPECT_NE(feet.find("foot"), std::string::npos) << feet;
+}

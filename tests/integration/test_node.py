@@ -239,7 +239,8 @@ def test_every_kind_of_bad_image_is_dropped_or_handled_and_counted(executable, t
     for words in ("bad size 0x64", "unknown encoding 7", "size 100 != width*height*channels 4096",
                   "image too large: 5000x5000", "size field 2147483647 disagrees", "size field -1 disagrees", "message too short",
                   "utime 1010 is not after the last accepted image's 1010", "utime 995 is not after",
-                  "metres_per_pixel nan: treated as unknown"):
+                  "metres_per_pixel nan: not a positive finite number; treated as unknown",
+                  "not an aerloc.image_t (fingerprint 0xffffffffffffffff)"):
         assert words in result.stderr, words
     out = read_output(tmp_path / "out.lcmlog")
     processed = [1000, 1010, 1020, 1021, 1030, 1040, 1050]

@@ -38,6 +38,11 @@ class Georeference {
 
   const std::string& crs() const { return crs_; }
 
+  /// Empty when the CRS is projected with both horizontal axes in metres (what a descriptor
+  /// grid's spacing and the particles assume), else why not, in words: a geographic CRS
+  /// (degrees), a projected one in feet, ...
+  std::string metric_problem() const;
+
  private:
   std::string crs_;
   pj_ctx* ctx_ = nullptr;
