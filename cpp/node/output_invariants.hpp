@@ -196,16 +196,20 @@ inline Checked<aerloc::status_t> checked_status(const aerloc::status_t& s) {
 
 /// Why the grid cannot be published from (empty: it can): the node refuses it at start-up, so
 /// that checked_pose always has a centre with a valid latitude/longitude to fall back on. The
-/// grid must have at least 2×2 nodes and its corners must map to valid latitudes/longitudes
-/// (a UTM grid labelled EPSG:4326 puts them at latitude 4 506 560°).
+/// grid must have at least 2×2 nodes, and its corners and centre must map to valid latitudes and
+/// longitudes that map back to within a metre of them (PROJ answers for UTM coordinates far
+/// outside any zone too, with a latitude that does not come back).
 inline std::string grid_georeference_problem(const aerloc::DescriptorGrid& grid, const aerloc::Georeference& geo) {
   if (grid.width() < 2 || grid.height() < 2)
     return "has " + std::to_string(grid.width()) + "x" + std::to_string(grid.height()) +
            " nodes; a grid needs at least 2x2 (remake it with python -m train.grid)";
   const aerloc::Bounds b = grid.bounds();
   for (const double x : {b.min_x, b.max_x, 0.5 * (b.min_x + b.max_x)})
-    for (const double y : {b.min_y, b.max_y, 0.5 * (b.min_y + b.max_y)})
-      if (!detail::valid_latlon(geo.to_latlon(x, y))) {
+    for (const double y : {b.min_y, b.max_y, 0.5 * (b.min_y + b.max_y)}) {
+      const aerloc::LatLon ll = geo.to_latlon(x, y);
+      double bx = 0.0, by = 0.0;
+      if (detail::valid_latlon(ll)) geo.from_latlon(ll, &bx, &by);
+      if (!detail::valid_latlon(ll) || !(std::hypot(bx - x, by - y) < 1.0)) {
         char text[200];
         std::snprintf(text, sizeof text,
                       "has a point (%.1f, %.1f) with no valid latitude/longitude in its CRS %s: the CRS "
@@ -213,6 +217,7 @@ inline std::string grid_georeference_problem(const aerloc::DescriptorGrid& grid,
                       x, y, geo.crs().c_str());
         return text;
       }
+    }
   return {};
 }
 

@@ -321,6 +321,13 @@ TEST(GridGeoreference, ACrsThatDoesNotDescribeTheCoordinatesIsRefused) {
   EXPECT_NE(problem.find("no valid latitude/longitude in its CRS EPSG:4326"), std::string::npos) << problem;
 }
 
+// PROJ answers for UTM coordinates 90 000 km north with an in-range latitude that does not map back.
+TEST(GridGeoreference, CoordinatesThatDoNotRoundTripAreRefused) {
+  const std::string problem =
+      aerloc_node::grid_georeference_problem(*random_grid(5, 5, "EPSG:32618", 583000.0, 9e7), geo());
+  EXPECT_NE(problem.find("no valid latitude/longitude in its CRS EPSG:32618"), std::string::npos) << problem;
+}
+
 // Property through the node's whole input path: random image_t fields, finite and not, each
 // message decoded, validated, its scale judged, stepped, and its pose checked. Includes the
 // issue's scales (1e300, NaN, inf, negative).
