@@ -87,6 +87,8 @@ add_library(aerloc_core STATIC
   cpp/src/object_detector.cpp
   cpp/src/brief_measurement_model.cpp
   cpp/src/class_count_measurement_model.cpp
+  cpp/src/kld_sampling.cpp
+  cpp/src/cluster_estimation.cpp
   cpp/src/particle_filter.cpp
   cpp/src/recovery.cpp
   cpp/src/localiser.cpp)

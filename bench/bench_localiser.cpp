@@ -2,8 +2,8 @@
 //
 // aerloc_bench: per-stage wall time of aerloc::Localiser::step on real inputs — the shipped
 // image model, the demo grid and camera frames rendered from the demo aerial mosaic along a
-// circular flight at 5 m/s — at a fixed particle count (min_particles = initial, so
-// resampling never shrinks N). Prints a Markdown table of median and p90 per stage, with
+// circular flight at 5 m/s — at a fixed particle count (the paper's schedule with
+// min_particles = initial, so resampling never shrinks N). Prints a Markdown table of median and p90 per stage, with
 // OpenCV single-threaded and at its default thread count; then the update stage with the
 // demo grid stored in each dtype, and the load and interpolation time of generated 50 km²
 // grids in each dtype. See bench/README.md.
@@ -133,6 +133,7 @@ Run run(const BenchParams& p, std::shared_ptr<const aerloc::DescriptorGrid> grid
   aerloc::LocaliserParams lp;
   lp.embedder.model_path = p.model;
   lp.filter.initial_particles = p.particles;
+  lp.filter.schedule = aerloc::ParticleSchedule::kPaperDecay;
   lp.filter.min_particles = p.particles;
   aerloc::Localiser localiser(lp, std::move(grid));
   out.stages.resize(std::size(kRows));

@@ -202,12 +202,13 @@ LocaliserResult Localiser::step(const cv::Mat& image, double metres_per_pixel, i
   r.estimate = filter_.estimate();
   r.timings.update = ms_since(t0);
 
-  // 5. Low-variance resampling when Neff < 2N/3, dropping 10 % of the particles (§V); while the
-  // likelihood monitor says the filter is lost, resampling with uniform injection instead.
+  // 5. Low-variance resampling when Neff < 2N/3 (§V), to the KLD count or the paper's 10 % decay;
+  // while the likelihood monitor says the filter is lost, resampling with uniform injection.
   t0 = Clock::now();
   if (!r.update_skipped) {
-    r.injected = filter_.inject_if_lost();
-    r.resampled = r.injected > 0 || filter_.resample_if_needed();
+    const ResampleResult resampling = filter_.resample_or_inject();
+    r.resampled = resampling.resampled;
+    r.injected = resampling.injected;
   }
   r.timings.resample = ms_since(t0);
 

@@ -4,7 +4,9 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
+#include <vector>
 
 namespace aerloc {
 namespace {
@@ -17,6 +19,15 @@ ParticleFilter::ParticleFilter(const ParticleFilterParams& params)
     throw std::invalid_argument("ParticleFilter: particle counts must be > 0");
   if (!(params_.reduction > 0.0 && params_.reduction <= 1.0))
     throw std::invalid_argument("ParticleFilter: reduction must be in (0, 1]");
+  const KldParams& k = params_.kld;
+  if (k.min_particles <= 0 || k.max_particles < k.min_particles || !(k.epsilon > 0.0) ||
+      !std::isfinite(k.z) || !(k.bins.xy_m > 0.0) || !(k.bins.yaw_rad > 0.0))
+    throw std::invalid_argument(
+        "ParticleFilter: KLD needs 0 < min_particles <= max_particles, epsilon > 0, a finite z, bins > 0");
+  const ClusterEstimationParams& c = params_.clusters;
+  if (!(c.cells.xy_m > 0.0) || !(c.cells.yaw_rad > 0.0) ||
+      !(c.cell_weight_quantile >= 0.0 && c.cell_weight_quantile <= 1.0))
+    throw std::invalid_argument("ParticleFilter: cluster cells must be > 0 and the quantile in [0, 1]");
 }
 
 void ParticleFilter::set_injection_bounds(const Bounds& b) {
@@ -83,65 +94,82 @@ double ParticleFilter::effective_particles() const {
 
 Estimate ParticleFilter::estimate() const {
   Estimate e;
-  const Eigen::ArrayXd w = weights();
-  const double sw = w.sum();
   e.particles = particles_.size();
-  if (e.particles == 0 || !(sw > 0.0)) return e;
-  e.x = (w * particles_.x).sum() / sw;
-  e.y = (w * particles_.y).sum() / sw;
-  // Circular mean: average the unit vectors, so that yaws either side of ±π average to ±π
-  // rather than to 0.
-  e.yaw = wrap_angle(std::atan2((w * particles_.yaw.sin()).sum(), (w * particles_.yaw.cos()).sum()));
-  const Eigen::ArrayXd dx = particles_.x - e.x;
-  const Eigen::ArrayXd dy = particles_.y - e.y;
-  const Eigen::ArrayXd dyaw = (particles_.yaw - e.yaw).unaryExpr([](double a) { return wrap_angle(a); });
-  auto cov = [&](const Eigen::ArrayXd& a, const Eigen::ArrayXd& b) { return (w * a * b).sum() / sw; };
-  e.covariance << cov(dx, dx), cov(dx, dy), cov(dx, dyaw),  //
-      cov(dy, dx), cov(dy, dy), cov(dy, dyaw),               //
-      cov(dyaw, dx), cov(dyaw, dy), cov(dyaw, dyaw);
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(e.covariance.topLeftCorner<2, 2>(),
-                                                           Eigen::EigenvaluesOnly);
-  e.spread_m = std::sqrt(std::max(0.0, eig.eigenvalues().maxCoeff()));
   e.lost_probability = monitor_.lost_probability();
   e.recovering = monitor_.injection_probability() > 0.0;
-  e.converged = e.spread_m < params_.convergence_threshold_m && !(e.lost_probability > 0.0);
-  e.effective_particles = 1.0 / (w * w).sum() * sw * sw;
+  e.spread_m = std::numeric_limits<double>::quiet_NaN();
+  if (e.particles == 0) return e;
+  const Eigen::ArrayXd w = weights();
+  e.effective_particles = 1.0 / (w * w).sum();
+  const std::vector<Cluster> clusters = cluster_particles(particles_, w, params_.clusters);
+  e.clusters = static_cast<int>(clusters.size());
+  if (clusters.empty()) {
+    e.x = e.y = e.yaw = std::numeric_limits<double>::quiet_NaN();
+    return e;
+  }
+  const Cluster& best = clusters.front();
+  e.x = best.x;
+  e.y = best.y;
+  e.yaw = best.yaw;
+  e.covariance = best.covariance;
+  e.cluster_weight = best.weight;
+  if (e.covariance.allFinite()) {
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(e.covariance.topLeftCorner<2, 2>(),
+                                                             Eigen::EigenvaluesOnly);
+    const double largest = eig.eigenvalues().maxCoeff();
+    e.spread_m = largest > 0.0 ? std::sqrt(largest) : (largest >= 0.0 ? 0.0 : e.spread_m);
+  }
+  const bool finite = std::isfinite(e.x) && std::isfinite(e.y) && std::isfinite(e.yaw) &&
+                      std::isfinite(e.spread_m) && std::isfinite(e.cluster_weight);
+  const bool monitor_ready = monitor_.settled();
+  e.converged = finite && e.spread_m < params_.convergence_threshold_m &&
+                e.cluster_weight >= params_.convergence_min_weight && monitor_ready &&
+                !(e.lost_probability > 0.0);
   return e;
+}
+
+int ParticleFilter::resample_count(bool reduce) const {
+  const int n = particles_.size();
+  if (params_.schedule == ParticleSchedule::kKld) return kld_particle_count(particles_, weights(), params_.kld);
+  // Paper 1 §V: drop 10 % at every resampling until only the minimum remains. Never grow:
+  // a filter started below the minimum keeps its size.
+  if (!reduce) return n;
+  return std::min(n, std::max(params_.min_particles, static_cast<int>(std::lround(params_.reduction * n))));
 }
 
 bool ParticleFilter::resample_if_needed() {
   const int n = particles_.size();
   if (n == 0 || effective_particles() >= params_.resample_threshold * n) return false;
-  // Paper 1 §V: drop 10 % at every resampling until only the minimum remains. Never grow:
-  // a filter started below the minimum keeps its size.
-  const int reduced = static_cast<int>(std::lround(params_.reduction * n));
-  resample(std::min(n, std::max(params_.min_particles, reduced)));
+  resample(resample_count(true));
   return true;
 }
 
-int ParticleFilter::inject_if_lost() {
+ResampleResult ParticleFilter::resample_or_inject() {
+  ResampleResult result;
   const double p = monitor_.injection_probability();
   const int n = particles_.size();
-  if (!(p > 0.0) || n == 0 || !has_injection_bounds_) return 0;
+  if (!(p > 0.0) || n == 0 || !has_injection_bounds_) {
+    result.resampled = resample_if_needed();
+    return result;
+  }
   // Thrun's augmented MCL resamples every step and draws each new particle at random with
-  // probability p; the size reduction of paper 1 still applies when Neff is low.
-  int count = n;
-  if (effective_particles() < params_.resample_threshold * n)
-    count = std::min(n, std::max(params_.min_particles,
-                                 static_cast<int>(std::lround(params_.reduction * n))));
+  // probability p; the count follows the schedule (the paper's decay only when Neff is low).
+  const int count = resample_count(effective_particles() < params_.resample_threshold * n);
   resample(count);
+  result.resampled = true;
   const Bounds& b = injection_bounds_;
   std::bernoulli_distribution inject(p);
   std::uniform_real_distribution<double> ux(b.min_x, b.max_x), uy(b.min_y, b.max_y), uyaw(-kPi, kPi);
-  int injected = 0;
   for (int i = 0; i < count; ++i) {
     if (!inject(rng_)) continue;
     particles_.x[i] = ux(rng_);
     particles_.y[i] = uy(rng_);
     particles_.yaw[i] = wrap_angle(uyaw(rng_));
-    ++injected;
+    ++result.injected;
   }
-  return injected;
+  // The averages described the cloud before the injection (RecoveryParams::reset_after_injection).
+  monitor_.injected();
+  return result;
 }
 
 void ParticleFilter::resample(int count) {

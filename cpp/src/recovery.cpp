@@ -34,7 +34,12 @@ void LikelihoodMonitor::observe(double w) {
 
 void LikelihoodMonitor::reset() {
   w_slow_ = w_fast_ = 0.0;
-  updates_ = 0;
+  updates_ = updates_at_injection_ = 0;
+}
+
+void LikelihoodMonitor::injected() {
+  if (params_.reset_after_injection) w_fast_ = w_slow_;
+  updates_at_injection_ = updates_;
 }
 
 double LikelihoodMonitor::lost_probability() const {

@@ -16,7 +16,8 @@ constexpr double kPi = 3.14159265358979323846;
 aerloc::ParticleFilterParams small_params(int n, int min, uint64_t seed = 1) {
   aerloc::ParticleFilterParams p;
   p.initial_particles = n;
-  p.min_particles = min;
+  p.min_particles = p.kld.min_particles = min;
+  p.kld.max_particles = n;
   p.seed = seed;
   return p;
 }
@@ -55,9 +56,11 @@ std::shared_ptr<const aerloc::DescriptorGrid> smooth_grid(int w, int h, double s
 }
 }  // namespace
 
-TEST(ParticleFilter, DefaultsArePaperValues) {
+TEST(ParticleFilter, DefaultsArePaperValuesWithKldSampling) {
   const aerloc::ParticleFilterParams p;
   EXPECT_EQ(p.initial_particles, 20000);
+  EXPECT_EQ(p.schedule, aerloc::ParticleSchedule::kKld);
+  EXPECT_EQ(p.kld.max_particles, 20000);
   EXPECT_EQ(p.min_particles, 5000);
   EXPECT_DOUBLE_EQ(p.reduction, 0.9);
   EXPECT_NEAR(p.resample_threshold, 2.0 / 3.0, 1e-15);
@@ -127,8 +130,10 @@ TEST(ParticleFilter, LowVarianceResamplingPreservesProportions) {
   for (int c = 0; c < 4; ++c) EXPECT_NEAR(per_class[c], 0.4 * (c + 1), 0.04) << "class " << c;
 }
 
-TEST(ParticleFilter, ResamplingShrinksByTenPercentDownToMinimum) {
-  aerloc::ParticleFilter f(small_params(20000, 5000, 3));
+TEST(ParticleFilter, PaperScheduleShrinksByTenPercentDownToMinimum) {
+  aerloc::ParticleFilterParams params = small_params(20000, 5000, 3);
+  params.schedule = aerloc::ParticleSchedule::kPaperDecay;
+  aerloc::ParticleFilter f(params);
   f.init_uniform({0, 0, 100, 100});
   std::vector<int> sizes;
   for (int step = 0; step < 20; ++step) {
@@ -166,7 +171,8 @@ TEST(ParticleFilter, CircularMeanAcrossPi) {
   EXPECT_NEAR(e.covariance(0, 0), 0.25, 1e-9);
   EXPECT_NEAR(e.covariance(1, 1), 0.0, 1e-12);
   EXPECT_NEAR(e.spread_m, 0.5, 1e-9);
-  EXPECT_TRUE(e.converged);
+  EXPECT_NEAR(e.cluster_weight, 1.0, 1e-9);
+  EXPECT_FALSE(e.converged);  // tight, but no measurement yet: the likelihood monitor is not warm
   EXPECT_NEAR(e.effective_particles, 1000.0, 1e-6);
   EXPECT_EQ(e.particles, 1000);
 }
@@ -237,8 +243,9 @@ TEST(ParticleFilter, SyntheticGlobalLocalisationConverges) {
   }
   EXPECT_LT(std::hypot(e.x - x, e.y - y), 10.0) << "estimate " << e.x << ", " << e.y << " truth " << x << ", " << y;
   EXPECT_LT(std::abs(aerloc::wrap_angle(e.yaw - yaw)), 10.0 * kPi / 180.0);
-  EXPECT_TRUE(e.converged) << "spread " << e.spread_m;
-  EXPECT_LT(f.particles().size(), 20000);
+  EXPECT_TRUE(e.converged) << "spread " << e.spread_m << " cluster weight " << e.cluster_weight;
+  EXPECT_GT(e.cluster_weight, 0.9);
+  EXPECT_LT(f.particles().size(), 10000);  // KLD: a found aircraft needs far fewer than the 20000
 }
 
 namespace {
@@ -296,9 +303,7 @@ Flight kidnapped_flight(bool recovery, int steps, int teleport_step, double jump
     if (std::getenv("AERLOC_TEST_VERBOSE"))
       std::printf("recovery %d step %d error %.1f m spread %.1f m N %d lost %.3f conv %d\n", recovery,
                   step, out.error.back(), e.spread_m, e.particles, e.lost_probability, e.converged);
-    const int injected = f.inject_if_lost();
-    out.injected += injected;
-    if (injected == 0) f.resample_if_needed();
+    out.injected += f.resample_or_inject().injected;
   }
   return out;
 }
@@ -353,4 +358,36 @@ TEST(ParticleFilter, AverageLikelihoodIsTheWeightedMeanOfTheUpdate) {
   EXPECT_EQ(f.monitor().updates(), 1);
   f.normalise();  // without an update: not observed again
   EXPECT_EQ(f.monitor().updates(), 1);
+}
+
+TEST(ParticleFilter, NonFiniteOrAbsurdPosesNeverReadAsConverged) {
+  // Issue 15: sqrt(max(0, NaN)) was 0, so a NaN spread read as converged.
+  auto warm = [](aerloc::ParticleFilter& f) {
+    struct Constant {
+      int update(aerloc::Particles& p, const double&) const { return 0 * p.size(); }
+    } model;
+    for (int t = 0; t < 20; ++t) {
+      f.update(model, 1.0);
+      f.normalise();
+    }
+  };
+  aerloc::ParticleFilter f(small_params(500, 100));
+  f.init_gaussian(100.0, 100.0, 0.0, 2.0, 0.01);
+  warm(f);
+  ASSERT_TRUE(f.estimate().converged);  // the tight cloud, for reference
+  f.particles().x.setConstant(std::nan(""));
+  aerloc::Estimate e = f.estimate();
+  EXPECT_FALSE(e.converged);
+  EXPECT_FALSE(std::isfinite(e.spread_m));
+  EXPECT_EQ(e.clusters, 0);
+  f.init_gaussian(1e300, -1e300, 0.0, 1e299, 0.01);  // the 1e300 m/px frame's poses
+  warm(f);
+  e = f.estimate();
+  EXPECT_FALSE(e.converged);
+  f.init_gaussian(100.0, 100.0, 0.0, 2.0, 0.01);
+  warm(f);
+  f.particles().x[0] = INFINITY;  // one bad particle is left out, the rest still count
+  e = f.estimate();
+  EXPECT_TRUE(e.converged);
+  EXPECT_TRUE(std::isfinite(e.x) && e.covariance.allFinite());
 }

@@ -113,3 +113,59 @@ TEST(LikelihoodMonitor, ConvergedFlagFollowsTheMonitorWithRecoveryOnOrOff) {
     EXPECT_EQ(e.recovering, enabled);
   }
 }
+
+TEST(LikelihoodMonitor, AnInjectionRestartsTheShortAverageAndTheFlagWaits) {
+  aerloc::RecoveryParams p;
+  aerloc::LikelihoodMonitor m(p);
+  for (int t = 0; t < 50; ++t) m.observe(0.8);
+  EXPECT_TRUE(m.settled());
+  for (int t = 0; t < 3; ++t) m.observe(0.2);
+  ASSERT_GT(m.lost_probability(), 0.0);
+  const double slow = m.w_slow();
+  m.injected();
+  EXPECT_DOUBLE_EQ(m.w_fast(), slow);  // w_fast restarts at the level the filter is used to
+  EXPECT_DOUBLE_EQ(m.w_slow(), slow);  // which is kept: the lost level is not taken as normal
+  EXPECT_EQ(m.lost_probability(), 0.0);
+  EXPECT_FALSE(m.settled());
+  for (int t = 0; t < p.warmup_updates - 1; ++t) m.observe(0.8);
+  EXPECT_FALSE(m.settled());
+  m.observe(0.8);
+  EXPECT_TRUE(m.settled());
+  // Still lost after the injection: the monitor fires again a few updates later.
+  for (int t = 0; t < 3; ++t) m.observe(0.2);
+  EXPECT_GT(m.lost_probability(), 0.0);
+  // Without the restart, w_fast keeps its low value.
+  p.reset_after_injection = false;
+  aerloc::LikelihoodMonitor keep(p);
+  for (int t = 0; t < 50; ++t) keep.observe(0.8);
+  for (int t = 0; t < 3; ++t) keep.observe(0.2);
+  const double fast = keep.w_fast();
+  keep.injected();
+  EXPECT_DOUBLE_EQ(keep.w_fast(), fast);
+}
+
+TEST(LikelihoodMonitor, ResamplingIsReportedWhenTheMonitorFiresButNothingIsInjected) {
+  // Two particles and an injection probability of ~3 %: the filter resamples (augmented MCL
+  // resamples whenever p > 0) but, with this seed, draws no uniform particle.
+  aerloc::ParticleFilterParams params;
+  params.initial_particles = 2;
+  params.schedule = aerloc::ParticleSchedule::kPaperDecay;
+  params.min_particles = 1;
+  aerloc::ParticleFilter f(params);
+  f.set_injection_bounds({0.0, 0.0, 1000.0, 1000.0});
+  f.init_gaussian(500.0, 500.0, 0.0, 5.0, 0.05);
+  const ConstantLikelihood model;
+  for (int t = 0; t < 20; ++t) {
+    f.update(model, 0.8);
+    f.normalise();
+    EXPECT_FALSE(f.resample_or_inject().resampled);  // uniform weights: Neff = N
+  }
+  f.update(model, 0.3);
+  f.normalise();
+  ASSERT_GT(f.monitor().injection_probability(), 0.0);
+  ASSERT_LT(f.monitor().injection_probability(), 0.05);
+  const aerloc::ResampleResult r = f.resample_or_inject();
+  EXPECT_TRUE(r.resampled);
+  EXPECT_EQ(r.injected, 0);
+  EXPECT_FALSE(f.estimate().converged);  // an injection step: the monitor has not settled
+}

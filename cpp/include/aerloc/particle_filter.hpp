@@ -1,54 +1,80 @@
 // Copyright aerloc authors.
 //
 // Monte Carlo localisation over (x, y, yaw), paper 1 §V: predict with the odometry motion
-// model, weight with the descriptor measurement model, normalise, estimate, and resample
-// with the low-variance method when the effective sample size falls below 2N/3.
+// model, weight with the descriptor measurement model, normalise, estimate (the heaviest
+// cluster, cluster_estimation.hpp), and resample with the low-variance method when the
+// effective sample size falls below 2N/3, to a count chosen by KLD sampling (Fox 2003,
+// kld_sampling.hpp) or by the paper's 10 % decay.
 #pragma once
 
 #include <Eigen/Core>
 #include <cstdint>
 #include <random>
 
+#include "aerloc/cluster_estimation.hpp"
 #include "aerloc/grid.hpp"
+#include "aerloc/kld_sampling.hpp"
 #include "aerloc/motion_model.hpp"
 #include "aerloc/particles.hpp"
 #include "aerloc/recovery.hpp"
 
 namespace aerloc {
 
-/// Parameters of ParticleFilter (defaults: paper 1 §V).
+/// How many particles each resampling draws.
+enum class ParticleSchedule {
+  /// KLD sampling (Fox 2003) within [kld.min_particles, kld.max_particles]: many particles
+  /// while the cloud covers many places, few once it has found one, more again after an injection.
+  kKld,
+  /// Paper 1 §V: 10 % fewer at each resampling, down to min_particles; never more.
+  kPaperDecay,
+};
+
+/// Parameters of ParticleFilter (the particle counts of the paper's schedule: paper 1 §V).
 struct ParticleFilterParams {
   int initial_particles = 20000;     ///< N at initialisation.
-  int min_particles = 5000;          ///< N never drops below this by reduction.
-  double reduction = 0.9;            ///< N ← max(min, reduction·N) at each resampling.
+  ParticleSchedule schedule = ParticleSchedule::kKld;  ///< the count at each resampling
+  KldParams kld;                     ///< kKld: bounds, ε, z and bin size
+  int min_particles = 5000;          ///< kPaperDecay: N never drops below this by reduction.
+  double reduction = 0.9;            ///< kPaperDecay: N ← max(min, reduction·N) at each resampling.
   double resample_threshold = 2.0 / 3.0;  ///< resample when Neff < threshold·N.
   uint64_t seed = 1;                 ///< std::mt19937_64 seed: same seed, same run.
-  /// converged when sqrt(largest eigenvalue of the 2×2 position covariance) is below this
-  /// (and the likelihood monitor does not say lost). 60 m, from the evaluation harness's
-  /// flights (docs/reliability.md §1): the flat likelihood and 10 m / 5° of motion noise keep the
-  /// cloud wide, its spread while within 95 m of the truth has a median of ~75 m, so at 30 m the
-  /// flag was never set. At 60 m about a third of the steps within 95 m are flagged and under 2 %
-  /// of the flagged steps are more than 95 m off; at 80 m, half to two thirds and 6–7 %.
-  double convergence_threshold_m = 60.0;
+  /// The estimate is the heaviest cluster of the particles (cluster_estimation.hpp).
+  ClusterEstimationParams clusters;
+  /// converged needs the heaviest cluster's spread (sqrt of the largest eigenvalue of its 2×2
+  /// position covariance) below this... (choice of both thresholds: docs/reliability.md §1.2)
+  double convergence_threshold_m = 30.0;
+  /// ...and that cluster to hold at least this share of the weight: one hypothesis, not the
+  /// heaviest of several.
+  double convergence_min_weight = 0.5;
   /// Lost-aircraft recovery (augmented MCL, recovery.hpp): uniform particles are injected over
   /// the bounds of init_uniform() / set_injection_bounds() when the likelihood collapses.
   RecoveryParams recovery;
 };
 
-/// The filter's summary of the particle set.
+/// The filter's summary of the particle set: the dominant hypothesis.
 struct Estimate {
-  double x = 0, y = 0, yaw = 0;     ///< weighted mean; yaw: circular mean in (−π, π]
-  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();  ///< of (x, y, yaw), yaw residuals wrapped
+  double x = 0, y = 0, yaw = 0;     ///< heaviest cluster's weighted mean; yaw circular, in (−π, π]
+  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();  ///< of that cluster's (x, y, yaw), yaw residuals wrapped
   double effective_particles = 0;   ///< Neff = 1/Σw² of the normalised weights
   int particles = 0;                ///< N
-  double spread_m = 0;              ///< sqrt(largest eigenvalue of the position covariance)
-  /// spread_m < convergence_threshold_m and lost_probability == 0: a filter whose observations
-  /// stopped matching (the monitor of recovery.hpp, which runs whether or not recovery injects)
-  /// does not claim to know where it is, so the flag means the same with recovery on or off.
+  /// sqrt(largest eigenvalue of the cluster's position covariance); NaN when that is not finite.
+  double spread_m = 0;
+  double cluster_weight = 0;        ///< share of the weight in the heaviest cluster
+  int clusters = 0;                 ///< clusters found (0: no particle with a finite state)
+  /// The pose, its spread and its weight are finite, spread_m < convergence_threshold_m,
+  /// cluster_weight ≥ convergence_min_weight, and the likelihood monitor has settled (warm-up
+  /// updates since the start and since the last injection) and is quiet (lost_probability == 0, recovery.hpp; it runs whether or not recovery injects,
+  /// so the flag means the same with recovery on or off).
   bool converged = false;
   /// The likelihood monitor says the filter is lost and injection is enabled (recovery.hpp).
   bool recovering = false;
   double lost_probability = 0;      ///< max(0, 1 − w_fast/(tolerance·w_slow)), injection or not
+};
+
+/// What the resampling step did (resample_or_inject()).
+struct ResampleResult {
+  bool resampled = false;  ///< the particles were resampled
+  int injected = 0;        ///< uniform particles injected by recovery
 };
 
 class ParticleFilter {
@@ -74,18 +100,21 @@ class ParticleFilter {
   }
   /// Step 3 — normalise: ω ← η ω (log-sum-exp). Returns Neff = 1/Σω².
   double normalise();
-  /// Step 4 — estimate from the weighted set.
+  /// Step 4 — estimate from the weighted set: the heaviest cluster.
   Estimate estimate() const;
-  /// Step 5 — resample if Neff < threshold·N; returns true when it did.
+  /// Step 5 — resample if Neff < threshold·N, to resample_count(); returns true when it did.
   bool resample_if_needed();
+  /// The count the next resampling draws (schedule): KLD sampling, or the paper's decay when
+  /// `reduce` (Neff is low; the decay otherwise keeps N).
+  int resample_count(bool reduce) const;
   /// Low-variance (systematic) resampling to `count` particles; weights become uniform.
   void resample(int count);
-  /// Step 5, recovery variant (augmented MCL): when the likelihood monitor gives an injection
-  /// probability p > 0, resample (with the usual size reduction if Neff is low) and replace
-  /// each particle with probability p by one drawn uniformly over the injection bounds and
-  /// yaw. Returns the number injected (0: nothing happened, call resample_if_needed()).
-  int inject_if_lost();
-  /// Where inject_if_lost() draws from (init_uniform() sets it too).
+  /// Step 5 with recovery (augmented MCL): when the likelihood monitor gives an injection
+  /// probability p > 0, resample (to resample_count()) and replace each particle with
+  /// probability p by one drawn uniformly over the injection bounds and yaw, then tell the
+  /// monitor (RecoveryParams::reset_after_injection). Otherwise resample_if_needed().
+  ResampleResult resample_or_inject();
+  /// Where resample_or_inject() draws from (init_uniform() sets it too).
   void set_injection_bounds(const Bounds& bounds);
 
   /// Average measurement likelihood of the last update, Σ ω_{t−1} P(z|x) (0 before any).

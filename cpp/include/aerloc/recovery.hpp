@@ -30,8 +30,14 @@ struct RecoveryParams {
   /// keeps most of its hypotheses.
   double max_injection_fraction = 0.25;
   /// Frames after start-up (or a reset) before injection may happen: w_slow needs a few
-  /// likelihoods before it means anything.
+  /// likelihoods before it means anything. The converged flag waits for them too.
   int warmup_updates = 10;
+  /// After an injection, restart w_fast at w_slow (after Beluga's thrun_recovery_probability_
+  /// estimator, which resets both): without it, w_fast stays low while the new particles
+  /// settle and the filter injects at every step, up to max_injection_fraction, for as long as
+  /// w_fast takes to climb back. w_slow is kept: Beluga's full reset makes the monitor start
+  /// from the lost level, which it then takes as normal (docs/reliability.md §1.3).
+  bool reset_after_injection = true;
 };
 
 /// w_slow / w_fast tracker. Feed it the average measurement likelihood of each update,
@@ -45,6 +51,11 @@ class LikelihoodMonitor {
   void observe(double average_likelihood);
   /// Forgets the averages (global re-initialisation).
   void reset();
+  /// Records an injection: w_fast restarts at w_slow when reset_after_injection.
+  void injected();
+  /// Updates since start-up, a reset or the last injection ≥ warmup_updates: the averages
+  /// describe the current particles (the converged flag waits for this).
+  bool settled() const { return updates_ - updates_at_injection_ >= params_.warmup_updates && updates_ > 0; }
 
   /// max(0, 1 − w_fast / (tolerance · w_slow)), capped at max_injection_fraction; 0 while
   /// disabled or warming up.
@@ -61,6 +72,7 @@ class LikelihoodMonitor {
   RecoveryParams params_;
   double w_slow_ = 0.0, w_fast_ = 0.0;
   int64_t updates_ = 0;
+  int64_t updates_at_injection_ = 0;
 };
 
 }  // namespace aerloc
