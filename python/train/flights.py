@@ -54,7 +54,9 @@ from .metrics import (CONVERGED_M, confidence_metrics, dead_reckoning, estimate_
 
 PAPER = {"converged_percent": 78.2, "within_200_percent": 61.4, "rmse_m": "50–100 (typical)",
          "yaw_rmse_deg": "5–10 (typical)", "step_ms": 75.0, "trajectories": 500}
-TARGETS = {"converged_percent": 90.0, "within_200_percent": 80.0, "median_rmse_m": 50.0, "median_yaw_rmse_deg": 5.0}
+# Issue 14's targets, on the headline (locked) columns.
+TARGETS = {"locked_percent": 90.0, "locked_within_200_percent": 80.0, "median_rmse_locked_m": 30.0,
+           "median_yaw_rmse_locked_deg": 3.0}
 
 DEFAULT_CONFIG: dict = {
     "name": "eval",
@@ -344,12 +346,15 @@ def _image_session(model: str):
     return _CACHE["session"]
 
 
-def embedding_diagnostic(frames: np.ndarray, flight, grid, grid_flat: np.ndarray, model: str, every: int) -> dict:
+def embedding_diagnostic(frames: np.ndarray, flight, grid, grid_flat: np.ndarray, model: str, every: int,
+                         metres_per_pixel: np.ndarray) -> dict:
     """How well the image branch finds the true place on this area's grid, every ``every`` frames.
 
-    Frames are box-downsampled to the model's input size (the node resizes them the same way,
-    up to the resampling filter). rank = share of all grid entries (nodes × orientations)
-    nearer to the image descriptor than the truth's interpolated descriptor."""
+    Each frame is cut as the node cuts it (cpp/src/embedder.cpp, ImageEmbedder::crop_side_px):
+    the centre square of side footprint / metres-per-pixel (at most the frame's shorter side),
+    then box-downsampled to the model's input size (the node's INTER_AREA, up to the filter).
+    rank = share of all grid entries (nodes × orientations) nearer to the image descriptor than
+    the truth's interpolated descriptor."""
     from PIL import Image
 
     if every <= 0:
@@ -357,7 +362,17 @@ def embedding_diagnostic(frames: np.ndarray, flight, grid, grid_flat: np.ndarray
     session = _image_session(model)
     steps = np.arange(0, len(frames), every)
     size = grid.input_px
-    images = np.stack([np.asarray(Image.fromarray(frames[s]).resize((size, size), Image.BOX)) for s in steps])
+
+    def crop(frame: np.ndarray, mpp: float) -> np.ndarray:
+        height, width = frame.shape[:2]
+        side = min(height, width)
+        if mpp > 0 and math.isfinite(mpp):
+            side = min(side, grid.footprint_m / mpp)
+        side = max(1, int(math.floor(side + 0.5)))  # std::lround
+        top, left = (height - side) // 2, (width - side) // 2
+        return np.asarray(Image.fromarray(frame[top:top + side, left:left + side]).resize((size, size), Image.BOX))
+
+    images = np.stack([crop(frames[s], float(metres_per_pixel[s])) for s in steps])
     inputs = images.astype(np.float32).transpose(0, 3, 1, 2)
     descriptors = np.concatenate([session.run(None, {session.get_inputs()[0].name: inputs[i:i + 64]})[0]
                                   for i in range(0, len(inputs), 64)])
@@ -450,7 +465,8 @@ def run_trajectory(job: dict) -> dict:
         })
         if flight.teleport_step is not None:
             result.update(teleport_m=flight.teleport_m, **recovery_metrics(errors, flags, flight.teleport_step))
-        diagnostic = embedding_diagnostic(frames, flight, grid, grid_flat, job["model"], job["embedding_every"])
+        diagnostic = embedding_diagnostic(frames, flight, grid, grid_flat, job["model"], job["embedding_every"],
+                                          np.broadcast_to(mpp, len(frames)))
         ranks = diagnostic.get("embedding_rank", [])
         result["embedding_median_rank"] = float(np.median(ranks)) if ranks else None
         result["embedding_top1_percent"] = float(np.mean(np.array(ranks) < 0.01)) if ranks else None
@@ -562,6 +578,14 @@ def group_summary(results: list[dict]) -> dict:
         "converged_percent": pct(len(converged)),
         "within_200_percent": pct(sum(r["converged_step"] < 200 for r in converged)),
         "stays_converged_percent": pct(sum(r["stays_converged_step"] is not None for r in ok)),
+        # Headline (issue 14): locked = below 95 m from some step to the end; RMSE from that step.
+        "locked_percent": pct(sum(r["stays_converged_step"] is not None for r in ok)),
+        "locked_within_200_percent": pct(sum(r["stays_converged_step"] is not None and r["stays_converged_step"] < 200
+                                             for r in ok)),
+        "median_lock_step": percentile([r["stays_converged_step"] for r in ok], 50),
+        "median_rmse_locked_m": percentile([r.get("rmse_stays_m") for r in ok], 50),
+        "median_yaw_rmse_locked_deg": percentile([r.get("yaw_rmse_stays_deg") for r in ok], 50),
+        "median_loss_of_lock": percentile([r.get("loss_of_lock_fraction") for r in ok], 50),
         "median_converged_step": percentile([r["converged_step"] for r in converged], 50),
         "median_rmse_m": percentile([r["rmse_m"] for r in converged], 50),
         "median_yaw_rmse_deg": percentile([r["yaw_rmse_deg"] for r in converged], 50),
@@ -769,26 +793,33 @@ def fmt(value, digits=1, suffix=""):
 
 
 def markdown_table(summary: dict) -> str:
-    header = ("| area | variant | trajectories (mean km) | converged < 95 m | within 200 steps | stays converged | "
-              "median RMSE (m) | median yaw RMSE (°) | mean error (m) | VO alone: median final error (m) | embedding: truth's median rank | ms/step |")
-    lines = [header, "|" + "---|" * 12]
+    """The headline table: locked (below 95 m from some step to the end), its step, the RMSE
+    after it and the loss of lock, then the paper's first-pass convergence and RMSE after it."""
+    header = ("| area | variant | trajectories (mean km) | locked | locked within 200 steps | median lock step | "
+              "median RMSE after lock (m) | median yaw RMSE after lock (°) | loss of lock (median) | "
+              "paper's converged (first < 95 m) | paper's within 200 steps | paper's median RMSE (m) | "
+              "VO alone: median final error (m) | embedding: truth's median rank | ms/step |")
+    lines = [header, "|" + "---|" * 15]
     rows = list(summary["rows"]) + ([summary["overall"]] if summary["overall"] else [])
     for row in rows:
         name = f"**{row['area']}**" if row["area"] == "all areas" else row["area"]
+        loss = row.get("median_loss_of_lock")
         lines.append(f"| {name} | {row['variant']} | {row['trajectories']} ({fmt(row['mean_length_km'])}) | "
+                     f"{fmt(row.get('locked_percent'), 1, '%')} | {fmt(row.get('locked_within_200_percent'), 1, '%')} | "
+                     f"{fmt(row.get('median_lock_step'), 0)} | {fmt(row.get('median_rmse_locked_m'))} | "
+                     f"{fmt(row.get('median_yaw_rmse_locked_deg'))} | {fmt(loss * 100 if loss is not None else None, 1, '%')} | "
                      f"{fmt(row['converged_percent'], 1, '%')} | {fmt(row['within_200_percent'], 1, '%')} | "
-                     f"{fmt(row['stays_converged_percent'], 1, '%')} | {fmt(row['median_rmse_m'])} | "
-                     f"{fmt(row['median_yaw_rmse_deg'])} | {fmt(row['mean_error_m'], 0)} | "
-                     f"{fmt(row['vo_median_final_error_m'], 0)} | "
+                     f"{fmt(row['median_rmse_m'])} | {fmt(row['vo_median_final_error_m'], 0)} | "
                      f"{fmt(row['embedding_median_rank'] * 100 if row['embedding_median_rank'] is not None else None, 2, '%')} | "
                      f"{fmt(row['mean_step_ms'])} |")
-    lines.append(f"| *paper 1 (§VI)* | 3 years (Bristol) | {PAPER['trajectories']} (≈ 4) | {PAPER['converged_percent']}% | "
-                 f"{PAPER['within_200_percent']}% | – | {PAPER['rmse_m']} | {PAPER['yaw_rmse_deg']} | ≈ 100 after convergence | – | – | "
+    lines.append(f"| *paper 1 (§VI)* | 3 years (Bristol) | {PAPER['trajectories']} (≈ 4) | – | – | – | – | – | – | "
+                 f"{PAPER['converged_percent']}% | {PAPER['within_200_percent']}% | {PAPER['rmse_m']} | – | – | "
                  f"{PAPER['step_ms']:g} (8-core i7) |")
     if summary["targets"]:
-        lines += ["", "| target (issue 6), all base areas | bound | measured | met |", "|---|---|---|---|"]
-        names = {"converged_percent": "converged", "within_200_percent": "within 200 steps",
-                 "median_rmse_m": "median position RMSE after convergence", "median_yaw_rmse_deg": "median yaw RMSE"}
+        lines += ["", "| target (issue 14), all base areas | bound | measured | met |", "|---|---|---|---|"]
+        names = {"locked_percent": "locked", "locked_within_200_percent": "locked within 200 steps",
+                 "median_rmse_locked_m": "median position RMSE after lock (m)",
+                 "median_yaw_rmse_locked_deg": "median yaw RMSE after lock (°)"}
         for key, target in summary["targets"].items():
             bound = f"≥ {target['target']:g}%" if key.endswith("percent") else f"≤ {target['target']:g}"
             lines.append(f"| {names[key]} | {bound} | {fmt(target['value'])} | {'yes' if target['met'] else '**no**'} |")

@@ -8,6 +8,13 @@ Definitions follow paper 1, §VI:
 - the stricter reading, used by the demo: the first step from which the error *stays* below
   95 m until the end; :func:`first_converged_step`;
 - RMSE of position and of yaw over the steps from convergence to the end; :func:`rmse_after`.
+
+The headline columns of the harness (issue 14) are stricter than the paper's first pass, which
+also counts a still-wide cloud whose mean happens to cross the truth:
+- *locked*: below 95 m from some step to the end of the flight (:func:`first_converged_step`),
+  that step, and the position and yaw RMSE from it;
+- *loss of lock*: the share of the steps after the first lock (the first run of LOCK_STEPS
+  steps below 95 m, :func:`first_lock_step`) that are ≥ 95 m off.
 Visual odometry alone is the node's odometry integrated from the true initial pose
 (:func:`dead_reckoning`).
 """
@@ -20,6 +27,7 @@ import numpy as np
 from .geometry import wrap_angle
 
 CONVERGED_M = 95.0  # paper 1, §VI: a trajectory is localised when its error drops below 95 m
+LOCK_STEPS = 20     # a first lock: this many consecutive steps below 95 m (20 s at 1 step/s)
 
 
 def dead_reckoning(truth: dict, odometry: dict) -> np.ndarray:
@@ -51,6 +59,18 @@ def first_below_step(errors: np.ndarray, threshold: float = CONVERGED_M) -> int 
     """The paper's convergence step: the first step whose error is below ``threshold`` (None: never)."""
     below = np.flatnonzero(np.asarray(errors) < threshold)
     return int(below[0]) if len(below) else None
+
+
+def first_lock_step(errors: np.ndarray, threshold: float = CONVERGED_M, run: int = LOCK_STEPS) -> int | None:
+    """First step that starts ``run`` consecutive steps below ``threshold`` (or a shorter run that
+    lasts to the end of the flight); None: never."""
+    below = np.asarray(errors) < threshold
+    count = 0
+    for step, ok in enumerate(below):
+        count = count + 1 if ok else 0
+        if count == run or (ok and step == len(below) - 1):
+            return step - count + 1
+    return None
 
 
 def position_errors(estimate: np.ndarray, truth: dict) -> np.ndarray:
@@ -85,6 +105,7 @@ def trajectory_metrics(truth: dict, estimate: np.ndarray, vo: np.ndarray) -> dic
     converged = first_below_step(errors)
     distance = float(np.hypot(np.diff(truth["x"]), np.diff(truth["y"])).sum())
     after = errors[converged:] if converged is not None else np.array([])
+    locked, first_lock = first_converged_step(errors), first_lock_step(errors)
     return {
         "steps": int(len(errors)),
         "distance_flown_m": distance,
@@ -93,8 +114,11 @@ def trajectory_metrics(truth: dict, estimate: np.ndarray, vo: np.ndarray) -> dic
         "rmse_m": rmse_after(errors, converged),
         "yaw_rmse_deg": rmse_after(yaw_errors, converged),
         # The same from the strict convergence step on (tracking accuracy once locked).
-        "rmse_stays_m": rmse_after(errors, first_converged_step(errors)),
-        "yaw_rmse_stays_deg": rmse_after(yaw_errors, first_converged_step(errors)),
+        "rmse_stays_m": rmse_after(errors, locked),
+        "yaw_rmse_stays_deg": rmse_after(yaw_errors, locked),
+        "first_lock_step": first_lock,
+        "loss_of_lock_fraction": (float(np.mean(~(errors[first_lock:] < CONVERGED_M)))
+                                  if first_lock is not None else None),
         # After convergence, the share of steps back above 95 m (the filter lost track).
         "lost_fraction_after_convergence": float(np.mean(after >= CONVERGED_M)) if len(after) else None,
         "mean_error_m": float(np.nanmean(errors)),

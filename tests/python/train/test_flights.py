@@ -66,10 +66,15 @@ def test_training_tiles_are_refused(tmp_path):
         load_eval_config(write_config(tmp_path, areas=[{"spec": str(tmp_path / "spec.yaml")}]))
 
 
-def result(converged_step, rmse=40.0, yaw=4.0, steps=600):
+def result(converged_step, rmse=40.0, yaw=4.0, steps=600, lock_delay=30):
+    """One trajectory's metrics: the paper's first pass at converged_step, locked lock_delay later."""
+    locked = converged_step + lock_delay if converged_step is not None else None
     return {"steps": steps, "distance_flown_m": 3000.0, "converged_step": converged_step,
-            "stays_converged_step": converged_step, "rmse_m": rmse if converged_step is not None else None,
+            "stays_converged_step": locked, "rmse_m": rmse if converged_step is not None else None,
             "yaw_rmse_deg": yaw if converged_step is not None else None,
+            "rmse_stays_m": rmse / 2 if locked is not None else None,
+            "yaw_rmse_stays_deg": yaw / 2 if locked is not None else None,
+            "loss_of_lock_fraction": 0.1 if locked is not None else None,
             "lost_fraction_after_convergence": 0.0 if converged_step is not None else None,
             "mean_error_m": 100.0, "final_error_m": 30.0, "vo_final_error_m": 80.0, "vo_drift_percent": 2.0,
             "vo_rmse_m": 50.0, "odometry_failures": 6, "embedding_median_rank": 0.01, "embedding_top1_percent": 0.5,
@@ -95,11 +100,17 @@ def test_summary_table_sits_beside_the_paper_and_the_targets(tmp_path):
         job["result"] = str(tmp_path / f"{job['id']}.json")
         Path(job["result"]).write_text(json.dumps(item))
     summary = summarise_results(config, jobs)
-    assert summary["overall"]["converged_percent"] == 75.0
-    assert summary["targets"]["converged_percent"] == {"target": 90.0, "value": 75.0, "met": False}
-    assert summary["targets"]["median_rmse_m"]["met"] is True
+    overall = summary["overall"]
+    assert overall["converged_percent"] == 75.0 and overall["locked_percent"] == 75.0
+    # Locked 30 steps after the first pass: 120 → 150 is within 200 steps, 50 → 80 too, 300 → 330 not.
+    assert overall["locked_within_200_percent"] == 50.0 and overall["median_lock_step"] == 150.0
+    assert overall["median_rmse_locked_m"] == 20.0 and overall["median_loss_of_lock"] == pytest.approx(0.1)
+    assert summary["targets"]["locked_percent"] == {"target": 90.0, "value": 75.0, "met": False}
+    assert summary["targets"]["median_rmse_locked_m"]["met"] is True
+    assert summary["targets"]["median_yaw_rmse_locked_deg"]["met"] is True
     table = markdown_table(summary)
-    assert "78.2%" in table and "61.4%" in table and "| demo | none | 4 (3.0) | 75.0% | 50.0% |" in table
+    assert "78.2%" in table and "61.4%" in table
+    assert "| demo | none | 4 (3.0) | 75.0% | 50.0% | 150 | 20.0 | 2.0 | 10.0% | 75.0% | 50.0% | 40.0 |" in table
 
 
 def test_grids_are_cached_per_model_and_grid_parameters(tmp_path):
@@ -182,3 +193,33 @@ def test_the_spread_sweep_replays_the_flag_at_other_thresholds(tmp_path):
     before, after = ({row["threshold_m"]: row for row in sweep["segments"][name]} for name in ("before_teleport", "after_teleport"))
     assert before[60]["flagged_steps_percent"] == pytest.approx(100 / 3) and before[60]["false_steps_percent"] == 0.0
     assert after[60]["false_steps_percent"] == pytest.approx(100 / 3) and after[60]["true_confidence_percent"] == 100.0
+
+
+def test_the_embedding_diagnostic_crops_the_frame_as_the_node_does(monkeypatch):
+    """cpp/src/embedder.cpp: the centre square of side footprint / metres-per-pixel, then resized."""
+    from types import SimpleNamespace
+
+    from train import flights
+
+    seen = []
+
+    class Session:
+        def get_inputs(self):
+            return [SimpleNamespace(name="image")]
+
+        def run(self, _, feeds):
+            seen.append(feeds["image"])
+            return [np.zeros((len(feeds["image"]), 4), np.float32)]
+
+    monkeypatch.setattr(flights, "_image_session", lambda model: Session())
+    frame = np.zeros((128, 128, 3), np.uint8)
+    frame[32:96, 32:96] = 200  # the centre 64 px: what a 2× higher aircraft's footprint covers
+    grid = SimpleNamespace(input_px=32, footprint_m=115.2, interpolate=lambda x, y, yaw: np.ones(4, np.float32))
+    flight = SimpleNamespace(x=np.zeros(2), y=np.zeros(2), yaw=np.zeros(2))
+    grid_flat = np.zeros((10, 4), np.float32)
+    mpp = np.array([115.2 / 64, 115.2 / 128])  # frame 0: footprint = 64 px; frame 1: the whole frame
+    flights.embedding_diagnostic(np.stack([frame, frame]), flight, grid, grid_flat, "model.onnx", 1, mpp)
+    images = seen[0]
+    assert images.shape == (2, 3, 32, 32)
+    assert np.all(images[0] == 200)  # only the centre square
+    assert images[1].min() == 0 and images[1].max() == 200  # the whole frame, border included

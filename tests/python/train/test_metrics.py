@@ -100,3 +100,27 @@ def test_recovery_after_a_jump_is_the_strict_convergence_from_the_jump():
     assert got["flag_held_after_teleport_steps"] == 2
     lost = recovery_metrics(np.array([200, 2500, 80, 120]), np.zeros(4, bool), teleport_step=1)
     assert not lost["recovered"] and lost["recover_steps"] is None and not lost["tracking_at_teleport"]
+
+
+def test_lock_is_the_stretch_below_95_m_to_the_end_and_loss_counts_from_the_first_lock():
+    from train.metrics import LOCK_STEPS, first_lock_step
+
+    # A chance pass (5 steps), a first lock of 30 steps, a loss of 10 steps, then locked to the end.
+    errors = np.concatenate([np.full(10, 900.0), np.full(5, 50.0), np.full(10, 900.0), np.full(30, 20.0),
+                             np.full(10, 400.0), np.full(45, 30.0)])
+    assert first_lock_step(errors) == 25  # not the 5-step pass at 10
+    assert first_lock_step(np.array([900.0, 10.0, 10.0])) == 1  # a run cut short by the end counts
+    assert first_lock_step(np.full(3, 900.0)) is None
+    assert first_lock_step(np.concatenate([np.full(LOCK_STEPS - 1, 10.0), [900.0, 900.0]])) is None
+    truth = straight_truth(len(errors))
+    metrics = trajectory_metrics(truth, offset_estimate(truth, errors, yaw_offset_deg=2.0),
+                                 offset_estimate(truth, np.zeros(len(errors))))
+    assert metrics["converged_step"] == 10  # the paper's first pass
+    assert metrics["stays_converged_step"] == 65  # locked from here to the end
+    assert metrics["rmse_stays_m"] == pytest.approx(30.0)
+    assert metrics["yaw_rmse_stays_deg"] == pytest.approx(2.0)
+    assert metrics["first_lock_step"] == 25
+    assert metrics["loss_of_lock_fraction"] == pytest.approx(10 / 85)
+    never = trajectory_metrics(truth, offset_estimate(truth, np.full(len(errors), 500.0)),
+                               offset_estimate(truth, np.zeros(len(errors))))
+    assert never["first_lock_step"] is None and never["loss_of_lock_fraction"] is None
