@@ -30,6 +30,26 @@ DEFAULTS: dict = {
         "scale_range": [0.707, 1.414],  # footprint scale ~ U(lo, hi): altitude change
         "yaw_jitter_deg": 5.0,   # per-view rotation ~ N(0, jitter) around the location's yaw
         "erasing": {"p": 0.5, "area": [0.02, 0.33], "aspect": [0.3, 3.3]},
+        # "Different" locations of a batch come from different tiles: tiles are islands, so
+        # two negatives never show the same ground (issue 13). false: the skeleton's sampling.
+        "distinct_tiles": True,
+        # R map crops per location at the same place turned by other multiples of 45°: the
+        # negatives that teach the map branch orientation (the grid stores 16 of them).
+        "rotation_negatives": 0,
+        # Aerial-branch appearance augmentation (train.photometric); p_*: per-view probability.
+        "photometric": {
+            "enabled": False,
+            "p_colour": 0.6, "gain_log_range": 0.3, "saturation": [0.3, 1.5],
+            "p_exposure": 0.5, "exposure_gain": [0.55, 1.6], "exposure_offset": [-30.0, 35.0],
+            "gamma": [0.7, 1.4],
+            "p_contrast": 0.4, "contrast": [0.35, 1.3],
+            "p_shadow": 0.2, "shadow_gain": [0.4, 0.8],
+            "p_haze": 0.3, "haze_transmission": [0.4, 0.95], "airlight": [170.0, 250.0],
+            "p_blur": 0.3, "blur_sigma_px": [0.3, 2.0],
+            "p_noise": 0.3, "noise_sigma": [1.0, 8.0],
+            "p_grey": 0.05,
+            "p_jpeg": 0.3, "jpeg_quality": [5, 70],
+        },
     },
     "model": {
         "embedding_dim": 16,
@@ -45,7 +65,10 @@ DEFAULTS: dict = {
                 "widths": [32, 64, 128, 256], "blocks": [1, 1, 1, 1],
                 "mean": [0.485, 0.456, 0.406], "std": [0.229, 0.224, 0.225]},
     },
-    "loss": {"alpha": 0.15, "intra_weight": 0.5},
+    # reduction "family_mean": mean(cross) + intra_weight·mean(intra) (the skeleton's);
+    # "triplet_mean": (Σ cross + intra_weight·Σ intra) / (number of triplets), so with
+    # intra_weight 1 every triplet of eq. 1 weighs the same whatever n, K and R.
+    "loss": {"alpha": 0.15, "intra_weight": 0.5, "reduction": "family_mean"},
     "train": {
         "steps": 1000,
         "lr": 1.0e-3,
