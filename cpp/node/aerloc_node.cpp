@@ -117,7 +117,9 @@ void print_help() {
       "                           needs --log-out; no network is used\n"
       "  --log-out FILE           offline mode: write the pose, odometry and status messages to this\n"
       "                           LCM log (replaced; it appears only once complete); exit 0 at the\n"
-      "                           end of --log-in\n"
+      "                           end of --log-in. Refused when it is one of the inputs or exists and\n"
+      "                           is not a regular file; on SIGINT/SIGTERM the incomplete log is left\n"
+      "                           as FILE.partial.PID and the exit status is 130/143\n"
       "\n"
       "filter (defaults: paper 1, section V):\n"
       "  --particles N            initial particle count (default %d)\n"
@@ -152,9 +154,10 @@ void print_help() {
       "                           as stale in status_t); offline mode always processes every frame\n"
       "  --help                   show this help and exit\n"
       "\n"
-      "exit status: 0 normal end, 1 missing/corrupt grid, model or input log, a grid made for another\n"
-      "model (descriptor dimension, map model sha256, footprint), unwritable output log or no\n"
-      "multicast route, 2 bad usage\n",
+      "exit status: 0 normal end, 1 missing/corrupt grid, model or input log (every event header is\n"
+      "checked first), a grid made for another model (descriptor dimension, map model sha256,\n"
+      "footprint) or not in a projected CRS in metres, an output log that is unwritable or would\n"
+      "destroy a file, or no multicast route, 2 bad usage, 128+N offline run ended by signal N\n",
       kDefaultUrl, d.filter.initial_particles, d.filter.min_particles, d.filter.resample_threshold,
       d.motion.sigma_xy_m, d.motion.sigma_yaw_rad / kDegree, d.measurement.sharpness,
       d.filter.convergence_threshold_m, static_cast<unsigned long long>(d.filter.seed),
