@@ -66,6 +66,8 @@ struct Options {
   std::string terrain_map;     // --terrain-map: the second paper's measurement kinds
   std::string terrain_model;   // empty: default search
   std::string detector_model;  // empty: default search
+  std::string likelihood = "auto";  // --likelihood: auto (calibrated when its table exists), paper, calibrated
+  std::string likelihood_file;      // empty: likelihood.yaml beside the image model
   // Filter, motion and measurement parameters; their struct defaults are the node's defaults.
   aerloc::LocaliserParams localiser;
   std::string lcm_url;  // empty: $LCM_DEFAULT_URL or the LCM default
@@ -130,9 +132,14 @@ void print_help() {
       "  --sigma-yaw DEG          yaw noise per step, degrees (default %g)\n"
       "  --sharpness K            measurement likelihood exponent, P(z|x)^K; 1 = the paper's\n"
       "                           (64 - z)/64 (default %g)\n"
-      "  --converged-spread M     report converged when the particles' position spread (largest\n"
-      "                           standard deviation) is below M metres and the likelihood monitor\n"
-      "                           does not say lost (recovery on or off; docs/reliability.md) (default %g)\n"
+      "  --likelihood paper|calibrated  the embedding's P(z|x): the paper's (64 - z)/64, or the table of\n"
+      "                           python -m train.calibrate (default: calibrated when the table exists)\n"
+      "  --likelihood-file FILE   the calibrated table (default: likelihood.yaml beside --model)\n"
+      "  --particles-schedule kld|paper  particle count at each resampling: KLD sampling (Fox 2003,\n"
+      "                           2000-20000, the default) or the paper's 10%% decay to --min-particles\n"
+      "  --converged-spread M     report converged when the heaviest cluster's position spread (largest\n"
+      "                           standard deviation) is below M metres, it holds most of the weight and\n"
+      "                           the likelihood monitor does not say lost (docs/reliability.md) (default %g)\n"
       "  --seed S                 random seed; same seed and input, same output (default %llu)\n"
       "  --min-texture-std V      frames whose grey-level standard deviation is below V (fog, water,\n"
       "                           a blank frame) skip the measurement update: predict only (default %g;\n"
@@ -250,6 +257,17 @@ Options parse_options(int argc, char** argv) {
       // The likelihood exponent of whichever measurement model is chosen.
       const double k = parse_double(arg, value(), 0.01, 100.0);
       o.localiser.measurement.sharpness = o.localiser.brief.sharpness = o.localiser.class_counts.sharpness = k;
+    }
+    else if (arg == "--likelihood") {
+      o.likelihood = value();
+      if (o.likelihood != "paper" && o.likelihood != "calibrated")
+        usage_error("bad value '" + o.likelihood + "' for --likelihood (need paper or calibrated)");
+    } else if (arg == "--likelihood-file") o.likelihood_file = value();
+    else if (arg == "--particles-schedule") {
+      const std::string v = value();
+      if (v == "kld") o.localiser.filter.schedule = aerloc::ParticleSchedule::kKld;
+      else if (v == "paper") o.localiser.filter.schedule = aerloc::ParticleSchedule::kPaperDecay;
+      else usage_error("bad value '" + v + "' for --particles-schedule (need kld or paper)");
     }
     else if (arg == "--min-texture-std") o.localiser.min_texture_std = parse_double(arg, value(), 0.0, 255.0);
     else if (arg == "--recovery") {
@@ -673,6 +691,20 @@ int main(int argc, char** argv) {
       o.terrain_model.empty() ? default_model_path("terrain.onnx") : o.terrain_model;
   params.object_detector.model_path =
       o.detector_model.empty() ? default_model_path("detector.onnx") : o.detector_model;
+  // The calibrated likelihood (python -m train.calibrate): by default when its table exists.
+  const std::string likelihood_file = o.likelihood_file.empty()
+                                          ? aerloc::likelihood_table_beside(params.embedder.model_path)
+                                          : o.likelihood_file;
+  if (params.measurement_kind == aerloc::MeasurementKind::kEmbedding &&
+      (o.likelihood == "calibrated" || (o.likelihood == "auto" && file_exists(likelihood_file)))) {
+    try {
+      params.measurement.calibrated = aerloc::read_likelihood_table(likelihood_file);
+      params.measurement.likelihood = aerloc::LikelihoodKind::kCalibrated;
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "aerloc_node: %s\n", e.what());
+      return 1;
+    }
+  }
 
   // Offline files first, before any work: an output that would destroy something, then every
   // event header of the input log, so that liblcm never reads a log that lies about its sizes.
