@@ -81,6 +81,7 @@ add_library(aerloc_core STATIC
   cpp/src/flow_odometry.cpp
   cpp/src/motion_model.cpp
   cpp/src/measurement_model.cpp
+  cpp/src/likelihood.cpp
   cpp/src/terrain_map.cpp
   cpp/src/dense_model.cpp
   cpp/src/terrain_classifier.cpp

@@ -346,33 +346,35 @@ def _image_session(model: str):
     return _CACHE["session"]
 
 
+def node_view(frame: np.ndarray, metres_per_pixel: float, footprint_m: float, size: int) -> np.ndarray:
+    """What the node's image branch sees of a camera frame (cpp/src/embedder.cpp,
+    ImageEmbedder::crop_side_px): the centre square of side footprint / metres-per-pixel (at most
+    the shorter side; the whole of it when the scale is unknown), box-resized to ``size``."""
+    from PIL import Image
+
+    height, width = frame.shape[:2]
+    side = min(height, width)
+    if metres_per_pixel > 0 and math.isfinite(metres_per_pixel):
+        side = min(side, footprint_m / metres_per_pixel)
+    side = max(1, int(math.floor(side + 0.5)))  # std::lround
+    top, left = (height - side) // 2, (width - side) // 2
+    return np.asarray(Image.fromarray(frame[top:top + side, left:left + side]).resize((size, size), Image.BOX))
+
+
 def embedding_diagnostic(frames: np.ndarray, flight, grid, grid_flat: np.ndarray, model: str, every: int,
                          metres_per_pixel: np.ndarray) -> dict:
     """How well the image branch finds the true place on this area's grid, every ``every`` frames.
 
-    Each frame is cut as the node cuts it (cpp/src/embedder.cpp, ImageEmbedder::crop_side_px):
-    the centre square of side footprint / metres-per-pixel (at most the frame's shorter side),
-    then box-downsampled to the model's input size (the node's INTER_AREA, up to the filter).
+    Each frame is cut as the node cuts it (:func:`node_view`).
     rank = share of all grid entries (nodes × orientations) nearer to the image descriptor than
     the truth's interpolated descriptor."""
-    from PIL import Image
-
     if every <= 0:
         return {}
     session = _image_session(model)
     steps = np.arange(0, len(frames), every)
     size = grid.input_px
 
-    def crop(frame: np.ndarray, mpp: float) -> np.ndarray:
-        height, width = frame.shape[:2]
-        side = min(height, width)
-        if mpp > 0 and math.isfinite(mpp):
-            side = min(side, grid.footprint_m / mpp)
-        side = max(1, int(math.floor(side + 0.5)))  # std::lround
-        top, left = (height - side) // 2, (width - side) // 2
-        return np.asarray(Image.fromarray(frame[top:top + side, left:left + side]).resize((size, size), Image.BOX))
-
-    images = np.stack([crop(frames[s], float(metres_per_pixel[s])) for s in steps])
+    images = np.stack([node_view(frames[s], float(metres_per_pixel[s]), grid.footprint_m, size) for s in steps])
     inputs = images.astype(np.float32).transpose(0, 3, 1, 2)
     descriptors = np.concatenate([session.run(None, {session.get_inputs()[0].name: inputs[i:i + 64]})[0]
                                   for i in range(0, len(inputs), 64)])

@@ -15,7 +15,7 @@ set(AERLOC_TEST_DEFINITIONS
 
 # One test file per header of cpp/include/aerloc.
 foreach(name grid onnx_metadata georeference embedder odometry flow_odometry motion_model measurement_model
-             particle_filter recovery localiser camera_view kld_sampling cluster_estimation spatial_hash
+             particle_filter recovery localiser camera_view kld_sampling cluster_estimation spatial_hash likelihood
              terrain_map dense_model terrain_classifier object_detector brief_measurement_model
              class_count_measurement_model lcm_log_check)
   add_executable(test_${name} test_${name}.cpp)

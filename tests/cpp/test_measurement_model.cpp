@@ -90,3 +90,41 @@ TEST(MeasurementModel, RejectsBadInput) {
   bad.min_likelihood = 0.0;
   EXPECT_THROW(aerloc::DescriptorMeasurementModel(flat_grid(1, 0), bad), std::invalid_argument);
 }
+
+TEST(MeasurementModel, CalibratedLikelihoodAddsTheTablesLogRatio) {
+  aerloc::DescriptorMeasurementModelParams params;
+  params.likelihood = aerloc::LikelihoodKind::kCalibrated;
+  params.calibrated.z = {0.0, 10.0, 40.0};
+  params.calibrated.log_ratio = {3.0, 1.0, -4.0};
+  aerloc::DescriptorMeasurementModel m(flat_grid(32, 0), params);
+  EXPECT_NEAR(m.log_likelihood(5.0), 2.0, 1e-12);
+  EXPECT_NEAR(m.log_likelihood(60.0), -4.0, 1e-12);  // beyond the last knot: the floor
+  EXPECT_NEAR(m.log_likelihood(std::nan("")), -4.0, 1e-12);
+  aerloc::Particles p = particles_at({{10.0, 10.0}, {-1.0, 10.0}});
+  Eigen::VectorXf f(2);
+  f << 32.0f, 20.0f;  // z = 20 at every node
+  EXPECT_EQ(m.update(p, f), 1);
+  EXPECT_NEAR(p.log_weight[0], 1.0 - 5.0 * 10.0 / 30.0, 1e-6);
+  EXPECT_NEAR(p.log_weight[1], -4.0, 1e-12);  // off the grid: the floor
+  EXPECT_NEAR(m.distance(10.0, 10.0, 0.3, f), 20.0, 1e-5);
+  EXPECT_TRUE(std::isnan(m.distance(-5.0, 10.0, 0.3, f)));
+  params.sharpness = 0.5;  // tempering applies to the calibrated ratio too
+  EXPECT_NEAR(aerloc::DescriptorMeasurementModel(flat_grid(32, 0), params).log_likelihood(5.0), 1.0, 1e-12);
+}
+
+TEST(MeasurementModel, RefusesATableForAnotherMapModelOrAMalformedOne) {
+  std::vector<float> data(3 * 3 * 8 * 2, 1.0f);
+  auto grid = std::make_shared<const aerloc::DescriptorGrid>(
+      3, 3, 8, 2, std::array<double, 6>{0.0, 10.0, 0.0, 20.0, 0.0, -10.0}, data, 0.0, 32.0, 0, "",
+      std::string(64, 'a'));
+  aerloc::DescriptorMeasurementModelParams params;
+  params.likelihood = aerloc::LikelihoodKind::kCalibrated;
+  params.calibrated.z = {0.0, 10.0};
+  params.calibrated.log_ratio = {1.0, -1.0};
+  params.calibrated.map_model_sha256 = std::string(64, 'b');
+  EXPECT_THROW(aerloc::DescriptorMeasurementModel(grid, params), std::invalid_argument);
+  params.calibrated.map_model_sha256 = std::string(64, 'a');
+  EXPECT_NO_THROW(aerloc::DescriptorMeasurementModel(grid, params));
+  params.calibrated.log_ratio = {-1.0, 1.0};  // rising with the distance
+  EXPECT_THROW(aerloc::DescriptorMeasurementModel(grid, params), std::invalid_argument);
+}
