@@ -227,13 +227,16 @@ def snapshot_models(config: dict, out: Path) -> Path:
     names = ["image.onnx", "map.onnx", "model.yaml"]
     if config["terrain_map"]:
         names += ["terrain.onnx", "detector.onnx"]
+    # The calibrated likelihood (python -m train.calibrate) travels with its model: the node reads it
+    # from beside image.onnx.
+    optional = [name for name in ("likelihood.yaml",) if (resolve_path(config["models"]) / name).is_file()]
     for name in names:
         if not (source / name).is_file():
             raise FileNotFoundError(f"model file missing: {source / name}")
     tmp = out / ".models.tmp"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
-    for name in names:
+    for name in names + optional:
         shutil.copyfile(source / name, tmp / name)
     os.replace(tmp, target)
     return target
