@@ -16,6 +16,7 @@ import argparse
 import hashlib
 import math
 import shutil
+import signal
 import sys
 import time
 import zlib
@@ -28,10 +29,11 @@ import torch
 import yaml
 from tqdm import tqdm
 
-from .atomic import atomic_path, write_text
+from .atomic import atomic_path, check_output, write_text
 from .geometry import GeoTransform, render_views
 from .gridfile import DTYPE_CODES, DescriptorGrid, write_grid
-from .raster import MapRaster, raster_tensor, read_map_raster
+from .interrupt import run_main
+from .raster import MapRaster, parse_crs, raster_tensor, read_map_raster
 
 # Defaults chosen from the interpolation-accuracy study (docs/grid_accuracy.md): the descriptors
 # change slowly with position but fast with yaw, so 16 orientations at 80 m interpolate better
@@ -91,6 +93,21 @@ class Lattice:
         self.height, offset_y = node_lattice(height_m, spacing)
         self.origin = (raster.transform.x0 + offset_x, raster.transform.y0 - offset_y)
         self.spacing = spacing
+
+    def problem(self, raster: MapRaster, footprint_m: float) -> str | None:
+        """Why this lattice makes no usable grid of ``raster`` (None: it does): fewer than 2×2
+        nodes (no interpolation, no area for the particles), nodes closer than the map's pixels,
+        or a map smaller than the model's footprint (every crop would reach off the map)."""
+        width_m, height_m = raster.size_m
+        size = f"the map is {width_m:.0f} m × {height_m:.0f} m"
+        if min(width_m, height_m) < footprint_m:
+            return f"{size}, smaller than the model's {footprint_m:g} m footprint"
+        if self.spacing < raster.transform.gsd:
+            return f"--spacing {self.spacing:g} m is finer than the map's {raster.transform.gsd:g} m pixels"
+        if self.width < 2 or self.height < 2:
+            return (f"{size}: at --spacing {self.spacing:g} m that is {self.width}×{self.height} nodes, a grid needs at "
+                    f"least 2×2 (a smaller --spacing)")
+        return None
 
     def row_positions(self, rows: range) -> tuple[np.ndarray, np.ndarray]:
         jj, ii = np.meshgrid(np.asarray(rows), np.arange(self.width), indexing="ij")
@@ -189,11 +206,21 @@ def main(argv=None) -> int:
     parser.add_argument("--threads", type=int, default=0, help="onnxruntime threads (0: all cores)")
     parser.add_argument("--out", required=True, type=Path)
     args = parser.parse_args(argv)
+    chunks = None
     try:
         if not args.spacing > 0 or args.orientations < 1:
             raise ValueError("--spacing must be > 0 and --orientations ≥ 1")
+        if args.crs:
+            parse_crs(args.crs)  # before any work
+        check_output(args.out, [path for path in (args.map, args.models / "map.onnx") if path])
         model = MapModel.load(args.models / "map.onnx", args.threads)
         raster = load_raster(args)
+        if raster.reprojected_from:
+            print(f"train.grid: {args.map} is in {raster.reprojected_from}, not metres: reprojected to {raster.crs} "
+                  f"(UTM zone of its centre), {raster.transform.gsd:.3g} m pixels", file=sys.stderr)
+        problem = Lattice(raster, args.spacing).problem(raster, model.footprint_m)
+        if problem:
+            raise ValueError(problem)
         job = {"model_sha256": model.sha256, "raster_shape": list(raster.image.shape),
                "raster_crc32": zlib.crc32(raster.image.data), "transform": list(vars(raster.transform).values()),
                "spacing": args.spacing, "orientations": args.orientations}
@@ -206,10 +233,12 @@ def main(argv=None) -> int:
     except (OSError, ValueError, KeyError) as error:
         print(f"train.grid: {error}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as interrupt:
+        if chunks is None:
+            raise  # nothing computed yet: train.interrupt says so
         print(f"train.grid: interrupted; finished chunks are kept in {chunks.directory}, run the same "
               f"command again to resume", file=sys.stderr)
-        return 130
+        return 128 + getattr(interrupt, "signum", signal.SIGINT)
     crops = (grid.width * grid.height - chunks.reused_nodes) * grid.orientations
     resumed = f", resumed after {chunks.reused_nodes} nodes" if chunks.reused_nodes else ""
     area_km2 = math.prod(raster.size_m) / 1e6
@@ -220,4 +249,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_main(main, "train.grid")

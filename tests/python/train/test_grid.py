@@ -189,3 +189,113 @@ def test_shipped_demo_grid_was_made_by_the_shipped_map_model():
     assert grid.model_hash == sha256(models / "map.onnx")
     model = MapModel.load(models / "map.onnx")
     assert (grid.footprint_m, grid.input_px) == (model.footprint_m, model.input_px)
+
+
+def geographic_copy(demo_map, path, crs="EPSG:4326"):
+    """The demo map reprojected by GDAL into ``crs``: a GeoTIFF in degrees of the same ground."""
+    from rasterio.enums import Resampling
+    from rasterio.warp import calculate_default_transform, reproject
+
+    t = demo_map.transform
+    height, width = demo_map.image.shape[:2]
+    source = from_origin(t.x0, t.y0, t.gsd, t.gsd)
+    bounds = (t.x0, t.y0 - height * t.gsd, t.x0 + width * t.gsd, t.y0)
+    transform, out_width, out_height = calculate_default_transform("EPSG:32618", crs, width, height, *bounds)
+    out = np.zeros((3, out_height, out_width), np.uint8)
+    reproject(np.moveaxis(demo_map.image, -1, 0), out, src_transform=source, src_crs="EPSG:32618",
+              dst_transform=transform, dst_crs=crs, resampling=Resampling.bilinear)
+    with rasterio.open(path, "w", driver="GTiff", width=out_width, height=out_height, count=3, dtype="uint8",
+                       crs=crs, transform=transform) as dataset:
+        dataset.write(out)
+    return path
+
+
+def test_a_map_in_degrees_is_reprojected_to_the_utm_zone_of_its_centre(models, demo_map, tmp_path, capsys):
+    """The issue's case: a GeoTIFF in EPSG:4326 used to become a 1×1 grid in "metres"."""
+    reference = tmp_path / "utm.bin"
+    assert main(["--area", str(AREA_DIR), "--models", str(models), "--spacing", "200", "--out", str(reference)]) == 0
+    tif = geographic_copy(demo_map, tmp_path / "degrees.tif")
+    assert main(["--map", str(tif), "--models", str(models), "--spacing", "200", "--out", str(tmp_path / "g.bin")]) == 0
+    assert "is in EPSG:4326, not metres: reprojected to EPSG:32618" in capsys.readouterr().err
+    grid, expected = read_grid(tmp_path / "g.bin"), read_grid(reference)
+    assert grid.crs == "EPSG:32618" and grid.spacing == 200.0
+    # The same ground: the degrees raster's bounding box is a little larger than the UTM square.
+    assert abs(grid.width - expected.width) <= 1 and abs(grid.height - expected.height) <= 1
+    assert grid.origin == pytest.approx(expected.origin, abs=200.0)
+
+
+def test_is_metric_and_utm_zone():
+    from train.raster import is_metric, parse_crs, utm_zone
+
+    assert is_metric(parse_crs("EPSG:32618")) and not is_metric(parse_crs("EPSG:4326"))
+    assert not is_metric(parse_crs("EPSG:2263"))  # New York State Plane, US feet: reprojected too
+    assert utm_zone(-74.0, 40.7) == "EPSG:32618" and utm_zone(151.2, -33.9) == "EPSG:32756"
+    assert utm_zone(180.0, 0.0) == "EPSG:32660"
+
+
+def test_a_bad_crs_is_refused_before_any_work(tmp_path, capsys):
+    # No model in tmp_path: the CRS is judged before the model is even looked for.
+    assert main(["--map", str(tmp_path / "none.tif"), "--crs", "NOT_A_CRS", "--models", str(tmp_path),
+                 "--out", str(tmp_path / "g.bin")]) == 1
+    err = capsys.readouterr().err
+    assert "CRS 'NOT_A_CRS' is not one PROJ knows" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "g.bin").exists()
+
+
+def test_a_crs_that_does_not_describe_the_coordinates_is_refused(models, demo_map, tmp_path, capsys):
+    """The issue's case: --crs EPSG:4326 on a UTM raster made the node publish latitude 4 506 560°."""
+    tif = tmp_path / "utm.tif"
+    write_geotiff(tif, demo_map.image, demo_map.transform.x0, demo_map.transform.y0, demo_map.transform.gsd)
+    assert main(["--map", str(tif), "--crs", "EPSG:4326", "--models", str(models), "--out", str(tmp_path / "g.bin")]) == 1
+    assert "are not coordinates in EPSG:4326 (wrong --crs?)" in capsys.readouterr().err
+    assert not (tmp_path / "g.bin").exists()
+
+
+@pytest.mark.parametrize("pixels, gsd, spacing, words", [
+    (64, 1.0, 10.0, "smaller than the model's 115.2 m footprint"),
+    (200, 1.0, 250.0, "that is 1×1 nodes, a grid needs at least 2×2"),
+    (200, 1.0, 0.5, "finer than the map's 1 m pixels"),
+])
+def test_grids_out_of_proportion_to_the_map_are_refused(models, tmp_path, capsys, pixels, gsd, spacing, words):
+    tif = tmp_path / "map.tif"
+    write_geotiff(tif, np.zeros((pixels, pixels, 3), np.uint8), 583000.0, 4507000.0, gsd)
+    assert main(["--map", str(tif), "--models", str(models), "--spacing", str(spacing),
+                 "--out", str(tmp_path / "g.bin")]) == 1
+    assert words in capsys.readouterr().err
+    assert not (tmp_path / "g.bin").exists()
+
+
+def test_an_output_that_would_destroy_an_input_or_a_link_is_refused(models, demo_map, tmp_path, capsys):
+    tif = tmp_path / "map.tif"
+    write_geotiff(tif, demo_map.image, demo_map.transform.x0, demo_map.transform.y0, demo_map.transform.gsd)
+    before = tif.read_bytes()
+    assert main(["--map", str(tif), "--models", str(models), "--out", str(tif)]) == 1
+    assert "is the same file as the input" in capsys.readouterr().err
+    assert tif.read_bytes() == before
+    (tmp_path / "link.bin").symlink_to(tmp_path / "elsewhere.bin")
+    assert main(["--map", str(tif), "--models", str(models), "--out", str(tmp_path / "link.bin")]) == 1
+    assert "exists and is a symbolic link" in capsys.readouterr().err
+
+
+def test_sigint_while_computing_is_one_line_and_keeps_the_chunks(models, tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "grid.bin"
+    python_dir = AREA_DIR.parent / "python"
+    tool = subprocess.Popen([sys.executable, "-m", "train.grid", "--area", str(AREA_DIR), "--models", str(models),
+                             "--spacing", "10", "--out", str(out)], cwd=python_dir, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not (tmp_path / "grid.bin.partial" / "job.yaml").is_file() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.5)
+        tool.send_signal(signal.SIGINT)
+        stderr = tool.communicate(timeout=60)[1]
+    finally:
+        tool.kill()
+    assert tool.returncode == 130, stderr
+    assert "Traceback" not in stderr and "run the same command again to resume" in stderr
+    assert not out.exists()
