@@ -1200,4 +1200,6 @@ def run(args) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from .interrupt import run_main
+
+    run_main(main, "train.flights")

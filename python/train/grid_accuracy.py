@@ -199,4 +199,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from .interrupt import run_main
+
+    run_main(main, "train.grid_accuracy")

@@ -191,4 +191,6 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from .interrupt import run_main
+
+    run_main(main, "train.map_classes")

@@ -216,4 +216,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from .interrupt import run_main
+
+    run_main(main, "train.terrain_map")
