@@ -130,11 +130,47 @@ int Localiser::update(const Observation& z) {
 void Localiser::initialise_uniform() {
   filter_.init_uniform(grid_->bounds());
   initialised_ = true;
+  estimate_log_ratio_ = std::numeric_limits<double>::quiet_NaN();
+  has_last_estimate_ = false;
 }
 
 void Localiser::initialise_at(double x, double y, double yaw, double sigma_xy, double sigma_yaw) {
   filter_.init_gaussian(x, y, yaw, sigma_xy, sigma_yaw);
   initialised_ = true;
+  estimate_log_ratio_ = std::numeric_limits<double>::quiet_NaN();
+  has_last_estimate_ = false;
+}
+
+void Localiser::check_confidence(LocaliserResult& r, const Observation& observation) {
+  const ConfidenceCheckParams& c = params_.confidence;
+  Estimate& e = r.estimate;
+  // Motion consistency: where the last estimate would be now by the odometry, against where
+  // the estimate is. A switch to another hypothesis moves it by hundreds of metres.
+  if (has_last_estimate_ && r.odometry.valid) {
+    const OdometryResult& u = r.odometry;
+    const double cy = std::cos(last_estimate_.yaw), sy = std::sin(last_estimate_.yaw);
+    const double px = last_estimate_.x + cy * u.forward_m - sy * u.left_m;
+    const double py = last_estimate_.y + sy * u.forward_m + cy * u.left_m;
+    const double jump = std::hypot(e.x - px, e.y - py);
+    steps_since_jump_ = jump > c.max_jump_m || !std::isfinite(jump) ? 0 : steps_since_jump_ + 1;
+  } else if (has_last_estimate_) {
+    ++steps_since_jump_;
+  }
+  last_estimate_ = e;
+  has_last_estimate_ = true;
+  // The camera against the map at the estimate, on the calibrated scale.
+  const bool calibrated = params_.measurement_kind == MeasurementKind::kEmbedding &&
+                          params_.measurement.likelihood == LikelihoodKind::kCalibrated;
+  if (calibrated && !r.update_skipped) {
+    const double llr =
+        params_.measurement.calibrated.log_ratio_at(measurement_.distance(e.x, e.y, e.yaw, observation.descriptor));
+    estimate_log_ratio_ = std::isnan(estimate_log_ratio_) ? llr : estimate_log_ratio_ + c.alpha * (llr - estimate_log_ratio_);
+  }
+  r.estimate_log_ratio = estimate_log_ratio_;
+  r.steps_since_jump = steps_since_jump_;
+  if (!c.enabled) return;
+  if (steps_since_jump_ < c.settle_steps) e.converged = false;
+  if (calibrated && !(estimate_log_ratio_ >= c.min_mean_log_ratio)) e.converged = false;
 }
 
 LocaliserResult Localiser::step(const cv::Mat& image, double metres_per_pixel, int64_t utime) {
@@ -200,6 +236,7 @@ LocaliserResult Localiser::step(const cv::Mat& image, double metres_per_pixel, i
     ++updates_skipped_;
   }
   r.estimate = filter_.estimate();
+  check_confidence(r, observation);
   r.timings.update = ms_since(t0);
 
   // 5. Low-variance resampling when Neff < 2N/3 (§V), to the KLD count or the paper's 10 % decay;

@@ -254,3 +254,42 @@ TEST(Localiser, RefusesATerrainMapWithOtherClassesThanTheClassifier) {
     EXPECT_NE(std::string(e.what()).find("building,vegetation,water,other"), std::string::npos) << e.what();
   }
 }
+
+TEST(Localiser, ConfidenceCheckClearsTheFlagWhereTheCameraDoesNotMatchTheEstimate) {
+  // Every node has the same descriptor, so every particle gets the same weight: a tight cloud
+  // with a steady likelihood, which the filter alone calls converged. The camera's descriptor is
+  // z away from the map's; the calibrated table says how likely a true pose is at that z.
+  std::vector<float> data(5 * 5 * 8 * 16, 0.f);
+  for (size_t n = 0; n < data.size(); n += 16) data[n] = 32.f;
+  auto grid = std::make_shared<const aerloc::DescriptorGrid>(
+      5, 5, 8, 16, std::array<double, 6>{0.0, 10.0, 0.0, 40.0, 0.0, -10.0}, data, 50.0, 32.0, 64,
+      "EPSG:32618");
+  cv::Mat frame(120, 120, CV_8UC1);
+  cv::randu(frame, 0, 255);
+  auto flag_after = [&](double z, bool enabled) {
+    aerloc::LocaliserParams params;
+    params.filter.initial_particles = 500;
+    params.filter.kld.min_particles = 500;
+    params.measurement.likelihood = aerloc::LikelihoodKind::kCalibrated;
+    params.measurement.calibrated.z = {0.0, 64.0};
+    params.measurement.calibrated.log_ratio = {2.0, -2.0};  // LLR(z) = 2 − z/16
+    params.confidence.enabled = enabled;
+    params.motion.sigma_xy_m = 0.2;  // the cloud stays tight over the 40 m area
+    params.motion.sigma_yaw_rad = 0.01;
+    aerloc::Localiser loc(params, grid, [&](const cv::Mat&, double) {
+      Eigen::VectorXf d = Eigen::VectorXf::Zero(16);
+      d[0] = 32.f;
+      d[1] = static_cast<float>(z);
+      return d;
+    });
+    loc.initialise_at(20.0, 20.0, 0.0, 1.0, 0.01);
+    aerloc::LocaliserResult r;
+    for (int s = 0; s < 30; ++s) r = loc.step(frame, 0.5, s);
+    EXPECT_NEAR(r.estimate_log_ratio, 2.0 - z / 16.0, 1e-4);
+    EXPECT_GE(r.steps_since_jump, 10);
+    return r.estimate.converged;
+  };
+  EXPECT_TRUE(flag_after(8.0, true));    // LLR +1.5: a good match at the estimate
+  EXPECT_FALSE(flag_after(48.0, true));  // LLR −1: the camera does not look like the map there
+  EXPECT_TRUE(flag_after(48.0, false));  // the filter alone would say converged
+}

@@ -7,6 +7,7 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <opencv2/core.hpp>
 #include <variant>
@@ -41,6 +42,24 @@ enum class OdometryKind {
   kFlow,        ///< paper 2: ORB keypoints tracked by pyramidal Lucas–Kanade (FlowOdometry)
 };
 
+/// A second opinion on the filter's converged flag (issue 15): the likelihood monitor only
+/// sees a drop of the average likelihood, and a tight cloud locked onto the wrong place under a
+/// changed appearance keeps its average. These checks look at the estimate itself.
+struct ConfidenceCheckParams {
+  bool enabled = true;
+  /// Calibrated likelihood only: the running mean of LLR(z) at the estimate's own pose
+  /// (likelihood.hpp) must be at least this. 0: on average the camera matches the map there at
+  /// least as well as it matches a true pose as often as a false one.
+  double min_mean_log_ratio = 0.0;
+  /// Rate of that running mean (0.1 ≈ the last 10 frames).
+  double alpha = 0.1;
+  /// The estimate may move this much more than the odometry says between two steps (metres)
+  /// before it counts as a jump to another hypothesis...
+  double max_jump_m = 50.0;
+  /// ...after which the flag waits this many steps without a jump.
+  int settle_steps = 10;
+};
+
 /// Parameters of Localiser: the choice of measurement and odometry, then one struct per
 /// component (only the chosen ones are used).
 struct LocaliserParams {
@@ -58,6 +77,7 @@ struct LocaliserParams {
   BriefMeasurementModelParams brief;
   ClassCountMeasurementModelParams class_counts;
   ParticleFilterParams filter;
+  ConfidenceCheckParams confidence;
   /// Frames larger than this (longest side, pixels) are downscaled (INTER_AREA) before ORB:
   /// odometry needs only a few hundred features. 0 = never.
   int odometry_max_side = 640;
@@ -88,6 +108,10 @@ struct LocaliserResult {
   int64_t updates_skipped = 0;    ///< steps so far with update_skipped
   int injected = 0;               ///< uniform particles injected by recovery at this step
   double texture_std = 0;         ///< grey-level standard deviation of the frame
+  /// Running mean of the calibrated LLR(z) at the estimate's pose (NaN: none yet, or the paper's
+  /// likelihood); estimate.converged is cleared while it is below the check's minimum.
+  double estimate_log_ratio = 0;
+  int steps_since_jump = 0;       ///< steps since the estimate last moved unlike the odometry
 };
 
 /// F(image) for a frame and its ground sample distance (metres per pixel, ≤ 0/NaN: unknown).
@@ -131,6 +155,8 @@ class Localiser {
 
  private:
   Observation observe(const cv::Mat& image, double metres_per_pixel);
+  /// ConfidenceCheckParams applied to r.estimate (after the filter's own flag).
+  void check_confidence(LocaliserResult& r, const Observation& observation);
   int update(const Observation& observation);
 
   LocaliserParams params_;
@@ -154,6 +180,12 @@ class Localiser {
   int64_t steps_ = 0;
   int64_t odometry_failures_ = 0;
   int64_t updates_skipped_ = 0;
+  // ConfidenceCheckParams' state: the running mean at the estimate, the last estimate, steps
+  // since a jump.
+  double estimate_log_ratio_ = std::numeric_limits<double>::quiet_NaN();
+  Estimate last_estimate_;
+  bool has_last_estimate_ = false;
+  int steps_since_jump_ = 0;
   cv::Mat small_, grey_;
 };
 
