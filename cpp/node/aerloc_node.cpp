@@ -130,6 +130,8 @@ void print_help() {
       "  --resample-threshold F   resample when Neff < F*N (default %.4g)\n"
       "  --sigma-xy M             position noise per step and axis, metres (default %g)\n"
       "  --sigma-yaw DEG          yaw noise per step, degrees (default %g)\n"
+      "  --motion-noise fixed|odometry  fixed: --sigma-xy/--sigma-yaw at every step; odometry: those as\n"
+      "                           floors, grown with the step's motion and with few RANSAC inliers\n"
       "  --sharpness K            measurement likelihood exponent, P(z|x)^K; 1 = the paper's\n"
       "                           (64 - z)/64 (default %g)\n"
       "  --likelihood paper|calibrated  the embedding's P(z|x): the paper's (64 - z)/64, or the table of\n"
@@ -258,7 +260,12 @@ Options parse_options(int argc, char** argv) {
       const double k = parse_double(arg, value(), 0.01, 100.0);
       o.localiser.measurement.sharpness = o.localiser.brief.sharpness = o.localiser.class_counts.sharpness = k;
     }
-    else if (arg == "--likelihood") {
+    else if (arg == "--motion-noise") {
+      const std::string v = value();
+      if (v == "fixed") o.localiser.motion.noise = aerloc::MotionNoise::kFixed;
+      else if (v == "odometry") o.localiser.motion.noise = aerloc::MotionNoise::kOdometry;
+      else usage_error("bad value '" + v + "' for --motion-noise (need fixed or odometry)");
+    } else if (arg == "--likelihood") {
       o.likelihood = value();
       if (o.likelihood != "paper" && o.likelihood != "calibrated")
         usage_error("bad value '" + o.likelihood + "' for --likelihood (need paper or calibrated)");
