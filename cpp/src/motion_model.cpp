@@ -1,9 +1,18 @@
 // Copyright aerloc authors.
 #include "aerloc/motion_model.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace aerloc {
+
+std::pair<double, double> OdometryMotionModel::sigmas(const OdometryResult& u) const {
+  if (params_.noise == MotionNoise::kFixed) return {params_.sigma_xy_m, params_.sigma_yaw_rad};
+  const double quality =
+      std::sqrt(std::max(1.0, static_cast<double>(params_.reference_inliers) / std::max(1, u.inliers)));
+  return {(params_.sigma_xy_m + params_.sigma_xy_per_m * std::hypot(u.forward_m, u.left_m)) * quality,
+          (params_.sigma_yaw_rad + params_.sigma_yaw_per_rad * std::abs(u.dyaw_rad)) * quality};
+}
 
 void OdometryMotionModel::apply(Particles& particles, const OdometryResult& odometry,
                                 std::mt19937_64& rng) {
@@ -18,8 +27,10 @@ void OdometryMotionModel::apply(Particles& particles, const OdometryResult& odom
   applied_ = u;
   // Standard normals scaled by σ, so that σ = 0 (noise-free, tests) is allowed.
   std::normal_distribution<double> normal(0.0, 1.0);
-  const double sigma_yaw = params_.sigma_yaw_rad * inflation;
-  const double sigma_xy = params_.sigma_xy_m * inflation;
+  // A failed step has no inliers to judge by: the last valid step's noise, inflated.
+  const auto [base_xy, base_yaw] = sigmas(odometry.valid ? odometry : last_valid_);
+  const double sigma_yaw = base_yaw * inflation;
+  const double sigma_xy = base_xy * inflation;
   const int n = particles.size();
   for (int i = 0; i < n; ++i) {
     const double yaw0 = particles.yaw[i];

@@ -98,3 +98,36 @@ TEST(MotionModel, FailureWithZeroPriorHoldsStill) {
   EXPECT_NEAR(p.x.mean(), 0.0, 1.0);
   EXPECT_NEAR(p.yaw.mean(), 0.0, 0.01);
 }
+
+TEST(MotionModel, OdometryNoiseGrowsWithTheMotionAndFewerInliers) {
+  aerloc::OdometryMotionModelParams params;
+  params.noise = aerloc::MotionNoise::kOdometry;
+  params.sigma_xy_m = 2.0;
+  params.sigma_yaw_rad = 1.0 * kPi / 180.0;
+  params.sigma_xy_per_m = 0.1;
+  params.sigma_yaw_per_rad = 0.1;
+  params.reference_inliers = 100;
+  aerloc::OdometryMotionModel model(params);
+  aerloc::OdometryResult u = odo(30.0, 40.0, 0.5);  // 50 m, 0.5 rad
+  u.inliers = 400;  // plenty: the floors plus the motion's share
+  EXPECT_NEAR(model.sigmas(u).first, 2.0 + 5.0, 1e-12);
+  EXPECT_NEAR(model.sigmas(u).second, kPi / 180.0 + 0.05, 1e-12);
+  u.inliers = 25;  // a quarter of the reference: twice the noise
+  EXPECT_NEAR(model.sigmas(u).first, 2.0 * 7.0, 1e-12);
+  u.inliers = 0;
+  EXPECT_TRUE(std::isfinite(model.sigmas(u).first));
+  // The particles get it: a still step with many inliers spreads by the floor only.
+  std::mt19937_64 rng(3);
+  aerloc::Particles p = cloud(40000, 0.0, 0.0, 0.0);
+  aerloc::OdometryResult still = odo(0.0, 0.0, 0.0);
+  still.inliers = 400;
+  model.apply(p, still, rng);
+  EXPECT_NEAR(stddev(p.x), 2.0, 0.05);
+  EXPECT_NEAR(stddev(p.yaw), kPi / 180.0, 0.001);
+  // A failure repeats the last valid step's noise, inflated.
+  p = cloud(40000, 0.0, 0.0, 0.0);
+  model.apply(p, odo(0.0, 0.0, 0.0, false), rng);
+  EXPECT_NEAR(stddev(p.x), 3 * 2.0, 0.15);
+  // Fixed noise ignores the odometry's quality.
+  EXPECT_NEAR(aerloc::OdometryMotionModel().sigmas(u).first, 10.0, 1e-12);
+}

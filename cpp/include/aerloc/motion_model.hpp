@@ -5,6 +5,7 @@
 #pragma once
 
 #include <random>
+#include <utility>
 
 #include "aerloc/odometry.hpp"
 #include "aerloc/particles.hpp"
@@ -20,13 +21,33 @@ enum class MotionPrior {
   kLastValid,
 };
 
+/// How the per-step noise is chosen.
+enum class MotionNoise {
+  /// σ_xy and σ_yaw at every step (paper 1, eq. 3).
+  kFixed,
+  /// From what the odometry says about itself: σ_xy and σ_yaw are floors, grown with the
+  /// step's displacement and rotation (a scale or rotation error is a share of the motion) and
+  /// with fewer RANSAC inliers than reference_inliers (a least-squares fit's error goes as
+  /// 1/√n): σ = (floor + share · |motion|) · √max(1, reference_inliers / inliers).
+  kOdometry,
+};
+
 /// Parameters of OdometryMotionModel.
 struct OdometryMotionModelParams {
-  /// Standard deviation of the yaw noise N_θ per step (paper 1, §V.B: 5°).
+  MotionNoise noise = MotionNoise::kFixed;
+  /// Standard deviation of the yaw noise N_θ per step (paper 1, §V.B: 5°); kOdometry: its floor.
   double sigma_yaw_rad = 5.0 * 3.14159265358979323846 / 180.0;
   /// Standard deviation of each position noise component N_X per step, metres
-  /// (paper 1: Σ = diag(10, 10); read here as σ = 10 m per axis).
+  /// (paper 1: Σ = diag(10, 10); read here as σ = 10 m per axis); kOdometry: its floor.
   double sigma_xy_m = 10.0;
+  /// kOdometry: added σ_xy per metre of the step's displacement (about twice the odometry's
+  /// per-step error on the evaluation flights, docs/results/motion_noise.md).
+  double sigma_xy_per_m = 0.02;
+  /// kOdometry: added σ_yaw per radian of the step's rotation.
+  double sigma_yaw_per_rad = 0.05;
+  /// kOdometry: fewer inliers than this inflate both σ by √(reference_inliers / inliers) (about
+  /// the median count of HomographyOdometry's defaults on 128-px frames).
+  int reference_inliers = 100;
   /// Noise multiplier on both σ when odometry failed: the prior is only a guess.
   double failure_inflation = 3.0;
   /// Motion assumed when odometry failed.
@@ -44,6 +65,9 @@ class OdometryMotionModel {
 
   /// Applies one step. `odometry.valid == false` uses the failure prior with inflated noise.
   void apply(Particles& particles, const OdometryResult& odometry, std::mt19937_64& rng);
+
+  /// The (σ_xy, σ_yaw) one step of `odometry` gets (before the failure inflation).
+  std::pair<double, double> sigmas(const OdometryResult& odometry) const;
 
   /// The motion actually applied by the last apply() call (after the failure prior).
   const OdometryResult& last_applied() const { return applied_; }
