@@ -79,6 +79,8 @@ add_library(aerloc_core STATIC
   cpp/src/onnx_metadata.cpp
   cpp/src/odometry.cpp
   cpp/src/flow_odometry.cpp
+  cpp/src/camera_model.cpp
+  cpp/src/nadir_rectifier.cpp
   cpp/src/motion_model.cpp
   cpp/src/measurement_model.cpp
   cpp/src/likelihood.cpp
@@ -128,6 +130,11 @@ add_executable(aerloc_bench_odometry bench/bench_odometry.cpp)
 target_link_libraries(aerloc_bench_odometry PRIVATE aerloc_core)
 target_compile_definitions(aerloc_bench_odometry PRIVATE AERLOC_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_compile_options(aerloc_bench_odometry PRIVATE ${AERLOC_WARNINGS})
+
+# Rectification + resampling time per frame of real camera frames (docs/camera.md).
+add_executable(aerloc_bench_camera bench/bench_camera.cpp)
+target_link_libraries(aerloc_bench_camera PRIVATE aerloc_core)
+target_compile_options(aerloc_bench_camera PRIVATE ${AERLOC_WARNINGS})
 
 # Measurement-update time of the second paper's models (bench/README.md).
 add_executable(aerloc_bench_terrain bench/bench_terrain_models.cpp)
