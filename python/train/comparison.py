@@ -38,6 +38,9 @@ DESCRIPTIONS = {
 }
 COLUMNS = [  # (summary key, header, digits)
     ("trajectories", "trajectories", 0),
+    ("locked_percent", "locked (%)", 1),
+    ("median_rmse_locked_m", "median RMSE after lock (m)", 1),
+    ("median_yaw_rmse_locked_deg", "median yaw RMSE after lock (°)", 1),
     ("converged_percent", "converged < 95 m (%)", 1),
     ("within_200_percent", "within 200 steps (%)", 1),
     ("stays_converged_percent", "stays converged (%)", 1),

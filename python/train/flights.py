@@ -662,9 +662,11 @@ SPREAD_THRESHOLDS_M = (30, 40, 50, 60, 70, 80, 100, 150, 200)
 
 
 def spread_sweep(jobs: list[dict]) -> dict | None:
-    """What the node's flag would say with other --converged-spread values, from the per-step
-    particle spread and likelihood monitor of the finished trajectories (flag = spread < T and
-    lost_probability = 0, as particle_filter.cpp sets it): false and true confidence per
+    """What a flag of only the spread and the monitor would say with other --converged-spread
+    values, from the per-step spread (the heaviest cluster's, pose_t.covariance) and likelihood
+    monitor of the finished trajectories (flag = spread < T and lost_probability = 0: the
+    necessary part of particle_filter.cpp's rule, which also needs the cluster's weight, and of
+    the localiser's confidence check): false and true confidence per
     threshold over all their steps (and, for kidnapped trajectories, before and from the jump),
     and the spread's quartiles on the steps below and above 95 m."""
     errors, spreads, lost, owners, after = [], [], [], [], []
@@ -894,8 +896,9 @@ def confidence_table(summary: dict) -> str:
         lines += ["", f"Particle spread (m, quartiles) on the steps below 95 m: "
                   f"{' / '.join(fmt(v, 0) for v in quart['below_95'] or [])}; at or above 95 m: "
                   f"{' / '.join(fmt(v, 0) for v in quart['above_95'] or [])} "
-                  f"({sweep['trajectories']} trajectories, {sweep['steps']} steps). The flag with other "
-                  "`--converged-spread` values (spread < T and the likelihood monitor quiet):", "",
+                  f"({sweep['trajectories']} trajectories, {sweep['steps']} steps). A flag of only the spread "
+                  "and the monitor with other `--converged-spread` values (spread < T and the likelihood monitor "
+                  "quiet; the node's flag also needs the cluster's weight and its confidence check):", "",
                   "| T (m) | flag set | false confidence: trajectories | false confidence: steps | "
                   "flagged steps that are wrong | true confidence |", "|" + "---|" * 6]
         for segment, rows in {"": sweep["rows"], **sweep.get("segments", {})}.items():

@@ -90,10 +90,12 @@ def test_a_kidnapped_flight_jumps_and_is_scored_for_recovery_and_confidence(exec
     assert trajectory["confidence"]["after_teleport"]["false"] == wrong_after
     assert trajectory["confidence"]["all"]["steps"] == trajectory["steps"] == len(tracks["spread"])
     assert np.all(tracks["spread"] > 0) and tracks["lost_probability"].min() >= 0
-    # The node's flag is its spread threshold (read here from pose_t.covariance) and a quiet
-    # likelihood monitor (status_t.lost_probability), step by step; up to rounding at the threshold.
-    expected = (tracks["spread"] < 100.0) & (tracks["lost_probability"] == 0)
-    assert np.all((flags == expected) | (np.abs(tracks["spread"] - 100.0) < 1e-6))
+    # The node's flag needs the heaviest cluster's spread below its threshold (read here from
+    # pose_t.covariance) and a quiet likelihood monitor (status_t.lost_probability), step by step
+    # (up to rounding at the threshold); the cluster's weight, the monitor settling after an
+    # injection and the confidence check (localiser.hpp) can clear it further.
+    necessary = (tracks["spread"] < 100.0) & (tracks["lost_probability"] == 0)
+    assert not np.any(flags & ~necessary & (np.abs(tracks["spread"] - 100.0) > 1e-6))
     assert flags.any() and np.any(tracks["lost_probability"][k:] > 0)  # both parts of the rule are exercised
     assert trajectory["recovered"] == (trajectory["recover_steps"] is not None)
     table = (out / "summary.md").read_text()

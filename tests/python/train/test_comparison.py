@@ -49,11 +49,12 @@ def test_table_has_a_row_per_finished_pair_in_config_order(tmp_path):
     for name, converged in (("brief_flow", 10.0), ("embedding_homography", 90.0)):
         (tmp_path / name).mkdir()
         (tmp_path / name / "summary.json").write_text(json.dumps(
-            {"overall": {"trajectories": 20, "converged_percent": converged, "mean_step_ms": 12.5}}))
+            {"overall": {"trajectories": 20, "locked_percent": converged / 2, "converged_percent": converged,
+                         "mean_step_ms": 12.5}}))
     rows = comparison_rows(config, tmp_path)
     assert [(r["measurement"], r["odometry"]) for r in rows] == [("embedding", "homography"), ("brief", "flow")]
     assert rows[1]["converged_percent"] == 10.0 and rows[1]["median_rmse_m"] is None
     text = markdown(rows)
-    assert "| embedding | homography | 20 | 90.0 |" in text
-    assert "| brief | flow | 20 | 10.0 |" in text and "– |" in text
+    assert "| embedding | homography | 20 | 45.0 | – | – | 90.0 |" in text  # locked first, then the paper's
+    assert "| brief | flow | 20 | 5.0 | – | – | 10.0 |" in text
     assert "BRIEF" in text  # the legend explains the kinds that appear
