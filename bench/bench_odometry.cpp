@@ -4,7 +4,8 @@
 // HomographyOdometry (ORB descriptors + Hamming matching + RANSAC homography) and FlowOdometry
 // (ORB keypoints + pyramidal Lucas–Kanade + RANSAC similarity), on the same simulated flights
 // over the demo aerial mosaic, against the true motion. Prints a Markdown table. See
-// docs/odometry.md.
+// docs/odometry.md; --sweep runs the resolution sweep of docs/camera.md instead (96 px to
+// 1280 × 720 frames of one ground footprint).
 #include <time.h>
 
 #include <algorithm>
@@ -15,6 +16,7 @@
 #include <cstdlib>
 #include <exception>
 #include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <random>
 #include <string>
@@ -41,6 +43,17 @@ struct BenchParams {
   double gsd = 0.9;      ///< camera ground sample distance at the nominal height, m/px
   unsigned seed = 1;     ///< flights and photometric noise
   aerloc::FlowOdometryParams flow;  ///< --flow-* options override its defaults
+  /// Both odometries' working size when given (--odo-min-side, --odo-max-side; 0 = unbounded);
+  /// otherwise each keeps its params' default.
+  aerloc::HomographyOdometryParams homography;
+  /// --sweep: the resolution sweep (docs/camera.md) instead of the flight table.
+  bool sweep = false;
+};
+
+/// The simulated camera: frame size and ground sample distance at the nominal height.
+struct Camera {
+  cv::Size size;
+  double gsd;
 };
 
 /// A simulated flight: one frame per second.
@@ -52,6 +65,7 @@ struct Scenario {
   double altitude_step;  ///< relative height change per frame, uniform ± (clamped to ×0.8–1.25)
   double noise_sigma;  ///< > 0: per-frame gain 0.9–1.1, offset ±10 and Gaussian noise of this σ
   double blur_sigma;   ///< > 0: Gaussian blur of this σ (px), as train.appearance's "blur"
+  int jpeg_quality = 0;  ///< > 0: JPEG-compressed at this quality after the noise
 };
 
 const Scenario kScenarios[] = {
@@ -60,6 +74,16 @@ const Scenario kScenarios[] = {
     {"manoeuvring + photometric noise σ 3", 5, 15, 6, true, 0.03, 3, 0},
     {"manoeuvring + blur σ 2.5 px (docs/evaluation.md's blur)", 5, 15, 6, true, 0.03, 0, 2.5},
     {"fast: 15–30 m/s, ±10°/frame, height ±5 %/frame, noise σ 6", 15, 30, 10, true, 0.05, 6, 0},
+};
+
+// The resolution sweep (--sweep): the same ground footprint (the node's 115.2 m across the
+// shorter side) seen by cameras of these sizes, on two flights: manoeuvring, and manoeuvring
+// with the JPEG 70 and noise under which issue 19 measured 96-px odometry failing on 38% of
+// frames.
+const cv::Size kSweepSizes[] = {{96, 96}, {128, 128}, {256, 256}, {640, 480}, {1280, 720}};
+const Scenario kSweepScenarios[] = {
+    {"manoeuvring", 5, 15, 6, true, 0.03, 0, 0, 0},
+    {"manoeuvring + noise σ 3 + JPEG 70", 5, 15, 6, true, 0.03, 3, 0, 70},
 };
 
 struct Pose {
@@ -85,12 +109,23 @@ BenchParams parse_options(int argc, char** argv) {
           "usage: aerloc_bench_odometry [--area DIR] [--frames N] [--size PX] [--gsd M] [--seed S]\n"
           "                             [--flow-features N] [--flow-orb-levels N] [--flow-window PX]\n"
           "                             [--flow-lk-levels N] [--flow-iterations N]\n"
+          "                             [--odo-min-side PX] [--odo-max-side PX] [--sweep]\n"
           "defaults: --area %s --frames %d --size %d --gsd %g --seed %u\n"
           "          --flow-features %d --flow-orb-levels %d --flow-window %d --flow-lk-levels %d\n"
-          "          --flow-iterations %d (FlowOdometryParams)\n",
+          "          --flow-iterations %d (FlowOdometryParams)\n"
+          "          --odo-min-side %d / %d --odo-max-side %d / %d (OdometryResolution of homography /\n"
+          "          flow; an option sets both; 0 = unbounded)\n"
+          "--sweep: frames of 96x96 to 1280x720 px covering --size x --gsd metres across their\n"
+          "         shorter side, instead of the flight table (docs/camera.md)\n",
           p.area_dir.c_str(), p.frames, p.image_px, p.gsd, p.seed, p.flow.orb_features,
-          p.flow.orb_levels, p.flow.lk_window_px, p.flow.lk_levels, p.flow.lk_max_iterations);
+          p.flow.orb_levels, p.flow.lk_window_px, p.flow.lk_levels, p.flow.lk_max_iterations,
+          p.homography.resolution.min_side_px, p.flow.resolution.min_side_px,
+          p.homography.resolution.max_side_px, p.flow.resolution.max_side_px);
       std::exit(0);
+    }
+    if (arg == "--sweep") {
+      p.sweep = true;
+      continue;
     }
     if (a + 1 >= argc) kCli.fail("option " + arg + " needs a value (see aerloc_bench_odometry --help)", 2);
     const char* v = argv[++a];
@@ -104,6 +139,10 @@ BenchParams parse_options(int argc, char** argv) {
     else if (arg == "--flow-window") p.flow.lk_window_px = kCli.count(arg, v, 3, 101);
     else if (arg == "--flow-lk-levels") p.flow.lk_levels = kCli.count(arg, v, 0, 8);
     else if (arg == "--flow-iterations") p.flow.lk_max_iterations = kCli.count(arg, v, 1, 1000);
+    else if (arg == "--odo-min-side")
+      p.homography.resolution.min_side_px = p.flow.resolution.min_side_px = kCli.count(arg, v, 0, 4096);
+    else if (arg == "--odo-max-side")
+      p.homography.resolution.max_side_px = p.flow.resolution.max_side_px = kCli.count(arg, v, 0, 4096);
     else kCli.fail("unknown option '" + arg + "' (see aerloc_bench_odometry --help)", 2);
   }
   return p;
@@ -113,17 +152,18 @@ BenchParams parse_options(int argc, char** argv) {
 // close to the edge it turns towards the centre at the scenario's full turn rate, so that the
 // frames never leave the mosaic.
 std::vector<Pose> fly(const aerloc::NorthUpRaster& r, const Scenario& s, const BenchParams& p,
-                      std::mt19937& rng) {
+                      const Camera& camera, std::mt19937& rng) {
   const double cx = r.x0 + r.image.cols * r.gsd / 2, cy = r.y0 - r.image.rows * r.gsd / 2;
   const double half = std::min(r.image.cols, r.image.rows) * r.gsd / 2;
   // Frame half-diagonal at the highest altitude, plus one step.
-  const double margin = 1.25 * p.image_px * p.gsd / std::sqrt(2.0) + s.speed_max;
+  const double margin =
+      1.25 * std::hypot(camera.size.width, camera.size.height) / 2 * camera.gsd + s.speed_max;
   if (half - margin < s.speed_max) kCli.fail("the mosaic is too small for these frames", 1);
   std::uniform_real_distribution<double> unit(-1.0, 1.0);
   std::vector<Pose> poses;
   // The circle is aerloc_bench's: around the centre, radius = speed / turn.
-  Pose q{cx, cy, 0, p.gsd};
-  if (!s.random_turn) q = {cx + s.speed_min / (s.turn_deg * kDeg), cy, kPi / 2, p.gsd};
+  Pose q{cx, cy, 0, camera.gsd};
+  if (!s.random_turn) q = {cx + s.speed_min / (s.turn_deg * kDeg), cy, kPi / 2, camera.gsd};
   double height = 1.0;
   for (int t = 0; t < p.frames; ++t) {
     poses.push_back(q);
@@ -143,17 +183,18 @@ std::vector<Pose> fly(const aerloc::NorthUpRaster& r, const Scenario& s, const B
     q.y += speed * std::sin(q.yaw);
     q.yaw = std::remainder(q.yaw + turn, 2 * kPi);
     height = std::clamp(height * (1.0 + s.altitude_step * unit(rng)), 0.8, 1.25);
-    q.gsd = p.gsd * height;
+    q.gsd = camera.gsd * height;
   }
   return poses;
 }
 
 std::vector<cv::Mat> render(const aerloc::NorthUpRaster& r, const std::vector<Pose>& poses,
-                            const Scenario& s, const BenchParams& p, unsigned seed) {
+                            const Scenario& s, const Camera& camera, unsigned seed) {
   cv::RNG rng(seed);
   std::vector<cv::Mat> frames;
+  std::vector<uchar> jpeg;
   for (const Pose& q : poses) {
-    cv::Mat f = aerloc::render_camera_view(r, q.x, q.y, q.yaw, p.image_px, q.gsd);
+    cv::Mat f = aerloc::render_camera_view(r, q.x, q.y, q.yaw, camera.size, q.gsd);
     if (s.blur_sigma > 0) cv::GaussianBlur(f, f, cv::Size(), s.blur_sigma);
     if (s.noise_sigma > 0) {
       cv::Mat noisy;
@@ -162,6 +203,10 @@ std::vector<cv::Mat> render(const aerloc::NorthUpRaster& r, const std::vector<Po
       rng.fill(noise, cv::RNG::NORMAL, 0.0, s.noise_sigma);
       noisy += noise;
       noisy.convertTo(f, CV_8U);  // saturating
+    }
+    if (s.jpeg_quality > 0) {
+      cv::imencode(".jpg", f, jpeg, {cv::IMWRITE_JPEG_QUALITY, s.jpeg_quality});
+      f = cv::imdecode(jpeg, cv::IMREAD_COLOR);
     }
     frames.push_back(f);
   }
@@ -211,10 +256,10 @@ void add_errors(const aerloc::OdometryResult& r, const Pose& a, const Pose& b, R
 // default thread count. The estimates do not depend on the thread count: errors are taken
 // from the one-thread pass.
 void measure(const BenchParams& p, const std::vector<cv::Mat>& frames, const std::vector<Pose>& poses,
-             int default_threads, Row* homography_row, Row* flow_row) {
-  for (int threads : {1, default_threads}) {
+             const std::vector<int>& thread_counts, Row* homography_row, Row* flow_row) {
+  for (int threads : thread_counts) {
     cv::setNumThreads(threads);
-    aerloc::HomographyOdometry homography;
+    aerloc::HomographyOdometry homography(p.homography);
     aerloc::FlowOdometry flow(p.flow);
     for (size_t t = 0; t < frames.size(); ++t) {
       auto t0 = Clock::now();
@@ -243,6 +288,42 @@ void measure(const BenchParams& p, const std::vector<cv::Mat>& frames, const std
 
 }  // namespace
 
+// --sweep: one row per frame size, flight and odometry; OpenCV on one thread.
+void sweep(const aerloc::NorthUpRaster& mosaic, const BenchParams& p) {
+  const double footprint = p.image_px * p.gsd;
+  std::printf("resolution sweep: %d frames per flight, frames covering %.1f m across their shorter "
+              "side, seed %u, odometry working size: shorter side in [%d, %d] px (homography), "
+              "[%d, %d] px (flow) (0 = unbounded), OpenCV on 1 thread\n\n",
+              p.frames, footprint, p.seed, p.homography.resolution.min_side_px,
+              p.homography.resolution.max_side_px, p.flow.resolution.min_side_px,
+              p.flow.resolution.max_side_px);
+  std::printf("| frame px | m/px | flight | odometry | valid %% | translation error median m | p95 | "
+              "yaw error median ° | p95 | gross errors %% | CPU ms/frame median | p90 |\n"
+              "|---|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+  for (const cv::Size& size : kSweepSizes) {
+    const Camera camera{size, footprint / std::min(size.width, size.height)};
+    unsigned scenario_seed = 1000 * p.seed + 100;
+    for (const Scenario& s : kSweepScenarios) {
+      // The same flight (poses) at every size: the seed depends on the scenario only.
+      std::mt19937 rng(++scenario_seed);
+      const std::vector<Pose> poses = fly(mosaic, s, p, camera, rng);
+      const std::vector<cv::Mat> frames = render(mosaic, poses, s, camera, scenario_seed);
+      Row rows[2];
+      measure(p, frames, poses, {1}, &rows[0], &rows[1]);
+      const char* names[] = {"homography", "flow"};
+      for (int k = 0; k < 2; ++k) {
+        const Row& r = rows[k];
+        const Quantiles te = quantiles(r.translation_error), ye = quantiles(r.yaw_error_deg);
+        const Quantiles c1 = quantiles(r.cpu_ms_one_thread);
+        std::printf("| %dx%d | %.3f | %s | %s | %.1f | %.2f | %.2f | %.2f | %.2f | %.1f | %.2f | %.2f |\n",
+                    size.width, size.height, camera.gsd, s.name, names[k], 100.0 * r.valid / r.pairs,
+                    te.median, te.p95, ye.median, ye.p95, 100.0 * r.gross / r.pairs, c1.median, c1.p90);
+        std::fflush(stdout);
+      }
+    }
+  }
+}
+
 int main(int argc, char** argv) {
   const BenchParams p = parse_options(argc, argv);
   aerloc::NorthUpRaster mosaic;
@@ -251,7 +332,12 @@ int main(int argc, char** argv) {
   } catch (const std::exception& e) {
     kCli.fail(e.what(), 1);
   }
+  if (p.sweep) {
+    sweep(mosaic, p);
+    return 0;
+  }
   const int default_threads = cv::getNumThreads();
+  const Camera camera{cv::Size(p.image_px, p.image_px), p.gsd};
   std::printf("aerloc_bench_odometry: %d frames per flight, %dx%d px BGR frames at %.2f m/px over %s, "
               "one frame per second, seed %u, OpenCV %s (default %d threads); flow: %d ORB features, "
               "%d ORB levels, %d px LK window, %d LK levels, %d iterations\n\n",
@@ -267,10 +353,10 @@ int main(int argc, char** argv) {
   for (const Scenario& s : kScenarios) {
     // Each flight its own seed: adding a scenario leaves the others' frames as they were.
     std::mt19937 rng(++scenario_seed);
-    const std::vector<Pose> poses = fly(mosaic, s, p, rng);
-    const std::vector<cv::Mat> frames = render(mosaic, poses, s, p, scenario_seed);
+    const std::vector<Pose> poses = fly(mosaic, s, p, camera, rng);
+    const std::vector<cv::Mat> frames = render(mosaic, poses, s, camera, scenario_seed);
     Row rows[2];
-    measure(p, frames, poses, default_threads, &rows[0], &rows[1]);
+    measure(p, frames, poses, {1, default_threads}, &rows[0], &rows[1]);
     const char* names[] = {"homography", "flow"};
     for (int k = 0; k < 2; ++k) {
       const Row& r = rows[k];

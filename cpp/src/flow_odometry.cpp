@@ -25,9 +25,10 @@ void FlowOdometry::reset() {
 bool FlowOdometry::prepare(const cv::Mat& frame, Frame* f) {
   f->points.clear();
   f->size = cv::Size();
-  const cv::Mat grey = odometry_grey(frame, grey_);
-  if (grey.empty()) return false;
+  const cv::Mat frame_grey = odometry_grey(frame, grey_);
+  if (frame_grey.empty()) return false;
   try {
+    const cv::Mat grey = odometry_working_image(frame_grey, params_.resolution, working_, &f->sx, &f->sy);
     // Built once per frame: frame t's pyramid is the "next" image now and, kept, the
     // "previous" one at t+1. Derivatives are stored because LK needs them on the image it
     // tracks from, which this frame is for the backward check and at t+1.
@@ -42,7 +43,9 @@ bool FlowOdometry::prepare(const cv::Mat& frame, Frame* f) {
     f->points.clear();
     return false;
   }
-  f->size = grey.size();
+  f->size = frame_grey.size();
+  f->working = cv::Size(static_cast<int>(std::lround(f->size.width * f->sx)),
+                        static_cast<int>(std::lround(f->size.height * f->sy)));
   return true;
 }
 
@@ -72,7 +75,7 @@ OdometryResult FlowOdometry::track(const Frame& previous, const Frame& current,
   if (!(metres_per_pixel > 0.0) || !std::isfinite(metres_per_pixel)) return r;
   if (static_cast<int>(previous.points.size()) < std::max(params_.min_tracked, 2)) return r;
   const cv::Size window(params_.lk_window_px, params_.lk_window_px);
-  const float w = static_cast<float>(current.size.width), h = static_cast<float>(current.size.height);
+  const float w = static_cast<float>(current.working.width), h = static_cast<float>(current.working.height);
   auto inside = [w, h](const cv::Point2f& p) { return p.x >= 0 && p.y >= 0 && p.x <= w - 1 && p.y <= h - 1; };
 
   std::vector<cv::Point2f> p0, p1;
@@ -121,7 +124,8 @@ OdometryResult FlowOdometry::track(const Frame& previous, const Frame& current,
   const cv::Matx33d H(A.at<double>(0, 0), A.at<double>(0, 1), A.at<double>(0, 2),  //
                       A.at<double>(1, 0), A.at<double>(1, 1), A.at<double>(1, 2),  //
                       0, 0, 1);
-  OdometryResult d = decompose_motion(H, current.size.width / 2.0, current.size.height / 2.0,
+  OdometryResult d = decompose_motion(motion_in_frame_pixels(H, current.sx, current.sy),
+                                      current.size.width / 2.0, current.size.height / 2.0,
                                       metres_per_pixel, params_.limits);
   d.matches = r.matches;
   d.inliers = r.inliers;

@@ -26,7 +26,8 @@ HomographyOdometry::Features HomographyOdometry::detect(const cv::Mat& frame) {
   const cv::Mat gray = odometry_grey(frame, gray_);
   if (gray.empty()) return f;
   try {
-    orb_->detectAndCompute(gray, cv::noArray(), f.keypoints, f.descriptors);
+    const cv::Mat working = odometry_working_image(gray, params_.resolution, working_, &f.sx, &f.sy);
+    orb_->detectAndCompute(working, cv::noArray(), f.keypoints, f.descriptors);
   } catch (const cv::Exception&) {
     f.keypoints.clear();
     f.descriptors.release();
@@ -102,7 +103,9 @@ OdometryResult HomographyOdometry::match(const Features& previous, const Feature
       b.push_back(p1[n]);
     }
     // Validate the full homography first: a wildly non-similar H means bad matches.
-    if (!decompose(H, current.size.width / 2.0, current.size.height / 2.0, metres_per_pixel).valid)
+    if (!decompose(motion_in_frame_pixels(H, current.sx, current.sy), current.size.width / 2.0,
+                   current.size.height / 2.0, metres_per_pixel)
+             .valid)
       return r;
     if (!fit_similarity(a, b, &H)) return r;
     // Two trimming passes: drop inliers whose residual under the similarity exceeds
@@ -124,7 +127,8 @@ OdometryResult HomographyOdometry::match(const Features& previous, const Feature
       if (!fit_similarity(a, b, &H)) return r;
     }
   }
-  OdometryResult d = decompose(H, current.size.width / 2.0, current.size.height / 2.0,
+  OdometryResult d = decompose(motion_in_frame_pixels(H, current.sx, current.sy),
+                               current.size.width / 2.0, current.size.height / 2.0,
                                metres_per_pixel);
   d.matches = r.matches;
   d.inliers = r.inliers;
@@ -162,6 +166,38 @@ bool HomographyOdometry::fit_similarity(const std::vector<cv::Point2f>& a,
                    ss, sc, by - (ss * ax + sc * ay),   //
                    0, 0, 1);
   return true;
+}
+
+cv::Size odometry_working_size(const cv::Size& size, const OdometryResolution& resolution) {
+  const int shorter = std::min(size.width, size.height);
+  if (shorter <= 0) return size;
+  double f = 1.0;
+  if (resolution.min_side_px > 0 && shorter < resolution.min_side_px)
+    f = static_cast<double>(resolution.min_side_px) / shorter;
+  else if (resolution.max_side_px > 0 && shorter > resolution.max_side_px)
+    f = static_cast<double>(resolution.max_side_px) / shorter;
+  if (f == 1.0) return size;
+  return {std::max(1, static_cast<int>(std::lround(size.width * f))),
+          std::max(1, static_cast<int>(std::lround(size.height * f)))};
+}
+
+cv::Mat odometry_working_image(const cv::Mat& grey, const OdometryResolution& resolution,
+                               cv::Mat& buffer, double* sx, double* sy) {
+  *sx = *sy = 1.0;
+  const cv::Size w = odometry_working_size(grey.size(), resolution);
+  if (w == grey.size()) return grey;
+  // INTER_AREA averages when shrinking (no aliasing of fine texture into false corners);
+  // INTER_LINEAR when enlarging. Both map pixel centres as docs/conventions.md does.
+  cv::resize(grey, buffer, w, 0, 0, w.width < grey.cols ? cv::INTER_AREA : cv::INTER_LINEAR);
+  *sx = static_cast<double>(w.width) / grey.cols;
+  *sy = static_cast<double>(w.height) / grey.rows;
+  return buffer;
+}
+
+cv::Matx33d motion_in_frame_pixels(const cv::Matx33d& H, double sx, double sy) {
+  if (sx == 1.0 && sy == 1.0) return H;
+  const cv::Matx33d D(sx, 0, 0, 0, sy, 0, 0, 0, 1), Di(1 / sx, 0, 0, 0, 1 / sy, 0, 0, 0, 1);
+  return Di * H * D;
 }
 
 cv::Mat odometry_grey(const cv::Mat& frame, cv::Mat& buffer) {

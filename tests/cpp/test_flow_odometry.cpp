@@ -229,3 +229,28 @@ TEST(FlowOdometry, TexturelessAndBadInputFailCleanly) {
   EXPECT_FALSE(stateful.update(f1, kGsd).valid);
   EXPECT_TRUE(stateful.update(f2, kGsd).valid);
 }
+
+TEST(FlowOdometry, RecoversKnownMotionAtAnyResolution) {
+  // As test_odometry.cpp's: one 115.2 m footprint at 96 px to 1280 × 720 px. At 1280 × 720
+  // (0.16 m/px) 12 m is 75 px, beyond what 3 LK levels of an 11-px window capture unless the
+  // frame is worked at 256 px (docs/camera.md).
+  const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
+  if (aerial.empty()) GTEST_SKIP() << "dataset not found under " << AERLOC_DATASET_DIR;
+  for (const cv::Size size : {cv::Size(96, 96), cv::Size(640, 480), cv::Size(1280, 720)}) {
+    const double gsd = 115.2 / std::min(size.width, size.height);
+    int n = 0;
+    for (const Motion& m : kMotions) {
+      for (double yaw1 : {0.0, 0.7, -2.0}) {
+        cv::Mat f1, f2;
+        aerloc_test::render_motion_pair(aerial, kGsd, size, gsd, yaw1, m, &f1, &f2);
+        aerloc::FlowOdometry odo;
+        const aerloc::OdometryResult r = odo.estimate(f1, f2, gsd);
+        ASSERT_TRUE(r.valid) << size << " case " << n << " tracks " << r.matches;
+        EXPECT_NEAR(r.forward_m, m.forward, 1.0) << size << " case " << n;
+        EXPECT_NEAR(r.left_m, m.left, 1.0) << size << " case " << n;
+        EXPECT_NEAR(r.dyaw_rad, m.dyaw, 0.5 * kDeg) << size << " case " << n;
+        ++n;
+      }
+    }
+  }
+}

@@ -151,3 +151,56 @@ TEST(Odometry, TexturelessAndBadInputFailCleanly) {
   cv::randu(other, 0, 255);
   EXPECT_NO_THROW(odo.estimate(noise, other, kGsd));  // unrelated frames: whatever, no crash
 }
+
+TEST(Odometry, WorkingSizeKeepsTheAspectRatioWithinTheBounds) {
+  const aerloc::OdometryResolution r{160, 256};
+  EXPECT_EQ(aerloc::odometry_working_size({96, 96}, r), cv::Size(160, 160));
+  EXPECT_EQ(aerloc::odometry_working_size({200, 180}, r), cv::Size(200, 180));  // inside: as is
+  EXPECT_EQ(aerloc::odometry_working_size({1280, 720}, r), cv::Size(455, 256));
+  EXPECT_EQ(aerloc::odometry_working_size({480, 640}, r), cv::Size(256, 341));
+  EXPECT_EQ(aerloc::odometry_working_size({0, 0}, r), cv::Size(0, 0));
+  EXPECT_EQ(aerloc::odometry_working_size({1280, 720}, {0, 0}), cv::Size(1280, 720));
+}
+
+TEST(Odometry, MotionInFramePixelsUndoesTheResampling) {
+  // A frame motion H seen in an image resampled by (sx, sy) is D·H·D⁻¹; mapping it back gives H,
+  // and its decomposition at the frame's centre and scale is the frame motion's.
+  const cv::Matx33d H(0.99, -0.07, 6.0, 0.07, 0.99, -11.0, 0, 0, 1);
+  const double sx = 160.0 / 96, sy = 161.0 / 96;
+  const cv::Matx33d D(sx, 0, 0, 0, sy, 0, 0, 0, 1);
+  const cv::Matx33d back = aerloc::motion_in_frame_pixels(D * H * D.inv(), sx, sy);
+  for (int n = 0; n < 9; ++n) EXPECT_NEAR(back.val[n], H.val[n], 1e-12);
+  const aerloc::OdometryResult a = aerloc::decompose_motion(H, 48, 48, 1.2, {});
+  const aerloc::OdometryResult b = aerloc::decompose_motion(back, 48, 48, 1.2, {});
+  ASSERT_TRUE(a.valid && b.valid);
+  EXPECT_NEAR(a.forward_m, b.forward_m, 1e-9);
+  EXPECT_NEAR(a.left_m, b.left_m, 1e-9);
+}
+
+TEST(Odometry, RecoversKnownMotionAtAnyResolution) {
+  // The same 115.2 m footprint (across the shorter side) seen by 96 px to 1280 × 720 px cameras:
+  // the working size makes ORB's 31-px patch and the RANSAC threshold fit every one. Without it
+  // 96-px frames lost 42% of the pairs in aerloc_bench_odometry --sweep (docs/camera.md).
+  // Tolerances as at 128 px: 1 m, 0.5°.
+  const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
+  if (aerial.empty()) GTEST_SKIP() << "dataset not found under " << AERLOC_DATASET_DIR;
+  const Motion motions[] = {{12.0, 0.0, 0.0}, {5.0, -3.0, 3 * kDeg}, {-4.0, 8.0, -4 * kDeg},
+                            {9.0, -9.0, -2 * kDeg}};
+  for (const cv::Size size : {cv::Size(96, 96), cv::Size(640, 480), cv::Size(720, 1280)}) {
+    const double gsd = 115.2 / std::min(size.width, size.height);
+    int n = 0;
+    for (const Motion& m : motions) {
+      for (double yaw1 : {0.0, 0.7, -2.0}) {
+        cv::Mat f1, f2;
+        aerloc_test::render_motion_pair(aerial, kGsd, size, gsd, yaw1, m, &f1, &f2);
+        aerloc::HomographyOdometry odo;
+        const aerloc::OdometryResult r = odo.estimate(f1, f2, gsd);
+        ASSERT_TRUE(r.valid) << size << " case " << n << " matches " << r.matches;
+        EXPECT_NEAR(r.forward_m, m.forward, 1.0) << size << " case " << n;
+        EXPECT_NEAR(r.left_m, m.left, 1.0) << size << " case " << n;
+        EXPECT_NEAR(r.dyaw_rad, m.dyaw, 0.5 * kDeg) << size << " case " << n;
+        ++n;
+      }
+    }
+  }
+}

@@ -129,17 +129,24 @@ struct Motion {
 /// Grey size × size frames of `aerial` (a north-up raster at `gsd` m/px, corner at (0, 0)) seen
 /// from p1 = the raster's centre with yaw1 and from p2 = p1 + R(yaw1)(forward, left), yaw1 +
 /// dyaw; frame 2 at `scale` times frame 1's ground sample distance `gsd` (an altitude change:
-/// scale 1.1 = 10 % higher). For the odometry tests.
-inline void render_motion_pair(const cv::Mat& aerial, double gsd, int size, double yaw1,
-                               const Motion& m, cv::Mat* f1, cv::Mat* f2, double scale = 1.0) {
+/// scale 1.1 = 10 % higher). For the odometry tests. The second form renders frames of any
+/// `size` at `frame_gsd` m/px from the raster at `gsd`.
+inline void render_motion_pair(const cv::Mat& aerial, double gsd, const cv::Size& size,
+                               double frame_gsd, double yaw1, const Motion& m, cv::Mat* f1,
+                               cv::Mat* f2, double scale = 1.0) {
   const double x1 = aerial.cols / 2 * gsd, y1 = -aerial.rows / 2 * gsd;
   const double x2 = x1 + std::cos(yaw1) * m.forward - std::sin(yaw1) * m.left;
   const double y2 = y1 + std::sin(yaw1) * m.forward + std::cos(yaw1) * m.left;
-  const cv::Mat c1 = aerloc::render_camera_view({aerial, 0, 0, gsd}, x1, y1, yaw1, size, gsd);
-  const cv::Mat c2 =
-      aerloc::render_camera_view({aerial, 0, 0, gsd}, x2, y2, yaw1 + m.dyaw, size, gsd * scale);
+  const cv::Mat c1 = aerloc::render_camera_view({aerial, 0, 0, gsd}, x1, y1, yaw1, size, frame_gsd);
+  const cv::Mat c2 = aerloc::render_camera_view({aerial, 0, 0, gsd}, x2, y2, yaw1 + m.dyaw, size,
+                                                frame_gsd * scale);
   cv::cvtColor(c1, *f1, cv::COLOR_BGR2GRAY);
   cv::cvtColor(c2, *f2, cv::COLOR_BGR2GRAY);
+}
+
+inline void render_motion_pair(const cv::Mat& aerial, double gsd, int size, double yaw1,
+                               const Motion& m, cv::Mat* f1, cv::Mat* f2, double scale = 1.0) {
+  render_motion_pair(aerial, gsd, cv::Size(size, size), gsd, yaw1, m, f1, f2, scale);
 }
 
 /// Class names of patchwork_terrain_map(), in index order.

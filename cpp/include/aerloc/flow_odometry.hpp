@@ -43,7 +43,12 @@ struct FlowOdometryParams {
   int min_tracked = 15;              ///< fewer points surviving the checks -> invalid.
   int min_inliers = 10;              ///< fewer RANSAC inliers -> invalid.
   double ransac_threshold_px = 1.5;  ///< RANSAC reprojection threshold in pixels.
-  OdometryLimits limits;             ///< validity checks of the fitted motion.
+  OdometryLimits limits;             ///< validity checks of the fitted motion (frame pixels).
+  /// The working image size, shorter side in [128, 256] px: every pixel parameter above is in
+  /// working pixels. Beyond 256 px a 15 m/s flight moves more pixels per frame than 3 LK levels
+  /// of an 11-px window capture (1280 × 720 frames: 72–91% valid unscaled, 100% at 256); 128 px
+  /// frames stay as they were (docs/camera.md).
+  OdometryResolution resolution{128, 256};
 };
 
 /// ORB keypoints + pyramidal Lucas–Kanade + RANSAC similarity odometry.
@@ -83,8 +88,10 @@ class FlowOdometry {
  private:
   struct Frame {
     std::vector<cv::Mat> pyramid;     // cv::buildOpticalFlowPyramid, with derivatives
-    std::vector<cv::Point2f> points;  // ORB keypoints (OpenCV pixel coordinates)
-    cv::Size size;
+    std::vector<cv::Point2f> points;  // ORB keypoints (OpenCV pixel coordinates, working image)
+    cv::Size size;                    // the frame's
+    cv::Size working;                 // the working image's
+    double sx = 1, sy = 1;            // working pixels per frame pixel
   };
   // Grey conversion, pyramid (reusing f's buffers) and keypoints; false on an unusable frame.
   bool prepare(const cv::Mat& frame, Frame* f);
@@ -96,7 +103,7 @@ class FlowOdometry {
   Frame previous_, current_;  // swapped after each update(): the pyramid buffers are reused
   double previous_metres_per_pixel_ = 0;
   bool has_previous_ = false;
-  cv::Mat grey_;
+  cv::Mat grey_, working_;
 };
 
 }  // namespace aerloc

@@ -25,6 +25,38 @@ struct OdometryLimits {
   double max_perspective = 2e-3;
 };
 
+/// The image size an odometry works at, whatever the frame's size (issue 19, item 4). A frame
+/// whose shorter side lies outside [min_side_px, max_side_px] is resampled, aspect ratio kept,
+/// until it lies inside, before any feature is detected; every pixel parameter (ORB's 31-px
+/// edge and patch, the LK window, the RANSAC thresholds) is then in working pixels, and the
+/// fitted motion is mapped back to the frame's own pixels before decompose_motion(). Why
+/// resample rather than scale each parameter: ORB's descriptor pattern and LK's capture range
+/// are tuned for 128-px frames, and resampling keeps all of them in their tuned range at once
+/// (the measured sweep over 96 px to 1280 × 720 is in docs/camera.md).
+struct OdometryResolution {
+  /// Shorter sides below this are upscaled (INTER_LINEAR) to it: on a 96-px frame ORB's 31-px
+  /// border leaves a 34-px square to detect in. 0 = never upscale. Each odometry's params set
+  /// their own measured value.
+  int min_side_px = 128;
+  /// Shorter sides above this are downscaled (INTER_AREA) to it: odometry needs a few hundred
+  /// features, and a large frame's displacements in pixels outrun LK's pyramid. 0 = never.
+  int max_side_px = 256;
+};
+
+/// The working size of a frame of `size` under `resolution` (`size` itself when its shorter
+/// side is already inside the bounds; an empty size stays empty).
+cv::Size odometry_working_size(const cv::Size& size, const OdometryResolution& resolution);
+
+/// `grey` resampled to odometry_working_size() (into `buffer`; `grey` itself when the size is
+/// unchanged). *sx, *sy receive working pixels per frame pixel along u and v: with pixel
+/// centres at half-integers (docs/conventions.md) a frame point (u, v) is (sx·u, sy·v) in the
+/// working image.
+cv::Mat odometry_working_image(const cv::Mat& grey, const OdometryResolution& resolution,
+                               cv::Mat& buffer, double* sx, double* sy);
+
+/// A motion fitted in working pixels expressed in frame pixels: D⁻¹·H·D with D = diag(sx, sy, 1).
+cv::Matx33d motion_in_frame_pixels(const cv::Matx33d& H_working, double sx, double sy);
+
 /// Parameters of HomographyOdometry.
 struct HomographyOdometryParams {
   int orb_features = 500;            ///< ORB keypoints per frame.
@@ -34,8 +66,12 @@ struct HomographyOdometryParams {
   double ratio_test = 0.8;           ///< Lowe ratio (best / second best Hamming distance).
   int min_matches = 15;              ///< fewer matches -> invalid.
   int min_inliers = 10;              ///< fewer RANSAC inliers -> invalid.
-  double ransac_threshold_px = 3.0;  ///< RANSAC reprojection threshold in pixels.
-  OdometryLimits limits;             ///< validity checks of the fitted motion.
+  double ransac_threshold_px = 3.0;  ///< RANSAC reprojection threshold, working pixels.
+  OdometryLimits limits;             ///< validity checks of the fitted motion (frame pixels).
+  /// The working image size: shorter side in [160, 256] px. 160 rather than 128 because the
+  /// descriptors' 31-px patch needs it: measured, 96-px JPEG frames were valid on 94% of pairs
+  /// upscaled to 128 px and 98% at 160, and 128-px frames gained too (docs/camera.md).
+  OdometryResolution resolution{160, 256};
   /// After RANSAC has selected (and validated) the homography's inliers, re-fit the motion
   /// on them as a least-squares similarity (H20 = H21 = 0), then decompose that. For a nadir
   /// camera over flat ground the true H is a similarity; on small frames the 4 extra degrees
@@ -111,9 +147,10 @@ class HomographyOdometry {
 
  private:
   struct Features {
-    std::vector<cv::KeyPoint> keypoints;
+    std::vector<cv::KeyPoint> keypoints;  // working-image coordinates
     cv::Mat descriptors;
-    cv::Size size;
+    cv::Size size;           // the frame's
+    double sx = 1, sy = 1;   // working pixels per frame pixel
   };
   Features detect(const cv::Mat& frame);
   static bool fit_similarity(const std::vector<cv::Point2f>& a, const std::vector<cv::Point2f>& b,
@@ -127,7 +164,7 @@ class HomographyOdometry {
   Features previous_;
   double previous_metres_per_pixel_ = 0;
   bool has_previous_ = false;
-  cv::Mat gray_;
+  cv::Mat gray_, working_;
 };
 
 }  // namespace aerloc
