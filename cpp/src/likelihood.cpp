@@ -14,17 +14,19 @@ namespace aerloc {
 double LikelihoodTable::log_ratio_at(double distance) const {
   if (z.empty()) return 0.0;
   if (!(distance == distance)) return floor();  // NaN
-  if (distance <= z.front()) return log_ratio.front();
-  if (distance >= z.back()) return log_ratio.back();
+  if (distance <= z.front()) return exponent * log_ratio.front();
+  if (distance >= z.back()) return floor();
   const size_t hi = static_cast<size_t>(std::upper_bound(z.begin(), z.end(), distance) - z.begin());
   const size_t lo = hi - 1;
   const double t = (distance - z[lo]) / (z[hi] - z[lo]);
-  return log_ratio[lo] + t * (log_ratio[hi] - log_ratio[lo]);
+  return exponent * (log_ratio[lo] + t * (log_ratio[hi] - log_ratio[lo]));
 }
 
 void check_likelihood_table(const LikelihoodTable& t) {
   if (t.z.size() < 2 || t.z.size() != t.log_ratio.size())
     throw std::invalid_argument("likelihood table needs at least 2 knots and one value per knot");
+  if (!(t.exponent > 0.0 && t.exponent <= 1.0))
+    throw std::invalid_argument("likelihood table's exponent must be in (0, 1]");
   for (size_t i = 0; i < t.z.size(); ++i) {
     if (!std::isfinite(t.z[i]) || !std::isfinite(t.log_ratio[i]))
       throw std::invalid_argument("likelihood table has a non-finite entry");
@@ -78,6 +80,7 @@ LikelihoodTable read_likelihood_table(const std::string& path) {
     const std::string where = path + ":" + std::to_string(number);
     if (key == "format") format = value;
     else if (key == "map_model_sha256") t.map_model_sha256 = value;
+    else if (key == "exponent") t.exponent = parse_list("[" + value + "]", where).at(0);
     else if (key == "z") t.z = parse_list(value, where);
     else if (key == "log_likelihood_ratio") t.log_ratio = parse_list(value, where);
   }

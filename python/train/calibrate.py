@@ -16,7 +16,8 @@ and z against the grid at
 From these it fits a monotone (non-increasing) log-likelihood ratio LLR(z) = log p(z | true) −
 log p(z | other) by pool-adjacent-violators on 1-unit bins of z, floored at its value at the 99.5th
 percentile of the true distances (a single frame can never weigh a particle down more than a
-true match occasionally does), and writes it as a piecewise-linear table that the node reads
+true match occasionally does), and writes it, with the exponent the node tempers it by
+(consecutive frames overlap, EXPONENT), as a piecewise-linear table that the node reads
 (cpp/include/aerloc/likelihood.hpp, `aerloc_node --likelihood calibrated`). The area's left half
 fits the table, its right half (other tiles) checks it: the reliability diagram (predicted
 P(true | z) with the check set's prior against the observed share of true poses) and the z
@@ -45,6 +46,12 @@ AREA_TILES = {"split": "train", "available": 1096, "seed": 14, "start": 0, "coun
 FOOTPRINT_M, IMAGE_PX = 115.2, 128  # the evaluation camera (configs/eval: camera)
 SCALE_RANGE = (0.8, 1.25)           # train.simulate.FlightParameters' altitude factors
 BIN = 1.0                            # z bin width of the table
+# The table is one frame's ratio; the node multiplies it by EXPONENT. Consecutive frames 5 m apart
+# (train.simulate's mean speed at 1 step/s) under a 115 m footprint see mostly the same ground, so
+# their ratios are far from independent: about footprint / (2 × step) ≈ 10 frames carry one
+# frame's worth of new evidence. On the evaluation flights the untempered table locks onto wrong
+# places (docs/results/tracking.md).
+EXPONENT = 0.1
 
 
 def pav_non_increasing(values: np.ndarray, weights: np.ndarray) -> np.ndarray:
@@ -201,7 +208,8 @@ def table_text(table: dict, models: Path, stats: dict) -> str:
     numbers = lambda values: "[" + ", ".join(f"{v:.4f}" for v in values) + "]"  # noqa: E731
     lines = [f"# Calibrated descriptor likelihood: python -m train.calibrate --models {models} (regenerate after",
              "# every model change). LLR(z) = log p(z | true pose) − log p(z | other pose), linear between the",
-             "# knots, constant beyond; floor = the LLR at the 99.5th percentile of the true distances.",
+             "# knots, constant beyond; floor = the LLR at the 99.5th percentile of the true distances; the node",
+             "# multiplies the table by exponent (consecutive frames overlap: train.calibrate.EXPONENT).",
              f"format: {FORMAT}",
              f"image_model_sha256: {sha256(models / 'image.onnx')}",
              f"map_model_sha256: {sha256(models / 'map.onnx')}",
@@ -209,6 +217,7 @@ def table_text(table: dict, models: Path, stats: dict) -> str:
              f"true_z_median: {stats['true_median']:.3f}",
              f"other_z_median: {stats['other_median']:.3f}",
              f"floor: {table['floor']:.4f}",
+             f"exponent: {EXPONENT}",
              f"z: {numbers(table['z'])}",
              f"log_likelihood_ratio: {numbers(table['llr'])}"]
     return "\n".join(lines) + "\n"

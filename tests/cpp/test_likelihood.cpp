@@ -29,6 +29,11 @@ TEST(LikelihoodTable, PiecewiseLinearAndConstantBeyondTheKnots) {
   EXPECT_DOUBLE_EQ(t.log_ratio_at(std::nan("")), -2.0);  // unknown distance: the floor
   EXPECT_DOUBLE_EQ(t.log_ratio_at(INFINITY), -2.0);
   EXPECT_DOUBLE_EQ(t.floor(), -2.0);
+  t.exponent = 0.25;  // the whole table scaled
+  EXPECT_DOUBLE_EQ(t.log_ratio_at(3.0), 0.25);
+  EXPECT_DOUBLE_EQ(t.log_ratio_at(0.0), 0.5);
+  EXPECT_DOUBLE_EQ(t.log_ratio_at(100.0), -0.5);
+  EXPECT_DOUBLE_EQ(t.floor(), -0.5);
 }
 
 TEST(LikelihoodTable, ChecksRefuseMalformedTables) {
@@ -44,17 +49,21 @@ TEST(LikelihoodTable, ChecksRefuseMalformedTables) {
   EXPECT_THROW(aerloc::check_likelihood_table(t), std::invalid_argument);
   t.log_ratio = {0.0, std::nan("")};
   EXPECT_THROW(aerloc::check_likelihood_table(t), std::invalid_argument);
+  t.log_ratio = {0.0, -1.0};
+  t.exponent = 0.0;
+  EXPECT_THROW(aerloc::check_likelihood_table(t), std::invalid_argument);
 }
 
 TEST(LikelihoodTable, ReadsTheCalibrationFile) {
   const std::string path = write("likelihood_ok.yaml",
                                  "# comment\nformat: aerloc-likelihood-1\nmap_model_sha256: abc\nfloor: -1.0\n"
-                                 "z: [0.5, 1.5, 2.5]\nlog_likelihood_ratio: [1.0, 0.25, -1.0]  # trailing\n");
+                                 "exponent: 0.5\nz: [0.5, 1.5, 2.5]\nlog_likelihood_ratio: [1.0, 0.25, -1.0]  # trailing\n");
   const aerloc::LikelihoodTable t = aerloc::read_likelihood_table(path);
   ASSERT_EQ(t.z.size(), 3u);
   EXPECT_DOUBLE_EQ(t.z[1], 1.5);
   EXPECT_DOUBLE_EQ(t.log_ratio[1], 0.25);
   EXPECT_EQ(t.map_model_sha256, "abc");
+  EXPECT_DOUBLE_EQ(t.exponent, 0.5);
 }
 
 TEST(LikelihoodTable, BadFilesGiveOneLineErrorsNamingTheFile) {

@@ -16,17 +16,22 @@ namespace aerloc {
 struct LikelihoodTable {
   std::vector<double> z;
   std::vector<double> log_ratio;
+  /// Multiplies the table (0 < exponent ≤ 1). The table is one frame's ratio; consecutive frames
+  /// share most of their footprint, so their ratios are far from independent and their product
+  /// would count the same evidence many times (python -m train.calibrate writes the value).
+  double exponent = 1.0;
   std::string map_model_sha256;  ///< the map model it was calibrated for ("" = unknown)
 
   bool empty() const { return z.empty(); }
-  /// LLR(z); a NaN z (a distance that could not be computed) gets the lowest value, the floor.
+  /// exponent · LLR(z); a NaN z (a distance that could not be computed) gets the lowest value,
+  /// the floor.
   double log_ratio_at(double distance) const;
-  /// The lowest value (the floor).
-  double floor() const { return log_ratio.empty() ? 0.0 : log_ratio.back(); }
+  /// The lowest value (the floor), times the exponent.
+  double floor() const { return log_ratio.empty() ? 0.0 : exponent * log_ratio.back(); }
 };
 
 /// Checks a table (throws std::invalid_argument naming the problem): at least 2 knots, as many
-/// values, all finite, z strictly increasing, values non-increasing.
+/// values, all finite, z strictly increasing, values non-increasing, exponent in (0, 1].
 void check_likelihood_table(const LikelihoodTable& table);
 
 /// Reads the file train.calibrate writes (format aerloc-likelihood-1: `key: value` lines, lists
