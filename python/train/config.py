@@ -54,13 +54,15 @@ DEFAULTS: dict = {
     "model": {
         "embedding_dim": 16,
         "radius": 32.0,
-        # backbone "resnet" (the keys below) or "efficientnet_lite0" (pretrained, stages, head).
+        # backbone "resnet" (the keys below) or "efficientnet_lite0" (pretrained, stages, head);
+        # pooling "average" or "flatten" (train.model.EmbeddingBranch).
         "image": {"backbone": "resnet", "pretrained": False, "stages": 7, "head": True,
+                  "pooling": "average",
                   "block": "basic", "stem_width": 32, "stem_kernel": 7, "stem_pool": False,
                   "widths": [32, 64, 128, 256], "blocks": [1, 1, 1, 1],
                   "mean": [0.485, 0.456, 0.406], "std": [0.229, 0.224, 0.225]},
-        # backbone "resnet" (the keys below) or "efficientnet_lite0" (pretrained, stages, head).
         "map": {"backbone": "resnet", "pretrained": False, "stages": 7, "head": True,
+                "pooling": "average",
                 "block": "basic", "stem_width": 32, "stem_kernel": 7, "stem_pool": False,
                 "widths": [32, 64, 128, 256], "blocks": [1, 1, 1, 1],
                 "mean": [0.485, 0.456, 0.406], "std": [0.229, 0.224, 0.225]},
@@ -85,6 +87,9 @@ DEFAULTS: dict = {
         "val_pairs": 500,
         "val_tiles": None,       # None: all val tiles
         "train_tiles": None,     # None: all train tiles
+        # A run directory (relative to the repository) whose checkpoint initialises every
+        # parameter of the same name and shape before step 0 (warm start); None: random init.
+        "init_from": None,
     },
 }
 

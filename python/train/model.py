@@ -94,20 +94,42 @@ def build_features(config: dict) -> nn.Module:
     raise ValueError(f"unknown backbone {backbone!r} (resnet or efficientnet_lite0)")
 
 
-class EmbeddingBranch(nn.Module):
-    """Raw 0–255 RGB (N, 3, S, S) → descriptor (N, D) with L2 norm ``radius``."""
+POOLINGS = ("average", "flatten")
 
-    def __init__(self, config: dict, embedding_dim: int, radius: float):
+
+class EmbeddingBranch(nn.Module):
+    """Raw 0–255 RGB (N, 3, S, S) → descriptor (N, D) with L2 norm ``radius``.
+
+    ``pooling``: ``average`` (global average pooling, the skeleton's) discards where features
+    lie, and with it most of what tells a place from itself turned by 90° or 180° (street grids
+    look alike in every direction); ``flatten`` keeps the final S/8 × S/8 feature map's layout
+    in the projection, so a turned view gives another descriptor (issue 13)."""
+
+    def __init__(self, config: dict, embedding_dim: int, radius: float, input_px: int):
         super().__init__()
         self.register_buffer("mean", torch.tensor(config["mean"]).view(1, 3, 1, 1) * 255)
         self.register_buffer("std", torch.tensor(config["std"]).view(1, 3, 1, 1) * 255)
         self.features = build_features(config)
-        self.projection = nn.Linear(self.features.out_channels, embedding_dim)
+        self.pooling = config["pooling"]
+        if self.pooling not in POOLINGS:
+            raise ValueError(f"pooling must be one of {POOLINGS}, not {self.pooling!r}")
+        features = self.features.out_channels
+        if self.pooling == "flatten":
+            features *= self.feature_cells(input_px)
+        self.projection = nn.Linear(features, embedding_dim)
         self.radius = radius
 
+    @torch.no_grad()
+    def feature_cells(self, input_px: int) -> int:
+        """h·w of the final feature map for an input_px input (eval mode: no BN statistics)."""
+        training = self.features.training
+        shape = self.features.eval()(torch.zeros(1, 3, input_px, input_px)).shape
+        self.features.train(training)
+        return shape[2] * shape[3]
+
     def forward(self, rgb):
-        x = (rgb - self.mean) / self.std
-        x = self.projection(self.features(x).mean(dim=(2, 3)))
+        x = self.features((rgb - self.mean) / self.std)
+        x = self.projection(x.mean(dim=(2, 3)) if self.pooling == "average" else x.flatten(1))
         if x.dtype != torch.float32:  # bf16 under autocast; the fp32 export emits no Cast
             x = x.float()
         # F.normalize exports to ONNX ops OpenCV 4.6 loads (a sum()-based norm does not).
@@ -120,8 +142,10 @@ class EmbeddingModel(nn.Module):
     def __init__(self, config: dict):
         super().__init__()
         model = config["model"]
-        self.image = EmbeddingBranch(model["image"], model["embedding_dim"], model["radius"])
-        self.map = EmbeddingBranch(model["map"], model["embedding_dim"], model["radius"])
+        input_px = config["data"]["input_px"]
+        self.image = EmbeddingBranch(model["image"], model["embedding_dim"], model["radius"],
+                                     input_px)
+        self.map = EmbeddingBranch(model["map"], model["embedding_dim"], model["radius"], input_px)
         self.loss_config = config["loss"]
 
     @classmethod

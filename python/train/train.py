@@ -45,7 +45,7 @@ import yaml
 from tqdm import tqdm
 
 from .atomic import atomic_path
-from .config import CONFIG_NAME, DEFAULTS, merge, parse_overrides, save_config
+from .config import CONFIG_NAME, DEFAULTS, REPO_ROOT, merge, parse_overrides, save_config
 from .data import Poses, TileStore, TripletBatchSampler, evaluation_poses, render_poses
 from .model import EmbeddingModel, recall_at_fraction, true_match_ranks
 
@@ -405,6 +405,24 @@ class Trainer:
         torch.set_rng_state(state["torch_rng"])
 
 
+def warm_start(model: torch.nn.Module, run_dir: Path, quiet: bool = False) -> int:
+    """Copy every parameter and buffer of ``run_dir``'s checkpoint whose name and shape match
+    ``model``'s; the rest keep their initialisation. Returns how many tensors were copied."""
+    path = run_dir / CHECKPOINT_NAME
+    if not path.is_file():
+        raise SystemExit(f"train: error: train.init_from: {path} does not exist")
+    source = torch.load(path, map_location="cpu", weights_only=False)["model"]
+    target = model.state_dict()
+    copied = {name: tensor for name, tensor in source.items()
+              if name in target and target[name].shape == tensor.shape}
+    model.load_state_dict({**target, **copied})
+    if not quiet:
+        kept = sorted(set(target) - set(copied))
+        print(f"warm start from {path}: {len(copied)} of {len(target)} tensors copied; "
+              f"initialised afresh: {', '.join(kept) or 'none'}", file=sys.stderr)
+    return len(copied)
+
+
 def train(config: dict, out: Path, until_step: int | None = None) -> dict:
     """Train (or resume) the run in ``out``, up to ``until_step`` if given (then the run can be
     resumed); returns the last log row (rank 0; other ranks of a torchrun job return {})."""
@@ -451,6 +469,8 @@ def _train(config: dict, out: Path, until_step: int | None, ctx: Distributed) ->
                 print(f"train: note: the checkpoint was written by {len(saved_ranks)} process(es), "
                       f"this job has {ctx.world_size}: ranks ≥ {len(saved_ranks)} start fresh "
                       "sampling streams and the effective batch changes", file=sys.stderr)
+    elif tcfg["init_from"]:
+        warm_start(model, REPO_ROOT / tcfg["init_from"], quiet=not ctx.is_main)
     rows = read_log(log_path, step) if ctx.is_main else []
     log_fields = LOG_FIELDS + list(task.metrics)
     stop = tcfg["steps"] if until_step is None else min(tcfg["steps"], until_step)

@@ -18,6 +18,7 @@ def test_descriptors_have_shape_n_by_d_and_norm_radius(tiny_config):
 
 @pytest.mark.parametrize("name,image_params,map_params", [
     ("skeleton", 1.23e6, 1.23e6),
+    ("v3", 1.29e6, 1.29e6),        # the skeleton's + a 4·4·256 → 16 projection
     ("paper", 23.54e6, 11.18e6),   # ResNet50 / ResNet18 + Linear to 16-D
 ])
 def test_shipped_configs_build_the_intended_networks(name, image_params, map_params):
@@ -67,3 +68,41 @@ def test_true_match_ranks_counts_strictly_closer_maps():
     maps = torch.tensor([[0.0], [19.0], [10.0]])    # query 1's match is 9 away, map 2 is 0 away
     torch.testing.assert_close(true_match_ranks(image, maps), torch.tensor([0, 1, 1]))
     assert recall_at_fraction(torch.tensor([0, 1, 1]), 0.34) == pytest.approx(1 / 3)
+
+
+def test_flatten_pooling_tells_a_turned_view_apart_where_average_pooling_cannot(tiny_config):
+    """Global average pooling of a feature map is invariant to permuting its cells; flatten
+    keeps the layout. A 180° turn of a view whose content is point-symmetric per cell keeps
+    the average-pooled descriptor but changes the flattened one."""
+    torch.manual_seed(0)
+    rgb = torch.rand(2, 3, 16, 16) * 255
+    turned = torch.rot90(rgb, 2, dims=(2, 3))
+    distances = {}
+    for pooling in ("average", "flatten"):
+        tiny_config["model"]["image"]["pooling"] = pooling
+        branch = EmbeddingModel.build(tiny_config).image.eval()
+        with torch.no_grad():
+            # Features of the turned view are the turned features for this network only up to
+            # its kernels' own orientation; compare the pooled features of identical cells.
+            features = branch.features((rgb - branch.mean) / branch.std)
+            shuffled = torch.flip(features, dims=(2, 3))
+            pooled = {"average": lambda f: f.mean(dim=(2, 3)), "flatten": lambda f: f.flatten(1)}
+            distances[pooling] = (pooled[pooling](features) - pooled[pooling](shuffled)).norm()
+        assert branch(turned).shape == (2, 16)
+    assert distances["average"] < 1e-4 < distances["flatten"]
+
+
+def test_flatten_projection_is_sized_by_the_input_and_leaves_bn_statistics_alone(tiny_config):
+    tiny_config["model"]["map"]["pooling"] = "flatten"
+    model = EmbeddingModel.build(tiny_config)
+    # The tiny config's 16 px input → a 4×4 final map of 16 channels.
+    assert model.map.projection.in_features == 16 * 4 * 4
+    assert model.image.projection.in_features == 16
+    bn = next(m for m in model.map.features.modules() if isinstance(m, torch.nn.BatchNorm2d))
+    assert int(bn.num_batches_tracked) == 0 and model.map.features.training
+
+
+def test_unknown_pooling_is_refused(tiny_config):
+    tiny_config["model"]["image"]["pooling"] = "max"
+    with pytest.raises(ValueError, match="pooling"):
+        EmbeddingModel.build(tiny_config)

@@ -118,3 +118,22 @@ def test_torchrun_two_ranks_stay_in_sync_and_resume(tiny_config, tmp_path):
     assert resumed[0][2] == resumed[1][2] == sum0                # exactly the uninterrupted job
     assert saved_checksum(split, config) == sum0
     assert [r["loss"] for r in log_rows(split)] == [r["loss"] for r in rows]
+
+
+def test_warm_start_copies_matching_tensors_and_initialises_the_rest(tiny_config, tmp_path, capsys):
+    source = tmp_path / "source"
+    train(tiny_config, source)
+    trained = torch.load(source / "checkpoint.pt", weights_only=False)["model"]
+    tiny_config["model"]["map"]["pooling"] = "flatten"   # another projection shape
+    model = EmbeddingModel.build(tiny_config)
+    fresh_projection = model.map.projection.weight.detach().clone()
+    copied = train_module.warm_start(model, source)
+    state = model.state_dict()
+    assert copied == len(state) - 1
+    torch.testing.assert_close(state["image.projection.weight"], trained["image.projection.weight"])
+    torch.testing.assert_close(state["map.features.layers.0.0.weight"],
+                               trained["map.features.layers.0.0.weight"])
+    torch.testing.assert_close(state["map.projection.weight"], fresh_projection)
+    assert "map.projection.weight" in capsys.readouterr().err
+    with pytest.raises(SystemExit, match="does not exist"):
+        train_module.warm_start(model, tmp_path / "nowhere")

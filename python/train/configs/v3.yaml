@@ -1,0 +1,67 @@
+# Embedding v3 (issue 13): v2 with a projection that keeps the feature layout, warm-started from v2.
+# From v2.yaml: trained to tell orientations apart and to ignore the camera's appearance:
+#   - rotation negatives: 2 map crops per location at the same place turned by other multiples
+#     of 45° (data.rotation_negatives), negatives of its image and of its map in eq. 1;
+#   - photometric and degradation augmentation of the aerial branch (train.photometric, ranges
+#     wider than the evaluation's appearance variants);
+#   - eq. 1 as written: every triplet weighs the same (loss.reduction triplet_mean, intra 1);
+#   - locations on distinct tiles (no two "different" locations share ground);
+#   - pooling flatten on both branches: global average pooling left v2 nearly blind to 90° and
+#     180° turns at step 1300 (mean descriptor distance to the same place turned by 0/45/90/180°:
+#     18/46/26/21), because street grids look alike in every direction; the 4×4×256 feature map
+#     is flattened into the projection instead;
+#   - warm start (train.init_from) from v2's checkpoint at step 1400 (runs/v2: every tensor but
+#     the two projections), so that v2's CPU hour is not thrown away.
+seed: 0
+data:
+  footprint_m: 115.2
+  input_px: 64
+  downsample: 2
+  locations: 32
+  views: 2
+  distinct_tiles: true
+  rotation_negatives: 2
+  photometric:
+    enabled: true
+model:
+  embedding_dim: 16
+  radius: 32.0
+  # Per-branch channel statistics measured on every 10th train tile (half resolution).
+  image:
+    block: basic
+    stem_width: 32
+    stem_kernel: 7
+    stem_pool: false
+    widths: [32, 64, 128, 256]
+    blocks: [1, 1, 1, 1]
+    pooling: flatten
+    mean: [0.238, 0.248, 0.223]
+    std: [0.151, 0.144, 0.146]
+  map:
+    block: basic
+    stem_width: 32
+    stem_kernel: 7
+    stem_pool: false
+    widths: [32, 64, 128, 256]
+    blocks: [1, 1, 1, 1]
+    pooling: flatten
+    mean: [0.871, 0.887, 0.865]
+    std: [0.096, 0.062, 0.136]
+loss:
+  alpha: 0.15
+  intra_weight: 1.0
+  reduction: triplet_mean
+train:
+  steps: 3000
+  lr: 1.0e-3
+  schedule: cosine
+  warmup_steps: 100
+  min_lr_ratio: 0.01
+  bf16: auto
+  channels_last: true
+  threads: 1
+  log_every: 10
+  checkpoint_every: 100
+  val_every: 250
+  val_pairs: 500
+  init_from: runs/v2
