@@ -70,25 +70,21 @@ def test_true_match_ranks_counts_strictly_closer_maps():
     assert recall_at_fraction(torch.tensor([0, 1, 1]), 0.34) == pytest.approx(1 / 3)
 
 
-def test_flatten_pooling_tells_a_turned_view_apart_where_average_pooling_cannot(tiny_config):
-    """Global average pooling of a feature map is invariant to permuting its cells; flatten
-    keeps the layout. A 180° turn of a view whose content is point-symmetric per cell keeps
-    the average-pooled descriptor but changes the flattened one."""
+def test_flatten_pooling_keeps_the_layout_that_average_pooling_discards(tiny_config):
+    """Average pooling is invariant to where features lie (a turned street grid pools to the
+    same vector); flatten is not. Same feature map, cells mirrored: only flatten differs."""
     torch.manual_seed(0)
     rgb = torch.rand(2, 3, 16, 16) * 255
-    turned = torch.rot90(rgb, 2, dims=(2, 3))
     distances = {}
     for pooling in ("average", "flatten"):
         tiny_config["model"]["image"]["pooling"] = pooling
         branch = EmbeddingModel.build(tiny_config).image.eval()
         with torch.no_grad():
-            # Features of the turned view are the turned features for this network only up to
-            # its kernels' own orientation; compare the pooled features of identical cells.
             features = branch.features((rgb - branch.mean) / branch.std)
-            shuffled = torch.flip(features, dims=(2, 3))
-            pooled = {"average": lambda f: f.mean(dim=(2, 3)), "flatten": lambda f: f.flatten(1)}
-            distances[pooling] = (pooled[pooling](features) - pooled[pooling](shuffled)).norm()
-        assert branch(turned).shape == (2, 16)
+            mirrored = torch.flip(features, dims=(2, 3))
+            pool = (lambda f: f.mean(dim=(2, 3))) if pooling == "average" else (lambda f: f.flatten(1))
+            distances[pooling] = (branch.projection(pool(features))
+                                  - branch.projection(pool(mirrored))).norm()
     assert distances["average"] < 1e-4 < distances["flatten"]
 
 
