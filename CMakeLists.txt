@@ -150,7 +150,7 @@ endif()
 
 # ---------------------------------------------------------------------------------------------
 if(AERLOC_FUZZ)
-  foreach(name grid_load image_message)
+  foreach(name grid_load image_message lcm_log)
     add_executable(fuzz_${name} fuzz/fuzz_${name}.cpp)
     target_link_libraries(fuzz_${name} PRIVATE aerloc_core aerloc_lcm_types ZLIB::ZLIB)
     target_include_directories(fuzz_${name} PRIVATE ${CMAKE_SOURCE_DIR}/cpp/node)

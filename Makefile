@@ -3,7 +3,7 @@ PYTHON := .venv/bin/python
 BUILD  := build
 NETNS  := scripts/in_netns.sh
 
-.PHONY: all install build demo test grid bench evaluate clean
+.PHONY: all install build demo test grid bench evaluate fuzz clean
 
 all: build
 
@@ -37,6 +37,16 @@ grid: install
 # every core, and writes the table and figures to out/eval/paper and docs/results. Resumable.
 evaluate: build
 	$(PYTHON) -m train.evaluate flights --config python/train/configs/eval/paper.yaml --out out/eval/paper --publish docs/results
+
+# Bounded libFuzzer runs (docs/reliability.md §3, §5): grid reader, image messages, LCM log walker,
+# FUZZ_SECONDS each (ASan + UBSan). Installs clang 14 (Debian 12) or 19 (Debian 13) when missing.
+FUZZ_SECONDS ?= 60
+fuzz: install
+	@command -v clang++-14 >/dev/null || command -v clang++-19 >/dev/null || { \
+	  v=$$(apt-cache show clang-14 >/dev/null 2>&1 && echo 14 || echo 19); \
+	  $$( [ "$$(id -u)" -eq 0 ] || echo sudo ) apt-get install -y clang-$$v libclang-rt-$$v-dev; }
+	v=$$(command -v clang++-14 >/dev/null && echo 14 || echo 19); \
+	  CC=clang-$$v CXX=clang++-$$v fuzz/run.sh $(FUZZ_SECONDS)
 
 clean:
 	rm -rf $(BUILD) out

@@ -9,7 +9,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "python"))
-from train.atomic import write_bytes  # noqa: E402
+from train.atomic import atomic_path, write_bytes  # noqa: E402
 from train.gridfile import DescriptorGrid, write_grid  # noqa: E402
 from train.messages import aerloc  # noqa: E402
 
@@ -34,6 +34,21 @@ def image(width, height, encoding, mpp, pixels, utime=1):
     return message.encode()
 
 
+def logs():
+    """LCM logs as lcm-logger writes them: a few events, one with an empty payload, and images."""
+    import lcm
+
+    out = CORPUS / "lcm_log"
+    for name, events in (("three.lcmlog", [("AERLOC_IMAGE", image(4, 4, 0, 0.9, bytes(16))), ("OTHER", b""),
+                                           ("AERLOC_POSE", bytes(range(40)))]),
+                         ("one.lcmlog", [("A", b"x")])):
+        with atomic_path(out / name) as tmp:
+            log = lcm.EventLog(str(tmp), "w", overwrite=True)
+            for n, (channel, data) in enumerate(events):
+                log.write_event(1_700_000_000_000_000 + n, channel, data)
+            log.close()
+
+
 def images():
     rng = np.random.default_rng(1)
     out = CORPUS / "image"
@@ -47,6 +62,8 @@ def images():
 if __name__ == "__main__":
     (CORPUS / "grid").mkdir(parents=True, exist_ok=True)
     (CORPUS / "image").mkdir(parents=True, exist_ok=True)
+    (CORPUS / "lcm_log").mkdir(parents=True, exist_ok=True)
     grids()
     images()
-    print(sorted(str(p.relative_to(CORPUS)) for p in CORPUS.rglob("*.bin")))
+    logs()
+    print(sorted(str(p.relative_to(CORPUS)) for p in CORPUS.rglob("*") if p.is_file()))

@@ -1,8 +1,9 @@
 #!/bin/sh
 # Bounded libFuzzer runs of aerloc's untrusted-input paths (docs/reliability.md). Not part of
-# `make test` (CI has no clang); each finding has a regression test that is.
+# `make test` (CI has no clang); `make fuzz` runs it, and each finding has a regression test that is.
 #
-#   fuzz/run.sh [SECONDS] [TARGET...]     default: 60 s each, targets grid_load image_message
+#   fuzz/run.sh [SECONDS] [TARGET...]     default: 60 s each, targets grid_load image_message lcm_log
+#   AERLOC_FUZZ_BUILD=DIR                 build directory (default out/build-fuzz)
 #
 # Needs clang-14 + libclang-rt-14-dev (Debian 12; clang-19 / libclang-rt-19-dev on 13):
 #   apt-get install clang-14 libclang-rt-14-dev
@@ -13,10 +14,10 @@ set -eu
 cd "$(dirname "$0")/.."
 seconds=${1:-60}
 [ $# -gt 0 ] && shift
-targets=${*:-"grid_load image_message"}
+targets=${*:-"grid_load image_message lcm_log"}
 CC=${CC:-clang-14}
 CXX=${CXX:-clang++-14}
-build=out/build-fuzz
+build=${AERLOC_FUZZ_BUILD:-out/build-fuzz}
 if [ ! -f "$build/CMakeCache.txt" ]; then
   CC=$CC CXX=$CXX cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DAERLOC_FUZZ=ON \
     -DAERLOC_BUILD_TESTS=OFF >/dev/null

@@ -59,16 +59,18 @@ LcmLogCheck check_lcm_log(const std::string& path, const LcmLogLimits& limits) {
     r.problem = "LCM log '" + path + "' is empty (no events)";
     return r;
   }
-  // The first lie of the event at `offset`, in words: the problem line is built around it.
+  // The first lie of the event at `offset`, in words: the problem line is built around it. A
+  // file that does not even start with a sync word is not a log at all.
   auto stop = [&](uint64_t offset, const std::string& lie) {
-    if (r.events == 0 && offset == 0) {
+    if (offset == 0 && lie.rfind("no event sync word", 0) == 0) {
       r.problem = "'" + path + "' is not an LCM log (" + lie + " at the start)";
       return;
     }
     const std::string n = std::to_string(r.events);
-    r.problem = "LCM log '" + path + "': event " + n + " at byte " + std::to_string(offset) + ": " + lie +
-                "; the " + n + " events before it are whole (truncate -s " + std::to_string(r.valid_bytes) +
-                " keeps them)";
+    r.problem = "LCM log '" + path + "': event " + n + " at byte " + std::to_string(offset) + ": " + lie;
+    if (r.events > 0)
+      r.problem += "; the " + n + " events before it are whole (truncate -s " + std::to_string(r.valid_bytes) +
+                   " keeps them)";
   };
   unsigned char h[kLcmLogEventHeaderBytes];
   std::vector<unsigned char> channel;

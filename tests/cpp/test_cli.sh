@@ -33,6 +33,17 @@ expect 1 "node corrupt grid" "$node" --grid "$tmp/zero_grid.bin"
 grep -q "magic" "$tmp/cli_err.txt" || { echo "FAIL: corrupt grid error does not say magic"; fail=1; }
 expect 1 "node grid is a directory" "$node" --grid "$tmp"
 grep -q "not a regular file" "$tmp/cli_err.txt" || { echo "FAIL: directory grid error does not say so"; fail=1; }
+# Offline files are judged before anything is loaded (no grid needed to be refused).
+printf 'not a log' >"$tmp/cli_in.lcmlog"
+expect 1 "node --log-out equal to --log-in" "$node" --grid "$tmp/no_such_grid.bin" --log-in "$tmp/cli_in.lcmlog" --log-out "$tmp/cli_in.lcmlog"
+grep -q "is the same file as --log-in" "$tmp/cli_err.txt" || { echo "FAIL: same-file error does not say so"; fail=1; }
+[ "$(cat "$tmp/cli_in.lcmlog")" = "not a log" ] || { echo "FAIL: --log-in was changed"; fail=1; }
+expect 1 "node --log-out a device" "$node" --grid "$tmp/no_such_grid.bin" --log-in "$tmp/cli_in.lcmlog" --log-out /dev/null
+grep -q "exists and is a device" "$tmp/cli_err.txt" || { echo "FAIL: device error does not say so"; fail=1; }
+# One event (sync word, event 0, time 0, channel length 1, data length 2^31-1), then 1 byte.
+printf '\355\241\332\001\0\0\0\0\0\0\0\0\0\0\0\0\0\0\0\0\0\0\0\001\177\377\377\377Cx' >"$tmp/cli_lying.lcmlog"
+expect 1 "node lying log" "$node" --grid "$tmp/no_such_grid.bin" --log-in "$tmp/cli_lying.lcmlog" --log-out "$tmp/cli_out.lcmlog"
+grep -q "run past the end of the file" "$tmp/cli_err.txt" || { echo "FAIL: lying log error does not say so"; fail=1; }
 expect 1 "grid_query missing grid" "$query" "$tmp/no_such_grid.bin" 0 0 0
 expect 1 "grid_query usage" "$query" "$tmp/no_such_grid.bin" 0 0
 exit $fail

@@ -168,6 +168,18 @@ INSTANTIATE_TEST_SUITE_P(
         Lie{"nul_channel", with([](Event* e) { e->channel = std::string("AER\0LOC", 7); }), "NUL byte"}),
     [](const ::testing::TestParamInfo<Lie>& info) { return std::string(info.param.name); });
 
+TEST(LcmLogCheck, ALieInTheFirstEventHasNoPrefixToKeep) {
+  Bytes log;
+  Event e;
+  e.data_length = 1000;
+  append(&log, e);
+  const std::string path = write("first_lies.lcmlog", log);
+  const aerloc::LcmLogCheck c = aerloc::check_lcm_log(path);
+  EXPECT_EQ(c.problem, "LCM log '" + path + "': event 0 at byte 0: channel length 12 + data length 1000 run past "
+                       "the end of the file (15 bytes left)");
+  EXPECT_EQ(c.events, 0);
+}
+
 TEST(LcmLogCheck, EveryTruncationStopsAtTheLastWholeEvent) {
   const Bytes log = good_log(3, 20);
   const size_t event_bytes = log.size() / 3;
