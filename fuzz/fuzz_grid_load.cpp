@@ -5,8 +5,6 @@
 // through the one real code path. Each input is tried twice: as it is, and with the header's
 // crc32 recomputed over the data, so that mutations reach the checks after the checksum
 // (dimensions × size, dtype conversion, non-finite values, interpolation).
-#include <fcntl.h>
-#include <unistd.h>
 #include <zlib.h>
 
 #include <cmath>
@@ -18,26 +16,9 @@
 #include <vector>
 
 #include "aerloc/grid.hpp"
+#include "fuzz_util.hpp"
 
 namespace {
-
-std::string temp_path() {
-  const char* dir = std::getenv("TMPDIR");
-  return std::string(dir != nullptr && *dir ? dir : "/tmp") + "/aerloc_fuzz_grid." +
-         std::to_string(getpid()) + ".bin";
-}
-
-void write_file(const std::string& path, const uint8_t* data, size_t size) {
-  const int fd = open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0600);
-  if (fd < 0) std::abort();
-  size_t off = 0;
-  while (off < size) {
-    const ssize_t w = write(fd, data + off, size - off);
-    if (w <= 0) std::abort();
-    off += static_cast<size_t>(w);
-  }
-  close(fd);
-}
 
 void exercise(const std::string& path) {
   try {
@@ -62,15 +43,15 @@ void exercise(const std::string& path) {
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  static const std::string path = temp_path();
-  write_file(path, data, size);
+  static const std::string path = aerloc_fuzz::temp_path("grid", ".bin");
+  aerloc_fuzz::write_file(path, data, size);
   exercise(path);
   if (size > 512) {
     std::vector<uint8_t> fixed(data, data + size);
     const uint32_t crc = static_cast<uint32_t>(
         crc32(crc32(0L, Z_NULL, 0), fixed.data() + 512, static_cast<uInt>(size - 512)));
     std::memcpy(fixed.data() + 36, &crc, 4);
-    write_file(path, fixed.data(), fixed.size());
+    aerloc_fuzz::write_file(path, fixed.data(), fixed.size());
     exercise(path);
   }
   return 0;

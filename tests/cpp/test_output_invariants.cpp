@@ -12,6 +12,7 @@
 #include <memory>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "aerloc/localiser.hpp"
@@ -328,16 +329,21 @@ TEST(GridGeoreference, CoordinatesThatDoNotRoundTripAreRefused) {
   EXPECT_NE(problem.find("no valid latitude/longitude in its CRS EPSG:32618"), std::string::npos) << problem;
 }
 
+// The tiny test model over a grid, 300 particles: cheap enough for hundreds of steps.
+aerloc::Localiser tiny_localiser(std::shared_ptr<const aerloc::DescriptorGrid> grid) {
+  aerloc::LocaliserParams params;
+  params.embedder.model_path = AERLOC_TINY_MODEL;
+  params.filter.initial_particles = 300;
+  params.filter.min_particles = 100;
+  return aerloc::Localiser(params, std::move(grid));
+}
+
 // Property through the node's whole input path: random image_t fields, finite and not, each
 // message decoded, validated, its scale judged, stepped, and its pose checked. Includes the
 // issue's scales (1e300, NaN, inf, negative).
 TEST(NodePath, RandomImageMessagesAlwaysPublishWithinTheInvariants) {
   auto grid = random_grid(21, 21, "EPSG:32618");
-  aerloc::LocaliserParams params;
-  params.embedder.model_path = AERLOC_TINY_MODEL;
-  params.filter.initial_particles = 300;
-  params.filter.min_particles = 100;
-  aerloc::Localiser localiser(params, grid);
+  aerloc::Localiser localiser = tiny_localiser(grid);
   const aerloc::Bounds bounds = grid->bounds();
   std::mt19937_64 rng(5);
   const double scales[] = {1e300, kNaN, kInf, -kInf, -1.0, 0.0, 1e-300, 0.9, 1.8, 3.6, 50.0};
@@ -380,11 +386,7 @@ TEST(NodePath, RandomImageMessagesAlwaysPublishWithinTheInvariants) {
 // the boundary publishes no NaN, no infinite covariance and no converged flag off the map.
 TEST(NodePath, TheCoreFedAbsurdScalesIsStillPublishedWithinTheInvariants) {
   auto grid = random_grid(21, 21, "EPSG:32618");
-  aerloc::LocaliserParams params;
-  params.embedder.model_path = AERLOC_TINY_MODEL;
-  params.filter.initial_particles = 300;
-  params.filter.min_particles = 100;
-  aerloc::Localiser localiser(params, grid);
+  aerloc::Localiser localiser = tiny_localiser(grid);
   // A textured scene the camera moves over, 3 px per frame: odometry matches, and scales its
   // pixels by 1e300.
   cv::Mat scene(160, 160, CV_8UC3);

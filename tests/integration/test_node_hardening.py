@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from train.area import load_area
+from train.flights import read_node_log
 from train.gridfile import DescriptorGrid, write_grid
 from train.messages import aerloc
 from train.simulate import image_message, render_camera, simulate_flight
@@ -38,11 +39,8 @@ def write_log(path, payloads, channel="AERLOC_IMAGE"):
 
 
 def read_log(path):
-    types = {"AERLOC_POSE": aerloc.pose_t, "AERLOC_ODOMETRY": aerloc.odometry_t, "AERLOC_STATUS": aerloc.status_t}
-    out = {channel: [] for channel in types}
-    for event in lcm.EventLog(str(path), "r"):
-        out[event.channel].append(types[event.channel].decode(event.data))
-    return out
+    """{channel: [decoded messages]} in log order."""
+    return {channel: list(by_utime.values()) for channel, by_utime in read_node_log(path).items()}
 
 
 def node_command(executable, log_in, log_out, *arguments, grid=GRID):
