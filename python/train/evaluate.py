@@ -52,6 +52,7 @@ import numpy as np
 import torch
 import yaml
 
+from . import appearance
 from .atomic import atomic_path, write_text
 from .config import DEFAULTS, merge
 from .data import Poses, TileStore, evaluation_poses, render_poses
@@ -97,11 +98,27 @@ class OnnxEncoder:
         return torch.from_numpy(output)
 
 
+def appearance_store(store: TileStore, variant: str) -> TileStore:
+    """``store`` with every tile's aerial half under the appearance ``variant``
+    (train.appearance), applied at the store's resolution; blur σ is given in 0.9 m mosaic
+    pixels there, so it is rescaled to the same metres here."""
+    operations = [dict(op, sigma_px=op["sigma_px"] * 0.9 / store.gsd) if op["op"] == "blur" else op
+                  for op in appearance.resolve(variant)]
+    rasters = np.array(store.rasters)
+    for tile in range(len(rasters)):
+        aerial = np.ascontiguousarray(rasters[tile, :3].transpose(1, 2, 0))
+        rasters[tile, :3] = appearance.apply_variant(aerial, operations, store.gsd).transpose(2, 0, 1)
+    return TileStore(rasters, store.gsd)
+
+
 def evaluate_recall(encoder, config: dict, pairs: int, split: str, seed: int,
-                    chunk: int = 500, tiles: int | None = None) -> dict:
+                    chunk: int = 500, tiles: int | None = None, variant: str = "none") -> dict:
     """Recall of ``encoder(branch, views) → descriptors`` on ``pairs`` random pairs from the
-    first ``tiles`` tiles (default all) of ``split``."""
+    first ``tiles`` tiles (default all) of ``split``, the aerial views under the appearance
+    ``variant`` (the maps never change)."""
     store = TileStore.from_config(config, split, tiles)
+    if variant != "none":
+        store = appearance_store(store, variant)
     poses = evaluation_poses(store, pairs, config["data"]["footprint_m"], seed)
     descriptors = {"image": [], "map": []}
     for start in range(0, pairs, chunk):
@@ -110,7 +127,7 @@ def evaluate_recall(encoder, config: dict, pairs: int, split: str, seed: int,
         descriptors["map"].append(encoder("map", maps))
     ranks = true_match_ranks(torch.cat(descriptors["image"]), torch.cat(descriptors["map"]))
     curve = recall_curve(ranks)
-    return {"split": split, "pairs": pairs, "seed": seed, "tiles": len(store),
+    return {"split": split, "pairs": pairs, "seed": seed, "tiles": len(store), "variant": variant,
             "top1_percent_recall": curve[1.0], "top5_percent_recall": curve[5.0],
             "median_rank": float(ranks.double().median()), "recall_by_percent": curve}
 
@@ -260,6 +277,9 @@ def main(argv: list[str] | None = None) -> None:
         tool.add_argument("--seed", type=int, default=2026)
         tool.add_argument("--out", type=Path, help="output directory (default: the source's)")
         if command == "recall":
+            tool.add_argument("--variants", nargs="+", default=[], choices=list(appearance.VARIANTS),
+                              help="also the recall with the aerial views under these appearance "
+                                   f"variants ({', '.join(appearance.VARIANTS)}; JSON key 'variants')")
             tool.add_argument("--rotated", action="store_true",
                               help="also the recall with maps rotated by k·45° and against all "
                                    "8 orientations of every place (JSON key 'rotated')")
@@ -316,6 +336,16 @@ def main(argv: list[str] | None = None) -> None:
         plot_recall(result, stem.with_suffix(".png"), "run" if args.run else "onnx")
         summary = (f"top-1% recall {100 * result['top1_percent_recall']:.1f}%, "
                    f"top-5% {100 * result['top5_percent_recall']:.1f}%, median rank {result['median_rank']:.0f}")
+        if args.variants:
+            result["variants"] = {}
+            for variant in args.variants:
+                row = evaluate_recall(encoder, encoder.config, args.pairs, args.split, args.seed,
+                                      variant=variant)
+                result["variants"][variant] = {key: row[key] for key in
+                                               ("top1_percent_recall", "top5_percent_recall",
+                                                "median_rank")}
+                summary += (f"\n{variant}: top-1% {100 * row['top1_percent_recall']:.1f}%, "
+                            f"top-5% {100 * row['top5_percent_recall']:.1f}%")
         if args.rotated:
             # Same seed and count: the same places as the pairs above (offset 0 = the recall).
             result["rotated"] = evaluate_orientation(encoder, encoder.config, args.pairs,

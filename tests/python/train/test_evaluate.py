@@ -113,3 +113,27 @@ def test_recall_cli_rotated_reports_the_same_places(exported_models, capsys):
     assert rotated["top1_percent_recall_by_offset_deg"]["0"] == result["top1_percent_recall"]
     assert 0 <= rotated["top1_percent_recall_all_orientations"] <= 1
     assert "rotated: top-1% recall with the map turned by 0°" in capsys.readouterr().out
+
+
+def test_an_appearance_variant_changes_the_aerial_half_only(tiny_config):
+    from train.data import TileStore
+
+    store = TileStore.from_config(tiny_config, "val")
+    bright = evaluate.appearance_store(store, "bright")
+    assert (bright.rasters[:, 3:] == store.rasters[:, 3:]).all()
+    assert bright.rasters[:, :3].mean() > store.rasters[:, :3].mean() + 10
+    # The oracle inverts the map; a brightened aerial half no longer equals it everywhere.
+    plain = evaluate.evaluate_recall(oracle, tiny_config, pairs=100, split="val", seed=0)
+    changed = evaluate.evaluate_recall(oracle, tiny_config, pairs=100, split="val", seed=0,
+                                       variant="contrast")
+    assert plain["variant"] == "none" and changed["variant"] == "contrast"
+    assert plain["median_rank"] == 0
+
+
+def test_recall_cli_reports_each_variant(exported_models, capsys):
+    evaluate.main(["recall", "--models", str(exported_models), "--pairs", "60",
+                   "--variants", "colour", "blur"])
+    result = json.loads((exported_models / "recall_val.json").read_text())
+    assert set(result["variants"]) == {"colour", "blur"}
+    assert all(0 <= row["top1_percent_recall"] <= 1 for row in result["variants"].values())
+    assert "blur: top-1%" in capsys.readouterr().out
