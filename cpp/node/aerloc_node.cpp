@@ -124,9 +124,9 @@ void print_help() {
       "                           as FILE.partial.PID and the exit status is 130/143\n"
       "\n"
       "filter (defaults: paper 1, section V):\n"
-      "  --particles N            initial particle count (default %d)\n"
-      "  --min-particles N        floor of the particle count, which drops by 10%% at each\n"
-      "                           resampling (default %d)\n"
+      "  --particles N            initial particle count, and the most KLD sampling draws (default %d)\n"
+      "  --min-particles N        floor of the particle count: KLD's minimum (default %d), or the floor\n"
+      "                           of the paper's 10%% decay (default %d)\n"
       "  --resample-threshold F   resample when Neff < F*N (default %.4g)\n"
       "  --sigma-xy M             position noise per step and axis, metres (default %g)\n"
       "  --sigma-yaw DEG          yaw noise per step, degrees (default %g)\n"
@@ -169,7 +169,7 @@ void print_help() {
       "checked first), a grid made for another model (descriptor dimension, map model sha256,\n"
       "footprint) or not in a projected CRS in metres, an output log that is unwritable or would\n"
       "destroy a file, or no multicast route, 2 bad usage, 128+N offline run ended by signal N\n",
-      kDefaultUrl, d.filter.initial_particles, d.filter.min_particles, d.filter.resample_threshold,
+      kDefaultUrl, d.filter.initial_particles, d.filter.kld.min_particles, d.filter.min_particles, d.filter.resample_threshold,
       d.motion.sigma_xy_m, d.motion.sigma_yaw_rad / kDegree, d.measurement.sharpness, d.confidence.min_mean_log_ratio,
       d.filter.convergence_threshold_m, static_cast<unsigned long long>(d.filter.seed),
       d.min_texture_std, d.filter.recovery.enabled ? "on" : "off", d.filter.recovery.alpha_slow,
@@ -233,10 +233,12 @@ Options parse_options(int argc, char** argv) {
       else if (v == "flow") o.localiser.odometry_kind = aerloc::OdometryKind::kFlow;
       else usage_error("bad value '" + v + "' for --odometry (need homography or flow)");
     }
-    else if (arg == "--particles")
-      o.localiser.filter.initial_particles = static_cast<int>(parse_int(arg, value(), 1, 10000000));
-    else if (arg == "--min-particles")
-      o.localiser.filter.min_particles = static_cast<int>(parse_int(arg, value(), 1, 10000000));
+    else if (arg == "--particles")  // the initial count, and KLD's maximum
+      o.localiser.filter.initial_particles = o.localiser.filter.kld.max_particles =
+          static_cast<int>(parse_int(arg, value(), 1, 10000000));
+    else if (arg == "--min-particles")  // the floor of either schedule
+      o.localiser.filter.min_particles = o.localiser.filter.kld.min_particles =
+          static_cast<int>(parse_int(arg, value(), 1, 10000000));
     else if (arg == "--resample-threshold")
       o.localiser.filter.resample_threshold = parse_double(arg, value(), 0.0, 1.0);
     else if (arg == "--sigma-xy") o.localiser.motion.sigma_xy_m = parse_double(arg, value(), 0.0, 1e4);
