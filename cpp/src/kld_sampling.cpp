@@ -39,7 +39,8 @@ int kld_particle_count(const Particles& particles, const Eigen::ArrayXd& weights
   }
   std::sort(keys.begin(), keys.end());
   const int bins = static_cast<int>(std::unique(keys.begin(), keys.end()) - keys.begin());
-  return std::clamp(kld_sample_size(bins, params.epsilon, params.z), params.min_particles, params.max_particles);
+  return std::clamp(kld_sample_size(bins, params.epsilon, params.z), std::min(params.min_particles, params.max_particles),
+                    params.max_particles);
 }
 
 }  // namespace aerloc

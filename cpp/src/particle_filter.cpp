@@ -20,10 +20,9 @@ ParticleFilter::ParticleFilter(const ParticleFilterParams& params)
   if (!(params_.reduction > 0.0 && params_.reduction <= 1.0))
     throw std::invalid_argument("ParticleFilter: reduction must be in (0, 1]");
   const KldParams& k = params_.kld;
-  if (k.min_particles <= 0 || k.max_particles < k.min_particles || !(k.epsilon > 0.0) ||
-      !std::isfinite(k.z) || !(k.bins.xy_m > 0.0) || !(k.bins.yaw_rad > 0.0))
-    throw std::invalid_argument(
-        "ParticleFilter: KLD needs 0 < min_particles <= max_particles, epsilon > 0, a finite z, bins > 0");
+  if (k.min_particles <= 0 || k.max_particles <= 0 || !(k.epsilon > 0.0) || !std::isfinite(k.z) ||
+      !(k.bins.xy_m > 0.0) || !(k.bins.yaw_rad > 0.0))
+    throw std::invalid_argument("ParticleFilter: KLD needs particle bounds > 0, epsilon > 0, a finite z, bins > 0");
   const ClusterEstimationParams& c = params_.clusters;
   if (!(c.cells.xy_m > 0.0) || !(c.cells.yaw_rad > 0.0) ||
       !(c.cell_weight_quantile >= 0.0 && c.cell_weight_quantile <= 1.0))

@@ -65,6 +65,10 @@ TEST(KldSampling, ParticleCountFollowsTheCloudWithinTheBounds) {
   EXPECT_EQ(aerloc::kld_particle_count(wide, w, params), 2000);
   params.min_particles = 1;
   EXPECT_EQ(aerloc::kld_particle_count(wide, w, params), aerloc::kld_sample_size(10, params.epsilon, params.z));
+  // A minimum above the maximum is the maximum (aerloc_node --particles 1000 with KLD's default floor).
+  params.min_particles = 5000;
+  params.max_particles = 1000;
+  EXPECT_EQ(aerloc::kld_particle_count(wide, w, params), 1000);
 }
 
 TEST(KldSampling, NonFiniteParticlesOccupyNoBin) {

@@ -15,7 +15,7 @@ namespace aerloc {
 
 /// Parameters of the KLD particle-count rule (defaults after Beluga's and Fox's).
 struct KldParams {
-  int min_particles = 2000;   ///< lower bound of the count (a tracked cloud sits here)
+  int min_particles = 2000;   ///< lower bound of the count (a tracked cloud sits here); at most max
   int max_particles = 20000;  ///< upper bound (the paper's initial count)
   double epsilon = 0.05;      ///< KL-divergence bound ε (Fox 2003: 0.05; Beluga's default)
   double z = 2.3263;          ///< upper 1 − δ quantile of N(0, 1); 2.3263: δ = 0.01
