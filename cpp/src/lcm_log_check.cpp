@@ -5,6 +5,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -77,26 +78,27 @@ LcmLogCheck check_lcm_log(const std::string& path, const LcmLogLimits& limits) {
   uint64_t offset = 0;
   while (offset < size) {
     const uint64_t left = size - offset;
-    if (left < static_cast<uint64_t>(kLcmLogEventHeaderBytes)) {
-      stop(offset, "only " + std::to_string(left) + " bytes left, an event header takes " +
-                            std::to_string(kLcmLogEventHeaderBytes));
-      break;
-    }
-    if (!read_at(fd, offset, h, sizeof h)) {
+    const size_t available = static_cast<size_t>(std::min<uint64_t>(left, kLcmLogEventHeaderBytes));
+    if (!read_at(fd, offset, h, available)) {
       stop(offset, std::string("read error (") + std::strerror(errno) + ")");
       break;
     }
-    const uint32_t sync = be32(h);
-    const auto number = static_cast<int64_t>(be64(h + 4));
-    const auto timestamp = static_cast<int64_t>(be64(h + 12));
-    const auto channel_length = static_cast<int32_t>(be32(h + 20));
-    const auto data_length = static_cast<int32_t>(be32(h + 24));
+    const uint32_t sync = available >= 4 ? be32(h) : kLcmLogSyncWord;
     if (sync != kLcmLogSyncWord) {
       char word[16];
       std::snprintf(word, sizeof word, "0x%08X", sync);
       stop(offset, std::string("no event sync word (") + word + ")");
       break;
     }
+    if (available < static_cast<size_t>(kLcmLogEventHeaderBytes)) {
+      stop(offset, "only " + std::to_string(left) + " bytes left, an event header takes " +
+                       std::to_string(kLcmLogEventHeaderBytes));
+      break;
+    }
+    const auto number = static_cast<int64_t>(be64(h + 4));
+    const auto timestamp = static_cast<int64_t>(be64(h + 12));
+    const auto channel_length = static_cast<int32_t>(be32(h + 20));
+    const auto data_length = static_cast<int32_t>(be32(h + 24));
     if (number < 0) {
       stop(offset, "negative event number " + std::to_string(number));
       break;

@@ -111,6 +111,9 @@ TEST(LcmLogCheck, FilesThatAreNoLogAreOneLineProblemsNamingThePath) {
   const std::string problem = aerloc::check_lcm_log(text).problem;
   EXPECT_NE(problem.find("is not an LCM log (no event sync word"), std::string::npos) << problem;
   EXPECT_EQ(problem.find('\n'), std::string::npos);
+  // Shorter than an event header: still judged by its first four bytes.
+  const std::string short_text = write("short_text.lcmlog", Bytes{'h', 'e', 'l', 'l', 'o'});
+  EXPECT_NE(aerloc::check_lcm_log(short_text).problem.find("is not an LCM log"), std::string::npos);
 }
 
 TEST(LcmLogCheck, AFifoIsRefusedWithoutWaitingForAWriter) {
