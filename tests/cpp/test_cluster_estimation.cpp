@@ -118,13 +118,16 @@ TEST(ClusterEstimation, NonFiniteParticlesJoinNoCluster) {
   EXPECT_TRUE(aerloc::cluster_particles(p, w).empty());
 }
 
-TEST(ClusterEstimation, SummaryIsTheWeightedMeanAndCovariance) {
+TEST(ClusterEstimation, ClusterIsTheWeightedMeanAndCovarianceOfItsParticles) {
   aerloc::Particles p;
   p.resize(4);
   p.x << 0, 2, 0, 2;
   p.y << 0, 0, 4, 4;
   p.yaw << kPi - 0.1, -kPi + 0.1, kPi - 0.1, -kPi + 0.1;
-  const aerloc::Cluster c = aerloc::summarise_particles(p, uniform_weights(4));
+  // Two cells (either side of ±π) of equal weight: no cell stands out, one cluster of all four.
+  const std::vector<aerloc::Cluster> all = aerloc::cluster_particles(p, uniform_weights(4));
+  ASSERT_EQ(all.size(), 1u);
+  const aerloc::Cluster& c = all.front();
   EXPECT_NEAR(c.x, 1.0, 1e-12);
   EXPECT_NEAR(c.y, 2.0, 1e-12);
   EXPECT_NEAR(std::abs(c.yaw), kPi, 1e-9);
@@ -132,8 +135,15 @@ TEST(ClusterEstimation, SummaryIsTheWeightedMeanAndCovariance) {
   EXPECT_NEAR(c.covariance(1, 1), 4.0, 1e-12);
   EXPECT_NEAR(c.covariance(2, 2), 0.01, 1e-9);
   EXPECT_NEAR(c.weight, 1.0, 1e-12);
-  const aerloc::Cluster half = aerloc::summarise_particles(p, uniform_weights(4), {0, 1});
-  EXPECT_NEAR(half.y, 0.0, 1e-12);
-  EXPECT_NEAR(half.weight, 0.5, 1e-12);
-  EXPECT_EQ(half.particles, 2);
+  EXPECT_EQ(c.particles, 4);
+  // Weighted: three quarters of the weight on the first particle pulls the mean towards it.
+  Eigen::ArrayXd w(4);
+  w << 0.7, 0.1, 0.1, 0.1;
+  p.x << 0, 2, 0, 2;
+  p.y << 0, 0, 2, 2;
+  p.yaw.setZero();
+  const aerloc::Cluster weighted = aerloc::cluster_particles(p, w).front();  // one cell
+  EXPECT_NEAR(weighted.x, 0.4, 1e-12);
+  EXPECT_NEAR(weighted.y, 0.4, 1e-12);
+  EXPECT_NEAR(weighted.covariance(0, 0), 0.7 * 0.16 + 0.1 * 2.56 + 0.1 * 0.16 + 0.1 * 2.56, 1e-12);
 }

@@ -36,12 +36,6 @@ struct Cluster {
   Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();  ///< of (x, y, yaw), yaw residuals wrapped
 };
 
-/// Weighted mean and covariance of the particles `members` (all of them when empty); circular
-/// mean of yaw. Non-finite weights or states are the caller's business (cluster_particles skips
-/// them).
-Cluster summarise_particles(const Particles& particles, const Eigen::ArrayXd& weights,
-                            const std::vector<int>& members = {});
-
 /// The clusters of the weighted set, heaviest first. `weights` are normalised. Particles with a
 /// non-finite state or weight join none. Empty when no particle has a finite state and weight.
 std::vector<Cluster> cluster_particles(const Particles& particles, const Eigen::ArrayXd& weights,
