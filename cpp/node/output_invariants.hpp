@@ -143,6 +143,7 @@ inline Checked<aerloc::pose_t> checked_pose(const aerloc::Estimate& e, int64_t u
     for (int b = 0; b < 3; ++b) p.covariance[a][b] = c(a, b);
 
   p.particles = std::max(0, e.particles);
+  p.cluster_weight = std::isfinite(e.cluster_weight) ? std::clamp(e.cluster_weight, 0.0, 1.0) : 0.0;
   p.effective_particles = std::isfinite(e.effective_particles)
                               ? std::clamp(e.effective_particles, 0.0, static_cast<double>(p.particles))
                               : 0.0;

@@ -452,6 +452,8 @@ def run_trajectory(job: dict) -> dict:
         # (sqrt of the largest eigenvalue of the x-y covariance), and the recovery monitor.
         spread = np.array([math.sqrt(max(0.0, float(np.linalg.eigvalsh(np.array(poses[u].covariance)[:2, :2])[-1])))
                            if u in poses else np.nan for u in utimes])
+        cluster_weight = np.array([float(getattr(poses[u], "cluster_weight", np.nan)) if u in poses else np.nan
+                                   for u in utimes])
         recovering = np.array([bool(statuses[u].recovering) if u in statuses else False for u in utimes])
         injected = np.array([int(statuses[u].particles_injected) if u in statuses else 0 for u in utimes])
         lost = np.array([float(statuses[u].lost_probability) if u in statuses else np.nan for u in utimes])
@@ -476,7 +478,8 @@ def run_trajectory(job: dict) -> dict:
         result["embedding_median_rank"] = float(np.median(ranks)) if ranks else None
         result["embedding_top1_percent"] = float(np.mean(np.array(ranks) < 0.01)) if ranks else None
         tracks = {"truth": np.stack([flight.x, flight.y, flight.yaw], 1), "estimate": estimate, "vo": vo,
-                  "scale": flight.scale, "node_converged": flags, "spread": spread, "recovering": recovering,
+                  "scale": flight.scale, "node_converged": flags, "spread": spread, "cluster_weight": cluster_weight,
+                  "recovering": recovering,
                   "injected": injected, "lost_probability": lost,
                   "embedding_steps": np.array(diagnostic.get("embedding_steps", []), dtype=np.int64),
                   "embedding_rank": np.array(ranks)}
@@ -658,18 +661,19 @@ def kidnap_summary(results: list[dict]) -> dict | None:
                 [r["flag_held_after_teleport_steps"] for r in tracking], 50)}
 
 
-SPREAD_THRESHOLDS_M = (30, 40, 50, 60, 70, 80, 100, 150, 200)
+SPREAD_THRESHOLDS_M = (20, 30, 40, 60, 80, 100)
+CLUSTER_WEIGHTS = (0.0, 0.5, 0.7, 0.9)  # with pose_t.cluster_weight (issue 14); 0: the spread alone
 
 
 def spread_sweep(jobs: list[dict]) -> dict | None:
-    """What a flag of only the spread and the monitor would say with other --converged-spread
-    values, from the per-step spread (the heaviest cluster's, pose_t.covariance) and likelihood
-    monitor of the finished trajectories (flag = spread < T and lost_probability = 0: the
-    necessary part of particle_filter.cpp's rule, which also needs the cluster's weight, and of
-    the localiser's confidence check): false and true confidence per
-    threshold over all their steps (and, for kidnapped trajectories, before and from the jump),
+    """What the filter's part of the flag would say with other thresholds, from the per-step
+    spread (the heaviest cluster's, pose_t.covariance), cluster weight (pose_t.cluster_weight,
+    where recorded) and likelihood monitor of the finished trajectories: flag = spread < T,
+    weight ≥ W and lost_probability = 0 (particle_filter.cpp's rule without the monitor's settling
+    and the localiser's confidence check, which only clear it further): false and true confidence
+    per (T, W) over all their steps (and, for kidnapped trajectories, before and from the jump),
     and the spread's quartiles on the steps below and above 95 m."""
-    errors, spreads, lost, owners, after = [], [], [], [], []
+    errors, spreads, weights, lost, owners, after = [], [], [], [], [], []
     for k, job in enumerate(jobs):
         npz = Path(job["result"]).with_suffix(".npz")
         if not npz.is_file():
@@ -680,22 +684,24 @@ def spread_sweep(jobs: list[dict]) -> dict | None:
         truth = {"x": tracks["truth"][:, 0], "y": tracks["truth"][:, 1]}
         errors.append(position_errors(tracks["estimate"], truth))
         spreads.append(tracks["spread"])
+        weights.append(tracks["cluster_weight"] if "cluster_weight" in tracks else np.ones(len(tracks["spread"])))
         lost.append(tracks["lost_probability"] > 0)
         owners.append(np.full(len(tracks["spread"]), k))
         jump = json.loads(Path(job["result"]).read_text()).get("teleport_step")
         after.append(np.arange(len(tracks["spread"])) >= (jump if jump is not None else len(tracks["spread"])))
     if not errors:
         return None
-    errors, spreads = np.concatenate(errors), np.concatenate(spreads)
+    errors, spreads, weights = np.concatenate(errors), np.concatenate(spreads), np.concatenate(weights)
     lost, owners, after = np.concatenate(lost), np.concatenate(owners), np.concatenate(after)
     below = errors < CONVERGED_M
 
     def rows_for(window: np.ndarray) -> list[dict]:
         rows = []
-        for threshold in SPREAD_THRESHOLDS_M:
-            flag = (spreads < threshold) & ~lost & window
+        for threshold, weight in [(t, w) for w in CLUSTER_WEIGHTS for t in SPREAD_THRESHOLDS_M]:
+            flag = (spreads < threshold) & (weights >= weight) & ~lost & window
             false = flag & ~below
-            rows.append({"threshold_m": threshold, "flagged_steps_percent": 100.0 * flag.sum() / window.sum(),
+            rows.append({"threshold_m": threshold, "min_weight": weight,
+                         "flagged_steps_percent": 100.0 * flag.sum() / window.sum(),
                          "false_steps_percent": 100.0 * false.sum() / window.sum(),
                          "false_trajectories_percent": (100.0 * len(np.unique(owners[false]))
                                                         / len(np.unique(owners[window]))),
@@ -896,15 +902,15 @@ def confidence_table(summary: dict) -> str:
         lines += ["", f"Particle spread (m, quartiles) on the steps below 95 m: "
                   f"{' / '.join(fmt(v, 0) for v in quart['below_95'] or [])}; at or above 95 m: "
                   f"{' / '.join(fmt(v, 0) for v in quart['above_95'] or [])} "
-                  f"({sweep['trajectories']} trajectories, {sweep['steps']} steps). A flag of only the spread "
-                  "and the monitor with other `--converged-spread` values (spread < T and the likelihood monitor "
-                  "quiet; the node's flag also needs the cluster's weight and its confidence check):", "",
-                  "| T (m) | flag set | false confidence: trajectories | false confidence: steps | "
-                  "flagged steps that are wrong | true confidence |", "|" + "---|" * 6]
+                  f"({sweep['trajectories']} trajectories, {sweep['steps']} steps). The filter's part of the flag "
+                  "with other thresholds (cluster spread < T, cluster weight ≥ W and the likelihood monitor quiet; "
+                  "the node's flag also waits for the monitor to settle and for its confidence check):", "",
+                  "| T (m) | W | flag set | false confidence: trajectories | false confidence: steps | "
+                  "flagged steps that are wrong | true confidence |", "|" + "---|" * 7]
         for segment, rows in {"": sweep["rows"], **sweep.get("segments", {})}.items():
             for r in rows:
                 label = f"{r['threshold_m']}" + (f", {segment.replace('_', ' ')}" if segment else "")
-                lines.append(f"| {label} | {fmt(r['flagged_steps_percent'], 1, '%')} | "
+                lines.append(f"| {label} | {r.get('min_weight', 0.0):g} | {fmt(r['flagged_steps_percent'], 1, '%')} | "
                              f"{fmt(r['false_trajectories_percent'], 1, '%')} | {fmt(r['false_steps_percent'], 2, '%')} | "
                              f"{fmt(r['flagged_wrong_percent'], 1, '%')} | {fmt(r['true_confidence_percent'], 1, '%')} |")
     return "\n".join(lines) + "\n"

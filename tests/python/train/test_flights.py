@@ -170,27 +170,32 @@ def test_the_spread_sweep_replays_the_flag_at_other_thresholds(tmp_path):
     from train.flights import spread_sweep
 
     truth = np.zeros((6, 3))
-    # Errors 10, 10, 10, 500, 500, 10 m; spreads 40, 70, 40, 40, 120, 40 m; the monitor says lost at step 2.
+    # Errors 10, 10, 10, 500, 500, 10 m; spreads 40, 70, 40, 40, 120, 40 m; the monitor says lost at
+    # step 2; the wrong step 3's cluster holds only 60 % of the weight.
     estimate = truth + np.array([[10, 0, 0]] * 3 + [[500, 0, 0]] * 2 + [[10, 0, 0]])
     np.savez(tmp_path / "a.npz", truth=truth, estimate=estimate, spread=np.array([40, 70, 40, 40, 120, 40.0]),
-             lost_probability=np.array([0, 0, 0.3, 0, 0, 0.0]))
+             lost_probability=np.array([0, 0, 0.3, 0, 0, 0.0]), cluster_weight=np.array([0.9, 0.9, 0.9, 0.6, 0.9, 0.9]))
     np.savez(tmp_path / "old.npz", truth=truth, estimate=estimate)  # from before the per-step state: skipped
     (tmp_path / "a.json").write_text("{}")
     sweep = spread_sweep([{"result": str(tmp_path / "a.json")}, {"result": str(tmp_path / "old.json")}])
     assert sweep["trajectories"] == 1 and sweep["steps"] == 6
-    rows = {row["threshold_m"]: row for row in sweep["rows"]}
+    rows = {row["threshold_m"]: row for row in sweep["rows"] if row["min_weight"] == 0}
     # T = 60: flagged at steps 0, 3, 5 (not 1: spread 70; not 2: lost); step 3 is 500 m off.
     assert rows[60]["flagged_steps_percent"] == pytest.approx(50.0)
     assert rows[60]["false_steps_percent"] == pytest.approx(100 / 6) and rows[60]["false_trajectories_percent"] == 100.0
     assert rows[60]["flagged_wrong_percent"] == pytest.approx(100 / 3)
     assert rows[60]["true_confidence_percent"] == pytest.approx(50.0)  # 2 of the 4 steps below 95 m
     assert rows[30]["flagged_steps_percent"] == 0.0 and rows[30]["flagged_wrong_percent"] is None
-    assert rows[200]["true_confidence_percent"] == pytest.approx(75.0)  # all but the lost step
+    assert rows[100]["true_confidence_percent"] == pytest.approx(75.0)  # all but the lost step
     assert sweep["spread_quartiles_m"]["above_95"] == [60.0, 80.0, 100.0]
+    weighted = {row["threshold_m"]: row for row in sweep["rows"] if row["min_weight"] == 0.7}
+    assert weighted[60]["flagged_steps_percent"] == pytest.approx(100 / 3)  # steps 0 and 5: step 3 is too light
+    assert weighted[60]["flagged_wrong_percent"] == 0.0
     assert sweep["segments"] == {}  # no teleport
     (tmp_path / "a.json").write_text('{"teleport_step": 3}')
     sweep = spread_sweep([{"result": str(tmp_path / "a.json")}])
-    before, after = ({row["threshold_m"]: row for row in sweep["segments"][name]} for name in ("before_teleport", "after_teleport"))
+    before, after = ({row["threshold_m"]: row for row in sweep["segments"][name] if row["min_weight"] == 0}
+                     for name in ("before_teleport", "after_teleport"))
     assert before[60]["flagged_steps_percent"] == pytest.approx(100 / 3) and before[60]["false_steps_percent"] == 0.0
     assert after[60]["false_steps_percent"] == pytest.approx(100 / 3) and after[60]["true_confidence_percent"] == 100.0
 
