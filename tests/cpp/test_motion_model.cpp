@@ -30,11 +30,20 @@ aerloc::OdometryResult odo(double forward, double left, double dyaw, bool valid 
 }
 }  // namespace
 
-TEST(MotionModel, DefaultsArePaperValues) {
-  const aerloc::OdometryMotionModelParams p;
-  EXPECT_NEAR(p.sigma_yaw_rad, 5.0 * kPi / 180.0, 1e-12);
-  EXPECT_DOUBLE_EQ(p.sigma_xy_m, 10.0);
+TEST(MotionModel, DefaultsAreTheAblationsChoice) {
+  const aerloc::OdometryMotionModelParams p;  // docs/results/motion_noise.md
+  EXPECT_NEAR(p.sigma_yaw_rad, 2.0 * kPi / 180.0, 1e-12);
+  EXPECT_DOUBLE_EQ(p.sigma_xy_m, 2.0);
+  EXPECT_EQ(p.noise, aerloc::MotionNoise::kFixed);
   EXPECT_GT(p.failure_inflation, 1.0);
+}
+
+// The paper's noise (10 m, 5°), which the tests below check the spread of.
+aerloc::OdometryMotionModelParams paper_noise() {
+  aerloc::OdometryMotionModelParams p;
+  p.sigma_xy_m = 10.0;
+  p.sigma_yaw_rad = 5.0 * kPi / 180.0;
+  return p;
 }
 
 TEST(MotionModel, NoiseFreeMotionIsRotatedByPreviousYaw) {
@@ -62,7 +71,7 @@ TEST(MotionModel, NoiseFreeMotionIsRotatedByPreviousYaw) {
 }
 
 TEST(MotionModel, NoiseHasTheConfiguredSpread) {
-  aerloc::OdometryMotionModel model;  // σ_xy = 10 m, σ_yaw = 5°
+  aerloc::OdometryMotionModel model(paper_noise());  // σ_xy = 10 m, σ_yaw = 5°
   std::mt19937_64 rng(7);
   aerloc::Particles p = cloud(40000, 0.0, 0.0, 0.0);
   model.apply(p, odo(20.0, 0.0, 0.0), rng);
@@ -74,7 +83,7 @@ TEST(MotionModel, NoiseHasTheConfiguredSpread) {
 }
 
 TEST(MotionModel, FailureUsesLastValidMotionWithInflatedNoise) {
-  aerloc::OdometryMotionModel model;
+  aerloc::OdometryMotionModel model(paper_noise());
   std::mt19937_64 rng(11);
   aerloc::Particles p = cloud(40000, 0.0, 0.0, 0.0);
   model.apply(p, odo(30.0, 0.0, 0.0), rng);  // remembered
@@ -129,5 +138,5 @@ TEST(MotionModel, OdometryNoiseGrowsWithTheMotionAndFewerInliers) {
   model.apply(p, odo(0.0, 0.0, 0.0, false), rng);
   EXPECT_NEAR(stddev(p.x), 3 * 2.0, 0.15);
   // Fixed noise ignores the odometry's quality.
-  EXPECT_NEAR(aerloc::OdometryMotionModel().sigmas(u).first, 10.0, 1e-12);
+  EXPECT_NEAR(aerloc::OdometryMotionModel(paper_noise()).sigmas(u).first, 10.0, 1e-12);
 }

@@ -35,11 +35,13 @@ enum class MotionNoise {
 /// Parameters of OdometryMotionModel.
 struct OdometryMotionModelParams {
   MotionNoise noise = MotionNoise::kFixed;
-  /// Standard deviation of the yaw noise N_θ per step (paper 1, §V.B: 5°); kOdometry: its floor.
-  double sigma_yaw_rad = 5.0 * 3.14159265358979323846 / 180.0;
-  /// Standard deviation of each position noise component N_X per step, metres
-  /// (paper 1: Σ = diag(10, 10); read here as σ = 10 m per axis); kOdometry: its floor.
-  double sigma_xy_m = 10.0;
+  /// Standard deviation of the yaw noise N_θ per step; kOdometry: its floor. Paper 1, §V.B: 5°;
+  /// 2° from the ablation of docs/results/motion_noise.md.
+  double sigma_yaw_rad = 2.0 * 3.14159265358979323846 / 180.0;
+  /// Standard deviation of each position noise component N_X per step, metres; kOdometry: its
+  /// floor. Paper 1: Σ = diag(10, 10), σ = 10 m per axis as a standard deviation or 3.2 m as a
+  /// variance; 2 m from the ablation of docs/results/motion_noise.md.
+  double sigma_xy_m = 2.0;
   /// kOdometry: added σ_xy per metre of the step's displacement (about twice the odometry's
   /// per-step error on the evaluation flights, docs/results/motion_noise.md).
   double sigma_xy_per_m = 0.02;
