@@ -44,8 +44,8 @@ struct ParticleFilterParams {
   /// position covariance) below this... (choice of both thresholds: docs/reliability.md §1.2)
   double convergence_threshold_m = 30.0;
   /// ...and that cluster to hold at least this share of the weight: one hypothesis, not the
-  /// heaviest of several.
-  double convergence_min_weight = 0.5;
+  /// heaviest of several (a tracked cloud's cluster holds nearly all of it).
+  double convergence_min_weight = 0.95;
   /// Lost-aircraft recovery (augmented MCL, recovery.hpp): uniform particles are injected over
   /// the bounds of init_uniform() / set_injection_bounds() when the likelihood collapses.
   RecoveryParams recovery;
