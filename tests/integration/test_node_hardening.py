@@ -153,25 +153,27 @@ def test_log_out_equal_to_an_input_is_refused_and_the_input_kept(executable, tmp
     assert sorted(p.name for p in tmp_path.iterdir()) == ["grid.bin", "hard_link.lcmlog", "in.lcmlog"]
 
 
+# Each makes the existing output at a path (the device is /dev/null itself).
+NOT_REGULAR = {
+    "symlink": lambda path: path.symlink_to(path.parent / "in.lcmlog"),
+    "fifo": os.mkfifo,
+    "directory": os.mkdir,
+}
+
+
 @pytest.mark.parametrize("kind, words", [("symlink", "a symbolic link"), ("fifo", "a FIFO"),
                                          ("device", "a device"), ("directory", "a directory")])
 def test_an_existing_output_that_is_not_a_regular_file_is_refused(executable, tmp_path, kind, words):
     log_in = one_image_log(tmp_path / "in.lcmlog")
-    target = tmp_path / "out.lcmlog"
-    if kind == "symlink":
-        (tmp_path / "elsewhere").write_text("keep me")
-        target.symlink_to(tmp_path / "elsewhere")
-    elif kind == "fifo":
-        os.mkfifo(target)
-    elif kind == "directory":
-        target.mkdir()
-    else:
-        target = Path("/dev/null")
+    before = log_in.read_bytes()
+    target = Path("/dev/null") if kind == "device" else tmp_path / "out.lcmlog"
+    if kind in NOT_REGULAR:
+        NOT_REGULAR[kind](target)
     result = run(executable, log_in, target)
     assert result.returncode == 1
     assert f"exists and is {words}: refusing to replace it" in result.stderr, result.stderr
-    if kind == "symlink":
-        assert target.is_symlink() and (tmp_path / "elsewhere").read_text() == "keep me"
+    assert log_in.read_bytes() == before  # the symlink's target is the input itself
+    assert target.is_symlink() == (kind == "symlink")
     assert not any(".partial." in p.name for p in tmp_path.iterdir())
 
 
