@@ -139,6 +139,8 @@ void print_help() {
       "  --likelihood-file FILE   the calibrated table (default: likelihood.yaml beside --model)\n"
       "  --confidence-min-ratio R  calibrated likelihood: converged also needs the running mean of the\n"
       "                           table's LLR at the estimate to be at least R (default %g)\n"
+      "  --confidence-hold N      converged also needs N consecutive steps of the filter's flag with the\n"
+      "                           estimate moving as the odometry says (default %d)\n"
       "  --particles-schedule kld|paper  particle count at each resampling: KLD sampling (Fox 2003,\n"
       "                           2000-20000, the default) or the paper's 10%% decay to --min-particles\n"
       "  --converged-spread M     report converged when the heaviest cluster's position spread (largest\n"
@@ -170,7 +172,7 @@ void print_help() {
       "footprint) or not in a projected CRS in metres, an output log that is unwritable or would\n"
       "destroy a file, or no multicast route, 2 bad usage, 128+N offline run ended by signal N\n",
       kDefaultUrl, d.filter.initial_particles, d.filter.kld.min_particles, d.filter.min_particles, d.filter.resample_threshold,
-      d.motion.sigma_xy_m, d.motion.sigma_yaw_rad / kDegree, d.measurement.sharpness, d.confidence.min_mean_log_ratio,
+      d.motion.sigma_xy_m, d.motion.sigma_yaw_rad / kDegree, d.measurement.sharpness, d.confidence.min_mean_log_ratio, d.confidence.hold_steps,
       d.filter.convergence_threshold_m, static_cast<unsigned long long>(d.filter.seed),
       d.min_texture_std, d.filter.recovery.enabled ? "on" : "off", d.filter.recovery.alpha_slow,
       d.filter.recovery.alpha_fast, d.filter.recovery.tolerance,
@@ -276,6 +278,8 @@ Options parse_options(int argc, char** argv) {
     } else if (arg == "--likelihood-file") o.likelihood_file = value();
     else if (arg == "--confidence-min-ratio")
       o.localiser.confidence.min_mean_log_ratio = parse_double(arg, value(), -100.0, 100.0);
+    else if (arg == "--confidence-hold")
+      o.localiser.confidence.hold_steps = static_cast<int>(parse_int(arg, value(), 0, 1000000));
     else if (arg == "--particles-schedule") {
       const std::string v = value();
       if (v == "kld") o.localiser.filter.schedule = aerloc::ParticleSchedule::kKld;
