@@ -132,6 +132,7 @@ void Localiser::initialise_uniform() {
   initialised_ = true;
   estimate_log_ratio_ = std::numeric_limits<double>::quiet_NaN();
   has_last_estimate_ = false;
+  steps_agreeing_ = 0;
 }
 
 void Localiser::initialise_at(double x, double y, double yaw, double sigma_xy, double sigma_yaw) {
@@ -139,6 +140,7 @@ void Localiser::initialise_at(double x, double y, double yaw, double sigma_xy, d
   initialised_ = true;
   estimate_log_ratio_ = std::numeric_limits<double>::quiet_NaN();
   has_last_estimate_ = false;
+  steps_agreeing_ = 0;
 }
 
 void Localiser::check_confidence(LocaliserResult& r, const Observation& observation) {
@@ -146,16 +148,16 @@ void Localiser::check_confidence(LocaliserResult& r, const Observation& observat
   Estimate& e = r.estimate;
   // Motion consistency: where the last estimate would be now by the odometry, against where
   // the estimate is. A switch to another hypothesis moves it by hundreds of metres.
+  bool jumped = false;
   if (has_last_estimate_ && r.odometry.valid) {
     const OdometryResult& u = r.odometry;
     const double cy = std::cos(last_estimate_.yaw), sy = std::sin(last_estimate_.yaw);
     const double px = last_estimate_.x + cy * u.forward_m - sy * u.left_m;
     const double py = last_estimate_.y + sy * u.forward_m + cy * u.left_m;
     const double jump = std::hypot(e.x - px, e.y - py);
-    steps_since_jump_ = jump > c.max_jump_m || !std::isfinite(jump) ? 0 : steps_since_jump_ + 1;
-  } else if (has_last_estimate_) {
-    ++steps_since_jump_;
+    jumped = jump > c.max_jump_m || !std::isfinite(jump);
   }
+  steps_agreeing_ = e.converged && !jumped ? steps_agreeing_ + 1 : 0;
   last_estimate_ = e;
   has_last_estimate_ = true;
   // The camera against the map at the estimate, on the calibrated scale.
@@ -167,9 +169,9 @@ void Localiser::check_confidence(LocaliserResult& r, const Observation& observat
     estimate_log_ratio_ = std::isnan(estimate_log_ratio_) ? llr : estimate_log_ratio_ + c.alpha * (llr - estimate_log_ratio_);
   }
   r.estimate_log_ratio = estimate_log_ratio_;
-  r.steps_since_jump = steps_since_jump_;
+  r.steps_agreeing = steps_agreeing_;
   if (!c.enabled) return;
-  if (steps_since_jump_ < c.settle_steps) e.converged = false;
+  if (steps_agreeing_ < c.hold_steps) e.converged = false;
   if (calibrated && !(estimate_log_ratio_ >= c.min_mean_log_ratio)) e.converged = false;
 }
 

@@ -274,6 +274,7 @@ TEST(Localiser, ConfidenceCheckClearsTheFlagWhereTheCameraDoesNotMatchTheEstimat
     params.measurement.calibrated.z = {0.0, 64.0};
     params.measurement.calibrated.log_ratio = {2.0, -2.0};  // LLR(z) = 2 − z/16
     params.confidence.enabled = enabled;
+    params.confidence.hold_steps = 15;
     params.motion.sigma_xy_m = 0.2;  // the cloud stays tight over the 40 m area
     params.motion.sigma_yaw_rad = 0.01;
     aerloc::Localiser loc(params, grid, [&](const cv::Mat&, double) {
@@ -284,9 +285,14 @@ TEST(Localiser, ConfidenceCheckClearsTheFlagWhereTheCameraDoesNotMatchTheEstimat
     });
     loc.initialise_at(20.0, 20.0, 0.0, 1.0, 0.01);
     aerloc::LocaliserResult r;
-    for (int s = 0; s < 30; ++s) r = loc.step(frame, 0.5, s);
+    bool early = false;
+    for (int s = 0; s < 40; ++s) {
+      r = loc.step(frame, 0.5, s);
+      if (s < 20) early = early || r.estimate.converged;  // the monitor settles at 10, the hold needs 15 more
+    }
+    EXPECT_FALSE(early && enabled);
     EXPECT_NEAR(r.estimate_log_ratio, 2.0 - z / 16.0, 1e-4);
-    EXPECT_GE(r.steps_since_jump, 10);
+    EXPECT_GE(r.steps_agreeing, 15);
     return r.estimate.converged;
   };
   EXPECT_TRUE(flag_after(8.0, true));    // LLR +1.5: a good match at the estimate

@@ -71,7 +71,7 @@ def test_a_kidnapped_flight_jumps_and_is_scored_for_recovery_and_confidence(exec
     executable("aerloc_node")
     # 1.5 km over the demo area: it converges in the first half (and, at this seed, after the jump).
     config = {"name": "kidnap", "seed": 2, "cache": str(tmp_path / "cache"), "workers": 1, "length_km": [1.5, 1.5],
-              "node_args": ["--converged-spread", "100"], "embedding_every": 0,
+              "node_args": ["--converged-spread", "100", "--confidence-hold", "10"], "embedding_every": 0,
               "teleport": {"at_fraction": 0.5, "distance_m": [500, 700]},
               "areas": [{"dir": "demo", "grid": "demo/grid.bin", "trajectories": 1}]}
     (tmp_path / "eval.yaml").write_text(yaml.safe_dump(config))

@@ -54,10 +54,12 @@ struct ConfidenceCheckParams {
   /// Rate of that running mean (0.1 ≈ the last 10 frames).
   double alpha = 0.1;
   /// The estimate may move this much more than the odometry says between two steps (metres)
-  /// before it counts as a jump to another hypothesis...
+  /// before it counts as a jump to another hypothesis.
   double max_jump_m = 50.0;
-  /// ...after which the flag waits this many steps without a jump.
-  int settle_steps = 10;
+  /// The flag needs this many consecutive steps on which the filter's own flag was set and the
+  /// estimate moved with the odometry: a lock onto a wrong place under a changed appearance
+  /// holds for tens of steps, a true one for hundreds (docs/reliability.md §1.4).
+  int hold_steps = 100;
 };
 
 /// Parameters of Localiser: the choice of measurement and odometry, then one struct per
@@ -111,7 +113,8 @@ struct LocaliserResult {
   /// Running mean of the calibrated LLR(z) at the estimate's pose (NaN: none yet, or the paper's
   /// likelihood); estimate.converged is cleared while it is below the check's minimum.
   double estimate_log_ratio = 0;
-  int steps_since_jump = 0;       ///< steps since the estimate last moved unlike the odometry
+  /// Consecutive steps (this one included) with the filter's flag set and no jump of the estimate.
+  int steps_agreeing = 0;
 };
 
 /// F(image) for a frame and its ground sample distance (metres per pixel, ≤ 0/NaN: unknown).
@@ -180,12 +183,12 @@ class Localiser {
   int64_t steps_ = 0;
   int64_t odometry_failures_ = 0;
   int64_t updates_skipped_ = 0;
-  // ConfidenceCheckParams' state: the running mean at the estimate, the last estimate, steps
-  // since a jump.
+  // ConfidenceCheckParams' state: the running mean at the estimate, the last estimate, the
+  // consecutive steps agreeing.
   double estimate_log_ratio_ = std::numeric_limits<double>::quiet_NaN();
   Estimate last_estimate_;
   bool has_last_estimate_ = false;
-  int steps_since_jump_ = 0;
+  int steps_agreeing_ = 0;
   cv::Mat small_, grey_;
 };
 
