@@ -242,15 +242,26 @@ DescriptorGrid DescriptorGrid::load(const std::string& path) {
   g.spacing_ = g.gt_[1];
   g.footprint_m_ = read<double>(h + 88);
   g.radius_ = read<double>(h + 96);
+  // Descriptors lie on the sphere of this radius; a non-finite or huge one makes every distance
+  // meaningless (and, through quant_scale, overflows the int8 decode to ±inf).
+  if (!(g.radius_ > 0.0) || !(g.radius_ <= 1e6)) {
+    std::ostringstream os;
+    os << "bad radius " << g.radius_ << " (need 0 < radius <= 1e6)";
+    fail(path, os.str());
+  }
   g.input_px_ = static_cast<int>(read<uint32_t>(h + 104));
   g.model_sha256_ = fixed_string(h + 112, 64);
   g.crs_ = fixed_string(h + 176, 128);
   if (g.file_dtype_ == GridDtype::kInt8) {
     g.quant_scale_ = read<double>(h + 304);
-    if (!(g.quant_scale_ > 0.0) || !std::isfinite(g.quant_scale_)) {
+    // docs/grid_format.md: quant_scale = radius / 127, so that ±127 spans the sphere; a value
+    // far from it decodes descriptors off the sphere (a fuzzed 1e161 decoded to ±inf).
+    const double nominal = g.radius_ / 127.0;
+    if (!(g.quant_scale_ >= 0.5 * nominal && g.quant_scale_ <= 2.0 * nominal)) {
       std::ostringstream os;
       os.precision(17);
-      os << "bad quant_scale " << g.quant_scale_ << " for int8 data (need a finite value > 0)";
+      os << "bad quant_scale " << g.quant_scale_ << " for int8 data (need radius / 127 = "
+         << nominal << " within a factor 2)";
       fail(path, os.str());
     }
   }

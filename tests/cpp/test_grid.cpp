@@ -362,8 +362,19 @@ TEST(GridErrors, BadDtype) {
   }
 }
 
+TEST(GridErrors, BadRadius) {
+  for (double r : {0.0, -32.0, std::numeric_limits<double>::quiet_NaN(), 1e300}) {
+    auto bytes = linear_bytes(1);
+    aerloc_test::put64f(bytes, 96, r);
+    const std::string msg = write_bytes_error("bad_radius.bin", bytes);
+    EXPECT_NE(msg.find("bad radius"), std::string::npos) << r << ": " << msg;
+  }
+}
+
 TEST(GridErrors, BadQuantScale) {
-  for (double q : {0.0, -0.25, std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity()}) {
+  // Not positive, not finite, or far from radius / 127 (1.29e161: a fuzzer's grid decoded to ±inf).
+  for (double q : {0.0, -0.25, std::numeric_limits<double>::quiet_NaN(),
+                   std::numeric_limits<double>::infinity(), 1.29e161, 3 * 32.0 / 127.0}) {
     auto bytes = linear_bytes(3);
     aerloc_test::put64f(bytes, 304, q);
     const std::string msg = write_bytes_error("bad_quant.bin", bytes);
