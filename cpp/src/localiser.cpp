@@ -163,7 +163,7 @@ void Localiser::check_confidence(LocaliserResult& r, const Observation& observat
   // The camera against the map at the estimate, on the calibrated scale.
   const bool calibrated = params_.measurement_kind == MeasurementKind::kEmbedding &&
                           params_.measurement.likelihood == LikelihoodKind::kCalibrated;
-  if (calibrated && !r.update_skipped) {
+  if (calibrated && !r.update_skipped && !r.frame_missing) {
     const double llr =
         params_.measurement.calibrated.log_ratio_at(measurement_.distance(e.x, e.y, e.yaw, observation.descriptor));
     estimate_log_ratio_ = std::isnan(estimate_log_ratio_) ? llr : estimate_log_ratio_ + c.alpha * (llr - estimate_log_ratio_);
@@ -254,6 +254,30 @@ LocaliserResult Localiser::step(const cv::Mat& image, double metres_per_pixel, i
   r.steps = ++steps_;
   r.odometry_failures = odometry_failures_;
   r.updates_skipped = updates_skipped_;
+  r.frames_missing = frames_missing_;
+  r.timings.total = ms_since(t_start);
+  return r;
+}
+
+LocaliserResult Localiser::predict_only(int64_t utime) {
+  const auto t_start = Clock::now();
+  LocaliserResult r;
+  r.utime = utime;
+  r.frame_missing = true;
+  if (!initialised_) initialise_uniform();
+  std::visit([](auto& odometry) { odometry.reset(); }, odometry_);
+  // Before the first frame there is no motion to apply (as in step()).
+  if (has_previous_frame_) {
+    ++odometry_failures_;
+    filter_.predict(motion_, r.odometry);  // invalid: the failure prior
+  }
+  r.timings.predict = ms_since(t_start);
+  r.estimate = filter_.estimate();
+  check_confidence(r, Observation{});
+  r.steps = ++steps_;
+  r.odometry_failures = odometry_failures_;
+  r.updates_skipped = updates_skipped_;
+  r.frames_missing = ++frames_missing_;
   r.timings.total = ms_since(t_start);
   return r;
 }

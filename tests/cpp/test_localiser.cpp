@@ -299,3 +299,61 @@ TEST(Localiser, ConfidenceCheckClearsTheFlagWhereTheCameraDoesNotMatchTheEstimat
   EXPECT_FALSE(flag_after(48.0, true));  // LLR −1: the camera does not look like the map there
   EXPECT_TRUE(flag_after(48.0, false));  // the filter alone would say converged
 }
+
+TEST(Localiser, PredictOnlyMovesWithTheFailurePriorAndRestartsTheOdometry) {
+  // A frame that cannot be used (too tilted to rectify): the filter predicts with the last
+  // valid motion, updates nothing, and the next frame's odometry does not reach across the gap.
+  std::vector<float> data(5 * 5 * 8 * 16, 0.f);
+  for (size_t n = 0; n < data.size(); n += 16) data[n] = 32.f;
+  auto grid = std::make_shared<const aerloc::DescriptorGrid>(
+      5, 5, 8, 16, std::array<double, 6>{0.0, 10.0, 0.0, 40.0, 0.0, -10.0}, data, 50.0, 32.0, 64,
+      "EPSG:32618");
+  aerloc::LocaliserParams params;
+  params.filter.initial_particles = 1000;
+  params.filter.min_particles = 500;
+  params.motion.sigma_xy_m = 0.3;
+  params.motion.sigma_yaw_rad = 0.2 * kPi / 180.0;
+  int calls = 0;
+  aerloc::Localiser loc(params, grid, [&](const cv::Mat&, double) {
+    ++calls;
+    Eigen::VectorXf d = Eigen::VectorXf::Zero(16);
+    d[0] = 32.f;
+    return d;
+  });
+  loc.initialise_at(20.0, 20.0, 0.0, 0.5, 0.002);  // facing east: forward is +x
+  cv::Mat ground(400, 200, CV_8UC1);
+  cv::randu(ground, 0, 255);
+  cv::GaussianBlur(ground, ground, cv::Size(0, 0), 2.0);
+  // 1 m/px; flying forward moves the ground down the frame: 4 px per frame.
+  const auto frame = [&](int k) { return ground(cv::Rect(50, 200 - 4 * k, 100, 100)).clone(); };
+  loc.step(frame(0), 1.0, 0);
+  aerloc::LocaliserResult r = loc.step(frame(1), 1.0, 1);
+  ASSERT_TRUE(r.odometry.valid);
+  ASSERT_NEAR(r.odometry.forward_m, 4.0, 0.5);
+  const double x1 = r.estimate.x, spread1 = r.estimate.spread_m;
+  const int64_t failures = r.odometry_failures;
+
+  r = loc.predict_only(2);
+  EXPECT_TRUE(r.frame_missing);
+  EXPECT_EQ(r.frames_missing, 1);
+  EXPECT_EQ(r.steps, 3);
+  EXPECT_FALSE(r.odometry.valid);
+  EXPECT_EQ(r.odometry_failures, failures + 1);
+  EXPECT_EQ(calls, 2);  // no embedding
+  EXPECT_FALSE(r.resampled);
+  EXPECT_EQ(r.injected, 0);
+  EXPECT_NEAR(r.estimate.x - x1, 4.0, 1.0);  // the last valid motion, repeated
+  EXPECT_GT(r.estimate.spread_m, spread1);    // with the failure prior's inflated noise
+  EXPECT_TRUE(std::isfinite(r.estimate.y));
+
+  // The odometry forgot frame 1: frame 3 is 8 m on, which must not be measured as one step.
+  r = loc.step(frame(3), 1.0, 3);
+  EXPECT_FALSE(r.frame_missing);
+  EXPECT_EQ(r.frames_missing, 1);
+  EXPECT_FALSE(r.odometry.valid);
+  EXPECT_EQ(r.odometry_failures, failures + 2);
+  EXPECT_EQ(calls, 3);
+  r = loc.step(frame(4), 1.0, 4);
+  EXPECT_TRUE(r.odometry.valid);
+  EXPECT_NEAR(r.odometry.forward_m, 4.0, 0.5);
+}

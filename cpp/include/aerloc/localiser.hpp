@@ -108,6 +108,8 @@ struct LocaliserResult {
   int64_t odometry_failures = 0;  ///< steps so far where the motion prior replaced odometry
   bool update_skipped = false;    ///< textureless frame: predict only (min_texture_std)
   int64_t updates_skipped = 0;    ///< steps so far with update_skipped
+  bool frame_missing = false;     ///< predict_only(): no usable frame at this step
+  int64_t frames_missing = 0;     ///< steps so far with frame_missing
   int injected = 0;               ///< uniform particles injected by recovery at this step
   double texture_std = 0;         ///< grey-level standard deviation of the frame
   /// Running mean of the calibrated LLR(z) at the estimate's pose (NaN: none yet, or the paper's
@@ -144,6 +146,13 @@ class Localiser {
   /// shorter side. The first step initialises the particles uniformly over the grid unless
   /// initialise*() was called.
   LocaliserResult step(const cv::Mat& image, double metres_per_pixel, int64_t utime);
+
+  /// One filter step for a frame time without a usable frame (e.g. one too tilted to rectify,
+  /// docs/camera.md): the particles move with the motion model's failure prior and inflated
+  /// noise (counted as an odometry failure), there is no measurement update or resampling, and
+  /// the odometry forgets its previous frame, so that the next frame's odometry does not span
+  /// this interval a second time.
+  LocaliserResult predict_only(int64_t utime);
 
   /// Global initialisation over the grid's node rectangle (the default on the first step).
   void initialise_uniform();
@@ -183,6 +192,7 @@ class Localiser {
   int64_t steps_ = 0;
   int64_t odometry_failures_ = 0;
   int64_t updates_skipped_ = 0;
+  int64_t frames_missing_ = 0;
   // ConfidenceCheckParams' state: the running mean at the estimate, the last estimate, the
   // consecutive steps agreeing.
   double estimate_log_ratio_ = std::numeric_limits<double>::quiet_NaN();
