@@ -67,6 +67,12 @@ add_custom_target(aerloc_lcm_gen ALL DEPENDS ${AERLOC_LCM_CPP_OUTPUTS} ${AERLOC_
 add_library(aerloc_lcm_types INTERFACE)
 target_include_directories(aerloc_lcm_types INTERFACE ${LCM_GEN_CPP_DIR})
 target_link_libraries(aerloc_lcm_types INTERFACE PkgConfig::LCM)
+# LCM's coretypes decode a double by writing it through an int64_t pointer (lcm_coretypes.h,
+# __double_decode_array): a strict-aliasing violation. At -O3, with the decoder inlined into a
+# function that zero-initialises the message and then reads its doubles, GCC 12 returns the zeros
+# (aerloc_node's attitude_t handler: roll, pitch and altitude read 0). Every user of the generated
+# code gets -fno-strict-aliasing.
+target_compile_options(aerloc_lcm_types INTERFACE -fno-strict-aliasing)
 add_dependencies(aerloc_lcm_types aerloc_lcm_gen)
 
 # ---------------------------------------------------------------------------------------------

@@ -2,7 +2,8 @@
 //
 // aerloc_node: the LCM adapter around aerloc::Localiser. Subscribes to camera frames
 // (aerloc.image_t), publishes one aerloc.pose_t, aerloc.odometry_t and aerloc.status_t per
-// processed frame. All the localisation logic lives in aerloc_core; this file only parses
+// processed frame. With --camera, frames are rectified to nadir first (aerloc.attitude_t gives
+// roll, pitch and height; docs/camera.md). All the localisation logic lives in aerloc_core; this file only parses
 // options, validates and converts messages, and reports.
 //
 // Offline mode (--log-in/--log-out) runs the same handler on an LCM log instead of the
@@ -18,6 +19,7 @@
 
 #include <lcm/lcm-cpp.hpp>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <cstdint>
@@ -27,20 +29,27 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <deque>
 #include <exception>
+#include <iterator>
+#include <limits>
 #include <memory>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <utility>
 #include <vector>
 
+#include "aerloc/attitude_t.hpp"
+#include "aerloc/camera_model.hpp"
 #include "aerloc/embedder.hpp"
 #include "aerloc/georeference.hpp"
 #include "aerloc/grid.hpp"
 #include "aerloc/image_t.hpp"
 #include "aerloc/lcm_log_check.hpp"
 #include "aerloc/localiser.hpp"
+#include "aerloc/nadir_rectifier.hpp"
 #include "aerloc/odometry_t.hpp"
 #include "aerloc/pose_t.hpp"
 #include "aerloc/status_t.hpp"
@@ -81,12 +90,20 @@ struct Options {
   bool offline() const { return !log_in.empty(); }
   aerloc_node::ImageLimits limits;
   bool process_all = false;  // live: process every image instead of only the newest
+  // Real cameras (docs/camera.md): empty camera = frames used as they come (no rectification).
+  std::string camera;
+  std::string attitude_channel = "AERLOC_ATTITUDE";
+  double attitude_max_age_ms = 50.0;
+  double max_tilt_deg = aerloc::NadirRectifierParams{}.max_tilt_rad * 180.0 / 3.14159265358979323846;
+  int working_px = 0;  // 0: NadirRectifierParams' 128 px
+  bool camera_options = false;  // one of the options above but --camera was given
 };
 
 constexpr double kDegree = 3.14159265358979323846 / 180.0;
 
 void print_help() {
   const aerloc::LocaliserParams d;  // the documented defaults of the library's structs
+  const Options od;
   std::printf(
       "usage: aerloc_node --grid FILE [options]\n"
       "\n"
@@ -167,7 +184,22 @@ void print_help() {
       "                           as stale in status_t); offline mode always processes every frame\n"
       "  --help                   show this help and exit\n"
       "\n"
-      "exit status: 0 normal end, 1 missing/corrupt grid, model or input log (every event header is\n"
+      "real cameras (docs/camera.md; without --camera frames are used as they come):\n"
+      "  --camera FILE            OpenCV calibration YAML (camera_matrix, distortion_coefficients,\n"
+      "                           image_width, image_height): every frame is undistorted, rotated to\n"
+      "                           nadir with the attitude and resampled to the working frame first\n"
+      "  --attitude-channel NAME  aerloc.attitude_t in (roll, pitch, altitude above ground; default %s)\n"
+      "  --attitude-max-age-ms MS  a frame uses the newest attitude_t with utime at most its own and at\n"
+      "                           most MS older; none: rectified as nadir, counted in\n"
+      "                           status_t.attitude_missing (default %g)\n"
+      "  --max-tilt-deg DEG       frames whose optical axis is more than DEG from the vertical are not\n"
+      "                           rectified: the filter predicts only, counted in\n"
+      "                           status_t.images_unrectifiable (default %g)\n"
+      "  --working-px N           side of the square working frame, pixels; it always spans the model's\n"
+      "                           footprint, so its resolution is footprint/N m/px (default 128: 0.9 m/px\n"
+      "                           for the shipped model's 115.2 m)\n"
+      "\n"
+      "exit status: 0 normal end, 1 missing/corrupt grid, model, camera calibration or input log (every event header is\n"
       "checked first), a grid made for another model (descriptor dimension, map model sha256,\n"
       "footprint) or not in a projected CRS in metres, an output log that is unwritable or would\n"
       "destroy a file, or no multicast route, 2 bad usage, 128+N offline run ended by signal N\n",
@@ -176,7 +208,8 @@ void print_help() {
       d.filter.convergence_threshold_m, static_cast<unsigned long long>(d.filter.seed),
       d.min_texture_std, d.filter.recovery.enabled ? "on" : "off", d.filter.recovery.alpha_slow,
       d.filter.recovery.alpha_fast, d.filter.recovery.tolerance,
-      d.filter.recovery.max_injection_fraction, aerloc_node::ImageLimits{}.max_pixels);
+      d.filter.recovery.max_injection_fraction, aerloc_node::ImageLimits{}.max_pixels,
+      od.attitude_channel.c_str(), od.attitude_max_age_ms, od.max_tilt_deg);
 }
 
 [[noreturn]] void usage_error(const std::string& what) {
@@ -303,6 +336,13 @@ Options parse_options(int argc, char** argv) {
     else if (arg == "--process-all") o.process_all = true;
     else if (arg == "--log-in") o.log_in = value();
     else if (arg == "--log-out") o.log_out = value();
+    else if (arg == "--camera") o.camera = value();
+    else if (arg == "--attitude-channel") o.attitude_channel = value(), o.camera_options = true;
+    else if (arg == "--attitude-max-age-ms")
+      o.attitude_max_age_ms = parse_double(arg, value(), 0.0, 1e6), o.camera_options = true;
+    else if (arg == "--max-tilt-deg") o.max_tilt_deg = parse_double(arg, value(), 0.1, 89.0), o.camera_options = true;
+    else if (arg == "--working-px")
+      o.working_px = static_cast<int>(parse_int(arg, value(), 16, 4096)), o.camera_options = true;
     else usage_error("unknown option '" + arg + "'");
   }
   if (o.grid.empty()) usage_error("missing required option --grid FILE");
@@ -316,8 +356,13 @@ Options parse_options(int argc, char** argv) {
   // The path becomes an LCM URL, where '?' starts the provider's options.
   for (const std::string* p : {&o.log_in, &o.log_out})
     if (p->find('?') != std::string::npos) usage_error("log path '" + *p + "' must not contain '?'");
-  for (const std::string* c : {&o.image_channel, &o.pose_channel, &o.odometry_channel, &o.status_channel})
+  for (const std::string* c : {&o.image_channel, &o.pose_channel, &o.odometry_channel, &o.status_channel,
+                               &o.attitude_channel})
     if (c->empty()) usage_error("channel names must not be empty");
+  if (o.camera_options && o.camera.empty())
+    usage_error("--attitude-channel, --attitude-max-age-ms, --max-tilt-deg and --working-px need --camera FILE");
+  if (!o.camera.empty() && o.attitude_channel == o.image_channel)
+    usage_error("--attitude-channel must differ from --image-channel");
   return o;
 }
 
@@ -410,8 +455,32 @@ struct Totals {
   long long received = 0, processed = 0, dropped = 0, odometry_failures = 0;
   long long stale = 0, out_of_order = 0, unknown_scale = 0, updates_skipped = 0;
   long long corrected = 0;  // published messages whose fields broke an invariant (output_invariants.hpp)
+  // --camera: frames not rectified (by status), frames without a recent attitude, attitude_t
+  // messages refused, and the rectification's wall time.
+  long long unrectifiable = 0, too_tilted = 0, outside_frame = 0, bad_frame = 0;
+  long long attitude_missing = 0, attitude_dropped = 0;
+  double rectify_ms = 0.0;
   aerloc::StageTimings sum;
 };
+
+// One attitude_t as the rectifier takes it.
+struct AttitudeSample {
+  int64_t utime = 0;
+  aerloc::Attitude attitude;
+  double altitude_m = std::numeric_limits<double>::quiet_NaN();
+};
+
+// Why an attitude_t cannot be used (empty: it can). Angles beyond the Euler ranges and a height
+// that is not a positive finite number (NaN is the message's "unknown") are a broken publisher.
+std::string attitude_problem(const aerloc::attitude_t& m) {
+  constexpr double kPi = 3.14159265358979323846;
+  if (!std::isfinite(m.roll) || !std::isfinite(m.pitch) || std::fabs(m.roll) > kPi || std::fabs(m.pitch) > kPi / 2)
+    return "roll " + std::to_string(m.roll) + " / pitch " + std::to_string(m.pitch) +
+           " rad: not finite Euler angles (|roll| <= pi, |pitch| <= pi/2)";
+  if (!std::isnan(m.altitude_agl) && !(std::isfinite(m.altitude_agl) && m.altitude_agl > 0.0))
+    return "altitude_agl " + std::to_string(m.altitude_agl) + " m: not positive (NaN for unknown)";
+  return {};
+}
 
 // Repeated log lines: the first 20 one each, then one in 1000, so that a flood of bad messages
 // cannot flood the log too; every case is counted.
@@ -420,8 +489,36 @@ bool log_this(long long count) { return count <= 20 || count % 1000 == 0; }
 class Node {
  public:
   /// Publishes on `out`: the live LCM instance itself, or the output log in offline mode.
-  Node(const Options& o, lcm::LCM& out, aerloc::Localiser& localiser, aerloc::Georeference& geo)
-      : o_(o), lcm_(out), localiser_(localiser), geo_(geo), grid_bounds_(localiser.grid().bounds()) {}
+  /// `rectifier`: --camera's, nullptr without one (frames go to the localiser as they come).
+  Node(const Options& o, lcm::LCM& out, aerloc::Localiser& localiser, aerloc::Georeference& geo,
+       aerloc::NadirRectifier* rectifier)
+      : o_(o), lcm_(out), localiser_(localiser), geo_(geo), grid_bounds_(localiser.grid().bounds()),
+        rectifier_(rectifier) {}
+
+  /// Every message on the attitude channel (only subscribed with --camera): kept, in utime
+  /// order, for the frames that follow.
+  void on_attitude(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
+    aerloc::attitude_t m{};
+    std::string problem;
+    if (m.decode(rbuf->data, 0, static_cast<int>(rbuf->data_size)) != static_cast<int>(rbuf->data_size))
+      problem = "not an aerloc.attitude_t";
+    else problem = attitude_problem(m);
+    if (!problem.empty()) {
+      if (log_this(++t_.attitude_dropped))
+        std::fprintf(stderr, "aerloc_node: dropped attitude on %s (utime %lld): %s\n", channel.c_str(),
+                     static_cast<long long>(problem == "not an aerloc.attitude_t" ? 0 : m.utime), problem.c_str());
+      return;
+    }
+    const AttitudeSample a{m.utime, {m.roll, m.pitch}, m.altitude_agl};
+    // Nearly always in order (push_back); a reordered one goes to its place, a repeated utime
+    // replaces the earlier message.
+    auto at = std::upper_bound(attitudes_.begin(), attitudes_.end(), a.utime,
+                               [](int64_t u, const AttitudeSample& s) { return u < s.utime; });
+    if (at != attitudes_.begin() && std::prev(at)->utime == a.utime) *std::prev(at) = a;
+    else attitudes_.insert(at, a);
+    // Bounded: a second of 50-Hz attitudes is more than any frame looks back (--attitude-max-age-ms).
+    while (attitudes_.size() > kMaxAttitudes) attitudes_.pop_front();
+  }
 
   long long processed() const { return t_.processed; }
 
@@ -455,7 +552,8 @@ class Node {
     has_pending_ = false;
     const aerloc::image_t& msg = pending_;
     try {
-      const aerloc::LocaliserResult r = localiser_.step(pending_frame_, pending_mpp_, msg.utime);
+      const aerloc::LocaliserResult r = rectifier_ != nullptr ? rectified_step(msg)
+                                                              : localiser_.step(pending_frame_, pending_mpp_, msg.utime);
       ++t_.processed;
       t_.odometry_failures = r.odometry_failures;
       t_.updates_skipped = r.updates_skipped;
@@ -482,9 +580,58 @@ class Node {
                  t_.sum.odometry / n, t_.sum.predict / n, t_.sum.update / n, t_.sum.resample / n,
                  t_.sum.total / n, t_.stale, t_.out_of_order, t_.unknown_scale, t_.updates_skipped,
                  t_.corrected);
+    if (rectifier_ != nullptr)
+      std::fprintf(stderr,
+                   "aerloc_node: camera: mean ms rectify %.2f; unrectifiable %lld (too tilted %lld, outside frame "
+                   "%lld, bad frame %lld), attitude missing %lld, attitudes dropped %lld\n",
+                   t_.rectify_ms / n, t_.unrectifiable, t_.too_tilted, t_.outside_frame, t_.bad_frame,
+                   t_.attitude_missing, t_.attitude_dropped);
   }
 
  private:
+  static constexpr size_t kMaxAttitudes = 256;
+
+  // The newest attitude at most --attitude-max-age-ms before the frame: what the aircraft's
+  // attitude was when the frame was taken, from what has been received (live and offline alike,
+  // so that a log replays as it ran). None: the frame is taken as nadir.
+  std::optional<AttitudeSample> attitude_for(int64_t utime) const {
+    auto at = std::upper_bound(attitudes_.begin(), attitudes_.end(), utime,
+                               [](int64_t u, const AttitudeSample& s) { return u < s.utime; });
+    if (at == attitudes_.begin()) return std::nullopt;
+    const AttitudeSample& a = *std::prev(at);
+    if (static_cast<double>(utime - a.utime) > o_.attitude_max_age_ms * 1000.0) return std::nullopt;
+    return a;
+  }
+
+  // The localiser's step on the rectified frame, or its predict-only step when the frame cannot
+  // be rectified (too tilted, the working footprint outside it, a size the calibration does not
+  // describe): a stretched or partial frame would weigh the particles with a wrong embedding.
+  aerloc::LocaliserResult rectified_step(const aerloc::image_t& msg) {
+    const std::optional<AttitudeSample> a = attitude_for(msg.utime);
+    if (!a) ++t_.attitude_missing;
+    aerloc::GroundScale scale;
+    if (pending_mpp_ > 0.0) scale.metres_per_pixel = pending_mpp_;
+    if (a) scale.altitude_m = a->altitude_m;
+    const auto t0 = std::chrono::steady_clock::now();
+    const aerloc::RectifiedFrame w =
+        rectifier_->rectify(pending_frame_, a ? std::optional<aerloc::Attitude>(a->attitude) : std::nullopt, scale);
+    t_.rectify_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    if (w.usable()) {
+      // Neither a stated scale nor a height: the localiser's unknown-scale rule (counted as today).
+      if (w.status == aerloc::RectifyStatus::kScaleUnknown) ++t_.unknown_scale;
+      return localiser_.step(w.image, std::isfinite(w.metres_per_pixel) ? w.metres_per_pixel : 0.0, msg.utime);
+    }
+    ++t_.unrectifiable;
+    ++(w.status == aerloc::RectifyStatus::kTooTilted     ? t_.too_tilted
+       : w.status == aerloc::RectifyStatus::kOutsideFrame ? t_.outside_frame
+                                                          : t_.bad_frame);
+    if (log_this(t_.unrectifiable))
+      std::fprintf(stderr, "aerloc_node: image utime %lld not rectified (%s, tilt %.1f deg): predicted only%s\n",
+                   static_cast<long long>(msg.utime), aerloc::to_string(w.status), w.tilt_rad * 180.0 / 3.14159265358979323846,
+                   t_.unrectifiable == 20 ? " (further ones: one line per 1000)" : "");
+    return localiser_.predict_only(msg.utime);
+  }
+
   // Logged on stderr (log_this) and counted in status_t.
   void drop(const std::string& channel, int64_t utime, const std::string& why) {
     ++t_.dropped;
@@ -515,7 +662,8 @@ class Node {
                      "status_t.images_unknown_scale, logged once)\n",
                      static_cast<long long>(m.utime), scale.problem.c_str());
       logged_scale_ = logged_scale_ || !scale.problem.empty();
-      ++t_.unknown_scale;
+      // With --camera a height can still give the scale: counted once the frame is rectified.
+      if (rectifier_ == nullptr) ++t_.unknown_scale;
     }
     return {};
   }
@@ -552,7 +700,9 @@ class Node {
     st.recovering = e.recovering;
     st.particles_injected = r.injected;
     st.lost_probability = e.lost_probability;
-    st.average_likelihood = r.update_skipped ? 0.0 : localiser_.filter().average_likelihood();
+    st.average_likelihood = r.update_skipped || r.frame_missing ? 0.0 : localiser_.filter().average_likelihood();
+    st.images_unrectifiable = t_.unrectifiable;
+    st.attitude_missing = t_.attitude_missing;
     const auto status = aerloc_node::checked_status(st);
     lcm_.publish(o_.status_channel, &corrected(status, "status", r.utime));
   }
@@ -562,6 +712,8 @@ class Node {
   aerloc::Localiser& localiser_;
   aerloc::Georeference& geo_;
   const aerloc::Bounds grid_bounds_;
+  aerloc::NadirRectifier* rectifier_;
+  std::deque<AttitudeSample> attitudes_;  // by utime
   Totals t_;
   // Decoded messages, swapped rather than copied so that steady state allocates nothing.
   aerloc::image_t incoming_, pending_;
@@ -574,8 +726,13 @@ class Node {
   bool stop_after_pending_ = false;
 };
 
+// The channels the node reads, for the ready line.
+std::string inputs(const Options& o) {
+  return o.camera.empty() ? o.image_channel : o.image_channel + " and " + o.attitude_channel;
+}
+
 int run_live(const Options& o, aerloc::Localiser& localiser, aerloc::Georeference& geo,
-             const std::string& ready) {
+             aerloc::NadirRectifier* rectifier, const std::string& ready) {
   std::string url = o.lcm_url;
   if (url.empty()) {
     const char* env = std::getenv("LCM_DEFAULT_URL");
@@ -587,9 +744,10 @@ int run_live(const Options& o, aerloc::Localiser& localiser, aerloc::Georeferenc
     std::fprintf(stderr, "aerloc_node: cannot open LCM provider '%s'\n", url.c_str());
     return 1;
   }
-  Node node(o, lcm, localiser, geo);
+  Node node(o, lcm, localiser, geo, rectifier);
   lcm.subscribe(o.image_channel, &Node::on_message, &node);
-  std::fprintf(stderr, "%s, listening on %s\n", ready.c_str(), o.image_channel.c_str());
+  if (rectifier != nullptr) lcm.subscribe(o.attitude_channel, &Node::on_attitude, &node);
+  std::fprintf(stderr, "%s, listening on %s\n", ready.c_str(), inputs(o).c_str());
   // Wait for a message, then drain what else has queued up (handleTimeout(0) dispatches one
   // waiting message or returns 0 at once) before stepping the filter on the newest image only:
   // a node that falls behind skips frames instead of falling further behind.
@@ -610,7 +768,7 @@ int run_live(const Options& o, aerloc::Localiser& localiser, aerloc::Georeferenc
 
 // Offline: no network, so no multicast route is needed or checked.
 int run_offline(const Options& o, aerloc::Localiser& localiser, aerloc::Georeference& geo,
-                const std::string& ready) {
+                aerloc::NadirRectifier* rectifier, const std::string& ready) {
   // Written beside the destination and renamed once complete, so that no reader ever sees a
   // half-written log. Created here first so that an unwritable place is a one-line error, and
   // exclusively, without following a link, so that nothing already there is written through.
@@ -630,10 +788,12 @@ int run_offline(const Options& o, aerloc::Localiser& localiser, aerloc::Georefer
     std::remove(partial.c_str());
     return 1;
   }
-  Node node(o, *out, localiser, geo);
+  Node node(o, *out, localiser, geo, rectifier);
   in.subscribe(o.image_channel, &Node::on_message, &node);
+  // Attitudes and frames are handled in the log's order, as they were received live.
+  if (rectifier != nullptr) in.subscribe(o.attitude_channel, &Node::on_attitude, &node);
   std::fprintf(stderr, "%s, reading %s from log %s, writing log %s\n", ready.c_str(),
-               o.image_channel.c_str(), o.log_in.c_str(), o.log_out.c_str());
+               inputs(o).c_str(), o.log_in.c_str(), o.log_out.c_str());
   // At speed=0 handle() dispatches the next event at once; it returns -1 after the last one.
   // Every event is whole: main walked the log before liblcm opened it (lcm_log_check.hpp).
   while (!g_stop && in.handle() == 0) {
@@ -729,10 +889,26 @@ int main(int argc, char** argv) {
     std::string problem = log_out_problem(
         o.log_out, {{"--log-in", o.log_in}, {"--grid", o.grid}, {"--model", params.embedder.model_path},
                     {"--terrain-map", o.terrain_map}, {"--terrain-model", params.terrain_classifier.model_path},
-                    {"--detector-model", params.object_detector.model_path}});
+                    {"--detector-model", params.object_detector.model_path}, {"--camera", o.camera}});
     if (problem.empty()) problem = aerloc::check_lcm_log(o.log_in).problem;
     if (!problem.empty()) {
       std::fprintf(stderr, "aerloc_node: %s\n", problem.c_str());
+      return 1;
+    }
+  }
+
+  // The calibration before the grid and model: a bad file is a one-line error at once.
+  aerloc::CameraModel camera;
+  if (!o.camera.empty()) {
+    // Checked here first: cv::FileStorage logs a second line of its own for a missing file.
+    if (access(o.camera.c_str(), R_OK) != 0) {
+      std::fprintf(stderr, "aerloc_node: --camera '%s': %s\n", o.camera.c_str(), std::strerror(errno));
+      return 1;
+    }
+    try {
+      camera = aerloc::CameraModel::load(o.camera);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "aerloc_node: %s\n", e.what());
       return 1;
     }
   }
@@ -794,6 +970,30 @@ int main(int argc, char** argv) {
     return 1;
   }
 
+  // --camera: the working frame spans the model's footprint (what the embedding was trained on)
+  // at --working-px pixels, by default the simulator's 128-px camera frame that the odometry
+  // was tuned on (docs/camera.md).
+  std::unique_ptr<aerloc::NadirRectifier> rectifier;
+  std::string camera_text;
+  if (!o.camera.empty()) {
+    try {
+      aerloc::NadirRectifierParams rp;
+      const int px = o.working_px > 0 ? o.working_px : aerloc::NadirRectifierParams{}.working_size.width;
+      rp.working_size = cv::Size(px, px);
+      rp.working_metres_per_pixel = localiser->footprint_m() / px;
+      rp.max_tilt_rad = o.max_tilt_deg * kDegree;
+      rectifier = std::make_unique<aerloc::NadirRectifier>(camera, rp);
+      char text[160];
+      std::snprintf(text, sizeof text, ", camera %s (%dx%d, working %d px at %.3g m/px, tilt <= %g deg)",
+                    o.camera.c_str(), camera.image_size.width, camera.image_size.height, px,
+                    rp.working_metres_per_pixel, o.max_tilt_deg);
+      camera_text = text;
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "aerloc_node: --camera %s: %s\n", o.camera.c_str(), e.what());
+      return 1;
+    }
+  }
+
   struct sigaction sa{};
   sa.sa_handler = on_signal;
   sigemptyset(&sa.sa_mask);
@@ -808,6 +1008,7 @@ int main(int argc, char** argv) {
                             "x" + std::to_string(grid->height()) + "x" +
                             std::to_string(grid->orientations()) + ", " + numbers + ", " +
                             grid->crs() + "), model " + model_used +
-                            (o.terrain_map.empty() ? "" : ", terrain map " + o.terrain_map);
-  return o.offline() ? run_offline(o, *localiser, *geo, ready) : run_live(o, *localiser, *geo, ready);
+                            (o.terrain_map.empty() ? "" : ", terrain map " + o.terrain_map) + camera_text;
+  return o.offline() ? run_offline(o, *localiser, *geo, rectifier.get(), ready)
+                     : run_live(o, *localiser, *geo, rectifier.get(), ready);
 }

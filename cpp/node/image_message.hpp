@@ -15,6 +15,7 @@
 #include <cstring>
 #include <string>
 
+#include "aerloc/attitude_t.hpp"
 #include "aerloc/image_t.hpp"
 #include "aerloc/odometry_t.hpp"
 #include "aerloc/pose_t.hpp"
@@ -34,6 +35,7 @@ inline std::string wrong_type(uint64_t fingerprint) {
   const char* name = is(aerloc::pose_t::getHash())       ? "aerloc.pose_t"
                      : is(aerloc::odometry_t::getHash()) ? "aerloc.odometry_t"
                      : is(aerloc::status_t::getHash())   ? "aerloc.status_t"
+                     : is(aerloc::attitude_t::getHash()) ? "aerloc.attitude_t"
                                                          : nullptr;
   if (name != nullptr)
     return std::string("an ") + name + " message, not an aerloc.image_t (another publisher on this channel?)";
