@@ -3,21 +3,21 @@ footprint_m: 115.2
 gsd_m: 1.8
 radius: 32.0
 embedding_dim: 16
-trained_steps: 4000
-model_version: f35ae306e123fd99
+trained_steps: 3000
+model_version: e3707dc8a2dc385b
 onnx:
   image:
     file: image.onnx
     input: image
     output: descriptor
-    sha256: eb57de64953814b017329e164d3ae1efb67f31c8a731e6e54fd866e4eef069f2
-    parity_max_abs_diff: 1.049041748046875e-05
+    sha256: 72819eefdd00c0312200f6c8e5e6ea91eca10ed02949c0b5b89c9f61d65406e2
+    parity_max_abs_diff: 5.7220458984375e-06
   map:
     file: map.onnx
     input: map
     output: descriptor
-    sha256: 7bb9560f3ee1991a3046815007b534650c6154cb5398ebb58ff73bd7c3587d4e
-    parity_max_abs_diff: 1.1444091796875e-05
+    sha256: 2a8c5dd28260daa6f6a4eacd955f6e90ce8203fb309814969e2c061b4a04419e
+    parity_max_abs_diff: 7.62939453125e-06
 training_config:
   seed: 0
   data:
@@ -42,10 +42,62 @@ training_config:
       aspect:
       - 0.3
       - 3.3
+    distinct_tiles: true
+    rotation_negatives: 2
+    photometric:
+      enabled: true
+      p_colour: 0.6
+      gain_log_range: 0.3
+      saturation:
+      - 0.3
+      - 1.5
+      p_exposure: 0.5
+      exposure_gain:
+      - 0.55
+      - 1.6
+      exposure_offset:
+      - -30.0
+      - 35.0
+      gamma:
+      - 0.7
+      - 1.4
+      p_contrast: 0.4
+      contrast:
+      - 0.35
+      - 1.3
+      p_shadow: 0.2
+      shadow_gain:
+      - 0.4
+      - 0.8
+      p_haze: 0.3
+      haze_transmission:
+      - 0.4
+      - 0.95
+      airlight:
+      - 170.0
+      - 250.0
+      p_blur: 0.3
+      blur_sigma_px:
+      - 0.3
+      - 2.0
+      p_noise: 0.3
+      noise_sigma:
+      - 1.0
+      - 8.0
+      p_grey: 0.05
+      p_jpeg: 0.3
+      jpeg_quality:
+      - 5
+      - 70
   model:
     embedding_dim: 16
     radius: 32.0
     image:
+      backbone: resnet
+      pretrained: false
+      stages: 7
+      head: true
+      pooling: flatten
       block: basic
       stem_width: 32
       stem_kernel: 7
@@ -69,6 +121,11 @@ training_config:
       - 0.144
       - 0.146
     map:
+      backbone: resnet
+      pretrained: false
+      stages: 7
+      head: true
+      pooling: flatten
       block: basic
       stem_width: 32
       stem_kernel: 7
@@ -93,20 +150,22 @@ training_config:
       - 0.136
   loss:
     alpha: 0.15
-    intra_weight: 0.5
+    intra_weight: 1.0
+    reduction: triplet_mean
   train:
-    steps: 4000
+    steps: 3000
     lr: 0.001
     schedule: cosine
-    warmup_steps: 200
+    warmup_steps: 100
     min_lr_ratio: 0.01
     weight_decay: 0.0
     bf16: auto
     channels_last: true
-    threads: 2
+    threads: 1
     log_every: 10
     checkpoint_every: 100
     val_every: 250
     val_pairs: 500
     val_tiles: null
     train_tiles: null
+    init_from: runs/v2
