@@ -16,14 +16,13 @@ from pathlib import Path
 import lcm
 import pytest
 
+from conftest import BUILD, REPO_ROOT
 from train.messages import aerloc
 from train.node import start_node
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
 GRID = REPO_ROOT / "demo" / "grid.bin"
 MODEL = REPO_ROOT / "models" / "image.onnx"
-# Seed 2 of the demo area converges from step 95 (42 of 160 poses flagged converged with the
-# shipped models), so the stream has unconverged poses, converged ones and a loss of lock.
+# Seed 2 of the demo area: the stream has unconverged poses first, then converged ones.
 SEED, STEPS, RATE_HZ = 2, 160, 20.0
 SYSTEM_ID, COMPONENT_ID, SENSOR_ID = 42, 191, 7
 
@@ -64,11 +63,13 @@ def node_output(tmp_path_factory):
                                "--log-out", str(directory / "flight.lcmlog")],
                               cwd=REPO_ROOT / "python", capture_output=True, text=True, timeout=120)
     assert recorded.returncode == 0, recorded.stderr
-    node = REPO_ROOT / "build" / "aerloc_node"
+    node = BUILD / "aerloc_node"
     if not node.is_file():
         pytest.fail(f"{node} missing: build first (make build)")
+    # A short hold of the converged flag (the default 100 steps is most of this 160-step flight):
+    # the bridge's handling of both kinds of pose is under test here, not the node's flag rule.
     result = subprocess.run([str(node), "--grid", str(GRID), "--model", str(MODEL), "--seed", "1",
-                             "--log-in", str(directory / "flight.lcmlog"), "--log-out", str(directory / "out.lcmlog")],
+                             "--confidence-hold", "20", "--log-in", str(directory / "flight.lcmlog"), "--log-out", str(directory / "out.lcmlog")],
                             capture_output=True, text=True, timeout=180)
     assert result.returncode == 0, result.stderr
     return [(event.channel, event.data) for event in lcm.EventLog(str(directory / "out.lcmlog"), "r")]
