@@ -29,7 +29,7 @@ aerloc::ImageEmbedderParams params_for(const std::string& model) {
 class Embedder : public ::testing::TestWithParam<std::string> {
  protected:
   void SetUp() override {
-    if (!exists(GetParam())) GTEST_SKIP() << GetParam() << " not found";
+    if (!exists(GetParam())) FAIL() << GetParam() << " not found";
   }
 };
 
@@ -47,7 +47,7 @@ TEST_P(Embedder, DescriptorHasDimension16AndNorm32) {
 TEST_P(Embedder, DeterministicAndDiscriminative) {
   const cv::Mat a = aerloc_test::load_aerial("1.jpg");
   const cv::Mat b = aerloc_test::load_aerial("2.jpg");
-  if (a.empty() || b.empty()) GTEST_SKIP() << "dataset not found";
+  if (a.empty() || b.empty()) FAIL() << "dataset not found";
   aerloc::ImageEmbedder e(params_for(GetParam()));
   const Eigen::VectorXf d1 = e.embed(a, 0.9);
   const Eigen::VectorXf d1b = e.embed(a.clone(), 0.9);
@@ -83,7 +83,7 @@ TEST(EmbedderCrop, CentreSquareOfTheFootprint) {
 }
 
 TEST(EmbedderCrop, UnknownScaleUsesLargestSquare) {
-  if (!exists(AERLOC_TINY_MODEL)) GTEST_SKIP();
+  if (!exists(AERLOC_TINY_MODEL)) FAIL();
   aerloc::ImageEmbedder e(params_for(AERLOC_TINY_MODEL));
   EXPECT_DOUBLE_EQ(e.crop_side_px(cv::Size(300, 200), 0.9), 128.0);
   EXPECT_DOUBLE_EQ(e.crop_side_px(cv::Size(300, 200), 0.0), 200.0);
@@ -119,7 +119,7 @@ TEST(EmbedderErrors, CorruptModelThrowsWithThePath) {
 }
 
 TEST(EmbedderErrors, WrongOutputDimensionThrows) {
-  if (!exists(AERLOC_TINY_MODEL)) GTEST_SKIP();
+  if (!exists(AERLOC_TINY_MODEL)) FAIL();
   aerloc::ImageEmbedderParams p = params_for(AERLOC_TINY_MODEL);
   p.descriptor_dim = 8;
   EXPECT_THROW(aerloc::ImageEmbedder e(p), std::runtime_error);

@@ -31,7 +31,7 @@ TEST(FlowOdometry, RecoversKnownMotionOnRealAerialImage) {
   // Same cases and tolerances as HomographyOdometry's test: 1 m and 0.5°.
   for (const char* tile : {"1.jpg", "42.jpg"}) {
     const cv::Mat aerial = aerloc_test::load_aerial(tile);
-    if (aerial.empty()) GTEST_SKIP() << "dataset not found under " << AERLOC_DATASET_DIR;
+    if (aerial.empty()) FAIL() << "dataset not found under " << AERLOC_DATASET_DIR;
     int n = 0;
     for (const Motion& m : kMotions) {
       for (double yaw1 : {0.0, 0.7, -2.0}) {
@@ -56,7 +56,7 @@ TEST(FlowOdometry, ToleratesAltitudeChangeBetweenFrames) {
   // ×1.1 and ×1/1.1 footprint changes: the similarity's scale absorbs them and the
   // translation is in frame t−1's pixels, scaled by frame t−1's ground sample distance.
   const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
-  if (aerial.empty()) GTEST_SKIP() << "dataset not found under " << AERLOC_DATASET_DIR;
+  if (aerial.empty()) FAIL() << "dataset not found under " << AERLOC_DATASET_DIR;
   const Motion motions[] = {{12.0, 0.0, 0.0}, {5.0, -3.0, 3 * kDeg}, {-4.0, 8.0, -4 * kDeg},
                             {0.0, 0.0, 0.0}};
   int n = 0;
@@ -92,7 +92,7 @@ TEST(FlowOdometry, LimitsRejectTooLargeAScaleChange) {
   // The validity limits are HomographyOdometry's (decompose_motion): a 10 % altitude change
   // is refused by a 5 % scale window and accepted by the default one.
   const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
-  if (aerial.empty()) GTEST_SKIP() << "dataset not found under " << AERLOC_DATASET_DIR;
+  if (aerial.empty()) FAIL() << "dataset not found under " << AERLOC_DATASET_DIR;
   cv::Mat f1, f2;
   render_pair(aerial, 0.4, {6.0, 2.0, 1 * kDeg}, &f1, &f2, 1.1);
   aerloc::FlowOdometryParams tight;
@@ -106,7 +106,7 @@ TEST(FlowOdometry, LimitsRejectTooLargeAScaleChange) {
 
 TEST(FlowOdometry, StatefulUpdateMatchesStatelessAndReset) {
   const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
-  if (aerial.empty()) GTEST_SKIP() << "dataset not found";
+  if (aerial.empty()) FAIL() << "dataset not found";
   cv::Mat f1, f2;
   render_pair(aerial, 0.3, {10.0, 2.0, 2 * kDeg}, &f1, &f2);
   aerloc::FlowOdometry stateful, stateless;
@@ -131,7 +131,7 @@ TEST(FlowOdometry, TracksAFlightFrameAfterFrame) {
   // A turning flight at 5 m/s, one frame per second (bench/README.md's circle): every step
   // through update(), whose pyramids are swapped and reused, gives the true motion.
   const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
-  if (aerial.empty()) GTEST_SKIP() << "dataset not found";
+  if (aerial.empty()) FAIL() << "dataset not found";
   const aerloc::NorthUpRaster raster{aerial, 0, 0, kGsd};
   const double turn = 1.5 * kDeg, radius = 5.0 / turn, cx = 300 * kGsd, cy = -300 * kGsd;
   aerloc::FlowOdometry odo;
@@ -159,7 +159,7 @@ TEST(FlowOdometry, AgreesWithHomographyOdometry) {
   // Two independent front ends (descriptor matching vs tracking) on the same pairs: within
   // the sum of their test tolerances of each other.
   const cv::Mat aerial = aerloc_test::load_aerial("11.jpg");
-  if (aerial.empty()) GTEST_SKIP() << "dataset not found";
+  if (aerial.empty()) FAIL() << "dataset not found";
   int n = 0;
   for (const Motion& m : kMotions) {
     for (double yaw1 : {0.2, 2.5}) {
@@ -179,7 +179,7 @@ TEST(FlowOdometry, AgreesWithHomographyOdometry) {
 
 TEST(FlowOdometry, ColourAndGreyFramesGiveTheSameMotion) {
   const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
-  if (aerial.empty()) GTEST_SKIP() << "dataset not found";
+  if (aerial.empty()) FAIL() << "dataset not found";
   cv::Mat f1, f2, c1, c2, a1, a2;
   render_pair(aerial, 1.0, {7.0, -2.0, 1 * kDeg}, &f1, &f2);
   cv::cvtColor(f1, c1, cv::COLOR_GRAY2BGR);
@@ -235,7 +235,7 @@ TEST(FlowOdometry, RecoversKnownMotionAtAnyResolution) {
   // (0.16 m/px) 12 m is 75 px, beyond what 3 LK levels of an 11-px window capture unless the
   // frame is worked at 256 px (docs/camera.md).
   const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
-  if (aerial.empty()) GTEST_SKIP() << "dataset not found under " << AERLOC_DATASET_DIR;
+  if (aerial.empty()) FAIL() << "dataset not found under " << AERLOC_DATASET_DIR;
   for (const cv::Size size : {cv::Size(96, 96), cv::Size(640, 480), cv::Size(1280, 720)}) {
     const double gsd = 115.2 / std::min(size.width, size.height);
     int n = 0;

@@ -38,7 +38,7 @@ std::shared_ptr<const aerloc::DescriptorGrid> grid_from_aerial(const cv::Mat& ae
 
 TEST(Localiser, SyntheticFlightEndToEnd) {
   const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
-  if (aerial.empty() || !exists(AERLOC_TINY_MODEL)) GTEST_SKIP() << "dataset or tiny model missing";
+  if (aerial.empty() || !exists(AERLOC_TINY_MODEL)) FAIL() << "dataset or tiny model missing";
   aerloc::ImageEmbedderParams ep;
   ep.model_path = AERLOC_TINY_MODEL;
   ep.input_px = 64;
@@ -198,7 +198,7 @@ TEST(Localiser, TerrainMeasurementNeedsATerrainMap) {
 }
 
 TEST(Localiser, BriefOnTerrainClassesTracksAndFlowOdometryMeasuresTheMotion) {
-  if (!exists(AERLOC_TINY_TERRAIN)) GTEST_SKIP() << "tiny terrain model missing";
+  if (!exists(AERLOC_TINY_TERRAIN)) FAIL() << "tiny terrain model missing";
   const TerrainArea area = terrain_area();
   aerloc::LocaliserParams params;
   params.measurement_kind = aerloc::MeasurementKind::kBrief;
@@ -236,7 +236,7 @@ TEST(Localiser, BriefOnTerrainClassesTracksAndFlowOdometryMeasuresTheMotion) {
 }
 
 TEST(Localiser, RefusesATerrainMapWithOtherClassesThanTheClassifier) {
-  if (!exists(AERLOC_TINY_TERRAIN)) GTEST_SKIP() << "tiny terrain model missing";
+  if (!exists(AERLOC_TINY_TERRAIN)) FAIL() << "tiny terrain model missing";
   const TerrainArea area = terrain_area();
   auto renamed = std::make_shared<const aerloc::TerrainMap>(
       area.map->width(), area.map->height(), 4, area.map->geotransform(),
@@ -322,7 +322,8 @@ TEST(Localiser, PredictOnlyMovesWithTheFailurePriorAndRestartsTheOdometry) {
   });
   loc.initialise_at(20.0, 20.0, 0.0, 0.5, 0.002);  // facing east: forward is +x
   cv::Mat ground(400, 200, CV_8UC1);
-  cv::randu(ground, 0, 255);
+  cv::RNG texture(7);  // its own seed: cv::randu's global RNG depends on the tests run before
+  texture.fill(ground, cv::RNG::UNIFORM, 0, 255);
   cv::GaussianBlur(ground, ground, cv::Size(0, 0), 2.0);
   // 1 m/px; flying forward moves the ground down the frame: 4 px per frame.
   const auto frame = [&](int k) { return ground(cv::Rect(50, 200 - 4 * k, 100, 100)).clone(); };

@@ -80,9 +80,9 @@ TEST(ObjectDetector, RefusesATerrainClassifier) {
 }
 
 TEST(ObjectDetector, TheShippedModelCountsBuildingsInAnAerialPhoto) {
-  if (!std::ifstream(AERLOC_DETECTOR_MODEL).good()) GTEST_SKIP() << AERLOC_DETECTOR_MODEL << " not found";
+  if (!std::ifstream(AERLOC_DETECTOR_MODEL).good()) FAIL() << AERLOC_DETECTOR_MODEL << " not found";
   const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
-  if (aerial.empty()) GTEST_SKIP() << "dataset not found";
+  if (aerial.empty()) FAIL() << "dataset not found";
   aerloc::ObjectDetectorParams p;
   p.model_path = AERLOC_DETECTOR_MODEL;
   aerloc::ObjectDetector detector(p);

@@ -81,9 +81,9 @@ TEST(OnnxMetadata, ModelWithoutMetadataGivesAnEmptyMap) {
 }
 
 TEST(OnnxMetadata, ShippedImageModelParses) {
-  if (!std::ifstream(AERLOC_IMAGE_MODEL).good()) GTEST_SKIP() << "models/image.onnx not found";
+  if (!std::ifstream(AERLOC_IMAGE_MODEL).good()) FAIL() << "models/image.onnx not found";
   const Metadata m = aerloc::read_onnx_metadata(AERLOC_IMAGE_MODEL);
-  if (m.empty()) GTEST_SKIP() << "models/image.onnx has no metadata yet";
+  if (m.empty()) FAIL() << "models/image.onnx has no metadata yet";
   EXPECT_EQ(m.at("aerloc.branch"), "image");
   EXPECT_EQ(m.at("aerloc.map_model_sha256").size(), 64u);
 }

@@ -106,9 +106,9 @@ TEST(TerrainClassifier, RefusesADetectorOrAMissingFile) {
 }
 
 TEST(TerrainClassifier, TheShippedModelClassifiesAnAerialPhoto) {
-  if (!std::ifstream(AERLOC_TERRAIN_MODEL).good()) GTEST_SKIP() << AERLOC_TERRAIN_MODEL << " not found";
+  if (!std::ifstream(AERLOC_TERRAIN_MODEL).good()) FAIL() << AERLOC_TERRAIN_MODEL << " not found";
   const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
-  if (aerial.empty()) GTEST_SKIP() << "dataset not found";
+  if (aerial.empty()) FAIL() << "dataset not found";
   aerloc::TerrainClassifierParams p;
   p.model_path = AERLOC_TERRAIN_MODEL;
   aerloc::TerrainClassifier classifier(p);

@@ -335,7 +335,7 @@ TEST(FootprintSampler, RejectsBadInput) {
 
 TEST(TerrainMap, ReadsTheDemoMapWrittenByPython) {
   // demo/terrain.tmap comes from python -m train.terrain_map: the two sides agree on the format.
-  if (!std::ifstream(AERLOC_DEMO_TMAP).good()) GTEST_SKIP() << AERLOC_DEMO_TMAP << " not found";
+  if (!std::ifstream(AERLOC_DEMO_TMAP).good()) FAIL() << AERLOC_DEMO_TMAP << " not found";
   const aerloc::TerrainMap m = aerloc::TerrainMap::load(AERLOC_DEMO_TMAP);
   EXPECT_GE(m.class_index("building"), 0);
   EXPECT_EQ(m.object_class(), "building");
