@@ -7,6 +7,7 @@ workers: 2
 cache: out/eval/cache
 data_root: null
 grid_args: {}
+terrain_map: false
 camera:
   footprint_m: 115.2
   image_px: 128
@@ -16,9 +17,10 @@ length_km:
 max_steps: 3000
 embedding_every: 10
 examples: 5
+teleport: null
 areas:
 - spec: python/train/configs/areas/val_a.yaml
-  trajectories: 100
+  trajectories: 20
   variants:
     colour: 20
     bright: 20
@@ -28,10 +30,10 @@ areas:
     jpeg: 20
   name: val_a
 - spec: python/train/configs/areas/val_b.yaml
-  trajectories: 100
+  trajectories: 20
   variants: {}
   name: val_b
 - spec: python/train/configs/areas/val_c.yaml
-  trajectories: 100
+  trajectories: 20
   variants: {}
   name: val_c
