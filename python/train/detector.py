@@ -77,6 +77,7 @@ DEFAULTS: dict = {
         "min_lr_ratio": 0.01, "weight_decay": 1.0e-4, "bf16": False, "channels_last": False,
         "threads": 1, "log_every": 10, "checkpoint_every": 100, "val_every": 500,
         "val_crops": 200, "val_tiles": None, "train_tiles": None,
+        "init_from": None,  # a run to warm-start from (train.train.warm_start)
     },
 }
 

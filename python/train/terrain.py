@@ -84,6 +84,7 @@ DEFAULTS: dict = {
         "val_per_tile": 20,       # validation patches per val tile, evenly over the tiles
         "val_tiles": 100,         # the first N val tiles (None: all)
         "train_tiles": None,      # None: all train tiles
+        "init_from": None,        # a run to warm-start from (train.train.warm_start)
     },
 }
 
