@@ -11,7 +11,9 @@ FINAL_ERROR_BOUND_M = 95.0  # the paper's convergence radius (§VI)
 def test_demo_flight_is_localised(executable, lcm_network, tmp_path):
     executable("aerloc_node")
     result = subprocess.run([sys.executable, "-m", "train.demo", "--out", str(tmp_path), "--lcm-url", lcm_network,
-                             "--steps", "200", "--rate", "20"], capture_output=True, text=True, timeout=600)
+                             # make demo's 10 Hz: at 20 Hz a loaded 2-core machine made the node drop
+                             # stale frames (live mode keeps the newest), 197 poses of 200.
+                             "--steps", "200", "--rate", "10"], capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["poses_received"] == summary["steps"] == 200
