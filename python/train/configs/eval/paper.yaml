@@ -6,7 +6,7 @@ name: paper
 seed: 6                      # trajectory seeds derive from (seed, area name, index)
 models: models               # copied into OUT/models at the first run
 node: build/aerloc_node
-node_args: []                # the node's defaults = the paper's filter (20000 → 5000 particles, 10 m, 5°)
+node_args: []                # the node's defaults (DEVELOPERS.md: where they depart from the paper's filter)
 workers: 2
 cache: out/eval/cache        # built areas and grids (python -m train.grid, its defaults), git-ignored
 camera: {footprint_m: 115.2, image_px: 128}   # the model's footprint; 0.9 m/px frames
