@@ -34,6 +34,15 @@ std::shared_ptr<const aerloc::DescriptorGrid> grid_from_aerial(const cv::Mat& ae
       w, h, th, 16, std::array<double, 6>{x0, spacing, 0.0, y0, 0.0, -spacing}, data,
       px * kGsd, 32.0, px, "EPSG:32618");
 }
+// A 40 m × 40 m grid (5 × 5 nodes, 8 orientations) whose every descriptor is 32·e₀: the
+// measurement says nothing about the place, so the tests see the odometry and the filter alone.
+std::shared_ptr<const aerloc::DescriptorGrid> constant_grid() {
+  std::vector<float> data(5 * 5 * 8 * 16, 0.f);
+  for (size_t n = 0; n < data.size(); n += 16) data[n] = 32.f;
+  return std::make_shared<const aerloc::DescriptorGrid>(
+      5, 5, 8, 16, std::array<double, 6>{0.0, 10.0, 0.0, 40.0, 0.0, -10.0}, data, 50.0, 32.0, 64,
+      "EPSG:32618");
+}
 }  // namespace
 
 TEST(Localiser, SyntheticFlightEndToEnd) {
@@ -91,11 +100,7 @@ TEST(Localiser, SyntheticFlightEndToEnd) {
 TEST(Localiser, CustomEmbedFunctionAndUnknownScale) {
   // No model: a constant descriptor; frames with unknown scale; textureless frames make the
   // odometry fail, which the localiser must count and survive.
-  std::vector<float> data(5 * 5 * 8 * 16, 0.f);
-  for (size_t n = 0; n < data.size(); n += 16) data[n] = 32.f;
-  auto grid = std::make_shared<const aerloc::DescriptorGrid>(
-      5, 5, 8, 16, std::array<double, 6>{0.0, 10.0, 0.0, 40.0, 0.0, -10.0}, data, 50.0, 32.0, 64,
-      "EPSG:32618");
+  const auto grid = constant_grid();
   aerloc::LocaliserParams params;
   params.filter.initial_particles = 1000;
   params.filter.min_particles = 500;
@@ -259,11 +264,7 @@ TEST(Localiser, ConfidenceCheckClearsTheFlagWhereTheCameraDoesNotMatchTheEstimat
   // Every node has the same descriptor, so every particle gets the same weight: a tight cloud
   // with a steady likelihood, which the filter alone calls converged. The camera's descriptor is
   // z away from the map's; the calibrated table says how likely a true pose is at that z.
-  std::vector<float> data(5 * 5 * 8 * 16, 0.f);
-  for (size_t n = 0; n < data.size(); n += 16) data[n] = 32.f;
-  auto grid = std::make_shared<const aerloc::DescriptorGrid>(
-      5, 5, 8, 16, std::array<double, 6>{0.0, 10.0, 0.0, 40.0, 0.0, -10.0}, data, 50.0, 32.0, 64,
-      "EPSG:32618");
+  const auto grid = constant_grid();
   cv::Mat frame(120, 120, CV_8UC1);
   cv::randu(frame, 0, 255);
   auto flag_after = [&](double z, bool enabled) {
@@ -303,11 +304,7 @@ TEST(Localiser, ConfidenceCheckClearsTheFlagWhereTheCameraDoesNotMatchTheEstimat
 TEST(Localiser, PredictOnlyMovesWithTheFailurePriorAndRestartsTheOdometry) {
   // A frame that cannot be used (too tilted to rectify): the filter predicts with the last
   // valid motion, updates nothing, and the next frame's odometry does not reach across the gap.
-  std::vector<float> data(5 * 5 * 8 * 16, 0.f);
-  for (size_t n = 0; n < data.size(); n += 16) data[n] = 32.f;
-  auto grid = std::make_shared<const aerloc::DescriptorGrid>(
-      5, 5, 8, 16, std::array<double, 6>{0.0, 10.0, 0.0, 40.0, 0.0, -10.0}, data, 50.0, 32.0, 64,
-      "EPSG:32618");
+  const auto grid = constant_grid();
   aerloc::LocaliserParams params;
   params.filter.initial_particles = 1000;
   params.filter.min_particles = 500;
