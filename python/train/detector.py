@@ -31,9 +31,10 @@ from tqdm import tqdm
 
 from . import map_classes, terrain_map
 from .atomic import atomic_path, write_text
-from .config import CONFIG_NAME, cache_dir, data_root, merge
+from .config import cache_dir, data_root, merge
 from .data import Poses, TileStore, evaluation_poses, render_poses
-from .export import ExportError, dense_model_metadata, export_branch, load_run, sha256, weights_version
+from .onnx_io import (ExportError, dense_model_metadata, export_branch, load_run, read_metadata,
+                      sha256, weights_version)
 from .geometry import GeoTransform, view_affines
 from .model import BasicBlock, conv_bn
 from .train import Task
@@ -700,7 +701,6 @@ def evaluate_models(models_dir: Path, split: str, crops: int, seed: int,
     """Precision/recall/F1 at IoU 0.5 and count errors of ``models_dir/detector.onnx``
     (onnxruntime) on ``crops`` random crops of ``split``, at the exported threshold
     (``summary``) and at every threshold of :data:`THRESHOLDS` (``by_threshold``)."""
-    from .export import read_metadata
 
     card_path, onnx_path = models_dir / CARD_NAME, models_dir / ONNX_NAME
     for path in (card_path, onnx_path):
@@ -836,8 +836,7 @@ def main(argv: list[str] | None = None) -> None:
     config = load_task_config(args.config)
     result = {split: label_statistics(config, split) for split in ("train", "val")}
     if args.models:
-        from .export import read_metadata
-
+    
         path = args.models / ONNX_NAME
         if not path.is_file():
             raise SystemExit(f"detector: error: {path} is missing")

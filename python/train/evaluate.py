@@ -56,7 +56,8 @@ from . import appearance
 from .atomic import atomic_path, write_text
 from .config import DEFAULTS, merge
 from .data import Poses, TileStore, evaluation_poses, render_poses
-from .export import BRANCHES, MODEL_YAML, ExportError, load_run
+from .export import BRANCHES, MODEL_YAML
+from .onnx_io import ExportError, load_run
 from .model import recall_at_fraction, true_match_ranks
 
 PERCENTS = np.round(np.concatenate([np.arange(0.1, 1.0, 0.1), np.arange(1, 20.5, 0.5)]), 2)

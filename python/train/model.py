@@ -8,6 +8,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from .efficientnet import EfficientNetLite0
 from .loss import embedding_loss
 
 
@@ -87,8 +88,6 @@ def build_features(config: dict) -> nn.Module:
         return ResNet(config["block"], config["stem_width"], config["stem_kernel"],
                       config["stem_pool"], config["widths"], config["blocks"])
     if backbone == "efficientnet_lite0":
-        from .efficientnet import EfficientNetLite0
-
         return EfficientNetLite0(config.get("stages", 7), config.get("head", True),
                                  config.get("pretrained", False))
     raise ValueError(f"unknown backbone {backbone!r} (resnet or efficientnet_lite0)")

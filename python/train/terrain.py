@@ -32,9 +32,9 @@ import yaml
 from torch import nn
 
 from .atomic import atomic_path
-from .config import CONFIG_NAME, cache_dir, data_root
+from .config import cache_dir, data_root
 from .data import decode_tile, tile_paths
-from .export import ExportError, dense_model_metadata, export_branch, load_run, sha256, weights_version
+from .onnx_io import ExportError, dense_model_metadata, export_branch, load_run, sha256, weights_version
 from .map_classes import CLASSES, decode_map, decoding_sha256
 from .train import Task
 
