@@ -130,14 +130,17 @@ int Localiser::update(const Observation& z) {
 void Localiser::initialise_uniform() {
   filter_.init_uniform(grid_->bounds());
   initialised_ = true;
-  estimate_log_ratio_ = std::numeric_limits<double>::quiet_NaN();
-  has_last_estimate_ = false;
-  steps_agreeing_ = 0;
+  reset_confidence();
 }
 
 void Localiser::initialise_at(double x, double y, double yaw, double sigma_xy, double sigma_yaw) {
   filter_.init_gaussian(x, y, yaw, sigma_xy, sigma_yaw);
   initialised_ = true;
+  reset_confidence();
+}
+
+void Localiser::reset_confidence() {
+  // A new initialisation is a new hypothesis: nothing the check learnt about the old one holds.
   estimate_log_ratio_ = std::numeric_limits<double>::quiet_NaN();
   has_last_estimate_ = false;
   steps_agreeing_ = 0;

@@ -167,6 +167,8 @@ class Localiser {
 
  private:
   Observation observe(const cv::Mat& image, double metres_per_pixel);
+  /// Forgets the confidence check's state (a new initialisation).
+  void reset_confidence();
   /// ConfidenceCheckParams applied to r.estimate (after the filter's own flag).
   void check_confidence(LocaliserResult& r, const Observation& observation);
   int update(const Observation& observation);
