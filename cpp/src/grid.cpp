@@ -19,7 +19,6 @@
 
 namespace aerloc {
 
-using file_header::crc32_of;
 using file_header::fixed_string;
 using file_header::read;
 using file_header::write;
@@ -58,43 +57,75 @@ class Mapping {
   Mapping(const Mapping&) = delete;
   Mapping& operator=(const Mapping&) = delete;
   const unsigned char* bytes() const { return static_cast<const unsigned char*>(addr_); }
-  size_t size() const { return size_; }
 
  private:
   void* addr_;
   size_t size_;
 };
 
-std::shared_ptr<const Mapping> map_file(const std::string& path) {
-  const int fd = open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) fail(path, std::string("cannot open file: ") + std::strerror(errno));
-  struct stat st {};
-  if (fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
-    close(fd);
-    fail(path, "cannot open file: not a regular file");
+// Closes a file descriptor when load() returns or throws: only the mapping outlives it.
+struct FdCloser {
+  int fd;
+  ~FdCloser() { close(fd); }
+};
+
+// Reads exactly n bytes at `offset`, retrying short reads; false on error or end of file.
+bool pread_all(int fd, unsigned char* out, size_t n, uint64_t offset) {
+  while (n > 0) {
+    const ssize_t r = ::pread(fd, out, n, static_cast<off_t>(offset));
+    if (r < 0 && errno == EINTR) continue;
+    if (r <= 0) return false;
+    out += r;
+    n -= static_cast<size_t>(r);
+    offset += static_cast<uint64_t>(r);
   }
-  const size_t size = static_cast<size_t>(st.st_size);
-  if (size < kHeaderBytes) {
-    close(fd);
-    fail(path, "truncated header (" + std::to_string(size) + " bytes, need 512)");
-  }
-  void* addr = mmap(nullptr, size, PROT_READ, MAP_PRIVATE, fd, 0);
-  const int err = errno;
-  close(fd);  // the mapping keeps the file open
-  if (addr == MAP_FAILED) fail(path, std::string("cannot map file: ") + std::strerror(err));
-  return std::make_shared<const Mapping>(addr, size);
+  return true;
 }
 
 // Whether any of `count` float32 components has all exponent bits set (inf or NaN).
 // Written as an integer OR-reduction, which the compiler vectorises.
-bool any_non_finite_f32(const unsigned char* p, uint64_t count) {
+bool any_non_finite_f32(const unsigned char* p, size_t count) {
   uint32_t bad = 0;
-  for (uint64_t n = 0; n < count; ++n) bad |= (read<uint32_t>(p + 4 * n) & 0x7f800000u) == 0x7f800000u;
+  for (size_t n = 0; n < count; ++n) bad |= (read<uint32_t>(p + 4 * n) & 0x7f800000u) == 0x7f800000u;
   return bad != 0;
 }
 
-// Every binary16 bit pattern's float value: converting a large float16 grid costs one load
-// per component instead of the bit manipulation of half_to_float.
+// The same for binary16 components (exponent bits 0x7c00).
+bool any_non_finite_f16(const unsigned char* p, size_t count) {
+  uint32_t bad = 0;
+  for (size_t n = 0; n < count; ++n) bad |= (read<uint16_t>(p + 2 * n) & 0x7c00u) == 0x7c00u;
+  return bad != 0;
+}
+
+// What one pass over the data found.
+struct DataCheck {
+  uint32_t crc = 0;
+  bool non_finite = false;
+};
+
+// The crc32 of the `data_bytes` bytes after the header, and whether any float component is
+// inf or NaN, read with pread() through a fixed buffer: the check costs one read of the file
+// and leaves none of it mapped or resident (page-cache pages are not the process's).
+DataCheck check_data(int fd, const std::string& path, GridDtype dtype, uint64_t data_bytes) {
+  constexpr size_t kChunk = size_t{1} << 20;  // a multiple of every item size
+  std::vector<unsigned char> buffer(static_cast<size_t>(std::min<uint64_t>(kChunk, data_bytes)));
+  DataCheck out;
+  uLong crc = crc32(0L, Z_NULL, 0);
+  for (uint64_t done = 0; done < data_bytes;) {
+    const size_t n = static_cast<size_t>(std::min<uint64_t>(kChunk, data_bytes - done));
+    if (!pread_all(fd, buffer.data(), n, kHeaderBytes + done))
+      fail(path, std::string("cannot read file: ") + (errno != 0 ? std::strerror(errno) : "short read"));
+    crc = crc32(crc, buffer.data(), static_cast<uInt>(n));
+    if (dtype == GridDtype::kFloat32) out.non_finite |= any_non_finite_f32(buffer.data(), n / 4);
+    if (dtype == GridDtype::kFloat16) out.non_finite |= any_non_finite_f16(buffer.data(), n / 2);
+    done += n;
+  }
+  out.crc = static_cast<uint32_t>(crc);
+  return out;
+}
+
+// Every binary16 bit pattern's float value: one load per component in the interpolation
+// instead of the bit manipulation of half_to_float.
 const float* half_table() {
   static const std::vector<float> table = [] {
     std::vector<float> t(65536);
@@ -104,16 +135,20 @@ const float* half_table() {
   return table.data();
 }
 
-// Σ c[n]·p[n][d] over the 8 neighbours; int8 components are dequantised through c, which the
-// caller has scaled by quant_scale.
-template <typename T>
-void blend(const T* const p[8], const float c[8], int dim, float* out) {
+// Σ c[n]·decode(p[n][d]) over the 8 neighbours; int8 components are dequantised through c,
+// which the caller has scaled by quant_scale.
+template <typename T, typename Decode>
+void blend(const T* const p[8], const float c[8], int dim, float* out, Decode decode) {
   for (int d = 0; d < dim; ++d) {
-    out[d] = c[0] * static_cast<float>(p[0][d]) + c[1] * static_cast<float>(p[1][d]) +
-             c[2] * static_cast<float>(p[2][d]) + c[3] * static_cast<float>(p[3][d]) +
-             c[4] * static_cast<float>(p[4][d]) + c[5] * static_cast<float>(p[5][d]) +
-             c[6] * static_cast<float>(p[6][d]) + c[7] * static_cast<float>(p[7][d]);
+    out[d] = c[0] * decode(p[0][d]) + c[1] * decode(p[1][d]) + c[2] * decode(p[2][d]) +
+             c[3] * decode(p[3][d]) + c[4] * decode(p[4][d]) + c[5] * decode(p[5][d]) +
+             c[6] * decode(p[6][d]) + c[7] * decode(p[7][d]);
   }
+}
+
+template <typename T>
+float widen(T v) {
+  return static_cast<float>(v);
 }
 
 }  // namespace
@@ -196,7 +231,7 @@ DescriptorGrid::DescriptorGrid(int width, int height, int orientations, int dim,
 }
 
 size_t DescriptorGrid::data_bytes() const {
-  return static_cast<size_t>(width_) * height_ * orientations_ * dim_ * (f32_ ? 4 : 1);
+  return static_cast<size_t>(width_) * height_ * orientations_ * dim_ * (f32_ ? 4 : f16_ ? 2 : 1);
 }
 
 Bounds DescriptorGrid::bounds() const {
@@ -209,8 +244,17 @@ Bounds DescriptorGrid::bounds() const {
 }
 
 DescriptorGrid DescriptorGrid::load(const std::string& path) {
-  std::shared_ptr<const Mapping> map = map_file(path);
-  const unsigned char* h = map->bytes();
+  const int fd = open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) fail(path, std::string("cannot open file: ") + std::strerror(errno));
+  const FdCloser closer{fd};
+  struct stat st {};
+  if (fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) fail(path, "cannot open file: not a regular file");
+  const uint64_t file_size = static_cast<uint64_t>(st.st_size);
+  if (file_size < kHeaderBytes)
+    fail(path, "truncated header (" + std::to_string(file_size) + " bytes, need 512)");
+  unsigned char h[kHeaderBytes];
+  if (!pread_all(fd, h, kHeaderBytes, 0)) fail(path, "cannot read the header");
+
   if (std::memcmp(h, kMagic, 8) != 0) fail(path, "bad magic (not an AERLGRID file)");
   const uint32_t version = read<uint32_t>(h + 8);
   if (version != kVersion)
@@ -274,52 +318,36 @@ DescriptorGrid DescriptorGrid::load(const std::string& path) {
   const uint64_t count = cells * d;
   const uint64_t data_bytes = count * item;
   const uint64_t expected = kHeaderBytes + data_bytes;
-  const uint64_t file_size = map->size();
   if (file_size != expected)
     fail(path, "file size " + std::to_string(file_size) + " bytes does not match header (expected " +
                    std::to_string(expected) + ")" +
                    (file_size < expected ? ": truncated" : ": trailing bytes"));
 
-  const unsigned char* raw = h + kHeaderBytes;
-  const uint32_t actual_crc = crc32_of(raw, data_bytes);
-  if (actual_crc != crc) {
+  const DataCheck check = check_data(fd, path, g.file_dtype_, data_bytes);
+  if (check.crc != crc) {
     char buf[96];
-    std::snprintf(buf, sizeof buf, "crc32 mismatch (header 0x%08x, data 0x%08x)", crc, actual_crc);
+    std::snprintf(buf, sizeof buf, "crc32 mismatch (header 0x%08x, data 0x%08x)", crc, check.crc);
     fail(path, buf);
   }
-
   // Non-finite components would turn every weight they touch into NaN: reject them here.
+  if (check.non_finite) fail(path, "descriptor data contains non-finite values");
+
+  // Only now, with the header, the size and the data checked, is the file mapped. The data
+  // starts at offset 512 of a page-aligned mapping: aligned for every dtype.
+  void* addr = mmap(nullptr, static_cast<size_t>(file_size), PROT_READ, MAP_PRIVATE, fd, 0);
+  if (addr == MAP_FAILED) fail(path, std::string("cannot map file: ") + std::strerror(errno));
+  auto map = std::make_shared<const Mapping>(addr, static_cast<size_t>(file_size));
+  const unsigned char* raw = map->bytes() + kHeaderBytes;
   g.width_ = static_cast<int>(w);
   g.height_ = static_cast<int>(hh);
   g.orientations_ = static_cast<int>(th);
   g.dim_ = static_cast<int>(d);
-  bool non_finite = false;
   switch (g.file_dtype_) {
-    case GridDtype::kFloat32:
-      non_finite = any_non_finite_f32(raw, count);
-      g.f32_ = reinterpret_cast<const float*>(raw);  // offset 512 of a page-aligned mapping
-      g.storage_ = std::move(map);
-      break;
-    case GridDtype::kFloat16: {
-      auto values = std::make_shared<std::vector<float>>(count);
-      float* out = values->data();
-      const float* table = half_table();
-      for (uint64_t n = 0; n < count; ++n) {
-        uint16_t bits;
-        std::memcpy(&bits, raw + 2 * n, 2);
-        out[n] = table[bits];
-      }
-      non_finite = any_non_finite_f32(reinterpret_cast<const unsigned char*>(out), count);
-      g.f32_ = out;
-      g.storage_ = std::move(values);  // the mapping goes here: the floats are all it held
-      break;
-    }
-    case GridDtype::kInt8:
-      g.i8_ = reinterpret_cast<const int8_t*>(raw);
-      g.storage_ = std::move(map);
-      break;
+    case GridDtype::kFloat32: g.f32_ = reinterpret_cast<const float*>(raw); break;
+    case GridDtype::kFloat16: g.f16_ = reinterpret_cast<const uint16_t*>(raw); break;
+    case GridDtype::kInt8: g.i8_ = reinterpret_cast<const int8_t*>(raw); break;
   }
-  if (non_finite) fail(path, "descriptor data contains non-finite values");
+  g.storage_ = std::move(map);
   return g;
 }
 
@@ -327,6 +355,9 @@ void DescriptorGrid::descriptor(int i, int j, int k, float* out) const {
   const size_t o = offset(i, j, k);
   if (f32_ != nullptr) {
     std::memcpy(out, f32_ + o, sizeof(float) * dim_);
+  } else if (f16_ != nullptr) {
+    const float* table = half_table();
+    for (int d = 0; d < dim_; ++d) out[d] = table[f16_[o + d]];
   } else {
     const float s = static_cast<float>(quant_scale_);
     for (int d = 0; d < dim_; ++d) out[d] = s * static_cast<float>(i8_[o + d]);
@@ -358,7 +389,7 @@ bool DescriptorGrid::interpolate(double x, double y, double yaw, float* out) con
   const int k1 = k0 + 1 == orientations_ ? 0 : k0 + 1;
 
   // int8: Σ c·(s·q) = Σ (c·s)·q, so the scale folds into the 8 weights.
-  const float s = f32_ != nullptr ? 1.f : static_cast<float>(quant_scale_);
+  const float s = i8_ != nullptr ? static_cast<float>(quant_scale_) : 1.f;
   const float w00 = (1.f - ti) * (1.f - tj) * s, w10 = ti * (1.f - tj) * s;
   const float w01 = (1.f - ti) * tj * s, w11 = ti * tj * s;
   const float a = 1.f - tk, b = tk;
@@ -369,11 +400,16 @@ bool DescriptorGrid::interpolate(double x, double y, double yaw, float* out) con
   if (f32_ != nullptr) {
     const float* const p[8] = {f32_ + o[0], f32_ + o[1], f32_ + o[2], f32_ + o[3],
                                f32_ + o[4], f32_ + o[5], f32_ + o[6], f32_ + o[7]};
-    blend(p, c, dim_, out);
+    blend(p, c, dim_, out, widen<float>);
+  } else if (f16_ != nullptr) {
+    const uint16_t* const p[8] = {f16_ + o[0], f16_ + o[1], f16_ + o[2], f16_ + o[3],
+                                  f16_ + o[4], f16_ + o[5], f16_ + o[6], f16_ + o[7]};
+    const float* table = half_table();
+    blend(p, c, dim_, out, [table](uint16_t h) { return table[h]; });
   } else {
     const int8_t* const p[8] = {i8_ + o[0], i8_ + o[1], i8_ + o[2], i8_ + o[3],
                                 i8_ + o[4], i8_ + o[5], i8_ + o[6], i8_ + o[7]};
-    blend(p, c, dim_, out);
+    blend(p, c, dim_, out, widen<int8_t>);
   }
   return true;
 }
@@ -394,72 +430,129 @@ bool write_all(int fd, const unsigned char* bytes, size_t n) {
 
 }  // namespace
 
-void write_grid_file(const std::string& path, const DescriptorGrid& grid, GridDtype dtype) {
-  const size_t item = item_bytes(dtype);
-  if (item == 0) throw std::invalid_argument("write_grid_file: unknown dtype");
-  const double quant_scale = dtype == GridDtype::kInt8 ? grid.radius() / 127.0 : 0.0;
-  if (dtype == GridDtype::kInt8 && !(quant_scale > 0.0 && std::isfinite(quant_scale)))
+GridFileInfo grid_file_info(const DescriptorGrid& grid) {
+  GridFileInfo info;
+  info.width = grid.width();
+  info.height = grid.height();
+  info.orientations = grid.orientations();
+  info.dim = grid.dim();
+  info.geotransform = grid.geotransform();
+  info.footprint_m = grid.footprint_m();
+  info.radius = grid.radius();
+  info.input_px = grid.input_px();
+  info.crs = grid.crs();
+  info.model_sha256 = grid.model_sha256();
+  return info;
+}
+
+GridFileWriter::GridFileWriter(std::string path, GridFileInfo info, GridDtype dtype)
+    : path_(std::move(path)), info_(std::move(info)), dtype_(dtype) {
+  const size_t item = item_bytes(dtype_);
+  if (item == 0) throw std::invalid_argument("GridFileWriter: unknown dtype");
+  if (info_.width <= 0 || info_.height <= 0 || info_.orientations <= 0 || info_.dim <= 0)
+    throw std::invalid_argument("GridFileWriter: dimensions must be > 0");
+  const std::array<double, 6>& gt = info_.geotransform;
+  if (!(gt[1] > 0.0) || gt[2] != 0.0 || gt[4] != 0.0 || gt[5] != -gt[1])
+    throw std::invalid_argument("GridFileWriter: geotransform must be north-up (gt1 = -gt5 > 0)");
+  if (dtype_ == GridDtype::kInt8 && !(info_.radius > 0.0 && std::isfinite(info_.radius)))
     throw std::invalid_argument("write_grid_file: int8 needs a grid radius > 0");
+  encoded_.resize(static_cast<size_t>(info_.width) * info_.orientations * info_.dim * item);
+  crc_ = static_cast<uint32_t>(crc32(0L, Z_NULL, 0));
 
-  const int dim = grid.dim();
-  const size_t count = static_cast<size_t>(grid.width()) * grid.height() * grid.orientations() * dim;
-  std::vector<unsigned char> data(count * item);
-  std::vector<float> v(static_cast<size_t>(dim));
-  size_t n = 0;
-  for (int j = 0; j < grid.height(); ++j)
-    for (int i = 0; i < grid.width(); ++i)
-      for (int k = 0; k < grid.orientations(); ++k) {
-        grid.descriptor(i, j, k, v.data());
-        for (int d = 0; d < dim; ++d, ++n) {
-          if (!std::isfinite(v[d]))
-            throw std::invalid_argument("write_grid_file: descriptor data contains non-finite values");
-          switch (dtype) {
-            case GridDtype::kFloat32: std::memcpy(&data[4 * n], &v[d], 4); break;
-            case GridDtype::kFloat16: {
-              const uint16_t hb = float_to_half(v[d]);
-              std::memcpy(&data[2 * n], &hb, 2);
-              break;
-            }
-            case GridDtype::kInt8: {
-              const double q = std::clamp(std::round(v[d] / quant_scale), -127.0, 127.0);
-              data[n] = static_cast<unsigned char>(static_cast<int8_t>(q));
-              break;
-            }
-          }
-        }
+  // A unique temporary beside `path` (same file system, so the rename is atomic); the header
+  // is written last, when the crc32 is known.
+  tmp_ = path_ + ".XXXXXX";
+  fd_ = mkstemp(tmp_.data());
+  if (fd_ < 0) throw std::runtime_error("cannot write grid file '" + path_ + "': " + std::strerror(errno));
+  const unsigned char zeros[kHeaderBytes] = {};
+  if (fchmod(fd_, 0644) != 0 || !write_all(fd_, zeros, kHeaderBytes)) {
+    const int err = errno;
+    close(fd_);  // a constructor that throws has no destructor run
+    unlink(tmp_.c_str());
+    throw std::runtime_error("cannot write grid file '" + path_ + "': " + std::strerror(err));
+  }
+}
+
+GridFileWriter::~GridFileWriter() {
+  if (fd_ < 0) return;  // committed
+  close(fd_);
+  unlink(tmp_.c_str());
+}
+
+void GridFileWriter::write_row(const float* values) {
+  if (rows_ >= info_.height) throw std::invalid_argument("GridFileWriter: more than H rows");
+  const size_t count = static_cast<size_t>(info_.width) * info_.orientations * info_.dim;
+  const double quant_scale = info_.radius / 127.0;
+  for (size_t n = 0; n < count; ++n) {
+    const float v = values[n];
+    if (!std::isfinite(v))
+      throw std::invalid_argument("write_grid_file: descriptor data contains non-finite values");
+    switch (dtype_) {
+      case GridDtype::kFloat32: std::memcpy(&encoded_[4 * n], &v, 4); break;
+      case GridDtype::kFloat16: {
+        const uint16_t hb = float_to_half(v);
+        std::memcpy(&encoded_[2 * n], &hb, 2);
+        break;
       }
+      case GridDtype::kInt8: {
+        const double q = std::clamp(std::round(v / quant_scale), -127.0, 127.0);
+        encoded_[n] = static_cast<unsigned char>(static_cast<int8_t>(q));
+        break;
+      }
+    }
+  }
+  crc_ = static_cast<uint32_t>(crc32(crc_, encoded_.data(), static_cast<uInt>(encoded_.size())));
+  if (!write_all(fd_, encoded_.data(), encoded_.size()))
+    throw std::runtime_error("cannot write grid file '" + path_ + "': " + std::strerror(errno));
+  ++rows_;
+}
 
+void GridFileWriter::commit() {
+  if (fd_ < 0 || rows_ != info_.height)
+    throw std::logic_error("GridFileWriter: commit after " + std::to_string(rows_) + " of " +
+                           std::to_string(info_.height) + " rows");
   unsigned char h[kHeaderBytes] = {};
   std::memcpy(h, kMagic, 8);
   write<uint32_t>(h + 8, kVersion);
   write<uint32_t>(h + 12, kHeaderBytes);
-  write<uint32_t>(h + 16, static_cast<uint32_t>(grid.width()));
-  write<uint32_t>(h + 20, static_cast<uint32_t>(grid.height()));
-  write<uint32_t>(h + 24, static_cast<uint32_t>(grid.orientations()));
-  write<uint32_t>(h + 28, static_cast<uint32_t>(dim));
-  write<uint32_t>(h + 32, static_cast<uint32_t>(dtype));
-  write<uint32_t>(h + 36, crc32_of(data.data(), data.size()));
-  for (int m = 0; m < 6; ++m) write<double>(h + 40 + 8 * m, grid.geotransform()[m]);
-  write<double>(h + 88, grid.footprint_m());
-  write<double>(h + 96, grid.radius());
-  write<uint32_t>(h + 104, static_cast<uint32_t>(grid.input_px()));
-  std::strncpy(reinterpret_cast<char*>(h + 112), grid.model_sha256().c_str(), 64);
-  std::strncpy(reinterpret_cast<char*>(h + 176), grid.crs().c_str(), 127);
-  write<double>(h + 304, quant_scale);
+  write<uint32_t>(h + 16, static_cast<uint32_t>(info_.width));
+  write<uint32_t>(h + 20, static_cast<uint32_t>(info_.height));
+  write<uint32_t>(h + 24, static_cast<uint32_t>(info_.orientations));
+  write<uint32_t>(h + 28, static_cast<uint32_t>(info_.dim));
+  write<uint32_t>(h + 32, static_cast<uint32_t>(dtype_));
+  write<uint32_t>(h + 36, crc_);
+  for (int m = 0; m < 6; ++m) write<double>(h + 40 + 8 * m, info_.geotransform[m]);
+  write<double>(h + 88, info_.footprint_m);
+  write<double>(h + 96, info_.radius);
+  write<uint32_t>(h + 104, static_cast<uint32_t>(info_.input_px));
+  std::strncpy(reinterpret_cast<char*>(h + 112), info_.model_sha256.c_str(), 64);
+  std::strncpy(reinterpret_cast<char*>(h + 176), info_.crs.c_str(), 127);
+  write<double>(h + 304, dtype_ == GridDtype::kInt8 ? info_.radius / 127.0 : 0.0);
 
-  // Atomic replace: a unique temporary beside `path` (same file system, so rename is atomic),
-  // flushed to disk before the rename so that a crash leaves the old file or the new one.
-  std::string tmp = path + ".XXXXXX";
-  const int fd = mkstemp(tmp.data());
-  if (fd < 0) throw std::runtime_error("cannot write grid file '" + path + "': " + std::strerror(errno));
-  const bool ok = fchmod(fd, 0644) == 0 && write_all(fd, h, kHeaderBytes) &&
-                  write_all(fd, data.data(), data.size()) && fsync(fd) == 0;
-  const int err = errno;
-  if (close(fd) != 0 || !ok || std::rename(tmp.c_str(), path.c_str()) != 0) {
-    const int e = ok ? errno : err;
-    unlink(tmp.c_str());
-    throw std::runtime_error("cannot write grid file '" + path + "': " + std::strerror(e));
+  // Flushed to disk before the rename, so that a crash leaves the old file or the new one.
+  bool ok = lseek(fd_, 0, SEEK_SET) == 0 && write_all(fd_, h, kHeaderBytes) && fsync(fd_) == 0;
+  int err = errno;
+  const int fd = fd_;
+  fd_ = -1;
+  if (close(fd) != 0 && ok) ok = false, err = errno;
+  if (ok && std::rename(tmp_.c_str(), path_.c_str()) != 0) ok = false, err = errno;
+  if (!ok) {
+    unlink(tmp_.c_str());
+    throw std::runtime_error("cannot write grid file '" + path_ + "': " + std::strerror(err));
   }
+}
+
+void write_grid_file(const std::string& path, const DescriptorGrid& grid, GridDtype dtype) {
+  GridFileWriter writer(path, grid_file_info(grid), dtype);
+  const int per_node = grid.orientations() * grid.dim();
+  std::vector<float> row(static_cast<size_t>(grid.width()) * per_node);
+  for (int j = 0; j < grid.height(); ++j) {
+    for (int i = 0; i < grid.width(); ++i)
+      for (int k = 0; k < grid.orientations(); ++k)
+        grid.descriptor(i, j, k, &row[static_cast<size_t>(i) * per_node + static_cast<size_t>(k) * grid.dim()]);
+    writer.write_row(row.data());
+  }
+  writer.commit();
 }
 
 }  // namespace aerloc

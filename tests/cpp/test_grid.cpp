@@ -5,6 +5,11 @@
 #include <cmath>
 #include <cstdio>
 #include <dirent.h>
+#include <unistd.h>
+
+#include <fstream>
+#include <iterator>
+#include <random>
 #include <limits>
 #include <stdexcept>
 
@@ -193,24 +198,185 @@ TEST(Grid, DtypeNamesAreTheToolsNames) {
 }
 
 TEST(Grid, MemoryFootprintFollowsTheDtype) {
-  // float32 and int8 are read in place (4 and 1 bytes per component); float16 becomes float32.
+  // Every dtype is read in place: 4, 2 and 1 bytes per component.
   EXPECT_EQ(DescriptorGrid::load(write_linear("b1.bin", 1)).data_bytes(), 4u * 4 * 3 * 8 * 4);
-  EXPECT_EQ(DescriptorGrid::load(write_linear("b2.bin", 2)).data_bytes(), 4u * 4 * 3 * 8 * 4);
+  EXPECT_EQ(DescriptorGrid::load(write_linear("b2.bin", 2)).data_bytes(), 2u * 4 * 3 * 8 * 4);
   EXPECT_EQ(DescriptorGrid::load(write_linear("b3.bin", 3)).data_bytes(), 1u * 4 * 3 * 8 * 4);
 }
 
 TEST(Grid, LoadedGridOutlivesTheFileBeingReplaced) {
   // The descriptors stay mapped: renaming a new file over the old one (what the writers do)
-  // leaves a loaded grid and its copies reading the old data.
+  // leaves a loaded grid and its copies reading the old data, even once the old name is gone,
+  // and the next load reads the new file.
   const std::string path = write_linear("replaced.bin", 3);
   const DescriptorGrid g = DescriptorGrid::load(path);
   const DescriptorGrid copy = g;
   GridSpec s;
   std::vector<float> zeros(linear_values(s).size(), 0.f);
   aerloc::write_grid_file(path, DescriptorGrid(4, 3, 8, 4, s.gt, zeros), GridDtype::kInt8);
+  EXPECT_EQ(all_descriptors(DescriptorGrid::load(path)), zeros);
   std::remove(path.c_str());
   EXPECT_EQ(all_descriptors(g), linear_values(s));
   EXPECT_EQ(all_descriptors(copy), linear_values(s));
+}
+
+namespace {
+
+// The open file descriptors of this process that refer to `path`.
+int descriptors_open_on(const std::string& path) {
+  char resolved[4096];
+  if (realpath(path.c_str(), resolved) == nullptr) return -1;
+  int count = 0;
+  DIR* d = opendir("/proc/self/fd");
+  while (const dirent* e = readdir(d)) {
+    char target[4096];
+    const std::string link = std::string("/proc/self/fd/") + e->d_name;
+    const ssize_t n = readlink(link.c_str(), target, sizeof target - 1);
+    if (n > 0 && std::string(target, static_cast<size_t>(n)) == resolved) ++count;
+  }
+  closedir(d);
+  return count;
+}
+
+// A field of /proc/self/status in kB (VmRSS, RssFile, ...).
+long status_kb(const std::string& field) {
+  std::ifstream in("/proc/self/status");
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind(field + ":", 0) == 0) return std::stol(line.substr(field.size() + 1));
+  return -1;
+}
+
+// Naive trilinear interpolation in double over all_descriptors(g)'s layout, written from the
+// definition (paper 1, §V.A; docs/conventions.md): the reference for the reader's fast path.
+std::vector<double> reference_interpolation(const std::vector<float>& v, const GridSpec& s, double x, double y,
+                                            double yaw) {
+  const double fi = (x - s.gt[0]) / s.gt[1], fj = (s.gt[3] - y) / s.gt[1];
+  const double fk = std::fmod(std::fmod(yaw / (2 * kPi) * s.orientations, s.orientations) + s.orientations,
+                              s.orientations);
+  const int i0 = std::min(static_cast<int>(fi), static_cast<int>(s.width) - 2);
+  const int j0 = std::min(static_cast<int>(fj), static_cast<int>(s.height) - 2);
+  const int k0 = static_cast<int>(fk) % static_cast<int>(s.orientations);
+  std::vector<double> out(s.dim, 0.0);
+  for (int dj = 0; dj < 2; ++dj)
+    for (int di = 0; di < 2; ++di)
+      for (int dk = 0; dk < 2; ++dk) {
+        const double w = (dj ? fj - j0 : 1 - (fj - j0)) * (di ? fi - i0 : 1 - (fi - i0)) *
+                         (dk ? fk - std::floor(fk) : 1 - (fk - std::floor(fk)));
+        const size_t node = ((static_cast<size_t>(j0 + dj) * s.width + i0 + di) * s.orientations +
+                             (k0 + dk) % s.orientations) * s.dim;
+        for (uint32_t d = 0; d < s.dim; ++d) out[d] += w * v[node + d];
+      }
+  return out;
+}
+
+}  // namespace
+
+TEST_P(GridByDtype, MappedReaderMatchesAReferenceInterpolation) {
+  // Random values (multiples of the int8 step, so every dtype stores them exactly) on a grid
+  // with Θ = 16, D = 16 as python -m train.grid writes; 500 random poses, each compared with
+  // the naive interpolation of the same values.
+  GridSpec s;
+  s.width = 9, s.height = 7, s.orientations = 16, s.dim = 16;
+  std::mt19937 rng(11);
+  std::uniform_int_distribution<int> q(-127, 127);
+  std::vector<float> v(static_cast<size_t>(s.width) * s.height * s.orientations * s.dim);
+  for (float& x : v) x = static_cast<float>(kStep * q(rng));
+  std::vector<unsigned char> bytes;
+  if (GetParam() == 3) {
+    bytes = int8_grid_bytes(s, v, kStep);
+  } else {
+    s.dtype = GetParam();
+    bytes = aerloc_test::grid_bytes(s, v);
+  }
+  const std::string path = aerloc_test::tmp_path("reference.bin");
+  aerloc_test::write_bytes(path, bytes);
+  const DescriptorGrid g = DescriptorGrid::load(path);
+  EXPECT_EQ(all_descriptors(g), v);
+  std::uniform_real_distribution<double> ux(1000.0, 1080.0), uy(4940.0, 5000.0), uyaw(-10.0, 10.0);
+  float out[16];
+  for (int n = 0; n < 500; ++n) {
+    const double x = ux(rng), y = uy(rng), yaw = uyaw(rng);
+    ASSERT_TRUE(g.interpolate(x, y, yaw, out));
+    const std::vector<double> expected = reference_interpolation(v, s, x, y, yaw);
+    for (int d = 0; d < 16; ++d) ASSERT_NEAR(out[d], expected[d], 1e-4) << x << " " << y << " " << yaw << " " << d;
+  }
+}
+
+TEST(Grid, LoadKeepsNoDescriptorOpen) {
+  // Only the mapping holds the file: nothing stops it from being renamed over or deleted.
+  const std::string path = write_linear("no_fd.bin", 3);
+  const DescriptorGrid g = DescriptorGrid::load(path);
+  EXPECT_EQ(descriptors_open_on(path), 0);
+  float out[4];
+  EXPECT_TRUE(g.interpolate(1010.0, 4990.0, 0.3, out));
+}
+
+TEST(Grid, LoadLeavesTheDataOutOfResidentMemory) {
+  // A 32 MB int8 grid (row by row through GridFileWriter): load() checks every byte, but
+  // through pread, so the process's resident memory grows by far less than the file; reading
+  // one descriptor brings in a page, not the grid.
+  aerloc::GridFileInfo info;
+  info.width = 1024, info.height = 128, info.orientations = 16, info.dim = 16;
+  info.geotransform = {0.0, 80.0, 0.0, 0.0, 0.0, -80.0};
+  info.crs = "EPSG:32618";
+  const std::string path = aerloc_test::tmp_path("resident.bin");
+  {
+    aerloc::GridFileWriter writer(path, info, GridDtype::kInt8);
+    std::vector<float> row(static_cast<size_t>(info.width) * 16 * 16);
+    for (int j = 0; j < info.height; ++j) {
+      for (size_t n = 0; n < row.size(); ++n) row[n] = static_cast<float>((n + j) % 61) - 30.f;
+      writer.write_row(row.data());
+    }
+    writer.commit();
+  }
+  const long before = status_kb("VmRSS");
+  ASSERT_GT(before, 0);
+  const DescriptorGrid g = DescriptorGrid::load(path);
+  EXPECT_EQ(g.data_bytes(), 32u << 20);
+  float d[16];
+  g.descriptor(500, 100, 3, d);
+  const double step = 32.0 / 127.0, stored = static_cast<double>(((500 * 16 + 3) * 16 + 100) % 61) - 30.0;
+  EXPECT_FLOAT_EQ(d[0], static_cast<float>(std::round(stored / step) * step));
+  const long growth_kb = status_kb("VmRSS") - before;
+  EXPECT_LT(growth_kb, 4 * 1024) << "resident memory grew by " << growth_kb << " kB for a 32 MB grid";
+}
+
+TEST(Grid, FileWriterRefusesAnIncompleteGridAndLeavesNothing) {
+  const std::string dir = aerloc_test::tmp_path("writer_dir");
+  mkdir(dir.c_str(), 0755);
+  aerloc::GridFileInfo info;
+  info.width = 2, info.height = 2, info.orientations = 1, info.dim = 2;
+  info.geotransform = {0.0, 10.0, 0.0, 0.0, 0.0, -10.0};
+  const std::vector<float> row(4, 1.f);
+  {
+    aerloc::GridFileWriter writer(dir + "/grid.bin", info, GridDtype::kFloat32);
+    writer.write_row(row.data());
+    EXPECT_THROW(writer.commit(), std::logic_error);
+  }
+  DIR* d = opendir(dir.c_str());
+  ASSERT_NE(d, nullptr);
+  int entries = 0;
+  while (const dirent* e = readdir(d)) entries += e->d_name[0] != '.';
+  closedir(d);
+  EXPECT_EQ(entries, 0);
+  info.geotransform[5] = 10.0;
+  EXPECT_THROW(aerloc::GridFileWriter(dir + "/grid.bin", info, GridDtype::kFloat32), std::invalid_argument);
+}
+
+TEST(Grid, FileWriterWritesTheFormatByteForByte) {
+  // The library's streaming writer against test_util's independent one (docs/grid_format.md).
+  GridSpec s;
+  const std::vector<float> v = linear_values(s);
+  const std::string path = aerloc_test::tmp_path("bytes.bin");
+  for (uint32_t dtype : {1u, 2u}) {
+    s.dtype = dtype;
+    const DescriptorGrid g(4, 3, 8, 4, s.gt, v, s.footprint_m, s.radius, static_cast<int>(s.input_px), s.crs, s.sha256);
+    aerloc::write_grid_file(path, g, static_cast<GridDtype>(dtype));
+    std::ifstream in(path, std::ios::binary);
+    const std::vector<unsigned char> written((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    EXPECT_EQ(written, aerloc_test::grid_bytes(s, v)) << dtype;
+  }
 }
 
 TEST(Grid, HalfPrecisionConversion) {
@@ -324,6 +490,18 @@ TEST(GridErrors, TruncatedData) {
   aerloc_test::write_bytes(path, bytes);
   const std::string msg = load_error(path);
   EXPECT_NE(msg.find("truncated"), std::string::npos) << msg;
+}
+
+TEST(GridErrors, TruncatedInt8DataIsRefusedBeforeMapping) {
+  // A header that promises data the file does not have: refused from the size alone, for any
+  // amount missing (all of it, most of it, one byte).
+  const auto good = linear_bytes(3);
+  for (size_t keep : {size_t{512}, size_t{600}, good.size() - 1}) {
+    const std::vector<unsigned char> bytes(good.begin(), good.begin() + static_cast<long>(keep));
+    const std::string msg = write_bytes_error("truncated_int8.bin", bytes);
+    EXPECT_NE(msg.find("truncated"), std::string::npos) << keep << ": " << msg;
+    EXPECT_NE(msg.find("expected " + std::to_string(good.size())), std::string::npos) << msg;
+  }
 }
 
 TEST(GridErrors, TruncatedHeader) {

@@ -37,23 +37,30 @@ const char* grid_dtype_name(GridDtype dtype);
 /// descriptor of the map crop seen at yaw k·2π/Θ (docs/conventions.md). Descriptors are laid
 /// out [j][i][k][d] exactly as in the file, so each (node, bin)'s D components are contiguous.
 ///
-/// A loaded grid reads its descriptors straight from a read-only memory mapping of the file
-/// (float32 and int8, which the interpolation reads as they are) or from float32 converted
-/// once at load (float16; see load()). Copies share the storage; the grid is immutable, so
-/// any number of threads may read it.
+/// A loaded grid reads its descriptors in place from a read-only private memory mapping of the
+/// file, in every dtype (int8 and float16 are decoded in the interpolation): nothing of size
+/// W·H is allocated or computed at load except the integrity check, which streams the data
+/// through a fixed 1 MiB buffer, so resident memory does not grow with the area and only the
+/// pages the particles touch are ever brought in (docs/results/scale.md). Copies share the
+/// mapping; the grid is immutable, so any number of threads may read it.
 class DescriptorGrid {
  public:
-  /// Memory-maps and validates `path`. Every check of docs/grid_format.md is enforced (magic,
-  /// version, header size, dims > 0, dtype, north-up geotransform, quant_scale > 0 and finite
-  /// for int8, exact file size, crc32, finite float values); a failure throws
-  /// std::runtime_error with one line naming the file and the problem.
+  /// Memory-maps and validates `path`. The header and the file size are checked before
+  /// anything is mapped; every check of docs/grid_format.md is enforced (magic, version,
+  /// header size, dims > 0, dtype, north-up geotransform, quant_scale near radius / 127 for
+  /// int8, exact file size, crc32, finite float values); a failure throws std::runtime_error
+  /// with one line naming the file and the problem.
   ///
-  /// float16 is converted to float32 here, once: half → float in the interpolation costs
-  /// more per step than the conversion costs once (bench/README.md), at twice the memory.
+  /// The crc32 and the non-finite check read the data once with pread() at zlib's crc32 speed
+  /// (the one part of load() whose time grows with the area: docs/results/scale.md), not
+  /// through the mapping, so they leave nothing resident. No file descriptor stays open: the mapping alone keeps the file's
+  /// data alive.
   ///
   /// The file must not be truncated or rewritten in place while the grid is alive (a mapped
   /// page that disappears raises SIGBUS); write_grid_file and python -m train.grid replace
-  /// a file by renaming a new one over it, which leaves a loaded grid intact.
+  /// a file by renaming a new one over it, which leaves a loaded grid reading the old data
+  /// until it is destroyed (the old file's blocks are freed then), and the next load() sees
+  /// the new file.
   static DescriptorGrid load(const std::string& path);
 
   /// Builds a float32 grid from memory (tests, tools). `data` is [j][i][k][d], size W·H·Θ·D.
@@ -77,7 +84,7 @@ class DescriptorGrid {
   GridDtype file_dtype() const { return file_dtype_; }
   /// int8 grids: the value of one step; 0 otherwise.
   double quant_scale() const { return quant_scale_; }
-  /// Bytes of descriptor data the grid holds (mapped or in memory).
+  /// Bytes of descriptor data the grid holds (mapped or in memory): W·H·Θ·D times 4, 2 or 1.
   size_t data_bytes() const;
   /// The node rectangle: interpolation is defined inside it (inclusive).
   Bounds bounds() const;
@@ -86,8 +93,8 @@ class DescriptorGrid {
   double node_x(int i) const { return gt_[0] + i * spacing_; }
   double node_y(int j) const { return gt_[3] - j * spacing_; }
 
-  /// The stored descriptor at node (i, j), bin k, as dim() floats written to `out` (int8
-  /// dequantised). Indices are not checked.
+  /// The stored descriptor at node (i, j), bin k, as dim() floats written to `out` (float16
+  /// converted, int8 dequantised). Indices are not checked.
   void descriptor(int i, int j, int k, float* out) const;
 
   /// Trilinear interpolation among the 8 neighbours of (x, y, yaw) — 2 columns × 2 rows ×
@@ -112,21 +119,69 @@ class DescriptorGrid {
   std::string model_sha256_;
   GridDtype file_dtype_ = GridDtype::kFloat32;
   double quant_scale_ = 0.0;
-  // Exactly one of these is set: float32 components, or int8 ones (times quant_scale_).
+  // Exactly one of these is set: float32 components, IEEE half ones, or int8 ones (times
+  // quant_scale_).
   const float* f32_ = nullptr;
+  const uint16_t* f16_ = nullptr;
   const int8_t* i8_ = nullptr;
-  std::shared_ptr<const void> storage_;  // owns what f32_ / i8_ point into
+  std::shared_ptr<const void> storage_;  // owns what f32_ / f16_ / i8_ point into
 };
 
 /// IEEE 754 binary16 <-> binary32 (round to nearest even), exposed for tests and tools.
 float half_to_float(uint16_t h);
 uint16_t float_to_half(float f);
 
-/// Writes a version-1 grid file (docs/grid_format.md) in `dtype`. int8 uses quant_scale =
-/// radius / 127, q = round(v / quant_scale) clamped to ±127. Atomic: the data goes to a
-/// temporary file in the same directory, renamed over `path` once complete, so a reader never
-/// sees a partial file. Throws std::invalid_argument for an int8 grid whose radius is not
-/// > 0, std::runtime_error naming the file on I/O failure.
+/// The header fields of a grid file that do not follow from its data (docs/grid_format.md).
+struct GridFileInfo {
+  int width = 0;         ///< W
+  int height = 0;        ///< H
+  int orientations = 0;  ///< Θ
+  int dim = 0;           ///< D
+  std::array<double, 6> geotransform{};  ///< north-up: gt1 = −gt5 > 0, gt2 = gt4 = 0
+  double footprint_m = 0.0;
+  double radius = 32.0;  ///< > 0 for int8 (quant_scale = radius / 127)
+  int input_px = 0;
+  std::string crs;
+  std::string model_sha256;
+};
+
+/// The metadata of `grid` as a GridFileInfo (to write it, or a grid laid out like it).
+GridFileInfo grid_file_info(const DescriptorGrid& grid);
+
+/// Writes a version-1 grid file (docs/grid_format.md) one node row at a time, so that a grid of
+/// any area is written in O(row) memory. int8 uses quant_scale = radius / 127, q = round(v /
+/// quant_scale) clamped to ±127. Atomic: the rows go to a temporary file in the same directory,
+/// renamed over `path` by commit() once all H rows are written, so a reader never sees a
+/// partial file; a writer destroyed before commit() removes its temporary file.
+class GridFileWriter {
+ public:
+  /// Throws std::invalid_argument for dimensions ≤ 0, a geotransform that is not north-up or an
+  /// int8 file whose radius is not > 0; std::runtime_error naming the file on I/O failure.
+  GridFileWriter(std::string path, GridFileInfo info, GridDtype dtype);
+  ~GridFileWriter();
+  GridFileWriter(const GridFileWriter&) = delete;
+  GridFileWriter& operator=(const GridFileWriter&) = delete;
+
+  /// Appends the next row j (the rows written so far): W·Θ·D floats laid out [i][k][d].
+  /// Throws std::invalid_argument for a non-finite value or a row past H.
+  void write_row(const float* values);
+  /// Fills in the crc32, flushes to disk and renames the file over `path`. Throws
+  /// std::logic_error unless exactly H rows were written.
+  void commit();
+
+ private:
+  std::string path_, tmp_;
+  GridFileInfo info_;
+  GridDtype dtype_;
+  int fd_ = -1;
+  int rows_ = 0;
+  uint32_t crc_ = 0;
+  std::vector<unsigned char> encoded_;  // one row in the file's dtype
+};
+
+/// Writes `grid` with a GridFileWriter (atomic, as above). Throws std::invalid_argument for an
+/// int8 grid whose radius is not > 0 or non-finite values, std::runtime_error naming the file on
+/// I/O failure.
 void write_grid_file(const std::string& path, const DescriptorGrid& grid,
                      GridDtype dtype = GridDtype::kFloat32);
 
