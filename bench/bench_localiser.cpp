@@ -7,7 +7,12 @@
 // OpenCV single-threaded and at its default thread count; then the update stage with the
 // demo grid stored in each dtype, and the load and interpolation time of generated 50 km²
 // grids in each dtype. See bench/README.md.
+//
+// aerloc_bench --scale: the node's load time, resident memory and step time on generated int8
+// grids of growing area (issue 18; docs/results/scale.md). Each area runs in a fresh process
+// (this program re-executed with --scale-child), so that its memory figures are a node's.
 #include <fcntl.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -16,6 +21,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <exception>
 #include <fstream>
 #include <memory>
@@ -53,6 +59,9 @@ struct BenchParams {
   double large_km2 = 50.0;     ///< area of the generated grids whose load time is measured
   int loads = 5;               ///< loads of the large grid per dtype (best reported)
   std::string tmp_dir;         ///< where generated grids go; empty: $TMPDIR or /tmp
+  bool scale = false;          ///< --scale: only the area scaling table
+  std::vector<double> scale_km2 = {26.0, 1000.0, 10000.0};  ///< areas of the scaling table
+  std::string scale_child;     ///< internal: measure this grid file and print one row
 };
 
 using Clock = std::chrono::steady_clock;
@@ -63,16 +72,32 @@ double ms_since(Clock::time_point t0) {
 const aerloc::GridDtype kDtypes[] = {aerloc::GridDtype::kFloat32, aerloc::GridDtype::kFloat16,
                                      aerloc::GridDtype::kInt8};
 
+// "26,1000,10000": areas in km², each in [1, 1e6].
+std::vector<double> parse_areas(const std::string& text) {
+  std::vector<double> out;
+  std::stringstream in(text);
+  std::string item;
+  while (std::getline(in, item, ',')) out.push_back(kCli.number("--scale-km2", item.c_str(), 1, 1e6));
+  if (out.empty()) kCli.fail("--scale-km2 needs at least one area", 2);
+  return out;
+}
+
 BenchParams parse_options(int argc, char** argv) {
   BenchParams p;
   for (int a = 1; a < argc; ++a) {
     const std::string arg = argv[a];
+    if (arg == "--scale") {
+      p.scale = true;
+      continue;
+    }
     if (arg == "--help" || arg == "-h") {
       std::printf(
           "usage: aerloc_bench [--area DIR] [--model FILE] [--particles N] [--steps N] [--warmup N]\n"
-          "                    [--large-km2 A] [--tmp DIR]\n"
+          "                    [--large-km2 A] [--tmp DIR] [--scale [--scale-km2 A,B,...]]\n"
           "defaults: --area %s --model %s --particles %d --steps %d --warmup %d --large-km2 %g\n"
-          "--tmp: where the generated grids are written (default $TMPDIR or /tmp)\n",
+          "--tmp: where the generated grids are written (default $TMPDIR or /tmp)\n"
+          "--scale: only load time, resident memory and step time on int8 grids of 26, 1000 and\n"
+          "         10000 km2 (--scale-km2 to change), each in a fresh process\n",
           p.area_dir.c_str(), p.model.c_str(), p.particles, p.steps, p.warmup, p.large_km2);
       std::exit(0);
     }
@@ -85,6 +110,8 @@ BenchParams parse_options(int argc, char** argv) {
     else if (arg == "--warmup") p.warmup = kCli.count(arg, v, 0, 10000000);
     else if (arg == "--large-km2") p.large_km2 = kCli.count(arg, v, 1, 10000000);
     else if (arg == "--tmp") p.tmp_dir = v;
+    else if (arg == "--scale-km2") p.scale_km2 = parse_areas(v);
+    else if (arg == "--scale-child") p.scale_child = v;
     else kCli.fail("unknown option '" + arg + "' (see aerloc_bench --help)", 2);
   }
   return p;
@@ -264,10 +291,171 @@ LargeGridRow large_grid_row(const aerloc::DescriptorGrid& g, aerloc::GridDtype d
   row.interpolate_ms = *std::min_element(batches.begin(), batches.end());
   return row;
 }
+
+// ---- --scale (docs/results/scale.md) --------------------------------------------------------
+
+// Fields of /proc/self/status, MB.
+struct Memory {
+  double rss = 0, rss_anon = 0, rss_file = 0, hwm = 0;
+};
+
+Memory memory_now() {
+  Memory m;
+  std::ifstream in("/proc/self/status");
+  std::string line;
+  auto field = [&](const char* name, double& out) {
+    const size_t n = std::strlen(name);
+    if (line.compare(0, n, name) == 0) out = std::strtod(line.c_str() + n, nullptr) / 1024.0;
+  };
+  while (std::getline(in, line)) {
+    field("VmRSS:", m.rss);
+    field("RssAnon:", m.rss_anon);
+    field("RssFile:", m.rss_file);
+    field("VmHWM:", m.hwm);
+  }
+  return m;
+}
+
+// python -m train.grid's defaults (80 m, Θ = 16, D = 16, int8) over a square of `km2`, with
+// random descriptor components (uniform in ±127 steps), written row by row: any area fits in
+// memory. The step time does not depend on what the descriptors hold.
+void write_random_int8_grid(const std::string& path, double km2, const BenchParams& p) {
+  constexpr double kSpacing = 80.0;
+  aerloc::GridFileInfo info;
+  info.width = info.height = static_cast<int>(std::lround(std::sqrt(km2) * 1000.0 / kSpacing)) + 1;
+  info.orientations = 16;
+  info.dim = 16;
+  info.geotransform = {500000.0, kSpacing, 0.0, 4500000.0, 0.0, -kSpacing};
+  info.footprint_m = p.footprint_m;
+  info.input_px = 64;
+  info.crs = "EPSG:32618";
+  info.model_sha256 = std::string(64, '0');
+  aerloc::GridFileWriter writer(path, info, aerloc::GridDtype::kInt8);
+  std::vector<float> row(static_cast<size_t>(info.width) * info.orientations * info.dim);
+  uint64_t state = 0x9e3779b97f4a7c15ull;  // splitmix64: fast enough for 10^9 components
+  const float step = static_cast<float>(info.radius / 127.0);
+  for (int j = 0; j < info.height; ++j) {
+    for (float& v : row) {
+      uint64_t z = (state += 0x9e3779b97f4a7c15ull);
+      z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+      z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+      v = step * static_cast<float>(static_cast<int>((z ^ (z >> 31)) % 255) - 127);
+    }
+    writer.write_row(row.data());
+  }
+  writer.commit();
+}
+
+// One row of the scaling table, measured in this (fresh) process on `path`; printed as numbers
+// for the parent: nodes per side, file MB, load ms cold and warm, memory before load, after it,
+// after the steps and after the uniform lookups, step and update medians, lookups ms.
+void scale_child(const BenchParams& p) {
+  const std::string& path = p.scale_child;
+  const int fd = open(path.c_str(), O_RDONLY);
+  if (fd < 0) kCli.fail("cannot open '" + path + "'", 1);
+  const double file_mb = lseek(fd, 0, SEEK_END) / 1e6;
+  posix_fadvise(fd, 0, 0, POSIX_FADV_DONTNEED);  // the writer fsynced: its pages are clean
+  close(fd);
+  // The frames and the model come first, so that the memory figures around load() are the grid's.
+  const std::vector<cv::Mat> frames =
+      render_flight(aerloc_bench::load_area_aerial(p.area_dir), p, p.warmup + p.steps);
+  const Memory before = memory_now();
+  auto t0 = Clock::now();
+  auto grid = std::make_shared<const aerloc::DescriptorGrid>(aerloc::DescriptorGrid::load(path));
+  const double cold_ms = ms_since(t0);
+  const Memory loaded = memory_now();
+  double warm_ms = 1e300;
+  for (int n = 0; n < p.loads; ++n) {
+    t0 = Clock::now();
+    const aerloc::DescriptorGrid again = aerloc::DescriptorGrid::load(path);
+    warm_ms = std::min(warm_ms, ms_since(t0));
+  }
+  const Run r = run(p, grid, frames, 1);
+  const Memory stepped = memory_now();
+
+  // Worst case for memory and cache: one update's lookups at uniform random points of the whole
+  // grid (a filter that has just been initialised over it), best of 20 batches.
+  const aerloc::Bounds b = grid->bounds();
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> ux(b.min_x, b.max_x), uy(b.min_y, b.max_y), uyaw(-kPi, kPi);
+  std::vector<float> out(16);
+  float sink = 0;
+  double lookups_ms = 1e300;
+  for (int batch = 0; batch < 20; ++batch) {
+    std::vector<double> x(p.particles), y(p.particles), yaw(p.particles);
+    for (int n = 0; n < p.particles; ++n) x[n] = ux(rng), y[n] = uy(rng), yaw[n] = uyaw(rng);
+    t0 = Clock::now();
+    for (int n = 0; n < p.particles; ++n) {
+      grid->interpolate(x[n], y[n], yaw[n], out.data());
+      sink += out[0];
+    }
+    lookups_ms = std::min(lookups_ms, ms_since(t0));
+  }
+  if (std::isnan(sink)) kCli.fail("NaN descriptor", 1);
+  const Memory looked = memory_now();
+  std::printf("%d %.2f %.3f %.3f %.1f %.1f %.1f %.1f %.1f %.1f %.1f %.1f %.1f %.3f %.3f %.3f\n",
+              grid->width(), file_mb, cold_ms, warm_ms, before.rss, before.rss_file, loaded.rss,
+              loaded.rss_file, stepped.hwm, stepped.rss_file, looked.rss, looked.rss_file, looked.hwm,
+              stats(r.stages[6]).median, stats(r.stages[3]).median, lookups_ms);
+}
+
+// The scaling table: each area written to a temporary file, then measured by a fresh process.
+int scale_table(const BenchParams& p) {
+  TempDir tmp(p.tmp_dir);
+  std::printf("aerloc_bench --scale: int8 grids at python -m train.grid's defaults (80 m, 16 orientations, "
+              "D = 16) of random descriptors; %d particles (fixed), %d timed steps after %d warm-up, 1 "
+              "thread; each area in a fresh process. Memory: VmRSS / VmHWM, in brackets RssFile (mapped "
+              "file pages: the grid's and the libraries'), MB.\n\n",
+              p.particles, p.steps, p.warmup);
+  std::printf("| area km2 | nodes | file MB | load ms, cold | load ms, warm | RSS before load | after load | "
+              "peak after %d steps | after %d uniform lookups | step median ms | x 1st area | update median "
+              "ms | %d uniform lookups ms |\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+              p.steps, p.particles, p.particles);
+  char self[4096];
+  const ssize_t self_len = readlink("/proc/self/exe", self, sizeof self - 1);
+  if (self_len <= 0) kCli.fail("cannot find this program's path (/proc/self/exe)", 1);
+  self[self_len] = '\0';
+  double first_step = 0;
+  for (double km2 : p.scale_km2) {
+    const std::string path = tmp.file("scale_" + std::to_string(static_cast<long>(km2)) + ".bin");
+    write_random_int8_grid(path, km2, p);
+    std::ostringstream cmd;
+    cmd << "'" << self << "' --area '" << p.area_dir << "' --model '" << p.model << "' --particles "
+        << p.particles << " --steps " << p.steps << " --warmup " << p.warmup << " --scale-child '" << path << "'";
+    FILE* child = popen(cmd.str().c_str(), "r");
+    if (child == nullptr) kCli.fail("cannot start the measuring process", 1);
+    char line[512] = {};
+    const bool got = std::fgets(line, sizeof line, child) != nullptr;
+    if (pclose(child) != 0 || !got) kCli.fail("the measuring process failed for " + path, 1);
+    int side = 0;
+    double v[15];
+    if (std::sscanf(line, "%d %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf", &side, &v[0], &v[1],
+                    &v[2], &v[3], &v[4], &v[5], &v[6], &v[7], &v[8], &v[9], &v[10], &v[11], &v[12], &v[13],
+                    &v[14]) != 16)
+      kCli.fail(std::string("unreadable measurement: ") + line, 1);
+    if (first_step == 0) first_step = v[12];
+    std::printf("| %.0f | %dx%d | %.1f | %.2f | %.2f | %.1f (%.1f) | %.1f (%.1f) | %.1f (%.1f) | %.1f (%.1f) | "
+                "%.2f | %.2f | %.2f | %.2f |\n",
+                km2, side, side, v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10], v[12],
+                v[12] / first_step, v[13], v[14]);
+    std::fflush(stdout);
+    std::remove(path.c_str());
+  }
+  return 0;
+}
 }  // namespace
 
 int main(int argc, char** argv) {
   const BenchParams p = parse_options(argc, argv);
+  try {
+    if (!p.scale_child.empty()) {
+      scale_child(p);
+      return 0;
+    }
+    if (p.scale) return scale_table(p);
+  } catch (const std::exception& e) {
+    kCli.fail(e.what(), 1);
+  }
   std::shared_ptr<const aerloc::DescriptorGrid> grid;
   try {
     grid = std::make_shared<const aerloc::DescriptorGrid>(
