@@ -3,23 +3,30 @@
     python -m train.grid --area demo --models models --out demo/grid.bin
     python -m train.grid --map city.tif --models models --out city.bin
     python -m train.grid --map city.png --crs EPSG:32633 --models models --out city.bin  # world file
+    python -m train.grid --map city.tif --models models --out city.bin --workers 4          # local cluster
+    python -m train.grid --map city.tif --models models --out city.bin --cluster tcp://host:8786
 
 The map branch (ONNX, run with onnxruntime) describes the map crop at every node of a regular
 lattice and at Θ orientations; the C++ filter interpolates between them. Crops are rendered by
 the same function as the training pairs (train.geometry.render_views). The work goes in chunks
 of lattice rows saved beside the output (OUT.partial/), so an interrupted run resumes where it
-stopped; the grid appears under its final name only when complete.
+stopped; the grid appears under its final name only when complete. With --workers N or
+--cluster ADDRESS the chunks are tasks on a Dask cluster (train.grid_distributed), and the file
+is the same bytes.
 """
 from __future__ import annotations
 
 import argparse
+import functools
 import hashlib
 import math
 import shutil
 import signal
+import socket
 import sys
 import time
 import zlib
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,6 +38,7 @@ from tqdm import tqdm
 
 from .atomic import atomic_path, check_output, write_text
 from .geometry import GeoTransform, render_views
+from .grid_distributed import cluster_client, completed, threads_per_local_worker
 from .gridfile import DTYPE_CODES, DescriptorGrid, write_grid
 from .interrupt import run_main
 from .raster import MapRaster, parse_crs, raster_tensor, read_map_raster
@@ -160,37 +168,104 @@ def describe_rows(raster: torch.Tensor, transform: GeoTransform, lattice: Lattic
     return np.concatenate(out).reshape(len(rows), lattice.width, orientations, -1)
 
 
-def compute_grid(raster: MapRaster, model: MapModel, spacing: float, orientations: int,
-                 chunks: ChunkStore | None = None, rows_per_chunk: int = 4,
-                 progress: bool = True) -> DescriptorGrid:
-    # The model sees footprint_m over input_px pixels: box-downsample the map raster close to that
-    # resolution first, so bilinear sampling does not alias (training crops do the same).
+ROWS_PER_CHUNK = 4  # lattice rows per resumable chunk, and per task on a cluster
+
+
+def model_input_raster(raster: MapRaster, model: MapModel) -> tuple[torch.Tensor, GeoTransform]:
+    """The map raster as the map branch's crops sample it: box-downsampled close to the model's
+    footprint_m / input_px, so that bilinear sampling does not alias (training crops do the same)."""
     factor = max(1, round(model.footprint_m / model.input_px / raster.transform.gsd))
-    tensor, transform = raster_tensor(raster.image, raster.transform, factor)
+    return raster_tensor(raster.image, raster.transform, factor)
+
+
+def row_chunks(lattice: Lattice, rows_per_chunk: int = ROWS_PER_CHUNK) -> list[range]:
+    return [range(start, min(start + rows_per_chunk, lattice.height)) for start in range(0, lattice.height, rows_per_chunk)]
+
+
+# describe(missing chunks {index: rows}) -> (index, H_chunk × W × Θ × D descriptors), in any order
+ChunkDescriber = Callable[[dict[int, range]], Iterable[tuple[int, np.ndarray]]]
+
+
+def compute_grid(raster: MapRaster, model: MapModel, spacing: float, orientations: int,
+                 chunks: ChunkStore | None = None, rows_per_chunk: int = ROWS_PER_CHUNK,
+                 progress: bool = True, describe: ChunkDescriber | None = None) -> DescriptorGrid:
+    """The grid of ``raster``: chunks of lattice rows taken from ``chunks`` where an earlier run
+    finished them, the others described here one after another or, through ``describe``,
+    anywhere in any order (train.grid_distributed). Each chunk is the same array whoever
+    computes it, so the grid is the same bytes either way."""
     lattice = Lattice(raster, spacing)
-    starts = range(0, lattice.height, rows_per_chunk)
-    parts = []
-    with tqdm(total=lattice.width * lattice.height, desc="grid", unit="node", disable=not progress) as bar:
-        for index, start in enumerate(starts):
-            rows = range(start, min(start + rows_per_chunk, lattice.height))
-            part = chunks.load(index) if chunks else None
-            if part is None:
-                part = describe_rows(tensor, transform, lattice, rows, model, orientations)
-                if chunks:
-                    chunks.save(index, part)
-            parts.append(part)
-            bar.update(len(rows) * lattice.width)
-    return DescriptorGrid(np.concatenate(parts), lattice.origin, spacing, model.footprint_m, model.radius,
-                          model.input_px, raster.crs, model.sha256)
+    parts: dict[int, np.ndarray] = {}
+    missing: dict[int, range] = {}
+    for index, rows in enumerate(row_chunks(lattice, rows_per_chunk)):
+        part = chunks.load(index) if chunks else None
+        if part is None:
+            missing[index] = rows
+        else:
+            parts[index] = part
+    if describe is None:
+        def describe(todo: dict[int, range]) -> Iterator[tuple[int, np.ndarray]]:
+            tensor, transform = model_input_raster(raster, model)
+            for index, rows in todo.items():
+                yield index, describe_rows(tensor, transform, lattice, rows, model, orientations)
+    done_nodes = sum(part.shape[0] for part in parts.values()) * lattice.width
+    with tqdm(total=lattice.width * lattice.height, initial=done_nodes, desc="grid", unit="node",
+              disable=not progress) as bar:
+        for index, part in describe(missing):
+            if chunks:
+                chunks.save(index, part)
+            parts[index] = part
+            bar.update(part.shape[0] * lattice.width)
+    return DescriptorGrid(np.concatenate([parts[index] for index in sorted(parts)]), lattice.origin, spacing,
+                          model.footprint_m, model.radius, model.input_px, raster.crs, model.sha256)
 
 
 def load_raster(args) -> MapRaster:
+    """The map raster that ``args`` names: .area, or .map with .crs (parsed options, a GridSource)."""
     if args.area:
         from .area import load_area
 
         area = load_area(args.area)
         return MapRaster(area.map, area.transform, area.crs)
     return read_map_raster(args.map, args.crs)
+
+
+@dataclass(frozen=True)
+class GridSource:
+    """A grid build's inputs by reference, for a worker process that reads them itself
+    (docs/grid_distributed.md), with the hashes that prove it read the client's."""
+
+    area: Path | None
+    map: Path | None
+    crs: str | None
+    model: Path
+    model_sha256: str
+    raster_crc32: int
+    spacing: float
+    orientations: int
+    threads: int  # onnxruntime and torch threads per worker (0: their defaults)
+
+
+@functools.lru_cache(maxsize=2)
+def worker_inputs(source: GridSource) -> tuple[torch.Tensor, GeoTransform, Lattice, MapModel]:
+    """The model, the prepared raster and the lattice, loaded once per worker process."""
+    if source.threads > 0:
+        torch.set_num_threads(source.threads)
+    model = MapModel.load(source.model, source.threads)
+    if model.sha256 != source.model_sha256:
+        raise ValueError(f"{source.model} on worker {socket.gethostname()} is not the client's map model "
+                         f"(sha256 {model.sha256[:12]}…, expected {source.model_sha256[:12]}…)")
+    raster = load_raster(source)
+    if zlib.crc32(raster.image.data) != source.raster_crc32:
+        raise ValueError(f"the map raster {source.area or source.map} on worker {socket.gethostname()} is not the "
+                         f"client's (crc32 differs)")
+    tensor, transform = model_input_raster(raster, model)
+    return tensor, transform, Lattice(raster, source.spacing), model
+
+
+def describe_chunk(source: GridSource, rows: range) -> np.ndarray:
+    """One task of a distributed build: the descriptors of ``rows``, exactly as compute_grid's."""
+    tensor, transform, lattice, model = worker_inputs(source)
+    return describe_rows(tensor, transform, lattice, rows, model, source.orientations)
 
 
 def main(argv=None) -> int:
@@ -203,13 +278,22 @@ def main(argv=None) -> int:
     parser.add_argument("--spacing", type=float, default=DEFAULT_SPACING_M, help="metres between grid nodes")
     parser.add_argument("--orientations", type=int, default=DEFAULT_ORIENTATIONS, help="Θ, yaw bins over 360°")
     parser.add_argument("--dtype", choices=tuple(DTYPE_CODES), default=DEFAULT_DTYPE)
-    parser.add_argument("--threads", type=int, default=0, help="onnxruntime threads (0: all cores)")
+    parser.add_argument("--threads", type=int, default=0,
+                        help="onnxruntime threads (0: all cores; with --workers, the cores shared out; with "
+                             "--cluster, per worker process)")
+    cluster = parser.add_mutually_exclusive_group()
+    cluster.add_argument("--workers", type=int,
+                         help="build on a local Dask cluster of N worker processes (docs/grid_distributed.md)")
+    cluster.add_argument("--cluster", metavar="ADDRESS",
+                         help="build on the Dask cluster whose scheduler is at ADDRESS, e.g. tcp://host:8786")
     parser.add_argument("--out", required=True, type=Path)
     args = parser.parse_args(argv)
     chunks = None
     try:
         if not args.spacing > 0 or args.orientations < 1:
             raise ValueError("--spacing must be > 0 and --orientations ≥ 1")
+        if args.workers is not None and args.workers < 1:
+            raise ValueError(f"--workers {args.workers}: need at least 1")
         if args.crs:
             parse_crs(args.crs)  # before any work
         check_output(args.out, [path for path in (args.map, args.models / "map.onnx") if path])
@@ -226,7 +310,22 @@ def main(argv=None) -> int:
                "spacing": args.spacing, "orientations": args.orientations}
         chunks = ChunkStore(args.out.with_name(args.out.name + ".partial"), job)
         started = time.perf_counter()
-        grid = compute_grid(raster, model, args.spacing, args.orientations, chunks)
+        where = ""
+        if args.workers is None and args.cluster is None:
+            grid = compute_grid(raster, model, args.spacing, args.orientations, chunks)
+        else:
+            threads = args.threads or (threads_per_local_worker(args.workers) if args.workers else 0)
+            source = GridSource(args.area and args.area.resolve(), args.map and args.map.resolve(), args.crs,
+                                (args.models / "map.onnx").resolve(), model.sha256, job["raster_crc32"],
+                                args.spacing, args.orientations, threads)
+            with cluster_client(args.cluster, args.workers) as client:
+                where = (f" on {len(client.scheduler_info(n_workers=-1)['workers'])} Dask workers (cluster ready "
+                         f"after {time.perf_counter() - started:.0f} s)")
+
+                def on_cluster(todo: dict[int, range]) -> Iterator[tuple[int, np.ndarray]]:
+                    return completed(client, describe_chunk, {index: (source, rows) for index, rows in todo.items()})
+
+                grid = compute_grid(raster, model, args.spacing, args.orientations, chunks, describe=on_cluster)
         seconds = time.perf_counter() - started
         write_grid(grid, args.out, args.dtype)
         chunks.remove()
@@ -244,7 +343,7 @@ def main(argv=None) -> int:
     area_km2 = math.prod(raster.size_m) / 1e6
     print(f"train.grid: {args.out}: {grid.width}×{grid.height} nodes × {grid.orientations} orientations × {grid.dim} "
           f"{args.dtype}, spacing {args.spacing:g} m, {args.out.stat().st_size / 1e6:.2f} MB for ≈{area_km2:.1f} km²; "
-          f"{crops} map crops in {seconds:.0f} s ({crops / max(seconds, 1e-9):.0f} crops/s{resumed})")
+          f"{crops} map crops in {seconds:.0f} s{where} ({crops / max(seconds, 1e-9):.0f} crops/s{resumed})")
     return 0
 
 

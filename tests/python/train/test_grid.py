@@ -1,4 +1,7 @@
+import dataclasses
+import hashlib
 import math
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -7,12 +10,14 @@ import pytest
 import rasterio
 import torch
 from PIL import Image
+from distributed import LocalCluster
 from rasterio.transform import from_origin
 
 from train import grid as grid_tool
+from train import grid_distributed
 from train.area import load_area
 from train.geometry import render_views
-from train.grid import ChunkStore, MapModel, compute_grid, main, node_lattice, sha256
+from train.grid import ChunkStore, GridSource, MapModel, compute_grid, describe_chunk, main, node_lattice, sha256
 from train.gridfile import read_grid
 from train.raster import MapRaster, raster_tensor
 
@@ -299,3 +304,67 @@ def test_sigint_while_computing_is_one_line_and_keeps_the_chunks(models, tmp_pat
     assert tool.returncode == 130, stderr
     assert "Traceback" not in stderr and "run the same command again to resume" in stderr
     assert not out.exists()
+
+
+# The distributed build (train.grid_distributed): the same chunks as tasks on a Dask cluster.
+
+def build_sha256(models: Path, out: Path, *extra: str) -> str:
+    # float32, so that the smallest difference in any descriptor changes the hash
+    assert main(["--area", str(AREA_DIR), "--models", str(models), "--spacing", "200", "--orientations", "8",
+                 "--dtype", "float32", "--out", str(out), *extra]) == 0
+    return hashlib.sha256(out.read_bytes()).hexdigest()
+
+
+def test_a_local_cluster_of_two_workers_writes_the_single_process_bytes(models, tmp_path, capsys):
+    single = build_sha256(models, tmp_path / "single.bin")
+    assert build_sha256(models, tmp_path / "two.bin", "--workers", "2") == single
+    assert "on 2 Dask workers" in capsys.readouterr().out
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["single.bin", "two.bin"]  # no chunks left behind
+
+
+def test_the_same_command_runs_on_a_cluster_by_address_and_resumes_a_local_run(models, tmp_path, monkeypatch,
+                                                                                capsys):
+    single = build_sha256(models, tmp_path / "single.bin")
+    # Interrupted after its first chunk, a single-process run leaves that chunk; the cluster run
+    # computes only the others and writes the same bytes.
+    real = grid_tool.describe_rows
+    done = []
+
+    def interrupted(*args):
+        if done:
+            raise KeyboardInterrupt
+        done.append(args[3])
+        return real(*args)
+
+    monkeypatch.setattr(grid_tool, "describe_rows", interrupted)
+    out = tmp_path / "cluster.bin"
+    assert main(["--area", str(AREA_DIR), "--models", str(models), "--spacing", "200", "--orientations", "8",
+                 "--dtype", "float32", "--out", str(out)]) == 130
+    monkeypatch.setattr(grid_tool, "describe_rows", real)
+    with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None) as cluster:
+        assert build_sha256(models, out, "--cluster", cluster.scheduler_address) == single
+    printed = capsys.readouterr().out
+    assert "on 1 Dask workers" in printed and f"resumed after {9} nodes" in printed
+
+
+def test_a_worker_whose_files_differ_from_the_clients_refuses(models, tmp_path):
+    model = MapModel.load(models / "map.onnx")
+    area = load_area(AREA_DIR)
+    good = GridSource(AREA_DIR, None, None, models / "map.onnx", model.sha256, zlib.crc32(area.map.data), 200.0, 8, 1)
+    assert describe_chunk(good, range(0, 1)).shape == (1, 9, 8, 16)
+    with pytest.raises(ValueError, match="not the client's map model"):
+        describe_chunk(dataclasses.replace(good, model_sha256="0" * 64), range(0, 1))
+    with pytest.raises(ValueError, match="not the client's .crc32 differs"):
+        describe_chunk(dataclasses.replace(good, raster_crc32=good.raster_crc32 ^ 1), range(0, 1))
+
+
+def test_an_unreachable_scheduler_is_a_one_line_error(models, tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(grid_distributed, "CONNECT_TIMEOUT_S", 1)
+    out = tmp_path / "grid.bin"
+    assert main(["--area", str(AREA_DIR), "--models", str(models), "--spacing", "400", "--out", str(out),
+                 "--cluster", "tcp://127.0.0.1:9"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("train.grid: cannot reach the Dask scheduler at tcp://127.0.0.1:9") and "\n" not in err
+    assert not out.exists()
+    assert main(["--area", str(AREA_DIR), "--models", str(models), "--out", str(out), "--workers", "0"]) == 1
+    assert "--workers 0: need at least 1" in capsys.readouterr().err
