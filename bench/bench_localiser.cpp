@@ -523,8 +523,8 @@ int main(int argc, char** argv) {
     kCli.fail(e.what(), 1);
   }
 
-  std::printf("\ngenerated %.0f km2 grids of random descriptors (D = 16); load = mmap + header checks + "
-              "crc32 (+ float16 conversion), best of %d; %d interpolations at random points, best of "
+  std::printf("\ngenerated %.0f km2 grids of random descriptors (D = 16); load = header checks + "
+              "crc32 and non-finite check + mmap, best of %d; %d interpolations at random points, best of "
               "20:\n\n| grid | dtype | file MB | in memory MB | load ms, page cache warm | load ms, cold | "
               "%d interpolations ms |\n|---|---|---:|---:|---:|---:|---:|\n",
               p.large_km2, p.loads, p.particles, p.particles);

@@ -39,10 +39,10 @@ const char* grid_dtype_name(GridDtype dtype);
 ///
 /// A loaded grid reads its descriptors in place from a read-only private memory mapping of the
 /// file, in every dtype (int8 and float16 are decoded in the interpolation): nothing of size
-/// W·H is allocated or computed at load except the integrity check, which streams the data
-/// through a fixed 1 MiB buffer, so resident memory does not grow with the area and only the
-/// pages the particles touch are ever brought in (docs/results/scale.md). Copies share the
-/// mapping; the grid is immutable, so any number of threads may read it.
+/// W·H is allocated at load, and the integrity check streams the data through a fixed 1 MiB
+/// buffer, so only the pages the particles touch are ever brought into the process's memory
+/// (docs/results/scale.md). Copies share the mapping; the grid is immutable, so any number of
+/// threads may read it.
 class DescriptorGrid {
  public:
   /// Memory-maps and validates `path`. The header and the file size are checked before
@@ -53,8 +53,8 @@ class DescriptorGrid {
   ///
   /// The crc32 and the non-finite check read the data once with pread() at zlib's crc32 speed
   /// (the one part of load() whose time grows with the area: docs/results/scale.md), not
-  /// through the mapping, so they leave nothing resident. No file descriptor stays open: the mapping alone keeps the file's
-  /// data alive.
+  /// through the mapping, so they leave nothing resident. No file descriptor stays open: the
+  /// mapping alone keeps the file's data alive.
   ///
   /// The file must not be truncated or rewritten in place while the grid is alive (a mapped
   /// page that disappears raises SIGBUS); write_grid_file and python -m train.grid replace

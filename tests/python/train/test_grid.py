@@ -344,7 +344,7 @@ def test_the_same_command_runs_on_a_cluster_by_address_and_resumes_a_local_run(m
     with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None) as cluster:
         assert build_sha256(models, out, "--cluster", cluster.scheduler_address) == single
     printed = capsys.readouterr().out
-    assert "on 1 Dask workers" in printed and f"resumed after {9} nodes" in printed
+    assert "on 1 Dask workers" in printed and "resumed after 36 nodes" in printed  # chunk 0: 4 rows of 9 nodes
 
 
 def test_a_worker_whose_files_differ_from_the_clients_refuses(models, tmp_path):
