@@ -113,6 +113,7 @@ DataCheck check_data(int fd, const std::string& path, GridDtype dtype, uint64_t 
   uLong crc = crc32(0L, Z_NULL, 0);
   for (uint64_t done = 0; done < data_bytes;) {
     const size_t n = static_cast<size_t>(std::min<uint64_t>(kChunk, data_bytes - done));
+    errno = 0;  // a file shrunk since fstat reads short without an error
     if (!pread_all(fd, buffer.data(), n, kHeaderBytes + done))
       fail(path, std::string("cannot read file: ") + (errno != 0 ? std::strerror(errno) : "short read"));
     crc = crc32(crc, buffer.data(), static_cast<uInt>(n));
