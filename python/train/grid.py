@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import functools
 import hashlib
+import importlib
 import math
 import shutil
 import signal
@@ -348,4 +349,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    run_main(main, "train.grid")
+    # Run the tool as train.grid, not as __main__: the tasks sent to a Dask cluster name their
+    # function and GridSource by module, and a worker can import train.grid but not our __main__.
+    run_main(importlib.import_module("train.grid").main, "train.grid")

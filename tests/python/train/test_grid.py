@@ -1,6 +1,8 @@
 import dataclasses
 import hashlib
 import math
+import subprocess
+import sys
 import zlib
 from pathlib import Path
 
@@ -322,8 +324,7 @@ def test_a_local_cluster_of_two_workers_writes_the_single_process_bytes(models, 
     assert sorted(p.name for p in tmp_path.iterdir()) == ["single.bin", "two.bin"]  # no chunks left behind
 
 
-def test_the_same_command_runs_on_a_cluster_by_address_and_resumes_a_local_run(models, tmp_path, monkeypatch,
-                                                                                capsys):
+def test_the_same_command_runs_on_a_cluster_by_address_and_resumes_a_local_run(models, tmp_path, monkeypatch):
     single = build_sha256(models, tmp_path / "single.bin")
     # Interrupted after its first chunk, a single-process run leaves that chunk; the cluster run
     # computes only the others and writes the same bytes.
@@ -341,10 +342,16 @@ def test_the_same_command_runs_on_a_cluster_by_address_and_resumes_a_local_run(m
     assert main(["--area", str(AREA_DIR), "--models", str(models), "--spacing", "200", "--orientations", "8",
                  "--dtype", "float32", "--out", str(out)]) == 130
     monkeypatch.setattr(grid_tool, "describe_rows", real)
+    # The command line itself, as a user runs it: under python -m the tool's module is __main__,
+    # and the tasks must still name functions a worker can import.
     with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None) as cluster:
-        assert build_sha256(models, out, "--cluster", cluster.scheduler_address) == single
-    printed = capsys.readouterr().out
-    assert "on 1 Dask workers" in printed and "resumed after 36 nodes" in printed  # chunk 0: 4 rows of 9 nodes
+        tool = subprocess.run([sys.executable, "-m", "train.grid", "--area", str(AREA_DIR), "--models", str(models),
+                               "--spacing", "200", "--orientations", "8", "--dtype", "float32", "--out", str(out),
+                               "--cluster", cluster.scheduler_address], cwd=AREA_DIR.parent / "python",
+                              capture_output=True, text=True, timeout=600)
+    assert tool.returncode == 0, tool.stderr[-2000:]
+    assert hashlib.sha256(out.read_bytes()).hexdigest() == single
+    assert "on 1 Dask workers" in tool.stdout and "resumed after 36 nodes" in tool.stdout  # chunk 0: 4 rows of 9
 
 
 def test_a_worker_whose_files_differ_from_the_clients_refuses(models, tmp_path):
