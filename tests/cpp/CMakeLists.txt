@@ -1,7 +1,8 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-# Data the tests read (they skip when it is absent).
+# Data the tests read (a test that needs it fails when it is absent; AERLOC_DATA overrides the
+# dataset's place at run time, test_util.hpp).
 set(AERLOC_TEST_DEFINITIONS
   AERLOC_DATASET_DIR="${CMAKE_SOURCE_DIR}/../shared/data/pix2pix-maps/val"
   AERLOC_IMAGE_MODEL="${CMAKE_SOURCE_DIR}/models/image.onnx"

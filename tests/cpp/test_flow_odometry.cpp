@@ -31,7 +31,7 @@ TEST(FlowOdometry, RecoversKnownMotionOnRealAerialImage) {
   // Same cases and tolerances as HomographyOdometry's test: 1 m and 0.5°.
   for (const char* tile : {"1.jpg", "42.jpg"}) {
     const cv::Mat aerial = aerloc_test::load_aerial(tile);
-    if (aerial.empty()) FAIL() << "dataset not found under " << AERLOC_DATASET_DIR;
+    if (aerial.empty()) FAIL() << "dataset not found under " << aerloc_test::dataset_dir();
     int n = 0;
     for (const Motion& m : kMotions) {
       for (double yaw1 : {0.0, 0.7, -2.0}) {
@@ -56,7 +56,7 @@ TEST(FlowOdometry, ToleratesAltitudeChangeBetweenFrames) {
   // ×1.1 and ×1/1.1 footprint changes: the similarity's scale absorbs them and the
   // translation is in frame t−1's pixels, scaled by frame t−1's ground sample distance.
   const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
-  if (aerial.empty()) FAIL() << "dataset not found under " << AERLOC_DATASET_DIR;
+  if (aerial.empty()) FAIL() << "dataset not found under " << aerloc_test::dataset_dir();
   const Motion motions[] = {{12.0, 0.0, 0.0}, {5.0, -3.0, 3 * kDeg}, {-4.0, 8.0, -4 * kDeg},
                             {0.0, 0.0, 0.0}};
   int n = 0;
@@ -92,7 +92,7 @@ TEST(FlowOdometry, LimitsRejectTooLargeAScaleChange) {
   // The validity limits are HomographyOdometry's (decompose_motion): a 10 % altitude change
   // is refused by a 5 % scale window and accepted by the default one.
   const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
-  if (aerial.empty()) FAIL() << "dataset not found under " << AERLOC_DATASET_DIR;
+  if (aerial.empty()) FAIL() << "dataset not found under " << aerloc_test::dataset_dir();
   cv::Mat f1, f2;
   render_pair(aerial, 0.4, {6.0, 2.0, 1 * kDeg}, &f1, &f2, 1.1);
   aerloc::FlowOdometryParams tight;
@@ -235,7 +235,7 @@ TEST(FlowOdometry, RecoversKnownMotionAtAnyResolution) {
   // (0.16 m/px) 12 m is 75 px, beyond what 3 LK levels of an 11-px window capture unless the
   // frame is worked at 256 px (docs/camera.md).
   const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
-  if (aerial.empty()) FAIL() << "dataset not found under " << AERLOC_DATASET_DIR;
+  if (aerial.empty()) FAIL() << "dataset not found under " << aerloc_test::dataset_dir();
   for (const cv::Size size : {cv::Size(96, 96), cv::Size(640, 480), cv::Size(1280, 720)}) {
     const double gsd = 115.2 / std::min(size.width, size.height);
     int n = 0;

@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <fstream>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
@@ -79,19 +80,30 @@ TEST(ObjectDetector, RefusesATerrainClassifier) {
   EXPECT_THROW(aerloc::ObjectDetector d(p), std::runtime_error);
 }
 
-TEST(ObjectDetector, TheShippedModelCountsBuildingsInAnAerialPhoto) {
+// The shipped detector on real photos: it finds buildings where the city has them, none in a
+// featureless frame of the same mean colour, and about as many in the photo turned by 180° (a
+// count does not depend on heading, and the measurement model relies on that).
+TEST(ObjectDetector, TheShippedModelCountsBuildingsInAerialPhotos) {
   if (!std::ifstream(AERLOC_DETECTOR_MODEL).good()) FAIL() << AERLOC_DETECTOR_MODEL << " not found";
-  const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
-  if (aerial.empty()) FAIL() << "dataset not found";
   aerloc::ObjectDetectorParams p;
   p.model_path = AERLOC_DETECTOR_MODEL;
   aerloc::ObjectDetector detector(p);
-  const aerloc::ClassCounts counts = detector.detect(aerial, 0.9);
-  ASSERT_EQ(counts.counts.size(), detector.info().classes.size());
-  EXPECT_NEAR(counts.footprint_m, std::min(detector.info().footprint_m, 600 * 0.9), 0.9);
-  const int cells = detector.info().cells();
-  for (double n : counts.counts) {
-    EXPECT_GE(n, 0.0);
-    EXPECT_LE(n, cells * cells);
+  double total = 0;
+  for (const char* name : {"1.jpg", "2.jpg", "3.jpg", "4.jpg"}) {
+    const cv::Mat aerial = aerloc_test::load_aerial(name);
+    if (aerial.empty()) FAIL() << "dataset not found under " << aerloc_test::dataset_dir();
+    const aerloc::ClassCounts counts = detector.detect(aerial, 0.9);
+    ASSERT_EQ(counts.counts.size(), detector.info().classes.size());
+    EXPECT_NEAR(counts.footprint_m, std::min(detector.info().footprint_m, 600 * 0.9), 0.9);
+    const double upright = counts.counts[0];
+    cv::Mat turned;
+    cv::rotate(aerial, turned, cv::ROTATE_180);
+    const cv::Mat flat(aerial.size(), aerial.type(), cv::mean(aerial));
+    EXPECT_GE(upright, 1.0) << name;
+    EXPECT_NEAR(detector.detect(turned, 0.9).counts[0], upright, std::max(3.0, 0.25 * upright)) << name;
+    EXPECT_EQ(detector.detect(flat, 0.9).counts[0], 0.0) << name;
+    total += upright;
   }
+  // These four val tiles are dense Manhattan blocks, tens of buildings per camera crop on the map.
+  EXPECT_GE(total, 40.0);
 }

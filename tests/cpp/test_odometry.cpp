@@ -60,7 +60,7 @@ TEST(Odometry, DegenerateHomographiesAreInvalid) {
 
 TEST(Odometry, RecoversKnownMotionOnRealAerialImage) {
   const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
-  if (aerial.empty()) FAIL() << "dataset not found under " << AERLOC_DATASET_DIR;
+  if (aerial.empty()) FAIL() << "dataset not found under " << aerloc_test::dataset_dir();
   const Motion motions[] = {{12.0, 0.0, 0.0},     {5.0, -3.0, 3 * kDeg}, {-4.0, 8.0, -4 * kDeg},
                             {15.0, 4.0, 2 * kDeg}, {0.0, 0.0, 5 * kDeg}, {9.0, -9.0, -2 * kDeg}};
   int n = 0;
@@ -88,7 +88,7 @@ TEST(Odometry, ToleratesAltitudeChangeBetweenFrames) {
   // t−1's ground sample distance. Same tolerances as at constant height, 1 m and 0.5°
   // (measured: at most 0.21 m and 0.33° over these 24 cases).
   const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
-  if (aerial.empty()) FAIL() << "dataset not found under " << AERLOC_DATASET_DIR;
+  if (aerial.empty()) FAIL() << "dataset not found under " << aerloc_test::dataset_dir();
   const Motion motions[] = {{12.0, 0.0, 0.0}, {5.0, -3.0, 3 * kDeg}, {-4.0, 8.0, -4 * kDeg},
                             {0.0, 0.0, 0.0}};
   int n = 0;
@@ -183,7 +183,7 @@ TEST(Odometry, RecoversKnownMotionAtAnyResolution) {
   // 96-px frames lost 42% of the pairs in aerloc_bench_odometry --sweep (docs/camera.md).
   // Tolerances as at 128 px: 1 m, 0.5°.
   const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
-  if (aerial.empty()) FAIL() << "dataset not found under " << AERLOC_DATASET_DIR;
+  if (aerial.empty()) FAIL() << "dataset not found under " << aerloc_test::dataset_dir();
   const Motion motions[] = {{12.0, 0.0, 0.0}, {5.0, -3.0, 3 * kDeg}, {-4.0, 8.0, -4 * kDeg},
                             {9.0, -9.0, -2 * kDeg}};
   for (const cv::Size size : {cv::Size(96, 96), cv::Size(640, 480), cv::Size(720, 1280)}) {

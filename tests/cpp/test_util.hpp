@@ -11,6 +11,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <iterator>
@@ -114,9 +115,16 @@ inline std::string model_with_metadata(const std::string& base, const std::map<s
   return path;
 }
 
+/// The pix2pix-maps val split: $AERLOC_DATA/val when set (as for the Python tools), else the
+/// data beside the checkout (AERLOC_DATASET_DIR, ../shared/data/pix2pix-maps/val).
+inline std::string dataset_dir() {
+  const char* root = std::getenv("AERLOC_DATA");
+  return root != nullptr && *root != '\0' ? std::string(root) + "/val" : std::string(AERLOC_DATASET_DIR);
+}
+
 /// The aerial (left) half of a pix2pix-maps sample, or empty if the dataset is absent.
 inline cv::Mat load_aerial(const std::string& name = "1.jpg") {
-  const cv::Mat pair = cv::imread(std::string(AERLOC_DATASET_DIR) + "/" + name, cv::IMREAD_COLOR);
+  const cv::Mat pair = cv::imread(dataset_dir() + "/" + name, cv::IMREAD_COLOR);
   if (pair.empty() || pair.cols < 2 * pair.rows - 2) return {};
   return pair(cv::Rect(0, 0, pair.cols / 2, pair.rows)).clone();
 }

@@ -29,6 +29,7 @@ def test_short_flights_through_the_real_node(executable, tmp_path):
     assert summary["planned"] == summary["done"] == 3
     assert [(row["variant"], row["trajectories"], row["failed_runs"]) for row in summary["rows"]] == [
         ("none", 2, 0), ("none (first 1)", 1, 0), ("blur", 1, 0)]  # the variant beside the same flights unchanged
+    locked_base = []
     for name in ("demo__none__000", "demo__none__001", "demo__blur__000"):
         trajectory = json.loads((out / "trajectories" / f"{name}.json").read_text())
         assert "error" not in trajectory, trajectory
@@ -39,6 +40,12 @@ def test_short_flights_through_the_real_node(executable, tmp_path):
         assert trajectory["final_error_m"] == np.float64(errors[-1]).item()
         below = np.flatnonzero(errors < 95)
         assert trajectory["converged_step"] == (int(below[0]) if len(below) else None)
+        # Locked (issue 14): below 95 m from some step to the end, that step recomputed here.
+        above = np.flatnonzero(errors >= 95)
+        lock = None if errors[-1] >= 95 else (int(above[-1]) + 1 if len(above) else 0)
+        assert trajectory["stays_converged_step"] == lock
+        if "none" in name:
+            locked_base.append(lock is not None)
         # Odometry alone starts at the truth and the simulated frames are clean: it drifts little.
         if "none" in name:
             assert trajectory["vo_final_error_m"] < 0.2 * trajectory["distance_flown_m"], trajectory
@@ -47,8 +54,10 @@ def test_short_flights_through_the_real_node(executable, tmp_path):
     # The blurred flight is the same trajectory as the first base one.
     base, blurred = (np.load(out / "trajectories" / f"{n}.npz")["truth"] for n in ("demo__none__000", "demo__blur__000"))
     np.testing.assert_array_equal(base, blurred)
+    assert summary["rows"][0]["locked_percent"] == 100.0 * np.mean(locked_base)
     table = (out / "summary.md").read_text()
-    assert "| demo | none | 2 " in table and "78.2%" in table
+    base_row = next(line for line in table.splitlines() if line.startswith("| demo | none | 2 "))
+    assert f"| {100.0 * np.mean(locked_base):.1f}% |" in base_row, base_row
     for figure in ("fig5_demo.png", "convergence_rmse.png", "variants.png", "variant_examples.png"):
         assert (out / figure).stat().st_size > 10_000, figure
     assert yaml.safe_load((out / "config.yaml").read_text())["areas"][0]["trajectories"] == 2
@@ -97,7 +106,11 @@ def test_a_kidnapped_flight_jumps_and_is_scored_for_recovery_and_confidence(exec
     necessary = (tracks["spread"] < 100.0) & (tracks["lost_probability"] == 0)
     assert not np.any(flags & ~necessary & (np.abs(tracks["spread"] - 100.0) > 1e-6))
     assert flags.any() and np.any(tracks["lost_probability"][k:] > 0)  # both parts of the rule are exercised
-    assert trajectory["recovered"] == (trajectory["recover_steps"] is not None)
+    # Recovery after the jump, recomputed: the first step from the jump on that starts a run below
+    # 95 m lasting to the end of the flight.
+    after = errors[k:] >= 95
+    recover = None if after[-1] else (int(np.flatnonzero(after)[-1]) + 1 if after.any() else 0)
+    assert trajectory["recover_steps"] == recover
     table = (out / "summary.md").read_text()
     assert "| demo | none, after teleport |" in table and "| demo | none | 1 (" in table
 
