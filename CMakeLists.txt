@@ -89,6 +89,7 @@ add_library(aerloc_core STATIC
   cpp/src/nadir_rectifier.cpp
   cpp/src/motion_model.cpp
   cpp/src/measurement_model.cpp
+  cpp/src/measurement_update.cpp
   cpp/src/likelihood.cpp
   cpp/src/terrain_map.cpp
   cpp/src/dense_model.cpp

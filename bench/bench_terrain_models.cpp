@@ -238,11 +238,11 @@ void ground_truth_experiment(const BenchParams& p) {
     const aerloc::ClassProbabilities probabilities = classifier.classify(frame, mpp);
     const aerloc::ClassCounts sums = aerloc::class_sums(probabilities), objects = detector.detect(frame, mpp);
     const std::function<void(aerloc::Particles&)> updates[] = {
-        [&](aerloc::Particles& q) { brief.update(q, probabilities); },
-        [&](aerloc::Particles& q) { smoothed.update(q, sums); },
-        [&](aerloc::Particles& q) { paper.update(q, sums); },
-        [&](aerloc::Particles& q) { smoothed.update(q, objects); },
-        [&](aerloc::Particles& q) { paper.update(q, objects); }};
+        [&](aerloc::Particles& q) { aerloc::reweight(q, brief, probabilities); },
+        [&](aerloc::Particles& q) { aerloc::reweight(q, smoothed, sums); },
+        [&](aerloc::Particles& q) { aerloc::reweight(q, paper, sums); },
+        [&](aerloc::Particles& q) { aerloc::reweight(q, smoothed, objects); },
+        [&](aerloc::Particles& q) { aerloc::reweight(q, paper, objects); }};
     for (size_t r = 0; r < rows.size(); ++r) {
       aerloc::Particles q = ps;
       q.log_weight.setZero();
@@ -305,9 +305,9 @@ int main(int argc, char** argv) {
       aerloc::BriefMeasurementModel brief(map, bp);
       aerloc::ClassCountMeasurementModel counts(map, cp);
       const Row rows[] = {
-          time_updates([&](aerloc::Particles& q) { return brief.update(q, camera); }, ps, p.repeats),
-          time_updates([&](aerloc::Particles& q) { return counts.update(q, sums); }, ps, p.repeats),
-          time_updates([&](aerloc::Particles& q) { return counts.update(q, objects); }, ps, p.repeats)};
+          time_updates([&](aerloc::Particles& q) { return aerloc::reweight(q, brief, camera); }, ps, p.repeats),
+          time_updates([&](aerloc::Particles& q) { return aerloc::reweight(q, counts, sums); }, ps, p.repeats),
+          time_updates([&](aerloc::Particles& q) { return aerloc::reweight(q, counts, objects); }, ps, p.repeats)};
       const std::string names[] = {"BRIEF, " + std::to_string(p.pairs) + " pairs × C",
                                    "class counts, terrain, " + std::to_string(p.lattice) + "² lattice",
                                    "class counts, objects"};

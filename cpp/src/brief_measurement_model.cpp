@@ -54,10 +54,12 @@ const TerrainMap& checked(const std::shared_ptr<const TerrainMap>& map) {
 
 BriefMeasurementModel::BriefMeasurementModel(std::shared_ptr<const TerrainMap> map,
                                              const BriefMeasurementModelParams& params)
-    : map_(std::move(map)), params_(params), pairs_(draw_pairs(params.pairs, params.seed)),
+    : map_(std::move(map)),
+      params_(params),
+      shaping_(likelihood_shaping("BriefMeasurementModel", params.min_likelihood, params.off_map_likelihood,
+                                  params.sharpness)),
+      pairs_(draw_pairs(params.pairs, params.seed)),
       sampler_(checked(map_), pair_points(pairs_), params.yaw_bins) {
-  if (!(params_.min_likelihood > 0.0) || !(params_.off_map_likelihood > 0.0))
-    throw std::invalid_argument("BriefMeasurementModel: likelihood floors must be > 0");
   // One-hot map: [P_c(p1) > P_c(p2)] = [k1 = c and k2 ≠ c]; off the raster (k = C) all P = 0.
   const int c = map_->classes();
   map_mask_.assign(static_cast<size_t>(c + 1) * (c + 1), 0);
@@ -109,36 +111,20 @@ int BriefMeasurementModel::disagreements(double x, double y, double yaw) {
   return wrong;
 }
 
-double BriefMeasurementModel::similarity(const ClassProbabilities& camera, double x, double y,
-                                         double yaw) {
-  prepare(camera);
+double BriefMeasurementModel::similarity_at(double x, double y, double yaw) {
   const double comparisons = static_cast<double>(pairs_.size()) * map_->classes();
   return 1.0 - disagreements(x, y, yaw) / comparisons;  // eq. 2
 }
 
-double BriefMeasurementModel::likelihood(double w) const {
-  const double p = w >= params_.min_likelihood ? w : params_.min_likelihood;  // also NaN
-  return params_.sharpness == 1.0 ? p : std::pow(p, params_.sharpness);
+double BriefMeasurementModel::similarity(const ClassProbabilities& camera, double x, double y,
+                                         double yaw) {
+  prepare(camera);
+  return similarity_at(x, y, yaw);
 }
 
-int BriefMeasurementModel::update(Particles& particles, const ClassProbabilities& camera) {
-  prepare(camera);
-  const double comparisons = static_cast<double>(pairs_.size()) * map_->classes();
-  const double log_off_map = params_.sharpness * std::log(params_.off_map_likelihood);
-  const double log_floor = params_.sharpness * std::log(params_.min_likelihood);
-  int off_map = 0;
-  const int n = particles.size();
-  for (int i = 0; i < n; ++i) {
-    const double x = particles.x[i], y = particles.y[i];
-    if (!map_->contains(x, y)) {
-      particles.log_weight[i] += log_off_map;
-      ++off_map;
-      continue;
-    }
-    const double w = 1.0 - disagreements(x, y, particles.yaw[i]) / comparisons;  // eq. 2
-    particles.log_weight[i] += w > params_.min_likelihood ? params_.sharpness * std::log(w) : log_floor;
-  }
-  return off_map;
+std::optional<double> BriefMeasurementModel::log_similarity_at(double x, double y, double yaw) {
+  if (!map_->contains(x, y)) return std::nullopt;
+  return std::log(similarity_at(x, y, yaw));
 }
 
 }  // namespace aerloc

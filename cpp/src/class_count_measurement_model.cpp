@@ -35,10 +35,11 @@ ClassCounts class_sums(const ClassProbabilities& p) {
 
 ClassCountMeasurementModel::ClassCountMeasurementModel(std::shared_ptr<const TerrainMap> map,
                                                        const ClassCountMeasurementModelParams& params)
-    : map_(std::move(map)), params_(params) {
+    : map_(std::move(map)),
+      params_(params),
+      shaping_(likelihood_shaping("ClassCountMeasurementModel", params.min_likelihood,
+                                  params.off_map_likelihood, params.sharpness)) {
   if (!map_) throw std::invalid_argument("ClassCountMeasurementModel: null terrain map");
-  if (!(params_.min_likelihood > 0.0) || !(params_.off_map_likelihood > 0.0))
-    throw std::invalid_argument("ClassCountMeasurementModel: likelihood floors must be > 0");
   if (!(params_.gain > 0.0) || !std::isfinite(params_.gain))
     throw std::invalid_argument("ClassCountMeasurementModel: gain must be > 0");
   if (params_.lattice < 0) throw std::invalid_argument("ClassCountMeasurementModel: lattice must be >= 0");
@@ -79,19 +80,23 @@ double ClassCountMeasurementModel::weight(const double* s_image, const double* s
   return 1.0 / (params_.gain * e + 1.0);
 }
 
-int ClassCountMeasurementModel::prepare(const ClassCounts& counts) {
+void ClassCountMeasurementModel::prepare(const ClassCounts& counts) {
   if (!(counts.footprint_m > 0.0) || !std::isfinite(counts.footprint_m))
     throw std::invalid_argument("ClassCountMeasurementModel: observation footprint_m must be > 0");
   if (counts.names.size() != counts.counts.size())
     throw std::invalid_argument("ClassCountMeasurementModel: observation has " +
                                 std::to_string(counts.names.size()) + " class names for " +
                                 std::to_string(counts.counts.size()) + " counts");
-  if (counts.source == CountSource::kObjects) {
+  footprint_m_ = counts.footprint_m;
+  objects_ = counts.source == CountSource::kObjects;
+  if (objects_) {
     for (size_t k = 0; k < counts.names.size(); ++k)
       if (counts.names[k] == map_->object_class()) {
         image_.assign(1, counts.counts[k]);
         particle_.resize(1);
-        return 1;
+        compared_ = 1;
+        architecture_ = 0;  // the map's object class is its architecture class
+        return;
       }
     throw std::invalid_argument("ClassCountMeasurementModel: the object counts have no class '" +
                                 map_->object_class() + "', the terrain map's object class");
@@ -120,7 +125,8 @@ int ClassCountMeasurementModel::prepare(const ClassCounts& counts) {
   lattice_scale_ = static_cast<double>(counts.cells_per_side) * counts.cells_per_side / (g * g);
   image_.assign(counts.counts.begin(), counts.counts.end());
   particle_.resize(static_cast<size_t>(classes));
-  return classes;
+  compared_ = classes;
+  architecture_ = terrain_architecture_;
 }
 
 void ClassCountMeasurementModel::terrain_counts(double x, double y, double yaw, double* out) {
@@ -146,38 +152,23 @@ void ClassCountMeasurementModel::terrain_counts(double x, double y, double yaw, 
     out[c] = (hist[c] + hist[bins + c] + hist[2 * bins + c] + hist[3 * bins + c]) * lattice_scale_;
 }
 
-void ClassCountMeasurementModel::particle_counts(const ClassCounts& counts, double x, double y,
-                                                 double yaw, double* out) {
-  prepare(counts);
-  if (counts.source == CountSource::kObjects)
-    out[0] = map_->count_objects(x, y, yaw, counts.footprint_m);
+void ClassCountMeasurementModel::counts_at(double x, double y, double yaw, double* out) {
+  if (objects_)
+    out[0] = map_->count_objects(x, y, yaw, footprint_m_);
   else
     terrain_counts(x, y, yaw, out);
 }
 
-int ClassCountMeasurementModel::update(Particles& particles, const ClassCounts& counts) {
-  const int classes = prepare(counts);
-  const bool objects = counts.source == CountSource::kObjects;
-  const int architecture = objects ? 0 : terrain_architecture_;
-  const double log_off_map = params_.sharpness * std::log(params_.off_map_likelihood);
-  double* s_p = particle_.data();
-  int off_map = 0;
-  const int n = particles.size();
-  for (int i = 0; i < n; ++i) {
-    const double x = particles.x[i], y = particles.y[i];
-    if (!map_->contains(x, y)) {
-      particles.log_weight[i] += log_off_map;
-      ++off_map;
-      continue;
-    }
-    if (objects)
-      s_p[0] = map_->count_objects(x, y, particles.yaw[i], counts.footprint_m);
-    else
-      terrain_counts(x, y, particles.yaw[i], s_p);
-    const double w = std::max(weight(image_.data(), s_p, classes, architecture), params_.min_likelihood);
-    particles.log_weight[i] += params_.sharpness * std::log(w);
-  }
-  return off_map;
+void ClassCountMeasurementModel::particle_counts(const ClassCounts& counts, double x, double y,
+                                                 double yaw, double* out) {
+  prepare(counts);
+  counts_at(x, y, yaw, out);
+}
+
+std::optional<double> ClassCountMeasurementModel::log_weight_at(double x, double y, double yaw) {
+  if (!map_->contains(x, y)) return std::nullopt;
+  counts_at(x, y, yaw, particle_.data());
+  return std::log(weight(image_.data(), particle_.data(), compared_, architecture_));
 }
 
 }  // namespace aerloc

@@ -4,8 +4,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <memory>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
+#include <string>
+#include <utility>
+#include <variant>
 
 namespace aerloc {
 namespace {
@@ -52,79 +56,83 @@ void check_model_fits_terrain_map(MeasurementKind kind, const DenseModelInfo& mo
                              "than the terrain map's (rerun python -m train.terrain_map)");
 }
 
+const std::shared_ptr<const DescriptorGrid>& checked(const std::shared_ptr<const DescriptorGrid>& grid) {
+  if (!grid) throw std::invalid_argument("Localiser: null grid");
+  return grid;
+}
+
+EmbeddingMeasurement embedding_measurement(const LocaliserParams& p, const std::shared_ptr<const DescriptorGrid>& grid,
+                                           EmbedFunction embed) {
+  if (p.measurement_kind != MeasurementKind::kEmbedding)
+    throw std::invalid_argument("Localiser: an embedding function serves only the embedding measurement");
+  DescriptorMeasurementModel model(grid, p.measurement);  // its checks before the network loads
+  if (!embed) {
+    const auto embedder = std::make_shared<ImageEmbedder>(p.embedder);
+    embed = [embedder](const cv::Mat& image, double mpp) { return embedder->embed(image, mpp); };
+  }
+  return {std::move(embed), std::move(model), p.embedder.footprint_m};
+}
+
+Measurement make_measurement(const LocaliserParams& p, const std::shared_ptr<const DescriptorGrid>& grid,
+                             const std::shared_ptr<const TerrainMap>& map) {
+  const MeasurementKind kind = p.measurement_kind;
+  if (kind == MeasurementKind::kEmbedding) return embedding_measurement(p, grid, nullptr);
+  if (!map) throw std::invalid_argument("Localiser: this measurement model needs a terrain map");
+  if (kind == MeasurementKind::kObjectCounts) {
+    ObjectDetector detector(p.object_detector);
+    check_model_fits_terrain_map(kind, detector.info(), p.object_detector.model_path, *map);
+    const double footprint_m = detector.info().footprint_m;
+    return ObjectCountsMeasurement{std::move(detector), ClassCountMeasurementModel(map, p.class_counts), footprint_m};
+  }
+  TerrainClassifier classifier(p.terrain_classifier);
+  check_model_fits_terrain_map(kind, classifier.info(), p.terrain_classifier.model_path, *map);
+  const double footprint_m = classifier.info().footprint_m;
+  if (kind == MeasurementKind::kBrief)
+    return BriefMeasurement{std::move(classifier), BriefMeasurementModel(map, p.brief), footprint_m};
+  return TerrainCountsMeasurement{std::move(classifier), ClassCountMeasurementModel(map, p.class_counts), footprint_m};
+}
+
 }  // namespace
 
 Localiser::Localiser(const LocaliserParams& params, std::shared_ptr<const DescriptorGrid> grid,
                      std::shared_ptr<const TerrainMap> terrain_map)
-    : Localiser(params, std::move(grid), EmbedFunction{}) {
-  const MeasurementKind kind = params_.measurement_kind;
-  if (kind == MeasurementKind::kEmbedding) return;
-  if (!terrain_map)
-    throw std::invalid_argument("Localiser: this measurement model needs a terrain map");
-  terrain_map_ = std::move(terrain_map);
-  if (kind == MeasurementKind::kObjectCounts) {
-    object_detector_ = std::make_unique<ObjectDetector>(params_.object_detector);
-    check_model_fits_terrain_map(kind, object_detector_->info(), params_.object_detector.model_path,
-                                 *terrain_map_);
-  } else {
-    terrain_classifier_ = std::make_unique<TerrainClassifier>(params_.terrain_classifier);
-    check_model_fits_terrain_map(kind, terrain_classifier_->info(),
-                                 params_.terrain_classifier.model_path, *terrain_map_);
-  }
-  if (kind == MeasurementKind::kBrief)
-    brief_ = std::make_unique<BriefMeasurementModel>(terrain_map_, params_.brief);
-  else
-    class_counts_ = std::make_unique<ClassCountMeasurementModel>(terrain_map_, params_.class_counts);
+    : params_(with_grid_geometry(params, *checked(grid))),
+      grid_(std::move(grid)),
+      measurement_(make_measurement(params_, grid_, terrain_map)),
+      odometry_(make_odometry(params_)),
+      motion_(params_.motion),
+      filter_(params_.filter) {
+  filter_.set_injection_bounds(grid_->bounds());
 }
 
 Localiser::Localiser(const LocaliserParams& params, std::shared_ptr<const DescriptorGrid> grid,
                      EmbedFunction embed)
-    : params_(grid ? with_grid_geometry(params, *grid) : params),
+    : params_(with_grid_geometry(params, *checked(grid))),
       grid_(std::move(grid)),
-      embed_(std::move(embed)),
+      measurement_(embedding_measurement(params_, grid_, std::move(embed))),
       odometry_(make_odometry(params_)),
       motion_(params_.motion),
-      measurement_(grid_, params_.measurement),
       filter_(params_.filter) {
-  if (grid_) filter_.set_injection_bounds(grid_->bounds());
-  if (!embed_ && params_.measurement_kind == MeasurementKind::kEmbedding) {
-    embedder_ = std::make_unique<ImageEmbedder>(params_.embedder);
-    ImageEmbedder* e = embedder_.get();
-    embed_ = [e](const cv::Mat& image, double mpp) { return e->embed(image, mpp); };
-  }
+  filter_.set_injection_bounds(grid_->bounds());
 }
 
 double Localiser::footprint_m() const {
-  if (terrain_classifier_) return terrain_classifier_->info().footprint_m;
-  if (object_detector_) return object_detector_->info().footprint_m;
-  return params_.embedder.footprint_m;
+  return std::visit([](const auto& measurement) { return measurement.footprint_m; }, measurement_);
 }
 
 Observation Localiser::observe(const cv::Mat& image, double metres_per_pixel) {
-  Observation z;
-  switch (params_.measurement_kind) {
-    case MeasurementKind::kEmbedding: z.descriptor = embed_(image, metres_per_pixel); break;
-    case MeasurementKind::kBrief:
-      z.terrain = terrain_classifier_->classify(image, metres_per_pixel);
-      break;
-    case MeasurementKind::kTerrainCounts:
-      z.counts = class_sums(terrain_classifier_->classify(image, metres_per_pixel));
-      break;
-    case MeasurementKind::kObjectCounts:
-      z.counts = object_detector_->detect(image, metres_per_pixel);
-      break;
-  }
-  return z;
+  return std::visit([&](auto& measurement) { return Observation(measurement.observe(image, metres_per_pixel)); },
+                    measurement_);
 }
 
 int Localiser::update(const Observation& z) {
-  switch (params_.measurement_kind) {
-    case MeasurementKind::kEmbedding: return filter_.update(measurement_, z.descriptor);
-    case MeasurementKind::kBrief: return filter_.update(*brief_, z.terrain);
-    case MeasurementKind::kTerrainCounts:
-    case MeasurementKind::kObjectCounts: return filter_.update(*class_counts_, z.counts);
-  }
-  return 0;
+  // The observation came from the same measurement, so it holds the Observation of its model.
+  return std::visit(
+      [&](auto& measurement) {
+        using Model = decltype(measurement.model);
+        return filter_.update(measurement.model, std::get<typename Model::Observation>(z));
+      },
+      measurement_);
 }
 
 void Localiser::initialise_uniform() {
@@ -164,11 +172,12 @@ void Localiser::check_confidence(LocaliserResult& r, const Observation& observat
   last_estimate_ = e;
   has_last_estimate_ = true;
   // The camera against the map at the estimate, on the calibrated scale.
-  const bool calibrated = params_.measurement_kind == MeasurementKind::kEmbedding &&
-                          params_.measurement.likelihood == LikelihoodKind::kCalibrated;
+  EmbeddingMeasurement* embedding = std::get_if<EmbeddingMeasurement>(&measurement_);
+  const bool calibrated = embedding && params_.measurement.likelihood == LikelihoodKind::kCalibrated;
   if (calibrated && !r.update_skipped && !r.frame_missing) {
+    const Eigen::VectorXf& descriptor = std::get<Eigen::VectorXf>(observation);
     const double llr =
-        params_.measurement.calibrated.log_ratio_at(measurement_.distance(e.x, e.y, e.yaw, observation.descriptor));
+        params_.measurement.calibrated.log_ratio_at(embedding->model.distance(e.x, e.y, e.yaw, descriptor));
     estimate_log_ratio_ = std::isnan(estimate_log_ratio_) ? llr : estimate_log_ratio_ + c.alpha * (llr - estimate_log_ratio_);
   }
   r.estimate_log_ratio = estimate_log_ratio_;

@@ -171,14 +171,14 @@ TEST(BriefMeasurementModel, UpdateAddsTheLogLikelihood) {
     particles.yaw[i] = 0.1 * i;
     particles.log_weight[i] = 0.5;
   }
-  EXPECT_EQ(model.update(particles, cam), 3);
+  EXPECT_EQ(aerloc::reweight(particles, model, cam), 3);
   for (int i = 0; i < 3; ++i)
     EXPECT_NEAR(particles.log_weight[i],
                 0.5 + 3.0 * std::log(model.similarity(cam, xs[i], 200, 0.1 * i)), 1e-12);
   for (int i = 3; i < 6; ++i) EXPECT_NEAR(particles.log_weight[i], 0.5 + 3.0 * std::log(0.01), 1e-12);
-  EXPECT_DOUBLE_EQ(model.likelihood(0.5), 0.125);
-  EXPECT_DOUBLE_EQ(model.likelihood(0.0), 1e-9);  // the floor, sharpened
-  EXPECT_DOUBLE_EQ(model.likelihood(std::nan("")), 1e-9);
+  EXPECT_NEAR(std::exp(model.log_likelihood(0.5)), 0.125, 1e-15);
+  EXPECT_NEAR(std::exp(model.log_likelihood(0.0)), 1e-9, 1e-22);  // the floor, sharpened
+  EXPECT_NEAR(std::exp(model.log_likelihood(std::nan(""))), 1e-9, 1e-22);
 }
 
 TEST(BriefMeasurementModel, RejectsAPredictionThatDoesNotFitTheMap) {
@@ -191,16 +191,16 @@ TEST(BriefMeasurementModel, RejectsAPredictionThatDoesNotFitTheMap) {
   aerloc::ClassProbabilities cam = camera_at(*map, 100, 100, 0.0, 8, 4.0);
   aerloc::ClassProbabilities bad = cam;
   bad.names[1] = "roads";
-  EXPECT_THROW(model.update(particles, bad), std::invalid_argument);
+  EXPECT_THROW(aerloc::reweight(particles, model, bad), std::invalid_argument);
   bad = cam;
   bad.classes = 3;
-  EXPECT_THROW(model.update(particles, bad), std::invalid_argument);
+  EXPECT_THROW(aerloc::reweight(particles, model, bad), std::invalid_argument);
   bad = cam;
   bad.data.pop_back();
-  EXPECT_THROW(model.update(particles, bad), std::invalid_argument);
+  EXPECT_THROW(aerloc::reweight(particles, model, bad), std::invalid_argument);
   bad = cam;
   bad.cell_m = 0.0;
-  EXPECT_THROW(model.update(particles, bad), std::invalid_argument);
+  EXPECT_THROW(aerloc::reweight(particles, model, bad), std::invalid_argument);
   EXPECT_THROW(aerloc::BriefMeasurementModel(nullptr), std::invalid_argument);
   aerloc::BriefMeasurementModelParams p;
   p.pairs = 0;

@@ -168,11 +168,11 @@ TEST(ClassCountMeasurementModel, SmoothedTerrainWeightPrefersTheTruePoseAndThePa
   }
   ps.log_weight.setZero();
   aerloc::Particles ps_paper = ps;
-  EXPECT_EQ(smoothed.update(ps, obs), 0);
+  EXPECT_EQ(aerloc::reweight(ps, smoothed, obs), 0);
   // Not w = 1 at the true pose: the model places lattice points to the map cell.
   for (int i = 1; i < ps.size(); ++i) EXPECT_LT(ps.log_weight[i], ps.log_weight[0] - 0.5) << i;
   // Eq. 6 as written: S_I = S_P = 256 inside the map, so |ln(S_I/S_P)| = 0 and w ≡ 1.
-  EXPECT_EQ(paper.update(ps_paper, obs), 0);
+  EXPECT_EQ(aerloc::reweight(ps_paper, paper, obs), 0);
   for (int i = 0; i < ps_paper.size(); ++i) EXPECT_DOUBLE_EQ(ps_paper.log_weight[i], 0.0);
 }
 
@@ -200,7 +200,7 @@ TEST(ClassCountMeasurementModel, ObjectCountsComeFromTheMapObjects) {
   ps.yaw << 0.3, 0.3, 0.3;
   ps.log_weight.setZero();
   aerloc::Particles ps_paper = ps;
-  EXPECT_EQ(smoothed.update(ps, obs), 1);  // x = 1000 is off the map
+  EXPECT_EQ(aerloc::reweight(ps, smoothed, obs), 1);  // x = 1000 is off the map
   EXPECT_DOUBLE_EQ(ps.log_weight[0], 0.0);
   const double n1 = map->count_objects(5.0, 395.0, 0.3, 100.0);
   ASSERT_LT(n1, best);
@@ -208,7 +208,7 @@ TEST(ClassCountMeasurementModel, ObjectCountsComeFromTheMapObjects) {
   EXPECT_NEAR(ps.log_weight[1], std::log(1.0 / (l * l - 1 + 1)), 1e-12);  // gain 1, SSE 0
   EXPECT_NEAR(ps.log_weight[2], std::log(1e-3), 1e-12);
   // With one object class the normalised SSE is 0: eq. 6 as written gives w ≡ 1.
-  EXPECT_EQ(paper.update(ps_paper, obs), 1);
+  EXPECT_EQ(aerloc::reweight(ps_paper, paper, obs), 1);
   EXPECT_DOUBLE_EQ(ps_paper.log_weight[0], 0.0);
   EXPECT_DOUBLE_EQ(ps_paper.log_weight[1], 0.0);
 }
@@ -222,18 +222,18 @@ TEST(ClassCountMeasurementModel, RejectsObservationsThatDoNotFitTheMap) {
   ps.yaw[0] = ps.log_weight[0] = 0;
   aerloc::ClassCounts t = terrain_at(*map, 200, 200, 0);
   t.names[2] = "trees";
-  EXPECT_THROW(model.update(ps, t), std::invalid_argument);
+  EXPECT_THROW(aerloc::reweight(ps, model, t), std::invalid_argument);
   t = terrain_at(*map, 200, 200, 0);
   t.cells_per_side = 0;
-  EXPECT_THROW(model.update(ps, t), std::invalid_argument);
+  EXPECT_THROW(aerloc::reweight(ps, model, t), std::invalid_argument);
   t.cells_per_side = 16;
   t.footprint_m = 0;
-  EXPECT_THROW(model.update(ps, t), std::invalid_argument);
+  EXPECT_THROW(aerloc::reweight(ps, model, t), std::invalid_argument);
   aerloc::ClassCounts o = objects_at(*map, 200, 200, 0);
   o.names = {"car", "tree"};
-  EXPECT_THROW(model.update(ps, o), std::invalid_argument);
+  EXPECT_THROW(aerloc::reweight(ps, model, o), std::invalid_argument);
   o.counts.pop_back();
-  EXPECT_THROW(model.update(ps, o), std::invalid_argument);
+  EXPECT_THROW(aerloc::reweight(ps, model, o), std::invalid_argument);
   // A terrain map without the architecture class.
   aerloc::ClassCountMeasurementModelParams p;
   p.architecture_class = "house";

@@ -59,11 +59,11 @@ TEST(MeasurementModel, UpdatesLogWeightsWithDistance) {
   p.log_weight << 0.0, -1.0, -2.0;
   Eigen::VectorXf f(2);
   f << 32.0f, 0.0f;  // identical to the map: z = 0, P = 1
-  EXPECT_EQ(m.update(p, f), 0);
+  EXPECT_EQ(aerloc::reweight(p, m, f), 0);
   EXPECT_NEAR(p.log_weight[0], 0.0, 1e-9);
   EXPECT_NEAR(p.log_weight[1], -1.0, 1e-9);
   f << 0.0f, 32.0f;  // z = 32·√2
-  m.update(p, f);
+  aerloc::reweight(p, m, f);
   EXPECT_NEAR(p.log_weight[0], std::log((64.0 - 32.0 * std::sqrt(2.0)) / 64.0), 1e-6);
   EXPECT_NEAR(p.log_weight[2], -2.0 + std::log((64.0 - 32.0 * std::sqrt(2.0)) / 64.0), 1e-6);
 }
@@ -75,7 +75,7 @@ TEST(MeasurementModel, OffGridParticlesGetTheFloor) {
   aerloc::Particles p = particles_at({{10.0, 10.0}, {-1.0, 10.0}, {10.0, 25.0}, {std::nan(""), 0.0}});
   Eigen::VectorXf f(2);
   f << 32.0f, 0.0f;
-  EXPECT_EQ(m.update(p, f), 3);
+  EXPECT_EQ(aerloc::reweight(p, m, f), 3);
   EXPECT_NEAR(p.log_weight[0], 0.0, 1e-9);
   for (int i = 1; i < 4; ++i) EXPECT_NEAR(p.log_weight[i], std::log(1e-4), 1e-9);
 }
@@ -85,7 +85,7 @@ TEST(MeasurementModel, RejectsBadInput) {
   aerloc::Particles p = particles_at({{10.0, 10.0}});
   Eigen::VectorXf wrong(3);
   wrong.setZero();
-  EXPECT_THROW(m.update(p, wrong), std::invalid_argument);
+  EXPECT_THROW(aerloc::reweight(p, m, wrong), std::invalid_argument);
   aerloc::DescriptorMeasurementModelParams bad;
   bad.min_likelihood = 0.0;
   EXPECT_THROW(aerloc::DescriptorMeasurementModel(flat_grid(1, 0), bad), std::invalid_argument);
@@ -103,7 +103,7 @@ TEST(MeasurementModel, CalibratedLikelihoodAddsTheTablesLogRatio) {
   aerloc::Particles p = particles_at({{10.0, 10.0}, {-1.0, 10.0}});
   Eigen::VectorXf f(2);
   f << 32.0f, 20.0f;  // z = 20 at every node
-  EXPECT_EQ(m.update(p, f), 1);
+  EXPECT_EQ(aerloc::reweight(p, m, f), 1);
   EXPECT_NEAR(p.log_weight[0], 1.0 - 5.0 * 10.0 / 30.0, 1e-6);
   EXPECT_NEAR(p.log_weight[1], -4.0, 1e-12);  // off the grid: the floor
   EXPECT_NEAR(m.distance(10.0, 10.0, 0.3, f), 20.0, 1e-5);

@@ -9,6 +9,7 @@
 
 #include "aerloc/measurement_model.hpp"
 #include "aerloc/particle_filter.hpp"
+#include "constant_likelihood.hpp"
 
 namespace {
 constexpr double kPi = 3.14159265358979323846;
@@ -363,9 +364,7 @@ TEST(ParticleFilter, AverageLikelihoodIsTheWeightedMeanOfTheUpdate) {
 TEST(ParticleFilter, NonFiniteOrAbsurdPosesNeverReadAsConverged) {
   // Issue 15: sqrt(max(0, NaN)) was 0, so a NaN spread read as converged.
   auto warm = [](aerloc::ParticleFilter& f) {
-    struct Constant {
-      int update(aerloc::Particles& p, const double&) const { return 0 * p.size(); }
-    } model;
+    const aerloc_test::ConstantLikelihood model;
     for (int t = 0; t < 20; ++t) {
       f.update(model, 1.0);
       f.normalise();

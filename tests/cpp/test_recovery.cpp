@@ -5,6 +5,7 @@
 
 #include "aerloc/particle_filter.hpp"
 #include "aerloc/recovery.hpp"
+#include "constant_likelihood.hpp"
 
 TEST(LikelihoodMonitor, StartsAtTheFirstLevelAndNeverInjectsWhileSteady) {
   aerloc::LikelihoodMonitor m;
@@ -77,17 +78,6 @@ TEST(LikelihoodMonitor, RejectsBadParameters) {
   EXPECT_THROW(aerloc::LikelihoodMonitor{p}, std::invalid_argument);
 }
 
-namespace {
-// A measurement model that gives every particle the same likelihood: the filter's average
-// likelihood is then exactly that value, which drives the monitor.
-struct ConstantLikelihood {
-  int update(aerloc::Particles& p, const double& likelihood) const {
-    p.log_weight += std::log(likelihood);
-    return 0;
-  }
-};
-}  // namespace
-
 TEST(LikelihoodMonitor, ConvergedFlagFollowsTheMonitorWithRecoveryOnOrOff) {
   for (const bool enabled : {false, true}) {
     aerloc::ParticleFilterParams params;
@@ -96,7 +86,7 @@ TEST(LikelihoodMonitor, ConvergedFlagFollowsTheMonitorWithRecoveryOnOrOff) {
     aerloc::ParticleFilter f(params);
     f.set_injection_bounds({0.0, 0.0, 1000.0, 1000.0});
     f.init_gaussian(500.0, 500.0, 0.0, 5.0, 0.05);  // spread ≈ 5 m, well below the threshold
-    const ConstantLikelihood model;
+    const aerloc_test::ConstantLikelihood model;
     auto step = [&](double likelihood) {
       f.update(model, likelihood);
       f.normalise();
@@ -154,7 +144,7 @@ TEST(LikelihoodMonitor, ResamplingIsReportedWhenTheMonitorFiresButNothingIsInjec
   aerloc::ParticleFilter f(params);
   f.set_injection_bounds({0.0, 0.0, 1000.0, 1000.0});
   f.init_gaussian(500.0, 500.0, 0.0, 5.0, 0.05);
-  const ConstantLikelihood model;
+  const aerloc_test::ConstantLikelihood model;
   for (int t = 0; t < 20; ++t) {
     f.update(model, 0.8);
     f.normalise();

@@ -5,11 +5,13 @@
 // footprint of the terrain map; the fraction of agreeing comparisons is the weight.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <vector>
 
-#include "aerloc/particles.hpp"
+#include "aerloc/measurement_update.hpp"
 #include "aerloc/terrain_classifier.hpp"
 #include "aerloc/terrain_map.hpp"
 
@@ -48,8 +50,8 @@ struct PointPair {
 /// particle's pose (footprint side: the observation's footprint_m(); to the map cell, as
 /// FootprintSampler places them). The paper divides by n alone, which exceeds 1 with C
 /// channels; dividing by n·C keeps its w_max = 1. A point beyond the raster's edge has P̂ = 0
-/// in every channel (the map says nothing there). Weights are updated in log space:
-/// log ω^n += log P(z|x^n).
+/// in every channel (the map says nothing there). A measurement model as
+/// measurement_update.hpp describes: the observation is Î, the map is the terrain map's bounds().
 ///
 /// With one-hot map classes, the comparison of pair (p1, p2) in channel c is 1 exactly when p1
 /// is of class c and p2 is not, so the map side of a pair is the C-bit mask of at most one bit,
@@ -57,21 +59,29 @@ struct PointPair {
 /// their disagreements are tabulated per frame for every pair of map classes.
 class BriefMeasurementModel {
  public:
-  /// Draws the pairs. Throws std::invalid_argument for a null map, pairs < 1 or floors ≤ 0.
+  using Observation = ClassProbabilities;  ///< Î
+
+  /// Draws the pairs. Throws std::invalid_argument for a null map, pairs < 1, floors outside
+  /// (0, 1] or a sharpness that is not finite and > 0.
   BriefMeasurementModel(std::shared_ptr<const TerrainMap> map,
                         const BriefMeasurementModelParams& params = {});
 
   /// w_brief of eq. 2 at pose (x, y, yaw) for the camera prediction `camera` (unfloored).
-  /// std::invalid_argument as update().
+  /// std::invalid_argument as operator().
   double similarity(const ClassProbabilities& camera, double x, double y, double yaw);
-  /// max(w, floor)^sharpness.
-  double likelihood(double w) const;
+  /// log P(z|x) = sharpness · log max(w, floor) for a similarity w.
+  double log_likelihood(double w) const { return shaping_.log_weight(std::log(w)); }
 
-  /// log ω^n += log P(z|x^n) for every particle; returns the number off the map.
-  /// std::invalid_argument when `camera` has another number of classes (or other names) than
-  /// the map, an empty grid, a data size other than C·h·w, or no positive cell size.
-  int update(Particles& particles, const ClassProbabilities& camera);
+  /// The state function of `camera` (measurement_update.hpp): log w_brief at a pose;
+  /// std::nullopt off the map. std::invalid_argument when `camera` has another number of
+  /// classes (or other names) than the map, an empty grid, a data size other than C·h·w, or no
+  /// positive cell size.
+  auto operator()(const Observation& camera) {
+    prepare(camera);
+    return [this](double x, double y, double yaw) { return log_similarity_at(x, y, yaw); };
+  }
 
+  const LikelihoodShaping& shaping() const { return shaping_; }
   const std::vector<PointPair>& pairs() const { return pairs_; }
   const TerrainMap& map() const { return *map_; }
   const BriefMeasurementModelParams& params() const { return params_; }
@@ -81,9 +91,14 @@ class BriefMeasurementModel {
   void prepare(const ClassProbabilities& camera);
   // Number of disagreeing comparisons at a pose (after prepare).
   int disagreements(double x, double y, double yaw);
+  // Eq. 2 at a pose (after prepare).
+  double similarity_at(double x, double y, double yaw);
+  // log similarity_at(); std::nullopt off the map.
+  std::optional<double> log_similarity_at(double x, double y, double yaw);
 
   std::shared_ptr<const TerrainMap> map_;
   BriefMeasurementModelParams params_;
+  LikelihoodShaping shaping_;
   std::vector<PointPair> pairs_;
   // map_mask_[k1·(C+1) + k2]: the map-side mask of a pair of classes k1, k2 (C = off raster).
   std::vector<uint8_t> map_mask_;

@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "aerloc/particles.hpp"
+#include "aerloc/measurement_update.hpp"
 #include "aerloc/terrain_classifier.hpp"
 #include "aerloc/terrain_map.hpp"
 
@@ -86,11 +86,14 @@ struct ClassCountMeasurementModelParams {
 ///   count for no class (the map says nothing there), which lowers S_P near the edge.
 /// - kObjects: the map's objects inside the rotated footprint (TerrainMap::count_objects),
 ///   compared with the camera count of the map's object class (the map shows one class).
-/// Weights are updated in log space: log ω^n += log P(z|x^n).
+/// A measurement model as measurement_update.hpp describes: the observation is s(Î), the map
+/// is the terrain map's bounds().
 class ClassCountMeasurementModel {
  public:
-  /// Throws std::invalid_argument for a null map, floors ≤ 0, gain ≤ 0 or a terrain map
-  /// without params.architecture_class.
+  using Observation = ClassCounts;  ///< s(Î)
+
+  /// Throws std::invalid_argument for a null map, floors outside (0, 1], a sharpness that is
+  /// not finite and > 0, gain ≤ 0 or a terrain map without params.architecture_class.
   ClassCountMeasurementModel(std::shared_ptr<const TerrainMap> map,
                              const ClassCountMeasurementModelParams& params = {});
 
@@ -102,27 +105,41 @@ class ClassCountMeasurementModel {
                 int architecture) const;
 
   /// s(P̂) at pose (x, y, yaw) for the observation `counts`, written to `out` (as many
-  /// entries as update() compares: C for kTerrain, 1 for kObjects). Exposed for tests.
+  /// entries as the model compares: C for kTerrain, 1 for kObjects). Exposed for tests.
   void particle_counts(const ClassCounts& counts, double x, double y, double yaw, double* out);
 
-  /// log ω^n += log P(z|x^n) for every particle. Returns the number of particles off the map.
-  /// std::invalid_argument when `counts` does not fit the map: kTerrain with other class names
-  /// (or count) than the map's, or without cells_per_side; kObjects without the map's object
-  /// class among its names; footprint_m not > 0.
-  int update(Particles& particles, const ClassCounts& counts);
+  /// The state function of `counts` (measurement_update.hpp): log w_sse at a pose;
+  /// std::nullopt off the map. std::invalid_argument when `counts` does not fit the map:
+  /// kTerrain with other class names (or count) than the map's, or without cells_per_side;
+  /// kObjects without the map's object class among its names; footprint_m not > 0.
+  auto operator()(const Observation& counts) {
+    prepare(counts);
+    return [this](double x, double y, double yaw) { return log_weight_at(x, y, yaw); };
+  }
 
+  const LikelihoodShaping& shaping() const { return shaping_; }
   const TerrainMap& map() const { return *map_; }
   const ClassCountMeasurementModelParams& params() const { return params_; }
 
  private:
-  // Checks `counts` and prepares the lattice and the camera vector; returns the number of
-  // compared classes.
-  int prepare(const ClassCounts& counts);
+  // Checks `counts` and prepares the frame: the lattice, the camera vector and what is
+  // compared.
+  void prepare(const ClassCounts& counts);
+  // s(P̂) at a pose (after prepare).
+  void counts_at(double x, double y, double yaw, double* out);
   void terrain_counts(double x, double y, double yaw, double* out);
+  // log w_sse at a pose (after prepare); std::nullopt off the map.
+  std::optional<double> log_weight_at(double x, double y, double yaw);
 
   std::shared_ptr<const TerrainMap> map_;
   ClassCountMeasurementModelParams params_;
+  LikelihoodShaping shaping_;
   int terrain_architecture_ = -1;  // index of architecture_class in the map's classes
+  // The prepared frame: its source, footprint, compared classes and their architecture class.
+  bool objects_ = false;
+  double footprint_m_ = 0.0;
+  int compared_ = 0;
+  int architecture_ = 0;
   // The G×G lattice (rebuilt only when G changes) and reused buffers.
   std::optional<FootprintSampler> lattice_;
   int lattice_side_ = 0;

@@ -122,22 +122,62 @@ struct LocaliserResult {
 /// F(image) for a frame and its ground sample distance (metres per pixel, ≤ 0/NaN: unknown).
 using EmbedFunction = std::function<Eigen::VectorXf(const cv::Mat&, double)>;
 
-/// What the camera-side network made of one frame: the field of the chosen measurement kind
-/// is filled.
-struct Observation {
-  Eigen::VectorXf descriptor;       ///< kEmbedding: F(Y_t)
-  ClassProbabilities terrain;       ///< kBrief: the prediction tensor Î
-  ClassCounts counts;               ///< kTerrainCounts, kObjectCounts: s(Î) (eq. 3)
+/// What the camera-side network made of one frame: the Observation of the chosen measurement's
+/// model (F(Y_t), the prediction tensor Î, or the class sums s(Î) of eq. 3).
+using Observation = std::variant<DescriptorMeasurementModel::Observation, BriefMeasurementModel::Observation,
+                                 ClassCountMeasurementModel::Observation>;
+
+/// Paper 1: the image embedding F(Y_t) against the descriptor grid.
+struct EmbeddingMeasurement {
+  EmbedFunction embed;
+  DescriptorMeasurementModel model;
+  double footprint_m = 0.0;
+  Eigen::VectorXf observe(const cv::Mat& frame, double metres_per_pixel) { return embed(frame, metres_per_pixel); }
 };
+/// Paper 2, eqs. 1–2: the terrain classes Î against the terrain map by BRIEF.
+struct BriefMeasurement {
+  TerrainClassifier classifier;
+  BriefMeasurementModel model;
+  double footprint_m = 0.0;
+  ClassProbabilities observe(const cv::Mat& frame, double metres_per_pixel) {
+    return classifier.classify(frame, metres_per_pixel);
+  }
+};
+/// Paper 2, eqs. 3–6: the terrain class sums s(Î) against the terrain map's.
+struct TerrainCountsMeasurement {
+  TerrainClassifier classifier;
+  ClassCountMeasurementModel model;
+  double footprint_m = 0.0;
+  ClassCounts observe(const cv::Mat& frame, double metres_per_pixel) {
+    return class_sums(classifier.classify(frame, metres_per_pixel));
+  }
+};
+/// Paper 2, eqs. 3–6: the detected objects against the terrain map's objects.
+struct ObjectCountsMeasurement {
+  ObjectDetector detector;
+  ClassCountMeasurementModel model;
+  double footprint_m = 0.0;
+  ClassCounts observe(const cv::Mat& frame, double metres_per_pixel) { return detector.detect(frame, metres_per_pixel); }
+};
+/// A measurement (MeasurementKind, one alternative per kind, in its order): the camera-side
+/// network and the map-side model that weighs the particles by comparing the network's output
+/// with the map (measurement_update.hpp). Each has `observe(frame, metres_per_pixel)`, which
+/// gives its model's Observation, the `model`, and `footprint_m`, the ground side of the camera
+/// square its network looks at. The Localiser holds the chosen one, as it holds the odometry.
+using Measurement =
+    std::variant<EmbeddingMeasurement, BriefMeasurement, TerrainCountsMeasurement, ObjectCountsMeasurement>;
 
 class Localiser {
  public:
   /// Loads the camera-side model of params.measurement_kind (throws std::runtime_error on
-  /// failure). The grid defines the area (particle bounds, camera footprint of the embedding);
-  /// the terrain map is needed by, and only by, the second paper's measurement kinds.
+  /// failure) and builds its measurement model (std::invalid_argument for a null grid, a
+  /// missing terrain map or the model's refusals). The grid defines the area (particle bounds,
+  /// camera footprint of the embedding); the terrain map is needed by, and only by, the second
+  /// paper's measurement kinds.
   Localiser(const LocaliserParams& params, std::shared_ptr<const DescriptorGrid> grid,
             std::shared_ptr<const TerrainMap> terrain_map = nullptr);
-  /// Embedding measurement with any embedding function (tests, alternative backends).
+  /// Embedding measurement with any embedding function (tests, alternative backends); an empty
+  /// one loads the image model. std::invalid_argument for another measurement kind.
   Localiser(const LocaliserParams& params, std::shared_ptr<const DescriptorGrid> grid,
             EmbedFunction embed);
 
@@ -175,19 +215,9 @@ class Localiser {
 
   LocaliserParams params_;
   std::shared_ptr<const DescriptorGrid> grid_;
-  std::shared_ptr<const TerrainMap> terrain_map_;
-  // Camera side: the one that params_.measurement_kind uses is set.
-  std::unique_ptr<ImageEmbedder> embedder_;
-  EmbedFunction embed_;
-  std::unique_ptr<TerrainClassifier> terrain_classifier_;
-  std::unique_ptr<ObjectDetector> object_detector_;
+  Measurement measurement_;  // the one of params_.measurement_kind
   std::variant<HomographyOdometry, FlowOdometry> odometry_;
   OdometryMotionModel motion_;
-  // Map side: the descriptor model always exists (it is cheap and holds the grid); the
-  // terrain models only with a terrain map.
-  DescriptorMeasurementModel measurement_;
-  std::unique_ptr<BriefMeasurementModel> brief_;
-  std::unique_ptr<ClassCountMeasurementModel> class_counts_;
   ParticleFilter filter_;
   bool initialised_ = false;
   bool has_previous_frame_ = false;

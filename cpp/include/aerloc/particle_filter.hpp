@@ -1,7 +1,7 @@
 // Copyright aerloc authors.
 //
 // Monte Carlo localisation over (x, y, yaw), paper 1 §V: predict with the odometry motion
-// model, weight with the descriptor measurement model, normalise, estimate (the heaviest
+// model, weight with a measurement model, normalise, estimate (the heaviest
 // cluster, cluster_estimation.hpp), and resample with the low-variance method when the
 // effective sample size falls below 2N/3, to a count chosen by KLD sampling (Fox 2003,
 // kld_sampling.hpp) or by the paper's 10 % decay.
@@ -14,6 +14,7 @@
 #include "aerloc/cluster_estimation.hpp"
 #include "aerloc/grid.hpp"
 #include "aerloc/kld_sampling.hpp"
+#include "aerloc/measurement_update.hpp"
 #include "aerloc/motion_model.hpp"
 #include "aerloc/particles.hpp"
 #include "aerloc/recovery.hpp"
@@ -88,13 +89,12 @@ class ParticleFilter {
 
   /// Step 1 — predict: sample from the motion model (eq. 3).
   void predict(OdometryMotionModel& motion, const OdometryResult& odometry);
-  /// Step 2 — update: log ω ← log ω + log P(z|x) (§V.A). Returns particles off the map.
-  /// A measurement model is any type with `int update(Particles&, const Observation&)` that
-  /// adds log P(z|x) to every particle's log-weight and returns how many were off its map
-  /// (the descriptor model of paper 1, the terrain models of paper 2).
-  template <class MeasurementModel, class Observation>
-  int update(MeasurementModel& measurement, const Observation& observation) {
-    const int off_map = measurement.update(particles_, observation);
+  /// Step 2 — update: log ω ← log ω + log P(z|x) (§V.A) with any measurement model
+  /// (measurement_update.hpp: the descriptor model of paper 1, the terrain models of paper 2).
+  /// Returns the number of particles off the model's map.
+  template <class MeasurementModel>
+  int update(MeasurementModel& model, const typename MeasurementModel::Observation& observation) {
+    const int off_map = reweight(particles_, model, observation);
     updated_ = true;
     return off_map;
   }
