@@ -69,15 +69,14 @@ struct HomographyOdometryParams {
   double ransac_threshold_px = 3.0;  ///< RANSAC reprojection threshold, working pixels.
   OdometryLimits limits;             ///< validity checks of the fitted motion (frame pixels).
   /// The working image size: shorter side in [160, 256] px. 160 rather than 128 because the
-  /// descriptors' 31-px patch needs it: measured, 96-px JPEG frames were valid on 94% of pairs
-  /// upscaled to 128 px and 98% at 160, and 128-px frames gained too (docs/camera.md).
+  /// descriptors' 31-px patch needs it: small frames upscaled to 160 px give valid motions on
+  /// more frame pairs than at 128 px, 128-px frames included (the sweep: docs/camera.md).
   OdometryResolution resolution{160, 256};
   /// After RANSAC has selected (and validated) the homography's inliers, re-fit the motion
   /// on them as a least-squares similarity (H20 = H21 = 0), then decompose that. For a nadir
   /// camera over flat ground the true H is a similarity; on small frames the 4 extra degrees
   /// of freedom of a full homography absorb matching noise and bias the rotation of its
-  /// upper-left block (measured: yaw errors up to 2° vs 0.6° on 128-px frames). false =
-  /// decompose the RANSAC homography itself.
+  /// upper-left block (docs/odometry.md). false = decompose the RANSAC homography itself.
   bool refine_similarity = true;
 };
 
