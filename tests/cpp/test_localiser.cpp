@@ -240,6 +240,72 @@ TEST(Localiser, BriefOnTerrainClassesTracksAndFlowOdometryMeasuresTheMotion) {
   EXPECT_LT(std::fabs(aerloc::wrap_angle(r.estimate.yaw - yaw)), 0.15);
 }
 
+namespace {
+// The normalised log-weights of `before` after the model's update with `observation`: what
+// one step of a Localiser that neither moves (first frame) nor resamples must leave.
+template <class Model>
+Eigen::ArrayXd expected_log_weights(aerloc::Particles before, Model& model, const typename Model::Observation& observation) {
+  aerloc::reweight(before, model, observation);
+  const double max = before.log_weight.maxCoeff();
+  return before.log_weight - (max + std::log((before.log_weight - max).exp().sum()));
+}
+}  // namespace
+
+TEST(Localiser, EachMeasurementKindWeighsWithItsOwnModelOnItsOwnObservation) {
+  for (const char* path : {AERLOC_TINY_TERRAIN, AERLOC_TINY_DETECTOR})
+    if (!exists(path)) FAIL() << path << " missing";
+  const TerrainArea area = terrain_area();
+  aerloc::LocaliserParams params;
+  params.terrain_classifier.model_path = AERLOC_TINY_TERRAIN;
+  params.object_detector.model_path = AERLOC_TINY_DETECTOR;
+  params.filter.initial_particles = 500;
+  params.filter.resample_threshold = 0.0;  // never resample: the weights stay comparable
+  params.filter.recovery.enabled = false;
+  params.brief.sharpness = 4.0;
+  params.class_counts.sharpness = 2.0;
+  const double x = 370.0, y = 200.0, yaw = 0.4, mpp = 0.5;  // 30 m from the east edge
+  const cv::Mat frame = aerloc::render_camera_view(area.camera, x, y, yaw, 128, mpp);
+  aerloc::TerrainClassifier classifier(params.terrain_classifier);
+  aerloc::ObjectDetector detector(params.object_detector);
+  for (const aerloc::MeasurementKind kind :
+       {aerloc::MeasurementKind::kBrief, aerloc::MeasurementKind::kTerrainCounts, aerloc::MeasurementKind::kObjectCounts}) {
+    params.measurement_kind = kind;
+    aerloc::Localiser loc(params, area.grid, area.map);
+    loc.initialise_at(x, y, yaw, 40.0, 0.3);  // a fifth of the particles beyond that edge
+    const aerloc::Particles before = loc.filter().particles();
+    const aerloc::LocaliserResult r = loc.step(frame, mpp, 0);
+    Eigen::ArrayXd expected;
+    int off_map = 0;
+    for (int i = 0; i < before.size(); ++i) off_map += !area.map->contains(before.x[i], before.y[i]);
+    if (kind == aerloc::MeasurementKind::kBrief) {
+      aerloc::BriefMeasurementModel model(area.map, params.brief);
+      expected = expected_log_weights(before, model, classifier.classify(frame, mpp));
+    } else {
+      aerloc::ClassCountMeasurementModel model(area.map, params.class_counts);
+      expected = expected_log_weights(before, model, kind == aerloc::MeasurementKind::kTerrainCounts
+                                                         ? aerloc::class_sums(classifier.classify(frame, mpp))
+                                                         : detector.detect(frame, mpp));
+    }
+    const aerloc::Particles& after = loc.filter().particles();
+    ASSERT_EQ(after.size(), before.size());
+    EXPECT_FALSE(r.resampled);
+    EXPECT_EQ(r.off_grid, off_map) << static_cast<int>(kind);
+    EXPECT_GT(off_map, 0);
+    // The same expressions in the same order: equal to the last bit.
+    for (int i = 0; i < after.size(); ++i) ASSERT_EQ(after.log_weight[i], expected[i]) << static_cast<int>(kind) << " " << i;
+    EXPECT_GT(expected.maxCoeff() - expected.minCoeff(), 0.1);  // the model did weigh the particles
+  }
+}
+
+TEST(Localiser, RefusesANullGridAndAnEmbedFunctionForAnotherMeasurement) {
+  const auto embed = [](const cv::Mat&, double) { return Eigen::VectorXf::Zero(16).eval(); };
+  aerloc::LocaliserParams params;
+  EXPECT_THROW(aerloc::Localiser(params, nullptr, embed), std::invalid_argument);
+  EXPECT_THROW(aerloc::Localiser(params, nullptr), std::invalid_argument);
+  params.measurement_kind = aerloc::MeasurementKind::kBrief;
+  EXPECT_THROW(aerloc::Localiser(params, constant_grid(), embed), std::invalid_argument);
+}
+
 TEST(Localiser, RefusesATerrainMapWithOtherClassesThanTheClassifier) {
   if (!exists(AERLOC_TINY_TERRAIN)) FAIL() << "tiny terrain model missing";
   const TerrainArea area = terrain_area();
