@@ -1,0 +1,62 @@
+// Copyright aerloc authors.
+//
+// Retrieval-seeded global initialisation (issue 18): the descriptor grid is also an index of
+// the map. The camera's first descriptor is compared with every stored (node, orientation)
+// descriptor; the closest entries are where the aircraft most likely is, and most particles
+// start around them instead of uniformly over an area too large for them to cover.
+#pragma once
+
+#include <Eigen/Core>
+#include <random>
+#include <vector>
+
+#include "aerloc/grid.hpp"
+#include "aerloc/particles.hpp"
+
+namespace aerloc {
+
+/// One grid entry: the pose of its node and orientation bin, and its descriptor's distance to
+/// the query (the z of the measurement model, paper 1 §V.A).
+struct GridMatch {
+  double x = 0.0;
+  double y = 0.0;
+  double yaw = 0.0;
+  float distance = 0.0f;
+};
+
+/// The `count` grid entries nearest to `descriptor` (Euclidean distance, int8 entries
+/// dequantised, over all W·H·Θ entries), nearest first; ties keep the file's order. An
+/// exhaustive scan reads each entry once in file order: at D = 16 over the grids one node
+/// loads, an approximate index would not repay its build. Throws std::invalid_argument when the
+/// descriptor's size is not the grid's dim() or count < 1.
+std::vector<GridMatch> nearest_grid_entries(const DescriptorGrid& grid,
+                                            const Eigen::VectorXf& descriptor, int count);
+
+/// How a retrieval-seeded initialisation spreads the particles.
+struct RetrievalSeedingParams {
+  /// Entries seeded around. The truth's entry is in the top 1% of the grid for most frames
+  /// (docs/results, embedding recall), so the default is sized as a share of the grid:
+  /// the nearest `share_of_entries` of W·H·Θ entries, at least `min_candidates`.
+  double share_of_entries = 0.01;
+  int min_candidates = 50;
+  /// Share of the particles still drawn uniformly over the grid, so that a frame whose
+  /// retrieval misses the truth does not rule the truth out.
+  double uniform_share = 0.2;
+  /// Position spread around a candidate, in grid spacings (a candidate stands for its node's
+  /// cell; 0.5 reaches halfway to the neighbouring nodes).
+  double sigma_spacings = 0.5;
+  /// Yaw spread around a candidate, in orientation bins.
+  double sigma_bins = 0.5;
+};
+
+/// The number of candidates `params` asks of `grid`.
+int retrieval_candidates(const DescriptorGrid& grid, const RetrievalSeedingParams& params);
+
+/// Replaces the first (1 − uniform_share)·N particles of `particles` by Gaussian draws around
+/// `matches` (an equal share each, clipped to `bounds`), leaving the rest (e.g. uniform draws)
+/// as they are, and sets every weight to 1/N. `matches` empty: nothing changes.
+void seed_around_matches(Particles& particles, const std::vector<GridMatch>& matches,
+                         const DescriptorGrid& grid, const RetrievalSeedingParams& params,
+                         std::mt19937_64& rng);
+
+}  // namespace aerloc

@@ -1,0 +1,99 @@
+// Copyright aerloc authors.
+#include "aerloc/retrieval.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <stdexcept>
+
+namespace aerloc {
+namespace {
+
+constexpr double kPi = 3.141592653589793238462643383279502884;
+
+// Keeps the `count` smallest (distance, entry) pairs seen: a max-heap on distance.
+class NearestEntries {
+ public:
+  explicit NearestEntries(int count) : count_(static_cast<size_t>(count)) { heap_.reserve(count_ + 1); }
+  void offer(double distance, size_t entry) {
+    if (heap_.size() == count_ && distance >= heap_.front().first) return;
+    heap_.emplace_back(distance, entry);
+    std::push_heap(heap_.begin(), heap_.end());
+    if (heap_.size() > count_) {
+      std::pop_heap(heap_.begin(), heap_.end());
+      heap_.pop_back();
+    }
+  }
+  std::vector<std::pair<double, size_t>> sorted() && {
+    std::sort_heap(heap_.begin(), heap_.end());
+    return std::move(heap_);
+  }
+
+ private:
+  size_t count_;
+  std::vector<std::pair<double, size_t>> heap_;
+};
+
+}  // namespace
+
+std::vector<GridMatch> nearest_grid_entries(const DescriptorGrid& grid,
+                                            const Eigen::VectorXf& descriptor, int count) {
+  const int dim = grid.dim();
+  if (descriptor.size() != dim)
+    throw std::invalid_argument("retrieval: descriptor has " + std::to_string(descriptor.size()) +
+                                " components, the grid " + std::to_string(dim));
+  if (count < 1) throw std::invalid_argument("retrieval: count must be >= 1");
+  const int w = grid.width(), h = grid.height(), o = grid.orientations();
+  NearestEntries nearest(std::min<long long>(count, static_cast<long long>(w) * h * o));
+  std::vector<float> stored(dim);
+  // Entry e = (j·W + i)·Θ + k, the file's order (grid.hpp), so the scan reads memory in order.
+  size_t entry = 0;
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i)
+      for (int k = 0; k < o; ++k, ++entry) {
+        grid.descriptor(i, j, k, stored.data());
+        double d2 = 0.0;
+        for (int d = 0; d < dim; ++d) {
+          const double diff = static_cast<double>(stored[d]) - descriptor[d];
+          d2 += diff * diff;
+        }
+        nearest.offer(d2, entry);
+      }
+  std::vector<GridMatch> matches;
+  for (const auto& [d2, e] : std::move(nearest).sorted()) {
+    const size_t node = e / o;
+    const int k = static_cast<int>(e % o);
+    const int i = static_cast<int>(node % w), j = static_cast<int>(node / w);
+    matches.push_back({grid.node_x(i), grid.node_y(j), wrap_angle(2.0 * kPi * k / o),
+                       static_cast<float>(std::sqrt(d2))});
+  }
+  return matches;
+}
+
+int retrieval_candidates(const DescriptorGrid& grid, const RetrievalSeedingParams& params) {
+  const double entries = static_cast<double>(grid.width()) * grid.height() * grid.orientations();
+  return static_cast<int>(std::max<double>(params.min_candidates,
+                                           std::min(entries, std::ceil(params.share_of_entries * entries))));
+}
+
+void seed_around_matches(Particles& particles, const std::vector<GridMatch>& matches,
+                         const DescriptorGrid& grid, const RetrievalSeedingParams& params,
+                         std::mt19937_64& rng) {
+  const int n = particles.size();
+  if (matches.empty() || n == 0) return;
+  const int seeded = static_cast<int>(std::lround((1.0 - std::clamp(params.uniform_share, 0.0, 1.0)) * n));
+  const Bounds b = grid.bounds();
+  const double sigma_xy = params.sigma_spacings * grid.spacing();
+  const double sigma_yaw = params.sigma_bins * 2.0 * kPi / grid.orientations();
+  std::normal_distribution<double> normal(0.0, 1.0);
+  for (int p = 0; p < seeded; ++p) {
+    // Candidates in turn, so each gets an equal share (± 1).
+    const GridMatch& m = matches[static_cast<size_t>(p) % matches.size()];
+    particles.x[p] = std::clamp(m.x + sigma_xy * normal(rng), b.min_x, b.max_x);
+    particles.y[p] = std::clamp(m.y + sigma_xy * normal(rng), b.min_y, b.max_y);
+    particles.yaw[p] = wrap_angle(m.yaw + sigma_yaw * normal(rng));
+  }
+  particles.log_weight.setConstant(-std::log(static_cast<double>(n)));
+}
+
+}  // namespace aerloc

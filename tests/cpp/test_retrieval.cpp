@@ -1,0 +1,123 @@
+// Copyright aerloc authors.
+#include "aerloc/retrieval.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <random>
+#include <set>
+#include <stdexcept>
+#include <vector>
+
+namespace {
+
+constexpr double kPi = 3.141592653589793238462643383279502884;
+
+// 12 × 9 nodes at 80 m, 8 bins, 16-D random unit-scale descriptors.
+aerloc::DescriptorGrid random_grid(std::vector<float>* data_out = nullptr) {
+  const int w = 12, h = 9, o = 8, d = 16;
+  std::mt19937 rng(7);
+  std::normal_distribution<float> normal(0.f, 8.f);
+  std::vector<float> data(static_cast<size_t>(w) * h * o * d);
+  for (float& v : data) v = normal(rng);
+  if (data_out != nullptr) *data_out = data;
+  return aerloc::DescriptorGrid(w, h, o, d, {500000.0, 80.0, 0.0, 4500000.0, 0.0, -80.0}, data);
+}
+
+Eigen::VectorXf stored(const aerloc::DescriptorGrid& grid, int i, int j, int k) {
+  Eigen::VectorXf v(grid.dim());
+  grid.descriptor(i, j, k, v.data());
+  return v;
+}
+
+}  // namespace
+
+TEST(NearestGridEntries, FindsTheEntryAQueryWasTakenFromFirst) {
+  const aerloc::DescriptorGrid grid = random_grid();
+  std::mt19937 rng(3);
+  std::normal_distribution<float> noise(0.f, 0.5f);
+  for (const auto& [i, j, k] : std::vector<std::array<int, 3>>{{0, 0, 0}, {11, 8, 7}, {5, 4, 3}}) {
+    Eigen::VectorXf query = stored(grid, i, j, k);
+    for (int d = 0; d < query.size(); ++d) query[d] += noise(rng);
+    const auto matches = aerloc::nearest_grid_entries(grid, query, 10);
+    ASSERT_EQ(matches.size(), 10u);
+    EXPECT_DOUBLE_EQ(matches[0].x, grid.node_x(i));
+    EXPECT_DOUBLE_EQ(matches[0].y, grid.node_y(j));
+    EXPECT_NEAR(matches[0].yaw, aerloc::wrap_angle(2 * kPi * k / 8), 1e-12);
+    EXPECT_NEAR(matches[0].distance, (query - stored(grid, i, j, k)).norm(), 1e-4);
+    for (size_t m = 1; m < matches.size(); ++m) EXPECT_LE(matches[m - 1].distance, matches[m].distance);
+  }
+}
+
+TEST(NearestGridEntries, AgreesWithSortingEveryDistance) {
+  const aerloc::DescriptorGrid grid = random_grid();
+  Eigen::VectorXf query = Eigen::VectorXf::Constant(16, 1.5f);
+  std::vector<float> all;
+  for (int j = 0; j < grid.height(); ++j)
+    for (int i = 0; i < grid.width(); ++i)
+      for (int k = 0; k < grid.orientations(); ++k) all.push_back((stored(grid, i, j, k) - query).norm());
+  std::sort(all.begin(), all.end());
+  const auto matches = aerloc::nearest_grid_entries(grid, query, 40);
+  ASSERT_EQ(matches.size(), 40u);
+  for (size_t m = 0; m < matches.size(); ++m) EXPECT_NEAR(matches[m].distance, all[m], 1e-4) << m;
+  // More than the grid holds: every entry, once.
+  const auto every = aerloc::nearest_grid_entries(grid, query, 100000);
+  ASSERT_EQ(every.size(), all.size());
+  std::set<std::array<double, 3>> distinct;
+  for (const auto& m : every) distinct.insert({m.x, m.y, m.yaw});
+  EXPECT_EQ(distinct.size(), all.size());
+}
+
+TEST(NearestGridEntries, RefusesAWrongSizeOrCount) {
+  const aerloc::DescriptorGrid grid = random_grid();
+  EXPECT_THROW(aerloc::nearest_grid_entries(grid, Eigen::VectorXf::Zero(8), 5), std::invalid_argument);
+  EXPECT_THROW(aerloc::nearest_grid_entries(grid, Eigen::VectorXf::Zero(16), 0), std::invalid_argument);
+}
+
+TEST(RetrievalCandidates, AShareOfTheGridWithAFloor) {
+  const aerloc::DescriptorGrid grid = random_grid();  // 864 entries
+  aerloc::RetrievalSeedingParams p;
+  EXPECT_EQ(aerloc::retrieval_candidates(grid, p), 50);  // 1% is 9: the floor
+  p.share_of_entries = 0.1;
+  EXPECT_EQ(aerloc::retrieval_candidates(grid, p), 87);
+  p.min_candidates = 1;
+  p.share_of_entries = 2.0;
+  EXPECT_EQ(aerloc::retrieval_candidates(grid, p), 864);
+}
+
+TEST(SeedAroundMatches, MostParticlesStartNearTheCandidatesTheRestAsTheyWere) {
+  const aerloc::DescriptorGrid grid = random_grid();
+  const std::vector<aerloc::GridMatch> matches = {{500160.0, 4499760.0, 0.5, 1.f}, {500720.0, 4499440.0, -2.0, 2.f}};
+  aerloc::Particles particles;
+  particles.resize(1000);
+  particles.x.setConstant(1.0);
+  particles.y.setConstant(2.0);
+  particles.yaw.setConstant(0.0);
+  particles.log_weight.setConstant(-100.0);
+  aerloc::RetrievalSeedingParams p;  // 80% seeded, σ = 40 m, 22.5°
+  std::mt19937_64 rng(1);
+  aerloc::seed_around_matches(particles, matches, grid, p, rng);
+  // Candidates take turns: particle n < 800 belongs to matches[n % 2]. A 2-D Gaussian puts
+  // 98.9% within 3σ of its centre; yaw within 3σ holds 99.7%.
+  const aerloc::Bounds b = grid.bounds();
+  int within_3_sigma = 0;
+  for (int n = 0; n < 800; ++n) {
+    const aerloc::GridMatch& m = matches[n % 2];
+    EXPECT_TRUE(particles.x[n] >= b.min_x && particles.x[n] <= b.max_x && particles.y[n] >= b.min_y &&
+                particles.y[n] <= b.max_y);
+    const double r = std::hypot(particles.x[n] - m.x, particles.y[n] - m.y);
+    const double dyaw = std::abs(aerloc::wrap_angle(particles.yaw[n] - m.yaw));
+    EXPECT_LT(r, 6 * 40.0);
+    EXPECT_LT(dyaw, 6 * kPi / 8);
+    within_3_sigma += r < 3 * 40.0 && dyaw < 3 * kPi / 8;
+  }
+  EXPECT_GE(within_3_sigma, 0.97 * 800);
+  for (int n = 800; n < 1000; ++n) EXPECT_EQ(particles.x[n], 1.0);
+  EXPECT_TRUE((particles.log_weight == -std::log(1000.0)).all());
+  // No candidates: nothing changes.
+  aerloc::Particles before = particles;
+  aerloc::seed_around_matches(particles, {}, grid, p, rng);
+  EXPECT_TRUE((particles.x == before.x).all());
+}
