@@ -56,6 +56,18 @@ void check_model_fits_terrain_map(MeasurementKind kind, const DenseModelInfo& mo
                              "than the terrain map's (rerun python -m train.terrain_map)");
 }
 
+const LocaliserParams& checked_initialisation(const LocaliserParams& p) {
+  if (p.global_initialisation == GlobalInitialisation::kRetrieval &&
+      p.measurement_kind != MeasurementKind::kEmbedding)
+    throw std::invalid_argument("Localiser: retrieval-seeded initialisation needs the embedding measurement");
+  const RetrievalSeedingParams& r = p.retrieval;
+  if (!(r.share_of_entries > 0.0) || r.min_candidates < 1 || !(r.uniform_share >= 0.0 && r.uniform_share <= 1.0) ||
+      !(r.sigma_spacings > 0.0) || !(r.sigma_bins > 0.0) || !std::isfinite(r.share_of_entries + r.sigma_spacings + r.sigma_bins))
+    throw std::invalid_argument("Localiser: retrieval seeding needs share_of_entries > 0, min_candidates >= 1, "
+                                "uniform_share in [0, 1] and finite sigmas > 0");
+  return p;
+}
+
 const std::shared_ptr<const DescriptorGrid>& checked(const std::shared_ptr<const DescriptorGrid>& grid) {
   if (!grid) throw std::invalid_argument("Localiser: null grid");
   return grid;
@@ -96,7 +108,7 @@ Measurement make_measurement(const LocaliserParams& p, const std::shared_ptr<con
 
 Localiser::Localiser(const LocaliserParams& params, std::shared_ptr<const DescriptorGrid> grid,
                      std::shared_ptr<const TerrainMap> terrain_map)
-    : params_(with_grid_geometry(params, *checked(grid))),
+    : params_(with_grid_geometry(checked_initialisation(params), *checked(grid))),
       grid_(std::move(grid)),
       measurement_(make_measurement(params_, grid_, terrain_map)),
       odometry_(make_odometry(params_)),
@@ -107,7 +119,7 @@ Localiser::Localiser(const LocaliserParams& params, std::shared_ptr<const Descri
 
 Localiser::Localiser(const LocaliserParams& params, std::shared_ptr<const DescriptorGrid> grid,
                      EmbedFunction embed)
-    : params_(with_grid_geometry(params, *checked(grid))),
+    : params_(with_grid_geometry(checked_initialisation(params), *checked(grid))),
       grid_(std::move(grid)),
       measurement_(embedding_measurement(params_, grid_, std::move(embed))),
       odometry_(make_odometry(params_)),
@@ -138,13 +150,29 @@ int Localiser::update(const Observation& z) {
 void Localiser::initialise_uniform() {
   filter_.init_uniform(grid_->bounds());
   initialised_ = true;
+  retrieval_pending_ = false;
   reset_confidence();
 }
 
 void Localiser::initialise_at(double x, double y, double yaw, double sigma_xy, double sigma_yaw) {
   filter_.init_gaussian(x, y, yaw, sigma_xy, sigma_yaw);
   initialised_ = true;
+  retrieval_pending_ = false;
   reset_confidence();
+}
+
+void Localiser::initialise_global() {
+  initialise_uniform();
+  retrieval_pending_ = params_.global_initialisation == GlobalInitialisation::kRetrieval;
+}
+
+int Localiser::seed_from_retrieval(const Observation& observation) {
+  const auto& descriptor = std::get<DescriptorMeasurementModel::Observation>(observation);
+  const std::vector<GridMatch> matches =
+      nearest_grid_entries(*grid_, descriptor, retrieval_candidates(*grid_, params_.retrieval));
+  seed_around_matches(filter_.particles(), matches, *grid_, params_.retrieval, filter_.rng());
+  retrieval_pending_ = false;
+  return static_cast<int>(matches.size());
 }
 
 void Localiser::reset_confidence() {
@@ -193,7 +221,7 @@ LocaliserResult Localiser::step(const cv::Mat& image, double metres_per_pixel, i
   const auto t_start = Clock::now();
   LocaliserResult r;
   r.utime = utime;
-  if (!initialised_) initialise_uniform();
+  if (!initialised_) initialise_global();
 
   // Unknown scale: the frame is assumed to frame the grid footprint across its shorter side
   // (the embedder then uses the largest centre square), which fixes the scale for odometry too.
@@ -243,6 +271,7 @@ LocaliserResult Localiser::step(const cv::Mat& image, double metres_per_pixel, i
   // 4. Update: ω_t = ω_{t−1} P(z_t | x_t), then normalise (§V.A); estimate from the weighted set.
   // A textureless frame leaves the (normalised) weights as they are.
   t0 = Clock::now();
+  if (!r.update_skipped && retrieval_pending_) r.seeded_candidates = seed_from_retrieval(observation);
   if (!r.update_skipped) {
     r.off_grid = update(observation);
     filter_.normalise();
@@ -276,7 +305,7 @@ LocaliserResult Localiser::predict_only(int64_t utime) {
   LocaliserResult r;
   r.utime = utime;
   r.frame_missing = true;
-  if (!initialised_) initialise_uniform();
+  if (!initialised_) initialise_global();
   std::visit([](auto& odometry) { odometry.reset(); }, odometry_);
   // Before the first frame there is no motion to apply (as in step()).
   if (has_previous_frame_) {

@@ -421,3 +421,63 @@ TEST(Localiser, PredictOnlyMovesWithTheFailurePriorAndRestartsTheOdometry) {
   EXPECT_TRUE(r.odometry.valid);
   EXPECT_NEAR(r.odometry.forward_m, 4.0, 0.5);
 }
+
+// Retrieval-seeded initialisation (issue 18): on a 2 km grid where one node and orientation hold
+// a descriptor of their own, the first frame that shows it puts most particles there; uniform
+// initialisation puts about the node's share of the area there.
+TEST(Localiser, RetrievalSeedsMostParticlesAtTheEntriesNearestTheFirstDescriptor) {
+  const int w = 26, h = 26, th = 8;
+  std::vector<float> data(static_cast<size_t>(w) * h * th * 16, 0.f);
+  for (size_t n = 0; n < data.size(); n += 16) data[n] = 32.f;
+  const int ti = 20, tj = 5, tk = 2;  // the distinct entry: node (20, 5) at yaw 90°
+  const size_t at = ((static_cast<size_t>(tj) * w + ti) * th + tk) * 16;
+  data[at] = 0.f;
+  data[at + 1] = 32.f;
+  const auto grid = std::make_shared<const aerloc::DescriptorGrid>(
+      w, h, th, 16, std::array<double, 6>{0.0, 80.0, 0.0, 2000.0, 0.0, -80.0}, data, 115.2, 32.0, 64, "EPSG:32618");
+  const double tx = grid->node_x(ti), ty = grid->node_y(tj);
+  const auto embed = [](const cv::Mat&, double) {
+    Eigen::VectorXf d = Eigen::VectorXf::Zero(16);
+    d[1] = 32.f;
+    return d;
+  };
+  cv::Mat textured(128, 128, CV_8UC1);
+  cv::RNG(5).fill(textured, cv::RNG::UNIFORM, 0, 255);
+  const auto share_near_truth = [&](aerloc::GlobalInitialisation init, aerloc::LocaliserResult* result) {
+    aerloc::LocaliserParams params;
+    params.filter.initial_particles = 5000;
+    params.global_initialisation = init;
+    params.retrieval.min_candidates = 1;
+    params.retrieval.share_of_entries = 1e-6;  // the one nearest entry
+    aerloc::Localiser loc(params, grid, embed);
+    *result = loc.step(textured, 0.9, 0);
+    const aerloc::Particles& p = loc.filter().particles();
+    int near = 0;
+    for (int n = 0; n < p.size(); ++n)
+      near += std::hypot(p.x[n] - tx, p.y[n] - ty) < 120.0 && std::abs(aerloc::wrap_angle(p.yaw[n] - kPi / 2)) < kPi / 4;
+    return static_cast<double>(near) / p.size();
+  };
+  aerloc::LocaliserResult seeded, uniform;
+  // Seeded: 80% of the particles around the entry (σ = 40 m, 22.5°), nearly all within 120 m and
+  // 45°; uniform: the disc and the quarter of yaw hold < 1% of the 2 km square's particles.
+  EXPECT_GT(share_near_truth(aerloc::GlobalInitialisation::kRetrieval, &seeded), 0.7);
+  EXPECT_EQ(seeded.seeded_candidates, 1);
+  EXPECT_LT(share_near_truth(aerloc::GlobalInitialisation::kUniform, &uniform), 0.02);
+  EXPECT_EQ(uniform.seeded_candidates, 0);
+
+  aerloc::LocaliserParams params;
+  params.global_initialisation = aerloc::GlobalInitialisation::kRetrieval;
+  const auto refusal = [&](const aerloc::LocaliserParams& p) {
+    try {
+      aerloc::Localiser loc(p, grid, std::shared_ptr<const aerloc::TerrainMap>());
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  params.measurement_kind = aerloc::MeasurementKind::kBrief;
+  EXPECT_NE(refusal(params).find("retrieval-seeded initialisation needs the embedding"), std::string::npos);
+  params.measurement_kind = aerloc::MeasurementKind::kEmbedding;
+  params.retrieval.uniform_share = 1.5;
+  EXPECT_NE(refusal(params).find("uniform_share in [0, 1]"), std::string::npos);
+}

@@ -22,6 +22,7 @@
 #include "aerloc/object_detector.hpp"
 #include "aerloc/odometry.hpp"
 #include "aerloc/particle_filter.hpp"
+#include "aerloc/retrieval.hpp"
 #include "aerloc/terrain_classifier.hpp"
 #include "aerloc/terrain_map.hpp"
 
@@ -62,11 +63,20 @@ struct ConfidenceCheckParams {
   int hold_steps = 100;
 };
 
+/// Where the particles start when nothing is known (no initialise*() call before the first step).
+enum class GlobalInitialisation {
+  kUniform,    ///< paper 1 §VI: uniformly over the grid's node rectangle and over yaw
+  kRetrieval,  ///< issue 18: most particles around the grid entries nearest to the first
+               ///< frame's descriptor (retrieval.hpp), the rest uniform; embedding only
+};
+
 /// Parameters of Localiser: the choice of measurement and odometry, then one struct per
 /// component (only the chosen ones are used).
 struct LocaliserParams {
   MeasurementKind measurement_kind = MeasurementKind::kEmbedding;
   OdometryKind odometry_kind = OdometryKind::kHomography;
+  GlobalInitialisation global_initialisation = GlobalInitialisation::kUniform;
+  RetrievalSeedingParams retrieval;  ///< kRetrieval
   /// model_path is used; input_px and footprint_m are taken from the grid header when it
   /// declares them (> 0), so that the camera crop matches the map crops of the grid.
   ImageEmbedderParams embedder;
@@ -117,6 +127,8 @@ struct LocaliserResult {
   double estimate_log_ratio = 0;
   /// Consecutive steps (this one included) with the filter's flag set and no jump of the estimate.
   int steps_agreeing = 0;
+  /// kRetrieval: the grid entries the particles were seeded around at this step (0: none).
+  int seeded_candidates = 0;
 };
 
 /// F(image) for a frame and its ground sample distance (metres per pixel, ≤ 0/NaN: unknown).
@@ -183,8 +195,9 @@ class Localiser {
 
   /// One filter step for a camera frame (8-bit gray, BGR or BGRA). metres_per_pixel ≤ 0 or
   /// NaN means unknown: the frame is then assumed to cover the grid footprint across its
-  /// shorter side. The first step initialises the particles uniformly over the grid unless
-  /// initialise*() was called.
+  /// shorter side. Unless initialise*() was called, the first step initialises the particles
+  /// as params.global_initialisation says (kRetrieval: seeded at the first frame with a
+  /// descriptor, before its update).
   LocaliserResult step(const cv::Mat& image, double metres_per_pixel, int64_t utime);
 
   /// One filter step for a frame time without a usable frame (e.g. one too tilted to rectify,
@@ -194,7 +207,7 @@ class Localiser {
   /// this interval a second time.
   LocaliserResult predict_only(int64_t utime);
 
-  /// Global initialisation over the grid's node rectangle (the default on the first step).
+  /// Global initialisation over the grid's node rectangle (kUniform's first step).
   void initialise_uniform();
   /// Tracking initialisation around a known pose.
   void initialise_at(double x, double y, double yaw, double sigma_xy, double sigma_yaw);
@@ -207,6 +220,11 @@ class Localiser {
 
  private:
   Observation observe(const cv::Mat& image, double metres_per_pixel);
+  /// The first step's initialisation: uniform, and for kRetrieval seeding pending.
+  void initialise_global();
+  /// kRetrieval: seeds most particles around the grid entries nearest to the observation's
+  /// descriptor; returns how many entries.
+  int seed_from_retrieval(const Observation& observation);
   /// Forgets the confidence check's state (a new initialisation).
   void reset_confidence();
   /// ConfidenceCheckParams applied to r.estimate (after the filter's own flag).
@@ -220,6 +238,7 @@ class Localiser {
   OdometryMotionModel motion_;
   ParticleFilter filter_;
   bool initialised_ = false;
+  bool retrieval_pending_ = false;  // kRetrieval: uniform now, seeded at the first descriptor
   bool has_previous_frame_ = false;
   int64_t steps_ = 0;
   int64_t odometry_failures_ = 0;
