@@ -100,6 +100,7 @@ add_library(aerloc_core STATIC
   cpp/src/cluster_estimation.cpp
   cpp/src/particle_filter.cpp
   cpp/src/recovery.cpp
+  cpp/src/compatibility.cpp
   cpp/src/localiser.cpp)
 target_include_directories(aerloc_core PUBLIC ${CMAKE_SOURCE_DIR}/cpp/include)
 target_include_directories(aerloc_core SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
@@ -109,8 +110,24 @@ set_target_properties(aerloc_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 # ---------------------------------------------------------------------------------------------
 # Executables, all directly in build/.
+# The node library (cpp/node): options, loading, the LCM handler and loops, the message boundary.
+# aerloc_node's main() only wires it together; tests/cpp/node tests it piece by piece.
+add_library(aerloc_node_lib STATIC
+  cpp/node/options.cpp
+  cpp/node/lcm_url.cpp
+  cpp/node/output_log.cpp
+  cpp/node/attitude_buffer.cpp
+  cpp/node/frame_queue.cpp
+  cpp/node/particle_cloud.cpp
+  cpp/node/node_counters.cpp
+  cpp/node/startup.cpp
+  cpp/node/node.cpp)
+target_include_directories(aerloc_node_lib PUBLIC ${CMAKE_SOURCE_DIR}/cpp/node)
+target_link_libraries(aerloc_node_lib PUBLIC aerloc_core aerloc_lcm_types)
+target_compile_options(aerloc_node_lib PRIVATE ${AERLOC_WARNINGS})
+
 add_executable(aerloc_node cpp/node/aerloc_node.cpp)
-target_link_libraries(aerloc_node PRIVATE aerloc_core aerloc_lcm_types)
+target_link_libraries(aerloc_node PRIVATE aerloc_node_lib)
 target_compile_options(aerloc_node PRIVATE ${AERLOC_WARNINGS})
 
 add_executable(aerloc_grid_query cpp/tools/aerloc_grid_query.cpp)

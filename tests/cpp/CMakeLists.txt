@@ -11,13 +11,14 @@ set(AERLOC_TEST_DEFINITIONS
   AERLOC_TERRAIN_MODEL="${CMAKE_SOURCE_DIR}/models/terrain.onnx"
   AERLOC_DETECTOR_MODEL="${CMAKE_SOURCE_DIR}/models/detector.onnx"
   AERLOC_DEMO_TMAP="${CMAKE_SOURCE_DIR}/demo/terrain.tmap"
+  AERLOC_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   AERLOC_TEST_TMP_DIR="${CMAKE_CURRENT_BINARY_DIR}")
 
 # One test file per header of cpp/include/aerloc.
 foreach(name grid onnx_metadata georeference embedder odometry flow_odometry motion_model measurement_model
              particle_filter recovery localiser camera_view kld_sampling cluster_estimation spatial_hash likelihood
              terrain_map dense_model terrain_classifier object_detector brief_measurement_model
-             class_count_measurement_model lcm_log_check camera_model nadir_rectifier)
+             class_count_measurement_model lcm_log_check camera_model nadir_rectifier compatibility)
   add_executable(test_${name} test_${name}.cpp)
   target_link_libraries(test_${name} PRIVATE aerloc_core GTest::gtest GTest::gtest_main)
   target_compile_definitions(test_${name} PRIVATE ${AERLOC_TEST_DEFINITIONS})
@@ -29,12 +30,14 @@ endforeach()
 # The log walker's test reads its logs with liblcm too, to show that what it accepts liblcm reads.
 target_link_libraries(test_lcm_log_check PRIVATE PkgConfig::LCM)
 
-# One test file per header of cpp/node (the node's message boundary: LCM types, no network).
-foreach(name image_message output_invariants)
-  add_executable(test_${name} test_${name}.cpp)
-  target_link_libraries(test_${name} PRIVATE aerloc_core aerloc_lcm_types GTest::gtest GTest::gtest_main)
+# One test file per header of cpp/node, in node/ (the node library: options, loading, the LCM
+# handler, the message boundary; LCM's memq provider, no network).
+foreach(name image_message output_invariants options lcm_url output_log attitude_buffer frame_queue
+             particle_cloud node_counters startup node)
+  add_executable(test_${name} node/test_${name}.cpp)
+  target_link_libraries(test_${name} PRIVATE aerloc_node_lib GTest::gtest GTest::gtest_main)
   target_compile_definitions(test_${name} PRIVATE ${AERLOC_TEST_DEFINITIONS})
-  target_include_directories(test_${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_SOURCE_DIR}/cpp/node)
+  target_include_directories(test_${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   set_target_properties(test_${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
   gtest_discover_tests(test_${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 endforeach()

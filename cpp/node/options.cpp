@@ -1,0 +1,320 @@
+// Copyright aerloc authors.
+#include "options.hpp"
+
+#include <cerrno>
+#include <climits>
+#include <cstdarg>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+namespace aerloc_node {
+namespace {
+
+constexpr double kDegree = 3.14159265358979323846 / 180.0;
+
+// Thrown by the parse: the first usage problem, or --help; parse_options turns both into its result.
+struct UsageError {
+  std::string what;
+};
+struct HelpRequested {};
+
+[[noreturn]] void usage_error(const std::string& what) { throw UsageError{what}; }
+
+std::string format(const char* fmt, ...) {
+  va_list args, again;
+  va_start(args, fmt);
+  va_copy(again, args);
+  const int n = std::vsnprintf(nullptr, 0, fmt, args);
+  va_end(args);
+  std::vector<char> text(static_cast<size_t>(n) + 1);
+  std::vsnprintf(text.data(), text.size(), fmt, again);
+  va_end(again);
+  return std::string(text.data(), static_cast<size_t>(n));
+}
+
+long long parse_int(const std::string& option, const char* text, long long min, long long max) {
+  errno = 0;
+  char* end = nullptr;
+  const long long v = std::strtoll(text, &end, 10);
+  if (end == text || *end != '\0' || errno == ERANGE || v < min || v > max)
+    usage_error("bad value '" + std::string(text) + "' for " + option + " (need an integer in [" +
+                std::to_string(min) + ", " + std::to_string(max) + "])");
+  return v;
+}
+
+double parse_double(const std::string& option, const char* text, double min, double max) {
+  errno = 0;
+  char* end = nullptr;
+  const double v = std::strtod(text, &end);
+  if (end == text || *end != '\0' || errno == ERANGE || !(v >= min && v <= max))
+    usage_error("bad value '" + std::string(text) + "' for " + option + " (need a number in [" +
+                std::to_string(min) + ", " + std::to_string(max) + "])");
+  return v;
+}
+
+NodeOptions parse_or_throw(int argc, const char* const* argv) {
+  NodeOptions o;
+  bool camera_options = false;  // one of --camera's options was given
+  bool particles_options = false;  // --particles-max was given
+  for (int a = 1; a < argc; ++a) {
+    const std::string arg = argv[a];
+    if (arg == "--help" || arg == "-h") throw HelpRequested{};
+    auto value = [&]() -> const char* {
+      if (a + 1 >= argc) usage_error("option " + arg + " needs a value");
+      return argv[++a];
+    };
+    if (arg == "--grid") o.grid = value();
+    else if (arg == "--model") o.model = value();
+    else if (arg == "--terrain-map") o.terrain_map = value();
+    else if (arg == "--terrain-model") o.terrain_model = value();
+    else if (arg == "--detector-model") o.detector_model = value();
+    else if (arg == "--measurement") {
+      const std::string v = value();
+      using K = aerloc::MeasurementKind;
+      if (v == "embedding") o.localiser.measurement_kind = K::kEmbedding;
+      else if (v == "brief") o.localiser.measurement_kind = K::kBrief;
+      else if (v == "terrain-counts") o.localiser.measurement_kind = K::kTerrainCounts;
+      else if (v == "object-counts") o.localiser.measurement_kind = K::kObjectCounts;
+      else usage_error("bad value '" + v + "' for --measurement (need embedding, brief, terrain-counts or object-counts)");
+    } else if (arg == "--odometry") {
+      const std::string v = value();
+      if (v == "homography") o.localiser.odometry_kind = aerloc::OdometryKind::kHomography;
+      else if (v == "flow") o.localiser.odometry_kind = aerloc::OdometryKind::kFlow;
+      else usage_error("bad value '" + v + "' for --odometry (need homography or flow)");
+    }
+    else if (arg == "--particles")  // the initial count, and KLD's maximum
+      o.localiser.filter.initial_particles = o.localiser.filter.kld.max_particles =
+          static_cast<int>(parse_int(arg, value(), 1, 10000000));
+    else if (arg == "--min-particles")  // the floor of either schedule
+      o.localiser.filter.min_particles = o.localiser.filter.kld.min_particles =
+          static_cast<int>(parse_int(arg, value(), 1, 10000000));
+    else if (arg == "--resample-threshold")
+      o.localiser.filter.resample_threshold = parse_double(arg, value(), 0.0, 1.0);
+    else if (arg == "--sigma-xy") o.localiser.motion.sigma_xy_m = parse_double(arg, value(), 0.0, 1e4);
+    else if (arg == "--sigma-yaw")
+      o.localiser.motion.sigma_yaw_rad = parse_double(arg, value(), 0.0, 180.0) * kDegree;
+    else if (arg == "--converged-spread")
+      o.localiser.filter.convergence_threshold_m = parse_double(arg, value(), 0.0, 1e6);
+    else if (arg == "--seed") {
+      const char* v = value();
+      errno = 0;
+      char* end = nullptr;
+      o.localiser.filter.seed = std::strtoull(v, &end, 10);
+      if (end == v || *end != '\0' || errno == ERANGE || v[0] == '-')
+        usage_error("bad value '" + std::string(v) + "' for --seed (need a non-negative integer)");
+    } else if (arg == "--lcm-url") o.lcm_url = value();
+    else if (arg == "--image-channel") o.image_channel = value();
+    else if (arg == "--pose-channel") o.pose_channel = value();
+    else if (arg == "--odometry-channel") o.odometry_channel = value();
+    else if (arg == "--status-channel") o.status_channel = value();
+    else if (arg == "--particles-channel") {
+      o.particles_channel = value();
+      if (o.particles_channel.empty()) usage_error("channel names must not be empty");
+    } else if (arg == "--particles-max")
+      o.particles_max = static_cast<int>(parse_int(arg, value(), 1, 10000000)), particles_options = true;
+    else if (arg == "--max-images") o.max_images = parse_int(arg, value(), 0, LLONG_MAX);
+    else if (arg == "--sharpness") {
+      // The likelihood exponent of whichever measurement model is chosen.
+      const double k = parse_double(arg, value(), 0.01, 100.0);
+      o.localiser.measurement.sharpness = o.localiser.brief.sharpness = o.localiser.class_counts.sharpness = k;
+    }
+    else if (arg == "--motion-noise") {
+      const std::string v = value();
+      if (v == "fixed") o.localiser.motion.noise = aerloc::MotionNoise::kFixed;
+      else if (v == "odometry") o.localiser.motion.noise = aerloc::MotionNoise::kOdometry;
+      else usage_error("bad value '" + v + "' for --motion-noise (need fixed or odometry)");
+    } else if (arg == "--likelihood") {
+      o.likelihood = value();
+      if (o.likelihood != "paper" && o.likelihood != "calibrated")
+        usage_error("bad value '" + o.likelihood + "' for --likelihood (need paper or calibrated)");
+    } else if (arg == "--likelihood-file") o.likelihood_file = value();
+    else if (arg == "--confidence-min-ratio")
+      o.localiser.confidence.min_mean_log_ratio = parse_double(arg, value(), -100.0, 100.0);
+    else if (arg == "--confidence-hold")
+      o.localiser.confidence.hold_steps = static_cast<int>(parse_int(arg, value(), 0, 1000000));
+    else if (arg == "--particles-schedule") {
+      const std::string v = value();
+      if (v == "kld") o.localiser.filter.schedule = aerloc::ParticleSchedule::kKld;
+      else if (v == "paper") o.localiser.filter.schedule = aerloc::ParticleSchedule::kPaperDecay;
+      else usage_error("bad value '" + v + "' for --particles-schedule (need kld or paper)");
+    }
+    else if (arg == "--min-texture-std") o.localiser.min_texture_std = parse_double(arg, value(), 0.0, 255.0);
+    else if (arg == "--recovery") {
+      const std::string v = value();
+      if (v != "on" && v != "off") usage_error("bad value '" + v + "' for --recovery (need on or off)");
+      o.localiser.filter.recovery.enabled = v == "on";
+    } else if (arg == "--recovery-alpha-slow")
+      o.localiser.filter.recovery.alpha_slow = parse_double(arg, value(), 1e-6, 1.0);
+    else if (arg == "--recovery-alpha-fast")
+      o.localiser.filter.recovery.alpha_fast = parse_double(arg, value(), 1e-6, 1.0);
+    else if (arg == "--recovery-tolerance")
+      o.localiser.filter.recovery.tolerance = parse_double(arg, value(), 1e-6, 1.0);
+    else if (arg == "--recovery-max-fraction")
+      o.localiser.filter.recovery.max_injection_fraction = parse_double(arg, value(), 0.0, 1.0);
+    else if (arg == "--max-image-pixels") o.limits.max_pixels = parse_int(arg, value(), 1, 1LL << 40);
+    else if (arg == "--process-all") o.process_all = true;
+    else if (arg == "--log-in") o.log_in = value();
+    else if (arg == "--log-out") o.log_out = value();
+    else if (arg == "--camera") o.camera = value();
+    else if (arg == "--attitude-channel") o.attitude_channel = value(), camera_options = true;
+    else if (arg == "--attitude-max-age-ms")
+      o.attitude_max_age_ms = parse_double(arg, value(), 0.0, 1e6), camera_options = true;
+    else if (arg == "--max-tilt-deg") o.max_tilt_deg = parse_double(arg, value(), 0.1, 89.0), camera_options = true;
+    else if (arg == "--working-px")
+      o.working_px = static_cast<int>(parse_int(arg, value(), 16, 4096)), camera_options = true;
+    else usage_error("unknown option '" + arg + "'");
+  }
+  if (o.grid.empty()) usage_error("missing required option --grid FILE");
+  const bool terrain = o.localiser.measurement_kind != aerloc::MeasurementKind::kEmbedding;
+  if (terrain && o.terrain_map.empty()) usage_error("this --measurement needs --terrain-map FILE");
+  if (!terrain && !o.terrain_map.empty()) usage_error("--terrain-map is used only with --measurement brief, terrain-counts or object-counts");
+  if (!(o.localiser.filter.recovery.alpha_slow < o.localiser.filter.recovery.alpha_fast))
+    usage_error("--recovery-alpha-slow must be below --recovery-alpha-fast");
+  if (o.log_in.empty() != o.log_out.empty()) usage_error("--log-in and --log-out go together");
+  if (o.offline() && !o.lcm_url.empty()) usage_error("--lcm-url cannot be combined with --log-in");
+  // The path becomes an LCM URL, where '?' starts the provider's options.
+  for (const std::string* p : {&o.log_in, &o.log_out})
+    if (p->find('?') != std::string::npos) usage_error("log path '" + *p + "' must not contain '?'");
+  for (const std::string* c : {&o.image_channel, &o.pose_channel, &o.odometry_channel, &o.status_channel,
+                               &o.attitude_channel})
+    if (c->empty()) usage_error("channel names must not be empty");
+  if (camera_options && o.camera.empty())
+    usage_error("--attitude-channel, --attitude-max-age-ms, --max-tilt-deg and --working-px need --camera FILE");
+  if (particles_options && o.particles_channel.empty()) usage_error("--particles-max needs --particles-channel NAME");
+  if (!o.camera.empty() && o.attitude_channel == o.image_channel)
+    usage_error("--attitude-channel must differ from --image-channel");
+  return o;
+}
+
+}  // namespace
+
+ParsedOptions parse_options(int argc, const char* const* argv) {
+  ParsedOptions parsed;
+  try {
+    parsed.options = parse_or_throw(argc, argv);
+  } catch (const HelpRequested&) {
+    parsed.help = true;
+  } catch (const UsageError& e) {
+    parsed.error = e.what;
+  }
+  return parsed;
+}
+
+std::string help_text() {
+  const aerloc::LocaliserParams d;  // the documented defaults of the library's structs
+  const NodeOptions od;
+  return format(
+      "usage: aerloc_node --grid FILE [options]\n"
+      "\n"
+      "GPS-free localisation from a downward camera: subscribes to aerloc.image_t frames and\n"
+      "publishes aerloc.pose_t, aerloc.odometry_t and aerloc.status_t for every frame.\n"
+      "\n"
+      "options:\n"
+      "  --grid FILE              descriptor grid (.bin, docs/grid_format.md); required\n"
+      "  --model FILE             image ONNX model (default: <executable dir>/../models/image.onnx\n"
+      "                           if it exists, else ./models/image.onnx)\n"
+      "  --measurement KIND       what weighs the particles (docs/second_paper.md): embedding (paper 1,\n"
+      "                           default), brief (terrain classes, paper 2 eqs. 1-2), terrain-counts\n"
+      "                           or object-counts (class sums / detected buildings, paper 2 eqs. 3-6)\n"
+      "  --terrain-map FILE       terrain map (.tmap, docs/terrain_map_format.md); required by every\n"
+      "                           --measurement but embedding\n"
+      "  --terrain-model FILE     terrain classifier ONNX (default: models/terrain.onnx, searched as\n"
+      "                           --model)\n"
+      "  --detector-model FILE    object detector ONNX (default: models/detector.onnx, searched as --model)\n"
+      "  --odometry KIND          homography (ORB matching + RANSAC homography, paper 1, default) or\n"
+      "                           flow (ORB keypoints tracked by pyramidal Lucas-Kanade, paper 2)\n"
+      "  --lcm-url URL            LCM provider (default $LCM_DEFAULT_URL or %s)\n"
+      "  --image-channel NAME     camera frames in (default AERLOC_IMAGE)\n"
+      "  --pose-channel NAME      pose estimates out (default AERLOC_POSE)\n"
+      "  --odometry-channel NAME  visual odometry out (default AERLOC_ODOMETRY)\n"
+      "  --status-channel NAME    node health out (default AERLOC_STATUS)\n"
+      "  --particles-channel NAME  the particle cloud out (aerloc.particles_t, after each pose, same\n"
+      "                           utime): a systematic draw of at most --particles-max particles from\n"
+      "                           the weighted cloud (default: not published)\n"
+      "  --particles-max N        the most particles in one particles_t, >= 1 (default %d)\n"
+      "  --max-images N           exit after N images received, 0 = run until SIGINT/SIGTERM or the\n"
+      "                           end of --log-in (default 0)\n"
+      "  --log-in FILE            offline mode: read the images from this LCM log (lcm-logger's\n"
+      "                           format) as fast as they are processed, instead of from --lcm-url;\n"
+      "                           needs --log-out; no network is used\n"
+      "  --log-out FILE           offline mode: write the pose, odometry and status messages to this\n"
+      "                           LCM log (replaced; it appears only once complete); exit 0 at the\n"
+      "                           end of --log-in. Refused when it is one of the inputs or exists and\n"
+      "                           is not a regular file; on SIGINT/SIGTERM the incomplete log is left\n"
+      "                           as FILE.partial.PID and the exit status is 130/143\n"
+      "\n"
+      "filter (defaults: paper 1, section V):\n"
+      "  --particles N            initial particle count, and the most KLD sampling draws (default %d)\n"
+      "  --min-particles N        floor of the particle count: KLD's minimum (default %d), or the floor\n"
+      "                           of the paper's 10%% decay (default %d)\n"
+      "  --resample-threshold F   resample when Neff < F*N (default %.4g)\n"
+      "  --sigma-xy M             position noise per step and axis, metres (default %g)\n"
+      "  --sigma-yaw DEG          yaw noise per step, degrees (default %g)\n"
+      "  --motion-noise fixed|odometry  fixed: --sigma-xy/--sigma-yaw at every step; odometry: those as\n"
+      "                           floors, grown with the step's motion and with few RANSAC inliers\n"
+      "  --sharpness K            measurement likelihood exponent, P(z|x)^K; 1 = the paper's\n"
+      "                           (64 - z)/64 (default %g)\n"
+      "  --likelihood paper|calibrated  the embedding's P(z|x): the paper's (64 - z)/64, or the table of\n"
+      "                           python -m train.calibrate (default: calibrated when the table exists)\n"
+      "  --likelihood-file FILE   the calibrated table (default: likelihood.yaml beside --model)\n"
+      "  --confidence-min-ratio R  calibrated likelihood: converged also needs the running mean of the\n"
+      "                           table's LLR at the estimate to be at least R (default %g)\n"
+      "  --confidence-hold N      converged also needs N consecutive steps of the filter's flag with the\n"
+      "                           estimate moving as the odometry says (default %d)\n"
+      "  --particles-schedule kld|paper  particle count at each resampling: KLD sampling (Fox 2003,\n"
+      "                           2000-20000, the default) or the paper's 10%% decay to --min-particles\n"
+      "  --converged-spread M     report converged when the heaviest cluster's position spread (largest\n"
+      "                           standard deviation) is below M metres, it holds most of the weight and\n"
+      "                           the likelihood monitor does not say lost (docs/reliability.md) (default %g)\n"
+      "  --seed S                 random seed; same seed and input, same output (default %llu)\n"
+      "  --min-texture-std V      frames whose grey-level standard deviation is below V (fog, water,\n"
+      "                           a blank frame) skip the measurement update: predict only (default %g;\n"
+      "                           0 = never skip)\n"
+      "\n"
+      "lost-aircraft recovery (augmented MCL, docs/reliability.md):\n"
+      "  --recovery on|off        inject particles uniformly over the grid when the short-term\n"
+      "                           average likelihood w_fast falls below tolerance*w_slow; converged\n"
+      "                           is reported false meanwhile (default %s)\n"
+      "  --recovery-alpha-slow A  long-term average rate (default %g)\n"
+      "  --recovery-alpha-fast A  short-term average rate, > alpha-slow (default %g)\n"
+      "  --recovery-tolerance T   inject with probability max(0, 1 - w_fast/(T*w_slow)) (default %g)\n"
+      "  --recovery-max-fraction F  at most this fraction of the particles per step (default %g)\n"
+      "\n"
+      "input:\n"
+      "  --max-image-pixels N     drop frames with more than N pixels (default %lld)\n"
+      "  --process-all            live mode: process every frame, even when newer ones wait (default:\n"
+      "                           only the newest waiting frame is processed, older ones are counted\n"
+      "                           as stale in status_t); offline mode always processes every frame\n"
+      "  --help                   show this help and exit\n"
+      "\n"
+      "real cameras (docs/camera.md; without --camera frames are used as they come):\n"
+      "  --camera FILE            OpenCV calibration YAML (camera_matrix, distortion_coefficients,\n"
+      "                           image_width, image_height): every frame is undistorted, rotated to\n"
+      "                           nadir with the attitude and resampled to the working frame first\n"
+      "  --attitude-channel NAME  aerloc.attitude_t in (roll, pitch, altitude above ground; default %s)\n"
+      "  --attitude-max-age-ms MS  a frame uses the newest attitude_t with utime at most its own and at\n"
+      "                           most MS older; none: rectified as nadir, counted in\n"
+      "                           status_t.attitude_missing (default %g)\n"
+      "  --max-tilt-deg DEG       frames whose optical axis is more than DEG from the vertical are not\n"
+      "                           rectified: the filter predicts only, counted in\n"
+      "                           status_t.images_unrectifiable (default %g)\n"
+      "  --working-px N           side of the square working frame, pixels; it always spans the model's\n"
+      "                           footprint, so its resolution is footprint/N m/px (default 128: 0.9 m/px\n"
+      "                           for the shipped model's 115.2 m)\n"
+      "\n"
+      "exit status: 0 normal end, 1 missing/corrupt grid, model, camera calibration or input log (every event header is\n"
+      "checked first), a grid made for another model (descriptor dimension, map model sha256,\n"
+      "footprint) or not in a projected CRS in metres, an output log that is unwritable or would\n"
+      "destroy a file, or no multicast route, 2 bad usage, 128+N offline run ended by signal N\n",
+      kDefaultLcmUrl, od.particles_max, d.filter.initial_particles, d.filter.kld.min_particles, d.filter.min_particles, d.filter.resample_threshold,
+      d.motion.sigma_xy_m, d.motion.sigma_yaw_rad / kDegree, d.measurement.sharpness, d.confidence.min_mean_log_ratio, d.confidence.hold_steps,
+      d.filter.convergence_threshold_m, static_cast<unsigned long long>(d.filter.seed),
+      d.min_texture_std, d.filter.recovery.enabled ? "on" : "off", d.filter.recovery.alpha_slow,
+      d.filter.recovery.alpha_fast, d.filter.recovery.tolerance,
+      d.filter.recovery.max_injection_fraction, ImageLimits{}.max_pixels,
+      od.attitude_channel.c_str(), od.attitude_max_age_ms, od.max_tilt_deg);
+}
+
+}  // namespace aerloc_node

@@ -1,0 +1,186 @@
+// Copyright aerloc authors.
+//
+// cpp/node/node.hpp: the handler end to end on LCM's in-process memq provider (no network), with
+// a localiser on an in-memory grid and a constant embedding: what is published for each frame,
+// in which order, and what is dropped.
+#include <gtest/gtest.h>
+
+#include <lcm/lcm-cpp.hpp>
+
+#include <memory>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "aerloc/odometry_t.hpp"
+#include "aerloc/particles_t.hpp"
+#include "aerloc/pose_t.hpp"
+#include "aerloc/status_t.hpp"
+#include "node.hpp"
+
+namespace {
+
+constexpr int kDim = 8;
+
+struct Received {
+  std::string channel;
+  std::vector<unsigned char> bytes;
+};
+
+struct Collector {
+  std::vector<Received> messages;
+  void on(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
+    const auto* data = static_cast<const unsigned char*>(rbuf->data);
+    messages.push_back({channel, std::vector<unsigned char>(data, data + rbuf->data_size)});
+  }
+  template <class Message>
+  Message decoded(size_t k) const {
+    Message m;
+    EXPECT_EQ(m.decode(messages[k].bytes.data(), 0, static_cast<int>(messages[k].bytes.size())),
+              static_cast<int>(messages[k].bytes.size()));
+    return m;
+  }
+};
+
+class NodeTest : public ::testing::Test {
+ protected:
+  NodeTest() : lcm_("memq://"), geo_("EPSG:32618") {
+    // 12×10 nodes at 20 m in UTM 18N near its central meridian.
+    const std::array<double, 6> gt{500000.0, 20.0, 0.0, 4500000.0, 0.0, -20.0};
+    grid_ = std::make_shared<const aerloc::DescriptorGrid>(12, 10, 1, kDim, gt,
+                                                           std::vector<float>(12 * 10 * kDim, 0.25f), 115.2, 32.0,
+                                                           64, "EPSG:32618");
+    params_.filter.initial_particles = params_.filter.kld.max_particles = 800;
+    params_.filter.min_particles = params_.filter.kld.min_particles = 200;
+    localiser_ = std::make_unique<aerloc::Localiser>(
+        params_, grid_, [](const cv::Mat&, double) { return Eigen::VectorXf::Constant(kDim, 0.25f); });
+    options_.process_all = true;
+    options_.particles_channel = "CLOUD";
+    options_.particles_max = 50;
+    for (const char* c : {"AERLOC_POSE", "AERLOC_ODOMETRY", "AERLOC_STATUS", "CLOUD"})
+      lcm_.subscribe(c, &Collector::on, &out_);
+  }
+
+  // Starts the node; call after changing options_.
+  aerloc_node::Node& node() {
+    if (!node_) {
+      node_ = std::make_unique<aerloc_node::Node>(options_, lcm_, *localiser_, geo_, nullptr);
+      node_->subscribe(lcm_);
+    }
+    return *node_;
+  }
+
+  // A textured 64×64 grey frame at 1.8 m/px.
+  aerloc::image_t frame(int64_t utime) {
+    aerloc::image_t m;
+    m.utime = utime;
+    m.width = m.height = 64;
+    m.encoding = aerloc::image_t::ENCODING_GRAY8;
+    m.metres_per_pixel = 1.8;
+    m.size = 64 * 64;
+    m.data.resize(64 * 64);
+    for (auto& b : m.data) b = static_cast<uint8_t>(rng_() & 0xff);
+    return m;
+  }
+
+  // Publishes on the image channel and dispatches everything memq has queued.
+  void send(const aerloc::image_t& m) {
+    node();
+    lcm_.publish(options_.image_channel, &m);
+    drain();
+  }
+  void drain() {
+    while (lcm_.handleTimeout(0) > 0) {
+    }
+  }
+
+  std::vector<std::string> channels() const {
+    std::vector<std::string> c;
+    for (const Received& r : out_.messages) c.push_back(r.channel);
+    return c;
+  }
+
+  lcm::LCM lcm_;
+  aerloc::Georeference geo_;
+  std::shared_ptr<const aerloc::DescriptorGrid> grid_;
+  aerloc::LocaliserParams params_;
+  std::unique_ptr<aerloc::Localiser> localiser_;
+  aerloc_node::NodeOptions options_;
+  std::unique_ptr<aerloc_node::Node> node_;
+  Collector out_;
+  std::mt19937 rng_{1};
+};
+
+TEST_F(NodeTest, EachFrameGivesPoseParticlesOdometryStatusWithItsUtime) {
+  ASSERT_TRUE(lcm_.good());
+  for (int64_t u : {1'000'000, 2'000'000}) send(frame(u));
+  ASSERT_EQ(channels(), (std::vector<std::string>{"AERLOC_POSE", "CLOUD", "AERLOC_ODOMETRY", "AERLOC_STATUS",
+                                                  "AERLOC_POSE", "CLOUD", "AERLOC_ODOMETRY", "AERLOC_STATUS"}));
+  const aerloc::Bounds b = grid_->bounds();
+  for (size_t k = 0; k < 8; k += 4) {
+    const auto pose = out_.decoded<aerloc::pose_t>(k);
+    const auto cloud = out_.decoded<aerloc::particles_t>(k + 1);
+    EXPECT_EQ(cloud.utime, pose.utime);
+    EXPECT_EQ(out_.decoded<aerloc::status_t>(k + 3).utime, pose.utime);
+    EXPECT_EQ(cloud.total, pose.particles);
+    EXPECT_GT(cloud.count, 0);
+    EXPECT_LE(cloud.count, 50);
+    // The first steps: the particles start uniform over the grid and move by one step's noise.
+    for (int j = 0; j < cloud.count; ++j) {
+      EXPECT_TRUE(cloud.x[j] > b.min_x - 100 && cloud.x[j] < b.max_x + 100) << cloud.x[j];
+      EXPECT_TRUE(cloud.y[j] > b.min_y - 100 && cloud.y[j] < b.max_y + 100) << cloud.y[j];
+    }
+  }
+  EXPECT_EQ(out_.decoded<aerloc::pose_t>(0).utime, 1'000'000);
+  EXPECT_EQ(out_.decoded<aerloc::status_t>(7).images_processed, 2);
+}
+
+TEST_F(NodeTest, NoParticleCloudWithoutItsChannel) {
+  options_.particles_channel.clear();
+  send(frame(1));
+  EXPECT_EQ(channels(), (std::vector<std::string>{"AERLOC_POSE", "AERLOC_ODOMETRY", "AERLOC_STATUS"}));
+}
+
+TEST_F(NodeTest, BadMessagesAreDroppedAndCounted) {
+  node();
+  const std::vector<uint8_t> junk{1, 2, 3};
+  lcm_.publish(options_.image_channel, junk.data(), static_cast<unsigned>(junk.size()));
+  aerloc::image_t lying = frame(5);
+  lying.width = 65;  // size no longer width × height
+  send(lying);
+  send(frame(10));
+  send(frame(10));  // a repeated utime
+  EXPECT_EQ(node().counters().dropped, 3);
+  EXPECT_EQ(node().queue().out_of_order(), 1);
+  ASSERT_EQ(channels().size(), 4u);  // only frame 10: pose, cloud, odometry, status
+  const auto status = out_.decoded<aerloc::status_t>(3);
+  EXPECT_EQ(status.images_received, 3);  // the third and fourth had not come yet
+  EXPECT_EQ(status.images_dropped, 2);
+}
+
+TEST_F(NodeTest, LiveOnlyTheNewestWaitingFrameIsProcessed) {
+  options_.process_all = false;
+  node();
+  for (int64_t u : {1, 2, 3}) {
+    const aerloc::image_t m = frame(u);
+    lcm_.publish(options_.image_channel, &m);
+  }
+  drain();
+  EXPECT_TRUE(out_.messages.empty());  // waits for process_pending
+  node().process_pending();
+  drain();
+  ASSERT_EQ(channels().size(), 4u);
+  EXPECT_EQ(out_.decoded<aerloc::pose_t>(0).utime, 3);
+  EXPECT_EQ(out_.decoded<aerloc::status_t>(3).images_stale, 2);
+}
+
+TEST_F(NodeTest, MaxImagesEndsAfterTheLastFrame) {
+  options_.max_images = 2;
+  send(frame(1));
+  EXPECT_FALSE(node().done());
+  send(frame(2));
+  EXPECT_TRUE(node().done());
+  EXPECT_EQ(node().counters().processed, 2);
+}
+
+}  // namespace

@@ -1,0 +1,124 @@
+// Copyright aerloc authors.
+//
+// cpp/node/options.hpp: argv → NodeOptions, the refusals, and the help text's defaults.
+#include <gtest/gtest.h>
+
+#include <initializer_list>
+#include <string>
+#include <vector>
+
+#include "options.hpp"
+
+namespace {
+
+using aerloc_node::ParsedOptions;
+
+ParsedOptions parse(std::initializer_list<const char*> arguments) {
+  std::vector<const char*> argv{"aerloc_node"};
+  argv.insert(argv.end(), arguments);
+  return aerloc_node::parse_options(static_cast<int>(argv.size()), argv.data());
+}
+
+// The refusal of `arguments`, which must say every one of `words`.
+void expect_refused(std::initializer_list<const char*> arguments, std::initializer_list<const char*> words) {
+  const ParsedOptions p = parse(arguments);
+  ASSERT_FALSE(p.error.empty());
+  EXPECT_FALSE(p.help);
+  EXPECT_EQ(p.error.find('\n'), std::string::npos) << p.error;
+  for (const char* w : words) EXPECT_NE(p.error.find(w), std::string::npos) << p.error << " lacks " << w;
+}
+
+TEST(ParseOptions, GridAloneGivesTheLibraryDefaults) {
+  const ParsedOptions p = parse({"--grid", "g.bin"});
+  ASSERT_EQ(p.error, "");
+  const aerloc_node::NodeOptions& o = p.options;
+  EXPECT_EQ(o.grid, "g.bin");
+  EXPECT_FALSE(o.offline());
+  EXPECT_EQ(o.image_channel, "AERLOC_IMAGE");
+  EXPECT_EQ(o.particles_channel, "");
+  EXPECT_EQ(o.particles_max, 500);
+  const aerloc::LocaliserParams d;
+  EXPECT_EQ(o.localiser.filter.initial_particles, d.filter.initial_particles);
+  EXPECT_EQ(o.localiser.filter.seed, d.filter.seed);
+  EXPECT_EQ(o.localiser.measurement_kind, aerloc::MeasurementKind::kEmbedding);
+}
+
+TEST(ParseOptions, ValuesReachTheirParameters) {
+  const ParsedOptions p = parse({"--grid", "g.bin", "--particles", "3000", "--min-particles", "300", "--sigma-yaw",
+                                 "90", "--sharpness", "2.5", "--seed", "18446744073709551615", "--odometry", "flow",
+                                 "--measurement", "brief", "--terrain-map", "t.tmap", "--recovery", "off",
+                                 "--particles-channel", "CLOUD", "--particles-max", "7", "--process-all"});
+  ASSERT_EQ(p.error, "");
+  const aerloc::LocaliserParams& l = p.options.localiser;
+  EXPECT_EQ(l.filter.initial_particles, 3000);
+  EXPECT_EQ(l.filter.kld.max_particles, 3000);  // --particles is also KLD's maximum
+  EXPECT_EQ(l.filter.min_particles, 300);
+  EXPECT_EQ(l.filter.kld.min_particles, 300);
+  EXPECT_NEAR(l.motion.sigma_yaw_rad, 3.14159265358979323846 / 2, 1e-12);
+  // The exponent of whichever measurement model is chosen.
+  EXPECT_EQ(l.measurement.sharpness, 2.5);
+  EXPECT_EQ(l.brief.sharpness, 2.5);
+  EXPECT_EQ(l.class_counts.sharpness, 2.5);
+  EXPECT_EQ(l.filter.seed, 18446744073709551615ULL);
+  EXPECT_EQ(l.odometry_kind, aerloc::OdometryKind::kFlow);
+  EXPECT_EQ(l.measurement_kind, aerloc::MeasurementKind::kBrief);
+  EXPECT_FALSE(l.filter.recovery.enabled);
+  EXPECT_EQ(p.options.terrain_map, "t.tmap");
+  EXPECT_EQ(p.options.particles_channel, "CLOUD");
+  EXPECT_EQ(p.options.particles_max, 7);
+  EXPECT_TRUE(p.options.process_all);
+}
+
+TEST(ParseOptions, HelpEndsTheParseUnlessAnErrorCameFirst) {
+  EXPECT_TRUE(parse({"--help", "--bogus"}).help);
+  EXPECT_TRUE(parse({"-h"}).help);
+  const ParsedOptions p = parse({"--bogus", "--help"});
+  EXPECT_FALSE(p.help);
+  EXPECT_NE(p.error.find("unknown option '--bogus'"), std::string::npos);
+}
+
+TEST(ParseOptions, BadValuesAreRefusedNamingTheOptionAndRange) {
+  expect_refused({"--grid", "g", "--particles", "12a"}, {"'12a'", "--particles", "[1, 10000000]"});
+  expect_refused({"--grid", "g", "--max-images", "-1"}, {"--max-images"});
+  expect_refused({"--grid", "g", "--resample-threshold", "nan"}, {"--resample-threshold"});
+  expect_refused({"--grid", "g", "--seed", "-3"}, {"--seed", "non-negative"});
+  expect_refused({"--grid", "g", "--measurement", "sonar"}, {"--measurement", "sonar"});
+  expect_refused({"--grid", "g", "--odometry", "gps"}, {"--odometry"});
+  expect_refused({"--grid", "g", "--likelihood", "auto"}, {"--likelihood"});
+  expect_refused({"--grid"}, {"--grid needs a value"});
+  expect_refused({}, {"missing required option --grid"});
+}
+
+TEST(ParseOptions, InconsistentCombinationsAreRefused) {
+  expect_refused({"--grid", "g", "--measurement", "brief"}, {"--terrain-map"});
+  expect_refused({"--grid", "g", "--terrain-map", "t"}, {"--terrain-map is used only"});
+  expect_refused({"--grid", "g", "--recovery-alpha-slow", "0.5", "--recovery-alpha-fast", "0.4"},
+                 {"--recovery-alpha-slow must be below"});
+  expect_refused({"--grid", "g", "--log-in", "a"}, {"--log-in and --log-out go together"});
+  expect_refused({"--grid", "g", "--log-in", "a", "--log-out", "b", "--lcm-url", "memq://"}, {"--lcm-url"});
+  expect_refused({"--grid", "g", "--log-in", "a?b", "--log-out", "b"}, {"must not contain '?'"});
+  expect_refused({"--grid", "g", "--pose-channel", ""}, {"channel names must not be empty"});
+  expect_refused({"--grid", "g", "--max-tilt-deg", "10"}, {"need --camera"});
+  expect_refused({"--grid", "g", "--camera", "c.yaml", "--attitude-channel", "AERLOC_IMAGE"},
+                 {"--attitude-channel must differ"});
+}
+
+TEST(ParseOptions, ParticleCloudOptionsAreChecked) {
+  expect_refused({"--grid", "g", "--particles-channel", "C", "--particles-max", "0"}, {"--particles-max", "[1,"});
+  expect_refused({"--grid", "g", "--particles-channel", "C", "--particles-max", "x"}, {"--particles-max"});
+  expect_refused({"--grid", "g", "--particles-max", "10"}, {"--particles-max needs --particles-channel"});
+  expect_refused({"--grid", "g", "--particles-channel", ""}, {"channel names must not be empty"});
+}
+
+TEST(HelpText, DocumentsEveryOptionWithTheStructDefaults) {
+  const std::string help = aerloc_node::help_text();
+  for (const char* option : {"--grid", "--model", "--max-images", "--log-in", "--log-out", "--particles ",
+                             "--particles-channel", "--particles-max", "--seed", "--camera", "--recovery-tolerance"})
+    EXPECT_NE(help.find(option), std::string::npos) << option;
+  const aerloc::LocaliserParams d;
+  EXPECT_NE(help.find("(default " + std::to_string(d.filter.initial_particles) + ")"), std::string::npos);
+  EXPECT_NE(help.find("(default 500)"), std::string::npos);  // --particles-max
+  EXPECT_NE(help.find(aerloc_node::kDefaultLcmUrl), std::string::npos);
+}
+
+}  // namespace
