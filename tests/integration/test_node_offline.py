@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from train.area import load_area
+from train.gridfile import read_grid
 from train.messages import aerloc
-from train.simulate import image_message, render_camera, simulate_flight
+from train.simulate import FlightParameters, image_message, render_camera, simulate_flight
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 GRID = REPO_ROOT / "demo" / "grid.bin"
@@ -220,3 +221,39 @@ def test_terrain_map_from_another_colour_decoding_is_refused(executable, tmp_pat
                              "--detector-model", str(REPO_ROOT / "models" / "detector.onnx"))
         assert result.returncode == 1, measurement
         assert "another map colour decoding" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+
+
+def test_particle_cloud_follows_each_pose(executable, tmp_path):
+    steps, most = 6, 300
+    write_log(tmp_path / "in.lcmlog", [(image.utime, "AERLOC_IMAGE", image.encode()) for image in image_messages(steps)])
+    result = run_offline(executable, tmp_path / "in.lcmlog", tmp_path / "out.lcmlog", *SMALL_FILTER,
+                         "--particles-channel", "AERLOC_PARTICLES", "--particles-max", str(most))
+    assert result.returncode == 0, result.stderr
+    events = [(event.channel, event.data) for event in lcm.EventLog(str(tmp_path / "out.lcmlog"), "r")]
+    # Each cloud comes right after its pose, with its utime.
+    assert [channel for channel, _ in events] == \
+        ["AERLOC_POSE", "AERLOC_PARTICLES", "AERLOC_ODOMETRY", "AERLOC_STATUS"] * steps
+    grid = read_grid(GRID)
+    x_min, y_max = grid.node_position(0, 0)
+    x_max, y_min = grid.node_position(grid.width - 1, grid.height - 1)
+    # The particles start inside the grid and only the odometry moves them (at most the flight's
+    # top speed per step, with the motion noise on top).
+    margin = steps * FlightParameters().speed_max * FlightParameters().step_s + 50.0
+    for k in range(steps):
+        pose = aerloc.pose_t.decode(events[4 * k][1])
+        cloud = aerloc.particles_t.decode(events[4 * k + 1][1])
+        assert cloud.utime == pose.utime
+        assert cloud.total == pose.particles
+        assert 0 < cloud.count <= most
+        x, y, yaw = (np.array(values) for values in (cloud.x, cloud.y, cloud.yaw))
+        assert len(x) == len(y) == len(yaw) == cloud.count
+        assert np.isfinite(x).all() and np.isfinite(y).all() and np.isfinite(yaw).all()
+        assert (x >= x_min - margin).all() and (x <= x_max + margin).all()
+        assert (y >= y_min - margin).all() and (y <= y_max + margin).all()
+        assert (yaw > -np.pi).all() and (yaw <= np.pi).all()
+    # Reproducible: the same input gives the same clouds (status_t's timings differ, the clouds may not).
+    again = run_offline(executable, tmp_path / "in.lcmlog", tmp_path / "again.lcmlog", *SMALL_FILTER,
+                        "--particles-channel", "AERLOC_PARTICLES", "--particles-max", str(most))
+    assert again.returncode == 0, again.stderr
+    assert [data for channel, data in events if channel == "AERLOC_PARTICLES"] == \
+        [event.data for event in lcm.EventLog(str(tmp_path / "again.lcmlog"), "r") if event.channel == "AERLOC_PARTICLES"]
