@@ -119,6 +119,7 @@ add_library(aerloc_node_lib STATIC
   cpp/node/attitude_buffer.cpp
   cpp/node/frame_queue.cpp
   cpp/node/particle_cloud.cpp
+  cpp/node/prior.cpp
   cpp/node/node_counters.cpp
   cpp/node/startup.cpp
   cpp/node/node.cpp)

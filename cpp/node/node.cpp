@@ -16,6 +16,7 @@
 #include <optional>
 
 #include "aerloc/pose_t.hpp"
+#include "aerloc/prior_t.hpp"
 #include "image_message.hpp"
 #include "lcm_url.hpp"
 #include "output_log.hpp"
@@ -140,6 +141,7 @@ Node::Node(const NodeOptions& o, lcm::LCM& out, aerloc::Localiser& localiser, co
 
 void Node::subscribe(lcm::LCM& in) {
   in.subscribe(o_.image_channel, &Node::on_image, this);
+  in.subscribe(o_.prior_channel, &Node::on_prior, this);
   if (rectifier_ != nullptr) in.subscribe(o_.attitude_channel, &Node::on_attitude, this);
 }
 
@@ -155,6 +157,24 @@ void Node::on_attitude(const lcm::ReceiveBuffer* rbuf, const std::string& channe
     return;
   }
   attitudes_.insert(AttitudeSample{m.utime, {m.roll, m.pitch}, m.altitude_agl});
+}
+
+void Node::on_prior(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
+  aerloc::prior_t m{};
+  const bool decoded =
+      m.decode(rbuf->data, 0, static_cast<int>(rbuf->data_size)) == static_cast<int>(rbuf->data_size);
+  const Prior prior = prior_from_message(m);
+  double x = 0.0, y = 0.0;
+  const std::string problem = decoded ? prior_problem(prior, geo_, grid_bounds_, &x, &y) : "not an aerloc.prior_t";
+  if (!problem.empty()) {
+    if (log_this(++c_.priors_dropped))
+      std::fprintf(stderr, "aerloc_node: dropped prior on %s (utime %lld): %s\n", channel.c_str(),
+                   static_cast<long long>(decoded ? m.utime : 0), problem.c_str());
+    return;
+  }
+  if (pending_prior_) ++c_.priors_replaced;
+  pending_prior_ = prior;
+  pending_prior_utime_ = m.utime;
 }
 
 void Node::on_image(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
@@ -174,6 +194,15 @@ void Node::on_image(const lcm::ReceiveBuffer* rbuf, const std::string& channel) 
 void Node::process_pending() {
   const Frame* frame = queue_.take();
   if (frame == nullptr) return;
+  if (pending_prior_) {
+    // Checked when it came (prior_problem): the grid has not changed since.
+    apply_prior(*pending_prior_, geo_, localiser_);
+    ++c_.priors_applied;
+    std::fprintf(stderr, "aerloc_node: prior of utime %lld applied before image utime %lld: particles %s\n",
+                 static_cast<long long>(pending_prior_utime_), static_cast<long long>(frame->message.utime),
+                 describe(*pending_prior_).c_str());
+    pending_prior_.reset();
+  }
   try {
     const aerloc::LocaliserResult r = rectifier_ != nullptr
                                           ? rectified_step(*frame)

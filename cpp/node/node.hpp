@@ -8,6 +8,7 @@
 #include <lcm/lcm-cpp.hpp>
 
 #include <cstdint>
+#include <optional>
 #include <string>
 
 #include "aerloc/georeference.hpp"
@@ -18,6 +19,7 @@
 #include "node_counters.hpp"
 #include "options.hpp"
 #include "output_invariants.hpp"
+#include "prior.hpp"
 #include "startup.hpp"
 
 namespace aerloc_node {
@@ -29,7 +31,7 @@ class Node {
   Node(const NodeOptions& o, lcm::LCM& out, aerloc::Localiser& localiser, const aerloc::Georeference& geo,
        aerloc::NadirRectifier* rectifier);
 
-  /// Subscribes on_image (and, with a rectifier, on_attitude) on `in`.
+  /// Subscribes on_image and on_prior (and, with a rectifier, on_attitude) on `in`.
   void subscribe(lcm::LCM& in);
 
   /// Every message on the image channel: decoded and validated at once (malformed ones are
@@ -39,7 +41,11 @@ class Node {
   /// Every message on the attitude channel (only subscribed with --camera): kept for the frames
   /// that follow; broken ones are dropped, logged and counted.
   void on_attitude(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
+  /// Every message on the prior channel: a valid prior waits for the next frame processed
+  /// (a newer one replaces it); broken ones are dropped, logged and counted.
+  void on_prior(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
   /// Processes the frame waiting, if any (the live loop calls it once LCM's queue is drained):
+  /// the waiting prior's re-initialisation first, so that it never falls inside a step; then
   /// one localiser step, then pose_t, particles_t (with --particles-channel), odometry_t and
   /// status_t, all with the frame's utime.
   void process_pending();
@@ -68,6 +74,8 @@ class Node {
   FrameQueue queue_;
   NodeCounters c_;
   bool logged_scale_ = false;
+  std::optional<Prior> pending_prior_;
+  int64_t pending_prior_utime_ = 0;
 };
 
 /// Runs the node as the options say, live or offline, until the end (SIGINT/SIGTERM,

@@ -59,6 +59,11 @@ std::string summary(const NodeCounters& c, const FrameQueue& queue, bool camera)
                   c.attitude_dropped);
     out += text;
   }
+  if (c.priors_applied + c.priors_dropped + c.priors_replaced > 0) {
+    std::snprintf(text, sizeof text, "aerloc_node: priors applied %lld, dropped %lld, replaced %lld\n", c.priors_applied,
+                  c.priors_dropped, c.priors_replaced);
+    out += text;
+  }
   return out;
 }
 

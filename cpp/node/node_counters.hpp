@@ -19,6 +19,9 @@ struct NodeCounters {
   /// messages refused, and the rectification's wall time.
   long long unrectifiable = 0, too_tilted = 0, outside_frame = 0, bad_frame = 0;
   long long attitude_missing = 0, attitude_dropped = 0;
+  /// prior_t messages: applied (re-initialised the particles), refused (prior.hpp), and
+  /// replaced by a newer one before a frame came.
+  long long priors_applied = 0, priors_dropped = 0, priors_replaced = 0;
   double rectify_ms = 0.0;
   aerloc::StageTimings sum;  ///< of every processed frame
 
@@ -32,7 +35,8 @@ struct NodeCounters {
 aerloc::status_t status_message(const NodeCounters& c, const FrameQueue& queue, const aerloc::LocaliserResult& r,
                                 double average_likelihood);
 
-/// The exit summary: one line, and a second about the camera when `camera` (--camera given).
+/// The exit summary: one line, a second about the camera when `camera` (--camera given), and one
+/// about the priors received when there were any.
 std::string summary(const NodeCounters& c, const FrameQueue& queue, bool camera);
 
 }  // namespace aerloc_node

@@ -22,16 +22,20 @@ struct HelpRequested {};
 
 [[noreturn]] void usage_error(const std::string& what) { throw UsageError{what}; }
 
+// printf into a string: the help text is one format with the defaults as arguments.
 std::string format(const char* fmt, ...) {
+  std::vector<char> text(16384);
   va_list args, again;
   va_start(args, fmt);
   va_copy(again, args);
-  const int n = std::vsnprintf(nullptr, 0, fmt, args);
+  const int n = std::vsnprintf(text.data(), text.size(), fmt, args);
   va_end(args);
-  std::vector<char> text(static_cast<size_t>(n) + 1);
-  std::vsnprintf(text.data(), text.size(), fmt, again);
+  if (n >= 0 && static_cast<size_t>(n) >= text.size()) {
+    text.resize(static_cast<size_t>(n) + 1);
+    std::vsnprintf(text.data(), text.size(), fmt, again);
+  }
   va_end(again);
-  return std::string(text.data(), static_cast<size_t>(n));
+  return std::string(text.data(), n > 0 ? static_cast<size_t>(n) : 0);
 }
 
 long long parse_int(const std::string& option, const char* text, long long min, long long max) {
@@ -112,7 +116,16 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
     else if (arg == "--particles-channel") {
       o.particles_channel = value();
       if (o.particles_channel.empty()) usage_error("channel names must not be empty");
-    } else if (arg == "--particles-max")
+    } else if (arg == "--prior") {
+      const std::string text = value();
+      Prior prior;
+      std::string problem = parse_prior(text, &prior);
+      if (problem.empty() && !(problem = prior_value_problem(prior)).empty())
+        problem = "bad value '" + text + "' for --prior: " + problem;
+      if (!problem.empty()) usage_error(problem);
+      o.prior = prior;
+    } else if (arg == "--prior-channel") o.prior_channel = value();
+    else if (arg == "--particles-max")
       o.particles_max = static_cast<int>(parse_int(arg, value(), 1, 10000000)), particles_options = true;
     else if (arg == "--max-images") o.max_images = parse_int(arg, value(), 0, LLONG_MAX);
     else if (arg == "--sharpness") {
@@ -178,11 +191,13 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
   for (const std::string* p : {&o.log_in, &o.log_out})
     if (p->find('?') != std::string::npos) usage_error("log path '" + *p + "' must not contain '?'");
   for (const std::string* c : {&o.image_channel, &o.pose_channel, &o.odometry_channel, &o.status_channel,
-                               &o.attitude_channel})
+                               &o.attitude_channel, &o.prior_channel})
     if (c->empty()) usage_error("channel names must not be empty");
   if (camera_options && o.camera.empty())
     usage_error("--attitude-channel, --attitude-max-age-ms, --max-tilt-deg and --working-px need --camera FILE");
   if (particles_options && o.particles_channel.empty()) usage_error("--particles-max needs --particles-channel NAME");
+  if (o.prior_channel == o.image_channel || (!o.camera.empty() && o.prior_channel == o.attitude_channel))
+    usage_error("--prior-channel must differ from the other input channels");
   if (!o.camera.empty() && o.attitude_channel == o.image_channel)
     usage_error("--attitude-channel must differ from --image-channel");
   return o;
@@ -234,6 +249,11 @@ std::string help_text() {
       "                           utime): a systematic draw of at most --particles-max particles from\n"
       "                           the weighted cloud (default: not published)\n"
       "  --particles-max N        the most particles in one particles_t, >= 1 (default %d)\n"
+      "  --prior LAT,LON,RADIUS_M[,YAW_DEG,YAW_SIGMA_DEG]  start the particles uniformly within RADIUS_M\n"
+      "                           of (LAT, LON) (WGS84 degrees), yaw ~ N(YAW, SIGMA^2) (ENU, as pose_t)\n"
+      "                           or uniform without one (default: uniformly over the grid)\n"
+      "  --prior-channel NAME     aerloc.prior_t in: each re-initialises the particles the same way,\n"
+      "                           between two frames, before the next one processed (default %s)\n"
       "  --max-images N           exit after N images received, 0 = run until SIGINT/SIGTERM or the\n"
       "                           end of --log-in (default 0)\n"
       "  --log-in FILE            offline mode: read the images from this LCM log (lcm-logger's\n"
@@ -308,7 +328,7 @@ std::string help_text() {
       "checked first), a grid made for another model (descriptor dimension, map model sha256,\n"
       "footprint) or not in a projected CRS in metres, an output log that is unwritable or would\n"
       "destroy a file, or no multicast route, 2 bad usage, 128+N offline run ended by signal N\n",
-      kDefaultLcmUrl, od.particles_max, d.filter.initial_particles, d.filter.kld.min_particles, d.filter.min_particles, d.filter.resample_threshold,
+      kDefaultLcmUrl, od.particles_max, od.prior_channel.c_str(), d.filter.initial_particles, d.filter.kld.min_particles, d.filter.min_particles, d.filter.resample_threshold,
       d.motion.sigma_xy_m, d.motion.sigma_yaw_rad / kDegree, d.measurement.sharpness, d.confidence.min_mean_log_ratio, d.confidence.hold_steps,
       d.filter.convergence_threshold_m, static_cast<unsigned long long>(d.filter.seed),
       d.min_texture_std, d.filter.recovery.enabled ? "on" : "off", d.filter.recovery.alpha_slow,

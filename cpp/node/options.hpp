@@ -5,11 +5,13 @@
 // refusals (exit status 2 in main).
 #pragma once
 
+#include <optional>
 #include <string>
 
 #include "aerloc/localiser.hpp"
 #include "aerloc/nadir_rectifier.hpp"
 #include "image_message.hpp"
+#include "prior.hpp"
 
 namespace aerloc_node {
 
@@ -34,6 +36,10 @@ struct NodeOptions {
   /// --particles-channel: where the downsampled particle cloud goes (particles_t); empty: not published.
   std::string particles_channel;
   int particles_max = 500;  ///< --particles-max: the most particles in one particles_t
+  /// --prior: where the particles start (default: uniformly over the grid).
+  std::optional<Prior> prior;
+  /// aerloc.prior_t in: each one re-initialises the particles before the next frame processed.
+  std::string prior_channel = "AERLOC_PRIOR";
   long long max_images = 0;
   std::string log_in;   ///< offline mode when set: LCM log to read images from
   std::string log_out;  ///< offline mode: LCM log to write the output messages to

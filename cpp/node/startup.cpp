@@ -17,6 +17,7 @@
 #include "aerloc/terrain_map.hpp"
 #include "output_invariants.hpp"
 #include "output_log.hpp"
+#include "prior.hpp"
 
 namespace aerloc_node {
 namespace {
@@ -169,6 +170,9 @@ std::string load_node(const NodeOptions& o, LoadedNode* out) {
   if (std::string problem = load_grid(o.grid, out, &load_ms); !problem.empty()) return problem;
   std::string model_used;
   if (std::string problem = load_localiser(o, params, out, &model_used); !problem.empty()) return problem;
+  if (o.prior)
+    if (std::string problem = apply_prior(*o.prior, *out->geo, *out->localiser); !problem.empty())
+      return "--prior: " + problem;
   std::string camera_text;
   if (!o.camera.empty())
     if (std::string problem = make_rectifier(o, camera, out, &camera_text); !problem.empty()) return problem;
@@ -180,7 +184,7 @@ std::string load_node(const NodeOptions& o, LoadedNode* out) {
   out->ready = "aerloc_node: ready: grid " + o.grid + " (" + std::to_string(grid.width()) + "x" +
                std::to_string(grid.height()) + "x" + std::to_string(grid.orientations()) + ", " + numbers + ", " +
                grid.crs() + "), model " + model_used + (o.terrain_map.empty() ? "" : ", terrain map " + o.terrain_map) +
-               camera_text;
+               camera_text + (o.prior ? ", prior " + describe(*o.prior) : "");
   return {};
 }
 

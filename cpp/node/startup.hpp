@@ -4,7 +4,8 @@
 // one-line error before any slow work: the calibrated likelihood table, offline mode's files
 // (an output log that would destroy something, then every event header of the input log), the
 // camera calibration, the grid (its CRS must be metric and describe its coordinates), the models
-// and terrain map (checked against the grid: compatibility.hpp), the rectifier.
+// and terrain map (checked against the grid: compatibility.hpp), --prior's initialisation, the
+// rectifier.
 #pragma once
 
 #include <memory>

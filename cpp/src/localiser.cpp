@@ -139,6 +139,23 @@ void Localiser::initialise_at(double x, double y, double yaw, double sigma_xy, d
   reset_confidence();
 }
 
+void Localiser::initialise_in_disc(double x, double y, double radius_m, double yaw, double yaw_sigma) {
+  filter_.init_gaussian(x, y, yaw, 0.0, 0.0);  // N particles, uniform weights, a fresh monitor
+  Particles& p = filter_.particles();
+  constexpr double kPi = 3.14159265358979323846;
+  std::uniform_real_distribution<double> unit(0.0, 1.0), angle(-kPi, kPi);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  for (int i = 0; i < p.size(); ++i) {
+    // Uniform over the disc: the radius's density grows with r, so r = R·√u.
+    const double r = radius_m * std::sqrt(unit(filter_.rng())), theta = angle(filter_.rng());
+    p.x[i] = x + r * std::cos(theta);
+    p.y[i] = y + r * std::sin(theta);
+    p.yaw[i] = wrap_angle(std::isfinite(yaw_sigma) ? yaw + yaw_sigma * normal(filter_.rng()) : angle(filter_.rng()));
+  }
+  initialised_ = true;
+  reset_confidence();
+}
+
 void Localiser::reset_confidence() {
   // A new initialisation is a new hypothesis: nothing the check learnt about the old one holds.
   estimate_log_ratio_ = std::numeric_limits<double>::quiet_NaN();

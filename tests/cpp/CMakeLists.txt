@@ -33,7 +33,7 @@ target_link_libraries(test_lcm_log_check PRIVATE PkgConfig::LCM)
 # One test file per header of cpp/node, in node/ (the node library: options, loading, the LCM
 # handler, the message boundary; LCM's memq provider, no network).
 foreach(name image_message output_invariants options lcm_url output_log attitude_buffer frame_queue
-             particle_cloud node_counters startup node)
+             particle_cloud prior node_counters startup node)
   add_executable(test_${name} node/test_${name}.cpp)
   target_link_libraries(test_${name} PRIVATE aerloc_node_lib GTest::gtest GTest::gtest_main)
   target_compile_definitions(test_${name} PRIVATE ${AERLOC_TEST_DEFINITIONS})

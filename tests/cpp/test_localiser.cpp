@@ -355,3 +355,25 @@ TEST(Localiser, PredictOnlyMovesWithTheFailurePriorAndRestartsTheOdometry) {
   EXPECT_TRUE(r.odometry.valid);
   EXPECT_NEAR(r.odometry.forward_m, 4.0, 0.5);
 }
+
+TEST(Localiser, InitialiseInDiscFillsTheDiscUniformly) {
+  aerloc::LocaliserParams params;
+  params.filter.initial_particles = 20000;
+  aerloc::Localiser loc(params, constant_grid(), [](const cv::Mat&, double) { return Eigen::VectorXf::Zero(16); });
+  const double kPi = 3.14159265358979323846;
+  loc.initialise_in_disc(20.0, 15.0, 10.0, 1.0, 0.1);
+  const aerloc::Particles& p = loc.filter().particles();
+  ASSERT_EQ(p.size(), 20000);
+  const Eigen::ArrayXd r = ((p.x - 20.0).square() + (p.y - 15.0).square()).sqrt();
+  EXPECT_LE(r.maxCoeff(), 10.0);
+  // Uniform over the area: half of the particles within R/√2, a quarter within R/2.
+  EXPECT_NEAR((r < 10.0 / std::sqrt(2.0)).cast<double>().mean(), 0.5, 0.02);
+  EXPECT_NEAR((r < 5.0).cast<double>().mean(), 0.25, 0.02);
+  EXPECT_NEAR(p.yaw.mean(), 1.0, 0.01);
+  EXPECT_NEAR(std::sqrt((p.yaw - 1.0).square().mean()), 0.1, 0.01);
+  EXPECT_NEAR(p.log_weight.exp().sum(), 1.0, 1e-9);
+  // Without a yaw: uniform over (−π, π].
+  loc.initialise_in_disc(20.0, 15.0, 10.0, 0.0, std::numeric_limits<double>::infinity());
+  EXPECT_NEAR((loc.filter().particles().yaw > kPi / 2).cast<double>().mean(), 0.25, 0.02);
+  EXPECT_LE(loc.filter().particles().yaw.abs().maxCoeff(), kPi);
+}

@@ -8,6 +8,7 @@ from pathlib import Path
 import lcm
 import numpy as np
 import pytest
+from rasterio.warp import transform
 
 from train.area import load_area
 from train.gridfile import read_grid
@@ -257,3 +258,51 @@ def test_particle_cloud_follows_each_pose(executable, tmp_path):
     assert again.returncode == 0, again.stderr
     assert [data for channel, data in events if channel == "AERLOC_PARTICLES"] == \
         [event.data for event in lcm.EventLog(str(tmp_path / "again.lcmlog"), "r") if event.channel == "AERLOC_PARTICLES"]
+
+
+def latlon(x, y):
+    """WGS84 (latitude, longitude) of a point of the demo grid's map frame."""
+    longitudes, latitudes = transform(read_grid(GRID).crs, "EPSG:4326", [x], [y])
+    return latitudes[0], longitudes[0]
+
+
+def test_prior_at_start_and_from_a_prior_message(executable, tmp_path):
+    steps, radius, later = 6, 40.0, 4
+    flight = simulate_flight(load_area(REPO_ROOT / "demo"), steps, np.random.default_rng(0))  # image_messages' flight
+    images = image_messages(steps)
+    events = [(image.utime, "AERLOC_IMAGE", image.encode()) for image in images]
+    # A prior_t at the true position of image `later`, between it and the image before.
+    prior = aerloc.prior_t()
+    prior.utime = images[later].utime - 1
+    prior.latitude, prior.longitude = latlon(flight.x[later], flight.y[later])
+    prior.radius_m = radius
+    prior.has_yaw = False
+    events.insert(later, (prior.utime, "AERLOC_PRIOR", prior.encode()))
+    write_log(tmp_path / "in.lcmlog", events)
+    start = "%.8f,%.8f,%g,%.3f,5" % (*latlon(flight.x[0], flight.y[0]), radius, np.degrees(flight.yaw[0]))
+    result = run_offline(executable, tmp_path / "in.lcmlog", tmp_path / "out.lcmlog", *SMALL_FILTER,
+                         "--prior", start, "--particles-channel", "AERLOC_PARTICLES")
+    assert result.returncode == 0, result.stderr
+    assert f"prior of utime {prior.utime} applied before image utime {images[later].utime}" in result.stderr
+    clouds = [aerloc.particles_t.decode(event.data) for event in lcm.EventLog(str(tmp_path / "out.lcmlog"), "r")
+              if event.channel == "AERLOC_PARTICLES"]
+    assert [cloud.utime for cloud in clouds] == [image.utime for image in images]
+    # Right after each initialisation the particles lie within the radius, moved by one step
+    # (at most the flight's top speed) and its noise; uniform over the grid (the default), most
+    # would be hundreds of metres away.
+    reach = radius + FlightParameters().speed_max * FlightParameters().step_s + 20.0
+    for k in (0, later):
+        distance = np.hypot(np.array(clouds[k].x) - flight.x[k], np.array(clouds[k].y) - flight.y[k])
+        assert distance.max() < reach, (k, distance.max())
+    # The start's yaw: N(yaw, 5°²), moved by one step's yaw noise.
+    first_yaw = np.array(clouds[0].yaw)
+    assert np.abs(np.angle(np.exp(1j * (first_yaw - flight.yaw[0])))).mean() < np.radians(15)
+
+
+def test_a_prior_outside_the_grid_is_refused(executable, tmp_path):
+    write_log(tmp_path / "in.lcmlog", [(image.utime, "AERLOC_IMAGE", image.encode()) for image in image_messages(1)])
+    result = run_offline(executable, tmp_path / "in.lcmlog", tmp_path / "out.lcmlog", "--prior", "0,0,100")
+    assert result.returncode == 1
+    assert "--prior: within 100 m of" in result.stderr and "does not reach the grid's area" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "out.lcmlog").exists()

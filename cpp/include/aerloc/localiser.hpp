@@ -158,6 +158,9 @@ class Localiser {
   void initialise_uniform();
   /// Tracking initialisation around a known pose.
   void initialise_at(double x, double y, double yaw, double sigma_xy, double sigma_yaw);
+  /// Initialisation from a prior (e.g. the last good GNSS fix): positions uniform over the disc
+  /// of radius_m around (x, y), yaw ~ N(yaw, yaw_sigma²), or uniform when yaw_sigma is not finite.
+  void initialise_in_disc(double x, double y, double radius_m, double yaw, double yaw_sigma);
 
   const ParticleFilter& filter() const { return filter_; }
   const DescriptorGrid& grid() const { return *grid_; }

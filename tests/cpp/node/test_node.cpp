@@ -15,6 +15,7 @@
 #include "aerloc/odometry_t.hpp"
 #include "aerloc/particles_t.hpp"
 #include "aerloc/pose_t.hpp"
+#include "aerloc/prior_t.hpp"
 #include "aerloc/status_t.hpp"
 #include "node.hpp"
 
@@ -181,6 +182,52 @@ TEST_F(NodeTest, MaxImagesEndsAfterTheLastFrame) {
   send(frame(2));
   EXPECT_TRUE(node().done());
   EXPECT_EQ(node().counters().processed, 2);
+}
+
+TEST_F(NodeTest, APriorReinitialisesTheParticlesBeforeTheNextFrame) {
+  options_.particles_max = 800;
+  send(frame(1));  // uniform over the grid (240 × 200 m)
+  const aerloc::LatLon ll = geo_.to_latlon(500050.0, 4499950.0);
+  aerloc::prior_t prior{};
+  prior.utime = 1;
+  prior.latitude = ll.latitude;
+  prior.longitude = ll.longitude;
+  prior.radius_m = 15.0;
+  prior.has_yaw = false;
+  lcm_.publish(options_.prior_channel, &prior);
+  drain();
+  EXPECT_EQ(node().counters().priors_applied, 0);  // waits for the next frame
+  send(frame(2));
+  EXPECT_EQ(node().counters().priors_applied, 1);
+  ASSERT_EQ(channels().size(), 8u);
+  const auto cloud = out_.decoded<aerloc::particles_t>(5);
+  ASSERT_EQ(cloud.utime, 2);
+  // Within the radius, moved by one step of motion (frame 2 has no odometry: the failure prior's noise).
+  for (int j = 0; j < cloud.count; ++j)
+    EXPECT_LT(std::hypot(cloud.x[j] - 500050.0, cloud.y[j] - 4499950.0), 15.0 + 60.0) << j;
+  const auto pose = out_.decoded<aerloc::pose_t>(4);
+  EXPECT_LT(std::hypot(pose.x - 500050.0, pose.y - 4499950.0), 30.0);
+}
+
+TEST_F(NodeTest, BrokenPriorsAreDroppedAndCounted) {
+  node();
+  aerloc::prior_t far{};
+  const aerloc::LatLon ll = geo_.to_latlon(510000.0, 4499950.0);  // 10 km east of the grid
+  far.latitude = ll.latitude;
+  far.longitude = ll.longitude;
+  far.radius_m = 100.0;
+  aerloc::prior_t no_radius = far;
+  no_radius.latitude = geo_.to_latlon(500050.0, 4499950.0).latitude;
+  no_radius.radius_m = 0.0;
+  lcm_.publish(options_.prior_channel, &far);
+  lcm_.publish(options_.prior_channel, &no_radius);
+  const std::vector<uint8_t> junk{9, 9};
+  lcm_.publish(options_.prior_channel, junk.data(), static_cast<unsigned>(junk.size()));
+  drain();
+  send(frame(1));
+  EXPECT_EQ(node().counters().priors_dropped, 3);
+  EXPECT_EQ(node().counters().priors_applied, 0);
+  EXPECT_NE(node().summary().find("priors applied 0, dropped 3"), std::string::npos);
 }
 
 }  // namespace

@@ -122,3 +122,23 @@ TEST(HelpText, DocumentsEveryOptionWithTheStructDefaults) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(ParseOptions, PriorIsParsedAndChecked) {
+  const ParsedOptions p = parse({"--grid", "g", "--prior", "40.5,-74.25,150,90,10", "--prior-channel", "FIX"});
+  ASSERT_EQ(p.error, "");
+  ASSERT_TRUE(p.options.prior);
+  EXPECT_EQ(p.options.prior->radius_m, 150.0);
+  EXPECT_TRUE(p.options.prior->has_yaw);
+  EXPECT_EQ(p.options.prior_channel, "FIX");
+  EXPECT_FALSE(parse({"--grid", "g"}).options.prior);
+  EXPECT_EQ(parse({"--grid", "g"}).options.prior_channel, "AERLOC_PRIOR");
+  expect_refused({"--grid", "g", "--prior", "40.5,-74.25"}, {"--prior", "3 or 5 numbers"});
+  expect_refused({"--grid", "g", "--prior", "40.5,-74.25,0"}, {"--prior", "radius"});
+  expect_refused({"--grid", "g", "--prior", "95,-74.25,10"}, {"--prior", "latitude"});
+  expect_refused({"--grid", "g", "--prior-channel", "AERLOC_IMAGE"}, {"--prior-channel must differ"});
+  expect_refused({"--grid", "g", "--prior-channel", ""}, {"channel names must not be empty"});
+}
+
+}  // namespace
