@@ -325,9 +325,10 @@ std::string help_text() {
       "                           for the shipped model's 115.2 m)\n"
       "\n"
       "exit status: 0 normal end, 1 missing/corrupt grid, model, camera calibration or input log (every event header is\n"
-      "checked first), a grid made for another model (descriptor dimension, map model sha256,\n"
+      "checked first), a grid made for another model (descriptor dimension, input size, map model sha256,\n"
       "footprint) or not in a projected CRS in metres, an output log that is unwritable or would\n"
-      "destroy a file, or no multicast route, 2 bad usage, 128+N offline run ended by signal N\n",
+      "destroy a file, a --prior whose disc misses the grid, or no multicast route, 2 bad usage, 128+N\n"
+      "offline run ended by signal N\n",
       kDefaultLcmUrl, od.particles_max, od.prior_channel.c_str(), d.filter.initial_particles, d.filter.kld.min_particles, d.filter.min_particles, d.filter.resample_threshold,
       d.motion.sigma_xy_m, d.motion.sigma_yaw_rad / kDegree, d.measurement.sharpness, d.confidence.min_mean_log_ratio, d.confidence.hold_steps,
       d.filter.convergence_threshold_m, static_cast<unsigned long long>(d.filter.seed),
