@@ -88,6 +88,15 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
       else if (v == "flow") o.localiser.odometry_kind = aerloc::OdometryKind::kFlow;
       else usage_error("bad value '" + v + "' for --odometry (need homography or flow)");
     }
+    else if (arg == "--init") {
+      const std::string v = value();
+      if (v == "uniform") o.localiser.global_initialisation = aerloc::GlobalInitialisation::kUniform;
+      else if (v == "retrieval") o.localiser.global_initialisation = aerloc::GlobalInitialisation::kRetrieval;
+      else usage_error("bad value '" + v + "' for --init (need uniform or retrieval)");
+    } else if (arg == "--retrieval-share")
+      o.localiser.retrieval.share_of_entries = parse_double(arg, value(), 1e-9, 1.0);
+    else if (arg == "--retrieval-uniform")
+      o.localiser.retrieval.uniform_share = parse_double(arg, value(), 0.0, 1.0);
     else if (arg == "--particles")  // the initial count, and KLD's maximum
       o.localiser.filter.initial_particles = o.localiser.filter.kld.max_particles =
           static_cast<int>(parse_int(arg, value(), 1, 10000000));
@@ -183,6 +192,8 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
   const bool terrain = o.localiser.measurement_kind != aerloc::MeasurementKind::kEmbedding;
   if (terrain && o.terrain_map.empty()) usage_error("this --measurement needs --terrain-map FILE");
   if (!terrain && !o.terrain_map.empty()) usage_error("--terrain-map is used only with --measurement brief, terrain-counts or object-counts");
+  if (terrain && o.localiser.global_initialisation == aerloc::GlobalInitialisation::kRetrieval)
+    usage_error("--init retrieval needs --measurement embedding (it searches the descriptor grid)");
   if (!(o.localiser.filter.recovery.alpha_slow < o.localiser.filter.recovery.alpha_fast))
     usage_error("--recovery-alpha-slow must be below --recovery-alpha-fast");
   if (o.log_in.empty() != o.log_out.empty()) usage_error("--log-in and --log-out go together");
@@ -249,6 +260,12 @@ std::string help_text() {
       "                           utime): a systematic draw of at most --particles-max particles from\n"
       "                           the weighted cloud (default: not published)\n"
       "  --particles-max N        the most particles in one particles_t, >= 1 (default %d)\n"
+      "  --init uniform|retrieval  without a prior, where the particles start: uniformly over the grid\n"
+      "                           (paper 1, default), or mostly around the grid entries nearest to the\n"
+      "                           first frame's descriptor (issue 18; --measurement embedding only)\n"
+      "  --retrieval-share S      retrieval: seed around this share of the grid's entries, at least 50\n"
+      "                           (default %g)\n"
+      "  --retrieval-uniform S    retrieval: share of the particles still uniform (default %g)\n"
       "  --prior LAT,LON,RADIUS_M[,YAW_DEG,YAW_SIGMA_DEG]  start the particles uniformly within RADIUS_M\n"
       "                           of (LAT, LON) (WGS84 degrees), yaw ~ N(YAW, SIGMA^2) (ENU, as pose_t)\n"
       "                           or uniform without one (default: uniformly over the grid)\n"
@@ -329,7 +346,7 @@ std::string help_text() {
       "footprint) or not in a projected CRS in metres, an output log that is unwritable or would\n"
       "destroy a file, a --prior whose disc misses the grid, or no multicast route, 2 bad usage, 128+N\n"
       "offline run ended by signal N\n",
-      kDefaultLcmUrl, od.particles_max, od.prior_channel.c_str(), d.filter.initial_particles, d.filter.kld.min_particles, d.filter.min_particles, d.filter.resample_threshold,
+      kDefaultLcmUrl, od.particles_max, d.retrieval.share_of_entries, d.retrieval.uniform_share, od.prior_channel.c_str(), d.filter.initial_particles, d.filter.kld.min_particles, d.filter.min_particles, d.filter.resample_threshold,
       d.motion.sigma_xy_m, d.motion.sigma_yaw_rad / kDegree, d.measurement.sharpness, d.confidence.min_mean_log_ratio, d.confidence.hold_steps,
       d.filter.convergence_threshold_m, static_cast<unsigned long long>(d.filter.seed),
       d.min_texture_std, d.filter.recovery.enabled ? "on" : "off", d.filter.recovery.alpha_slow,

@@ -142,3 +142,24 @@ TEST(ParseOptions, PriorIsParsedAndChecked) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(ParseOptions, InitialisationIsParsedAndChecked) {
+  using aerloc::GlobalInitialisation;
+  EXPECT_EQ(parse({"--grid", "g"}).options.localiser.global_initialisation, GlobalInitialisation::kUniform);
+  const ParsedOptions p =
+      parse({"--grid", "g", "--init", "retrieval", "--retrieval-share", "0.02", "--retrieval-uniform", "0.3"});
+  ASSERT_TRUE(p.error.empty()) << p.error;
+  EXPECT_EQ(p.options.localiser.global_initialisation, GlobalInitialisation::kRetrieval);
+  EXPECT_DOUBLE_EQ(p.options.localiser.retrieval.share_of_entries, 0.02);
+  EXPECT_DOUBLE_EQ(p.options.localiser.retrieval.uniform_share, 0.3);
+  expect_refused({"--grid", "g", "--init", "gps"}, {"--init", "uniform or retrieval"});
+  expect_refused({"--grid", "g", "--retrieval-uniform", "1.5"}, {"--retrieval-uniform"});
+  expect_refused({"--grid", "g", "--retrieval-share", "0"}, {"--retrieval-share"});
+  expect_refused({"--grid", "g", "--init", "retrieval", "--measurement", "brief", "--terrain-map", "t"},
+                 {"--init retrieval needs --measurement embedding"});
+  EXPECT_NE(aerloc_node::help_text().find("--init uniform|retrieval"), std::string::npos);
+}
+
+}  // namespace
