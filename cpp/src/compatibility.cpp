@@ -1,10 +1,20 @@
 // Copyright aerloc authors.
 #include "aerloc/compatibility.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 
 namespace aerloc {
+namespace {
+
+std::string joined(const std::vector<std::string>& names) {
+  std::string text;
+  for (const std::string& n : names) text += (text.empty() ? "" : ",") + n;
+  return text;
+}
+
+}  // namespace
 
 std::string grid_model_problem(const DescriptorGrid& grid, const std::string& grid_path, const EmbedderInfo& model,
                                const std::string& model_path) {
@@ -39,6 +49,23 @@ std::string terrain_map_grid_problem(const TerrainMap& map, const std::string& m
   const Bounds a = map.bounds(), b = grid.bounds();
   if (a.max_x <= b.min_x || b.max_x <= a.min_x || a.max_y <= b.min_y || b.max_y <= a.min_y)
     return t + " does not overlap the area of " + g;
+  return {};
+}
+
+std::string terrain_model_problem(bool object_detector, const DenseModelInfo& model, const std::string& model_path,
+                                  const TerrainMap& map) {
+  if (object_detector) {
+    if (std::find(model.classes.begin(), model.classes.end(), map.object_class()) == model.classes.end())
+      return "object detector '" + model_path + "' detects " + joined(model.classes) +
+             " but the terrain map's objects are " + map.object_class();
+  } else if (model.classes != map.class_names()) {
+    return "terrain classifier '" + model_path + "' predicts " + joined(model.classes) + " but the terrain map has " +
+           joined(map.class_names());
+  }
+  if (!model.decoding_sha256.empty() && !map.decoding_sha256().empty() &&
+      model.decoding_sha256 != map.decoding_sha256())
+    return "model '" + model_path + "' was trained on another map colour decoding than the terrain map's " +
+           "(rerun python -m train.terrain_map)";
   return {};
 }
 

@@ -1,6 +1,8 @@
 // Copyright aerloc authors.
 #include "aerloc/localiser.hpp"
 
+#include "aerloc/compatibility.hpp"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -29,31 +31,6 @@ LocaliserParams with_grid_geometry(LocaliserParams p, const DescriptorGrid& grid
 std::variant<HomographyOdometry, FlowOdometry> make_odometry(const LocaliserParams& p) {
   if (p.odometry_kind == OdometryKind::kFlow) return FlowOdometry(p.flow_odometry);
   return HomographyOdometry(p.odometry);
-}
-
-std::string joined(const std::vector<std::string>& names) {
-  std::string text;
-  for (const std::string& n : names) text += (text.empty() ? "" : ",") + n;
-  return text;
-}
-
-// The camera model's classes must be the terrain map's (in the same order for the terrain
-// classifier, the map's object class among the detector's) and come from the same colour
-// decoding: the models compare them class by class. Refused at start-up, not at the first frame.
-void check_model_fits_terrain_map(MeasurementKind kind, const DenseModelInfo& model,
-                                  const std::string& path, const TerrainMap& map) {
-  if (kind == MeasurementKind::kObjectCounts) {
-    if (std::find(model.classes.begin(), model.classes.end(), map.object_class()) == model.classes.end())
-      throw std::runtime_error("object detector '" + path + "' detects " + joined(model.classes) +
-                               " but the terrain map's objects are " + map.object_class());
-  } else if (model.classes != map.class_names()) {
-    throw std::runtime_error("terrain classifier '" + path + "' predicts " + joined(model.classes) +
-                             " but the terrain map has " + joined(map.class_names()));
-  }
-  if (!model.decoding_sha256.empty() && !map.decoding_sha256().empty() &&
-      model.decoding_sha256 != map.decoding_sha256())
-    throw std::runtime_error("model '" + path + "' was trained on another map colour decoding " +
-                             "than the terrain map's (rerun python -m train.terrain_map)");
 }
 
 const LocaliserParams& checked_initialisation(const LocaliserParams& p) {
@@ -92,12 +69,16 @@ Measurement make_measurement(const LocaliserParams& p, const std::shared_ptr<con
   if (!map) throw std::invalid_argument("Localiser: this measurement model needs a terrain map");
   if (kind == MeasurementKind::kObjectCounts) {
     ObjectDetector detector(p.object_detector);
-    check_model_fits_terrain_map(kind, detector.info(), p.object_detector.model_path, *map);
+    if (const std::string problem = terrain_model_problem(true, detector.info(), p.object_detector.model_path, *map);
+        !problem.empty())
+      throw std::runtime_error(problem);
     const double footprint_m = detector.info().footprint_m;
     return ObjectCountsMeasurement{std::move(detector), ClassCountMeasurementModel(map, p.class_counts), footprint_m};
   }
   TerrainClassifier classifier(p.terrain_classifier);
-  check_model_fits_terrain_map(kind, classifier.info(), p.terrain_classifier.model_path, *map);
+  if (const std::string problem = terrain_model_problem(false, classifier.info(), p.terrain_classifier.model_path, *map);
+      !problem.empty())
+    throw std::runtime_error(problem);
   const double footprint_m = classifier.info().footprint_m;
   if (kind == MeasurementKind::kBrief)
     return BriefMeasurement{std::move(classifier), BriefMeasurementModel(map, p.brief), footprint_m};

@@ -102,3 +102,36 @@ TEST(TerrainMapGridProblem, AMapElsewhereIsRefused) {
 }
 
 }  // namespace
+
+namespace {
+
+aerloc::DenseModelInfo dense_model(std::vector<std::string> classes, std::string decoding = "") {
+  aerloc::DenseModelInfo info;
+  info.classes = std::move(classes);
+  info.decoding_sha256 = std::move(decoding);
+  return info;
+}
+
+TEST(TerrainModelProblem, ClassesMustBeTheMapsInOrderOrHoldItsObjectClass) {
+  const aerloc::TerrainMap map = terrain_map(0, 0, "");  // classes a, b; objects: building
+  EXPECT_EQ(aerloc::terrain_model_problem(false, dense_model({"a", "b"}), "t.onnx", map), "");
+  EXPECT_EQ(aerloc::terrain_model_problem(false, dense_model({"b", "a"}), "t.onnx", map),
+            "terrain classifier 't.onnx' predicts b,a but the terrain map has a,b");
+  EXPECT_EQ(aerloc::terrain_model_problem(true, dense_model({"car", "building"}), "d.onnx", map), "");
+  EXPECT_EQ(aerloc::terrain_model_problem(true, dense_model({"car"}), "d.onnx", map),
+            "object detector 'd.onnx' detects car but the terrain map's objects are building");
+}
+
+TEST(TerrainModelProblem, AnotherColourDecodingIsRefusedWhenBothDeclareOne) {
+  const std::array<double, 6> gt{0.0, 2.0, 0.0, 0.0, 0.0, -2.0};
+  const aerloc::TerrainMap map(8, 8, 2, gt, std::vector<uint8_t>(64, 0), {}, {"a", "b"}, "building", "", "abc");
+  EXPECT_EQ(aerloc::terrain_model_problem(false, dense_model({"a", "b"}, "abc"), "t.onnx", map), "");
+  EXPECT_EQ(aerloc::terrain_model_problem(false, dense_model({"a", "b"}), "t.onnx", map), "");  // undeclared
+  EXPECT_NE(aerloc::terrain_model_problem(false, dense_model({"a", "b"}, "xyz"), "t.onnx", map)
+                .find("another map colour decoding"),
+            std::string::npos);
+  // Without a decoding of its own the map accepts any.
+  EXPECT_EQ(aerloc::terrain_model_problem(false, dense_model({"a", "b"}, "xyz"), "t.onnx", terrain_map(0, 0, "")), "");
+}
+
+}  // namespace

@@ -8,6 +8,7 @@
 
 #include <string>
 
+#include "aerloc/dense_model.hpp"
 #include "aerloc/embedder.hpp"
 #include "aerloc/grid.hpp"
 #include "aerloc/terrain_map.hpp"
@@ -25,5 +26,12 @@ std::string grid_model_problem(const DescriptorGrid& grid, const std::string& gr
 /// map must be in the grid's CRS (when it declares one) and overlap its area.
 std::string terrain_map_grid_problem(const TerrainMap& map, const std::string& map_path, const DescriptorGrid& grid,
                                      const std::string& grid_path);
+
+/// The second paper's camera-side model against the terrain map: the measurement models compare
+/// them class by class, so the terrain classifier's classes must be the map's, in the same order
+/// (`object_detector` false), or the map's object class one of the detector's (true); and both
+/// must come from the same map colour decoding (python -m train.terrain_map).
+std::string terrain_model_problem(bool object_detector, const DenseModelInfo& model, const std::string& model_path,
+                                  const TerrainMap& map);
 
 }  // namespace aerloc
