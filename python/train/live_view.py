@@ -360,10 +360,10 @@ def lcm_listener(lcm_url: str, handlers) -> Callable[[threading.Event], None]:
 @dataclass
 class MapBackground:
     jpeg: bytes
-    config: dict  # served as /config.json: the map's size in metres, CRS, name
+    config: dict  # served as /config.json: name, CRS, north-west corner (x0, y0) and size in metres
 
 
-def map_background(image: np.ndarray, gsd: float, crs: str, name: str, max_px: int) -> MapBackground:
+def map_background(image: np.ndarray, transform, crs: str, name: str, max_px: int) -> MapBackground:
     """The map raster as a JPEG of at most ``max_px`` on its long side (a browser's canvas and a
     radio link both like it small), and what the page needs to place things on it."""
     height, width = image.shape[:2]
@@ -373,8 +373,9 @@ def map_background(image: np.ndarray, gsd: float, crs: str, name: str, max_px: i
         picture = picture.reduce(factor)
     buffer = io.BytesIO()
     picture.save(buffer, format="JPEG", quality=85)
-    return MapBackground(buffer.getvalue(), {"name": name, "crs": crs, "width_m": width * gsd,
-                                             "height_m": height * gsd, "ellipse_sigmas": ELLIPSE_SIGMAS})
+    return MapBackground(buffer.getvalue(), {"name": name, "crs": crs, "x0": transform.x0, "y0": transform.y0,
+                                             "width_m": width * transform.gsd, "height_m": height * transform.gsd,
+                                             "ellipse_sigmas": ELLIPSE_SIGMAS})
 
 
 def load_background(args) -> tuple[MapBackground, tuple[float, float]]:
@@ -390,7 +391,7 @@ def load_background(args) -> tuple[MapBackground, tuple[float, float]]:
 
         raster = read_map_raster(args.map, args.crs)
         image, transform, crs, name = raster.image, raster.transform, raster.crs, args.map.name
-    return map_background(image, transform.gsd, crs, name, args.map_px), (transform.x0, transform.y0)
+    return map_background(image, transform, crs, name, args.map_px), (transform.x0, transform.y0)
 
 
 def make_handler(view: FlightView, background: MapBackground, stop: threading.Event):
