@@ -172,3 +172,6 @@ if(AERLOC_FUZZ)
     AERLOC_TINY_MODEL="${CMAKE_SOURCE_DIR}/tests/cpp/data/tiny_embedder.onnx")
   target_link_options(fuzz_image_message_raw_decode PRIVATE -fsanitize=fuzzer)
 endif()
+
+# ---------------------------------------------------------------------------------------------
+include(cmake/install.cmake)

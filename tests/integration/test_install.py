@@ -1,0 +1,54 @@
+"""`cmake --install` (issue 17): the installed tree is complete, and the installed node runs from
+it with the installed models, away from the checkout."""
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+from conftest import BUILD, REPO_ROOT
+
+STEPS = 8
+
+
+def test_installed_node_runs_from_the_prefix(executable, tmp_path):
+    executable("aerloc_node")
+    prefix = tmp_path / "prefix"
+    subprocess.run(["cmake", "--install", str(BUILD), "--prefix", str(prefix)], check=True, capture_output=True,
+                   timeout=300)
+    messages = sorted(path.stem for path in (REPO_ROOT / "lcm_types").glob("*.lcm"))
+    for tool in ("aerloc_node", "aerloc_grid_query", "aerloc_embed"):
+        assert os.access(prefix / "bin" / tool, os.X_OK), tool
+    shipped = sorted(path.name for path in (REPO_ROOT / "models").iterdir() if path.suffix in (".onnx", ".yaml"))
+    assert sorted(path.name for path in (prefix / "models").iterdir() if path.name != "README.md") == shipped
+    assert (prefix / "models" / "README.md").is_file()  # the model card travels with the models
+    assert sorted(path.stem for path in (prefix / "share" / "aerloc" / "lcm_types").glob("*.lcm")) == messages
+    assert sorted(path.stem for path in (prefix / "include" / "aerloc").glob("*.hpp")) == messages
+    bindings = prefix / "lib" / "aerloc" / "python"
+    assert sorted(path.stem for path in (bindings / "aerloc").glob("*_t.py")) == messages
+
+    # Away from the checkout: a working directory with nothing in it but a grid and a flight.
+    work = tmp_path / "companion"
+    work.mkdir()
+    shutil.copy(REPO_ROOT / "demo" / "grid.bin", work / "area.bin")
+    env = dict(os.environ, PYTHONPATH=str(REPO_ROOT / "python"))
+    subprocess.run([sys.executable, "-m", "train.simulate", "--area", str(REPO_ROOT / "demo"), "--steps", str(STEPS),
+                    "--truth", str(work / "truth.csv"), "--log-out", str(work / "flight.lcmlog")],
+                   check=True, env=env, timeout=300)
+    node = prefix / "bin" / "aerloc_node"
+    usage = subprocess.run([str(node), "--help"], capture_output=True, text=True, cwd=work, timeout=60)
+    assert usage.returncode == 0 and "--grid FILE" in usage.stdout + usage.stderr
+    run = subprocess.run([str(node), "--grid", "area.bin", "--log-in", "flight.lcmlog", "--log-out", "poses.lcmlog"],
+                         capture_output=True, text=True, cwd=work, timeout=300)
+    assert run.returncode == 0, run.stderr
+    assert f"model {node.parent}/../models/image.onnx" in run.stderr  # the installed model, not the checkout's
+
+    # The installed Python bindings decode what the installed node wrote (no build tree on the path).
+    decode = ("import math, sys, lcm, aerloc\n"
+              "poses = [aerloc.pose_t.decode(e.data) for e in lcm.EventLog('poses.lcmlog', 'r') if e.channel == 'AERLOC_POSE']\n"
+              "print(len(poses), all(math.isfinite(p.x) and math.isfinite(p.y) for p in poses), aerloc.__file__)\n")
+    result = subprocess.run([sys.executable, "-c", decode], capture_output=True, text=True, cwd=work, timeout=60,
+                            env=dict(os.environ, PYTHONPATH=str(bindings)))
+    assert result.returncode == 0, result.stderr
+    count, finite, module = result.stdout.split()
+    assert int(count) == STEPS and finite == "True" and Path(module).is_relative_to(bindings)
