@@ -3,7 +3,7 @@ PYTHON := .venv/bin/python
 BUILD  := build
 NETNS  := scripts/in_netns.sh
 
-.PHONY: all install build demo test grid bench evaluate fuzz clean
+.PHONY: all install build demo view test grid bench evaluate fuzz clean
 
 all: build
 
@@ -19,6 +19,17 @@ build: install
 # multicast route, so it works on any machine without changing its network settings.
 demo: build
 	$(NETNS) $(PYTHON) -m train.demo --out out/demo
+	@echo "  watch a flight live in a browser: make view"
+
+# The demo flight watched live (docs/live_view.md): open http://localhost:$(VIEW_PORT)/ in a browser.
+# The flight flies at 2 images per second (100 s) in the private network namespace; its messages
+# reach the view, which serves on this host's network, as lcm-logger's stream through a pipe. The
+# view keeps showing the end of the flight until Ctrl-C.
+VIEW_PORT ?= 8765
+view: build
+	$(NETNS) sh -c 'lcm-logger -q -f -c "AERLOC_(POSE|ODOMETRY|PARTICLES)" /dev/stdout & logger=$$!; \
+	  $(PYTHON) -m train.demo --out out/demo --rate 2 --node-args "--particles-channel AERLOC_PARTICLES" >&2; \
+	  kill $$logger' | $(PYTHON) -m train.live_view --area demo --truth out/demo/truth.csv --log-in - --port $(VIEW_PORT)
 
 test: build
 	$(NETNS) sh -c 'cd $(BUILD) && ctest --output-on-failure'
