@@ -6,7 +6,7 @@ cd "$(dirname "$0")/.."
 
 apt_packages=(build-essential cmake pkg-config libopencv-dev libeigen3-dev liblcm-dev liblcm-bin
               libglib2.0-dev libgtest-dev libproj-dev zlib1g-dev iproute2 util-linux
-              chromium)  # headless, for the live view's screenshot test (tests/integration/test_live_view.py)
+              chromium)  # headless, for the live view's screenshot test (tests/integration/test_live_view_screenshot.py)
 missing=()
 for package in "${apt_packages[@]}"; do
   dpkg-query -W -f='${Status}' "$package" 2>/dev/null | grep -q "install ok installed" || missing+=("$package")

@@ -6,15 +6,14 @@ import subprocess
 import sys
 from pathlib import Path
 
-from conftest import BUILD, REPO_ROOT
-
+REPO_ROOT = Path(__file__).resolve().parents[2]
 STEPS = 8
 
 
 def test_installed_node_runs_from_the_prefix(executable, tmp_path):
-    executable("aerloc_node")
+    build = executable("aerloc_node").parent  # $AERLOC_BUILD
     prefix = tmp_path / "prefix"
-    subprocess.run(["cmake", "--install", str(BUILD), "--prefix", str(prefix)], check=True, capture_output=True,
+    subprocess.run(["cmake", "--install", str(build), "--prefix", str(prefix)], check=True, capture_output=True,
                    timeout=300)
     messages = sorted(path.stem for path in (REPO_ROOT / "lcm_types").glob("*.lcm"))
     for tool in ("aerloc_node", "aerloc_grid_query", "aerloc_embed"):

@@ -1,5 +1,5 @@
 """train.live_view: the view's state from messages, its event stream and its HTTP server (no LCM
-network: messages are plain objects, logs are files). The browser end: tests/integration/test_live_view.py."""
+network: messages are plain objects, logs are files). The browser end: tests/integration/test_live_view_screenshot.py."""
 import json
 import math
 import struct
