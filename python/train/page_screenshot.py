@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import base64
+import io
 import json
 import os
 import shutil
@@ -23,6 +24,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from PIL import Image
 
 from .atomic import atomic_path
 
@@ -144,17 +147,28 @@ def main(argv=None) -> int:
     parser.add_argument("--width", type=int, default=1200)
     parser.add_argument("--height", type=int, default=800)
     parser.add_argument("--timeout", type=float, default=60.0, help="seconds to wait for --ready")
+    parser.add_argument("--colours", type=int, default=0,
+                        help="save a palette PNG of at most this many colours (2-256; 0: full colour)")
     args = parser.parse_args(argv)
     try:
         if args.width < 16 or args.height < 16:
             raise ValueError("--width and --height must be at least 16")
+        if args.colours and not 2 <= args.colours <= 256:
+            raise ValueError(f"--colours must be 0 or 2-256, not {args.colours}")
         png = screenshot(args.url, args.ready, args.width, args.height, args.timeout)
         with atomic_path(args.out) as tmp:
-            tmp.write_bytes(png)
+            if args.colours:
+                # Octree quantisation without dithering keeps small runs of exact colour (a
+                # particle, a marker) exact, and a map screenshot becomes a sixth of its size.
+                image = Image.open(io.BytesIO(png)).convert("RGB")
+                image.quantize(colors=args.colours, method=Image.Quantize.FASTOCTREE,
+                               dither=Image.Dither.NONE).save(tmp, format="PNG", optimize=True)
+            else:
+                tmp.write_bytes(png)
     except (OSError, RuntimeError, ValueError) as error:
         print(f"train.page_screenshot: {error}", file=sys.stderr)
         return 1
-    print(f"train.page_screenshot: {args.out} ({len(png)} bytes)")
+    print(f"train.page_screenshot: {args.out} ({args.out.stat().st_size} bytes)")
     return 0
 
 

@@ -67,17 +67,21 @@ function converged(track) {
 }
 
 function marker(e, n, yaw, fill, radius) {
+  // A white halo under the disc and its heading line keeps the estimate visible on the cloud.
   const [x, y] = screen(e, n);
-  context.beginPath();
-  context.moveTo(x, y);
-  context.lineTo(x + 3.5 * radius * Math.cos(yaw), y - 3.5 * radius * Math.sin(yaw));  // forward axis, ENU yaw
-  context.strokeStyle = fill;
-  context.lineWidth = 2.5;
-  context.stroke();
-  context.beginPath();
-  context.arc(x, y, radius, 0, 2 * Math.PI);
-  context.fillStyle = fill;
-  context.fill();
+  const [hx, hy] = [x + 3.5 * radius * Math.cos(yaw), y - 3.5 * radius * Math.sin(yaw)];  // forward axis, ENU yaw
+  for (const [strokeStyle, lineWidth, grow] of [["white", 6, 2], [fill, 2.5, 0]]) {
+    context.beginPath();
+    context.moveTo(x, y);
+    context.lineTo(hx, hy);
+    context.strokeStyle = strokeStyle;
+    context.lineWidth = lineWidth;
+    context.stroke();
+    context.beginPath();
+    context.arc(x, y, radius + grow, 0, 2 * Math.PI);
+    context.fillStyle = strokeStyle;
+    context.fill();
+  }
 }
 
 function draw() {
@@ -122,12 +126,14 @@ function draw() {
     if (pose.ellipse) {
       const [major, minor, angle] = pose.ellipse;
       const [x, y] = screen(pose.e, pose.n);
-      context.beginPath();
-      // Screen y points south: an angle counter-clockwise from east is -angle on the canvas.
-      context.ellipse(x, y, Math.max(major * camera.scale, 1), Math.max(minor * camera.scale, 1), -angle, 0, 2 * Math.PI);
-      context.strokeStyle = COLOURS.estimate;
-      context.lineWidth = 2;
-      context.stroke();
+      for (const [strokeStyle, lineWidth] of [["white", 4.5], [COLOURS.estimate, 2]]) {
+        context.beginPath();
+        // Screen y points south: an angle counter-clockwise from east is -angle on the canvas.
+        context.ellipse(x, y, Math.max(major * camera.scale, 1), Math.max(minor * camera.scale, 1), -angle, 0, 2 * Math.PI);
+        context.strokeStyle = strokeStyle;
+        context.lineWidth = lineWidth;
+        context.stroke();
+      }
     }
     marker(pose.e, pose.n, pose.yaw, COLOURS.estimate, 5);
   }
