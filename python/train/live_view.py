@@ -496,7 +496,7 @@ def main(argv=None) -> int:
             stream = sys.stdin.buffer if args.log_in == "-" else open(args.log_in, "rb")
             source = functools.partial(replay_log, stream, handlers, args.speed)
         server = ViewServer((args.host, args.port), make_handler(view, background, stop))
-    except (OSError, ValueError, KeyError, RuntimeError) as error:
+    except (OSError, ValueError, KeyError, RuntimeError, ImportError) as error:
         print(f"{PROG}: {error}", file=sys.stderr)
         return 1
     threading.Thread(target=source, args=(stop,), daemon=True).start()

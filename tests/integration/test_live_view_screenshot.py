@@ -7,7 +7,6 @@ the view has them, and only then takes the screenshot, so a loaded machine chang
 import json
 import os
 import re
-import shutil
 import subprocess
 import sys
 import time
@@ -28,14 +27,7 @@ WINDOW = (1200, 800)
 PANEL_PX = 280                      # live_view_page/view.css --panel: the map canvas is the rest
 PARTICLE_RGB = (255, 0, 200)        # view.css --particle
 ESTIMATE_RGB = (255, 0, 0)          # view.css --estimate
-COLOUR_TOLERANCE = 40               # per channel: JPEG map pixels never come this close to either
-
-
-def browser():
-    for name in (os.environ.get("AERLOC_CHROMIUM"), "chromium", "chromium-browser", "google-chrome"):
-        if name and shutil.which(name):
-            return name
-    pytest.fail("no headless Chromium: apt-get install chromium (scripts/install.sh installs it)")
+COLOUR_TOLERANCE = 40               # per channel: no pixel of demo/map.jpg comes this close to either
 
 
 def flight_with_particles(node: Path, tmp_path: Path) -> tuple[Path, Path]:
@@ -86,9 +78,12 @@ def test_screenshot_during_a_replayed_flight_shows_the_cloud(executable, lcm_net
     import lcm
 
     from train.messages import aerloc
-    from train.page_screenshot import screenshot
+    from train.page_screenshot import find_browser, screenshot
 
-    browser()
+    try:
+        find_browser()
+    except FileNotFoundError as error:
+        pytest.fail(f"{error} (scripts/install.sh installs it)")  # never a skip: CI must run this
     truth, poses = flight_with_particles(executable("aerloc_node"), tmp_path)
     events = list(lcm.EventLog(str(poses), "r"))
     clouds = {message.utime: message for message in
