@@ -154,7 +154,14 @@ class FlightView:
         return x - self.x0, y - self.y0
 
     # Messages in ------------------------------------------------------------------------------
+    def count(self) -> None:
+        """One more message received on the view's channels, used or not (what a test replaying
+        a log in lockstep waits for: /state.json's "messages")."""
+        with self.lock:
+            self.messages += 1
+
     def on_pose(self, message) -> None:
+        self.count()
         if not finite(message.x, message.y, message.yaw):
             return
         self.truth.refresh()
@@ -171,7 +178,6 @@ class FlightView:
         truth = self.truth.poses.get(message.utime)
         events = []
         with self.lock:
-            self.messages += 1
             if truth is not None:
                 te, tn = self.local(truth[0], truth[1])
                 pose["truth"] = {"e": round(te, 1), "n": round(tn, 1), "yaw": round(truth[2], 4),
@@ -205,8 +211,8 @@ class FlightView:
     def on_odometry(self, message) -> None:
         """Integrate the node's odometry (forward/left/dyaw in the previous body frame, as
         train.metrics.dead_reckoning) from the anchor on; a failed step adds no motion."""
+        self.count()
         with self.lock:
-            self.messages += 1
             if self.dead_reckoning is None or message.utime <= self.dead_reckoning_utime:
                 return
             self.dead_reckoning_utime = message.utime
@@ -222,6 +228,7 @@ class FlightView:
                 self._publish([("odometry", {"utime": message.utime, "e": round(e, 1), "n": round(n, 1)})])
 
     def on_particles(self, message) -> None:
+        self.count()
         x = np.asarray(message.x, dtype=float)
         y = np.asarray(message.y, dtype=float)
         if message.count != len(x) or len(x) != len(y):
@@ -230,7 +237,6 @@ class FlightView:
         cloud = {"utime": message.utime, "total": int(message.total),
                  "e": np.round(x[keep] - self.x0, 1).tolist(), "n": np.round(y[keep] - self.y0, 1).tolist()}
         with self.lock:
-            self.messages += 1
             self.particles = cloud
             self._publish([("particles", cloud)])
 
@@ -375,7 +381,7 @@ def map_background(image: np.ndarray, transform, crs: str, name: str, max_px: in
     picture.save(buffer, format="JPEG", quality=85)
     return MapBackground(buffer.getvalue(), {"name": name, "crs": crs, "x0": transform.x0, "y0": transform.y0,
                                              "width_m": width * transform.gsd, "height_m": height * transform.gsd,
-                                             "ellipse_sigmas": ELLIPSE_SIGMAS})
+                                             "ellipse_sigmas": ELLIPSE_SIGMAS, "track_max_points": TRACK_MAX_POINTS})
 
 
 def load_background(args) -> tuple[MapBackground, tuple[float, float]]:

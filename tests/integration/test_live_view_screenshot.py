@@ -27,7 +27,9 @@ WINDOW = (1200, 800)
 PANEL_PX = 280                      # live_view_page/view.css --panel: the map canvas is the rest
 PARTICLE_RGB = (255, 0, 200)        # view.css --particle
 ESTIMATE_RGB = (255, 0, 0)          # view.css --estimate
-COLOUR_TOLERANCE = 40               # per channel: no pixel of demo/map.jpg comes this close to either
+TRUTH_RGB = (20, 20, 20)            # view.css --truth
+HALO_RGB = (255, 255, 255)          # view.js: under the ellipse and the marker
+COLOUR_TOLERANCE = 40               # per channel: no pixel of demo/map.jpg comes this close to the first two
 
 
 def flight_with_particles(node: Path, tmp_path: Path) -> tuple[Path, Path]:
@@ -70,8 +72,8 @@ def wait_for(url: str, condition, timeout_s: float = 120.0) -> dict:
         time.sleep(0.02)
 
 
-def near_colour(pixels: np.ndarray, rgb) -> np.ndarray:
-    return np.all(np.abs(pixels.astype(int) - np.array(rgb)) <= COLOUR_TOLERANCE, axis=-1)
+def near_colour(pixels: np.ndarray, rgb, tolerance: int = COLOUR_TOLERANCE) -> np.ndarray:
+    return np.all(np.abs(pixels.astype(int) - np.array(rgb)) <= tolerance, axis=-1)
 
 
 def test_screenshot_during_a_replayed_flight_shows_the_cloud(executable, lcm_network, tmp_path):
@@ -135,9 +137,16 @@ def test_screenshot_during_a_replayed_flight_shows_the_cloud(executable, lcm_net
         for dr in range(-3, 3):
             inside = (rows + dr >= 0) & (rows + dr < height) & (columns + dc >= 0) & (columns + dc < width)
             expected[rows[inside] + dr, columns[inside] + dc] = True
-    # Each particle's 2×2 square: most of them show (the ellipse and marker may cover a few).
-    shown = [particle[r - 1:r + 1, c - 1:c + 1].any() for r, c in zip(rows, columns) if 1 <= r < height and 1 <= c < width]
-    assert np.mean(shown) > 0.5, f"only {np.mean(shown):.0%} of the particles show in the screenshot"
+    # Each particle's 2×2 square shows, unless what the page draws over the cloud covers it: the
+    # truth's ring, the 2σ ellipse and the estimate's marker, on their white halo.
+    canvas = pixels[:, :width]
+    drawn_over = (near_colour(canvas, ESTIMATE_RGB) | near_colour(canvas, TRUTH_RGB)
+                  | near_colour(canvas, HALO_RGB, tolerance=3))
+    squares = [np.s_[r - 1:r + 1, c - 1:c + 1] for r, c in zip(rows, columns) if 1 <= r < height and 1 <= c < width]
+    shown = np.array([particle[square].any() for square in squares])
+    covered = np.array([drawn_over[square].any() for square in squares]) & ~shown
+    assert (~covered).sum() >= 0.2 * len(squares), "the cloud is hidden under the estimate: test another image"
+    assert shown[~covered].mean() > 0.9, f"only {shown[~covered].mean():.0%} of the uncovered particles show"
     # ... and nothing of the particle colour elsewhere: the cloud is where the node put it.
     stray = particle & ~expected
     assert stray.sum() <= 0.01 * particle.sum(), f"{stray.sum()} particle-coloured pixels away from the cloud"

@@ -180,6 +180,16 @@ function follow() {
   }
 }
 
+function extend(track, point) {
+  // As the server's tracks (train.live_view.Track): beyond the cap, every other point goes.
+  track.push(point);
+  if (track.length > config.track_max_points) {
+    const halved = track.filter((_, i) => i % 2 === 0);
+    track.length = 0;
+    track.push(...halved);
+  }
+}
+
 function received() {
   lastMessage = performance.now();
   follow();
@@ -201,14 +211,14 @@ function connect() {
   });
   events.addEventListener("pose", (event) => {
     flight.pose = JSON.parse(event.data);
-    if (flight.pose.track) flight.tracks.estimate.push(flight.pose.track);
-    if (flight.pose.truth && flight.pose.truth.track) flight.tracks.truth.push([flight.pose.truth.e, flight.pose.truth.n]);
+    if (flight.pose.track) extend(flight.tracks.estimate, flight.pose.track);
+    if (flight.pose.truth && flight.pose.truth.track) extend(flight.tracks.truth, [flight.pose.truth.e, flight.pose.truth.n]);
     received();
   });
   events.addEventListener("particles", (event) => { flight.particles = JSON.parse(event.data); received(); });
   events.addEventListener("odometry", (event) => {
     const point = JSON.parse(event.data);
-    flight.tracks.odometry.push([point.e, point.n]);
+    extend(flight.tracks.odometry, [point.e, point.n]);
     received();
   });
 }

@@ -124,6 +124,7 @@ def test_non_finite_messages_never_reach_the_page():
     assert view.particles["e"] == [1.0] and view.particles["n"] == [-999.0]
     view.on_particles(SimpleNamespace(utime=3, total=10, count=5, x=[1.0], y=[1.0], yaw=[0.0]))  # count lies
     assert view.particles["utime"] == 2
+    assert view.history()["messages"] == 4  # refused ones count too: a lockstep replay waits on it
     json.dumps(view.history(), allow_nan=False)
 
 
@@ -196,7 +197,8 @@ def test_server_serves_page_map_config_state_and_events(server):
     assert map_image.size == (50, 100)  # 200×400 reduced to at most 100 px
     config = json.load(urllib.request.urlopen(url + "config.json", timeout=10))
     assert config == {"name": "test", "crs": "EPSG:32618", "x0": ORIGIN[0], "y0": ORIGIN[1], "width_m": 400.0,
-                      "height_m": 800.0, "ellipse_sigmas": 2.0}
+                      "height_m": 800.0, "ellipse_sigmas": 2.0,
+                      "track_max_points": live_view.TRACK_MAX_POINTS}
     view.on_pose(pose(7, 583010.0, 4506990.0))
     assert json.load(urllib.request.urlopen(url + "state.json", timeout=10))["pose"]["utime"] == 7
     stream = urllib.request.urlopen(url + "events", timeout=10)
