@@ -1,9 +1,13 @@
 """`cmake --install` (issue 17): the installed tree is complete, and the installed node runs from
 it with the installed models, away from the checkout."""
+import json
 import os
+import re
 import shutil
 import subprocess
 import sys
+import time
+import urllib.request
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -45,9 +49,39 @@ def test_installed_node_runs_from_the_prefix(executable, tmp_path):
     # The installed Python bindings decode what the installed node wrote (no build tree on the path).
     decode = ("import math, sys, lcm, aerloc\n"
               "poses = [aerloc.pose_t.decode(e.data) for e in lcm.EventLog('poses.lcmlog', 'r') if e.channel == 'AERLOC_POSE']\n"
-              "print(len(poses), all(math.isfinite(p.x) and math.isfinite(p.y) for p in poses), aerloc.__file__)\n")
+              "print(len(poses), all(math.isfinite(p.x) and math.isfinite(p.y) for p in poses), poses[-1].utime,\n"
+              "      aerloc.__file__)\n")
     result = subprocess.run([sys.executable, "-c", decode], capture_output=True, text=True, cwd=work, timeout=60,
                             env=dict(os.environ, PYTHONPATH=str(bindings)))
     assert result.returncode == 0, result.stderr
-    count, finite, module = result.stdout.split()
+    count, finite, last_utime, module = result.stdout.split()
     assert int(count) == STEPS and finite == "True" and Path(module).is_relative_to(bindings)
+
+    # The Python package as pip installs it (not the checkout's): its live view, with its page as
+    # package data, replays what the installed node wrote.
+    site, source = tmp_path / "site", tmp_path / "python"
+    # From a copy: setuptools builds in the source tree, and the checkout stays as it was.
+    shutil.copytree(REPO_ROOT / "python", source, ignore=shutil.ignore_patterns("__pycache__", "*.egg-info", "build"))
+    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation", "--target",
+                    str(site), str(source)], check=True, capture_output=True, timeout=300)
+    view = subprocess.Popen([sys.executable, str(site / "bin" / "aerloc_view"), "--area", str(REPO_ROOT / "demo"),
+                             "--log-in", "poses.lcmlog", "--speed", "0", "--host", "127.0.0.1", "--port", "0"],
+                            cwd=work, stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ, PYTHONPATH=f"{site}{os.pathsep}{bindings}"))
+    try:
+        url = re.search(r"http://localhost:(\d+)/", view.stderr.readline())
+        assert url, view.stderr.read()
+        base = f"http://127.0.0.1:{url.group(1)}/"
+        with urllib.request.urlopen(base, timeout=30) as page:
+            assert b'<canvas id="canvas">' in page.read()
+        deadline = time.monotonic() + 120
+        while True:  # the log is replayed at once; a loaded machine may still take a moment
+            with urllib.request.urlopen(base + "state.json", timeout=30) as response:
+                pose = json.load(response)["pose"]
+            if pose is not None and pose["utime"] == int(last_utime):
+                break
+            assert time.monotonic() < deadline, f"the installed view did not replay the log: {pose}"
+            time.sleep(0.1)
+    finally:
+        view.terminate()
+        view.wait(timeout=30)
