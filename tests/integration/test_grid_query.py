@@ -6,7 +6,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from train.gridfile import DescriptorGrid, read_grid, write_grid
+from train.grid.format import DescriptorGrid, read_grid, write_grid
 
 
 def random_grid(seed=0):

@@ -6,7 +6,7 @@ import lcm
 import numpy as np
 import pytest
 
-from train.messages import aerloc
+from train.runtime.messages import aerloc
 
 
 def sample_image():

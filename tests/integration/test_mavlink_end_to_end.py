@@ -16,9 +16,9 @@ from pathlib import Path
 import lcm
 import pytest
 
-from conftest import BUILD, REPO_ROOT
-from train.messages import aerloc
-from train.node import start_node
+from tests.integration.conftest import BUILD, REPO_ROOT
+from train.runtime.messages import aerloc
+from train.runtime.node import start_node
 
 GRID = REPO_ROOT / "demo" / "grid.bin"
 MODEL = REPO_ROOT / "models" / "image.onnx"

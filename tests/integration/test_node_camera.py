@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from scipy.ndimage import map_coordinates
 
-from test_node_offline import GRID, MODEL, T0, read_log, run_offline, write_log
-from train.area import load_area
-from train.messages import aerloc
-from train.simulate import FlightParameters, image_message, simulate_flight
+from tests.integration.test_node_offline import GRID, MODEL, T0, read_log, run_offline, write_log
+from train.sim.area import load_area
+from train.runtime.messages import aerloc
+from train.sim.simulate import FlightParameters, image_message, simulate_flight
 
 WIDTH, HEIGHT = 480, 360
 F = 240 / math.tan(math.radians(35))  # 70° horizontal field of view

@@ -12,11 +12,11 @@ import lcm
 import numpy as np
 import pytest
 
-from train.area import load_area
-from train.flights import read_node_log
-from train.gridfile import DescriptorGrid, write_grid
-from train.messages import aerloc
-from train.simulate import image_message, render_camera, simulate_flight
+from train.sim.area import load_area
+from train.evaluation.flights import read_node_log
+from train.grid.format import DescriptorGrid, write_grid
+from train.runtime.messages import aerloc
+from train.sim.simulate import image_message, render_camera, simulate_flight
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 GRID = REPO_ROOT / "demo" / "grid.bin"
@@ -66,7 +66,7 @@ def assert_pose_invariants(pose, grid_bounds):
 
 
 def demo_grid_bounds():
-    from train.gridfile import read_grid
+    from train.grid.format import read_grid
 
     grid = read_grid(GRID)
     x0, y0 = grid.origin

@@ -9,9 +9,9 @@ import lcm
 import numpy as np
 import pytest
 
-from train.area import load_area
-from train.messages import aerloc
-from train.simulate import image_message, render_camera, simulate_flight
+from train.sim.area import load_area
+from train.runtime.messages import aerloc
+from train.sim.simulate import image_message, render_camera, simulate_flight
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 GRID = REPO_ROOT / "demo" / "grid.bin"
@@ -189,8 +189,8 @@ def test_second_paper_measurements_and_odometry_run_on_the_demo_terrain_map(exec
 def test_terrain_map_of_another_area_is_refused(executable, tmp_path):
     import dataclasses
 
-    from train.geometry import GeoTransform
-    from train.terrain_map import read_terrain_map, write_terrain_map
+    from train.core.geometry import GeoTransform
+    from train.terrain.terrain_map import read_terrain_map, write_terrain_map
 
     terrain = read_terrain_map(REPO_ROOT / "demo" / "terrain.tmap")
     t = terrain.transform
@@ -208,7 +208,7 @@ def test_terrain_map_of_another_area_is_refused(executable, tmp_path):
 def test_terrain_map_from_another_colour_decoding_is_refused(executable, tmp_path):
     import dataclasses
 
-    from train.terrain_map import read_terrain_map, write_terrain_map
+    from train.terrain.terrain_map import read_terrain_map, write_terrain_map
 
     terrain = read_terrain_map(REPO_ROOT / "demo" / "terrain.tmap")
     write_terrain_map(dataclasses.replace(terrain, decoding_sha256="0" * 64), tmp_path / "other.tmap")

@@ -13,7 +13,7 @@ from PIL import Image
 REPO_ROOT = Path(__file__).resolve().parents[3]
 sys.path.insert(0, str(REPO_ROOT / "python"))
 
-from train.config import data_root, load_config  # noqa: E402
+from train.core.config import data_root, load_config  # noqa: E402
 
 torch.set_num_threads(2)
 

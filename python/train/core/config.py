@@ -1,0 +1,153 @@
+"""Experiment configuration: a YAML file per run, merged onto :data:`DEFAULTS` and saved beside
+the run's outputs so every result can be traced to the exact settings that produced it."""
+from __future__ import annotations
+
+import copy
+import os
+from pathlib import Path
+
+import yaml
+
+from .atomic import write_text
+
+REPO_ROOT = Path(__file__).resolve().parents[3]
+CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
+CONFIG_NAME = "config.yaml"
+
+# Every key a run may read; a YAML config overrides a subset of them.
+DEFAULTS: dict = {
+    "seed": 0,
+    "data": {
+        "root": None,            # None: data_root() (AERLOC_DATA or ../shared/data/pix2pix-maps)
+        "cache_dir": None,       # None: REPO_ROOT/build/cache
+        "tile_gsd_m": 0.9,       # ground sample distance of the pix2pix tiles
+        "downsample": 2,         # tiles are decoded and cached at 1/downsample resolution
+        "footprint_m": 115.2,    # ground side of a view (128 px at 0.9 m/px)
+        "input_px": 64,          # side of a network input in pixels
+        "locations": 32,         # n: random locations per batch (paper §IV.B)
+        "views": 2,              # K: augmentations per location
+        "shift_m": 30.0,         # positive shift ~ U(-shift, shift) per axis
+        "scale_range": [0.707, 1.414],  # footprint scale ~ U(lo, hi): altitude change
+        "yaw_jitter_deg": 5.0,   # per-view rotation ~ N(0, jitter) around the location's yaw
+        "erasing": {"p": 0.5, "area": [0.02, 0.33], "aspect": [0.3, 3.3]},
+        # "Different" locations of a batch come from different tiles: tiles are islands, so
+        # two negatives never show the same ground (issue 13). false: the skeleton's sampling.
+        "distinct_tiles": True,
+        # R map crops per location at the same place turned by other multiples of 45°: the
+        # negatives that teach the map branch orientation (the grid stores 16 of them).
+        "rotation_negatives": 0,
+        # Aerial-branch appearance augmentation (train.photometric); p_*: per-view probability.
+        "photometric": {
+            "enabled": False,
+            "p_colour": 0.6, "gain_log_range": 0.3, "saturation": [0.3, 1.5],
+            "p_exposure": 0.5, "exposure_gain": [0.55, 1.6], "exposure_offset": [-30.0, 35.0],
+            "gamma": [0.7, 1.4],
+            "p_contrast": 0.4, "contrast": [0.35, 1.3],
+            "p_shadow": 0.2, "shadow_gain": [0.4, 0.8],
+            "p_haze": 0.3, "haze_transmission": [0.4, 0.95], "airlight": [170.0, 250.0],
+            "p_blur": 0.3, "blur_sigma_px": [0.3, 2.0],
+            "p_noise": 0.3, "noise_sigma": [1.0, 8.0],
+            "p_grey": 0.05,
+            "p_jpeg": 0.3, "jpeg_quality": [5, 70],
+        },
+    },
+    "model": {
+        "embedding_dim": 16,
+        "radius": 32.0,
+        # backbone "resnet" (the keys below) or "efficientnet_lite0" (pretrained, stages, head);
+        # pooling "average" or "flatten" (train.model.EmbeddingBranch).
+        "image": {"backbone": "resnet", "pretrained": False, "stages": 7, "head": True,
+                  "pooling": "average",
+                  "block": "basic", "stem_width": 32, "stem_kernel": 7, "stem_pool": False,
+                  "widths": [32, 64, 128, 256], "blocks": [1, 1, 1, 1],
+                  "mean": [0.485, 0.456, 0.406], "std": [0.229, 0.224, 0.225]},
+        "map": {"backbone": "resnet", "pretrained": False, "stages": 7, "head": True,
+                "pooling": "average",
+                "block": "basic", "stem_width": 32, "stem_kernel": 7, "stem_pool": False,
+                "widths": [32, 64, 128, 256], "blocks": [1, 1, 1, 1],
+                "mean": [0.485, 0.456, 0.406], "std": [0.229, 0.224, 0.225]},
+    },
+    # reduction "family_mean": mean(cross) + intra_weight·mean(intra) (the skeleton's);
+    # "triplet_mean": (Σ cross + intra_weight·Σ intra) / (number of triplets), so with
+    # intra_weight 1 every triplet of eq. 1 weighs the same whatever n, K and R.
+    "loss": {"alpha": 0.15, "intra_weight": 0.5, "reduction": "family_mean"},
+    "train": {
+        "steps": 1000,
+        "lr": 1.0e-3,
+        "schedule": "cosine",    # "cosine": linear warm-up then cosine decay; "constant"
+        "warmup_steps": 100,
+        "min_lr_ratio": 0.01,    # cosine decays to lr * min_lr_ratio
+        "weight_decay": 0.0,
+        "bf16": True,            # bf16 autocast on CPU (2.7x faster here, toolchain.md)
+        "channels_last": True,
+        "threads": 2,
+        "log_every": 10,
+        "checkpoint_every": 200,
+        "val_every": 200,
+        "val_pairs": 500,
+        "val_tiles": None,       # None: all val tiles
+        "train_tiles": None,     # None: all train tiles
+        # A run directory (relative to the repository) whose checkpoint initialises every
+        # parameter of the same name and shape before step 0 (warm start); None: random init.
+        "init_from": None,
+    },
+}
+
+
+def data_root(config: dict | None = None) -> Path:
+    """Directory of the pix2pix maps data: the config's data.root, else $AERLOC_DATA, else
+    REPO_ROOT/../shared/data/pix2pix-maps."""
+    if config is not None and config["data"].get("root"):
+        return Path(config["data"]["root"])
+    if os.environ.get("AERLOC_DATA"):
+        return Path(os.environ["AERLOC_DATA"])
+    return REPO_ROOT.parent / "shared" / "data" / "pix2pix-maps"
+
+
+def cache_dir(config: dict | None = None) -> Path:
+    if config is not None and config["data"].get("cache_dir"):
+        return Path(config["data"]["cache_dir"])
+    return REPO_ROOT / "build" / "cache"
+
+
+def merge(base: dict, override: dict) -> dict:
+    """Recursive merge; unknown keys are rejected so that a typo cannot silently do nothing."""
+    merged = copy.deepcopy(base)
+    for key, value in override.items():
+        if key not in merged:
+            raise KeyError(f"unknown config key {key!r}")
+        if isinstance(merged[key], dict) and isinstance(value, dict):
+            merged[key] = merge(merged[key], value)
+        else:
+            merged[key] = copy.deepcopy(value)
+    return merged
+
+
+def parse_overrides(overrides: list[str]) -> dict:
+    """``["train.steps=10", "data.views=3"]`` → nested dict (values parsed as YAML)."""
+    nested: dict = {}
+    for item in overrides:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"override {item!r} is not key=value")
+        node = nested
+        *parents, leaf = key.split(".")
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = yaml.safe_load(value)
+    return nested
+
+
+def load_config(path: str | Path | None = None, overrides: list[str] | None = None) -> dict:
+    config = DEFAULTS
+    if path is not None:
+        with open(path) as f:
+            config = merge(config, yaml.safe_load(f) or {})
+    return merge(config, parse_overrides(overrides or []))
+
+
+def save_config(config: dict, directory: str | Path) -> Path:
+    path = Path(directory) / CONFIG_NAME
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_text(path, yaml.safe_dump(config, sort_keys=False))
+    return path

@@ -1,0 +1,164 @@
+"""Export a trained run's two branches to ONNX (docs/conventions.md, "ONNX models").
+
+    python -m train.export --run ../runs/skeleton [--out ../models]
+    python -m train.export --run ../runs/detector     (a detector run: models/detector.onnx, .yaml)
+    python -m train.export --run ../runs/terrain      (a terrain run: models/terrain.onnx, .yaml)
+
+Writes image.onnx (input ``image``), map.onnx (input ``map``): float32 N×3×S×S raw 0–255 RGB,
+output ``descriptor`` N×16, and model.yaml. Before a file takes its final name, torch and
+onnxruntime must agree on real val crops within --tolerance; otherwise nothing is written.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+import numpy as np
+import onnxruntime
+import torch
+import yaml
+
+from ..detection import task as detector
+from ..terrain import task as terrain
+from ..core.atomic import write_text
+from ..core.config import CONFIG_NAME, REPO_ROOT
+from .data import TileStore, evaluation_poses, render_poses
+from .model import EmbeddingModel
+from ..training.onnx_io import (ExportError, export_branch, load_run, read_metadata,  # noqa: F401 (API)
+                      remove_identity_nodes, sha256, weights_version)
+
+BRANCHES = {"image": "image.onnx", "map": "map.onnx"}
+MODEL_YAML = "model.yaml"
+
+
+def branch_metadata(branch_name: str, config: dict, version: str) -> dict[str, str]:
+    """The preprocessing contract stored in each ONNX file (docs/model_format.md)."""
+    data, model = config["data"], config["model"]
+    return {
+        "aerloc.branch": branch_name,
+        "aerloc.input_px": str(data["input_px"]),
+        "aerloc.channel_order": "RGB",
+        "aerloc.input_range": "0-255",
+        "aerloc.mean": ",".join(f"{v:g}" for v in model[branch_name]["mean"]),
+        "aerloc.std": ",".join(f"{v:g}" for v in model[branch_name]["std"]),
+        "aerloc.footprint_m": f"{data['footprint_m']:g}",
+        "aerloc.metres_per_pixel": f"{data['footprint_m'] / data['input_px']:g}",
+        "aerloc.embedding_dim": str(model["embedding_dim"]),
+        "aerloc.radius": f"{model['radius']:g}",
+        "aerloc.model_version": version,
+    }
+
+
+def onnx_descriptors(path: Path, input_name: str, views: torch.Tensor) -> np.ndarray:
+    session = onnxruntime.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    return session.run(["descriptor"], {input_name: views.numpy().astype(np.float32)})[0]
+
+
+def parity_error(branch: torch.nn.Module, path: Path, input_name: str,
+                 views: torch.Tensor) -> float:
+    """Largest |torch − onnxruntime| over the descriptors of ``views``."""
+    with torch.no_grad():
+        expected = branch(views).numpy()
+    return float(np.abs(onnx_descriptors(path, input_name, views) - expected).max())
+
+
+def parity_views(config: dict, count: int = 32, seed: int = 1, val_tiles: int | None = None):
+    """Real (aerial, map) crops from val tiles for the parity check."""
+    store = TileStore.from_config(config, "val", val_tiles)
+    poses = evaluation_poses(store, count, config["data"]["footprint_m"], seed)
+    return render_poses(store, poses, config["data"]["input_px"])
+
+
+def export_models(model: EmbeddingModel, config: dict, out_dir: Path, views: dict,
+                  tolerance: float = 1e-4, trained_steps: int | None = None) -> dict:
+    """Export both branches into ``out_dir``; ``views`` maps branch name → (N, 3, S, S) real
+    crops for the parity check. Files are written under temporary names and renamed only
+    after both branches pass, so a failure leaves no file under a final name."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    model = model.eval().to(memory_format=torch.contiguous_format)
+    input_px = config["data"]["input_px"]
+    version = weights_version(model)
+    tmp_paths, errors = {}, {}
+    try:
+        # The map branch first: the image branch records the map file's SHA-256, which a grid
+        # also stores, so the node can refuse a grid made by another model.
+        for name in ("map", "image"):
+            filename = BRANCHES[name]
+            tmp = out_dir / f".{filename}.tmp{os.getpid()}"
+            tmp_paths[name] = tmp
+            branch = getattr(model, name)
+            metadata = branch_metadata(name, config, version)
+            if name == "image":
+                metadata["aerloc.map_model_sha256"] = sha256(tmp_paths["map"])
+            export_branch(branch, name, input_px, tmp, metadata)
+            errors[name] = parity_error(branch, tmp, name, views[name])
+            if not errors[name] <= tolerance:
+                raise ExportError(f"{name} branch: torch vs onnxruntime max abs diff "
+                                  f"{errors[name]:.3g} > {tolerance:g}")
+        for name, filename in BRANCHES.items():
+            os.replace(tmp_paths[name], out_dir / filename)
+    finally:
+        for tmp in tmp_paths.values():
+            tmp.unlink(missing_ok=True)
+    card = {
+        "input_px": input_px,
+        "footprint_m": config["data"]["footprint_m"],
+        "gsd_m": config["data"]["footprint_m"] / input_px,
+        "radius": config["model"]["radius"],
+        "embedding_dim": config["model"]["embedding_dim"],
+        "trained_steps": trained_steps,
+        "model_version": version,
+        "onnx": {name: {"file": filename, "input": name, "output": "descriptor",
+                        "sha256": sha256(out_dir / filename),
+                        "parity_max_abs_diff": errors[name]}
+                 for name, filename in BRANCHES.items()},
+        "training_config": config,
+    }
+    write_text(out_dir / MODEL_YAML, yaml.safe_dump(card, sort_keys=False))
+    return card
+
+
+def run_task(run_dir: Path) -> str:
+    """The ``task`` a run directory's config names (``embedding`` when it names none)."""
+    path = run_dir / CONFIG_NAME
+    raw = yaml.safe_load(path.read_text()) if path.is_file() else None
+    return (raw or {}).get("task", "embedding")
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--run", required=True, type=Path, help="training run directory")
+    parser.add_argument("--out", type=Path, default=REPO_ROOT / "models")
+    parser.add_argument("--tolerance", type=float, default=1e-4,
+                        help="max abs descriptor difference torch vs onnxruntime")
+    parser.add_argument("--parity-crops", type=int, default=32)
+    args = parser.parse_args(argv)
+    torch.set_num_threads(2)
+    if run_task(args.run) == "detector":
+        try:
+            card = detector.export_run(args.run, args.out, args.tolerance, parity_crops=args.parity_crops)
+        except ExportError as error:
+            raise SystemExit(f"export: error: {error}")
+        parity = ", ".join(f"{k} {v:.2e}" for k, v in card["parity_max_abs_diff"].items())
+        print(f"{args.out / card['file']}: parity {parity}, threshold "
+              f"{card['detection_threshold']:g}, sha256 {card['sha256'][:16]}…")
+        return
+    if run_task(args.run) == "terrain":
+        try:
+            card = terrain.export_run(args.run, args.out, args.tolerance, args.parity_crops)
+        except ExportError as error:
+            raise SystemExit(f"export: error: {error}")
+        print(f"{args.out / card['file']}: parity {card['parity_max_abs_diff']:.2e}, "
+              f"sha256 {card['sha256'][:16]}…")
+        return
+    try:
+        config, model, steps = load_run(args.run)
+        images, maps = parity_views(config, args.parity_crops)
+        card = export_models(model, config, args.out, {"image": images, "map": maps},
+                             args.tolerance, steps)
+    except ExportError as error:
+        raise SystemExit(f"export: error: {error}")
+    for name, info in card["onnx"].items():
+        print(f"{args.out / info['file']}: parity {info['parity_max_abs_diff']:.2e}, "
+              f"sha256 {info['sha256'][:16]}…")

@@ -1,0 +1,247 @@
+"""Precompute the descriptor grid of an area (paper 1, §V.A).
+
+    python -m train.grid --area demo --models models --out demo/grid.bin
+    python -m train.grid --map city.tif --models models --out city.bin
+    python -m train.grid --map city.png --crs EPSG:32633 --models models --out city.bin  # world file
+
+The map branch (ONNX, run with onnxruntime) describes the map crop at every node of a regular
+lattice and at Θ orientations; the C++ filter interpolates between them. Crops are rendered by
+the same function as the training pairs (train.geometry.render_views). The work goes in chunks
+of lattice rows saved beside the output (OUT.partial/), so an interrupted run resumes where it
+stopped; the grid appears under its final name only when complete.
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import math
+import shutil
+import signal
+import sys
+import time
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import onnxruntime
+import torch
+import yaml
+from tqdm import tqdm
+
+from ..core.atomic import atomic_path, check_output, write_text
+from ..core.geometry import GeoTransform, render_views
+from .format import DTYPE_CODES, DescriptorGrid, write_grid
+from ..core.raster import MapRaster, parse_crs, raster_tensor, read_map_raster
+
+# Defaults chosen from the interpolation-accuracy study (docs/grid_accuracy.md): the descriptors
+# change slowly with position but fast with yaw, so 16 orientations at 80 m interpolate better
+# than the paper's 8 at 20 m, and in int8 take 2.0 MB per 50 km² (paper: 5.8 MB).
+DEFAULT_SPACING_M = 80.0
+DEFAULT_ORIENTATIONS = 16
+DEFAULT_DTYPE = "int8"
+
+
+@dataclass(frozen=True)
+class MapModel:
+    """The map branch and the preprocessing contract from its ONNX metadata (docs/model_format.md)."""
+
+    session: onnxruntime.InferenceSession
+    footprint_m: float
+    input_px: int
+    radius: float
+    sha256: str
+
+    @classmethod
+    def load(cls, path: Path, threads: int = 0) -> "MapModel":
+        import onnx
+
+        if not path.is_file():
+            raise FileNotFoundError(f"no map model: {path}")
+        metadata = {p.key: p.value for p in onnx.load(str(path), load_external_data=False).metadata_props}
+        try:
+            footprint, input_px, radius = (metadata[f"aerloc.{key}"] for key in ("footprint_m", "input_px", "radius"))
+        except KeyError as missing:
+            raise ValueError(f"{path}: no {missing.args[0]} in the ONNX metadata (export it with python -m train.export)") from None
+        options = onnxruntime.SessionOptions()
+        options.intra_op_num_threads = threads
+        session = onnxruntime.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        return cls(session, float(footprint), int(input_px), float(radius), sha256(path))
+
+    def describe(self, views: np.ndarray) -> np.ndarray:
+        (out,) = self.session.run(None, {self.session.get_inputs()[0].name: views})
+        return out
+
+
+def sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def node_lattice(extent_m: float, spacing: float) -> tuple[int, float]:
+    """Node count along one axis and the offset of the first node, centring the lattice."""
+    count = int(math.floor(extent_m / spacing)) + 1
+    return count, (extent_m - (count - 1) * spacing) / 2
+
+
+class Lattice:
+    """The grid nodes over a raster: W×H nodes, node (i, j) at origin + (i·Δ, −j·Δ)."""
+
+    def __init__(self, raster: MapRaster, spacing: float):
+        width_m, height_m = raster.size_m
+        self.width, offset_x = node_lattice(width_m, spacing)
+        self.height, offset_y = node_lattice(height_m, spacing)
+        self.origin = (raster.transform.x0 + offset_x, raster.transform.y0 - offset_y)
+        self.spacing = spacing
+
+    def problem(self, raster: MapRaster, footprint_m: float) -> str | None:
+        """Why this lattice makes no usable grid of ``raster`` (None: it does): fewer than 2×2
+        nodes (no interpolation, no area for the particles), nodes closer than the map's pixels,
+        or a map smaller than the model's footprint (every crop would reach off the map)."""
+        width_m, height_m = raster.size_m
+        size = f"the map is {width_m:.0f} m × {height_m:.0f} m"
+        if min(width_m, height_m) < footprint_m:
+            return f"{size}, smaller than the model's {footprint_m:g} m footprint"
+        if self.spacing < raster.transform.gsd:
+            return f"--spacing {self.spacing:g} m is finer than the map's {raster.transform.gsd:g} m pixels"
+        if self.width < 2 or self.height < 2:
+            return (f"{size}: at --spacing {self.spacing:g} m that is {self.width}×{self.height} nodes, a grid needs at "
+                    f"least 2×2 (a smaller --spacing)")
+        return None
+
+    def row_positions(self, rows: range) -> tuple[np.ndarray, np.ndarray]:
+        jj, ii = np.meshgrid(np.asarray(rows), np.arange(self.width), indexing="ij")
+        return self.origin[0] + ii.ravel() * self.spacing, self.origin[1] - jj.ravel() * self.spacing
+
+
+class ChunkStore:
+    """Finished chunks of lattice rows in OUT.partial/, valid only for the job that made them."""
+
+    def __init__(self, directory: Path, job: dict):
+        self.directory = directory
+        manifest = directory / "job.yaml"
+        if directory.is_dir() and (not manifest.is_file() or yaml.safe_load(manifest.read_text()) != job):
+            shutil.rmtree(directory)  # chunks of another model, raster or lattice: start again
+        directory.mkdir(parents=True, exist_ok=True)
+        self.reused_nodes = 0  # nodes taken from an earlier, interrupted run
+        if not manifest.is_file():
+            write_text(manifest, yaml.safe_dump(job))
+
+    def path(self, index: int) -> Path:
+        return self.directory / f"rows_{index:05d}.npy"
+
+    def load(self, index: int) -> np.ndarray | None:
+        path = self.path(index)
+        if not path.is_file():
+            return None
+        part = np.load(path)
+        self.reused_nodes += part.shape[0] * part.shape[1]
+        return part
+
+    def save(self, index: int, descriptors: np.ndarray) -> None:
+        with atomic_path(self.path(index)) as tmp:
+            np.save(tmp, descriptors)
+
+    def remove(self) -> None:
+        shutil.rmtree(self.directory, ignore_errors=True)
+
+
+def describe_rows(raster: torch.Tensor, transform: GeoTransform, lattice: Lattice, rows: range,
+                  model: MapModel, orientations: int, batch_views: int = 256) -> np.ndarray:
+    """Descriptors of ``rows`` of the lattice: len(rows) × W × Θ × D."""
+    x, y = lattice.row_positions(rows)
+    yaws = np.arange(orientations) * 2 * math.pi / orientations
+    x, y, yaw = np.repeat(x, orientations), np.repeat(y, orientations), np.tile(yaws, len(x))
+    out = []
+    for start in range(0, len(x), batch_views):
+        window = slice(start, start + batch_views)
+        views = render_views(raster, transform, x[window], y[window], yaw[window], model.footprint_m, model.input_px)
+        out.append(model.describe(views.numpy().astype(np.float32)))
+    return np.concatenate(out).reshape(len(rows), lattice.width, orientations, -1)
+
+
+def compute_grid(raster: MapRaster, model: MapModel, spacing: float, orientations: int,
+                 chunks: ChunkStore | None = None, rows_per_chunk: int = 4,
+                 progress: bool = True) -> DescriptorGrid:
+    # The model sees footprint_m over input_px pixels: box-downsample the map raster close to that
+    # resolution first, so bilinear sampling does not alias (training crops do the same).
+    factor = max(1, round(model.footprint_m / model.input_px / raster.transform.gsd))
+    tensor, transform = raster_tensor(raster.image, raster.transform, factor)
+    lattice = Lattice(raster, spacing)
+    starts = range(0, lattice.height, rows_per_chunk)
+    parts = []
+    with tqdm(total=lattice.width * lattice.height, desc="grid", unit="node", disable=not progress) as bar:
+        for index, start in enumerate(starts):
+            rows = range(start, min(start + rows_per_chunk, lattice.height))
+            part = chunks.load(index) if chunks else None
+            if part is None:
+                part = describe_rows(tensor, transform, lattice, rows, model, orientations)
+                if chunks:
+                    chunks.save(index, part)
+            parts.append(part)
+            bar.update(len(rows) * lattice.width)
+    return DescriptorGrid(np.concatenate(parts), lattice.origin, spacing, model.footprint_m, model.radius,
+                          model.input_px, raster.crs, model.sha256)
+
+
+def load_raster(args) -> MapRaster:
+    if args.area:
+        from ..sim.area import load_area
+
+        area = load_area(args.area)
+        return MapRaster(area.map, area.transform, area.crs)
+    return read_map_raster(args.map, args.crs)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m train.grid", description=__doc__.splitlines()[0])
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--area", type=Path, help="area directory (area.yaml and its map mosaic, train.area)")
+    source.add_argument("--map", type=Path, help="georeferenced map raster: GeoTIFF, or an image with a world file")
+    parser.add_argument("--crs", help="CRS of --map when the file does not record it, e.g. EPSG:32618")
+    parser.add_argument("--models", type=Path, default=Path("models"), help="directory with map.onnx")
+    parser.add_argument("--spacing", type=float, default=DEFAULT_SPACING_M, help="metres between grid nodes")
+    parser.add_argument("--orientations", type=int, default=DEFAULT_ORIENTATIONS, help="Θ, yaw bins over 360°")
+    parser.add_argument("--dtype", choices=tuple(DTYPE_CODES), default=DEFAULT_DTYPE)
+    parser.add_argument("--threads", type=int, default=0, help="onnxruntime threads (0: all cores)")
+    parser.add_argument("--out", required=True, type=Path)
+    args = parser.parse_args(argv)
+    chunks = None
+    try:
+        if not args.spacing > 0 or args.orientations < 1:
+            raise ValueError("--spacing must be > 0 and --orientations ≥ 1")
+        if args.crs:
+            parse_crs(args.crs)  # before any work
+        check_output(args.out, [path for path in (args.map, args.models / "map.onnx") if path])
+        model = MapModel.load(args.models / "map.onnx", args.threads)
+        raster = load_raster(args)
+        if raster.reprojected_from:
+            print(f"train.grid: {args.map} is in {raster.reprojected_from}, not metres: reprojected to {raster.crs} "
+                  f"(UTM zone of its centre), {raster.transform.gsd:.3g} m pixels", file=sys.stderr)
+        problem = Lattice(raster, args.spacing).problem(raster, model.footprint_m)
+        if problem:
+            raise ValueError(problem)
+        job = {"model_sha256": model.sha256, "raster_shape": list(raster.image.shape),
+               "raster_crc32": zlib.crc32(raster.image.data), "transform": list(vars(raster.transform).values()),
+               "spacing": args.spacing, "orientations": args.orientations}
+        chunks = ChunkStore(args.out.with_name(args.out.name + ".partial"), job)
+        started = time.perf_counter()
+        grid = compute_grid(raster, model, args.spacing, args.orientations, chunks)
+        seconds = time.perf_counter() - started
+        write_grid(grid, args.out, args.dtype)
+        chunks.remove()
+    except (OSError, ValueError, KeyError) as error:
+        print(f"train.grid: {error}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt as interrupt:
+        if chunks is None:
+            raise  # nothing computed yet: train.interrupt says so
+        print(f"train.grid: interrupted; finished chunks are kept in {chunks.directory}, run the same "
+              f"command again to resume", file=sys.stderr)
+        return 128 + getattr(interrupt, "signum", signal.SIGINT)
+    crops = (grid.width * grid.height - chunks.reused_nodes) * grid.orientations
+    resumed = f", resumed after {chunks.reused_nodes} nodes" if chunks.reused_nodes else ""
+    area_km2 = math.prod(raster.size_m) / 1e6
+    print(f"train.grid: {args.out}: {grid.width}×{grid.height} nodes × {grid.orientations} orientations × {grid.dim} "
+          f"{args.dtype}, spacing {args.spacing:g} m, {args.out.stat().st_size / 1e6:.2f} MB for ≈{area_km2:.1f} km²; "
+          f"{crops} map crops in {seconds:.0f} s ({crops / max(seconds, 1e-9):.0f} crops/s{resumed})")
+    return 0

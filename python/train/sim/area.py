@@ -1,0 +1,152 @@
+"""Test areas: patchworks of tiles laid out on a grid, aerial and map halves alike.
+
+The pix2pix tiles carry no coordinates and are not adjacent, so an area is a declared
+mosaic: a list of tiles, a number of columns and a declared georeference (CRS and origin).
+`python -m train.area --spec SPEC.yaml --out DIR` writes DIR/aerial.jpg, DIR/map.jpg and
+DIR/area.yaml; :func:`load_area` reads them back for the grid tool and the simulator.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+import yaml
+from PIL import Image
+
+from ..core.atomic import atomic_path, write_text
+from ..core.config import data_root
+from ..core.geometry import GeoTransform
+from ..core.raster import raster_tensor
+
+TILE_PX = 600  # each pix2pix file is two 600×600 halves: aerial | map
+
+
+@dataclass
+class Area:
+    """A north-up aerial mosaic and the map mosaic of the same ground."""
+
+    aerial: np.ndarray  # H×W×3 uint8
+    map: np.ndarray  # H×W×3 uint8
+    transform: GeoTransform
+    crs: str
+
+    @property
+    def size_m(self) -> tuple[float, float]:
+        return self.transform.extent_m(self.aerial.shape)
+
+    def raster(self, which: str, factor: int = 1) -> tuple[torch.Tensor, GeoTransform]:
+        """One mosaic ('aerial' or 'map') as a float C×H×W tensor of 0–255 values, box-downsampled by ``factor``."""
+        return raster_tensor(getattr(self, which), self.transform, factor)
+
+
+def build_mosaics(tiles: list[str], columns: int, root: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Lay out ``tiles`` (paths relative to the data root, e.g. 'val/1.jpg') row by row."""
+    rows = -(-len(tiles) // columns)
+    aerial = np.zeros((rows * TILE_PX, columns * TILE_PX, 3), np.uint8)
+    cartographic = np.zeros_like(aerial)
+    for index, name in enumerate(tiles):
+        path = root / name
+        if not path.is_file():
+            raise FileNotFoundError(f"tile not found: {path}")
+        pair = np.asarray(Image.open(path).convert("RGB"))
+        if pair.shape != (TILE_PX, 2 * TILE_PX, 3):
+            raise ValueError(f"tile {path} is {pair.shape[1]}×{pair.shape[0]}, expected 1200×600")
+        row, col = divmod(index, columns)
+        window = np.s_[row * TILE_PX:(row + 1) * TILE_PX, col * TILE_PX:(col + 1) * TILE_PX]
+        aerial[window] = pair[:, :TILE_PX]
+        cartographic[window] = pair[:, TILE_PX:]
+    return aerial, cartographic
+
+
+def pick_tiles(split: str, available: int, seed: int, exclude: list[str], start: int, count: int) -> list[str]:
+    """Tiles ``start … start+count`` of a seeded shuffle of ``split``/1…available.jpg minus ``exclude``:
+    how the evaluation areas' tile lists were drawn (their specs record the arguments), so that
+    areas drawn from the same shuffle at disjoint positions share no tile."""
+    pool = [f"{split}/{index}.jpg" for index in range(1, available + 1) if f"{split}/{index}.jpg" not in set(exclude)]
+    order = np.random.default_rng(seed).permutation(len(pool))
+    if start < 0 or start + count > len(pool):
+        raise ValueError(f"tiles {start}…{start + count} requested from a pool of {len(pool)}")
+    return [pool[i] for i in order[start:start + count]]
+
+
+REQUIRED_KEYS = ("name", "tiles", "columns", "crs", "origin", "gsd")
+
+
+def check_spec(spec) -> None:
+    """One-line errors for a malformed area spec."""
+    if not isinstance(spec, dict):
+        raise ValueError("area spec is not a YAML mapping")
+    missing = [key for key in REQUIRED_KEYS if key not in spec]
+    if missing:
+        raise ValueError(f"area spec lacks {', '.join(missing)}")
+    tiles, columns = spec["tiles"], spec["columns"]
+    if not isinstance(tiles, list) or not tiles:
+        raise ValueError("area spec: tiles must be a non-empty list")
+    if not isinstance(columns, int) or columns < 1:
+        raise ValueError(f"area spec: columns must be a positive integer, not {columns!r}")
+    if len(tiles) % columns:
+        raise ValueError(f"area spec: {len(tiles)} tiles do not fill rows of {columns} columns")
+    repeated = sorted({tile for tile in tiles if tiles.count(tile) > 1})
+    if repeated:
+        raise ValueError(f"area spec: tiles repeated: {', '.join(repeated[:5])}")
+    if not (isinstance(spec["origin"], list) and len(spec["origin"]) == 2) or not spec["gsd"] > 0:
+        raise ValueError("area spec: origin must be [x0, y0] and gsd > 0")
+
+
+def write_area(spec: dict, out: Path, root: Path) -> None:
+    check_spec(spec)
+    aerial, cartographic = build_mosaics(spec["tiles"], spec["columns"], root)
+    out.mkdir(parents=True, exist_ok=True)
+    description = {
+        "name": spec["name"],
+        "crs": spec["crs"],
+        # GDAL order, pixel corners: (x0, gsd, 0, y0, 0, -gsd)
+        "geotransform": [spec["origin"][0], spec["gsd"], 0.0, spec["origin"][1], 0.0, -spec["gsd"]],
+        "aerial": "aerial.jpg",
+        "map": "map.jpg",
+        "source": {"tiles": spec["tiles"], "columns": spec["columns"]},
+    }
+    # Atomic writes: a tool interrupted half way leaves the previous files intact.
+    # The source tiles are JPEG already; the map is re-encoded at a higher quality because its
+    # flat colours show compression artefacts sooner.
+    for name, image, quality in (("aerial.jpg", aerial, spec.get("aerial_quality", 85)),
+                                 ("map.jpg", cartographic, spec.get("map_quality", 90))):
+        with atomic_path(out / name) as tmp:
+            Image.fromarray(image).save(tmp, format="JPEG", quality=quality)
+    write_text(out / "area.yaml", yaml.safe_dump(description, sort_keys=False))
+
+
+def load_area(directory: Path | str) -> Area:
+    directory = Path(directory)
+    description_path = directory / "area.yaml"
+    if not description_path.is_file():
+        raise FileNotFoundError(f"no area description: {description_path}")
+    description = yaml.safe_load(description_path.read_text())
+    gt = description["geotransform"]
+    if gt[2] != 0 or gt[4] != 0 or gt[1] != -gt[5]:
+        raise ValueError(f"{description_path}: only north-up square-pixel areas are supported")
+    aerial = np.asarray(Image.open(directory / description["aerial"]).convert("RGB"))
+    cartographic = np.asarray(Image.open(directory / description["map"]).convert("RGB"))
+    if aerial.shape != cartographic.shape:
+        raise ValueError(f"{directory}: aerial {aerial.shape} and map {cartographic.shape} differ in size")
+    return Area(aerial, cartographic, GeoTransform(gt[0], gt[3], gt[1]), description["crs"])
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--spec", required=True, type=Path,
+                        help="YAML: name, tiles (relative to the data root), columns, crs, origin [x0, y0], gsd")
+    parser.add_argument("--out", required=True, type=Path)
+    parser.add_argument("--data-root", type=Path, default=None, help="default: $AERLOC_DATA or ../shared/data/pix2pix-maps")
+    args = parser.parse_args(argv)
+    try:
+        spec = yaml.safe_load(args.spec.read_text())
+        write_area(spec, args.out, args.data_root or data_root())
+    except (OSError, ValueError, KeyError, yaml.YAMLError) as error:
+        print(f"train.area: {error}", file=sys.stderr)
+        return 1
+    return 0

@@ -1,0 +1,108 @@
+import hashlib
+
+import numpy as np
+import onnx
+import onnxruntime
+import pytest
+import torch
+import yaml
+from onnx import TensorProto, helper, numpy_helper
+
+from train.embedding import export
+from train.core.config import load_config
+from train.embedding.model import EmbeddingModel
+from train.training.trainer import train
+
+from tests.python.train.conftest import tiny_overrides
+
+
+@pytest.fixture
+def real_crop_setup(real_data_root, tmp_path):
+    """A tiny untrained model and real val crops (2 tiles, cached in tmp)."""
+    config = load_config(None, tiny_overrides(real_data_root, tmp_path / "cache")
+                         + ["data.tile_gsd_m=0.9", "data.downsample=2", "data.footprint_m=115.2"])
+    torch.manual_seed(0)
+    images, maps = export.parity_views(config, count=8, val_tiles=2)
+    return config, EmbeddingModel.build(config), {"image": images, "map": maps}
+
+
+def test_export_matches_torch_on_real_crops(real_crop_setup, tmp_path):
+    config, model, views = real_crop_setup
+    out = tmp_path / "models"
+    card = export.export_models(model, config, out, views)
+    for name, filename in export.BRANCHES.items():
+        path = out / filename
+        graph = onnx.load(str(path)).graph
+        assert [i.name for i in graph.input] == [name]
+        assert [o.name for o in graph.output] == ["descriptor"]
+        assert "Identity" not in {node.op_type for node in graph.node}
+        session = onnxruntime.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+        for batch in (1, 5):  # dynamic batch axis
+            descriptor = session.run(None, {name: views[name][:batch].numpy()})[0]
+            assert descriptor.shape == (batch, 16) and descriptor.dtype == np.float32
+            np.testing.assert_allclose(np.linalg.norm(descriptor, axis=1), 32, rtol=1e-5)
+        assert card["onnx"][name]["parity_max_abs_diff"] <= 1e-4
+        assert card["onnx"][name]["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
+    metadata = {name: export.read_metadata(out / filename) for name, filename in export.BRANCHES.items()}
+    for name in export.BRANCHES:
+        assert metadata[name]["aerloc.branch"] == name
+        assert (metadata[name]["aerloc.input_px"], metadata[name]["aerloc.embedding_dim"],
+                metadata[name]["aerloc.radius"], metadata[name]["aerloc.footprint_m"]) == ("16", "16", "32", "115.2")
+        assert float(metadata[name]["aerloc.metres_per_pixel"]) == pytest.approx(115.2 / 16)
+        assert metadata[name]["aerloc.channel_order"] == "RGB"
+        assert [float(v) for v in metadata[name]["aerloc.mean"].split(",")] == config["model"][name]["mean"]
+    # One version for the pair; the image model names the map file it goes with.
+    assert metadata["image"]["aerloc.model_version"] == metadata["map"]["aerloc.model_version"] \
+        == card["model_version"]
+    assert metadata["image"]["aerloc.map_model_sha256"] == card["onnx"]["map"]["sha256"]
+    saved = yaml.safe_load((out / export.MODEL_YAML).read_text())
+    assert (saved["input_px"], saved["footprint_m"], saved["radius"], saved["embedding_dim"]) \
+        == (16, 115.2, 32.0, 16)
+    assert saved["gsd_m"] == pytest.approx(115.2 / 16)
+    assert saved["training_config"] == config
+
+
+def test_induced_mismatch_fails_and_leaves_no_file(real_crop_setup, tmp_path, monkeypatch):
+    config, model, views = real_crop_setup
+    exact = export.onnx_descriptors
+    monkeypatch.setattr(export, "onnx_descriptors",
+                        lambda path, name, v: exact(path, name, v) + 1e-3)
+    out = tmp_path / "models"
+    with pytest.raises(export.ExportError, match="max abs diff"):
+        export.export_models(model, config, out, views)
+    assert list(out.iterdir()) == []
+
+
+def test_remove_identity_nodes_keeps_the_graph_equivalent():
+    weight = numpy_helper.from_array(np.array([2.0, 3.0], dtype=np.float32), "weight")
+    nodes = [helper.make_node("Identity", ["weight"], ["weight_copy"]),
+             helper.make_node("Mul", ["x", "weight_copy"], ["scaled"]),
+             helper.make_node("Identity", ["scaled"], ["passed"]),
+             helper.make_node("Add", ["passed", "weight"], ["summed"]),
+             helper.make_node("Identity", ["summed"], ["y"])]
+    graph = helper.make_graph(nodes, "g", [helper.make_tensor_value_info("x", TensorProto.FLOAT, [2])],
+                              [helper.make_tensor_value_info("y", TensorProto.FLOAT, [2])], [weight])
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
+    cleaned = export.remove_identity_nodes(model)
+    onnx.checker.check_model(cleaned)
+    assert "Identity" not in {node.op_type for node in cleaned.graph.node}
+    session = onnxruntime.InferenceSession(cleaned.SerializeToString(),
+                                           providers=["CPUExecutionProvider"])
+    x = np.array([1.0, -1.0], dtype=np.float32)
+    np.testing.assert_allclose(session.run(["y"], {"x": x})[0], x * [2, 3] + [2, 3])
+
+
+def test_cli_exports_a_trained_run_and_rejects_bad_input(tiny_config, tmp_path, capsys):
+    run = tmp_path / "run"
+    last = train(tiny_config, run)
+    assert int(last["step"]) == 4 and last["val_top1"] != ""
+    out = tmp_path / "models"
+    export.main(["--run", str(run), "--out", str(out)])
+    assert {p.name for p in out.iterdir()} == {"image.onnx", "map.onnx", "model.yaml"}
+    assert yaml.safe_load((out / "model.yaml").read_text())["trained_steps"] == 4
+
+    with pytest.raises(SystemExit, match="export: error: run directory .* does not exist"):
+        export.main(["--run", str(tmp_path / "missing")])
+    (run / "checkpoint.pt").unlink()
+    with pytest.raises(SystemExit, match="export: error: .*checkpoint.pt is missing"):
+        export.main(["--run", str(run), "--out", str(out)])
