@@ -30,10 +30,10 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "python"))
-from train.area import load_area  # noqa: E402
-from train.messages import aerloc  # noqa: E402
-from train.node import start_node as start_node_command  # noqa: E402
-from train.simulate import image_message, render_camera, simulate_flight, step_utimes, write_image_log  # noqa: E402
+from train.sim.area import load_area  # noqa: E402
+from train.runtime.messages import aerloc  # noqa: E402
+from train.runtime.node import start_node as start_node_command  # noqa: E402
+from train.sim.simulate import image_message, render_camera, simulate_flight, step_utimes, write_image_log  # noqa: E402
 
 NODE = ROOT / "build" / "aerloc_node"
 GRID = ROOT / "demo" / "grid.bin"

@@ -35,7 +35,7 @@ sys.path.insert(0, str(ROOT / "python"))
 os.environ["MAVLINK20"] = "1"
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from train.messages import aerloc  # noqa: E402
+from train.runtime.messages import aerloc  # noqa: E402
 
 URL = "udpm://239.255.76.67:7667?ttl=0"
 T0 = 1_700_000_000_000_000

@@ -9,9 +9,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "python"))
-from train.atomic import atomic_path, write_bytes  # noqa: E402
-from train.gridfile import DescriptorGrid, write_grid  # noqa: E402
-from train.messages import aerloc  # noqa: E402
+from train.core.atomic import atomic_path, write_bytes  # noqa: E402
+from train.grid.format import DescriptorGrid, write_grid  # noqa: E402
+from train.runtime.messages import aerloc  # noqa: E402
 
 CORPUS = Path(__file__).resolve().parent / "corpus"
 
