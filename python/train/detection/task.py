@@ -38,7 +38,7 @@ from ..training.onnx_io import (ExportError, dense_model_metadata, export_branch
                       sha256, weights_version)
 from ..core.geometry import GeoTransform, view_affines
 from ..embedding.model import BasicBlock, conv_bn
-from ..training.trainer import Task
+from ..training.task import Task
 
 STRIDE = 4  # stem (stride 2) + first stage (stride 2): an output cell is 4 × 4 input pixels
 OBJECT_CLASSES = ("building",)
@@ -821,7 +821,7 @@ def main(argv: list[str] | None = None) -> None:
     import argparse
     import json
 
-    from ..training.trainer import load_task_config
+    from ..training.task import load_task_config
 
     parser = argparse.ArgumentParser(description="statistics of the map-derived building labels "
                                                  "(docs/detection.md)")

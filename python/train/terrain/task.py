@@ -36,7 +36,7 @@ from ..core.config import cache_dir, data_root
 from ..embedding.data import decode_tile, tile_paths
 from ..training.onnx_io import ExportError, dense_model_metadata, export_branch, load_run, sha256, weights_version
 from .classes import CLASSES, decode_map, decoding_sha256
-from ..training.trainer import Task
+from ..training.task import Task
 
 PATCH_PX = 28
 STRIDE_PX = 4

@@ -13,7 +13,8 @@ import torch
 
 from ..core.config import CONFIG_NAME
 from ..terrain.classes import decoding_sha256
-from .trainer import CHECKPOINT_NAME, load_task_config, task_by_name
+from .task import load_task_config, task_by_name
+from .trainer import CHECKPOINT_NAME
 
 
 class ExportError(RuntimeError):

@@ -4,8 +4,8 @@
     torchrun --nproc_per_node=4 -m train.train --config train/configs/paper.yaml --out ../runs/paper
     python -m train.train --config train/configs/terrain.yaml --out ../runs/terrain
 
-A config's ``task`` key picks what is trained (:class:`Task`): absent, the embedding; otherwise
-the module ``train.<task>`` (:data:`TASK_MODULES`) supplies the task and its config defaults.
+A config's ``task`` key picks what is trained (train.training.task): absent, the embedding;
+otherwise the task module it names supplies the task and its config defaults.
 Everything else (config handling, resume, progress bar, log.csv, curves, --until-step, torchrun)
 is shared by every task.
 
@@ -28,154 +28,24 @@ from __future__ import annotations
 
 import argparse
 import csv
-import hashlib
-import importlib
 import math
-import os
 import sys
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import torch
-import torch.distributed as dist
-import yaml
 from tqdm import tqdm
 
 from ..core.atomic import atomic_path
-from ..core.config import CONFIG_NAME, DEFAULTS, REPO_ROOT, merge, parse_overrides, save_config
-from ..embedding.data import Poses, TileStore, TripletBatchSampler, evaluation_poses, render_poses
-from ..embedding.model import EmbeddingModel, recall_at_fraction, true_match_ranks
+from ..core.config import CONFIG_NAME, REPO_ROOT, save_config
+from .distributed import Distributed, distributed_from_env, parameter_checksum, sampling_seed
+from .task import Task, load_task_config, task_of
 
 CHECKPOINT_NAME = "checkpoint.pt"
 LOG_NAME = "log.csv"
 PLOT_NAME = "curves.png"
 LOG_FIELDS = ["step", "loss", "lr", "samples_per_s", "elapsed_s"]  # then the task's metrics
-
-
-class Task:
-    """What the shared training loop needs from one kind of network. A task module
-    (:data:`TASK_MODULES`) defines a subclass and an instance ``TASK``.
-
-    ``defaults``: the full config defaults of the task (a YAML config overrides a subset; unknown
-    keys are rejected). The loop reads ``seed`` and, from ``train``: steps, lr, schedule,
-    warmup_steps, min_lr_ratio, weight_decay, bf16, channels_last, threads, log_every,
-    checkpoint_every, val_every. ``metrics``: the validation columns of log.csv → their legend
-    in curves.png (fractions, plotted in %)."""
-
-    name: str
-    defaults: dict
-    metrics: dict[str, str]
-    metrics_axis = "%"
-    loss_label = "loss"
-
-    def train_data(self, config: dict):
-        """The training data the sampler draws from (loaded once per process)."""
-        raise NotImplementedError
-
-    def build(self, config: dict) -> torch.nn.Module:
-        raise NotImplementedError
-
-    def sampler(self, data, config: dict, seed: int):
-        """An object with ``sample() → batch``, ``state_dict()`` and ``load_state_dict()``
-        (exact resume)."""
-        raise NotImplementedError
-
-    def samples_per_step(self, config: dict) -> int:
-        raise NotImplementedError
-
-    def forward(self, net: torch.nn.Module, batch: dict, device: torch.device,
-                channels_last: bool):
-        """The network's output on ``batch`` (run under autocast when bf16 is on)."""
-        raise NotImplementedError
-
-    def loss(self, model: torch.nn.Module, output, batch: dict,
-             device: torch.device) -> torch.Tensor:
-        raise NotImplementedError
-
-    def validator(self, config: dict) -> Callable[[torch.nn.Module], dict[str, float]]:
-        """Prepares the validation data once; the returned function scores the model (eval
-        mode is set by the caller) with one value per ``metrics`` column."""
-        raise NotImplementedError
-
-
-@dataclass
-class Distributed:
-    """Where this process stands in a torchrun job; the defaults are a plain single process."""
-
-    rank: int = 0
-    world_size: int = 1
-    local_rank: int = 0
-    device: torch.device = field(default_factory=lambda: torch.device("cpu"))
-    enabled: bool = False
-    owns_group: bool = False
-
-    @property
-    def is_main(self) -> bool:
-        return self.rank == 0
-
-    def barrier(self) -> None:
-        if self.enabled:
-            dist.barrier()
-
-    def mean(self, value: float) -> float:
-        """The mean of ``value`` over the ranks."""
-        if not self.enabled:
-            return value
-        tensor = torch.tensor([value], dtype=torch.float64, device=self.device)
-        dist.all_reduce(tensor)
-        return tensor.item() / self.world_size
-
-    def gather(self, obj) -> list:
-        """[obj of rank 0, obj of rank 1, …] (on every rank)."""
-        if not self.enabled:
-            return [obj]
-        objects = [None] * self.world_size
-        dist.all_gather_object(objects, obj)
-        return objects
-
-    def close(self) -> None:
-        if self.owns_group:
-            dist.destroy_process_group()
-
-
-def distributed_from_env() -> Distributed:
-    """A plain process unless torchrun's RANK and WORLD_SIZE are set; then join (or reuse) the
-    process group: NCCL with one GPU per rank where CUDA is available, else gloo on CPU."""
-    if "RANK" not in os.environ or "WORLD_SIZE" not in os.environ:
-        return Distributed()
-    rank, world_size = int(os.environ["RANK"]), int(os.environ["WORLD_SIZE"])
-    local_rank = int(os.environ.get("LOCAL_RANK", 0))
-    if torch.cuda.is_available():
-        device, backend = torch.device("cuda", local_rank), "nccl"
-        torch.cuda.set_device(device)
-    else:
-        device, backend = torch.device("cpu"), "gloo"
-    owns_group = not dist.is_initialized()
-    if owns_group:
-        dist.init_process_group(backend)
-    return Distributed(rank, world_size, local_rank, device, True, owns_group)
-
-
-def sampling_seed(seed: int, rank: int) -> int:
-    """The sampler seed of ``rank``: the config's seed for rank 0 (a plain run), an independent
-    stream (NumPy SeedSequence spawn key) for every other rank."""
-    if rank == 0:
-        return seed
-    return int(np.random.SeedSequence(seed, spawn_key=(rank,)).generate_state(1, np.uint64)[0]
-               % 2**63)
-
-
-def parameter_checksum(model: torch.nn.Module) -> str:
-    """SHA-256 (16 hex digits) of every parameter's bytes: equal on every rank of a job that
-    stayed in sync, and equal to that of the checkpoint rank 0 saved."""
-    digest = hashlib.sha256()
-    for name, parameter in model.named_parameters():
-        digest.update(name.encode())
-        digest.update(parameter.detach().cpu().contiguous().numpy().tobytes())
-    return digest.hexdigest()[:16]
 
 
 def bf16_enabled(train_config: dict, device: torch.device | None = None) -> bool:
@@ -203,102 +73,6 @@ def learning_rate_factor(step: int, train_config: dict) -> float:
     return floor + (1 - floor) * 0.5 * (1 + math.cos(math.pi * progress))
 
 
-def to_input(batch: torch.Tensor, channels_last: bool) -> torch.Tensor:
-    return batch.contiguous(memory_format=torch.channels_last) if channels_last else batch
-
-
-@torch.no_grad()
-def describe(branch: torch.nn.Module, views: torch.Tensor, chunk: int = 250) -> torch.Tensor:
-    device = next(branch.parameters()).device
-    return torch.cat([branch(views[i:i + chunk].to(device)).cpu()
-                      for i in range(0, len(views), chunk)])
-
-
-@torch.no_grad()
-def validation_recall(model: EmbeddingModel, images, maps, turned_maps=()) -> dict:
-    """Top-1% and top-5% recall of val pairs and, given the same places' maps turned by other
-    multiples of 45° (``turned_maps``, one batch per offset), the share of places whose true
-    orientation is the nearest (the caller puts the model in eval mode)."""
-    image_desc, map_desc = describe(model.image, images), describe(model.map, maps)
-    ranks = true_match_ranks(image_desc, map_desc)
-    metrics = {"val_top1": recall_at_fraction(ranks, 0.01),
-               "val_top5": recall_at_fraction(ranks, 0.05)}
-    if len(turned_maps):
-        distances = torch.stack([torch.linalg.vector_norm(describe(model.map, m) - image_desc, dim=1)
-                                 for m in (maps, *turned_maps)], dim=1)
-        metrics["val_orient"] = (distances.argmin(1) == 0).double().mean().item()
-    return metrics
-
-
-class EmbeddingTask(Task):
-    """Paper 1 §IV.B: triplet batches of (aerial, map) views, loss eq. 1, val top-k% recall."""
-
-    name = "embedding"
-    defaults = DEFAULTS
-    metrics = {"val_top1": "top-1%", "val_top5": "top-5%", "val_orient": "true 45° bin nearest"}
-    metrics_axis = "recall (%)"
-    loss_label = "loss (eq. 1)"
-
-    def train_data(self, config: dict) -> TileStore:
-        return TileStore.from_config(config, "train", config["train"]["train_tiles"])
-
-    def build(self, config: dict) -> EmbeddingModel:
-        return EmbeddingModel.build(config)
-
-    def sampler(self, data: TileStore, config: dict, seed: int) -> TripletBatchSampler:
-        return TripletBatchSampler(data, config, seed)
-
-    def samples_per_step(self, config: dict) -> int:
-        return config["data"]["locations"] * config["data"]["views"]
-
-    def forward(self, net, batch, device, channels_last):
-        images = to_input(batch["images"].to(device, non_blocking=True), channels_last)
-        maps = to_input(batch["maps"].to(device, non_blocking=True), channels_last)
-        return net(images, maps)
-
-    def loss(self, model, output, batch, device):
-        return model.loss(output, batch["location"].to(device))
-
-    def validator(self, config: dict):
-        tcfg = config["train"]
-        val_store = TileStore.from_config(config, "val", tcfg["val_tiles"])
-        input_px = config["data"]["input_px"]
-        poses = evaluation_poses(val_store, tcfg["val_pairs"], config["data"]["footprint_m"],
-                                 config["seed"])
-        images, maps = render_poses(val_store, poses, input_px)
-        turned = [render_poses(val_store, Poses(poses.tile, poses.x, poses.y,
-                                                poses.yaw + k * math.pi / 4, poses.footprint),
-                               input_px)[1] for k in range(1, 8)]
-        return lambda model: validation_recall(model, images, maps, turned)
-
-
-EMBEDDING = EmbeddingTask()
-TASK_MODULES = {"terrain": "train.terrain.task", "detector": "train.detection.task"}
-
-
-def task_by_name(name: str) -> Task:
-    if name == EMBEDDING.name:
-        return EMBEDDING
-    if name not in TASK_MODULES:
-        raise ValueError(f"unknown task {name!r} (known: embedding, {', '.join(TASK_MODULES)})")
-    return importlib.import_module(TASK_MODULES[name]).TASK
-
-
-def task_of(config: dict) -> Task:
-    return task_by_name(config.get("task", EMBEDDING.name))
-
-
-def load_task_config(path: str | Path, overrides: list[str] | None = None) -> dict:
-    """A run config: the YAML merged onto the defaults of its ``task`` (the embedding's
-    :data:`train.config.DEFAULTS` when there is no ``task`` key), then ``overrides``."""
-    with open(path) as f:
-        raw = yaml.safe_load(f) or {}
-    name = raw.get("task", EMBEDDING.name)
-    if name == EMBEDDING.name:
-        raw.pop("task", None)  # the embedding's configs carry no task key
-    return merge(merge(task_by_name(name).defaults, raw), parse_overrides(overrides or []))
-
-
 def atomic_save(obj, path: Path) -> None:
     with atomic_path(path) as tmp:
         torch.save(obj, tmp)
@@ -318,7 +92,7 @@ def write_log(path: Path, rows: list[dict], fields: list[str]) -> None:
         writer.writerows(rows)
 
 
-def plot_curves(rows: list[dict], path: Path, task: Task = EMBEDDING) -> None:
+def plot_curves(rows: list[dict], path: Path, task: Task) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

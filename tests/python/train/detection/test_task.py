@@ -13,7 +13,9 @@ from train.embedding.data import Poses
 from train.evaluation.evaluate import main as evaluate_main
 from train.embedding.export import main as export_main, read_metadata
 from train.core.geometry import GeoTransform, render_views
-from train.training.trainer import CONFIG_NAME, load_task_config, train
+from train.core.config import CONFIG_NAME
+from train.training.task import load_task_config
+from train.training.trainer import train
 
 from tests.python.train.conftest import REPO_ROOT
 

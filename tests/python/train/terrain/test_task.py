@@ -14,7 +14,9 @@ from train.terrain.classes import BUILDING, CLASSES, OTHER, ROAD, VEGETATION, WA
 from train.terrain.task import (DENSE_PAD_PX, PATCH_PX, TerrainNet, TerrainProbabilities,
                            accuracy_summary, augment, block_majority, confusion_matrix,
                            crop_labels, decoded_tiles, dihedral, even_patches, grid_side)
-from train.training.trainer import load_task_config, parameter_checksum, train
+from train.training.distributed import parameter_checksum
+from train.training.task import load_task_config
+from train.training.trainer import train
 
 MAP_COLOUR = {OTHER: (232, 228, 220), BUILDING: (244, 241, 236), ROAD: (252, 252, 252),
               VEGETATION: (200, 220, 172), WATER: (176, 208, 252)}

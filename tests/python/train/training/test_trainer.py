@@ -13,7 +13,8 @@ import torch
 from train.training import trainer as train_module
 from train.core.config import save_config
 from train.embedding.model import EmbeddingModel
-from train.training.trainer import parameter_checksum, sampling_seed, train
+from train.training.distributed import parameter_checksum, sampling_seed
+from train.training.trainer import train
 
 from tests.python.train.conftest import REPO_ROOT
 
