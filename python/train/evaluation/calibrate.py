@@ -112,7 +112,7 @@ def sample_distances(area_dir: Path, grid_path: Path, models: Path, samples: int
     import onnxruntime
 
     from ..sim.area import load_area
-    from .flights import node_view
+    from .flights.worker import node_view
     from ..grid.format import read_grid
     from ..sim.simulate import Flight, render_camera
 

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import yaml
 
-from . import flights
+from .flights import command as flights_command
 from ..core.atomic import atomic_path, write_text
 
 MEASUREMENTS = ("embedding", "brief", "terrain-counts", "object-counts")
@@ -135,7 +135,7 @@ def compare(config: dict, out: Path, workers: int | None, limit: int | None, pro
             write_text(eval_path, yaml.safe_dump(run_config(config, measurement, odometry), sort_keys=False))
             print(f"compare: {measurement} × {odometry} → {run_dir}", file=sys.stderr)
             parser = argparse.ArgumentParser()
-            flights.add_arguments(parser)
+            flights_command.add_arguments(parser)
             arguments = ["--config", str(eval_path), "--out", str(run_dir)]
             if workers:
                 arguments += ["--workers", str(workers)]
@@ -143,7 +143,7 @@ def compare(config: dict, out: Path, workers: int | None, limit: int | None, pro
                 arguments += ["--limit", str(limit)]
             if not progress:
                 arguments.append("--no-progress")
-            status = flights.run(parser.parse_args(arguments))
+            status = flights_command.run(parser.parse_args(arguments))
             if status != 0:
                 raise ComparisonError(f"the {measurement} × {odometry} run failed (exit {status}); see above")
     rows = comparison_rows(config, out)

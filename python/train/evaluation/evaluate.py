@@ -53,6 +53,8 @@ import torch
 import yaml
 
 from ..sim import appearance
+from . import comparison
+from .flights import command as flights_command
 from ..core.atomic import atomic_path, write_text
 from ..core.config import DEFAULTS, merge
 from ..embedding.data import Poses, TileStore, evaluation_poses, render_poses
@@ -284,10 +286,7 @@ def main(argv: list[str] | None = None) -> None:
             tool.add_argument("--rotated", action="store_true",
                               help="also the recall with maps rotated by k·45° and against all "
                                    "8 orientations of every place (JSON key 'rotated')")
-    from . import comparison
-    from . import flights
-
-    flights.add_arguments(sub.add_parser("flights", help="simulated flights through aerloc_node (docs/evaluation.md)"))
+    flights_command.add_arguments(sub.add_parser("flights", help="simulated flights through aerloc_node (docs/evaluation.md)"))
     comparison.add_arguments(sub.add_parser("compare", help="measurement kinds × odometries on the same flights "
                                                             "(docs/second_paper.md)"))
     detector = sub.add_parser("detector", help="building detector: precision, recall, F1 at IoU "
@@ -314,7 +313,7 @@ def main(argv: list[str] | None = None) -> None:
         evaluate_terrain(args)
         return
     if args.command == "flights":
-        raise SystemExit(flights.run(args))
+        raise SystemExit(flights_command.run(args))
     if args.command == "compare":
         raise SystemExit(comparison.run(args))
     if args.command == "detector":

@@ -3,7 +3,7 @@ import json
 import pytest
 import yaml
 
-from train.evaluation import flights
+from train.evaluation.flights.plan import load_eval_config
 from train.evaluation.comparison import (ComparisonError, comparison_rows, load_comparison_config, markdown,
                               run_config)
 
@@ -29,7 +29,7 @@ def test_each_pair_is_the_base_with_the_node_kinds_and_terrain_maps_only_where_n
     # Every generated run is a valid eval config for the harness.
     path = tmp_path / "run.yaml"
     path.write_text(yaml.safe_dump(brief))
-    assert flights.load_eval_config(path)["node_args"][2:4] == ["--odometry", "homography"]
+    assert load_eval_config(path)["node_args"][2:4] == ["--odometry", "homography"]
 
 
 @pytest.mark.parametrize("overrides, message", [

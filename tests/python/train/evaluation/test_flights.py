@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 import yaml
 
-from train.evaluation.flights import (ConfigError, group_summary, load_eval_config, markdown_table, plan, summarise_results,
-                           trajectory_seed)
+from train.evaluation.flights.plan import ConfigError, load_eval_config, plan, trajectory_seed
+from train.evaluation.flights.summary import group_summary, summarise_results
+from train.evaluation.flights.tables import markdown_table
 
 REPO_ROOT = Path(__file__).resolve().parents[4]
 PAPER_CONFIG = REPO_ROOT / "python" / "train" / "configs" / "eval" / "paper.yaml"
@@ -115,7 +116,7 @@ def test_summary_table_sits_beside_the_paper_and_the_targets(tmp_path):
 
 def test_grids_are_cached_per_model_and_grid_parameters(tmp_path):
     from train.grid import build as grid
-    from train.evaluation.flights import grid_label
+    from train.evaluation.flights.plan import grid_label
 
     default, arguments = grid_label()
     assert arguments == [] and default == f"{grid.DEFAULT_SPACING_M:g}m-{grid.DEFAULT_ORIENTATIONS}-{grid.DEFAULT_DTYPE}"
@@ -134,7 +135,7 @@ def test_the_kidnapped_configs_jump_2_to_3_km_half_way_with_and_without_recovery
 
 
 def test_confidence_and_kidnapping_are_summarised_per_group(tmp_path):
-    from train.evaluation.flights import confidence_table
+    from train.evaluation.flights.tables import confidence_table
 
     def kidnapped(false_before, false_after, recovered, recover_steps, tracking=True):
         item = result(50)
@@ -167,7 +168,7 @@ def test_confidence_and_kidnapping_are_summarised_per_group(tmp_path):
 
 
 def test_the_spread_sweep_replays_the_flag_at_other_thresholds(tmp_path):
-    from train.evaluation.flights import spread_sweep
+    from train.evaluation.flights.summary import spread_sweep
 
     truth = np.zeros((6, 3))
     # Errors 10, 10, 10, 500, 500, 10 m; spreads 40, 70, 40, 40, 120, 40 m; the monitor says lost at
@@ -204,7 +205,7 @@ def test_the_embedding_diagnostic_crops_the_frame_as_the_node_does(monkeypatch):
     """cpp/src/embedder.cpp: the centre square of side footprint / metres-per-pixel, then resized."""
     from types import SimpleNamespace
 
-    from train.evaluation import flights
+    from train.evaluation.flights import worker
 
     seen = []
 
@@ -216,14 +217,14 @@ def test_the_embedding_diagnostic_crops_the_frame_as_the_node_does(monkeypatch):
             seen.append(feeds["image"])
             return [np.zeros((len(feeds["image"]), 4), np.float32)]
 
-    monkeypatch.setattr(flights, "_image_session", lambda model: Session())
+    monkeypatch.setattr(worker, "_image_session", lambda model: Session())
     frame = np.zeros((128, 128, 3), np.uint8)
     frame[32:96, 32:96] = 200  # the centre 64 px: what a 2× higher aircraft's footprint covers
     grid = SimpleNamespace(input_px=32, footprint_m=115.2, interpolate=lambda x, y, yaw: np.ones(4, np.float32))
     flight = SimpleNamespace(x=np.zeros(2), y=np.zeros(2), yaw=np.zeros(2))
     grid_flat = np.zeros((10, 4), np.float32)
     mpp = np.array([115.2 / 64, 115.2 / 128])  # frame 0: footprint = 64 px; frame 1: the whole frame
-    flights.embedding_diagnostic(np.stack([frame, frame]), flight, grid, grid_flat, "model.onnx", 1, mpp)
+    worker.embedding_diagnostic(np.stack([frame, frame]), flight, grid, grid_flat, "model.onnx", 1, mpp)
     images = seen[0]
     assert images.shape == (2, 3, 32, 32)
     assert np.all(images[0] == 200)  # only the centre square

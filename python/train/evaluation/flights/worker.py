@@ -1,0 +1,222 @@
+"""One trajectory of the flights experiment, in a worker process: simulate → LCM log →
+aerloc_node offline → metrics and tracks (:func:`run_trajectory`), and the pool that runs them
+(:func:`run_jobs`). Beside the node's output, the image branch's rank of the truth on the grid
+(:func:`embedding_diagnostic`)."""
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import replace
+from pathlib import Path
+
+import lcm
+import numpy as np
+import onnxruntime
+import torch
+from PIL import Image
+from tqdm import tqdm
+
+from ...core.atomic import atomic_path, write_text
+from ...grid.format import read_grid
+from ...runtime.messages import aerloc
+from ...sim.appearance import apply_variant
+from ...sim.area import load_area
+from ...sim.simulate import FlightParameters, Teleport, render_camera, simulate_flight, step_utimes, write_image_log
+from ..metrics import (CONVERGED_M, confidence_metrics, dead_reckoning, estimate_track, position_errors,
+                       recovery_metrics, trajectory_metrics)
+from .plan import finished
+
+
+_CACHE: dict = {}
+
+
+def _area_for(job: dict):
+    """The (variant) area, its aerial raster and grid, cached per worker process."""
+    key = (job["area_dir"], job["variant"])
+    if _CACHE.get("key") != key:
+        _CACHE.clear()
+        area = load_area(job["area_dir"])
+        if job["variant"] != "none":
+            area = replace(area, aerial=apply_variant(area.aerial, job["operations"], area.transform.gsd))
+        _CACHE.update(key=key, area=area, raster=area.raster("aerial"))
+    if _CACHE.get("grid_path") != job["grid"]:
+        grid = read_grid(job["grid"])
+        flat = grid.descriptors.reshape(-1, grid.dim).astype(np.float32)
+        _CACHE.update(grid_path=job["grid"], grid=grid, grid_flat=flat)
+    return _CACHE["area"], _CACHE["raster"], _CACHE["grid"], _CACHE["grid_flat"]
+
+
+def _image_session(model: str):
+    if _CACHE.get("session_path") != model:
+        options = onnxruntime.SessionOptions()
+        options.intra_op_num_threads = 1
+        options.inter_op_num_threads = 1
+        _CACHE["session"] = onnxruntime.InferenceSession(model, options, providers=["CPUExecutionProvider"])
+        _CACHE["session_path"] = model
+    return _CACHE["session"]
+
+
+def node_view(frame: np.ndarray, metres_per_pixel: float, footprint_m: float, size: int) -> np.ndarray:
+    """What the node's image branch sees of a camera frame (cpp/src/embedder.cpp,
+    ImageEmbedder::crop_side_px): the centre square of side footprint / metres-per-pixel (at most
+    the shorter side; the whole of it when the scale is unknown), box-resized to ``size``."""
+    height, width = frame.shape[:2]
+    side = min(height, width)
+    if metres_per_pixel > 0 and math.isfinite(metres_per_pixel):
+        side = min(side, footprint_m / metres_per_pixel)
+    side = max(1, int(math.floor(side + 0.5)))  # std::lround
+    top, left = (height - side) // 2, (width - side) // 2
+    return np.asarray(Image.fromarray(frame[top:top + side, left:left + side]).resize((size, size), Image.BOX))
+
+
+def embedding_diagnostic(frames: np.ndarray, flight, grid, grid_flat: np.ndarray, model: str, every: int,
+                         metres_per_pixel: np.ndarray) -> dict:
+    """How well the image branch finds the true place on this area's grid, every ``every`` frames.
+
+    Each frame is cut as the node cuts it (:func:`node_view`).
+    rank = share of all grid entries (nodes × orientations) nearer to the image descriptor than
+    the truth's interpolated descriptor."""
+    if every <= 0:
+        return {}
+    session = _image_session(model)
+    steps = np.arange(0, len(frames), every)
+    size = grid.input_px
+
+    images = np.stack([node_view(frames[s], float(metres_per_pixel[s]), grid.footprint_m, size) for s in steps])
+    inputs = images.astype(np.float32).transpose(0, 3, 1, 2)
+    descriptors = np.concatenate([session.run(None, {session.get_inputs()[0].name: inputs[i:i + 64]})[0]
+                                  for i in range(0, len(inputs), 64)])
+    true_d, ranks = [], []
+    for descriptor, step in zip(descriptors, steps):
+        truth = grid.interpolate(flight.x[step], flight.y[step], flight.yaw[step])
+        if truth is None:
+            continue
+        d_true = float(np.linalg.norm(descriptor - truth))
+        d_all = np.linalg.norm(grid_flat - descriptor, axis=1)
+        true_d.append(d_true)
+        ranks.append(float(np.mean(d_all < d_true)))
+    return {"embedding_steps": [int(s) for s in steps[:len(ranks)]], "embedding_rank": ranks,
+            "embedding_true_distance": true_d}
+
+
+def read_node_log(path: Path) -> dict:
+    types = {"AERLOC_POSE": aerloc.pose_t, "AERLOC_ODOMETRY": aerloc.odometry_t, "AERLOC_STATUS": aerloc.status_t}
+    out = {channel: {} for channel in types}
+    for event in lcm.EventLog(str(path), "r"):
+        if event.channel in types:
+            message = types[event.channel].decode(event.data)
+            out[event.channel][int(message.utime)] = message
+    return out
+
+
+def run_trajectory(job: dict) -> dict:
+    """simulate → LCM log → aerloc_node offline → metrics, for one trajectory; writes
+    RESULT.json and RESULT.npz atomically and returns the metrics."""
+    started = time.monotonic()
+    area, raster, grid, grid_flat = _area_for(job)
+    teleport = job.get("teleport")
+    flight = simulate_flight(
+        area, job["max_steps"], np.random.default_rng(job["seed"]), FlightParameters(), distance_m=job["length_m"],
+        teleport=Teleport(teleport["at_fraction"], *teleport["distance_m"]) if teleport else None,
+        # Its own stream: before the jump the flight is the one the same seed flies without it.
+        teleport_rng=np.random.default_rng([job["seed"], 1]) if teleport else None)
+    frames = render_camera(area, flight, job["footprint_m"], job["image_px"], raster=raster)
+    mpp = job["footprint_m"] * flight.scale / job["image_px"]
+    utimes = step_utimes(len(flight))
+    truth = {"utime": np.array(utimes, dtype=np.int64), "x": flight.x, "y": flight.y, "yaw": flight.yaw}
+    result = {key: job[key] for key in ("id", "area", "variant", "index", "seed", "length_m")}
+    result["teleport"] = teleport
+    with tempfile.TemporaryDirectory(prefix="aerloc_flight_", dir=job.get("work_dir")) as work:
+        log_in, log_out = Path(work) / "in.lcmlog", Path(work) / "out.lcmlog"
+        write_image_log(log_in, frames, utimes, mpp)
+        render_s = time.monotonic() - started
+        command = [job["node"], "--grid", job["grid"], "--model", job["model"], "--log-in", str(log_in),
+                   "--log-out", str(log_out), "--seed", str(job["seed"] % 2_000_000_000), *job["node_args"]]
+        node_start = time.monotonic()
+        process = subprocess.run(command, capture_output=True, text=True)
+        node_s = time.monotonic() - node_start
+        if process.returncode != 0:
+            result["error"] = f"aerloc_node exit {process.returncode}: " + " | ".join(process.stderr.strip().splitlines()[-2:])
+            messages = None
+        else:
+            messages = read_node_log(log_out)
+    if messages is not None:
+        poses, odometry, statuses = messages["AERLOC_POSE"], messages["AERLOC_ODOMETRY"], messages["AERLOC_STATUS"]
+        estimate = estimate_track(truth, poses)
+        vo = dead_reckoning(truth, odometry)
+        result.update(trajectory_metrics(truth, estimate, vo))
+        status = statuses[max(statuses)] if statuses else None
+        flags = np.array([bool(poses[u].converged) if u in poses else False for u in utimes])
+        # The filter's state per step: the position spread the node's flag thresholds
+        # (sqrt of the largest eigenvalue of the x-y covariance), and the recovery monitor.
+        spread = np.array([math.sqrt(max(0.0, float(np.linalg.eigvalsh(np.array(poses[u].covariance)[:2, :2])[-1])))
+                           if u in poses else np.nan for u in utimes])
+        cluster_weight = np.array([float(getattr(poses[u], "cluster_weight", np.nan)) if u in poses else np.nan
+                                   for u in utimes])
+        recovering = np.array([bool(statuses[u].recovering) if u in statuses else False for u in utimes])
+        injected = np.array([int(statuses[u].particles_injected) if u in statuses else 0 for u in utimes])
+        lost = np.array([float(statuses[u].lost_probability) if u in statuses else np.nan for u in utimes])
+        errors = position_errors(estimate, truth)
+        result.update({
+            "poses_received": len(poses),
+            "mean_step_ms": float(status.mean_step_ms) if status is not None else None,
+            "odometry_failures": int(status.odometry_failures) if status is not None else None,
+            "node_converged_flag_at_end": bool(flags[-1]),
+            # The node claims convergence while the error is above 95 m: over-confidence.
+            "flag_wrong_fraction": float(np.mean(errors[flags] >= CONVERGED_M)) if flags.any() else None,
+            "final_particles": int(poses[utimes[-1]].particles) if utimes[-1] in poses else None,
+            "recovering_steps": int(recovering.sum()),
+            "particles_injected": int(injected.sum()),
+            "confidence": confidence_metrics(errors, flags, flight.teleport_step),
+        })
+        if flight.teleport_step is not None:
+            result.update(teleport_m=flight.teleport_m, **recovery_metrics(errors, flags, flight.teleport_step))
+        diagnostic = embedding_diagnostic(frames, flight, grid, grid_flat, job["model"], job["embedding_every"],
+                                          np.broadcast_to(mpp, len(frames)))
+        ranks = diagnostic.get("embedding_rank", [])
+        result["embedding_median_rank"] = float(np.median(ranks)) if ranks else None
+        result["embedding_top1_percent"] = float(np.mean(np.array(ranks) < 0.01)) if ranks else None
+        tracks = {"truth": np.stack([flight.x, flight.y, flight.yaw], 1), "estimate": estimate, "vo": vo,
+                  "scale": flight.scale, "node_converged": flags, "spread": spread, "cluster_weight": cluster_weight,
+                  "recovering": recovering,
+                  "injected": injected, "lost_probability": lost,
+                  "embedding_steps": np.array(diagnostic.get("embedding_steps", []), dtype=np.int64),
+                  "embedding_rank": np.array(ranks)}
+        with atomic_path(Path(job["result"]).with_suffix(".npz")) as tmp:
+            np.savez_compressed(tmp, **tracks)
+    result.update(render_s=round(render_s, 2), node_s=round(node_s, 2), total_s=round(time.monotonic() - started, 2))
+    write_text(job["result"], json.dumps(result, indent=1) + "\n")
+    return result
+
+
+def _worker_init() -> None:
+    torch.set_num_threads(1)  # one core per worker: the node runs beside it
+
+
+def run_jobs(jobs: list[dict], workers: int, progress: bool = True) -> list[dict]:
+    todo = [job for job in jobs if not finished(job)]
+    results = []
+    if not todo:
+        return results
+    bar = tqdm(total=len(todo), desc="flights", unit="flight", disable=not progress, dynamic_ncols=True)
+    if workers <= 1:
+        for job in todo:
+            results.append(run_trajectory(job))
+            bar.update()
+    else:
+        with ProcessPoolExecutor(workers, initializer=_worker_init) as pool:
+            futures = {pool.submit(run_trajectory, job): job for job in todo}
+            for future in as_completed(futures):
+                try:
+                    results.append(future.result())
+                except Exception as error:  # one broken trajectory must not stop the run
+                    job = futures[future]
+                    results.append({"id": job["id"], "error": f"{type(error).__name__}: {error}"})
+                bar.update()
+                bar.set_postfix_str(results[-1]["id"])
+    bar.close()
+    return results
