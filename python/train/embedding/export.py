@@ -19,7 +19,7 @@ import onnxruntime
 import torch
 import yaml
 
-from ..detection import task as detector
+from ..detection import export as detector_export
 from ..terrain import task as terrain
 from ..core.atomic import write_text
 from ..core.config import CONFIG_NAME, REPO_ROOT
@@ -137,7 +137,7 @@ def main(argv: list[str] | None = None) -> None:
     torch.set_num_threads(2)
     if run_task(args.run) == "detector":
         try:
-            card = detector.export_run(args.run, args.out, args.tolerance, parity_crops=args.parity_crops)
+            card = detector_export.export_run(args.run, args.out, args.tolerance, parity_crops=args.parity_crops)
         except ExportError as error:
             raise SystemExit(f"export: error: {error}")
         parity = ", ".join(f"{k} {v:.2e}" for k, v in card["parity_max_abs_diff"].items())

@@ -221,7 +221,7 @@ def plot_recall(result: dict, path: Path, label: str) -> None:
 
 def evaluate_detector(args) -> None:
     """``detector`` subcommand: writes <out>/detector_<split>.json (train.detector)."""
-    from ..detection.task import evaluate_models
+    from ..detection.export import evaluate_models
 
     if args.crops < 1:
         raise SystemExit(f"evaluate: error: --crops must be ≥ 1, got {args.crops}")

@@ -7,7 +7,12 @@ import pytest
 import torch
 from PIL import Image
 
-from train.detection import task as detector
+from train.detection.data import BuildingStore, DetectionBatchSampler
+from train.detection.export import ONNX_NAME, onnx_predict
+from train.detection.labels import InstanceTable, building_labels, crop_objects, render_labels, world_to_view
+from train.detection.metrics import detection_metrics, match
+from train.detection.network import STRIDE, decode, detection_loss, encode_targets, heatmap_peaks
+from train.detection.statistics import peaks_on_components
 from train.terrain import classes as map_classes
 from train.embedding.data import Poses
 from train.evaluation.evaluate import main as evaluate_main
@@ -60,8 +65,8 @@ def skeleton_config(building_root, tmp_path):
 
 def test_building_labels_are_the_components_of_building_instances(building_root):
     tile = np.asarray(Image.open(building_root / "train" / "1.jpg"))[:, TILE_PX:]
-    labels = detector.building_labels(tile)
-    table = detector.InstanceTable.of(labels)
+    labels = building_labels(tile)
+    table = InstanceTable.of(labels)
     instances = map_classes.building_instances(map_classes.decode_map(tile), min_area_px=1)
     assert len(instances) == labels.max() >= 5
     for instance in instances:
@@ -81,7 +86,7 @@ def test_world_to_view_inverts_the_rendering():
     for yaw in (0.0, 0.7, 2.0, 4.5):
         view = render_views(raster, transform, 112.0, 120.0, yaw, 60.0, 60)[0, 0].numpy()
         rows, cols = np.nonzero(view > 0.5)
-        u, v = detector.world_to_view(118.0, 115.0, 112.0, 120.0, yaw, 60.0, 60)
+        u, v = world_to_view(118.0, 115.0, 112.0, 120.0, yaw, 60.0, 60)
         assert cols.mean() + 0.5 == pytest.approx(float(u), abs=0.6)
         assert rows.mean() + 0.5 == pytest.approx(float(v), abs=0.6)
 
@@ -93,7 +98,7 @@ def test_render_labels_is_nearest_neighbour_with_the_views_geometry():
     labels[70:75, 70:75] = 300
     poses = Poses(np.zeros(2, int), np.array([50.0, 50.0]), np.array([50.0, 50.0]),
                   np.array([0.0, math.pi / 2]), np.array([100.0, 100.0]))
-    crops = detector.render_labels(labels, transform, poses, 100)
+    crops = render_labels(labels, transform, poses, 100)
     assert set(np.unique(crops)) == {0, 7, 300}
     # Yaw is ENU (docs/conventions.md): at yaw 0 the view's up is east, at π/2 north, so the
     # 30 m (east–west) × 10 m block is 10 px wide and 30 high, then 30 wide and 10 high.
@@ -111,8 +116,8 @@ def test_crop_objects_counts_by_centroid_and_ignores_cut_and_merged_instances():
     crop[18:20, 0:2] = 5     # part of a huge component: ignored
     area = np.array([0, 100, 200, 100, 9, 10_000])
     centroid = np.array([[0, 0], [10, 10], [15, 45], [37, 24], [21.5, 1.5], [5, 19]], float)
-    table = detector.InstanceTable(area, centroid)
-    objects, ignored = detector.crop_objects(crop, table, centroid, 16, 5000)
+    table = InstanceTable(area, centroid)
+    objects, ignored = crop_objects(crop, table, centroid, 16, 5000)
     np.testing.assert_array_equal(objects, [[5, 5, 15, 15], [30, 20, 40, 28]])
     np.testing.assert_array_equal(ignored, [[10, 30, 20, 40], [0, 18, 2, 20]])
 
@@ -120,21 +125,21 @@ def test_crop_objects_counts_by_centroid_and_ignores_cut_and_merged_instances():
 def perfect_outputs(targets):
     """The exported outputs a perfect detector would give for ``targets``."""
     box = targets["box"].clone()
-    box[:, :2] *= detector.STRIDE
-    box[:, 2:] = box[:, 2:].exp() * detector.STRIDE
+    box[:, :2] *= STRIDE
+    box[:, 2:] = box[:, 2:].exp() * STRIDE
     return targets["heatmap"], box
 
 
 def test_targets_decode_back_to_the_boxes():
     boxes = [np.array([[4.0, 8.0, 20.0, 16.0], [40.0, 40.0, 63.0, 60.0]]), np.zeros((0, 4))]
-    targets = detector.encode_targets(boxes, [np.zeros((0, 4))] * 2, 64, 0.15, 0.5)
+    targets = encode_targets(boxes, [np.zeros((0, 4))] * 2, 64, 0.15, 0.5)
     assert targets["heatmap"].shape == (2, 1, 16, 16)
     assert int((targets["heatmap"] == 1).sum()) == 2 and int(targets["box_mask"].sum()) == 2
     assert float(targets["heatmap"][1].max()) == 0.0
-    found = detector.decode(*perfect_outputs(targets), threshold=0.5)
+    found = decode(*perfect_outputs(targets), threshold=0.5)
     np.testing.assert_allclose(found[0][:, 1:], boxes[0], atol=1e-4)  # equal scores: row-major
     assert found[1].shape == (0, 5)
-    rows = detector.detection_metrics(found, boxes, [np.zeros((0, 4))] * 2, [0.5])
+    rows = detection_metrics(found, boxes, [np.zeros((0, 4))] * 2, [0.5])
     assert (rows[0]["precision"], rows[0]["recall"], rows[0]["count_mae"]) == (1.0, 1.0, 0.0)
 
 
@@ -145,8 +150,8 @@ def test_match_counts_false_positives_duplicates_and_ignored():
                            [0.8, 1, 1, 10, 10],      # duplicate of the first: false positive
                            [0.7, 40, 41, 50, 50],    # an ignored object: neither
                            [0.6, 60, 60, 70, 70]])   # nothing there: false positive
-    assert detector.match(detections, truth, ignore) == (1, 2, 1)
-    rows = detector.detection_metrics([detections], [truth], [ignore], [0.5, 0.85])
+    assert match(detections, truth, ignore) == (1, 2, 1)
+    rows = detection_metrics([detections], [truth], [ignore], [0.5, 0.85])
     assert rows[0]["precision"] == pytest.approx(1 / 3) and rows[0]["recall"] == 0.5
     assert rows[0]["count_bias"] == 2.0  # the C++ side counts all 4 peaks against 2 objects
     assert rows[1]["precision"] == 1.0 and rows[1]["count_mae"] == 1.0
@@ -157,37 +162,37 @@ def test_heatmap_peaks_are_3x3_maxima_above_the_threshold():
     heatmap[0, 0, 1, 1], heatmap[0, 0, 1, 2] = 0.9, 0.5   # neighbour of a higher cell: no peak
     heatmap[0, 0, 4, 4] = 0.4
     heatmap[0, 0, 4, 1] = 0.2                             # below the threshold
-    peaks = detector.heatmap_peaks(heatmap, 0.3)
+    peaks = heatmap_peaks(heatmap, 0.3)
     assert torch.nonzero(peaks[0, 0]).tolist() == [[1, 1], [4, 4]]
 
 
 def test_loss_prefers_the_targets_and_skips_ignored_cells():
     boxes = [np.array([[8.0, 8.0, 24.0, 20.0]])]
     ignore = [np.array([[40.0, 40.0, 64.0, 64.0]])]
-    targets = detector.encode_targets(boxes, ignore, 64, 0.15, 0.5)
+    targets = encode_targets(boxes, ignore, 64, 0.15, 0.5)
     heatmap, _ = perfect_outputs(targets)
     good_logits = torch.logit(heatmap.clamp(1e-4, 1 - 1e-4))
     box = targets["box"].clone()
-    good = detector.detection_loss(good_logits, box, targets, 1.0)
-    bad = detector.detection_loss(torch.zeros_like(good_logits), box + 1, targets, 1.0)
+    good = detection_loss(good_logits, box, targets, 1.0)
+    bad = detection_loss(torch.zeros_like(good_logits), box + 1, targets, 1.0)
     assert float(good["loss"]) < 0.05 < float(bad["loss"])
     assert float(good["box_l1"]) == 0.0 and float(bad["box_l1"]) == pytest.approx(4.0)
     # A confident false detection inside the ignored box costs nothing, outside it does.
     inside, outside = good_logits.clone(), good_logits.clone()
     inside[0, 0, 13, 13] = 5.0
     outside[0, 0, 2, 13] = 5.0
-    assert float(detector.detection_loss(inside, box, targets, 1.0)["loss"]) == pytest.approx(
+    assert float(detection_loss(inside, box, targets, 1.0)["loss"]) == pytest.approx(
         float(good["loss"]), abs=1e-6)
-    assert float(detector.detection_loss(outside, box, targets, 1.0)["loss"]) > float(good["loss"]) + 1
+    assert float(detection_loss(outside, box, targets, 1.0)["loss"]) > float(good["loss"]) + 1
 
 
 def test_sampler_batches_are_seeded_and_resumable(skeleton_config):
-    store = detector.BuildingStore(skeleton_config, "train")
-    first = detector.DetectionBatchSampler(store, skeleton_config, seed=3)
+    store = BuildingStore(skeleton_config, "train")
+    first = DetectionBatchSampler(store, skeleton_config, seed=3)
     first.sample()
     state = first.state_dict()
     expected = first.sample()
-    second = detector.DetectionBatchSampler(store, skeleton_config, seed=99)
+    second = DetectionBatchSampler(store, skeleton_config, seed=99)
     second.load_state_dict(state)
     again = second.sample()
     torch.testing.assert_close(again["images"], expected["images"])
@@ -206,7 +211,7 @@ def test_train_export_evaluate(skeleton_config, tmp_path, capsys):
     assert last["step"] == 4 and last["tune_f1"] != ""
     models = tmp_path / "models"
     export_main(["--run", str(run), "--out", str(models), "--parity-crops", "4"])
-    path = models / detector.ONNX_NAME
+    path = models / ONNX_NAME
     graph = onnx.load(str(path)).graph
     assert [o.name for o in graph.output] == ["heatmap", "box"]
     assert "Identity" not in {node.op_type for node in graph.node}
@@ -215,7 +220,7 @@ def test_train_export_evaluate(skeleton_config, tmp_path, capsys):
     assert (meta["aerloc.input_px"], meta["aerloc.output_stride_px"]) == ("32", "4")
     assert float(meta["aerloc.metres_per_pixel"]) == pytest.approx(1.0)
     assert meta["aerloc.decoding_sha256"] == map_classes.decoding_sha256()
-    heatmap, box = detector.onnx_predict(path)(np.full((3, 3, 32, 32), 128, np.float32))
+    heatmap, box = onnx_predict(path)(np.full((3, 3, 32, 32), 128, np.float32))
     assert heatmap.shape == (3, 1, 8, 8) and box.shape == (3, 4, 8, 8)
     assert ((heatmap >= 0) & (heatmap <= 1)).all()
     evaluate_main(["detector", "--models", str(models), "--crops", "10"])
@@ -249,14 +254,14 @@ def test_bad_inputs_fail_with_one_line_errors(tmp_path, skeleton_config):
     with pytest.raises(SystemExit, match="checkpoint.pt is missing"):
         export_main(["--run", str(run), "--out", str(tmp_path / "models")])
     with pytest.raises(ValueError, match="leaves no training tile"):
-        detector.DetectionBatchSampler(detector.BuildingStore(skeleton_config, "val"),
+        DetectionBatchSampler(BuildingStore(skeleton_config, "val"),
                                        {**skeleton_config, "detector": {
                                            **skeleton_config["detector"], "tune_tiles": 2}}, 0)
 
 
 def test_peaks_on_components_attributes_each_peak_to_the_ground_under_it(skeleton_config):
-    store = detector.BuildingStore(skeleton_config, "val")
-    cells = skeleton_config["data"]["input_px"] // detector.STRIDE
+    store = BuildingStore(skeleton_config, "val")
+    cells = skeleton_config["data"]["input_px"] // STRIDE
 
     def one_peak_at_the_centre(images):
         heatmap = np.zeros((len(images), 1, cells, cells), np.float32)
@@ -265,7 +270,7 @@ def test_peaks_on_components_attributes_each_peak_to_the_ground_under_it(skeleto
         box[:, 2:] = 2.0
         return heatmap, box
 
-    result = detector.peaks_on_components(one_peak_at_the_centre, store, skeleton_config, 30, 0, 0.5)
+    result = peaks_on_components(one_peak_at_the_centre, store, skeleton_config, 30, 0, 0.5)
     assert sum(result["peaks"].values()) == 30
     footprint = skeleton_config["data"]["footprint_m"]
     assert sum(result["area_m2"].values()) == pytest.approx(30 * footprint ** 2)
