@@ -20,7 +20,7 @@ import torch
 import yaml
 
 from ..detection import export as detector_export
-from ..terrain import task as terrain
+from ..terrain import export as terrain_export
 from ..core.atomic import write_text
 from ..core.config import CONFIG_NAME, REPO_ROOT
 from .data import TileStore, evaluation_poses, render_poses
@@ -146,7 +146,7 @@ def main(argv: list[str] | None = None) -> None:
         return
     if run_task(args.run) == "terrain":
         try:
-            card = terrain.export_run(args.run, args.out, args.tolerance, args.parity_crops)
+            card = terrain_export.export_run(args.run, args.out, args.tolerance, args.parity_crops)
         except ExportError as error:
             raise SystemExit(f"export: error: {error}")
         print(f"{args.out / card['file']}: parity {card['parity_max_abs_diff']:.2e}, "

@@ -245,7 +245,7 @@ def evaluate_detector(args) -> None:
 
 def evaluate_terrain(args) -> None:
     """``terrain`` subcommand: writes the JSON of train.terrain.evaluate_models to --out."""
-    from ..terrain.task import evaluate_models
+    from ..terrain.export import evaluate_models
 
     if args.per_tile < 1 or args.crops < 1:
         raise SystemExit("evaluate: error: --per-tile and --crops must be ≥ 1")

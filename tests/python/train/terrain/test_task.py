@@ -8,13 +8,15 @@ import pytest
 import torch
 from PIL import Image
 
-from train.terrain import task as terrain
+from train.terrain.export import canvas_predictions, export_run, onnx_probabilities, patch_canvases
+from train.terrain.task import TASK
 from train.core.config import CONFIG_DIR, save_config
 from train.terrain.classes import BUILDING, CLASSES, OTHER, ROAD, VEGETATION, WATER
-from train.terrain.task import (DENSE_PAD_PX, PATCH_PX, TerrainNet, TerrainProbabilities,
-                           accuracy_summary, augment, block_majority, confusion_matrix,
-                           crop_labels, decoded_tiles, dihedral, even_patches, grid_side)
+from train.terrain.network import TerrainNet, TerrainProbabilities
+from train.terrain.patches import DENSE_PAD_PX, PATCH_PX, augment, block_majority, crop_labels, decoded_tiles, dihedral, even_patches, grid_side
+from train.terrain.task import accuracy_summary, confusion_matrix
 from train.training.distributed import parameter_checksum
+from train.training.onnx_io import ExportError, load_run
 from train.training.task import load_task_config
 from train.training.trainer import train
 
@@ -205,7 +207,7 @@ def test_unknown_task_and_bad_keys_are_one_line_errors(tmp_path):
 def test_export_writes_the_contract_and_matches_torch(skeleton, tmp_path):
     run = tmp_path / "run"
     train(skeleton, run)
-    card = terrain.export_run(run, tmp_path / "models", parity_crops=4)
+    card = export_run(run, tmp_path / "models", parity_crops=4)
     path = tmp_path / "models" / "terrain.onnx"
     model = onnx.load(str(path))
     onnx.checker.check_model(model)
@@ -219,18 +221,18 @@ def test_export_writes_the_contract_and_matches_torch(skeleton, tmp_path):
     assert card["parity_max_abs_diff"] <= 1e-4 and card["output_px"] == 8
     assert (tmp_path / "models" / "terrain.yaml").is_file()
     crops = torch.rand(3, 3, 32, 32) * 255
-    out = terrain.onnx_probabilities(path)(crops.numpy())
+    out = onnx_probabilities(path)(crops.numpy())
     assert out.shape == (3, 5, 8, 8)
     np.testing.assert_allclose(out.sum(1), 1, atol=1e-5)
-    _, net, _ = terrain.load_run(run, terrain.TASK.name)
+    _, net, _ = load_run(run, TASK.name)
     with torch.no_grad():
         np.testing.assert_allclose(out, TerrainProbabilities(net)(crops).numpy(), atol=1e-4)
-    with pytest.raises(terrain.ExportError, match="does not exist"):
-        terrain.load_run(tmp_path / "missing", terrain.TASK.name)
+    with pytest.raises(ExportError, match="does not exist"):
+        load_run(tmp_path / "missing", TASK.name)
     save_config({"seed": 0}, tmp_path / "embedding_run")
     (tmp_path / "embedding_run" / "checkpoint.pt").write_bytes(b"")
-    with pytest.raises(terrain.ExportError, match="not a terrain run"):
-        terrain.load_run(tmp_path / "embedding_run", terrain.TASK.name)
+    with pytest.raises(ExportError, match="not a terrain run"):
+        load_run(tmp_path / "embedding_run", TASK.name)
 
 
 def test_packed_canvases_classify_each_patch_as_the_patch_classifier():
@@ -238,16 +240,16 @@ def test_packed_canvases_classify_each_patch_as_the_patch_classifier():
     net = TerrainNet(load_task_config(CONFIG_DIR / "terrain_skeleton.yaml",
                                       ["model.input_px=128"])).eval()
     patches = torch.rand(20, 3, 28, 28) * 255
-    canvases, cells = terrain.patch_canvases(patches, 128)
+    canvases, cells = patch_canvases(patches, 128)
     assert canvases.shape == (2, 3, 128, 128) and cells == [3, 10, 17, 24]
     with torch.no_grad():
         dense = TerrainProbabilities(net)(canvases).numpy()
         single = torch.softmax(net(patches, dense=False)[:, :, 0, 0], 1).numpy()
     picked = dense[:, :, cells][:, :, :, cells].transpose(0, 2, 3, 1).reshape(-1, 5)[:20]
     np.testing.assert_allclose(picked, single, atol=1e-5)
-    assert np.array_equal(terrain.canvas_predictions(dense, cells, 20), single.argmax(1))
+    assert np.array_equal(canvas_predictions(dense, cells, 20), single.argmax(1))
     with pytest.raises(ValueError, match="does not hold 4×4 patches"):
-        terrain.patch_canvases(patches, 64)
+        patch_canvases(patches, 64)
 
 
 def test_evaluate_terrain_subcommand(skeleton, tmp_path, capsys):
@@ -265,7 +267,7 @@ def test_evaluate_terrain_subcommand(skeleton, tmp_path, capsys):
     write_terrain_tiles(root / "val", 2, seed=4, half_px=128)
     config["data"]["root"] = str(root)
     train(config, tmp_path / "run")
-    terrain.export_run(tmp_path / "run", tmp_path / "models", parity_crops=2)
+    export_run(tmp_path / "run", tmp_path / "models", parity_crops=2)
     out = tmp_path / "terrain_val.json"
     evaluate.main(["terrain", "--models", str(tmp_path / "models"), "--per-tile", "10",
                    "--crops", "3", "--out", str(out)])
