@@ -25,8 +25,7 @@ from ..core.atomic import write_text
 from ..core.config import CONFIG_NAME, REPO_ROOT
 from .data import TileStore, evaluation_poses, render_poses
 from .model import EmbeddingModel
-from ..training.onnx_io import (ExportError, export_branch, load_run, read_metadata,  # noqa: F401 (API)
-                      remove_identity_nodes, sha256, weights_version)
+from ..training.onnx_io import ExportError, export_branch, load_run, sha256, weights_version
 
 BRANCHES = {"image": "image.onnx", "map": "map.onnx"}
 MODEL_YAML = "model.yaml"

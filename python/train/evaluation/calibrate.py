@@ -34,10 +34,16 @@ import time
 from pathlib import Path
 
 import numpy as np
+import onnxruntime
 import yaml
 
 from ..core.atomic import atomic_path, write_text
 from ..core.config import REPO_ROOT, data_root
+from ..grid.build import sha256
+from ..grid.format import read_grid
+from ..sim.area import load_area, pick_tiles, write_area
+from ..sim.simulate import Flight, render_camera
+from .flights.worker import node_view
 
 FORMAT = "aerloc-likelihood-1"
 AREA = {"name": "calibration_train", "columns": 8, "crs": "EPSG:32618", "origin": [500000.0, 4400000.0], "gsd": 0.9,
@@ -87,9 +93,6 @@ def evaluate_llr(table: dict, z: np.ndarray) -> np.ndarray:
 
 
 def ensure_area_and_grid(models: Path, cache: Path, log=print) -> tuple[Path, Path]:
-    from ..sim.area import pick_tiles, write_area
-    from ..grid.build import sha256
-
     area_dir = cache / "area"
     spec = dict(AREA, tiles=pick_tiles(AREA_TILES["split"], AREA_TILES["available"], AREA_TILES["seed"], [],
                                        AREA_TILES["start"], AREA_TILES["count"]))
@@ -109,13 +112,6 @@ def ensure_area_and_grid(models: Path, cache: Path, log=print) -> tuple[Path, Pa
 def sample_distances(area_dir: Path, grid_path: Path, models: Path, samples: int, seed: int) -> dict:
     """z at the true pose and at the three kinds of other pose, for ``samples`` random views;
     also each view's x (the fit / check split)."""
-    import onnxruntime
-
-    from ..sim.area import load_area
-    from .flights.worker import node_view
-    from ..grid.format import read_grid
-    from ..sim.simulate import Flight, render_camera
-
     area, grid = load_area(area_dir), read_grid(grid_path)
     rng = np.random.default_rng(seed)
     margin = FOOTPRINT_M
@@ -203,8 +199,6 @@ def plot(table: dict, fit: dict, check: dict, rows: list[dict], path: Path) -> N
 
 
 def table_text(table: dict, models: Path, stats: dict) -> str:
-    from ..grid.build import sha256
-
     numbers = lambda values: "[" + ", ".join(f"{v:.4f}" for v in values) + "]"  # noqa: E731
     lines = [f"# Calibrated descriptor likelihood: python -m train.calibrate --models {models} (regenerate after",
              "# every model change). LLR(z) = log p(z | true pose) − log p(z | other pose), linear between the",

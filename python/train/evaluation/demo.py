@@ -18,22 +18,22 @@ import threading
 import time
 from pathlib import Path
 
+import lcm
 import numpy as np
 
-from ..sim.area import load_area
 from ..core.atomic import atomic_path, write_text
 from ..core.config import REPO_ROOT
-from .metrics import CONVERGED_M, dead_reckoning, first_converged_step, summarise  # noqa: F401 (re-exported)
 from ..runtime.node import start_node
+from ..sim.area import load_area
 from ..sim.simulate import read_truth
+from .metrics import CONVERGED_M, summarise
 
 
 class Listener:
     """Collects the node's messages, keyed by image utime, on a background thread."""
 
     def __init__(self, lcm_url: str, channels: dict[str, str]):
-        import lcm
-
+        # Imported here: the generated LCM code exists only after a build (train.runtime.messages).
         from ..runtime.messages import aerloc
 
         self.connection = lcm.LCM(lcm_url) if lcm_url else lcm.LCM()

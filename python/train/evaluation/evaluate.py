@@ -49,18 +49,21 @@ import math
 from pathlib import Path
 
 import numpy as np
+import onnxruntime
 import torch
 import yaml
 
-from ..sim import appearance
-from . import comparison
-from .flights import command as flights_command
 from ..core.atomic import atomic_path, write_text
 from ..core.config import DEFAULTS, merge
+from ..detection import export as detection_export
 from ..embedding.data import Poses, TileStore, evaluation_poses, render_poses
 from ..embedding.export import BRANCHES, MODEL_YAML
-from ..training.onnx_io import ExportError, load_run
 from ..embedding.model import recall_at_fraction, true_match_ranks
+from ..sim import appearance
+from ..terrain import export as terrain_export
+from ..training.onnx_io import ExportError, load_run
+from . import comparison
+from .flights import command as flights_command
 
 PERCENTS = np.round(np.concatenate([np.arange(0.1, 1.0, 0.1), np.arange(1, 20.5, 0.5)]), 2)
 
@@ -81,8 +84,6 @@ class TorchEncoder:
 
 class OnnxEncoder:
     def __init__(self, models_dir: Path):
-        import onnxruntime
-
         card_path = models_dir / MODEL_YAML
         if not card_path.is_file():
             raise ExportError(f"{card_path} is missing")
@@ -221,13 +222,11 @@ def plot_recall(result: dict, path: Path, label: str) -> None:
 
 def evaluate_detector(args) -> None:
     """``detector`` subcommand: writes <out>/detector_<split>.json (train.detector)."""
-    from ..detection.export import evaluate_models
-
     if args.crops < 1:
         raise SystemExit(f"evaluate: error: --crops must be ≥ 1, got {args.crops}")
     torch.set_num_threads(args.threads)
     try:
-        result = evaluate_models(args.models, args.split, args.crops, args.seed)
+        result = detection_export.evaluate_models(args.models, args.split, args.crops, args.seed)
     except ExportError as error:
         raise SystemExit(f"evaluate: error: {error}")
     path = (args.out or args.models) / f"detector_{args.split}.json"
@@ -245,13 +244,11 @@ def evaluate_detector(args) -> None:
 
 def evaluate_terrain(args) -> None:
     """``terrain`` subcommand: writes the JSON of train.terrain.evaluate_models to --out."""
-    from ..terrain.export import evaluate_models
-
     if args.per_tile < 1 or args.crops < 1:
         raise SystemExit("evaluate: error: --per-tile and --crops must be ≥ 1")
     torch.set_num_threads(args.threads)
     try:
-        result = evaluate_models(args.models, args.split, args.per_tile, args.crops, args.seed)
+        result = terrain_export.evaluate_models(args.models, args.split, args.per_tile, args.crops, args.seed)
     except ExportError as error:
         raise SystemExit(f"evaluate: error: {error}")
     path = args.out or args.models / f"terrain_{args.split}.json"

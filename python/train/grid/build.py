@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import onnx
 import onnxruntime
 import torch
 import yaml
@@ -31,8 +32,9 @@ from tqdm import tqdm
 
 from ..core.atomic import atomic_path, check_output, write_text
 from ..core.geometry import GeoTransform, render_views
-from .format import DTYPE_CODES, DescriptorGrid, write_grid
 from ..core.raster import MapRaster, parse_crs, raster_tensor, read_map_raster
+from ..sim.area import load_area
+from .format import DTYPE_CODES, DescriptorGrid, write_grid
 
 # Defaults chosen from the interpolation-accuracy study (docs/grid_accuracy.md): the descriptors
 # change slowly with position but fast with yaw, so 16 orientations at 80 m interpolate better
@@ -54,8 +56,6 @@ class MapModel:
 
     @classmethod
     def load(cls, path: Path, threads: int = 0) -> "MapModel":
-        import onnx
-
         if not path.is_file():
             raise FileNotFoundError(f"no map model: {path}")
         metadata = {p.key: p.value for p in onnx.load(str(path), load_external_data=False).metadata_props}
@@ -185,8 +185,6 @@ def compute_grid(raster: MapRaster, model: MapModel, spacing: float, orientation
 
 def load_raster(args) -> MapRaster:
     if args.area:
-        from ..sim.area import load_area
-
         area = load_area(args.area)
         return MapRaster(area.map, area.transform, area.crs)
     return read_map_raster(args.map, args.crs)

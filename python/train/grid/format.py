@@ -2,13 +2,16 @@
 trilinear interpolation (paper 1, §V.A) that the C++ reader is tested against."""
 from __future__ import annotations
 
+import argparse
 import math
 import struct
+import sys
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import onnx
 
 from ..core.atomic import atomic_path
 
@@ -141,8 +144,6 @@ def read_grid(path: Path | str) -> DescriptorGrid:
 def check_models(grid: DescriptorGrid, path: Path | str, models: Path | str) -> None:
     """Refuse a grid that the exported models in ``models`` cannot use: another embedding
     dimension or footprint, or descriptors made by another map model (docs/model_format.md)."""
-    import onnx
-
     image_model = Path(models) / "image.onnx"
     if not image_model.is_file():
         raise FileNotFoundError(f"no image model: {image_model}")
@@ -161,9 +162,6 @@ def check_models(grid: DescriptorGrid, path: Path | str, models: Path | str) -> 
 
 def main(argv=None) -> int:
     """``python -m train.gridfile GRID [--models DIR]``: validate a grid and describe it."""
-    import argparse
-    import sys
-
     parser = argparse.ArgumentParser(description="Validate a descriptor grid file and print its header.")
     parser.add_argument("grid", type=Path)
     parser.add_argument("--models", type=Path, help="also check it against these exported models")

@@ -34,6 +34,7 @@ import yaml
 from PIL import Image, ImageFilter
 
 from ..core.atomic import atomic_path, write_text
+from .area import load_area
 
 VARIANTS: dict[str, list[dict]] = {
     "colour": [{"op": "colour", "gains": [1.15, 1.0, 0.8], "saturation": 0.6}],
@@ -126,8 +127,6 @@ def apply_variant(aerial: np.ndarray, variant, gsd: float = 0.9) -> np.ndarray:
 
 def write_variant_area(area_dir: Path, variant, out: Path, name: str | None = None) -> None:
     """A copy of the area in ``area_dir`` whose aerial mosaic is under ``variant`` (map unchanged)."""
-    from .area import load_area
-
     area = load_area(area_dir)
     description = yaml.safe_load((area_dir / "area.yaml").read_text())
     aerial = apply_variant(area.aerial, variant, area.transform.gsd)

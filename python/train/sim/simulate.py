@@ -25,12 +25,14 @@ import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+import lcm
 import numpy as np
 import torch
 
-from .area import Area, load_area
 from ..core.atomic import atomic_path
 from ..core.geometry import render_views, wrap_angle
+from .appearance import apply_variant
+from .area import Area, load_area
 
 
 START_UTIME = 1_700_000_000_000_000  # µs: the first frame's timestamp
@@ -175,8 +177,6 @@ def step_utimes(count: int, start_utime: int = START_UTIME) -> list[int]:
 def write_image_log(path: Path, frames: np.ndarray, utimes, metres_per_pixel, channel: str = "AERLOC_IMAGE") -> None:
     """The camera frames as an LCM log of aerloc.image_t (event timestamps = image utimes),
     written to a temporary name and renamed when complete."""
-    import lcm
-
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(path) as tmp:
@@ -189,6 +189,7 @@ def write_image_log(path: Path, frames: np.ndarray, utimes, metres_per_pixel, ch
 
 
 def image_message(frame: np.ndarray, utime: int, metres_per_pixel: float):
+    # Imported here: the generated LCM code exists only after a build (train.runtime.messages).
     from ..runtime.messages import aerloc
 
     message = aerloc.image_t()
@@ -224,8 +225,6 @@ def main(argv=None) -> int:
             raise ValueError("--distance must be > 0")
         area = load_area(args.area)
         if args.variant:
-            from .appearance import apply_variant
-
             area = replace(area, aerial=apply_variant(area.aerial, args.variant, area.transform.gsd))
         steps = args.steps if args.distance is None else max(args.steps, 100_000)
         flight = simulate_flight(area, steps, np.random.default_rng(args.seed), distance_m=args.distance)
@@ -239,8 +238,6 @@ def main(argv=None) -> int:
     except (OSError, ValueError) as error:
         print(f"train.simulate: {error}", file=sys.stderr)
         return 1
-
-    import lcm
 
     connection = lcm.LCM(args.lcm_url) if args.lcm_url else lcm.LCM()
     period = 1.0 / args.rate

@@ -18,9 +18,15 @@ import argparse
 import hashlib
 import json
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
+from PIL import Image
 from scipy import ndimage
+
+from ..core.atomic import atomic_path
+from ..core.config import data_root
+from ..embedding.data import decode_tile, tile_paths
 
 CLASSES = ("other", "building", "road", "vegetation", "water")
 OTHER, BUILDING, ROAD, VEGETATION, WATER = range(len(CLASSES))
@@ -147,12 +153,6 @@ CLASS_DISPLAY = np.array([[200, 190, 170], [220, 60, 60], [60, 60, 60], [60, 170
 
 
 def main(argv: list[str] | None = None) -> None:
-    from pathlib import Path
-
-    from ..core.atomic import atomic_path
-    from ..core.config import data_root
-    from ..embedding.data import decode_tile, tile_paths
-
     parser = argparse.ArgumentParser(description="class frequencies of the decoded map halves "
                                                  "and a figure of map vs decoded classes")
     parser.add_argument("--every", type=int, default=10, help="use every k-th tile of each split")
@@ -175,8 +175,6 @@ def main(argv: list[str] | None = None) -> None:
         print(f"{split} ({len(paths)} tiles): {shares}; {buildings / len(paths):.1f} buildings "
               "per tile")
     if args.figure:
-        from PIL import Image
-
         rows = []
         for name in args.figure_tiles:
             tile = decode_tile(root / f"{name}.jpg", 1)[:, :300, :300]

@@ -27,8 +27,9 @@ import numpy as np
 
 from ..core.atomic import atomic_path
 from ..core.geometry import GeoTransform
-from .classes import BUILDING, CLASSES, building_instances, decode_map, decoding_sha256
 from ..core.raster import MapRaster
+from ..grid.build import load_raster
+from .classes import BUILDING, CLASSES, building_instances, decode_map, decoding_sha256
 
 MAGIC = b"AERLTMAP"
 VERSION = 1
@@ -187,8 +188,6 @@ def read_terrain_map(path: Path | str) -> TerrainMap:
 
 
 def main(argv=None) -> int:
-    from ..grid.build import load_raster
-
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument("--area", type=Path, help="area directory (area.yaml and its map mosaic, train.area)")

@@ -24,7 +24,7 @@ import torch.nn.functional as F
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, "..", "..", "..", "python"))
-from train.embedding.export import remove_identity_nodes  # noqa: E402
+from train.training.onnx_io import remove_identity_nodes  # noqa: E402
 
 INPUT_PX, STRIDE, MPP = 32, 4, 2.0
 COLOUR = torch.tensor([[10.0, -10.0, -10.0], [-10.0, 10.0, -10.0], [-10.0, -10.0, 10.0]])

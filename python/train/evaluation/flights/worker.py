@@ -22,7 +22,6 @@ from tqdm import tqdm
 
 from ...core.atomic import atomic_path, write_text
 from ...grid.format import read_grid
-from ...runtime.messages import aerloc
 from ...sim.appearance import apply_variant
 from ...sim.area import load_area
 from ...sim.simulate import FlightParameters, Teleport, render_camera, simulate_flight, step_utimes, write_image_log
@@ -104,6 +103,9 @@ def embedding_diagnostic(frames: np.ndarray, flight, grid, grid_flat: np.ndarray
 
 
 def read_node_log(path: Path) -> dict:
+    # Imported here: the generated LCM code exists only after a build (train.runtime.messages).
+    from ...runtime.messages import aerloc
+
     types = {"AERLOC_POSE": aerloc.pose_t, "AERLOC_ODOMETRY": aerloc.odometry_t, "AERLOC_STATUS": aerloc.status_t}
     out = {channel: {} for channel in types}
     for event in lcm.EventLog(str(path), "r"):

@@ -16,7 +16,8 @@ from train.detection.statistics import peaks_on_components
 from train.terrain import classes as map_classes
 from train.embedding.data import Poses
 from train.evaluation.evaluate import main as evaluate_main
-from train.embedding.export import main as export_main, read_metadata
+from train.embedding.export import main as export_main
+from train.training.onnx_io import read_metadata
 from train.core.geometry import GeoTransform, render_views
 from train.core.config import CONFIG_NAME
 from train.training.task import load_task_config

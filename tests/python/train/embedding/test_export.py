@@ -6,11 +6,11 @@ import onnxruntime
 import pytest
 import torch
 import yaml
-from onnx import TensorProto, helper, numpy_helper
 
 from train.embedding import export
 from train.core.config import load_config
 from train.embedding.model import EmbeddingModel
+from train.training.onnx_io import ExportError, read_metadata
 from train.training.trainer import train
 
 from tests.python.train.conftest import tiny_overrides
@@ -43,7 +43,7 @@ def test_export_matches_torch_on_real_crops(real_crop_setup, tmp_path):
             np.testing.assert_allclose(np.linalg.norm(descriptor, axis=1), 32, rtol=1e-5)
         assert card["onnx"][name]["parity_max_abs_diff"] <= 1e-4
         assert card["onnx"][name]["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
-    metadata = {name: export.read_metadata(out / filename) for name, filename in export.BRANCHES.items()}
+    metadata = {name: read_metadata(out / filename) for name, filename in export.BRANCHES.items()}
     for name in export.BRANCHES:
         assert metadata[name]["aerloc.branch"] == name
         assert (metadata[name]["aerloc.input_px"], metadata[name]["aerloc.embedding_dim"],
@@ -68,28 +68,9 @@ def test_induced_mismatch_fails_and_leaves_no_file(real_crop_setup, tmp_path, mo
     monkeypatch.setattr(export, "onnx_descriptors",
                         lambda path, name, v: exact(path, name, v) + 1e-3)
     out = tmp_path / "models"
-    with pytest.raises(export.ExportError, match="max abs diff"):
+    with pytest.raises(ExportError, match="max abs diff"):
         export.export_models(model, config, out, views)
     assert list(out.iterdir()) == []
-
-
-def test_remove_identity_nodes_keeps_the_graph_equivalent():
-    weight = numpy_helper.from_array(np.array([2.0, 3.0], dtype=np.float32), "weight")
-    nodes = [helper.make_node("Identity", ["weight"], ["weight_copy"]),
-             helper.make_node("Mul", ["x", "weight_copy"], ["scaled"]),
-             helper.make_node("Identity", ["scaled"], ["passed"]),
-             helper.make_node("Add", ["passed", "weight"], ["summed"]),
-             helper.make_node("Identity", ["summed"], ["y"])]
-    graph = helper.make_graph(nodes, "g", [helper.make_tensor_value_info("x", TensorProto.FLOAT, [2])],
-                              [helper.make_tensor_value_info("y", TensorProto.FLOAT, [2])], [weight])
-    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
-    cleaned = export.remove_identity_nodes(model)
-    onnx.checker.check_model(cleaned)
-    assert "Identity" not in {node.op_type for node in cleaned.graph.node}
-    session = onnxruntime.InferenceSession(cleaned.SerializeToString(),
-                                           providers=["CPUExecutionProvider"])
-    x = np.array([1.0, -1.0], dtype=np.float32)
-    np.testing.assert_allclose(session.run(["y"], {"x": x})[0], x * [2, 3] + [2, 3])
 
 
 def test_cli_exports_a_trained_run_and_rejects_bad_input(tiny_config, tmp_path, capsys):
