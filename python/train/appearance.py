@@ -1,4 +1,4 @@
-"""``python -m train.appearance``: runs :func:`train.sim.appearance.main` (its docstring says what it does)."""
+"""``python -m train.appearance``: runs train.sim.appearance.main (see there)."""
 from .core.interrupt import run_main
 from .sim.appearance import main
 

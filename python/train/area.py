@@ -1,4 +1,4 @@
-"""``python -m train.area``: runs :func:`train.sim.area.main` (its docstring says what it does)."""
+"""``python -m train.area``: runs train.sim.area.main (see there)."""
 from .core.interrupt import run_main
 from .sim.area import main
 

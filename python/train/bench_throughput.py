@@ -1,4 +1,4 @@
-"""``python -m train.bench_throughput``: runs :func:`train.training.bench_throughput.main` (its docstring says what it does)."""
+"""``python -m train.bench_throughput``: runs train.training.bench_throughput.main (see there)."""
 from .core.interrupt import run_main
 from .training.bench_throughput import main
 

@@ -1,4 +1,4 @@
-"""``python -m train.calibrate``: runs :func:`train.evaluation.calibrate.main` (its docstring says what it does)."""
+"""``python -m train.calibrate``: runs train.evaluation.calibrate.main (see there)."""
 import sys
 
 from .evaluation.calibrate import main

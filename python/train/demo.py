@@ -1,4 +1,4 @@
-"""``python -m train.demo``: runs :func:`train.evaluation.demo.main` (its docstring says what it does)."""
+"""``python -m train.demo``: runs train.evaluation.demo.main (see there)."""
 from .core.interrupt import run_main
 from .evaluation.demo import main
 

@@ -1,4 +1,4 @@
-"""``python -m train.detector``: runs :func:`train.detection.task.main` (its docstring says what it does)."""
+"""``python -m train.detector``: runs train.detection.statistics.main (see there)."""
 from .core.interrupt import run_main
 from .detection.statistics import main
 

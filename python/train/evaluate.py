@@ -1,4 +1,4 @@
-"""``python -m train.evaluate``: runs :func:`train.evaluation.evaluate.main` (its docstring says what it does)."""
+"""``python -m train.evaluate``: runs train.evaluation.evaluate.main (see there)."""
 from .core.interrupt import run_main
 from .evaluation.evaluate import main
 

@@ -1,4 +1,4 @@
-"""``python -m train.export``: runs :func:`train.embedding.export.main` (its docstring says what it does)."""
+"""``python -m train.export``: runs train.embedding.export.main (see there)."""
 from .core.interrupt import run_main
 from .embedding.export import main
 

@@ -1,4 +1,4 @@
-"""``python -m train.flights``: runs :func:`train.evaluation.flights.command.main` (its docstring says what it does)."""
+"""``python -m train.flights``: runs train.evaluation.flights.command.main (see there)."""
 from .core.interrupt import run_main
 from .evaluation.flights.command import main
 

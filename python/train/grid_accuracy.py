@@ -1,4 +1,4 @@
-"""``python -m train.grid_accuracy``: runs :func:`train.grid.accuracy.main` (its docstring says what it does)."""
+"""``python -m train.grid_accuracy``: runs train.grid.accuracy.main (see there)."""
 from .core.interrupt import run_main
 from .grid.accuracy import main
 

@@ -1,4 +1,4 @@
-"""``python -m train.gridfile``: runs :func:`train.grid.format.main` (its docstring says what it does)."""
+"""``python -m train.gridfile``: runs train.grid.format.main (see there)."""
 from .grid.format import main
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""``python -m train.map_classes``: runs :func:`train.terrain.classes.main` (its docstring says what it does)."""
+"""``python -m train.map_classes``: runs train.terrain.classes.main (see there)."""
 from .core.interrupt import run_main
 from .terrain.classes import main
 

@@ -1,4 +1,4 @@
-"""``python -m train.mavlink_bridge``: runs :func:`train.runtime.bridge.main` (its docstring says what it does)."""
+"""``python -m train.mavlink_bridge``: runs train.runtime.bridge.main (see there)."""
 import sys
 
 from .runtime.bridge import main

@@ -1,4 +1,4 @@
-"""``python -m train.simulate``: runs :func:`train.sim.simulate.main` (its docstring says what it does)."""
+"""``python -m train.simulate``: runs train.sim.simulate.main (see there)."""
 from .core.interrupt import run_main
 from .sim.simulate import main
 

@@ -1,4 +1,4 @@
-"""``python -m train.terrain_map``: runs :func:`train.terrain.terrain_map.main` (its docstring says what it does)."""
+"""``python -m train.terrain_map``: runs train.terrain.terrain_map.main (see there)."""
 from .core.interrupt import run_main
 from .terrain.terrain_map import main
 

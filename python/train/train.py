@@ -1,4 +1,4 @@
-"""``python -m train.train``: runs :func:`train.training.trainer.main` (its docstring says what it does)."""
+"""``python -m train.train``: runs train.training.trainer.main (see there)."""
 from .core.interrupt import run_main
 from .training.trainer import main
 

@@ -1,4 +1,4 @@
-"""``python -m train.grid``: runs :func:`train.grid.build.main` (its docstring says what it does)."""
+"""``python -m train.grid``: runs train.grid.build.main (see there)."""
 from ..core.interrupt import run_main
 from .build import main
 
