@@ -1,6 +1,6 @@
 // Copyright aerloc authors.
 //
-// The aerial mosaic of an area directory (area.yaml as python/train/area.py writes it), for the
+// The aerial mosaic of an area directory (area.yaml as python/train/sim/area.py writes it), for the
 // benchmarks that fly simulated cameras over it.
 #pragma once
 

@@ -1,7 +1,7 @@
 # Calibrated descriptor likelihood: python -m train.calibrate --models ../models (regenerate after
 # every model change). LLR(z) = log p(z | true pose) − log p(z | other pose), linear between the
 # knots, constant beyond; floor = the LLR at the 99.5th percentile of the true distances; the node
-# multiplies the table by exponent (consecutive frames overlap: train.calibrate.EXPONENT).
+# multiplies the table by exponent (consecutive frames overlap: train.evaluation.calibrate.EXPONENT).
 format: aerloc-likelihood-1
 image_model_sha256: 72819eefdd00c0312200f6c8e5e6ea91eca10ed02949c0b5b89c9f61d65406e2
 map_model_sha256: 2a8c5dd28260daa6f6a4eacd955f6e90ce8203fb309814969e2c061b4a04419e

@@ -37,7 +37,7 @@ TEST(CameraView, FlyingNorthSeesTheNorthUpCrop) {
 
 TEST(CameraView, ImageUpIsTheFlightDirection) {
   // Flying east: image up is east and image right is south, i.e. the crop turned a quarter
-  // counter-clockwise (docs/conventions.md; same check as tests/python/train/test_geometry.py).
+  // counter-clockwise (docs/conventions.md; same check as tests/python/train/core/test_geometry.py).
   const auto r = ramp();
   cv::Mat expected;
   cv::rotate(r.image(cv::Rect(55, 45, 10, 10)), expected, cv::ROTATE_90_COUNTERCLOCKWISE);

@@ -1,7 +1,7 @@
 // Copyright aerloc authors.
 //
 // The nadir camera frame seen at a pose, rendered from a north-up raster: the C++ twin of
-// train.geometry.render_views, for tests, benchmarks and simulations on the C++ side.
+// train.core.geometry.render_views, for tests, benchmarks and simulations on the C++ side.
 #pragma once
 
 #include <cmath>

@@ -38,7 +38,7 @@ inline double wrap_angle(double a) {
     while (a <= -kPi) a += kTwoPi;
     return a;
   }
-  // Same formula as python/train/geometry.py: π − ((π − a) mod 2π).
+  // Same formula as python/train/core/geometry.py: π − ((π − a) mod 2π).
   double m = std::fmod(kPi - a, kTwoPi);
   if (m < 0) m += kTwoPi;
   return kPi - m;

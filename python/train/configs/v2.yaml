@@ -2,7 +2,7 @@
 # orientations apart and to ignore the camera's appearance:
 #   - rotation negatives: 2 map crops per location at the same place turned by other multiples
 #     of 45° (data.rotation_negatives), negatives of its image and of its map in eq. 1;
-#   - photometric and degradation augmentation of the aerial branch (train.photometric, ranges
+#   - photometric and degradation augmentation of the aerial branch (train.embedding.photometric, ranges
 #     wider than the evaluation's appearance variants);
 #   - eq. 1 as written: every triplet weighs the same (loss.reduction triplet_mean, intra 1);
 #   - locations on distinct tiles (no two "different" locations share ground).

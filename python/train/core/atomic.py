@@ -3,7 +3,7 @@
 Every tool that writes a file (checkpoints, ONNX, grids, logs, figures, summaries) writes it
 through :func:`atomic_path`: the content goes to a hidden temporary file beside the target (same
 file system, so the rename is atomic), which is renamed over the target only when writing
-succeeded; on any error, Ctrl-C and SIGTERM included (train.interrupt), the temporary file is
+succeeded; on any error, Ctrl-C and SIGTERM included (train.core.interrupt), the temporary file is
 removed and the previous target, if any, is left as it was.
 
 A target that exists and is not a regular file (a symbolic link, FIFO, device or directory) is

@@ -36,7 +36,7 @@ DEFAULTS: dict = {
         # R map crops per location at the same place turned by other multiples of 45°: the
         # negatives that teach the map branch orientation (the grid stores 16 of them).
         "rotation_negatives": 0,
-        # Aerial-branch appearance augmentation (train.photometric); p_*: per-view probability.
+        # Aerial-branch appearance augmentation (train.embedding.photometric); p_*: per-view probability.
         "photometric": {
             "enabled": False,
             "p_colour": 0.6, "gain_log_range": 0.3, "saturation": [0.3, 1.5],
@@ -55,7 +55,7 @@ DEFAULTS: dict = {
         "embedding_dim": 16,
         "radius": 32.0,
         # backbone "resnet" (the keys below) or "efficientnet_lite0" (pretrained, stages, head);
-        # pooling "average" or "flatten" (train.model.EmbeddingBranch).
+        # pooling "average" or "flatten" (train.embedding.model.EmbeddingBranch).
         "image": {"backbone": "resnet", "pretrained": False, "stages": 7, "head": True,
                   "pooling": "average",
                   "block": "basic", "stem_width": 32, "stem_kernel": 7, "stem_pool": False,

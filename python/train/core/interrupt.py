@@ -4,7 +4,7 @@
         run_main(main, "train.grid")
 
 Both signals raise :class:`Interrupted` (a KeyboardInterrupt) in the tool's process, so the
-stack unwinds as it does for Ctrl-C: :func:`train.atomic.atomic_path` removes its temporary file
+stack unwinds as it does for Ctrl-C: :func:`train.core.atomic.atomic_path` removes its temporary file
 and renames nothing, and a tool's own ``except KeyboardInterrupt`` (train.grid's resume hint)
 still runs. The tool's multiprocessing workers (a process pool, data-loader workers) are stopped
 at once, so that nothing waits for their jobs; a worker that gets the signal itself (Ctrl-C

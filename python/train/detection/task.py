@@ -20,7 +20,7 @@ DEFAULTS: dict = {
     "task": "detector",
     "seed": 0,
     "data": {
-        "root": None, "cache_dir": None,  # as train.config.DEFAULTS
+        "root": None, "cache_dir": None,  # as train.core.config.DEFAULTS
         "tile_gsd_m": 0.9,
         "downsample": 1,        # full resolution: footprints of ~10 m are ~11 px
         "footprint_m": 115.2,   # the embedding's camera square (models/model.yaml)
@@ -51,7 +51,7 @@ DEFAULTS: dict = {
         "min_lr_ratio": 0.01, "weight_decay": 1.0e-4, "bf16": False, "channels_last": False,
         "threads": 1, "log_every": 10, "checkpoint_every": 100, "val_every": 500,
         "val_crops": 200, "val_tiles": None, "train_tiles": None,
-        "init_from": None,  # a run to warm-start from (train.train.warm_start)
+        "init_from": None,  # a run to warm-start from (train.training.trainer.warm_start)
     },
 }
 

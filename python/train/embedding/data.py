@@ -3,7 +3,7 @@
 Each 1200×600 JPEG holds an aerial photo (left) and the pixel-aligned map (right). Tiles are
 decoded once, reduced by ``downsample`` and cached as one uint8 array (T, 6, H, W): channels
 0–2 aerial RGB, 3–5 map RGB. Rendering the six channels together through
-:func:`train.geometry.render_views` guarantees that the aerial view and the map view of a
+:func:`train.core.geometry.render_views` guarantees that the aerial view and the map view of a
 sample come from the same pose.
 """
 from __future__ import annotations
@@ -177,7 +177,7 @@ class TripletBatchSampler:
 
     With ``rotation_negatives`` R > 0 the batch's maps gain n·R rows after the n·K paired ones:
     location i's first view turned by R distinct multiples of 45° (the loss's rotation
-    negatives). With ``photometric.enabled`` the aerial views are augmented (train.photometric)
+    negatives). With ``photometric.enabled`` the aerial views are augmented (train.embedding.photometric)
     before random erasing."""
 
     def __init__(self, store: TileStore, config: dict, seed: int):

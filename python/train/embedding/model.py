@@ -82,7 +82,7 @@ class ResNet(nn.Module):
 
 def build_features(config: dict) -> nn.Module:
     """A branch's feature extractor by its ``backbone``: ``resnet`` (the default; keys block,
-    stem_width, …) or ``efficientnet_lite0`` (keys pretrained, stages, head; train.efficientnet)."""
+    stem_width, …) or ``efficientnet_lite0`` (keys pretrained, stages, head; train.embedding.efficientnet)."""
     backbone = config.get("backbone", "resnet")
     if backbone == "resnet":
         return ResNet(config["block"], config["stem_width"], config["stem_kernel"],

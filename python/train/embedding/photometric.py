@@ -5,7 +5,7 @@ than the imagery the map was paired with; the map does not change. So only the i
 views are augmented, batched on (N, 3, S, S) float tensors in 0–255, each operation applied to
 each view with its own probability and parameters from :class:`torch.Generator` (seeded, so a
 resumed run draws the same batches). The keys and defaults: ``data.photometric`` in
-:data:`train.config.DEFAULTS`.
+:data:`train.core.config.DEFAULTS`.
 
 The ranges are wider than the evaluation's appearance variants (train.appearance:
 colour gains 0.8–1.15 and saturation 0.6 (here 0.74–1.35 and 0.3–1.5), exposure gain 0.6–1.3, contrast 0.5, haze

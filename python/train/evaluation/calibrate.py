@@ -7,7 +7,7 @@ The paper's P(z|x) = (64 − z)/64 is a guess at how the descriptor distance z b
 embedding and the map grid's interpolated descriptor behaves. This measures it, the way the node
 sees it: a patchwork area of training tiles (never val) and its descriptor grid (python -m
 train.grid, its defaults: the interpolation error of the grid is part of z), camera views rendered
-at random poses and altitudes (train.simulate) and cut as the node cuts them (train.flights.node_view),
+at random poses and altitudes (train.simulate) and cut as the node cuts them (train.evaluation.flights.worker.node_view),
 and z against the grid at
 - the true pose;
 - nearby poses: 20–200 m away, heading within a few degrees;
@@ -50,7 +50,7 @@ AREA = {"name": "calibration_train", "columns": 8, "crs": "EPSG:32618", "origin"
         "aerial_quality": 85, "map_quality": 90}
 AREA_TILES = {"split": "train", "available": 1096, "seed": 14, "start": 0, "count": 48}
 FOOTPRINT_M, IMAGE_PX = 115.2, 128  # the evaluation camera (configs/eval: camera)
-SCALE_RANGE = (0.8, 1.25)           # train.simulate.FlightParameters' altitude factors
+SCALE_RANGE = (0.8, 1.25)           # train.sim.simulate.FlightParameters' altitude factors
 BIN = 1.0                            # z bin width of the table
 # The table is one frame's ratio; the node multiplies it by EXPONENT. Consecutive frames 5 m apart
 # (train.simulate's mean speed at 1 step/s) under a 115 m footprint see mostly the same ground, so
@@ -203,7 +203,7 @@ def table_text(table: dict, models: Path, stats: dict) -> str:
     lines = [f"# Calibrated descriptor likelihood: python -m train.calibrate --models {models} (regenerate after",
              "# every model change). LLR(z) = log p(z | true pose) − log p(z | other pose), linear between the",
              "# knots, constant beyond; floor = the LLR at the 99.5th percentile of the true distances; the node",
-             "# multiplies the table by exponent (consecutive frames overlap: train.calibrate.EXPONENT).",
+             "# multiplies the table by exponent (consecutive frames overlap: train.evaluation.calibrate.EXPONENT).",
              f"format: {FORMAT}",
              f"image_model_sha256: {sha256(models / 'image.onnx')}",
              f"map_model_sha256: {sha256(models / 'map.onnx')}",

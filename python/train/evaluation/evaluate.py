@@ -36,7 +36,7 @@ detector.onnx and at a sweep of thresholds. Writes detector_<split>.json.
 
 terrain: the terrain classifier (models/terrain.onnx, onnxruntime): overall and per-class patch
 accuracy and the confusion matrix on seeded random 28×28 val patches, and the dense accuracy of
-whole 128 px crops against the decoded map (train.terrain.evaluate_models; docs/terrain.md).
+whole 128 px crops against the decoded map (train.terrain.export.evaluate_models; docs/terrain.md).
 
 flights: the paper's localisation experiment, simulated flights over the evaluation areas run
 through aerloc_node offline (train.flights; docs/evaluation.md).
@@ -243,7 +243,7 @@ def evaluate_detector(args) -> None:
 
 
 def evaluate_terrain(args) -> None:
-    """``terrain`` subcommand: writes the JSON of train.terrain.evaluate_models to --out."""
+    """``terrain`` subcommand: writes the JSON of train.terrain.export.evaluate_models to --out."""
     if args.per_tile < 1 or args.crops < 1:
         raise SystemExit("evaluate: error: --per-tile and --crops must be ≥ 1")
     torch.set_num_threads(args.threads)

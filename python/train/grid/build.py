@@ -6,7 +6,7 @@
 
 The map branch (ONNX, run with onnxruntime) describes the map crop at every node of a regular
 lattice and at Θ orientations; the C++ filter interpolates between them. Crops are rendered by
-the same function as the training pairs (train.geometry.render_views). The work goes in chunks
+the same function as the training pairs (train.core.geometry.render_views). The work goes in chunks
 of lattice rows saved beside the output (OUT.partial/), so an interrupted run resumes where it
 stopped; the grid appears under its final name only when complete.
 """
@@ -232,7 +232,7 @@ def main(argv=None) -> int:
         return 1
     except KeyboardInterrupt as interrupt:
         if chunks is None:
-            raise  # nothing computed yet: train.interrupt says so
+            raise  # nothing computed yet: train.core.interrupt says so
         print(f"train.grid: interrupted; finished chunks are kept in {chunks.directory}, run the same "
               f"command again to resume", file=sys.stderr)
         return 128 + getattr(interrupt, "signum", signal.SIGINT)

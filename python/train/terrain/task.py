@@ -15,7 +15,7 @@ DEFAULTS: dict = {
     "task": "terrain",
     "seed": 0,
     "data": {
-        "root": None,            # None: train.config.data_root()
+        "root": None,            # None: train.core.config.data_root()
         "cache_dir": None,       # None: REPO_ROOT/build/cache
         "tile_gsd_m": 0.9,       # native resolution of the tiles: patches are cut at it
         "crop_px": 60,           # training crop: a 9×9 grid of 28×28 patches (28 + 4·8 px)
@@ -51,7 +51,7 @@ DEFAULTS: dict = {
         "val_per_tile": 20,       # validation patches per val tile, evenly over the tiles
         "val_tiles": 100,         # the first N val tiles (None: all)
         "train_tiles": None,      # None: all train tiles
-        "init_from": None,        # a run to warm-start from (train.train.warm_start)
+        "init_from": None,        # a run to warm-start from (train.training.trainer.warm_start)
     },
 }
 

@@ -4,7 +4,7 @@
     python -m train.bench_throughput --configs cpu skeleton --min-seconds 60
     python -m train.bench_throughput --set data.locations=5   # overrides for every config
 
-Each configuration builds what train.train builds (train.train.Trainer: sampler, both branches,
+Each configuration builds what train.train builds (train.training.trainer.Trainer: sampler, both branches,
 Adam, schedule) and runs ``--warmup`` untimed steps, then at least ``--steps`` timed ones (more
 until ``--min-seconds`` have passed, so fast configs average over many steps) of
 ``Trainer.step``: batch sampling (rendering + random erasing) + forward + loss (eq. 1) +

@@ -4,6 +4,7 @@ entry (train/__init__.py's docstring)."""
 from __future__ import annotations
 
 import ast
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -122,3 +123,12 @@ def test_every_documented_command_is_a_thin_entry(command):
     assert len(mains) == 1, path
     guard = [node for node in body if isinstance(node, ast.If)]
     assert len(guard) == 1 and ast.unparse(guard[0].test) == "__name__ == '__main__'", path
+
+
+def test_the_distribution_ships_every_subpackage_and_the_configs():
+    project = tomllib.loads((REPO_ROOT / "python" / "pyproject.toml").read_text())["tool"]["setuptools"]
+    packages = {module_name(path) for path in PACKAGE.rglob("__init__.py")}
+    assert set(project["packages"]) == packages
+    shipped = {path.relative_to(PACKAGE).as_posix() for pattern in project["package-data"]["train"]
+               for path in PACKAGE.glob(pattern)}
+    assert shipped == {path.relative_to(PACKAGE).as_posix() for path in (PACKAGE / "configs").rglob("*.yaml")}

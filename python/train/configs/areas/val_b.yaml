@@ -1,6 +1,6 @@
 # Evaluation area B (issue 6): 10 × 9 val tiles, 5400 m × 4860 m = 26.2 km² at 0.9 m/px.
 # Tiles: positions 90–179 of a seeded shuffle of val/1…700.jpg without the demo's tiles
-# (train.area.pick_tiles, arguments under `selection`); areas A, B, C take disjoint positions of
+# (train.sim.area.pick_tiles, arguments under `selection`); areas A, B, C take disjoint positions of
 # the same shuffle, so they share no tile with each other or with demo/. Never training tiles.
 # The tiles are unrelated places: the seams between them are abrupt.
 name: val_b

@@ -1,5 +1,5 @@
 # Kidnapped aircraft (issue 8): half way through every trajectory the true position jumps 2–3 km
-# in a random direction inside the area (seeded: train.simulate.Teleport); the camera frames follow
+# in a random direction inside the area (seeded: train.sim.simulate.Teleport); the camera frames follow
 # the new position and nothing else tells the node (its odometry sees two unrelated frames).
 # Metrics: share recovered (error back below 95 m and staying there to the end), steps to recover,
 # and false confidence (pose_t.converged set while ≥ 95 m off) before and after the jump.

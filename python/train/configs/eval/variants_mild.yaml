@@ -1,4 +1,4 @@
-# Appearance variants at about half the strength of paper.yaml's (train.appearance.VARIANTS), on the
+# Appearance variants at about half the strength of paper.yaml's (train.sim.appearance.VARIANTS), on the
 # first 10 trajectories of area A (same seeds): how fast does each change degrade localisation?
 #   python -m train.evaluate flights --config python/train/configs/eval/variants_mild.yaml --out out/eval/variants_mild
 name: variants_mild

@@ -45,7 +45,7 @@ DEFAULT_CONFIG: dict = {
     "embedding_every": 10,
     "examples": 5,
     # Kidnapped aircraft (issue 8): {at_fraction: 0.5, distance_m: [2000, 3000]} makes every
-    # trajectory of the config jump that far half way (train.simulate.Teleport); null: none.
+    # trajectory of the config jump that far half way (train.sim.simulate.Teleport); null: none.
     "teleport": None,
     "areas": [],
 }
@@ -121,7 +121,7 @@ def load_eval_config(path: Path) -> dict:
 
 
 def teleport_config(value, path) -> dict:
-    """The config's teleport as {at_fraction, distance_m: [lo, hi]} (defaults: train.simulate.Teleport)."""
+    """The config's teleport as {at_fraction, distance_m: [lo, hi]} (defaults: train.sim.simulate.Teleport)."""
     if not isinstance(value, dict) or set(value) - {"at_fraction", "distance_m"}:
         raise ConfigError(f"{path}: teleport takes at_fraction and distance_m: [lo, hi]")
     default = Teleport()

@@ -1,4 +1,4 @@
-"""train.config and the shipped configurations (paper, cpu, skeleton)."""
+"""train.core.config and the shipped configurations (paper, cpu, skeleton)."""
 import pytest
 import torch
 

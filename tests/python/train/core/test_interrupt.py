@@ -1,4 +1,4 @@
-"""train.interrupt: a tool interrupted at any moment of main ends with one line and 128 + N,
+"""train.core.interrupt: a tool interrupted at any moment of main ends with one line and 128 + N,
 whatever it was doing (writing a file, waiting on a process pool of forked workers)."""
 import signal
 import subprocess

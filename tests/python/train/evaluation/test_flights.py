@@ -1,5 +1,5 @@
 """The evaluation harness's planning, configuration and summary (train.flights); the end-to-end run
-through aerloc_node is tests/integration/test_flights.py."""
+through aerloc_node is tests/integration/test_evaluation_harness.py."""
 from pathlib import Path
 
 import numpy as np

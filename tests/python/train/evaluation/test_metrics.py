@@ -1,4 +1,4 @@
-"""Metrics on synthetic tracks with known answers (train.metrics)."""
+"""Metrics on synthetic tracks with known answers (train.evaluation.metrics)."""
 import math
 from types import SimpleNamespace
 
