@@ -78,7 +78,7 @@ DEFAULTS: dict = {
         "warmup_steps": 100,
         "min_lr_ratio": 0.01,    # cosine decays to lr * min_lr_ratio
         "weight_decay": 0.0,
-        "bf16": True,            # bf16 autocast on CPU (2.7x faster here, toolchain.md)
+        "bf16": True,            # bf16 autocast on CPU (its speed: ../shared/docs/toolchain.md)
         "channels_last": True,
         "threads": 2,
         "log_every": 10,

@@ -36,9 +36,9 @@ from ..core.raster import MapRaster, parse_crs, raster_tensor, read_map_raster
 from ..sim.area import load_area
 from .format import DTYPE_CODES, DescriptorGrid, write_grid
 
-# Defaults chosen from the interpolation-accuracy study (docs/grid_accuracy.md): the descriptors
-# change slowly with position but fast with yaw, so 16 orientations at 80 m interpolate better
-# than the paper's 8 at 20 m, and in int8 take 2.0 MB per 50 km² (paper: 5.8 MB).
+# Defaults chosen from the interpolation-accuracy study (docs/grid_accuracy.md, with its numbers):
+# the descriptors change slowly with position but fast with yaw, so the grid departs from the
+# paper's 8 orientations towards more orientations at a coarser spacing, in int8.
 DEFAULT_SPACING_M = 80.0
 DEFAULT_ORIENTATIONS = 16
 DEFAULT_DTYPE = "int8"

@@ -40,7 +40,7 @@ MAX_CLASSES = 8
 _HEADER = struct.Struct("<8sIIIIII6dQ128s" + "32s" * MAX_CLASSES + "32s64s")
 OBJECT_DTYPE = np.dtype("<f8")
 DEFAULT_CELL_M = 2.0
-# The detector's object definition (train.detector DEFAULTS["detector"]): components smaller
+# The detector's object definition (train.detection.task.DEFAULTS["detector"]): components smaller
 # than 16 m² are specks, larger than 2000 m² mostly merged blocks.
 DEFAULT_MIN_AREA_M2 = 16.0
 DEFAULT_MAX_AREA_M2 = 2000.0

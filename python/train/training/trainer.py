@@ -50,8 +50,8 @@ LOG_FIELDS = ["step", "loss", "lr", "samples_per_s", "elapsed_s"]  # then the ta
 
 def bf16_enabled(train_config: dict, device: torch.device | None = None) -> bool:
     """``bf16: auto`` enables bf16 autocast only where the CPU has AVX-512 (BF16): on an
-    AVX2-only CPU autocast emulates bf16 and a step is ~10× slower than fp32. On CUDA, auto
-    means the GPU supports bf16."""
+    AVX2-only CPU autocast emulates bf16, far slower than fp32 (../shared/docs/toolchain.md). On
+    CUDA, auto means the GPU supports bf16."""
     setting = train_config["bf16"]
     if setting == "auto":
         if device is not None and device.type == "cuda":
