@@ -8,8 +8,8 @@ import onnxruntime
 import yaml
 from PIL import Image
 
-from train.sim.area import load_area
 from train.core.geometry import render_views
+from train.sim.area import load_area
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 MODELS = REPO_ROOT / "models"

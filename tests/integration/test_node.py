@@ -8,10 +8,10 @@ import numpy as np
 import onnx
 import pytest
 
-from train.sim.area import load_area
 from train.grid.format import DescriptorGrid, write_grid
 from train.runtime.messages import aerloc
 from train.runtime.node import start_node
+from train.sim.area import load_area
 from train.sim.simulate import image_message, render_camera, simulate_flight
 
 REPO_ROOT = Path(__file__).resolve().parents[2]

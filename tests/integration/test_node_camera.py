@@ -11,8 +11,8 @@ import pytest
 from scipy.ndimage import map_coordinates
 
 from tests.integration.test_node_offline import GRID, MODEL, T0, read_log, run_offline, write_log
-from train.sim.area import load_area
 from train.runtime.messages import aerloc
+from train.sim.area import load_area
 from train.sim.simulate import FlightParameters, image_message, simulate_flight
 
 WIDTH, HEIGHT = 480, 360

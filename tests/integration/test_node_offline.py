@@ -9,8 +9,8 @@ import lcm
 import numpy as np
 import pytest
 
-from train.sim.area import load_area
 from train.runtime.messages import aerloc
+from train.sim.area import load_area
 from train.sim.simulate import image_message, render_camera, simulate_flight
 
 REPO_ROOT = Path(__file__).resolve().parents[2]

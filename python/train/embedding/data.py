@@ -16,10 +16,10 @@ import numpy as np
 import torch
 from PIL import Image
 
-from . import photometric
 from ..core.atomic import atomic_path
 from ..core.config import cache_dir, data_root
 from ..core.geometry import GeoTransform, render_views
+from . import photometric
 
 # Tiles are separate islands: tile t gets its own frame, offset by t × this easting, so a
 # (x, y) position identifies the tile it lies on.

@@ -19,13 +19,13 @@ import onnxruntime
 import torch
 import yaml
 
-from ..detection import export as detector_export
-from ..terrain import export as terrain_export
 from ..core.atomic import write_text
 from ..core.config import CONFIG_NAME, REPO_ROOT
+from ..detection import export as detector_export
+from ..terrain import export as terrain_export
+from ..training.onnx_io import ExportError, export_branch, load_run, sha256, weights_version
 from .data import TileStore, evaluation_poses, render_poses
 from .model import EmbeddingModel
-from ..training.onnx_io import ExportError, export_branch, load_run, sha256, weights_version
 
 BRANCHES = {"image": "image.onnx", "map": "map.onnx"}
 MODEL_YAML = "model.yaml"

@@ -77,5 +77,4 @@ class EmbeddingTask(Task):
         return lambda model: validation_recall(model, images, maps, turned)
 
 
-
 TASK = EmbeddingTask()

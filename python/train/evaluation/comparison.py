@@ -23,8 +23,8 @@ from pathlib import Path
 
 import yaml
 
-from .flights import command as flights_command
 from ..core.atomic import atomic_path, write_text
+from .flights import command as flights_command
 
 MEASUREMENTS = ("embedding", "brief", "terrain-counts", "object-counts")
 ODOMETRIES = ("homography", "flow")

@@ -23,12 +23,12 @@ from pathlib import Path
 import numpy as np
 import onnxruntime
 
-from ..sim.area import load_area
 from ..core.atomic import atomic_path, write_text
 from ..core.geometry import render_views
+from ..core.raster import raster_tensor
+from ..sim.area import load_area
 from .build import MapModel
 from .format import DTYPES, DTYPE_CODES, DescriptorGrid, encode
-from ..core.raster import raster_tensor
 
 SPACINGS_M = (10, 20, 30, 40, 50, 60, 80, 100)
 ORIENTATIONS = (4, 8, 16)

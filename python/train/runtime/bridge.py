@@ -32,7 +32,6 @@ import lcm
 from .mavlink import (MappingConfig, global_position_sensor_fields, gps_input_fields, mavlink, mavutil,
                       no_fix_reason)
 
-
 PROG = "aerloc_mavlink"
 
 

@@ -55,7 +55,6 @@ class ConfigError(ValueError):
     pass
 
 
-
 def load_eval_config(path: Path) -> dict:
     try:
         loaded = yaml.safe_load(Path(path).read_text())

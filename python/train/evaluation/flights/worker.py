@@ -24,7 +24,8 @@ from ...core.atomic import atomic_path, write_text
 from ...grid.format import read_grid
 from ...sim.appearance import apply_variant
 from ...sim.area import load_area
-from ...sim.simulate import FlightParameters, Teleport, render_camera, simulate_flight, step_utimes, write_image_log
+from ...sim.simulate import (FlightParameters, Teleport, render_camera, simulate_flight, step_utimes,
+                             write_image_log)
 from ..metrics import (CONVERGED_M, confidence_metrics, dead_reckoning, estimate_track, position_errors,
                        recovery_metrics, trajectory_metrics)
 from .plan import finished

@@ -7,23 +7,22 @@ import pytest
 import torch
 from PIL import Image
 
+from tests.python.train.conftest import REPO_ROOT
+from train.core.config import CONFIG_NAME
+from train.core.geometry import GeoTransform, render_views
 from train.detection.data import BuildingStore, DetectionBatchSampler
 from train.detection.export import ONNX_NAME, onnx_predict
 from train.detection.labels import InstanceTable, building_labels, crop_objects, render_labels, world_to_view
 from train.detection.metrics import detection_metrics, match
 from train.detection.network import STRIDE, decode, detection_loss, encode_targets, heatmap_peaks
 from train.detection.statistics import peaks_on_components
-from train.terrain import classes as map_classes
 from train.embedding.data import Poses
-from train.evaluation.evaluate import main as evaluate_main
 from train.embedding.export import main as export_main
+from train.evaluation.evaluate import main as evaluate_main
+from train.terrain import classes as map_classes
 from train.training.onnx_io import read_metadata
-from train.core.geometry import GeoTransform, render_views
-from train.core.config import CONFIG_NAME
 from train.training.task import load_task_config
 from train.training.trainer import train
-
-from tests.python.train.conftest import REPO_ROOT
 
 SKELETON = REPO_ROOT / "python" / "train" / "configs" / "detector_skeleton.yaml"
 BACKGROUND, BUILDING, ROAD = (232, 228, 220), (244, 241, 236), (252, 252, 252)

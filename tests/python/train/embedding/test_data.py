@@ -5,8 +5,8 @@ import pytest
 import torch
 from PIL import Image
 
-from train.embedding.data import (TileStore, TripletBatchSampler, decode_tile, evaluation_poses,
-                        load_tiles, random_erasing, render_poses)
+from train.embedding.data import (TileStore, TripletBatchSampler, decode_tile, evaluation_poses, load_tiles,
+                                  random_erasing, render_poses)
 
 
 def no_erasing(config):

@@ -9,7 +9,7 @@ import torch.nn.functional as F
 
 from train.core.config import CONFIG_DIR, load_config
 from train.embedding.efficientnet import (EfficientNetLite0, conv, drop_first, load_pretrained_state,
-                                weights_path)
+                                          weights_path)
 from train.embedding.model import EmbeddingModel, parameter_count
 
 

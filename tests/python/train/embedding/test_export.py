@@ -7,13 +7,12 @@ import pytest
 import torch
 import yaml
 
-from train.embedding import export
+from tests.python.train.conftest import tiny_overrides
 from train.core.config import load_config
+from train.embedding import export
 from train.embedding.model import EmbeddingModel
 from train.training.onnx_io import ExportError, read_metadata
 from train.training.trainer import train
-
-from tests.python.train.conftest import tiny_overrides
 
 
 @pytest.fixture

@@ -4,7 +4,7 @@ import torch.nn.functional as F
 
 from train.core.config import CONFIG_DIR, load_config
 from train.embedding.model import (EmbeddingModel, ResNet, parameter_count, recall_at_fraction,
-                         true_match_ranks)
+                                   true_match_ranks)
 
 
 def test_descriptors_have_shape_n_by_d_and_norm_radius(tiny_config):

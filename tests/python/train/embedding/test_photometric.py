@@ -3,8 +3,8 @@ import copy
 import pytest
 import torch
 
-from train.embedding import photometric
 from train.core.config import DEFAULTS
+from train.embedding import photometric
 
 OPERATIONS = ("colour", "exposure", "contrast", "shadow", "haze", "blur", "noise", "grey", "jpeg")
 

@@ -3,9 +3,9 @@ import json
 import pytest
 import torch
 
-from train.evaluation import evaluate
 from train.embedding import export
 from train.embedding.model import EmbeddingModel, true_match_ranks
+from train.evaluation import evaluate
 
 
 def test_perfect_embedding_has_full_recall():

@@ -5,8 +5,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from train.evaluation.metrics import (CONVERGED_M, dead_reckoning, first_below_step, first_converged_step, rmse_after,
-                           trajectory_metrics, yaw_errors_deg)
+from train.evaluation.metrics import (CONVERGED_M, dead_reckoning, first_below_step, first_converged_step,
+                                      rmse_after, trajectory_metrics, yaw_errors_deg)
 
 
 def straight_truth(steps, speed=5.0, yaw=0.3):

@@ -9,12 +9,12 @@ import torch
 from PIL import Image
 from rasterio.transform import from_origin
 
-from train.grid import build as grid_tool
-from train.sim.area import load_area
 from train.core.geometry import render_views
+from train.core.raster import MapRaster, raster_tensor
+from train.grid import build as grid_tool
 from train.grid.build import ChunkStore, MapModel, compute_grid, main, node_lattice, sha256
 from train.grid.format import read_grid
-from train.core.raster import MapRaster, raster_tensor
+from train.sim.area import load_area
 
 AREA_DIR = Path(__file__).resolve().parents[4] / "demo"
 

@@ -4,7 +4,7 @@ import struct
 import numpy as np
 import pytest
 
-from train.grid.format import HEADER_BYTES, DescriptorGrid, GridFormatError, read_grid, write_grid
+from train.grid.format import DescriptorGrid, GridFormatError, HEADER_BYTES, read_grid, write_grid
 
 
 def linear_grid(width=5, height=4, orientations=8, dim=3):

@@ -5,8 +5,8 @@ import io
 import pytest
 
 from tests.python.train.runtime.test_mavlink import UTIME, odometry, pose
-from train.runtime.bridge import Bridge, main
 from train.runtime import mavlink as mapping
+from train.runtime.bridge import Bridge, main
 from train.runtime.mavlink import MappingConfig, mavlink
 
 F = mavlink  # the GPS_INPUT_IGNORE_FLAG_* constants

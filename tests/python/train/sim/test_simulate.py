@@ -3,10 +3,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from train.sim.area import load_area
 from train.runtime.messages import aerloc
+from train.sim.area import load_area
 from train.sim.simulate import (FlightParameters, image_message, read_truth, render_camera, simulate_flight,
-                            write_truth)
+                                write_truth)
 
 DEMO = load_area(Path(__file__).resolve().parents[4] / "demo")
 

@@ -8,8 +8,8 @@ from PIL import Image
 
 from train.terrain import classes as mc
 from train.terrain.classes import (BUILDING, CLASSES, OTHER, ROAD, UNKNOWN, VEGETATION, WATER,
-                               building_instances, decode_map, decoding_sha256, majority_vote,
-                               nearest_reference)
+                                   building_instances, decode_map, decoding_sha256, majority_vote,
+                                   nearest_reference)
 
 COLOUR = {OTHER: (232, 228, 220), BUILDING: (244, 241, 236), ROAD: (252, 252, 252),
           VEGETATION: (200, 220, 172), WATER: (176, 208, 252)}

@@ -8,13 +8,13 @@ import pytest
 import torch
 from PIL import Image
 
-from train.terrain.export import canvas_predictions, export_run, onnx_probabilities, patch_canvases
-from train.terrain.task import TASK
 from train.core.config import CONFIG_DIR, save_config
 from train.terrain.classes import BUILDING, CLASSES, OTHER, ROAD, VEGETATION, WATER
+from train.terrain.export import canvas_predictions, export_run, onnx_probabilities, patch_canvases
 from train.terrain.network import TerrainNet, TerrainProbabilities
-from train.terrain.patches import DENSE_PAD_PX, PATCH_PX, augment, block_majority, crop_labels, decoded_tiles, dihedral, even_patches, grid_side
-from train.terrain.task import accuracy_summary, confusion_matrix
+from train.terrain.patches import (DENSE_PAD_PX, PATCH_PX, augment, block_majority, crop_labels,
+                                   decoded_tiles, dihedral, even_patches, grid_side)
+from train.terrain.task import TASK, accuracy_summary, confusion_matrix
 from train.training.distributed import parameter_checksum
 from train.training.onnx_io import ExportError, load_run
 from train.training.task import load_task_config

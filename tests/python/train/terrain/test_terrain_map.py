@@ -9,12 +9,12 @@ import pytest
 import yaml
 from PIL import Image
 
-from train.terrain import terrain_map as tm
 from train.core.geometry import GeoTransform
-from train.terrain.classes import BUILDING, CLASSES, OTHER, ROAD, VEGETATION, WATER, decoding_sha256
 from train.core.raster import MapRaster
+from train.terrain import terrain_map as tm
+from train.terrain.classes import BUILDING, CLASSES, OTHER, ROAD, VEGETATION, WATER, decoding_sha256
 from train.terrain.terrain_map import (HEADER_BYTES, TerrainMap, TerrainMapError, cell_majority, main,
-                               read_terrain_map, terrain_map_of, write_terrain_map)
+                                       read_terrain_map, terrain_map_of, write_terrain_map)
 
 DEMO = Path(__file__).resolve().parents[4] / "demo"
 COLOUR = {OTHER: (232, 228, 220), BUILDING: (244, 241, 236), ROAD: (252, 252, 252),

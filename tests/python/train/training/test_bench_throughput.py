@@ -2,8 +2,8 @@ import json
 
 import pytest
 
-from train.training import bench_throughput
 from train.core.config import merge, save_config
+from train.training import bench_throughput
 from train.training.trainer import Trainer
 
 

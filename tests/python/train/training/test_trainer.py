@@ -10,13 +10,12 @@ from pathlib import Path
 import pytest
 import torch
 
-from train.training import trainer as train_module
+from tests.python.train.conftest import REPO_ROOT
 from train.core.config import save_config
 from train.embedding.model import EmbeddingModel
+from train.training import trainer as train_module
 from train.training.distributed import parameter_checksum, sampling_seed
 from train.training.trainer import train
-
-from tests.python.train.conftest import REPO_ROOT
 
 RUN_FILES = {"config.yaml", "checkpoint.pt", "log.csv", "curves.png"}
 
