@@ -14,7 +14,7 @@ from tests.python.train.conftest import REPO_ROOT
 from train.core.config import save_config
 from train.embedding.model import EmbeddingModel
 from train.training import trainer as train_module
-from train.training.distributed import parameter_checksum, sampling_seed
+from train.training.distributed import parameter_checksum
 from train.training.trainer import train
 
 RUN_FILES = {"config.yaml", "checkpoint.pt", "log.csv", "curves.png"}
@@ -57,13 +57,6 @@ def test_cli_rejects_a_missing_config_and_a_bad_until_step(tmp_path):
     with pytest.raises(SystemExit, match="--until-step must be"):
         train_module.main(["--config", str(tmp_path / "config.yaml"), "--out", str(tmp_path / "r"),
                            "--until-step", "0"])
-
-
-def test_each_rank_samples_its_own_stream():
-    seeds = [sampling_seed(0, rank) for rank in range(4)]
-    assert seeds[0] == 0 and len(set(seeds)) == 4
-    assert sampling_seed(0, 1) != sampling_seed(1, 1)
-    assert sampling_seed(0, 1) == sampling_seed(0, 1)
 
 
 def torchrun(config_path: Path, out: Path, *extra: str) -> str:

@@ -1,0 +1,75 @@
+"""train.evaluation.flights.plan: eval configs, the plan of trajectories and the grid cache label
+(the end-to-end run through aerloc_node is tests/integration/test_evaluation_harness.py)."""
+import numpy as np
+import pytest
+import yaml
+
+from tests.python.train.evaluation.flights.conftest import PAPER_CONFIG, REPO_ROOT, write_config
+from train.evaluation.flights.plan import ConfigError, load_eval_config, plan, trajectory_seed
+
+
+def test_the_paper_config_plans_100_trajectories_per_area_of_1_to_7_km():
+    config = load_eval_config(PAPER_CONFIG)
+    jobs = plan(config)
+    assert plan(config) == jobs  # deterministic
+    assert len({job["id"] for job in jobs}) == len(jobs)
+    for area in config["areas"]:
+        base = [job for job in jobs if job["area"] == area["name"] and job["variant"] == "none"]
+        assert len(base) == 100
+        lengths = np.array([job["length_m"] for job in base])
+        assert lengths.min() >= 1000 and lengths.max() <= 7000 and 3500 < lengths.mean() < 4500
+    # The variants fly the same trajectories as the base imagery (paired comparison).
+    base = {(job["area"], job["index"]): (job["seed"], job["length_m"]) for job in jobs if job["variant"] == "none"}
+    variants = [job for job in jobs if job["variant"] != "none"]
+    assert variants and all(base[(job["area"], job["index"])] == (job["seed"], job["length_m"]) for job in variants)
+    # Areas differ in their seeds; the base imagery of every area comes before any variant.
+    assert trajectory_seed(6, "val_a", 0) != trajectory_seed(6, "val_b", 0)
+    first_variant = next(i for i, job in enumerate(jobs) if job["variant"] != "none")
+    assert all(job["variant"] == "none" for job in jobs[:first_variant]) and first_variant == 300
+    assert {job["area"] for job in jobs[:30]} == {area["name"] for area in config["areas"]}
+
+
+@pytest.mark.parametrize("config, words", [
+    ({"areas": []}, "no areas"),
+    ({"areas": [{"dir": "demo"}], "particles": 5}, "unknown keys particles"),
+    ({"areas": [{"dir": "demo", "variants": {"fog": 5}}]}, "unknown appearance variant 'fog'"),
+    ({"areas": [{"dir": "demo", "grid": "nowhere.bin"}]}, "grid not found"),
+    ({"areas": [{"dir": "nowhere"}]}, "area.yaml missing"),
+    ({"areas": [{"dir": "demo"}, {"dir": "demo"}]}, "appears twice"),
+    ({"areas": [{"dir": "demo", "spec": "demo/spec.yaml"}]}, "either a spec"),
+    ({"areas": [{"dir": "demo"}], "length_km": [3, 1]}, "length_km"),
+    ({"areas": [{"dir": "demo"}], "teleport": {"at": 0.5}}, "teleport takes"),
+    ({"areas": [{"dir": "demo"}], "teleport": {"at_fraction": 1.5}}, "at_fraction"),
+    ({"areas": [{"dir": "demo"}], "teleport": {"distance_m": [3000, 2000]}}, "distance_m"),
+])
+def test_bad_configs_are_rejected(tmp_path, config, words):
+    with pytest.raises(ConfigError, match=words):
+        load_eval_config(write_config(tmp_path, **config))
+
+
+def test_training_tiles_are_refused(tmp_path):
+    spec = yaml.safe_load((REPO_ROOT / "demo" / "spec.yaml").read_text())
+    spec["tiles"] = ["train/1.jpg"] + spec["tiles"][1:]
+    (tmp_path / "spec.yaml").write_text(yaml.safe_dump(spec))
+    with pytest.raises(ConfigError, match="val tiles only"):
+        load_eval_config(write_config(tmp_path, areas=[{"spec": str(tmp_path / "spec.yaml")}]))
+
+
+def test_grids_are_cached_per_model_and_grid_parameters(tmp_path):
+    from train.grid import build as grid
+    from train.evaluation.flights.plan import grid_label
+
+    default, arguments = grid_label()
+    assert arguments == [] and default == f"{grid.DEFAULT_SPACING_M:g}m-{grid.DEFAULT_ORIENTATIONS}-{grid.DEFAULT_DTYPE}"
+    label, arguments = grid_label({"spacing": 50, "orientations": 8})
+    assert label == f"50m-8-{grid.DEFAULT_DTYPE}" and arguments == ["--spacing", "50", "--orientations", "8"]
+    with pytest.raises(ConfigError, match="grid_args"):
+        load_eval_config(write_config(tmp_path, areas=[{"dir": "demo"}], grid_args={"threads": 2}))
+
+
+def test_the_kidnapped_configs_jump_2_to_3_km_half_way_with_and_without_recovery():
+    configs = REPO_ROOT / "python" / "train" / "configs" / "eval"
+    on, off = (load_eval_config(configs / name) for name in ("kidnapped.yaml", "kidnapped_recovery_off.yaml"))
+    assert on["teleport"] == off["teleport"] == {"at_fraction": 0.5, "distance_m": [2000.0, 3000.0]}
+    assert on["node_args"] == [] and off["node_args"] == ["--recovery", "off"]
+    assert [(job["seed"], job["length_m"]) for job in plan(on)] == [(job["seed"], job["length_m"]) for job in plan(off)]
