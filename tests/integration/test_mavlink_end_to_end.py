@@ -7,6 +7,7 @@ replayed over LCM at camera rate into the bridge, as the node would publish it i
 import json
 import math
 import signal
+import socket
 import subprocess
 import sys
 import textwrap
@@ -76,8 +77,6 @@ def node_output(tmp_path_factory):
 
 
 def free_udp_port() -> int:
-    import socket
-
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
         probe.bind(("127.0.0.1", 0))
         return probe.getsockname()[1]

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from train.evaluation.flights.worker import read_node_log
-from train.grid.format import DescriptorGrid, write_grid
+from train.grid.format import DescriptorGrid, read_grid, write_grid
 from train.runtime.messages import aerloc
 from train.sim.area import load_area
 from train.sim.simulate import image_message, render_camera, simulate_flight
@@ -66,8 +66,6 @@ def assert_pose_invariants(pose, grid_bounds):
 
 
 def demo_grid_bounds():
-    from train.grid.format import read_grid
-
     grid = read_grid(GRID)
     x0, y0 = grid.origin
     return (x0, y0 - (grid.height - 1) * grid.spacing), (x0 + (grid.width - 1) * grid.spacing, y0)

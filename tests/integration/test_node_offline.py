@@ -1,4 +1,5 @@
 """aerloc_node's offline mode: an LCM log of camera frames in, an LCM log of its output out."""
+import dataclasses
 import shutil
 import signal
 import subprocess
@@ -9,9 +10,11 @@ import lcm
 import numpy as np
 import pytest
 
+from train.core.geometry import GeoTransform
 from train.runtime.messages import aerloc
 from train.sim.area import load_area
 from train.sim.simulate import image_message, render_camera, simulate_flight
+from train.terrain.terrain_map import read_terrain_map, write_terrain_map
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 GRID = REPO_ROOT / "demo" / "grid.bin"
@@ -187,11 +190,6 @@ def test_second_paper_measurements_and_odometry_run_on_the_demo_terrain_map(exec
 
 
 def test_terrain_map_of_another_area_is_refused(executable, tmp_path):
-    import dataclasses
-
-    from train.core.geometry import GeoTransform
-    from train.terrain.terrain_map import read_terrain_map, write_terrain_map
-
     terrain = read_terrain_map(REPO_ROOT / "demo" / "terrain.tmap")
     t = terrain.transform
     moved = dataclasses.replace(terrain, transform=GeoTransform(t.x0 + 50_000, t.y0, t.gsd))
@@ -206,10 +204,6 @@ def test_terrain_map_of_another_area_is_refused(executable, tmp_path):
 
 
 def test_terrain_map_from_another_colour_decoding_is_refused(executable, tmp_path):
-    import dataclasses
-
-    from train.terrain.terrain_map import read_terrain_map, write_terrain_map
-
     terrain = read_terrain_map(REPO_ROOT / "demo" / "terrain.tmap")
     write_terrain_map(dataclasses.replace(terrain, decoding_sha256="0" * 64), tmp_path / "other.tmap")
     write_log(tmp_path / "in.lcmlog", [(m.utime, "AERLOC_IMAGE", m.encode()) for m in image_messages(2)])

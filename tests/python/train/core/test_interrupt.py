@@ -1,5 +1,6 @@
 """train.core.interrupt: a tool interrupted at any moment of main ends with one line and 128 + N,
 whatever it was doing (writing a file, waiting on a process pool of forked workers)."""
+import os
 import signal
 import subprocess
 import sys
@@ -51,7 +52,6 @@ def test_a_signal_is_one_line_and_128_plus_n(tmp_path, mode, signum):
         time.sleep(0.3)  # the pool's workers are inside work()
         # Ctrl-C reaches the whole process group, workers included; SIGTERM only the tool.
         if signum == signal.SIGINT:
-            import os
             os.killpg(tool.pid, signum)
         else:
             tool.send_signal(signum)

@@ -4,6 +4,7 @@ import pytest
 import torch
 
 from train.embedding import export
+from train.embedding.data import TileStore
 from train.embedding.model import EmbeddingModel, true_match_ranks
 from train.evaluation import evaluate
 
@@ -117,8 +118,6 @@ def test_recall_cli_rotated_reports_the_same_places(exported_models, capsys):
 
 
 def test_an_appearance_variant_changes_the_aerial_half_only(tiny_config):
-    from train.embedding.data import TileStore
-
     store = TileStore.from_config(tiny_config, "val")
     bright = evaluate.appearance_store(store, "bright")
     assert (bright.rasters[:, 3:] == store.rasters[:, 3:]).all()

@@ -5,8 +5,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from train.evaluation.metrics import (CONVERGED_M, dead_reckoning, first_below_step, first_converged_step,
-                                      rmse_after, trajectory_metrics, yaw_errors_deg)
+from train.evaluation.metrics import (CONVERGED_M, LOCK_STEPS, confidence_metrics, dead_reckoning,
+                                      first_below_step, first_converged_step, first_lock_step,
+                                      recovery_metrics, rmse_after, trajectory_metrics, yaw_errors_deg)
 
 
 def straight_truth(steps, speed=5.0, yaw=0.3):
@@ -77,8 +78,6 @@ def test_dead_reckoning_integrates_body_frame_odometry():
 
 
 def test_confidence_counts_flags_against_the_truth_before_and_after_a_jump():
-    from train.evaluation.metrics import confidence_metrics
-
     errors = np.array([500, 80, 40, 30, 2000, 1800, 60, np.nan])
     flags = np.array([1, 0, 1, 1, 1, 0, 1, 1], bool)
     whole = confidence_metrics(errors, flags)
@@ -89,8 +88,6 @@ def test_confidence_counts_flags_against_the_truth_before_and_after_a_jump():
 
 
 def test_recovery_after_a_jump_is_the_strict_convergence_from_the_jump():
-    from train.evaluation.metrics import recovery_metrics
-
     errors = np.array([40, 30, 2500, 2400, 90, 300, 60, 50, 40])
     flags = np.array([1, 1, 1, 1, 0, 0, 0, 1, 1], bool)
     got = recovery_metrics(errors, flags, teleport_step=2)
@@ -103,8 +100,6 @@ def test_recovery_after_a_jump_is_the_strict_convergence_from_the_jump():
 
 
 def test_lock_is_the_stretch_below_95_m_to_the_end_and_loss_counts_from_the_first_lock():
-    from train.evaluation.metrics import LOCK_STEPS, first_lock_step
-
     # A chance pass (5 steps), a first lock of 30 steps, a loss of 10 steps, then locked to the end.
     errors = np.concatenate([np.full(10, 900.0), np.full(5, 50.0), np.full(10, 900.0), np.full(30, 20.0),
                              np.full(10, 400.0), np.full(45, 30.0)])

@@ -1,4 +1,8 @@
 import math
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -10,7 +14,7 @@ from PIL import Image
 from rasterio.transform import from_origin
 
 from train.core.geometry import render_views
-from train.core.raster import MapRaster, raster_tensor
+from train.core.raster import MapRaster, is_metric, parse_crs, raster_tensor, utm_zone
 from train.grid import build as grid_tool
 from train.grid.build import ChunkStore, MapModel, compute_grid, main, node_lattice, sha256
 from train.grid.format import read_grid
@@ -225,8 +229,6 @@ def test_a_map_in_degrees_is_reprojected_to_the_utm_zone_of_its_centre(models, d
 
 
 def test_is_metric_and_utm_zone():
-    from train.core.raster import is_metric, parse_crs, utm_zone
-
     assert is_metric(parse_crs("EPSG:32618")) and not is_metric(parse_crs("EPSG:4326"))
     assert not is_metric(parse_crs("EPSG:2263"))  # New York State Plane, US feet: reprojected too
     assert utm_zone(-74.0, 40.7) == "EPSG:32618" and utm_zone(151.2, -33.9) == "EPSG:32756"
@@ -278,11 +280,6 @@ def test_an_output_that_would_destroy_an_input_or_a_link_is_refused(models, demo
 
 
 def test_sigint_while_computing_is_one_line_and_keeps_the_chunks(models, tmp_path):
-    import signal
-    import subprocess
-    import sys
-    import time
-
     out = tmp_path / "grid.bin"
     python_dir = AREA_DIR.parent / "python"
     tool = subprocess.Popen([sys.executable, "-m", "train.grid", "--area", str(AREA_DIR), "--models", str(models),

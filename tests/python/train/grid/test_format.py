@@ -4,7 +4,7 @@ import struct
 import numpy as np
 import pytest
 
-from train.grid.format import DescriptorGrid, GridFormatError, HEADER_BYTES, read_grid, write_grid
+from train.grid.format import DescriptorGrid, GridFormatError, HEADER_BYTES, main, read_grid, write_grid
 
 
 def linear_grid(width=5, height=4, orientations=8, dim=3):
@@ -104,7 +104,6 @@ REPO = __import__("pathlib").Path(__file__).resolve().parents[4]
 
 
 def test_cli_accepts_the_shipped_demo_grid_with_the_shipped_models(capsys):
-    from train.grid.format import main
     assert main([str(REPO / "demo" / "grid.bin"), "--models", str(REPO / "models")]) == 0
     assert "EPSG:32618" in capsys.readouterr().out
 
@@ -115,7 +114,6 @@ def test_cli_accepts_the_shipped_demo_grid_with_the_shipped_models(capsys):
     (lambda g: setattr(g, "footprint_m", 200.0), "200 m footprint"),
 ])
 def test_cli_refuses_a_grid_the_models_cannot_use(tmp_path, capsys, change, message):
-    from train.grid.format import main
     grid = read_grid(REPO / "demo" / "grid.bin")
     change(grid)
     write_grid(grid, tmp_path / "g.bin", "int8")
@@ -125,7 +123,6 @@ def test_cli_refuses_a_grid_the_models_cannot_use(tmp_path, capsys, change, mess
 
 
 def test_cli_reports_a_damaged_file(tmp_path, capsys):
-    from train.grid.format import main
     (tmp_path / "g.bin").write_bytes(b"AERLGRID" + bytes(600))
     assert main([str(tmp_path / "g.bin")]) == 1
     assert "train.gridfile:" in capsys.readouterr().err

@@ -5,7 +5,7 @@ import pytest
 import yaml
 from PIL import Image
 
-from train.sim.area import TILE_PX, build_mosaics, data_root, load_area, main
+from train.sim.area import TILE_PX, build_mosaics, check_spec, data_root, load_area, main, pick_tiles
 
 
 def test_tiles_are_laid_out_row_by_row_aerial_and_map_alike():
@@ -45,10 +45,6 @@ AREA_SPECS = Path(__file__).resolve().parents[4] / "python" / "train" / "configs
 
 
 def test_evaluation_areas_are_disjoint_val_patchworks_of_at_least_25_km2():
-    import yaml
-
-    from train.sim.area import check_spec, pick_tiles
-
     demo = yaml.safe_load((Path(__file__).resolve().parents[4] / "demo" / "spec.yaml").read_text())["tiles"]
     seen = set(demo)
     specs = sorted(AREA_SPECS.glob("*.yaml"))
@@ -69,8 +65,6 @@ def test_evaluation_areas_are_disjoint_val_patchworks_of_at_least_25_km2():
 
 
 def test_pick_tiles_is_a_seeded_shuffle_without_the_excluded():
-    from train.sim.area import pick_tiles
-
     first = pick_tiles("val", 20, 3, ["val/1.jpg"], 0, 10)
     assert first == pick_tiles("val", 20, 3, ["val/1.jpg"], 0, 10) and "val/1.jpg" not in first
     assert not set(first) & set(pick_tiles("val", 20, 3, ["val/1.jpg"], 10, 9))
@@ -86,8 +80,6 @@ def test_pick_tiles_is_a_seeded_shuffle_without_the_excluded():
     ({"origin": [1.0]}, "origin"),
 ])
 def test_malformed_specs_are_one_line_errors(tmp_path, capsys, change, words):
-    import yaml
-
     spec = {"name": "t", "tiles": ["val/5.jpg", "val/6.jpg"], "columns": 2, "crs": "EPSG:32618",
             "origin": [0.0, 0.0], "gsd": 0.9, **change}
     (tmp_path / "spec.yaml").write_text(yaml.safe_dump(spec))

@@ -1,12 +1,13 @@
 from pathlib import Path
 
+import lcm
 import numpy as np
 import pytest
 
 from train.runtime.messages import aerloc
 from train.sim.area import load_area
-from train.sim.simulate import (FlightParameters, image_message, read_truth, render_camera, simulate_flight,
-                                write_truth)
+from train.sim.simulate import (FlightParameters, Teleport, image_message, main, read_truth, render_camera,
+                                simulate_flight, step_utimes, write_image_log, write_truth)
 
 DEMO = load_area(Path(__file__).resolve().parents[4] / "demo")
 
@@ -81,10 +82,6 @@ def test_kinematics_follow_the_paper_statistics():
 
 
 def test_image_log_holds_one_frame_per_step(tmp_path):
-    import lcm
-
-    from train.sim.simulate import step_utimes, write_image_log
-
     frames = np.random.default_rng(0).integers(0, 255, (4, 8, 8, 3), dtype=np.uint8)
     utimes = step_utimes(4)
     write_image_log(tmp_path / "f.lcmlog", frames, utimes, [0.9, 0.8, 0.9, 1.0])
@@ -98,10 +95,6 @@ def test_image_log_holds_one_frame_per_step(tmp_path):
 
 
 def test_cli_writes_an_offline_log_and_rejects_bad_input(tmp_path, capsys):
-    import lcm
-
-    from train.sim.simulate import main
-
     demo = Path(__file__).resolve().parents[4] / "demo"
     assert main(["--area", str(demo), "--distance", "60", "--seed", "1", "--truth", str(tmp_path / "t.csv"),
                  "--log-out", str(tmp_path / "f.lcmlog"), "--image-px", "32", "--variant", "blur"]) == 0
@@ -116,8 +109,6 @@ def test_cli_writes_an_offline_log_and_rejects_bad_input(tmp_path, capsys):
 
 
 def test_a_teleport_jumps_half_way_and_leaves_the_first_half_as_it_was():
-    from train.sim.simulate import Teleport
-
     params = FlightParameters()
     plain = simulate_flight(DEMO, 10_000, np.random.default_rng(4), distance_m=900.0)
     teleport = Teleport(distance_min_m=300.0, distance_max_m=400.0)
@@ -144,8 +135,6 @@ def test_a_teleport_jumps_half_way_and_leaves_the_first_half_as_it_was():
 
 
 def test_a_teleport_that_cannot_fit_is_refused():
-    from train.sim.simulate import Teleport
-
     with pytest.raises(ValueError, match="stays inside"):
         simulate_flight(DEMO, 100, np.random.default_rng(0), teleport=Teleport(distance_min_m=50_000, distance_max_m=60_000),
                         teleport_rng=np.random.default_rng(1))

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from train.embedding.data import decode_tile
 from train.terrain import classes as mc
 from train.terrain.classes import (BUILDING, CLASSES, OTHER, ROAD, UNKNOWN, VEGETATION, WATER,
                                    building_instances, decode_map, decoding_sha256, majority_vote,
@@ -115,8 +116,6 @@ def test_decoding_hash_names_the_table(monkeypatch):
 
 
 def test_real_tile_decodes_to_plausible_classes(real_data_root):
-    from train.embedding.data import decode_tile
-
     # train/295 is a park with a stream (docs/terrain_decoding.png); train/21 row houses.
     park = decode_map(decode_tile(real_data_root / "train" / "295.jpg", 1)[3:].transpose(1, 2, 0))
     assert mc.class_frequencies(park)[VEGETATION] > 0.8

@@ -1,4 +1,6 @@
 """train.terrain.export: the ONNX contract, packed canvases and the evaluate subcommand."""
+import json
+
 import numpy as np
 import onnx
 import pytest
@@ -6,6 +8,7 @@ import torch
 
 from tests.python.train.terrain.conftest import write_terrain_tiles
 from train.core.config import CONFIG_DIR, save_config
+from train.evaluation import evaluate
 from train.terrain.classes import CLASSES
 from train.terrain.export import canvas_predictions, export_run, onnx_probabilities, patch_canvases
 from train.terrain.network import TerrainNet, TerrainProbabilities
@@ -64,10 +67,6 @@ def test_packed_canvases_classify_each_patch_as_the_patch_classifier():
 
 
 def test_evaluate_terrain_subcommand(skeleton, tmp_path, capsys):
-    import json
-
-    from train.evaluation import evaluate
-
     config = load_task_config(CONFIG_DIR / "terrain_skeleton.yaml",
                               [f"data.root={skeleton['data']['root']}",
                                f"data.cache_dir={skeleton['data']['cache_dir']}",

@@ -9,6 +9,7 @@ import torch
 from train.core.config import CONFIG_DIR
 from train.terrain.network import TerrainNet
 from train.terrain.task import accuracy_summary, confusion_matrix
+from train.training import trainer as train_module
 from train.training.distributed import parameter_checksum
 from train.training.task import load_task_config
 from train.training.trainer import train
@@ -66,8 +67,6 @@ def test_terrain_task_learns_the_synthetic_classes(skeleton, tmp_path):
 
 
 def test_unknown_task_and_bad_keys_are_one_line_errors(tmp_path):
-    from train.training import trainer as train_module
-
     (tmp_path / "bad.yaml").write_text("task: segmentation\n")
     with pytest.raises(SystemExit, match="unknown task 'segmentation'"):
         train_module.main(["--config", str(tmp_path / "bad.yaml"), "--out", str(tmp_path / "r")])

@@ -11,8 +11,10 @@ from PIL import Image
 
 from train.core.geometry import GeoTransform
 from train.core.raster import MapRaster
+from train.sim.area import load_area
 from train.terrain import terrain_map as tm
-from train.terrain.classes import BUILDING, CLASSES, OTHER, ROAD, VEGETATION, WATER, decoding_sha256
+from train.terrain.classes import (BUILDING, CLASSES, OTHER, ROAD, VEGETATION, WATER, decode_map,
+                                   decoding_sha256)
 from train.terrain.terrain_map import (HEADER_BYTES, TerrainMap, TerrainMapError, cell_majority, main,
                                        read_terrain_map, terrain_map_of, write_terrain_map)
 
@@ -66,8 +68,6 @@ def test_terrain_map_of_a_synthetic_raster():
 
 
 def test_strip_decoding_matches_whole_image_decoding(monkeypatch):
-    from train.terrain.classes import decode_map
-
     raster, _ = synthetic_raster()
     monkeypatch.setattr(tm, "DECODE_STRIP_ROWS", 16)
     assert np.array_equal(tm.decode_raster(raster.image), decode_map(raster.image))
@@ -172,8 +172,6 @@ def test_cli_on_an_area_and_on_a_world_file_raster(tmp_path, capsys):
 
 
 def test_demo_terrain_map_is_the_demo_area_decoded():
-    from train.sim.area import load_area
-
     shipped = read_terrain_map(DEMO / "terrain.tmap")
     area = load_area(DEMO)
     assert shipped.crs == area.crs and shipped.decoding_sha256 == decoding_sha256()

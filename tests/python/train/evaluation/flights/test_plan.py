@@ -5,7 +5,8 @@ import pytest
 import yaml
 
 from tests.python.train.evaluation.flights.conftest import PAPER_CONFIG, REPO_ROOT, write_config
-from train.evaluation.flights.plan import ConfigError, load_eval_config, plan, trajectory_seed
+from train.evaluation.flights.plan import ConfigError, grid_label, load_eval_config, plan, trajectory_seed
+from train.grid import build as grid
 
 
 def test_the_paper_config_plans_100_trajectories_per_area_of_1_to_7_km():
@@ -56,9 +57,6 @@ def test_training_tiles_are_refused(tmp_path):
 
 
 def test_grids_are_cached_per_model_and_grid_parameters(tmp_path):
-    from train.grid import build as grid
-    from train.evaluation.flights.plan import grid_label
-
     default, arguments = grid_label()
     assert arguments == [] and default == f"{grid.DEFAULT_SPACING_M:g}m-{grid.DEFAULT_ORIENTATIONS}-{grid.DEFAULT_DTYPE}"
     label, arguments = grid_label({"spacing": 50, "orientations": 8})

@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 
 from tests.python.train.evaluation.flights.conftest import result
-from train.evaluation.flights.summary import group_summary
+from train.evaluation.flights.summary import group_summary, spread_sweep
+from train.evaluation.flights.tables import confidence_table
 
 
 def test_group_summary_counts_convergence_as_the_paper():
@@ -17,8 +18,6 @@ def test_group_summary_counts_convergence_as_the_paper():
 
 
 def test_confidence_and_kidnapping_are_summarised_per_group(tmp_path):
-    from train.evaluation.flights.tables import confidence_table
-
     def kidnapped(false_before, false_after, recovered, recover_steps, tracking=True):
         item = result(50)
         item.update(teleport_step=400, teleport_m=2500.0, steps_after_teleport=200, tracking_at_teleport=tracking,
@@ -50,8 +49,6 @@ def test_confidence_and_kidnapping_are_summarised_per_group(tmp_path):
 
 
 def test_the_spread_sweep_replays_the_flag_at_other_thresholds(tmp_path):
-    from train.evaluation.flights.summary import spread_sweep
-
     truth = np.zeros((6, 3))
     # Errors 10, 10, 10, 500, 500, 10 m; spreads 40, 70, 40, 40, 120, 40 m; the monitor says lost at
     # step 2; the wrong step 3's cluster holds only 60 % of the weight.

@@ -1,4 +1,5 @@
 """train.evaluation.flights.tables: the headline table beside the paper's numbers and the targets."""
+import json
 from pathlib import Path
 
 import pytest
@@ -12,7 +13,6 @@ from train.evaluation.flights.tables import markdown_table
 def test_summary_table_sits_beside_the_paper_and_the_targets(tmp_path):
     config = load_eval_config(write_config(tmp_path, areas=[{"dir": "demo", "trajectories": 4}]))
     jobs = plan(config)
-    import json
 
     for job, item in zip(jobs, [result(50), result(120), result(None), result(300)]):
         job["result"] = str(tmp_path / f"{job['id']}.json")

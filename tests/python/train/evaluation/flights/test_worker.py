@@ -1,13 +1,13 @@
 """train.evaluation.flights.worker: the embedding diagnostic cuts frames as the node does."""
+from types import SimpleNamespace
+
 import numpy as np
+
+from train.evaluation.flights import worker
 
 
 def test_the_embedding_diagnostic_crops_the_frame_as_the_node_does(monkeypatch):
     """cpp/src/embedder.cpp: the centre square of side footprint / metres-per-pixel, then resized."""
-    from types import SimpleNamespace
-
-    from train.evaluation.flights import worker
-
     seen = []
 
     class Session:
