@@ -1,4 +1,4 @@
-# Tiny terrain classifier for the tests (tests/python/train/terrain/test_task.py): a few steps of a
+# Tiny terrain classifier for the tests (tests/python/train/terrain/): a few steps of a
 # narrow net on small crops; the tests point data.root and data.cache_dir at synthetic tiles.
 task: terrain
 seed: 0

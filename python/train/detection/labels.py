@@ -21,7 +21,7 @@ from ..terrain import classes as map_classes
 def building_labels(map_rgb: np.ndarray) -> np.ndarray:
     """H×W uint16 instance labels (0: no building) of an H×W×3 map image: the connected
     components of :func:`train.terrain.classes.building_instances` (the same ``ndimage.label``
-    call, 4-connectivity, before its area filter; tests/python/train/detection/test_task.py checks
+    call, 4-connectivity, before its area filter; tests/python/train/detection/test_labels.py checks
     that both agree). Crops need the pixels of every instance, not only its box."""
     labels, count = ndimage.label(map_classes.decode_map(map_rgb) == map_classes.BUILDING)
     if count >= 2 ** 16:
