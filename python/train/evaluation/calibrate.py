@@ -7,8 +7,8 @@ The paper's P(z|x) = (64 − z)/64 is a guess at how the descriptor distance z b
 embedding and the map grid's interpolated descriptor behaves. This measures it, the way the node
 sees it: a patchwork area of training tiles (never val) and its descriptor grid (python -m
 train.grid, its defaults: the interpolation error of the grid is part of z), camera views rendered
-at random poses and altitudes (train.simulate) and cut as the node cuts them (train.evaluation.flights.worker.node_view),
-and z against the grid at
+at random poses and altitudes (train.sim.simulate) and cut as the node cuts them
+(train.evaluation.flights.worker.node_view), and z against the grid at
 - the true pose;
 - nearby poses: 20–200 m away, heading within a few degrees;
 - other orientations: the same place, heading 30°–330° off;
