@@ -53,7 +53,10 @@ def test_every_imported_distribution_is_declared():
 
 
 def test_every_data_file_of_the_package_is_package_data():
-    patterns = PROJECT["tool"]["setuptools"]["package-data"]["train"]
+    # Keys are packages ("train", "train.view"); patterns are relative to their package.
+    patterns = [pattern if package == "train" else "/".join(package.split(".")[1:] + [pattern])
+                for package, package_patterns in PROJECT["tool"]["setuptools"]["package-data"].items()
+                for pattern in package_patterns]
     data = [path.relative_to(PACKAGE).as_posix() for path in PACKAGE.rglob("*")
             if path.is_file() and path.suffix not in (".py", ".pyc") and "__pycache__" not in path.parts]
     assert data, "the package has data files (configs, the live view's page)"
