@@ -1,11 +1,17 @@
 // Copyright aerloc authors.
 #include "aerloc/localiser.hpp"
 
+#include "aerloc/compatibility.hpp"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <memory>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
+#include <string>
+#include <utility>
+#include <variant>
 
 namespace aerloc {
 namespace {
@@ -27,115 +33,144 @@ std::variant<HomographyOdometry, FlowOdometry> make_odometry(const LocaliserPara
   return HomographyOdometry(p.odometry);
 }
 
-std::string joined(const std::vector<std::string>& names) {
-  std::string text;
-  for (const std::string& n : names) text += (text.empty() ? "" : ",") + n;
-  return text;
+const LocaliserParams& checked_initialisation(const LocaliserParams& p) {
+  if (p.global_initialisation == GlobalInitialisation::kRetrieval &&
+      p.measurement_kind != MeasurementKind::kEmbedding)
+    throw std::invalid_argument("Localiser: retrieval-seeded initialisation needs the embedding measurement");
+  const RetrievalSeedingParams& r = p.retrieval;
+  if (!(r.share_of_entries > 0.0) || r.min_candidates < 1 || !(r.uniform_share >= 0.0 && r.uniform_share <= 1.0) ||
+      !(r.sigma_spacings > 0.0) || !(r.sigma_bins > 0.0) || !std::isfinite(r.share_of_entries + r.sigma_spacings + r.sigma_bins))
+    throw std::invalid_argument("Localiser: retrieval seeding needs share_of_entries > 0, min_candidates >= 1, "
+                                "uniform_share in [0, 1] and finite sigmas > 0");
+  return p;
 }
 
-// The camera model's classes must be the terrain map's (in the same order for the terrain
-// classifier, the map's object class among the detector's) and come from the same colour
-// decoding: the models compare them class by class. Refused at start-up, not at the first frame.
-void check_model_fits_terrain_map(MeasurementKind kind, const DenseModelInfo& model,
-                                  const std::string& path, const TerrainMap& map) {
-  if (kind == MeasurementKind::kObjectCounts) {
-    if (std::find(model.classes.begin(), model.classes.end(), map.object_class()) == model.classes.end())
-      throw std::runtime_error("object detector '" + path + "' detects " + joined(model.classes) +
-                               " but the terrain map's objects are " + map.object_class());
-  } else if (model.classes != map.class_names()) {
-    throw std::runtime_error("terrain classifier '" + path + "' predicts " + joined(model.classes) +
-                             " but the terrain map has " + joined(map.class_names()));
+const std::shared_ptr<const DescriptorGrid>& checked(const std::shared_ptr<const DescriptorGrid>& grid) {
+  if (!grid) throw std::invalid_argument("Localiser: null grid");
+  return grid;
+}
+
+EmbeddingMeasurement embedding_measurement(const LocaliserParams& p, const std::shared_ptr<const DescriptorGrid>& grid,
+                                           EmbedFunction embed) {
+  if (p.measurement_kind != MeasurementKind::kEmbedding)
+    throw std::invalid_argument("Localiser: an embedding function serves only the embedding measurement");
+  DescriptorMeasurementModel model(grid, p.measurement);  // its checks before the network loads
+  if (!embed) {
+    const auto embedder = std::make_shared<ImageEmbedder>(p.embedder);
+    embed = [embedder](const cv::Mat& image, double mpp) { return embedder->embed(image, mpp); };
   }
-  if (!model.decoding_sha256.empty() && !map.decoding_sha256().empty() &&
-      model.decoding_sha256 != map.decoding_sha256())
-    throw std::runtime_error("model '" + path + "' was trained on another map colour decoding " +
-                             "than the terrain map's (rerun python -m train.terrain_map)");
+  return {std::move(embed), std::move(model), p.embedder.footprint_m};
+}
+
+Measurement make_measurement(const LocaliserParams& p, const std::shared_ptr<const DescriptorGrid>& grid,
+                             const std::shared_ptr<const TerrainMap>& map) {
+  const MeasurementKind kind = p.measurement_kind;
+  if (kind == MeasurementKind::kEmbedding) return embedding_measurement(p, grid, nullptr);
+  if (!map) throw std::invalid_argument("Localiser: this measurement model needs a terrain map");
+  if (kind == MeasurementKind::kObjectCounts) {
+    ObjectDetector detector(p.object_detector);
+    if (const std::string problem = terrain_model_problem(true, detector.info(), p.object_detector.model_path, *map);
+        !problem.empty())
+      throw std::runtime_error(problem);
+    const double footprint_m = detector.info().footprint_m;
+    return ObjectCountsMeasurement{std::move(detector), ClassCountMeasurementModel(map, p.class_counts), footprint_m};
+  }
+  TerrainClassifier classifier(p.terrain_classifier);
+  if (const std::string problem = terrain_model_problem(false, classifier.info(), p.terrain_classifier.model_path, *map);
+      !problem.empty())
+    throw std::runtime_error(problem);
+  const double footprint_m = classifier.info().footprint_m;
+  if (kind == MeasurementKind::kBrief)
+    return BriefMeasurement{std::move(classifier), BriefMeasurementModel(map, p.brief), footprint_m};
+  return TerrainCountsMeasurement{std::move(classifier), ClassCountMeasurementModel(map, p.class_counts), footprint_m};
 }
 
 }  // namespace
 
 Localiser::Localiser(const LocaliserParams& params, std::shared_ptr<const DescriptorGrid> grid,
                      std::shared_ptr<const TerrainMap> terrain_map)
-    : Localiser(params, std::move(grid), EmbedFunction{}) {
-  const MeasurementKind kind = params_.measurement_kind;
-  if (kind == MeasurementKind::kEmbedding) return;
-  if (!terrain_map)
-    throw std::invalid_argument("Localiser: this measurement model needs a terrain map");
-  terrain_map_ = std::move(terrain_map);
-  if (kind == MeasurementKind::kObjectCounts) {
-    object_detector_ = std::make_unique<ObjectDetector>(params_.object_detector);
-    check_model_fits_terrain_map(kind, object_detector_->info(), params_.object_detector.model_path,
-                                 *terrain_map_);
-  } else {
-    terrain_classifier_ = std::make_unique<TerrainClassifier>(params_.terrain_classifier);
-    check_model_fits_terrain_map(kind, terrain_classifier_->info(),
-                                 params_.terrain_classifier.model_path, *terrain_map_);
-  }
-  if (kind == MeasurementKind::kBrief)
-    brief_ = std::make_unique<BriefMeasurementModel>(terrain_map_, params_.brief);
-  else
-    class_counts_ = std::make_unique<ClassCountMeasurementModel>(terrain_map_, params_.class_counts);
+    : params_(with_grid_geometry(checked_initialisation(params), *checked(grid))),
+      grid_(std::move(grid)),
+      measurement_(make_measurement(params_, grid_, terrain_map)),
+      odometry_(make_odometry(params_)),
+      motion_(params_.motion),
+      filter_(params_.filter) {
+  filter_.set_injection_bounds(grid_->bounds());
 }
 
 Localiser::Localiser(const LocaliserParams& params, std::shared_ptr<const DescriptorGrid> grid,
                      EmbedFunction embed)
-    : params_(grid ? with_grid_geometry(params, *grid) : params),
+    : params_(with_grid_geometry(checked_initialisation(params), *checked(grid))),
       grid_(std::move(grid)),
-      embed_(std::move(embed)),
+      measurement_(embedding_measurement(params_, grid_, std::move(embed))),
       odometry_(make_odometry(params_)),
       motion_(params_.motion),
-      measurement_(grid_, params_.measurement),
       filter_(params_.filter) {
-  if (grid_) filter_.set_injection_bounds(grid_->bounds());
-  if (!embed_ && params_.measurement_kind == MeasurementKind::kEmbedding) {
-    embedder_ = std::make_unique<ImageEmbedder>(params_.embedder);
-    ImageEmbedder* e = embedder_.get();
-    embed_ = [e](const cv::Mat& image, double mpp) { return e->embed(image, mpp); };
-  }
+  filter_.set_injection_bounds(grid_->bounds());
 }
 
 double Localiser::footprint_m() const {
-  if (terrain_classifier_) return terrain_classifier_->info().footprint_m;
-  if (object_detector_) return object_detector_->info().footprint_m;
-  return params_.embedder.footprint_m;
+  return std::visit([](const auto& measurement) { return measurement.footprint_m; }, measurement_);
 }
 
 Observation Localiser::observe(const cv::Mat& image, double metres_per_pixel) {
-  Observation z;
-  switch (params_.measurement_kind) {
-    case MeasurementKind::kEmbedding: z.descriptor = embed_(image, metres_per_pixel); break;
-    case MeasurementKind::kBrief:
-      z.terrain = terrain_classifier_->classify(image, metres_per_pixel);
-      break;
-    case MeasurementKind::kTerrainCounts:
-      z.counts = class_sums(terrain_classifier_->classify(image, metres_per_pixel));
-      break;
-    case MeasurementKind::kObjectCounts:
-      z.counts = object_detector_->detect(image, metres_per_pixel);
-      break;
-  }
-  return z;
+  return std::visit([&](auto& measurement) { return Observation(measurement.observe(image, metres_per_pixel)); },
+                    measurement_);
 }
 
 int Localiser::update(const Observation& z) {
-  switch (params_.measurement_kind) {
-    case MeasurementKind::kEmbedding: return filter_.update(measurement_, z.descriptor);
-    case MeasurementKind::kBrief: return filter_.update(*brief_, z.terrain);
-    case MeasurementKind::kTerrainCounts:
-    case MeasurementKind::kObjectCounts: return filter_.update(*class_counts_, z.counts);
-  }
-  return 0;
+  // The observation came from the same measurement, so it holds the Observation of its model.
+  return std::visit(
+      [&](auto& measurement) {
+        using Model = decltype(measurement.model);
+        return filter_.update(measurement.model, std::get<typename Model::Observation>(z));
+      },
+      measurement_);
 }
 
 void Localiser::initialise_uniform() {
   filter_.init_uniform(grid_->bounds());
   initialised_ = true;
+  retrieval_pending_ = false;
   reset_confidence();
 }
 
 void Localiser::initialise_at(double x, double y, double yaw, double sigma_xy, double sigma_yaw) {
   filter_.init_gaussian(x, y, yaw, sigma_xy, sigma_yaw);
   initialised_ = true;
+  retrieval_pending_ = false;
+  reset_confidence();
+}
+
+void Localiser::initialise_global() {
+  initialise_uniform();
+  retrieval_pending_ = params_.global_initialisation == GlobalInitialisation::kRetrieval;
+}
+
+int Localiser::seed_from_retrieval(const Observation& observation) {
+  const auto& descriptor = std::get<DescriptorMeasurementModel::Observation>(observation);
+  const std::vector<GridMatch> matches =
+      nearest_grid_entries(*grid_, descriptor, retrieval_candidates(*grid_, params_.retrieval));
+  seed_around_matches(filter_.particles(), matches, *grid_, params_.retrieval, filter_.rng());
+  retrieval_pending_ = false;
+  return static_cast<int>(matches.size());
+}
+
+void Localiser::initialise_in_disc(double x, double y, double radius_m, double yaw, double yaw_sigma) {
+  filter_.init_gaussian(x, y, yaw, 0.0, 0.0);  // N particles, uniform weights, a fresh monitor
+  Particles& p = filter_.particles();
+  constexpr double kPi = 3.14159265358979323846;
+  std::uniform_real_distribution<double> unit(0.0, 1.0), angle(-kPi, kPi);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  for (int i = 0; i < p.size(); ++i) {
+    // Uniform over the disc: the radius's density grows with r, so r = R·√u.
+    const double r = radius_m * std::sqrt(unit(filter_.rng())), theta = angle(filter_.rng());
+    p.x[i] = x + r * std::cos(theta);
+    p.y[i] = y + r * std::sin(theta);
+    p.yaw[i] = wrap_angle(std::isfinite(yaw_sigma) ? yaw + yaw_sigma * normal(filter_.rng()) : angle(filter_.rng()));
+  }
+  initialised_ = true;
+  retrieval_pending_ = false;
   reset_confidence();
 }
 
@@ -164,11 +199,12 @@ void Localiser::check_confidence(LocaliserResult& r, const Observation& observat
   last_estimate_ = e;
   has_last_estimate_ = true;
   // The camera against the map at the estimate, on the calibrated scale.
-  const bool calibrated = params_.measurement_kind == MeasurementKind::kEmbedding &&
-                          params_.measurement.likelihood == LikelihoodKind::kCalibrated;
+  EmbeddingMeasurement* embedding = std::get_if<EmbeddingMeasurement>(&measurement_);
+  const bool calibrated = embedding && params_.measurement.likelihood == LikelihoodKind::kCalibrated;
   if (calibrated && !r.update_skipped && !r.frame_missing) {
+    const Eigen::VectorXf& descriptor = std::get<Eigen::VectorXf>(observation);
     const double llr =
-        params_.measurement.calibrated.log_ratio_at(measurement_.distance(e.x, e.y, e.yaw, observation.descriptor));
+        params_.measurement.calibrated.log_ratio_at(embedding->model.distance(e.x, e.y, e.yaw, descriptor));
     estimate_log_ratio_ = std::isnan(estimate_log_ratio_) ? llr : estimate_log_ratio_ + c.alpha * (llr - estimate_log_ratio_);
   }
   r.estimate_log_ratio = estimate_log_ratio_;
@@ -184,7 +220,7 @@ LocaliserResult Localiser::step(const cv::Mat& image, double metres_per_pixel, i
   const auto t_start = Clock::now();
   LocaliserResult r;
   r.utime = utime;
-  if (!initialised_) initialise_uniform();
+  if (!initialised_) initialise_global();
 
   // Unknown scale: the frame is assumed to frame the grid footprint across its shorter side
   // (the embedder then uses the largest centre square), which fixes the scale for odometry too.
@@ -234,6 +270,7 @@ LocaliserResult Localiser::step(const cv::Mat& image, double metres_per_pixel, i
   // 4. Update: ω_t = ω_{t−1} P(z_t | x_t), then normalise (§V.A); estimate from the weighted set.
   // A textureless frame leaves the (normalised) weights as they are.
   t0 = Clock::now();
+  if (!r.update_skipped && retrieval_pending_) r.seeded_candidates = seed_from_retrieval(observation);
   if (!r.update_skipped) {
     r.off_grid = update(observation);
     filter_.normalise();
@@ -267,7 +304,7 @@ LocaliserResult Localiser::predict_only(int64_t utime) {
   LocaliserResult r;
   r.utime = utime;
   r.frame_missing = true;
-  if (!initialised_) initialise_uniform();
+  if (!initialised_) initialise_global();
   std::visit([](auto& odometry) { odometry.reset(); }, odometry_);
   // Before the first frame there is no motion to apply (as in step()).
   if (has_previous_frame_) {

@@ -240,6 +240,72 @@ TEST(Localiser, BriefOnTerrainClassesTracksAndFlowOdometryMeasuresTheMotion) {
   EXPECT_LT(std::fabs(aerloc::wrap_angle(r.estimate.yaw - yaw)), 0.15);
 }
 
+namespace {
+// The normalised log-weights of `before` after the model's update with `observation`: what
+// one step of a Localiser that neither moves (first frame) nor resamples must leave.
+template <class Model>
+Eigen::ArrayXd expected_log_weights(aerloc::Particles before, Model& model, const typename Model::Observation& observation) {
+  aerloc::reweight(before, model, observation);
+  const double max = before.log_weight.maxCoeff();
+  return before.log_weight - (max + std::log((before.log_weight - max).exp().sum()));
+}
+}  // namespace
+
+TEST(Localiser, EachMeasurementKindWeighsWithItsOwnModelOnItsOwnObservation) {
+  for (const char* path : {AERLOC_TINY_TERRAIN, AERLOC_TINY_DETECTOR})
+    if (!exists(path)) FAIL() << path << " missing";
+  const TerrainArea area = terrain_area();
+  aerloc::LocaliserParams params;
+  params.terrain_classifier.model_path = AERLOC_TINY_TERRAIN;
+  params.object_detector.model_path = AERLOC_TINY_DETECTOR;
+  params.filter.initial_particles = 500;
+  params.filter.resample_threshold = 0.0;  // never resample: the weights stay comparable
+  params.filter.recovery.enabled = false;
+  params.brief.sharpness = 4.0;
+  params.class_counts.sharpness = 2.0;
+  const double x = 370.0, y = 200.0, yaw = 0.4, mpp = 0.5;  // 30 m from the east edge
+  const cv::Mat frame = aerloc::render_camera_view(area.camera, x, y, yaw, 128, mpp);
+  aerloc::TerrainClassifier classifier(params.terrain_classifier);
+  aerloc::ObjectDetector detector(params.object_detector);
+  for (const aerloc::MeasurementKind kind :
+       {aerloc::MeasurementKind::kBrief, aerloc::MeasurementKind::kTerrainCounts, aerloc::MeasurementKind::kObjectCounts}) {
+    params.measurement_kind = kind;
+    aerloc::Localiser loc(params, area.grid, area.map);
+    loc.initialise_at(x, y, yaw, 40.0, 0.3);  // a fifth of the particles beyond that edge
+    const aerloc::Particles before = loc.filter().particles();
+    const aerloc::LocaliserResult r = loc.step(frame, mpp, 0);
+    Eigen::ArrayXd expected;
+    int off_map = 0;
+    for (int i = 0; i < before.size(); ++i) off_map += !area.map->contains(before.x[i], before.y[i]);
+    if (kind == aerloc::MeasurementKind::kBrief) {
+      aerloc::BriefMeasurementModel model(area.map, params.brief);
+      expected = expected_log_weights(before, model, classifier.classify(frame, mpp));
+    } else {
+      aerloc::ClassCountMeasurementModel model(area.map, params.class_counts);
+      expected = expected_log_weights(before, model, kind == aerloc::MeasurementKind::kTerrainCounts
+                                                         ? aerloc::class_sums(classifier.classify(frame, mpp))
+                                                         : detector.detect(frame, mpp));
+    }
+    const aerloc::Particles& after = loc.filter().particles();
+    ASSERT_EQ(after.size(), before.size());
+    EXPECT_FALSE(r.resampled);
+    EXPECT_EQ(r.off_grid, off_map) << static_cast<int>(kind);
+    EXPECT_GT(off_map, 0);
+    // The same expressions in the same order: equal to the last bit.
+    for (int i = 0; i < after.size(); ++i) ASSERT_EQ(after.log_weight[i], expected[i]) << static_cast<int>(kind) << " " << i;
+    EXPECT_GT(expected.maxCoeff() - expected.minCoeff(), 0.1);  // the model did weigh the particles
+  }
+}
+
+TEST(Localiser, RefusesANullGridAndAnEmbedFunctionForAnotherMeasurement) {
+  const auto embed = [](const cv::Mat&, double) { return Eigen::VectorXf::Zero(16).eval(); };
+  aerloc::LocaliserParams params;
+  EXPECT_THROW(aerloc::Localiser(params, nullptr, embed), std::invalid_argument);
+  EXPECT_THROW(aerloc::Localiser(params, nullptr), std::invalid_argument);
+  params.measurement_kind = aerloc::MeasurementKind::kBrief;
+  EXPECT_THROW(aerloc::Localiser(params, constant_grid(), embed), std::invalid_argument);
+}
+
 TEST(Localiser, RefusesATerrainMapWithOtherClassesThanTheClassifier) {
   if (!exists(AERLOC_TINY_TERRAIN)) FAIL() << "tiny terrain model missing";
   const TerrainArea area = terrain_area();
@@ -354,4 +420,86 @@ TEST(Localiser, PredictOnlyMovesWithTheFailurePriorAndRestartsTheOdometry) {
   r = loc.step(frame(4), 1.0, 4);
   EXPECT_TRUE(r.odometry.valid);
   EXPECT_NEAR(r.odometry.forward_m, 4.0, 0.5);
+}
+
+// Retrieval-seeded initialisation (issue 18): on a 2 km grid where one node and orientation hold
+// a descriptor of their own, the first frame that shows it puts most particles there; uniform
+// initialisation puts about the node's share of the area there.
+TEST(Localiser, RetrievalSeedsMostParticlesAtTheEntriesNearestTheFirstDescriptor) {
+  const int w = 26, h = 26, th = 8;
+  std::vector<float> data(static_cast<size_t>(w) * h * th * 16, 0.f);
+  for (size_t n = 0; n < data.size(); n += 16) data[n] = 32.f;
+  const int ti = 20, tj = 5, tk = 2;  // the distinct entry: node (20, 5) at yaw 90°
+  const size_t at = ((static_cast<size_t>(tj) * w + ti) * th + tk) * 16;
+  data[at] = 0.f;
+  data[at + 1] = 32.f;
+  const auto grid = std::make_shared<const aerloc::DescriptorGrid>(
+      w, h, th, 16, std::array<double, 6>{0.0, 80.0, 0.0, 2000.0, 0.0, -80.0}, data, 115.2, 32.0, 64, "EPSG:32618");
+  const double tx = grid->node_x(ti), ty = grid->node_y(tj);
+  const auto embed = [](const cv::Mat&, double) {
+    Eigen::VectorXf d = Eigen::VectorXf::Zero(16);
+    d[1] = 32.f;
+    return d;
+  };
+  cv::Mat textured(128, 128, CV_8UC1);
+  cv::RNG(5).fill(textured, cv::RNG::UNIFORM, 0, 255);
+  const auto share_near_truth = [&](aerloc::GlobalInitialisation init, aerloc::LocaliserResult* result) {
+    aerloc::LocaliserParams params;
+    params.filter.initial_particles = 5000;
+    params.global_initialisation = init;
+    params.retrieval.min_candidates = 1;
+    params.retrieval.share_of_entries = 1e-6;  // the one nearest entry
+    aerloc::Localiser loc(params, grid, embed);
+    *result = loc.step(textured, 0.9, 0);
+    const aerloc::Particles& p = loc.filter().particles();
+    int near = 0;
+    for (int n = 0; n < p.size(); ++n)
+      near += std::hypot(p.x[n] - tx, p.y[n] - ty) < 120.0 && std::abs(aerloc::wrap_angle(p.yaw[n] - kPi / 2)) < kPi / 4;
+    return static_cast<double>(near) / p.size();
+  };
+  aerloc::LocaliserResult seeded, uniform;
+  // Seeded: 80% of the particles around the entry (σ = 40 m, 22.5°), nearly all within 120 m and
+  // 45°; uniform: the disc and the quarter of yaw hold < 1% of the 2 km square's particles.
+  EXPECT_GT(share_near_truth(aerloc::GlobalInitialisation::kRetrieval, &seeded), 0.7);
+  EXPECT_EQ(seeded.seeded_candidates, 1);
+  EXPECT_LT(share_near_truth(aerloc::GlobalInitialisation::kUniform, &uniform), 0.02);
+  EXPECT_EQ(uniform.seeded_candidates, 0);
+
+  aerloc::LocaliserParams params;
+  params.global_initialisation = aerloc::GlobalInitialisation::kRetrieval;
+  const auto refusal = [&](const aerloc::LocaliserParams& p) {
+    try {
+      aerloc::Localiser loc(p, grid, std::shared_ptr<const aerloc::TerrainMap>());
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  params.measurement_kind = aerloc::MeasurementKind::kBrief;
+  EXPECT_NE(refusal(params).find("retrieval-seeded initialisation needs the embedding"), std::string::npos);
+  params.measurement_kind = aerloc::MeasurementKind::kEmbedding;
+  params.retrieval.uniform_share = 1.5;
+  EXPECT_NE(refusal(params).find("uniform_share in [0, 1]"), std::string::npos);
+}
+
+TEST(Localiser, InitialiseInDiscFillsTheDiscUniformly) {
+  aerloc::LocaliserParams params;
+  params.filter.initial_particles = 20000;
+  aerloc::Localiser loc(params, constant_grid(), [](const cv::Mat&, double) { return Eigen::VectorXf::Zero(16); });
+  const double kPi = 3.14159265358979323846;
+  loc.initialise_in_disc(20.0, 15.0, 10.0, 1.0, 0.1);
+  const aerloc::Particles& p = loc.filter().particles();
+  ASSERT_EQ(p.size(), 20000);
+  const Eigen::ArrayXd r = ((p.x - 20.0).square() + (p.y - 15.0).square()).sqrt();
+  EXPECT_LE(r.maxCoeff(), 10.0);
+  // Uniform over the area: half of the particles within R/√2, a quarter within R/2.
+  EXPECT_NEAR((r < 10.0 / std::sqrt(2.0)).cast<double>().mean(), 0.5, 0.02);
+  EXPECT_NEAR((r < 5.0).cast<double>().mean(), 0.25, 0.02);
+  EXPECT_NEAR(p.yaw.mean(), 1.0, 0.01);
+  EXPECT_NEAR(std::sqrt((p.yaw - 1.0).square().mean()), 0.1, 0.01);
+  EXPECT_NEAR(p.log_weight.exp().sum(), 1.0, 1e-9);
+  // Without a yaw: uniform over (−π, π].
+  loc.initialise_in_disc(20.0, 15.0, 10.0, 0.0, std::numeric_limits<double>::infinity());
+  EXPECT_NEAR((loc.filter().particles().yaw > kPi / 2).cast<double>().mean(), 0.25, 0.02);
+  EXPECT_LE(loc.filter().particles().yaw.abs().maxCoeff(), kPi);
 }

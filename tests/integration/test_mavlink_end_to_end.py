@@ -7,6 +7,7 @@ replayed over LCM at camera rate into the bridge, as the node would publish it i
 import json
 import math
 import signal
+import socket
 import subprocess
 import sys
 import textwrap
@@ -16,9 +17,9 @@ from pathlib import Path
 import lcm
 import pytest
 
-from conftest import BUILD, REPO_ROOT
-from train.messages import aerloc
-from train.node import start_node
+from tests.integration.conftest import BUILD, REPO_ROOT
+from train.runtime.messages import aerloc
+from train.runtime.node import start_node
 
 GRID = REPO_ROOT / "demo" / "grid.bin"
 MODEL = REPO_ROOT / "models" / "image.onnx"
@@ -76,8 +77,6 @@ def node_output(tmp_path_factory):
 
 
 def free_udp_port() -> int:
-    import socket
-
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
         probe.bind(("127.0.0.1", 0))
         return probe.getsockname()[1]

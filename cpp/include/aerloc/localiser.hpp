@@ -22,6 +22,7 @@
 #include "aerloc/object_detector.hpp"
 #include "aerloc/odometry.hpp"
 #include "aerloc/particle_filter.hpp"
+#include "aerloc/retrieval.hpp"
 #include "aerloc/terrain_classifier.hpp"
 #include "aerloc/terrain_map.hpp"
 
@@ -62,11 +63,20 @@ struct ConfidenceCheckParams {
   int hold_steps = 100;
 };
 
+/// Where the particles start when nothing is known (no initialise*() call before the first step).
+enum class GlobalInitialisation {
+  kUniform,    ///< paper 1 §VI: uniformly over the grid's node rectangle and over yaw
+  kRetrieval,  ///< issue 18: most particles around the grid entries nearest to the first
+               ///< frame's descriptor (retrieval.hpp), the rest uniform; embedding only
+};
+
 /// Parameters of Localiser: the choice of measurement and odometry, then one struct per
 /// component (only the chosen ones are used).
 struct LocaliserParams {
   MeasurementKind measurement_kind = MeasurementKind::kEmbedding;
   OdometryKind odometry_kind = OdometryKind::kHomography;
+  GlobalInitialisation global_initialisation = GlobalInitialisation::kUniform;
+  RetrievalSeedingParams retrieval;  ///< kRetrieval
   /// model_path is used; input_px and footprint_m are taken from the grid header when it
   /// declares them (> 0), so that the camera crop matches the map crops of the grid.
   ImageEmbedderParams embedder;
@@ -117,34 +127,77 @@ struct LocaliserResult {
   double estimate_log_ratio = 0;
   /// Consecutive steps (this one included) with the filter's flag set and no jump of the estimate.
   int steps_agreeing = 0;
+  /// kRetrieval: the grid entries the particles were seeded around at this step (0: none).
+  int seeded_candidates = 0;
 };
 
 /// F(image) for a frame and its ground sample distance (metres per pixel, ≤ 0/NaN: unknown).
 using EmbedFunction = std::function<Eigen::VectorXf(const cv::Mat&, double)>;
 
-/// What the camera-side network made of one frame: the field of the chosen measurement kind
-/// is filled.
-struct Observation {
-  Eigen::VectorXf descriptor;       ///< kEmbedding: F(Y_t)
-  ClassProbabilities terrain;       ///< kBrief: the prediction tensor Î
-  ClassCounts counts;               ///< kTerrainCounts, kObjectCounts: s(Î) (eq. 3)
+/// What the camera-side network made of one frame: the Observation of the chosen measurement's
+/// model (F(Y_t), the prediction tensor Î, or the class sums s(Î) of eq. 3).
+using Observation = std::variant<DescriptorMeasurementModel::Observation, BriefMeasurementModel::Observation,
+                                 ClassCountMeasurementModel::Observation>;
+
+/// Paper 1: the image embedding F(Y_t) against the descriptor grid.
+struct EmbeddingMeasurement {
+  EmbedFunction embed;
+  DescriptorMeasurementModel model;
+  double footprint_m = 0.0;
+  Eigen::VectorXf observe(const cv::Mat& frame, double metres_per_pixel) { return embed(frame, metres_per_pixel); }
 };
+/// Paper 2, eqs. 1–2: the terrain classes Î against the terrain map by BRIEF.
+struct BriefMeasurement {
+  TerrainClassifier classifier;
+  BriefMeasurementModel model;
+  double footprint_m = 0.0;
+  ClassProbabilities observe(const cv::Mat& frame, double metres_per_pixel) {
+    return classifier.classify(frame, metres_per_pixel);
+  }
+};
+/// Paper 2, eqs. 3–6: the terrain class sums s(Î) against the terrain map's.
+struct TerrainCountsMeasurement {
+  TerrainClassifier classifier;
+  ClassCountMeasurementModel model;
+  double footprint_m = 0.0;
+  ClassCounts observe(const cv::Mat& frame, double metres_per_pixel) {
+    return class_sums(classifier.classify(frame, metres_per_pixel));
+  }
+};
+/// Paper 2, eqs. 3–6: the detected objects against the terrain map's objects.
+struct ObjectCountsMeasurement {
+  ObjectDetector detector;
+  ClassCountMeasurementModel model;
+  double footprint_m = 0.0;
+  ClassCounts observe(const cv::Mat& frame, double metres_per_pixel) { return detector.detect(frame, metres_per_pixel); }
+};
+/// A measurement (MeasurementKind, one alternative per kind, in its order): the camera-side
+/// network and the map-side model that weighs the particles by comparing the network's output
+/// with the map (measurement_update.hpp). Each has `observe(frame, metres_per_pixel)`, which
+/// gives its model's Observation, the `model`, and `footprint_m`, the ground side of the camera
+/// square its network looks at. The Localiser holds the chosen one, as it holds the odometry.
+using Measurement =
+    std::variant<EmbeddingMeasurement, BriefMeasurement, TerrainCountsMeasurement, ObjectCountsMeasurement>;
 
 class Localiser {
  public:
   /// Loads the camera-side model of params.measurement_kind (throws std::runtime_error on
-  /// failure). The grid defines the area (particle bounds, camera footprint of the embedding);
-  /// the terrain map is needed by, and only by, the second paper's measurement kinds.
+  /// failure) and builds its measurement model (std::invalid_argument for a null grid, a
+  /// missing terrain map or the model's refusals). The grid defines the area (particle bounds,
+  /// camera footprint of the embedding); the terrain map is needed by, and only by, the second
+  /// paper's measurement kinds.
   Localiser(const LocaliserParams& params, std::shared_ptr<const DescriptorGrid> grid,
             std::shared_ptr<const TerrainMap> terrain_map = nullptr);
-  /// Embedding measurement with any embedding function (tests, alternative backends).
+  /// Embedding measurement with any embedding function (tests, alternative backends); an empty
+  /// one loads the image model. std::invalid_argument for another measurement kind.
   Localiser(const LocaliserParams& params, std::shared_ptr<const DescriptorGrid> grid,
             EmbedFunction embed);
 
   /// One filter step for a camera frame (8-bit gray, BGR or BGRA). metres_per_pixel ≤ 0 or
   /// NaN means unknown: the frame is then assumed to cover the grid footprint across its
-  /// shorter side. The first step initialises the particles uniformly over the grid unless
-  /// initialise*() was called.
+  /// shorter side. Unless initialise*() was called, the first step initialises the particles
+  /// as params.global_initialisation says (kRetrieval: seeded at the first frame with a
+  /// descriptor, before its update).
   LocaliserResult step(const cv::Mat& image, double metres_per_pixel, int64_t utime);
 
   /// One filter step for a frame time without a usable frame (e.g. one too tilted to rectify,
@@ -154,10 +207,13 @@ class Localiser {
   /// this interval a second time.
   LocaliserResult predict_only(int64_t utime);
 
-  /// Global initialisation over the grid's node rectangle (the default on the first step).
+  /// Global initialisation over the grid's node rectangle (kUniform's first step).
   void initialise_uniform();
   /// Tracking initialisation around a known pose.
   void initialise_at(double x, double y, double yaw, double sigma_xy, double sigma_yaw);
+  /// Initialisation from a prior (e.g. the last good GNSS fix): positions uniform over the disc
+  /// of radius_m around (x, y), yaw ~ N(yaw, yaw_sigma²), or uniform when yaw_sigma is not finite.
+  void initialise_in_disc(double x, double y, double radius_m, double yaw, double yaw_sigma);
 
   const ParticleFilter& filter() const { return filter_; }
   const DescriptorGrid& grid() const { return *grid_; }
@@ -167,6 +223,11 @@ class Localiser {
 
  private:
   Observation observe(const cv::Mat& image, double metres_per_pixel);
+  /// The first step's initialisation: uniform, and for kRetrieval seeding pending.
+  void initialise_global();
+  /// kRetrieval: seeds most particles around the grid entries nearest to the observation's
+  /// descriptor; returns how many entries.
+  int seed_from_retrieval(const Observation& observation);
   /// Forgets the confidence check's state (a new initialisation).
   void reset_confidence();
   /// ConfidenceCheckParams applied to r.estimate (after the filter's own flag).
@@ -175,21 +236,12 @@ class Localiser {
 
   LocaliserParams params_;
   std::shared_ptr<const DescriptorGrid> grid_;
-  std::shared_ptr<const TerrainMap> terrain_map_;
-  // Camera side: the one that params_.measurement_kind uses is set.
-  std::unique_ptr<ImageEmbedder> embedder_;
-  EmbedFunction embed_;
-  std::unique_ptr<TerrainClassifier> terrain_classifier_;
-  std::unique_ptr<ObjectDetector> object_detector_;
+  Measurement measurement_;  // the one of params_.measurement_kind
   std::variant<HomographyOdometry, FlowOdometry> odometry_;
   OdometryMotionModel motion_;
-  // Map side: the descriptor model always exists (it is cheap and holds the grid); the
-  // terrain models only with a terrain map.
-  DescriptorMeasurementModel measurement_;
-  std::unique_ptr<BriefMeasurementModel> brief_;
-  std::unique_ptr<ClassCountMeasurementModel> class_counts_;
   ParticleFilter filter_;
   bool initialised_ = false;
+  bool retrieval_pending_ = false;  // kRetrieval: uniform now, seeded at the first descriptor
   bool has_previous_frame_ = false;
   int64_t steps_ = 0;
   int64_t odometry_failures_ = 0;

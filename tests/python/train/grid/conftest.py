@@ -1,0 +1,45 @@
+"""What the grid build's tests share: a tiny map network exported to ONNX and the demo's map."""
+from pathlib import Path
+
+import onnx
+import pytest
+import torch
+
+from train.core.raster import MapRaster
+from train.sim.area import load_area
+
+AREA_DIR = Path(__file__).resolve().parents[4] / "demo"
+
+
+class TinyMapNet(torch.nn.Module):
+    """Small enough to export in a second, and sensitive to position and orientation."""
+
+    def __init__(self):
+        super().__init__()
+        torch.manual_seed(0)
+        self.features = torch.nn.Sequential(torch.nn.Conv2d(3, 8, 5, stride=4), torch.nn.ReLU(), torch.nn.Flatten())
+        self.project = torch.nn.LazyLinear(16)
+
+    def forward(self, x):
+        return torch.nn.functional.normalize(self.project(self.features(x / 255.0)), dim=1) * 32
+
+
+@pytest.fixture(scope="module")
+def models(tmp_path_factory):
+    directory = tmp_path_factory.mktemp("models")
+    net = TinyMapNet()
+    example = torch.zeros(2, 3, 32, 32)
+    net(example)
+    path = directory / "map.onnx"
+    torch.onnx.export(net, example, path, dynamo=False, opset_version=17, input_names=["map"],
+                      output_names=["descriptor"], dynamic_axes={"map": {0: "n"}, "descriptor": {0: "n"}})
+    model = onnx.load(str(path))
+    onnx.helper.set_model_props(model, {"aerloc.footprint_m": "115.2", "aerloc.input_px": "32", "aerloc.radius": "32"})
+    onnx.save(model, str(path))
+    return directory
+
+
+@pytest.fixture(scope="module")
+def demo_map():
+    area = load_area(AREA_DIR)
+    return MapRaster(area.map, area.transform, area.crs)
