@@ -69,8 +69,14 @@ def test_installed_node_runs_from_the_prefix(executable, tmp_path):
                             cwd=work, stderr=subprocess.PIPE, text=True,
                             env=dict(os.environ, PYTHONPATH=f"{site}{os.pathsep}{bindings}"))
     try:
-        url = re.search(r"http://localhost:(\d+)/", view.stderr.readline())
-        assert url, view.stderr.read()
+        # The serving line, after whatever the imports may warn about first (one line each).
+        lines, url = [], None
+        while url is None and len(lines) < 50:
+            lines.append(view.stderr.readline())
+            if not lines[-1]:
+                break  # the view exited
+            url = re.search(r"http://localhost:(\d+)/", lines[-1])
+        assert url, "".join(lines)
         base = f"http://127.0.0.1:{url.group(1)}/"
         with urllib.request.urlopen(base, timeout=30) as page:
             assert b'<canvas id="canvas">' in page.read()
