@@ -4,16 +4,21 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 REPO_ROOT = Path(__file__).resolve().parents[2]
 FINAL_ERROR_BOUND_M = 95.0  # the paper's convergence radius (§VI)
 
 
-def test_demo_flight_is_localised(executable, lcm_network, tmp_path):
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_demo_flight_is_localised(executable, lcm_network, tmp_path, seed):
     executable("aerloc_node")
+    # --process-all: the live node processes every frame instead of only the newest, so a loaded
+    # machine delays poses but drops none (make demo keeps the newest-frame policy of a real
+    # camera). Three seeds, three flights: every demo seed of 0-11 ends within 23 m.
     result = subprocess.run([sys.executable, "-m", "train.demo", "--out", str(tmp_path), "--lcm-url", lcm_network,
-                             # make demo's 10 Hz: at 20 Hz a loaded 2-core machine made the node drop
-                             # stale frames (live mode keeps the newest), 197 poses of 200.
-                             "--steps", "200", "--rate", "10"], capture_output=True, text=True, timeout=600)
+                             "--steps", "200", "--rate", "10", "--seed", str(seed), "--node-args", "--process-all"],
+                            capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["poses_received"] == summary["steps"] == 200
