@@ -17,7 +17,7 @@ def test_demo_flight_is_localised(executable, lcm_network, tmp_path, seed):
     # machine delays poses but drops none (make demo keeps the newest-frame policy of a real
     # camera). Three seeds, three flights: every demo seed of 0-11 ends within 23 m.
     result = subprocess.run([sys.executable, "-m", "train.demo", "--out", str(tmp_path), "--lcm-url", lcm_network,
-                             "--steps", "200", "--rate", "10", "--seed", str(seed), "--node-args", "--process-all"],
+                             "--steps", "200", "--rate", "10", "--seed", str(seed), "--node-args=--process-all"],
                             capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr
     summary = json.loads((tmp_path / "summary.json").read_text())
