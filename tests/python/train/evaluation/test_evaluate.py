@@ -1,4 +1,5 @@
 import json
+from pathlib import Path
 
 import pytest
 import torch
@@ -54,6 +55,17 @@ def test_recall_cli_on_exported_models(exported_models, tmp_path, capsys):
     assert "top-1% recall" in capsys.readouterr().out
     with pytest.raises(SystemExit, match="evaluate: error"):
         evaluate.main(["recall", "--models", str(tmp_path / "missing")])
+
+
+def test_the_shipped_models_retrieve_real_val_pairs(real_data_root, tmp_path, capsys):
+    """The shipped models on real val tiles, as models/README.md reports them (82% top-1% recall
+    over 5000 pairs): 200 pairs put the truth in the top 1% for well over 65% of them (a binomial
+    spread of about 3 points), where a broken crop, colour order or normalisation falls to chance."""
+    shipped = Path(__file__).resolve().parents[4] / "models"
+    evaluate.main(["recall", "--models", str(shipped), "--pairs", "200", "--out", str(tmp_path)])
+    result = json.loads((tmp_path / "recall_val.json").read_text())
+    assert result["pairs"] == 200 and result["top1_percent_recall"] > 0.65, result
+    assert "top-1% recall" in capsys.readouterr().out
 
 
 def test_orientation_oracle_finds_the_true_orientation(tiny_config):
