@@ -16,6 +16,7 @@
 #include <stdexcept>
 
 #include "file_header.hpp"
+#include "read_exactly.hpp"
 
 namespace aerloc {
 
@@ -69,19 +70,6 @@ struct FdCloser {
   ~FdCloser() { close(fd); }
 };
 
-// Reads exactly n bytes at `offset`, retrying short reads; false on error or end of file.
-bool pread_all(int fd, unsigned char* out, size_t n, uint64_t offset) {
-  while (n > 0) {
-    const ssize_t r = ::pread(fd, out, n, static_cast<off_t>(offset));
-    if (r < 0 && errno == EINTR) continue;
-    if (r <= 0) return false;
-    out += r;
-    n -= static_cast<size_t>(r);
-    offset += static_cast<uint64_t>(r);
-  }
-  return true;
-}
-
 // Whether any of `count` float32 components has all exponent bits set (inf or NaN).
 // Written as an integer OR-reduction, which the compiler vectorises.
 bool any_non_finite_f32(const unsigned char* p, size_t count) {
@@ -114,7 +102,7 @@ DataCheck check_data(int fd, const std::string& path, GridDtype dtype, uint64_t 
   for (uint64_t done = 0; done < data_bytes;) {
     const size_t n = static_cast<size_t>(std::min<uint64_t>(kChunk, data_bytes - done));
     errno = 0;  // a file shrunk since fstat reads short without an error
-    if (!pread_all(fd, buffer.data(), n, kHeaderBytes + done))
+    if (!detail::read_exactly(fd, kHeaderBytes + done, buffer.data(), n))
       fail(path, std::string("cannot read file: ") + (errno != 0 ? std::strerror(errno) : "short read"));
     crc = crc32(crc, buffer.data(), static_cast<uInt>(n));
     if (dtype == GridDtype::kFloat32) out.non_finite |= any_non_finite_f32(buffer.data(), n / 4);
@@ -254,7 +242,7 @@ DescriptorGrid DescriptorGrid::load(const std::string& path) {
   if (file_size < kHeaderBytes)
     fail(path, "truncated header (" + std::to_string(file_size) + " bytes, need 512)");
   unsigned char h[kHeaderBytes];
-  if (!pread_all(fd, h, kHeaderBytes, 0)) fail(path, "cannot read the header");
+  if (!detail::read_exactly(fd, 0, h, kHeaderBytes)) fail(path, "cannot read the header");
 
   if (std::memcmp(h, kMagic, 8) != 0) fail(path, "bad magic (not an AERLGRID file)");
   const uint32_t version = read<uint32_t>(h + 8);

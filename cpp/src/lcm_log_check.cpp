@@ -1,6 +1,8 @@
 // Copyright aerloc authors.
 #include "aerloc/lcm_log_check.hpp"
 
+#include "read_exactly.hpp"
+
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -21,19 +23,6 @@ uint32_t be32(const unsigned char* b) {
 }
 
 uint64_t be64(const unsigned char* b) { return static_cast<uint64_t>(be32(b)) << 32 | be32(b + 4); }
-
-// Reads exactly n bytes at offset; false on a read error or end of file.
-bool read_at(int fd, uint64_t offset, unsigned char* out, size_t n) {
-  while (n > 0) {
-    const ssize_t r = pread(fd, out, n, static_cast<off_t>(offset));
-    if (r < 0 && errno == EINTR) continue;
-    if (r <= 0) return false;
-    out += r;
-    n -= static_cast<size_t>(r);
-    offset += static_cast<uint64_t>(r);
-  }
-  return true;
-}
 
 }  // namespace
 
@@ -79,7 +68,7 @@ LcmLogCheck check_lcm_log(const std::string& path, const LcmLogLimits& limits) {
   while (offset < size) {
     const uint64_t left = size - offset;
     const size_t available = static_cast<size_t>(std::min<uint64_t>(left, kLcmLogEventHeaderBytes));
-    if (!read_at(fd, offset, h, available)) {
+    if (!detail::read_exactly(fd, offset, h, available)) {
       stop(offset, std::string("read error (") + std::strerror(errno) + ")");
       break;
     }
@@ -124,7 +113,7 @@ LcmLogCheck check_lcm_log(const std::string& path, const LcmLogLimits& limits) {
       break;
     }
     channel.resize(static_cast<size_t>(channel_length));
-    if (!read_at(fd, offset + kLcmLogEventHeaderBytes, channel.data(), channel.size())) {
+    if (!detail::read_exactly(fd, offset + kLcmLogEventHeaderBytes, channel.data(), channel.size())) {
       stop(offset, std::string("read error (") + std::strerror(errno) + ")");
       break;
     }
