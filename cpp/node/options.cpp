@@ -93,6 +93,11 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
       if (v == "uniform") o.localiser.global_initialisation = aerloc::GlobalInitialisation::kUniform;
       else if (v == "retrieval") o.localiser.global_initialisation = aerloc::GlobalInitialisation::kRetrieval;
       else usage_error("bad value '" + v + "' for --init (need uniform or retrieval)");
+    } else if (arg == "--recovery-injection") {
+      const std::string v = value();
+      if (v == "uniform") o.localiser.recovery_injection = aerloc::RecoveryInjection::kUniform;
+      else if (v == "retrieval") o.localiser.recovery_injection = aerloc::RecoveryInjection::kRetrieval;
+      else usage_error("bad value '" + v + "' for --recovery-injection (need uniform or retrieval)");
     } else if (arg == "--retrieval-share")
       o.localiser.retrieval.share_of_entries = parse_double(arg, value(), 1e-9, 1.0);
     else if (arg == "--retrieval-uniform")
@@ -194,6 +199,8 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
   if (!terrain && !o.terrain_map.empty()) usage_error("--terrain-map is used only with --measurement brief, terrain-counts or object-counts");
   if (terrain && o.localiser.global_initialisation == aerloc::GlobalInitialisation::kRetrieval)
     usage_error("--init retrieval needs --measurement embedding (it searches the descriptor grid)");
+  if (terrain && o.localiser.recovery_injection == aerloc::RecoveryInjection::kRetrieval)
+    usage_error("--recovery-injection retrieval needs --measurement embedding (it searches the descriptor grid)");
   if (!(o.localiser.filter.recovery.alpha_slow < o.localiser.filter.recovery.alpha_fast))
     usage_error("--recovery-alpha-slow must be below --recovery-alpha-fast");
   if (o.log_in.empty() != o.log_out.empty()) usage_error("--log-in and --log-out go together");
@@ -263,6 +270,9 @@ std::string help_text() {
       "  --init uniform|retrieval  without a prior, where the particles start: uniformly over the grid\n"
       "                           (paper 1, default), or mostly around the grid entries nearest to the\n"
       "                           first frame's descriptor (issue 18; --measurement embedding only)\n"
+      "  --recovery-injection uniform|retrieval  where recovery injects particles while the filter is\n"
+      "                           lost: uniformly (augmented MCL, default) or around the grid entries\n"
+      "                           nearest to the frame's descriptor (--measurement embedding only)\n"
       "  --retrieval-share S      retrieval: seed around this share of the grid's entries, at least 50\n"
       "                           (default %g)\n"
       "  --retrieval-uniform S    retrieval: share of the particles still uniform (default %g)\n"

@@ -37,6 +37,8 @@ const LocaliserParams& checked_initialisation(const LocaliserParams& p) {
   if (p.global_initialisation == GlobalInitialisation::kRetrieval &&
       p.measurement_kind != MeasurementKind::kEmbedding)
     throw std::invalid_argument("Localiser: retrieval-seeded initialisation needs the embedding measurement");
+  if (p.recovery_injection == RecoveryInjection::kRetrieval && p.measurement_kind != MeasurementKind::kEmbedding)
+    throw std::invalid_argument("Localiser: retrieval-guided injection needs the embedding measurement");
   const RetrievalSeedingParams& r = p.retrieval;
   if (!(r.share_of_entries > 0.0) || r.min_candidates < 1 || !(r.uniform_share >= 0.0 && r.uniform_share <= 1.0) ||
       !(r.sigma_spacings > 0.0) || !(r.sigma_bins > 0.0) || !std::isfinite(r.share_of_entries + r.sigma_spacings + r.sigma_bins))
@@ -154,6 +156,18 @@ int Localiser::seed_from_retrieval(const Observation& observation) {
   seed_around_matches(filter_.particles(), matches, *grid_, params_.retrieval, filter_.rng());
   retrieval_pending_ = false;
   return static_cast<int>(matches.size());
+}
+
+ParticleFilter::InjectionSampler Localiser::injection_sampler(const Observation& observation) {
+  // Only when this step will inject: the scan costs one pass over the grid.
+  if (params_.recovery_injection != RecoveryInjection::kRetrieval || !(filter_.monitor().injection_probability() > 0.0))
+    return {};
+  const auto& descriptor = std::get<DescriptorMeasurementModel::Observation>(observation);
+  auto matches = std::make_shared<const std::vector<GridMatch>>(
+      nearest_grid_entries(*grid_, descriptor, retrieval_candidates(*grid_, params_.retrieval)));
+  return [matches, grid = grid_, params = params_.retrieval](std::mt19937_64& rng, double& x, double& y, double& yaw) {
+    draw_around_matches(*matches, *grid, params, rng, x, y, yaw);
+  };
 }
 
 void Localiser::initialise_in_disc(double x, double y, double radius_m, double yaw, double yaw_sigma) {
@@ -285,7 +299,7 @@ LocaliserResult Localiser::step(const cv::Mat& image, double metres_per_pixel, i
   // while the likelihood monitor says the filter is lost, resampling with uniform injection.
   t0 = Clock::now();
   if (!r.update_skipped) {
-    const ResampleResult resampling = filter_.resample_or_inject();
+    const ResampleResult resampling = filter_.resample_or_inject(injection_sampler(observation));
     r.resampled = resampling.resampled;
     r.injected = resampling.injected;
   }

@@ -143,7 +143,7 @@ bool ParticleFilter::resample_if_needed() {
   return true;
 }
 
-ResampleResult ParticleFilter::resample_or_inject() {
+ResampleResult ParticleFilter::resample_or_inject(const InjectionSampler& sampler) {
   ResampleResult result;
   const double p = monitor_.injection_probability();
   const int n = particles_.size();
@@ -161,9 +161,14 @@ ResampleResult ParticleFilter::resample_or_inject() {
   std::uniform_real_distribution<double> ux(b.min_x, b.max_x), uy(b.min_y, b.max_y), uyaw(-kPi, kPi);
   for (int i = 0; i < count; ++i) {
     if (!inject(rng_)) continue;
-    particles_.x[i] = ux(rng_);
-    particles_.y[i] = uy(rng_);
-    particles_.yaw[i] = wrap_angle(uyaw(rng_));
+    if (sampler) {
+      sampler(rng_, particles_.x[i], particles_.y[i], particles_.yaw[i]);
+      particles_.yaw[i] = wrap_angle(particles_.yaw[i]);
+    } else {
+      particles_.x[i] = ux(rng_);
+      particles_.y[i] = uy(rng_);
+      particles_.yaw[i] = wrap_angle(uyaw(rng_));
+    }
     ++result.injected;
   }
   // The averages described the cloud before the injection (RecoveryParams::reset_after_injection).

@@ -76,23 +76,48 @@ int retrieval_candidates(const DescriptorGrid& grid, const RetrievalSeedingParam
                                            std::min(entries, std::ceil(params.share_of_entries * entries))));
 }
 
+namespace {
+
+// A Gaussian draw around match m (σ from params), clipped to the node rectangle. `normal` is
+// the caller's N(0, 1), kept across draws (it hands out its values in pairs).
+void draw_near(const GridMatch& m, const DescriptorGrid& grid, const RetrievalSeedingParams& params,
+               std::normal_distribution<double>& normal, std::mt19937_64& rng, double& x, double& y,
+               double& yaw) {
+  const Bounds b = grid.bounds();
+  const double sigma_xy = params.sigma_spacings * grid.spacing();
+  const double sigma_yaw = params.sigma_bins * 2.0 * kPi / grid.orientations();
+  x = std::clamp(m.x + sigma_xy * normal(rng), b.min_x, b.max_x);
+  y = std::clamp(m.y + sigma_xy * normal(rng), b.min_y, b.max_y);
+  yaw = wrap_angle(m.yaw + sigma_yaw * normal(rng));
+}
+
+}  // namespace
+
+void draw_around_matches(const std::vector<GridMatch>& matches, const DescriptorGrid& grid,
+                         const RetrievalSeedingParams& params, std::mt19937_64& rng, double& x, double& y,
+                         double& yaw) {
+  if (std::bernoulli_distribution(std::clamp(params.uniform_share, 0.0, 1.0))(rng)) {
+    const Bounds b = grid.bounds();
+    x = std::uniform_real_distribution<double>(b.min_x, b.max_x)(rng);
+    y = std::uniform_real_distribution<double>(b.min_y, b.max_y)(rng);
+    yaw = wrap_angle(std::uniform_real_distribution<double>(-kPi, kPi)(rng));
+    return;
+  }
+  const size_t k = std::uniform_int_distribution<size_t>(0, matches.size() - 1)(rng);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  draw_near(matches[k], grid, params, normal, rng, x, y, yaw);
+}
+
 void seed_around_matches(Particles& particles, const std::vector<GridMatch>& matches,
                          const DescriptorGrid& grid, const RetrievalSeedingParams& params,
                          std::mt19937_64& rng) {
   const int n = particles.size();
   if (matches.empty() || n == 0) return;
   const int seeded = static_cast<int>(std::lround((1.0 - std::clamp(params.uniform_share, 0.0, 1.0)) * n));
-  const Bounds b = grid.bounds();
-  const double sigma_xy = params.sigma_spacings * grid.spacing();
-  const double sigma_yaw = params.sigma_bins * 2.0 * kPi / grid.orientations();
   std::normal_distribution<double> normal(0.0, 1.0);
-  for (int p = 0; p < seeded; ++p) {
-    // Candidates in turn, so each gets an equal share (± 1).
-    const GridMatch& m = matches[static_cast<size_t>(p) % matches.size()];
-    particles.x[p] = std::clamp(m.x + sigma_xy * normal(rng), b.min_x, b.max_x);
-    particles.y[p] = std::clamp(m.y + sigma_xy * normal(rng), b.min_y, b.max_y);
-    particles.yaw[p] = wrap_angle(m.yaw + sigma_yaw * normal(rng));
-  }
+  for (int p = 0; p < seeded; ++p)  // candidates in turn, so each gets an equal share (± 1)
+    draw_near(matches[static_cast<size_t>(p) % matches.size()], grid, params, normal, rng, particles.x[p],
+              particles.y[p], particles.yaw[p]);
   particles.log_weight.setConstant(-std::log(static_cast<double>(n)));
 }
 

@@ -503,3 +503,48 @@ TEST(Localiser, InitialiseInDiscFillsTheDiscUniformly) {
   EXPECT_NEAR((loc.filter().particles().yaw > kPi / 2).cast<double>().mean(), 0.25, 0.02);
   EXPECT_LE(loc.filter().particles().yaw.abs().maxCoeff(), kPi);
 }
+
+// Retrieval-guided recovery (RecoveryInjection::kRetrieval): a filter tracking far from the only
+// place that matches the camera gets lost, and the particles recovery injects land at that place
+// instead of uniformly over the area.
+TEST(Localiser, RetrievalInjectionDrawsLostParticlesWhereTheFrameMatchesTheMap) {
+  const int w = 26, h = 26, th = 8;
+  std::vector<float> data(static_cast<size_t>(w) * h * th * 16, 0.f);
+  for (size_t n = 0; n < data.size(); n += 16) data[n] = 32.f;
+  const int ti = 20, tj = 5, tk = 2;
+  const size_t at = ((static_cast<size_t>(tj) * w + ti) * th + tk) * 16;
+  data[at] = 0.f;
+  data[at + 1] = 32.f;
+  const auto grid = std::make_shared<const aerloc::DescriptorGrid>(
+      w, h, th, 16, std::array<double, 6>{0.0, 80.0, 0.0, 2000.0, 0.0, -80.0}, data, 115.2, 32.0, 64, "EPSG:32618");
+  const double tx = grid->node_x(ti), ty = grid->node_y(tj);
+  cv::Mat textured(128, 128, CV_8UC1);
+  cv::RNG(5).fill(textured, cv::RNG::UNIFORM, 0, 255);
+  const auto near_truth_after_injection = [&](aerloc::RecoveryInjection injection) {
+    aerloc::LocaliserParams params;
+    params.filter.initial_particles = 5000;
+    params.recovery_injection = injection;
+    params.retrieval.min_candidates = 1;  // every other entry ties with the common descriptor:
+    params.retrieval.share_of_entries = 1e-6;  // only the distinct one is a candidate
+    int step = 0;
+    aerloc::Localiser loc(params, grid, [&](const cv::Mat&, double) {
+      Eigen::VectorXf d = Eigen::VectorXf::Zero(16);
+      d[step < 15 ? 0 : 1] = 32.f;  // the map's common descriptor, then only the distinct entry's
+      return d;
+    });
+    loc.initialise_at(300.0, 300.0, 0.0, 20.0, 0.1);  // tracking 1.9 km from (tx, ty)
+    int injected = 0;
+    for (; step < 60 && injected < 300; ++step) injected += loc.step(textured, 0.9, step).injected;
+    EXPECT_GE(injected, 300) << "recovery injected too little";
+    const aerloc::Particles& p = loc.filter().particles();
+    int near = 0;
+    for (int n = 0; n < p.size(); ++n)
+      near += std::hypot(p.x[n] - tx, p.y[n] - ty) < 120.0 && std::abs(aerloc::wrap_angle(p.yaw[n] - kPi / 2)) < kPi / 4;
+    return near;
+  };
+  const int uniform = near_truth_after_injection(aerloc::RecoveryInjection::kUniform);
+  const int retrieval = near_truth_after_injection(aerloc::RecoveryInjection::kRetrieval);
+  // Uniform injection puts < 1% of what it injects within 120 m and 45° of the place; retrieval
+  // about 80% of it (the rest uniform).
+  EXPECT_GT(retrieval, 10 * std::max(uniform, 5)) << retrieval << " vs " << uniform;
+}

@@ -70,13 +70,22 @@ enum class GlobalInitialisation {
                ///< frame's descriptor (retrieval.hpp), the rest uniform; embedding only
 };
 
+/// Where recovery (augmented MCL, recovery.hpp) draws the particles it injects while the filter
+/// is lost.
+enum class RecoveryInjection {
+  kUniform,    ///< Thrun's augmented MCL: uniformly over the grid and yaw
+  kRetrieval,  ///< issue 15/18: around the grid entries nearest to this frame's descriptor
+               ///< (retrieval.hpp, as kRetrieval initialisation spreads them); embedding only
+};
+
 /// Parameters of Localiser: the choice of measurement and odometry, then one struct per
 /// component (only the chosen ones are used).
 struct LocaliserParams {
   MeasurementKind measurement_kind = MeasurementKind::kEmbedding;
   OdometryKind odometry_kind = OdometryKind::kHomography;
   GlobalInitialisation global_initialisation = GlobalInitialisation::kUniform;
-  RetrievalSeedingParams retrieval;  ///< kRetrieval
+  RecoveryInjection recovery_injection = RecoveryInjection::kUniform;
+  RetrievalSeedingParams retrieval;  ///< GlobalInitialisation::kRetrieval, RecoveryInjection::kRetrieval
   /// model_path is used; input_px and footprint_m are taken from the grid header when it
   /// declares them (> 0), so that the camera crop matches the map crops of the grid.
   ImageEmbedderParams embedder;
@@ -228,6 +237,9 @@ class Localiser {
   /// kRetrieval: seeds most particles around the grid entries nearest to the observation's
   /// descriptor; returns how many entries.
   int seed_from_retrieval(const Observation& observation);
+  /// RecoveryInjection::kRetrieval, on a step that will inject: draws around the grid entries
+  /// nearest to the observation's descriptor; otherwise empty (uniform injection).
+  ParticleFilter::InjectionSampler injection_sampler(const Observation& observation);
   /// Forgets the confidence check's state (a new initialisation).
   void reset_confidence();
   /// ConfidenceCheckParams applied to r.estimate (after the filter's own flag).

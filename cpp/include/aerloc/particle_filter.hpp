@@ -9,6 +9,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <functional>
 #include <random>
 
 #include "aerloc/cluster_estimation.hpp"
@@ -109,11 +110,15 @@ class ParticleFilter {
   int resample_count(bool reduce) const;
   /// Low-variance (systematic) resampling to `count` particles; weights become uniform.
   void resample(int count);
+  /// Draws one injected pose (x, y, yaw) with the filter's generator; empty: uniform over the
+  /// injection bounds and yaw.
+  using InjectionSampler = std::function<void(std::mt19937_64&, double&, double&, double&)>;
   /// Step 5 with recovery (augmented MCL): when the likelihood monitor gives an injection
   /// probability p > 0, resample (to resample_count()) and replace each particle with
-  /// probability p by one drawn uniformly over the injection bounds and yaw, then tell the
-  /// monitor (RecoveryParams::reset_after_injection). Otherwise resample_if_needed().
-  ResampleResult resample_or_inject();
+  /// probability p by one drawn from `sampler` (by default uniformly over the injection bounds
+  /// and yaw), then tell the monitor (RecoveryParams::reset_after_injection). Otherwise
+  /// resample_if_needed().
+  ResampleResult resample_or_inject(const InjectionSampler& sampler = {});
   /// Where resample_or_inject() draws from (init_uniform() sets it too).
   void set_injection_bounds(const Bounds& bounds);
 

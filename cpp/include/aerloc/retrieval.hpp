@@ -52,6 +52,15 @@ struct RetrievalSeedingParams {
 /// The number of candidates `params` asks of `grid`.
 int retrieval_candidates(const DescriptorGrid& grid, const RetrievalSeedingParams& params);
 
+/// One pose drawn the way seed_around_matches() spreads its particles: with probability
+/// uniform_share uniformly over the grid's node rectangle and yaw, else Gaussian around a
+/// candidate chosen uniformly (clipped to the rectangle). `matches` must not be empty. Recovery
+/// uses it to inject particles where the current frame matches the map (Localiser,
+/// RecoveryInjection::kRetrieval).
+void draw_around_matches(const std::vector<GridMatch>& matches, const DescriptorGrid& grid,
+                         const RetrievalSeedingParams& params, std::mt19937_64& rng, double& x, double& y,
+                         double& yaw);
+
 /// Replaces the first (1 − uniform_share)·N particles of `particles` by Gaussian draws around
 /// `matches` (an equal share each, clipped to `bounds`), leaving the rest (e.g. uniform draws)
 /// as they are, and sets every weight to 1/N. `matches` empty: nothing changes.

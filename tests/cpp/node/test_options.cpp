@@ -160,6 +160,12 @@ TEST(ParseOptions, InitialisationIsParsedAndChecked) {
   expect_refused({"--grid", "g", "--init", "retrieval", "--measurement", "brief", "--terrain-map", "t"},
                  {"--init retrieval needs --measurement embedding"});
   EXPECT_NE(aerloc_node::help_text().find("--init uniform|retrieval"), std::string::npos);
+  EXPECT_EQ(parse({"--grid", "g", "--recovery-injection", "retrieval"}).options.localiser.recovery_injection,
+            aerloc::RecoveryInjection::kRetrieval);
+  EXPECT_EQ(parse({"--grid", "g"}).options.localiser.recovery_injection, aerloc::RecoveryInjection::kUniform);
+  expect_refused({"--grid", "g", "--recovery-injection", "gps"}, {"--recovery-injection", "uniform or retrieval"});
+  expect_refused({"--grid", "g", "--recovery-injection", "retrieval", "--measurement", "brief", "--terrain-map", "t"},
+                 {"--recovery-injection retrieval needs --measurement embedding"});
 }
 
 }  // namespace
