@@ -43,6 +43,21 @@ std::shared_ptr<const aerloc::DescriptorGrid> constant_grid() {
       5, 5, 8, 16, std::array<double, 6>{0.0, 10.0, 0.0, 40.0, 0.0, -10.0}, data, 50.0, 32.0, 64,
       "EPSG:32618");
 }
+
+// A 2 km × 2 km grid (26 × 26 nodes at 80 m, 8 orientations) whose every descriptor is 32·e₀
+// but one, 32·e₁ at node kDistinctNode and yaw 90° (bin 2): the only place a camera seeing e₁
+// matches.
+constexpr int kDistinctNode[2] = {20, 5};
+std::shared_ptr<const aerloc::DescriptorGrid> distinct_entry_grid() {
+  const int w = 26, h = 26, th = 8;
+  std::vector<float> data(static_cast<size_t>(w) * h * th * 16, 0.f);
+  for (size_t n = 0; n < data.size(); n += 16) data[n] = 32.f;
+  const size_t at = ((static_cast<size_t>(kDistinctNode[1]) * w + kDistinctNode[0]) * th + 2) * 16;
+  data[at] = 0.f;
+  data[at + 1] = 32.f;
+  return std::make_shared<const aerloc::DescriptorGrid>(
+      w, h, th, 16, std::array<double, 6>{0.0, 80.0, 0.0, 2000.0, 0.0, -80.0}, data, 115.2, 32.0, 64, "EPSG:32618");
+}
 }  // namespace
 
 TEST(Localiser, SyntheticFlightEndToEnd) {
@@ -426,16 +441,8 @@ TEST(Localiser, PredictOnlyMovesWithTheFailurePriorAndRestartsTheOdometry) {
 // a descriptor of their own, the first frame that shows it puts most particles there; uniform
 // initialisation puts about the node's share of the area there.
 TEST(Localiser, RetrievalSeedsMostParticlesAtTheEntriesNearestTheFirstDescriptor) {
-  const int w = 26, h = 26, th = 8;
-  std::vector<float> data(static_cast<size_t>(w) * h * th * 16, 0.f);
-  for (size_t n = 0; n < data.size(); n += 16) data[n] = 32.f;
-  const int ti = 20, tj = 5, tk = 2;  // the distinct entry: node (20, 5) at yaw 90°
-  const size_t at = ((static_cast<size_t>(tj) * w + ti) * th + tk) * 16;
-  data[at] = 0.f;
-  data[at + 1] = 32.f;
-  const auto grid = std::make_shared<const aerloc::DescriptorGrid>(
-      w, h, th, 16, std::array<double, 6>{0.0, 80.0, 0.0, 2000.0, 0.0, -80.0}, data, 115.2, 32.0, 64, "EPSG:32618");
-  const double tx = grid->node_x(ti), ty = grid->node_y(tj);
+  const auto grid = distinct_entry_grid();
+  const double tx = grid->node_x(kDistinctNode[0]), ty = grid->node_y(kDistinctNode[1]);
   const auto embed = [](const cv::Mat&, double) {
     Eigen::VectorXf d = Eigen::VectorXf::Zero(16);
     d[1] = 32.f;
@@ -508,16 +515,8 @@ TEST(Localiser, InitialiseInDiscFillsTheDiscUniformly) {
 // place that matches the camera gets lost, and the particles recovery injects land at that place
 // instead of uniformly over the area.
 TEST(Localiser, RetrievalInjectionDrawsLostParticlesWhereTheFrameMatchesTheMap) {
-  const int w = 26, h = 26, th = 8;
-  std::vector<float> data(static_cast<size_t>(w) * h * th * 16, 0.f);
-  for (size_t n = 0; n < data.size(); n += 16) data[n] = 32.f;
-  const int ti = 20, tj = 5, tk = 2;
-  const size_t at = ((static_cast<size_t>(tj) * w + ti) * th + tk) * 16;
-  data[at] = 0.f;
-  data[at + 1] = 32.f;
-  const auto grid = std::make_shared<const aerloc::DescriptorGrid>(
-      w, h, th, 16, std::array<double, 6>{0.0, 80.0, 0.0, 2000.0, 0.0, -80.0}, data, 115.2, 32.0, 64, "EPSG:32618");
-  const double tx = grid->node_x(ti), ty = grid->node_y(tj);
+  const auto grid = distinct_entry_grid();
+  const double tx = grid->node_x(kDistinctNode[0]), ty = grid->node_y(kDistinctNode[1]);
   cv::Mat textured(128, 128, CV_8UC1);
   cv::RNG(5).fill(textured, cv::RNG::UNIFORM, 0, 255);
   const auto near_truth_after_injection = [&](aerloc::RecoveryInjection injection) {
