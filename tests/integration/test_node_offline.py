@@ -1,5 +1,6 @@
 """aerloc_node's offline mode: an LCM log of camera frames in, an LCM log of its output out."""
 import dataclasses
+import os
 import shutil
 import signal
 import subprocess
@@ -133,7 +134,9 @@ def test_offline_usage_errors(executable, arguments, words):
     assert result.returncode == 2 and words in result.stderr
 
 
-@pytest.mark.skipif(shutil.which("lcm-logger") is None or shutil.which("lcm-logplayer") is None,
+# A user without liblcm-bin may skip this; CI (CI=true) installs it, so there a missing tool fails.
+@pytest.mark.skipif(not os.environ.get("CI") and (shutil.which("lcm-logger") is None
+                                                  or shutil.which("lcm-logplayer") is None),
                     reason="LCM command-line tools (liblcm-bin) not installed")
 def test_standard_lcm_tools_interoperate(executable, lcm_network, tmp_path):
     """lcm-logger's log is a valid input; lcm-logplayer replays the node's output log."""
