@@ -149,25 +149,16 @@ void Localiser::initialise_global() {
   retrieval_pending_ = params_.global_initialisation == GlobalInitialisation::kRetrieval;
 }
 
-int Localiser::seed_from_retrieval(const Observation& observation) {
+std::vector<GridMatch> Localiser::retrieval_matches(const Observation& observation) const {
   const auto& descriptor = std::get<DescriptorMeasurementModel::Observation>(observation);
-  const std::vector<GridMatch> matches =
-      nearest_grid_entries(*grid_, descriptor, retrieval_candidates(*grid_, params_.retrieval));
+  return nearest_grid_entries(*grid_, descriptor, retrieval_candidates(*grid_, params_.retrieval));
+}
+
+int Localiser::seed_from_retrieval(const Observation& observation) {
+  const std::vector<GridMatch> matches = retrieval_matches(observation);
   seed_around_matches(filter_.particles(), matches, *grid_, params_.retrieval, filter_.rng());
   retrieval_pending_ = false;
   return static_cast<int>(matches.size());
-}
-
-ParticleFilter::InjectionSampler Localiser::injection_sampler(const Observation& observation) {
-  // Only when this step will inject: the scan costs one pass over the grid.
-  if (params_.recovery_injection != RecoveryInjection::kRetrieval || !(filter_.monitor().injection_probability() > 0.0))
-    return {};
-  const auto& descriptor = std::get<DescriptorMeasurementModel::Observation>(observation);
-  auto matches = std::make_shared<const std::vector<GridMatch>>(
-      nearest_grid_entries(*grid_, descriptor, retrieval_candidates(*grid_, params_.retrieval)));
-  return [matches, grid = grid_, params = params_.retrieval](std::mt19937_64& rng, double& x, double& y, double& yaw) {
-    draw_around_matches(*matches, *grid, params, rng, x, y, yaw);
-  };
 }
 
 void Localiser::initialise_in_disc(double x, double y, double radius_m, double yaw, double yaw_sigma) {
@@ -299,7 +290,17 @@ LocaliserResult Localiser::step(const cv::Mat& image, double metres_per_pixel, i
   // while the likelihood monitor says the filter is lost, resampling with uniform injection.
   t0 = Clock::now();
   if (!r.update_skipped) {
-    const ResampleResult resampling = filter_.resample_or_inject(injection_sampler(observation));
+    // RecoveryInjection::kRetrieval, on a step that will inject (the scan is one pass over the
+    // grid): draw the injected particles where this frame matches the map.
+    std::vector<GridMatch> matches;
+    ParticleFilter::InjectionSampler sampler;
+    if (params_.recovery_injection == RecoveryInjection::kRetrieval && filter_.monitor().injection_probability() > 0.0) {
+      matches = retrieval_matches(observation);
+      sampler = [&](std::mt19937_64& rng, double& x, double& y, double& yaw) {
+        draw_around_matches(matches, *grid_, params_.retrieval, rng, x, y, yaw);
+      };
+    }
+    const ResampleResult resampling = filter_.resample_or_inject(sampler);
     r.resampled = resampling.resampled;
     r.injected = resampling.injected;
   }

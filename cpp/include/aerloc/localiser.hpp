@@ -237,9 +237,8 @@ class Localiser {
   /// kRetrieval: seeds most particles around the grid entries nearest to the observation's
   /// descriptor; returns how many entries.
   int seed_from_retrieval(const Observation& observation);
-  /// RecoveryInjection::kRetrieval, on a step that will inject: draws around the grid entries
-  /// nearest to the observation's descriptor; otherwise empty (uniform injection).
-  ParticleFilter::InjectionSampler injection_sampler(const Observation& observation);
+  /// The grid entries nearest to the observation's descriptor (RetrievalSeedingParams' count).
+  std::vector<GridMatch> retrieval_matches(const Observation& observation) const;
   /// Forgets the confidence check's state (a new initialisation).
   void reset_confidence();
   /// ConfidenceCheckParams applied to r.estimate (after the filter's own flag).
