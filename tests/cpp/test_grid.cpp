@@ -64,8 +64,10 @@ std::vector<unsigned char> linear_bytes(uint32_t dtype) {
   return aerloc_test::grid_bytes(s, linear_values(s));
 }
 
+// The dtype is part of the file name: ctest runs each dtype's case as its own process, in parallel
+// with -j.
 std::string write_linear(const std::string& name, uint32_t dtype) {
-  const std::string path = aerloc_test::tmp_path(name);
+  const std::string path = aerloc_test::tmp_path(std::to_string(dtype) + "_" + name);
   aerloc_test::write_bytes(path, linear_bytes(dtype));
   return path;
 }
@@ -289,7 +291,7 @@ TEST_P(GridByDtype, MappedReaderMatchesAReferenceInterpolation) {
     s.dtype = GetParam();
     bytes = aerloc_test::grid_bytes(s, v);
   }
-  const std::string path = aerloc_test::tmp_path("reference.bin");
+  const std::string path = aerloc_test::tmp_path(std::to_string(GetParam()) + "_reference.bin");
   aerloc_test::write_bytes(path, bytes);
   const DescriptorGrid g = DescriptorGrid::load(path);
   EXPECT_EQ(all_descriptors(g), v);
