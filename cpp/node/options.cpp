@@ -102,6 +102,8 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
       o.localiser.retrieval.share_of_entries = parse_double(arg, value(), 1e-9, 1.0);
     else if (arg == "--retrieval-uniform")
       o.localiser.retrieval.uniform_share = parse_double(arg, value(), 0.0, 1.0);
+    else if (arg == "--retrieval-search")
+      o.localiser.search.share = parse_double(arg, value(), 0.0, 1.0);
     else if (arg == "--particles")  // the initial count, and KLD's maximum
       o.localiser.filter.initial_particles = o.localiser.filter.kld.max_particles =
           static_cast<int>(parse_int(arg, value(), 1, 10000000));
@@ -115,6 +117,8 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
       o.localiser.motion.sigma_yaw_rad = parse_double(arg, value(), 0.0, 180.0) * kDegree;
     else if (arg == "--converged-spread")
       o.localiser.filter.convergence_threshold_m = parse_double(arg, value(), 0.0, 1e6);
+    else if (arg == "--follow-ratio")
+      o.localiser.filter.follow_switch_ratio = parse_double(arg, value(), 1.0, 1e6);
     else if (arg == "--seed") {
       const char* v = value();
       errno = 0;
@@ -201,6 +205,8 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
     usage_error("--init retrieval needs --measurement embedding (it searches the descriptor grid)");
   if (terrain && o.localiser.recovery_injection == aerloc::RecoveryInjection::kRetrieval)
     usage_error("--recovery-injection retrieval needs --measurement embedding (it searches the descriptor grid)");
+  if (terrain && o.localiser.search.share > 0.0)
+    usage_error("--retrieval-search needs --measurement embedding (it searches the descriptor grid)");
   if (!(o.localiser.filter.recovery.alpha_slow < o.localiser.filter.recovery.alpha_fast))
     usage_error("--recovery-alpha-slow must be below --recovery-alpha-fast");
   if (o.log_in.empty() != o.log_out.empty()) usage_error("--log-in and --log-out go together");
@@ -276,6 +282,9 @@ std::string help_text() {
       "  --retrieval-share S      retrieval: seed around this share of the grid's entries, at least 50\n"
       "                           (default %g)\n"
       "  --retrieval-uniform S    retrieval: share of the particles still uniform (default %g)\n"
+      "  --retrieval-search S     while no cluster holds half the weight, redraw this share of the\n"
+      "                           particles per step around the frame's retrieval matches (sensor\n"
+      "                           resetting; --measurement embedding only; default %g, 0 = off)\n"
       "  --prior LAT,LON,RADIUS_M[,YAW_DEG,YAW_SIGMA_DEG]  start the particles uniformly within RADIUS_M\n"
       "                           of (LAT, LON) (WGS84 degrees), yaw ~ N(YAW, SIGMA^2) (ENU, as pose_t)\n"
       "                           or uniform without one (default: uniformly over the grid)\n"
@@ -312,9 +321,12 @@ std::string help_text() {
       "                           estimate moving as the odometry says (default %d)\n"
       "  --particles-schedule kld|paper  particle count at each resampling: KLD sampling (Fox 2003,\n"
       "                           2000-20000, the default) or the paper's 10%% decay to --min-particles\n"
-      "  --converged-spread M     report converged when the heaviest cluster's position spread (largest\n"
+      "  --converged-spread M     report converged when the estimate's cluster's position spread (largest\n"
       "                           standard deviation) is below M metres, it holds most of the weight and\n"
       "                           the likelihood monitor does not say lost (docs/reliability.md) (default %g)\n"
+      "  --follow-ratio R         the estimate stays with the cluster where the last estimate moved to\n"
+      "                           until another holds more than R times its weight (default %g; 1 = always\n"
+      "                           the heaviest cluster)\n"
       "  --seed S                 random seed; same seed and input, same output (default %llu)\n"
       "  --min-texture-std V      frames whose grey-level standard deviation is below V (fog, water,\n"
       "                           a blank frame) skip the measurement update: predict only (default %g;\n"
@@ -356,9 +368,9 @@ std::string help_text() {
       "footprint) or not in a projected CRS in metres, an output log that is unwritable or would\n"
       "destroy a file, a --prior whose disc misses the grid, or no multicast route, 2 bad usage, 128+N\n"
       "offline run ended by signal N\n",
-      kDefaultLcmUrl, od.particles_max, d.retrieval.share_of_entries, d.retrieval.uniform_share, od.prior_channel.c_str(), d.filter.initial_particles, d.filter.kld.min_particles, d.filter.min_particles, d.filter.resample_threshold,
+      kDefaultLcmUrl, od.particles_max, d.retrieval.share_of_entries, d.retrieval.uniform_share, d.search.share, od.prior_channel.c_str(), d.filter.initial_particles, d.filter.kld.min_particles, d.filter.min_particles, d.filter.resample_threshold,
       d.motion.sigma_xy_m, d.motion.sigma_yaw_rad / kDegree, d.measurement.sharpness, d.confidence.min_mean_log_ratio, d.confidence.hold_steps,
-      d.filter.convergence_threshold_m, static_cast<unsigned long long>(d.filter.seed),
+      d.filter.convergence_threshold_m, d.filter.follow_switch_ratio, static_cast<unsigned long long>(d.filter.seed),
       d.min_texture_std, d.filter.recovery.enabled ? "on" : "off", d.filter.recovery.alpha_slow,
       d.filter.recovery.alpha_fast, d.filter.recovery.tolerance,
       d.filter.recovery.max_injection_fraction, ImageLimits{}.max_pixels,

@@ -39,6 +39,10 @@ const LocaliserParams& checked_initialisation(const LocaliserParams& p) {
     throw std::invalid_argument("Localiser: retrieval-seeded initialisation needs the embedding measurement");
   if (p.recovery_injection == RecoveryInjection::kRetrieval && p.measurement_kind != MeasurementKind::kEmbedding)
     throw std::invalid_argument("Localiser: retrieval-guided injection needs the embedding measurement");
+  if (!(p.search.share >= 0.0 && p.search.share <= 1.0) || !(p.search.max_cluster_weight >= 0.0 && p.search.max_cluster_weight <= 1.0))
+    throw std::invalid_argument("Localiser: search injection needs share and max_cluster_weight in [0, 1]");
+  if (p.search.share > 0.0 && p.measurement_kind != MeasurementKind::kEmbedding)
+    throw std::invalid_argument("Localiser: search injection needs the embedding measurement");
   const RetrievalSeedingParams& r = p.retrieval;
   if (!(r.share_of_entries > 0.0) || r.min_candidates < 1 || !(r.uniform_share >= 0.0 && r.uniform_share <= 1.0) ||
       !(r.sigma_spacings > 0.0) || !(r.sigma_bins > 0.0) || !std::isfinite(r.share_of_entries + r.sigma_spacings + r.sigma_bins))
@@ -192,12 +196,8 @@ void Localiser::check_confidence(LocaliserResult& r, const Observation& observat
   // Motion consistency: where the last estimate would be now by the odometry, against where
   // the estimate is. A switch to another hypothesis moves it by hundreds of metres.
   bool jumped = false;
-  if (has_last_estimate_ && r.odometry.valid) {
-    const OdometryResult& u = r.odometry;
-    const double cy = std::cos(last_estimate_.yaw), sy = std::sin(last_estimate_.yaw);
-    const double px = last_estimate_.x + cy * u.forward_m - sy * u.left_m;
-    const double py = last_estimate_.y + sy * u.forward_m + cy * u.left_m;
-    const double jump = std::hypot(e.x - px, e.y - py);
+  if (const auto predicted = last_estimate_moved(r.odometry); predicted && r.odometry.valid) {
+    const double jump = std::hypot(e.x - predicted->x(), e.y - predicted->y());
     jumped = jump > c.max_jump_m || !std::isfinite(jump);
   }
   steps_agreeing_ = e.converged && !jumped ? steps_agreeing_ + 1 : 0;
@@ -217,6 +217,13 @@ void Localiser::check_confidence(LocaliserResult& r, const Observation& observat
   if (!c.enabled) return;
   if (steps_agreeing_ < c.hold_steps) e.converged = false;
   if (calibrated && !(estimate_log_ratio_ >= c.min_mean_log_ratio)) e.converged = false;
+}
+
+std::optional<Eigen::Vector2d> Localiser::last_estimate_moved(const OdometryResult& u) const {
+  if (!has_last_estimate_) return std::nullopt;
+  const double cy = std::cos(last_estimate_.yaw), sy = std::sin(last_estimate_.yaw);
+  return Eigen::Vector2d(last_estimate_.x + cy * u.forward_m - sy * u.left_m,
+                         last_estimate_.y + sy * u.forward_m + cy * u.left_m);
 }
 
 LocaliserResult Localiser::step(const cv::Mat& image, double metres_per_pixel, int64_t utime) {
@@ -282,27 +289,28 @@ LocaliserResult Localiser::step(const cv::Mat& image, double metres_per_pixel, i
   } else {
     ++updates_skipped_;
   }
-  r.estimate = filter_.estimate();
+  r.estimate = filter_.estimate(last_estimate_moved(motion_.last_applied()));
   check_confidence(r, observation);
   r.timings.update = ms_since(t0);
 
   // 5. Low-variance resampling when Neff < 2N/3 (§V), to the KLD count or the paper's 10 % decay;
-  // while the likelihood monitor says the filter is lost, resampling with uniform injection.
+  // while the likelihood monitor says the filter is lost, resampling with uniform injection;
+  // while no hypothesis holds the weight, sensor resetting (SearchInjectionParams).
   t0 = Clock::now();
   if (!r.update_skipped) {
-    // RecoveryInjection::kRetrieval, on a step that will inject (the scan is one pass over the
-    // grid): draw the injected particles where this frame matches the map.
+    // The scan is one pass over the grid: only on a step that draws around this frame's matches.
+    const bool retrieval_recovery =
+        params_.recovery_injection == RecoveryInjection::kRetrieval && filter_.monitor().injection_probability() > 0.0;
+    const bool searching = params_.search.share > 0.0 && r.estimate.cluster_weight < params_.search.max_cluster_weight;
     std::vector<GridMatch> matches;
-    ParticleFilter::InjectionSampler sampler;
-    if (params_.recovery_injection == RecoveryInjection::kRetrieval && filter_.monitor().injection_probability() > 0.0) {
-      matches = retrieval_matches(observation);
-      sampler = [&](std::mt19937_64& rng, double& x, double& y, double& yaw) {
-        draw_around_matches(matches, *grid_, params_.retrieval, rng, x, y, yaw);
-      };
-    }
-    const ResampleResult resampling = filter_.resample_or_inject(sampler);
+    if (retrieval_recovery || searching) matches = retrieval_matches(observation);
+    const ParticleFilter::InjectionSampler around_matches = [&](std::mt19937_64& rng, double& x, double& y, double& yaw) {
+      draw_around_matches(matches, *grid_, params_.retrieval, rng, x, y, yaw);
+    };
+    const ResampleResult resampling = filter_.resample_or_inject(retrieval_recovery ? around_matches : nullptr);
     r.resampled = resampling.resampled;
     r.injected = resampling.injected;
+    if (searching) r.injected += filter_.inject(params_.search.share, around_matches);
   }
   r.timings.resample = ms_since(t0);
 
@@ -327,7 +335,7 @@ LocaliserResult Localiser::predict_only(int64_t utime) {
     filter_.predict(motion_, r.odometry);  // invalid: the failure prior
   }
   r.timings.predict = ms_since(t_start);
-  r.estimate = filter_.estimate();
+  r.estimate = filter_.estimate(last_estimate_moved(motion_.last_applied()));
   check_confidence(r, Observation{});
   r.steps = ++steps_;
   r.odometry_failures = odometry_failures_;

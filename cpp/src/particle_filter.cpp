@@ -91,7 +91,7 @@ double ParticleFilter::effective_particles() const {
   return 1.0 / (2.0 * particles_.log_weight).exp().sum();  // 1/Σw²
 }
 
-Estimate ParticleFilter::estimate() const {
+Estimate ParticleFilter::estimate(const std::optional<Eigen::Vector2d>& follow) const {
   Estimate e;
   e.particles = particles_.size();
   e.lost_probability = monitor_.lost_probability();
@@ -106,7 +106,15 @@ Estimate ParticleFilter::estimate() const {
     e.x = e.y = e.yaw = std::numeric_limits<double>::quiet_NaN();
     return e;
   }
-  const Cluster& best = clusters.front();
+  const Cluster* chosen = &clusters.front();  // the heaviest
+  if (follow && params_.follow_switch_ratio > 1.0) {
+    const Cluster* kept = nullptr;
+    double nearest = params_.follow_radius_m;
+    for (const Cluster& c : clusters)
+      if (const double d = std::hypot(c.x - follow->x(), c.y - follow->y()); d < nearest) nearest = d, kept = &c;
+    if (kept && kept->weight * params_.follow_switch_ratio >= chosen->weight) chosen = kept;
+  }
+  const Cluster& best = *chosen;
   e.x = best.x;
   e.y = best.y;
   e.yaw = best.yaw;
@@ -174,6 +182,23 @@ ResampleResult ParticleFilter::resample_or_inject(const InjectionSampler& sample
   // The averages described the cloud before the injection (RecoveryParams::reset_after_injection).
   monitor_.injected();
   return result;
+}
+
+int ParticleFilter::inject(double share, const InjectionSampler& sampler) {
+  const int n = particles_.size();
+  if (!(share > 0.0) || n == 0 || !sampler) return 0;
+  std::bernoulli_distribution replace(std::min(share, 1.0));
+  const double mean_log_weight = -std::log(static_cast<double>(n));
+  int injected = 0;
+  for (int i = 0; i < n; ++i) {
+    if (!replace(rng_)) continue;
+    sampler(rng_, particles_.x[i], particles_.y[i], particles_.yaw[i]);
+    particles_.yaw[i] = wrap_angle(particles_.yaw[i]);
+    particles_.log_weight[i] = mean_log_weight;
+    ++injected;
+  }
+  if (injected > 0) normalise();  // updated_ is false here, so the monitor is not fed
+  return injected;
 }
 
 void ParticleFilter::resample(int count) {

@@ -547,3 +547,57 @@ TEST(Localiser, RetrievalInjectionDrawsLostParticlesWhereTheFrameMatchesTheMap) 
   // about 80% of it (the rest uniform).
   EXPECT_GT(retrieval, 10 * std::max(uniform, 5)) << retrieval << " vs " << uniform;
 }
+
+// Sensor resetting while searching (SearchInjectionParams): while no cluster holds the weight,
+// each step redraws a share of the particles where the frame matches the map; once one
+// hypothesis holds it, nothing is injected.
+TEST(Localiser, SearchInjectionRedrawsParticlesWhereTheFrameMatchesOnlyWhileSearching) {
+  const auto grid = distinct_entry_grid();
+  const double tx = grid->node_x(kDistinctNode[0]), ty = grid->node_y(kDistinctNode[1]);
+  cv::Mat textured(128, 128, CV_8UC1);
+  cv::RNG(5).fill(textured, cv::RNG::UNIFORM, 0, 255);
+  const auto embed = [](const cv::Mat&, double) {
+    Eigen::VectorXf d = Eigen::VectorXf::Zero(16);
+    d[1] = 32.f;  // only the distinct entry's descriptor
+    return d;
+  };
+  aerloc::LocaliserParams params;
+  params.filter.initial_particles = 5000;
+  params.filter.kld.max_particles = 5000;
+  params.retrieval.min_candidates = 1;
+  params.retrieval.share_of_entries = 1e-6;
+  params.recovery_injection = aerloc::RecoveryInjection::kUniform;
+  params.filter.recovery.enabled = false;  // only the search injects
+  const auto near_truth = [&](const aerloc::Localiser& loc) {
+    const aerloc::Particles& p = loc.filter().particles();
+    int near = 0;
+    for (int n = 0; n < p.size(); ++n)
+      near += std::hypot(p.x[n] - tx, p.y[n] - ty) < 120.0 && std::abs(aerloc::wrap_angle(p.yaw[n] - kPi / 2)) < kPi / 4;
+    return static_cast<double>(near) / p.size();
+  };
+  {
+    params.search.share = 0.1;
+    aerloc::Localiser loc(params, grid, embed);
+    const aerloc::LocaliserResult r = loc.step(textured, 0.9, 0);
+    // A uniform cloud has no heavy cluster: 10% redrawn, 80% of those around the one match.
+    EXPECT_NEAR(r.injected, 500, 80);
+    EXPECT_GT(near_truth(loc), 0.06);
+  }
+  {
+    params.search.share = 0.0;
+    aerloc::Localiser loc(params, grid, embed);
+    EXPECT_EQ(loc.step(textured, 0.9, 0).injected, 0);
+    EXPECT_LT(near_truth(loc), 0.02);
+  }
+  {
+    params.search.share = 0.1;
+    aerloc::Localiser loc(params, grid, embed);
+    loc.initialise_at(300.0, 300.0, 0.0, 5.0, 0.05);  // one tight hypothesis, far from the match
+    const aerloc::LocaliserResult r = loc.step(textured, 0.9, 0);
+    EXPECT_GE(r.estimate.cluster_weight, 0.5);
+    EXPECT_EQ(r.injected, 0);
+    EXPECT_EQ(near_truth(loc), 0.0);
+  }
+  params.search.share = 1.5;
+  EXPECT_THROW(aerloc::Localiser(params, grid, embed), std::invalid_argument);
+}

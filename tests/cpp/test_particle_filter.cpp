@@ -390,3 +390,75 @@ TEST(ParticleFilter, NonFiniteOrAbsurdPosesNeverReadAsConverged) {
   EXPECT_TRUE(e.converged);
   EXPECT_TRUE(std::isfinite(e.x) && e.covariance.allFinite());
 }
+
+// Sensor resetting (ParticleFilter::inject): about the asked share is redrawn from the sampler at
+// the mean weight, the weights stay normalised, and the monitor sees no observation.
+TEST(ParticleFilter, InjectRedrawsAShareAtTheMeanWeightWithoutFeedingTheMonitor) {
+  aerloc::ParticleFilter f(small_params(10000, 1000));
+  f.init_uniform({0.0, 1000.0, 0.0, 1000.0});
+  // Unequal weights before: the first half twice as heavy as the second.
+  auto& p = f.particles();
+  for (int i = 0; i < p.size(); ++i) p.log_weight[i] = i < p.size() / 2 ? std::log(2.0) : 0.0;
+  f.normalise();
+  const int updates = f.monitor().updates();
+  const int injected = f.inject(0.2, [](std::mt19937_64&, double& x, double& y, double& yaw) {
+    x = -500.0, y = -500.0, yaw = 4.0;  // outside the bounds: recognisable, and yaw to be wrapped
+  });
+  EXPECT_NEAR(injected, 2000, 150);
+  int at_sampler = 0;
+  double injected_weight = 0.0;
+  const Eigen::ArrayXd w = f.weights();
+  for (int i = 0; i < p.size(); ++i) {
+    if (p.x[i] != -500.0) continue;
+    ++at_sampler;
+    injected_weight += w[i];
+    EXPECT_NEAR(p.yaw[i], 4.0 - 2 * kPi, 1e-12);
+  }
+  EXPECT_EQ(at_sampler, injected);
+  EXPECT_NEAR(w.sum(), 1.0, 1e-9);
+  // Each injected particle weighs 1/N before renormalising, as much as an average particle: the
+  // injected share of the weight is its share of the particles.
+  EXPECT_NEAR(injected_weight, static_cast<double>(injected) / p.size(), 0.01);
+  EXPECT_EQ(f.monitor().updates(), updates);
+  EXPECT_EQ(f.inject(0.0, [](std::mt19937_64&, double&, double&, double&) {}), 0);
+}
+
+// The estimate keeps to its hypothesis (ParticleFilterParams::follow_switch_ratio): of two
+// clouds 1 km apart, the one where the last estimate has moved to stays the estimate until the
+// other holds more than twice its weight; without a hint, or with one near neither, the
+// heaviest is the estimate.
+TEST(ParticleFilter, EstimateFollowsItsHypothesisUntilAnotherIsTwiceAsHeavy) {
+  aerloc::ParticleFilter f(small_params(2000, 1000));
+  f.init_gaussian(0.0, 0.0, 0.0, 0.0, 0.0);
+  auto& p = f.particles();
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> noise(0.0, 40.0);  // clouds of many cells
+  // Equal weights, the share in particle counts: both clouds' cells weigh alike (a cluster is
+  // grown from the heavier cells, cluster_estimation.hpp).
+  const auto split = [&](double share_at_origin) {
+    for (int i = 0; i < p.size(); ++i) {
+      const bool origin = i < share_at_origin * p.size();
+      p.x[i] = (origin ? 0.0 : 1000.0) + noise(rng);
+      p.y[i] = noise(rng);
+      p.yaw[i] = 0.001 * noise(rng);
+      p.log_weight[i] = 0.0;
+    }
+    f.normalise();
+  };
+  split(0.4);
+  EXPECT_NEAR(f.estimate().x, 1000.0, 10.0);
+  EXPECT_NEAR(f.estimate(Eigen::Vector2d(10.0, 0.0)).x, 0.0, 10.0);
+  const double kept_weight = f.estimate(Eigen::Vector2d(10.0, 0.0)).cluster_weight;  // the rim's light cells
+  EXPECT_GT(kept_weight, 0.3);                                                          // may stay out
+  EXPECT_LE(kept_weight, 0.4 + 1e-9);
+  EXPECT_NEAR(f.estimate(Eigen::Vector2d(500.0, 0.0)).x, 1000.0, 10.0);
+  split(0.3);  // the other holds 0.7 > 2 × 0.3
+  EXPECT_NEAR(f.estimate(Eigen::Vector2d(10.0, 0.0)).x, 1000.0, 10.0);
+  aerloc::ParticleFilterParams heaviest = small_params(2000, 1000);
+  heaviest.follow_switch_ratio = 1.0;
+  aerloc::ParticleFilter g(heaviest);
+  g.particles() = f.particles();
+  split(0.4);
+  g.particles() = f.particles();
+  EXPECT_NEAR(g.estimate(Eigen::Vector2d(10.0, 0.0)).x, 1000.0, 10.0);
+}

@@ -10,6 +10,7 @@
 #include <limits>
 #include <memory>
 #include <opencv2/core.hpp>
+#include <optional>
 #include <variant>
 
 #include "aerloc/brief_measurement_model.hpp"
@@ -78,6 +79,21 @@ enum class RecoveryInjection {
                ///< (retrieval.hpp, as kRetrieval initialisation spreads them); embedding only
 };
 
+/// Sensor resetting while the filter searches (Lenser & Veloso 2000; the mixture proposal of
+/// Thrun, Fox, Burgard & Dellaert 2001, "Robust Monte Carlo localization for mobile robots"):
+/// as long as no hypothesis holds the weight, each frame also proposes where the aircraft may
+/// be. A share of the particles is redrawn around the grid entries nearest to the frame's
+/// descriptor (retrieval.hpp), so that a place the first frame's retrieval missed, or that
+/// uniform particles are too thin to cover, still gets particles when a later frame finds it.
+/// Embedding only. Once one cluster holds the weight nothing is injected, so tracking is the
+/// plain filter's.
+struct SearchInjectionParams {
+  /// Share of the particles redrawn per step while searching; 0 = off.
+  double share = 0.0;
+  /// Searching: the heaviest cluster holds less than this share of the weight.
+  double max_cluster_weight = 0.5;
+};
+
 /// Parameters of Localiser: the choice of measurement and odometry, then one struct per
 /// component (only the chosen ones are used).
 struct LocaliserParams {
@@ -85,7 +101,8 @@ struct LocaliserParams {
   OdometryKind odometry_kind = OdometryKind::kHomography;
   GlobalInitialisation global_initialisation = GlobalInitialisation::kUniform;
   RecoveryInjection recovery_injection = RecoveryInjection::kUniform;
-  RetrievalSeedingParams retrieval;  ///< GlobalInitialisation::kRetrieval, RecoveryInjection::kRetrieval
+  RetrievalSeedingParams retrieval;  ///< GlobalInitialisation::kRetrieval, RecoveryInjection::kRetrieval, search
+  SearchInjectionParams search;
   /// model_path is used; input_px and footprint_m are taken from the grid header when it
   /// declares them (> 0), so that the camera crop matches the map crops of the grid.
   ImageEmbedderParams embedder;
@@ -129,7 +146,7 @@ struct LocaliserResult {
   int64_t updates_skipped = 0;    ///< steps so far with update_skipped
   bool frame_missing = false;     ///< predict_only(): no usable frame at this step
   int64_t frames_missing = 0;     ///< steps so far with frame_missing
-  int injected = 0;               ///< uniform particles injected by recovery at this step
+  int injected = 0;               ///< particles injected at this step (recovery and search)
   double texture_std = 0;         ///< grey-level standard deviation of the frame
   /// Running mean of the calibrated LLR(z) at the estimate's pose (NaN: none yet, or the paper's
   /// likelihood); estimate.converged is cleared while it is below the check's minimum.
@@ -243,6 +260,9 @@ class Localiser {
   void reset_confidence();
   /// ConfidenceCheckParams applied to r.estimate (after the filter's own flag).
   void check_confidence(LocaliserResult& r, const Observation& observation);
+  /// Where the last estimate is now if it moved by `motion` (none before the first estimate
+  /// of an initialisation).
+  std::optional<Eigen::Vector2d> last_estimate_moved(const OdometryResult& motion) const;
   int update(const Observation& observation);
 
   LocaliserParams params_;

@@ -10,6 +10,7 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <functional>
+#include <optional>
 #include <random>
 
 #include "aerloc/cluster_estimation.hpp"
@@ -48,6 +49,13 @@ struct ParticleFilterParams {
   /// ...and that cluster to hold at least this share of the weight: one hypothesis, not the
   /// heaviest of several (a tracked cloud's cluster holds nearly all of it).
   double convergence_min_weight = 0.95;
+  /// The estimate keeps to the hypothesis it reported (estimate(follow)): the cluster whose mean
+  /// lies within follow_radius_m of where the last estimate has moved to stays the estimate
+  /// unless the heaviest holds more than follow_switch_ratio times its weight. Two look-alike
+  /// places (Manhattan's street grid) can trade the lead for a few frames; the estimate then
+  /// jumps kilometres and back. 1 = always the heaviest cluster.
+  double follow_radius_m = 50.0;
+  double follow_switch_ratio = 2.0;
   /// Lost-aircraft recovery (augmented MCL, recovery.hpp): uniform particles are injected over
   /// the bounds of init_uniform() / set_injection_bounds() when the likelihood collapses.
   RecoveryParams recovery;
@@ -101,8 +109,10 @@ class ParticleFilter {
   }
   /// Step 3 — normalise: ω ← η ω (log-sum-exp). Returns Neff = 1/Σω².
   double normalise();
-  /// Step 4 — estimate from the weighted set: the heaviest cluster.
-  Estimate estimate() const;
+  /// Step 4 — estimate from the weighted set: the heaviest cluster, or, given `follow` (where
+  /// the last estimate has moved to), the cluster there while it holds at least 1 /
+  /// follow_switch_ratio of the heaviest's weight.
+  Estimate estimate(const std::optional<Eigen::Vector2d>& follow = std::nullopt) const;
   /// Step 5 — resample if Neff < threshold·N, to resample_count(); returns true when it did.
   bool resample_if_needed();
   /// The count the next resampling draws (schedule): KLD sampling, or the paper's decay when
@@ -121,6 +131,11 @@ class ParticleFilter {
   ResampleResult resample_or_inject(const InjectionSampler& sampler = {});
   /// Where resample_or_inject() draws from (init_uniform() sets it too).
   void set_injection_bounds(const Bounds& bounds);
+  /// After normalise(): replaces each particle with probability `share` by one drawn from
+  /// `sampler`, at the mean weight 1/N, then renormalises (the likelihood monitor sees nothing).
+  /// Sensor resetting while the filter searches (Localiser, SearchInjectionParams). Returns how
+  /// many particles were replaced.
+  int inject(double share, const InjectionSampler& sampler);
 
   /// Average measurement likelihood of the last update, Σ ω_{t−1} P(z|x) (0 before any).
   double average_likelihood() const { return average_likelihood_; }

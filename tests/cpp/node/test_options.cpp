@@ -166,6 +166,17 @@ TEST(ParseOptions, InitialisationIsParsedAndChecked) {
   expect_refused({"--grid", "g", "--recovery-injection", "gps"}, {"--recovery-injection", "uniform or retrieval"});
   expect_refused({"--grid", "g", "--recovery-injection", "retrieval", "--measurement", "brief", "--terrain-map", "t"},
                  {"--recovery-injection retrieval needs --measurement embedding"});
+  EXPECT_DOUBLE_EQ(parse({"--grid", "g", "--retrieval-search", "0.05"}).options.localiser.search.share, 0.05);
+  expect_refused({"--grid", "g", "--retrieval-search", "1.5"}, {"--retrieval-search"});
+  expect_refused({"--grid", "g", "--retrieval-search", "0.05", "--measurement", "brief", "--terrain-map", "t"},
+                 {"--retrieval-search needs --measurement embedding"});
+}
+
+TEST(ParseOptions, FollowRatioIsParsedAndChecked) {
+  EXPECT_DOUBLE_EQ(parse({"--grid", "g"}).options.localiser.filter.follow_switch_ratio, 2.0);
+  EXPECT_DOUBLE_EQ(parse({"--grid", "g", "--follow-ratio", "1"}).options.localiser.filter.follow_switch_ratio, 1.0);
+  expect_refused({"--grid", "g", "--follow-ratio", "0.5"}, {"--follow-ratio"});
+  EXPECT_NE(aerloc_node::help_text().find("--follow-ratio R"), std::string::npos);
 }
 
 }  // namespace
