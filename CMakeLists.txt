@@ -168,6 +168,11 @@ target_link_libraries(aerloc_bench_terrain PRIVATE aerloc_core)
 target_compile_definitions(aerloc_bench_terrain PRIVATE AERLOC_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_compile_options(aerloc_bench_terrain PRIVATE ${AERLOC_WARNINGS})
 
+# Clustering (the estimate of every filter step) on synthetic clouds (docs/evaluation.md, issue 14).
+add_executable(aerloc_bench_cluster bench/bench_cluster.cpp)
+target_link_libraries(aerloc_bench_cluster PRIVATE aerloc_core)
+target_compile_options(aerloc_bench_cluster PRIVATE ${AERLOC_WARNINGS})
+
 # ---------------------------------------------------------------------------------------------
 if(AERLOC_BUILD_TESTS)
   enable_testing()
