@@ -1,8 +1,13 @@
 // Copyright aerloc authors.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <map>
 #include <random>
+#include <string>
+#include <vector>
 
 #include "aerloc/cluster_estimation.hpp"
 
@@ -146,4 +151,186 @@ TEST(ClusterEstimation, ClusterIsTheWeightedMeanAndCovarianceOfItsParticles) {
   EXPECT_NEAR(weighted.x, 0.4, 1e-12);
   EXPECT_NEAR(weighted.y, 0.4, 1e-12);
   EXPECT_NEAR(weighted.covariance(0, 0), 0.7 * 0.16 + 0.1 * 2.56 + 0.1 * 0.16 + 0.1 * 2.56, 1e-12);
+}
+
+namespace {
+// cluster_particles() written out the slow, obvious way: cells in a map by key, adjacency by
+// comparing every pair of cells' indices, components grown from the seeds in key order. The
+// order of the sums (cells in key order, a cell's particles in index order) and the final
+// std::sort are part of what the result is, down to the last bit and the order of ties, so they
+// are the same here; how cells are found, sorted and connected is not.
+std::vector<aerloc::Cluster> reference_clusters(const aerloc::Particles& p, const Eigen::ArrayXd& w,
+                                                const aerloc::ClusterEstimationParams& params) {
+  struct RefCell {
+    aerloc::Cell cell;
+    std::vector<int> members;  // ascending particle index
+    double weight = 0;
+    int label = -1;
+  };
+  std::map<uint64_t, RefCell> by_key;
+  for (int i = 0; i < p.size(); ++i) {
+    const aerloc::Cell c = aerloc::cell_of(p.x[i], p.y[i], p.yaw[i], params.cells);
+    if (!c.valid || !std::isfinite(w[i])) continue;
+    RefCell& rc = by_key[aerloc::pack_cell(c.i, c.j, c.k)];
+    rc.cell = c;
+    rc.members.push_back(i);
+    rc.weight += w[i];
+  }
+  std::vector<RefCell> cells;
+  for (auto& [key, rc] : by_key) cells.push_back(rc);
+  if (cells.empty()) return {};
+  std::vector<double> sorted;
+  for (const RefCell& rc : cells) sorted.push_back(rc.weight);
+  std::sort(sorted.begin(), sorted.end());
+  const double threshold =
+      sorted[static_cast<size_t>(params.cell_weight_quantile * static_cast<double>(cells.size() - 1))];
+  const int yaw_count = aerloc::yaw_cells(params.cells);
+  auto touch = [&](const RefCell& a, const RefCell& b) {
+    const int dk = ((a.cell.k - b.cell.k) % yaw_count + yaw_count) % yaw_count;
+    return std::abs(a.cell.i - b.cell.i) <= 1 && std::abs(a.cell.j - b.cell.j) <= 1 &&
+           (dk == 0 || dk == 1 || dk == yaw_count - 1) && &a != &b;
+  };
+  std::vector<bool> heavy(cells.size());
+  for (size_t c = 0; c < cells.size(); ++c) heavy[c] = cells[c].weight > threshold;
+  int count = 0;
+  if (std::find(heavy.begin(), heavy.end(), true) == heavy.end()) {
+    for (RefCell& rc : cells) rc.label = 0;
+    count = 1;
+  } else {
+    // Components of the heavy cells, numbered by their first cell in key order.
+    for (size_t seed = 0; seed < cells.size(); ++seed) {
+      if (!heavy[seed] || cells[seed].label >= 0) continue;
+      const int id = count++;
+      std::vector<size_t> frontier{seed};
+      cells[seed].label = id;
+      for (size_t f = 0; f < frontier.size(); ++f)
+        for (size_t c = 0; c < cells.size(); ++c)
+          if (heavy[c] && cells[c].label < 0 && touch(cells[frontier[f]], cells[c])) {
+            cells[c].label = id;
+            frontier.push_back(c);
+          }
+    }
+    // A light cell joins the lowest-numbered component that it touches, if any.
+    for (size_t c = 0; c < cells.size(); ++c) {
+      if (heavy[c]) continue;
+      for (size_t h = 0; h < cells.size(); ++h)
+        if (heavy[h] && touch(cells[c], cells[h]) && (cells[c].label < 0 || cells[h].label < cells[c].label))
+          cells[c].label = cells[h].label;
+    }
+  }
+  std::vector<aerloc::Cluster> clusters(static_cast<size_t>(count));
+  std::vector<double> sx(count), sy(count), ss(count), sc(count);
+  for (const RefCell& rc : cells) {
+    if (rc.label < 0) continue;
+    aerloc::Cluster& cl = clusters[static_cast<size_t>(rc.label)];
+    for (int i : rc.members) {
+      cl.weight += w[i];
+      sx[rc.label] += w[i] * p.x[i];
+      sy[rc.label] += w[i] * p.y[i];
+      ss[rc.label] += w[i] * std::sin(p.yaw[i]);
+      sc[rc.label] += w[i] * std::cos(p.yaw[i]);
+      ++cl.particles;
+    }
+  }
+  for (int id = 0; id < count; ++id) {
+    aerloc::Cluster& cl = clusters[static_cast<size_t>(id)];
+    if (cl.weight > 0.0) {
+      cl.x = sx[id] / cl.weight;
+      cl.y = sy[id] / cl.weight;
+      cl.yaw = aerloc::wrap_angle(std::atan2(ss[id], sc[id]));
+    }
+  }
+  for (const RefCell& rc : cells) {
+    if (rc.label < 0) continue;
+    aerloc::Cluster& cl = clusters[static_cast<size_t>(rc.label)];
+    for (int i : rc.members) {
+      const Eigen::Vector3d d(p.x[i] - cl.x, p.y[i] - cl.y, aerloc::wrap_angle(p.yaw[i] - cl.yaw));
+      cl.covariance.noalias() += w[i] * d * d.transpose();
+    }
+  }
+  for (aerloc::Cluster& cl : clusters)
+    if (cl.weight > 0.0) cl.covariance /= cl.weight;
+  std::sort(clusters.begin(), clusters.end(),
+            [](const aerloc::Cluster& a, const aerloc::Cluster& b) { return a.weight > b.weight; });
+  return clusters;
+}
+
+// Bit for bit: every number, and the order of the clusters.
+void expect_identical(const std::vector<aerloc::Cluster>& got, const std::vector<aerloc::Cluster>& want,
+                      const std::string& what) {
+  ASSERT_EQ(got.size(), want.size()) << what;
+  for (size_t c = 0; c < got.size(); ++c) {
+    const aerloc::Cluster &a = got[c], &b = want[c];
+    const double av[] = {a.weight, a.x, a.y, a.yaw}, bv[] = {b.weight, b.x, b.y, b.yaw};
+    EXPECT_EQ(std::memcmp(av, bv, sizeof av), 0) << what << ", cluster " << c << ": weight " << a.weight
+                                                 << " vs " << b.weight << ", x " << a.x << " vs " << b.x;
+    EXPECT_EQ(a.particles, b.particles) << what << ", cluster " << c;
+    EXPECT_EQ(std::memcmp(a.covariance.data(), b.covariance.data(), 9 * sizeof(double)), 0)
+        << what << ", cluster " << c;
+  }
+}
+}  // namespace
+
+TEST(ClusterEstimation, SameClustersBitForBitAsTheBruteForceReference) {
+  std::mt19937_64 rng(14);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  aerloc::ClusterEstimationParams defaults;
+  aerloc::ClusterEstimationParams coarse_yaw;  // 3 yaw cells
+  coarse_yaw.cells.yaw_rad = 2.0 * kPi / 3.0;
+  aerloc::ClusterEstimationParams two_yaw;  // 2 yaw cells: k − 1 and k + 1 are the same cell
+  two_yaw.cells.yaw_rad = kPi;
+  aerloc::ClusterEstimationParams one_yaw;  // yaw ignored
+  one_yaw.cells.yaw_rad = 2.0 * kPi;
+  aerloc::ClusterEstimationParams odd;  // 7° cells (a narrower last one), 10 m, median threshold
+  odd.cells = {10.0, 7.0 * kPi / 180.0};
+  odd.cell_weight_quantile = 0.5;
+  const std::pair<const char*, aerloc::ClusterEstimationParams> params[] = {
+      {"defaults", defaults}, {"3 yaw cells", coarse_yaw}, {"2 yaw cells", two_yaw}, {"1 yaw cell", one_yaw},
+      {"10 m, 7°, median", odd}};
+  for (int trial = 0; trial < 6; ++trial) {
+    aerloc::Particles p;
+    std::string cloud;
+    if (trial % 3 == 0) {  // spread over 2 km × 2 km across the origin (negative cell indices)
+      cloud = "spread";
+      p.resize(3000);
+      for (int i = 0; i < p.size(); ++i) {
+        p.x[i] = -1000.0 + 2000.0 * u(rng);
+        p.y[i] = -1000.0 + 2000.0 * u(rng);
+        p.yaw[i] = aerloc::wrap_angle(2.0 * kPi * u(rng));
+      }
+    } else if (trial % 3 == 1) {  // tight, on the origin and across yaw ±π
+      cloud = "tight";
+      add_blob(p, 2000, 3.0, -2.0, kPi - 0.01, 8.0, 0.05, rng);
+    } else {  // three hypotheses and a thin background
+      cloud = "mixture";
+      add_blob(p, 600, 500.0, 500.0, 0.5, 10.0, 0.1, rng);
+      add_blob(p, 400, 540.0, 510.0, -kPi + 0.02, 6.0, 0.05, rng);
+      add_blob(p, 300, -800.0, 200.0, 2.0, 15.0, 0.3, rng);
+      aerloc::Particles background;
+      background.resize(300);
+      for (int i = 0; i < 300; ++i) {
+        background.x[i] = -1500.0 + 3000.0 * u(rng);
+        background.y[i] = -1500.0 + 3000.0 * u(rng);
+        background.yaw[i] = aerloc::wrap_angle(2.0 * kPi * u(rng));
+      }
+      const int start = p.size();
+      aerloc::Particles q = p;
+      p.resize(start + 300);
+      p.x << q.x, background.x;
+      p.y << q.y, background.y;
+      p.yaw << q.yaw, background.yaw;
+    }
+    // Uniform weights (many clusters of equal weight: the order of ties) and random ones, with
+    // a few particles that join no cell.
+    Eigen::ArrayXd random(p.size());
+    for (int i = 0; i < p.size(); ++i) random[i] = u(rng);
+    random /= random.sum();
+    random[5] = std::nan("");
+    p.y[7] = INFINITY;
+    for (const Eigen::ArrayXd& w : {uniform_weights(p.size()), random})
+      for (const auto& [name, prm] : params) {
+        const std::string what = cloud + ", " + name + (w[5] == w[6] ? ", uniform" : ", random");
+        expect_identical(aerloc::cluster_particles(p, w, prm), reference_clusters(p, w, prm), what);
+      }
+  }
 }
