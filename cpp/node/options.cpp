@@ -60,6 +60,7 @@ double parse_double(const std::string& option, const char* text, double min, dou
 
 NodeOptions parse_or_throw(int argc, const char* const* argv) {
   NodeOptions o;
+  bool init_given = false, injection_given = false;  // --init, --recovery-injection
   bool camera_options = false;  // one of --camera's options was given
   bool particles_options = false;  // --particles-max was given
   for (int a = 1; a < argc; ++a) {
@@ -90,11 +91,13 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
     }
     else if (arg == "--init") {
       const std::string v = value();
+      init_given = true;
       if (v == "uniform") o.localiser.global_initialisation = aerloc::GlobalInitialisation::kUniform;
       else if (v == "retrieval") o.localiser.global_initialisation = aerloc::GlobalInitialisation::kRetrieval;
       else usage_error("bad value '" + v + "' for --init (need uniform or retrieval)");
     } else if (arg == "--recovery-injection") {
       const std::string v = value();
+      injection_given = true;
       if (v == "uniform") o.localiser.recovery_injection = aerloc::RecoveryInjection::kUniform;
       else if (v == "retrieval") o.localiser.recovery_injection = aerloc::RecoveryInjection::kRetrieval;
       else usage_error("bad value '" + v + "' for --recovery-injection (need uniform or retrieval)");
@@ -201,6 +204,8 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
   const bool terrain = o.localiser.measurement_kind != aerloc::MeasurementKind::kEmbedding;
   if (terrain && o.terrain_map.empty()) usage_error("this --measurement needs --terrain-map FILE");
   if (!terrain && !o.terrain_map.empty()) usage_error("--terrain-map is used only with --measurement brief, terrain-counts or object-counts");
+  if (terrain && !init_given) o.localiser.global_initialisation = aerloc::GlobalInitialisation::kUniform;
+  if (terrain && !injection_given) o.localiser.recovery_injection = aerloc::RecoveryInjection::kUniform;
   if (terrain && o.localiser.global_initialisation == aerloc::GlobalInitialisation::kRetrieval)
     usage_error("--init retrieval needs --measurement embedding (it searches the descriptor grid)");
   if (terrain && o.localiser.recovery_injection == aerloc::RecoveryInjection::kRetrieval)
@@ -274,11 +279,11 @@ std::string help_text() {
       "                           the weighted cloud (default: not published)\n"
       "  --particles-max N        the most particles in one particles_t, >= 1 (default %d)\n"
       "  --init uniform|retrieval  without a prior, where the particles start: uniformly over the grid\n"
-      "                           (paper 1, default), or mostly around the grid entries nearest to the\n"
-      "                           first frame's descriptor (issue 18; --measurement embedding only)\n"
+      "                           (paper 1), or mostly around the grid entries nearest to the first\n"
+      "                           frame's descriptor (--measurement embedding only; its default)\n"
       "  --recovery-injection uniform|retrieval  where recovery injects particles while the filter is\n"
-      "                           lost: uniformly (augmented MCL, default) or around the grid entries\n"
-      "                           nearest to the frame's descriptor (--measurement embedding only)\n"
+      "                           lost: uniformly (augmented MCL) or around the grid entries nearest to\n"
+      "                           the frame's descriptor (--measurement embedding only; its default)\n"
       "  --retrieval-share S      retrieval: seed around this share of the grid's entries, at least 50\n"
       "                           (default %g)\n"
       "  --retrieval-uniform S    retrieval: share of the particles still uniform (default %g)\n"

@@ -26,8 +26,17 @@ struct NodeOptions {
   std::string detector_model;  ///< empty: default search
   std::string likelihood = "auto";  ///< auto (calibrated when its table exists), paper, calibrated
   std::string likelihood_file;      ///< empty: likelihood.yaml beside the image model
-  /// Filter, motion and measurement parameters; their struct defaults are the node's defaults.
-  aerloc::LocaliserParams localiser;
+  /// Filter, motion and measurement parameters; their struct defaults are the node's defaults,
+  /// but for where particles start and are injected: with the embedding, around the grid's
+  /// retrieval matches (docs/results/initialisation); with the second paper's measurements,
+  /// which have no descriptor to search the grid with, uniformly.
+  aerloc::LocaliserParams localiser = retrieval_defaults();
+  static aerloc::LocaliserParams retrieval_defaults() {
+    aerloc::LocaliserParams p;
+    p.global_initialisation = aerloc::GlobalInitialisation::kRetrieval;
+    p.recovery_injection = aerloc::RecoveryInjection::kRetrieval;
+    return p;
+  }
   std::string lcm_url;  ///< empty: $LCM_DEFAULT_URL or kDefaultLcmUrl
   std::string image_channel = "AERLOC_IMAGE";
   std::string pose_channel = "AERLOC_POSE";

@@ -16,6 +16,8 @@
 namespace aerloc {
 namespace {
 
+constexpr double kPi = 3.14159265358979323846;
+
 using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
@@ -138,6 +140,8 @@ void Localiser::initialise_uniform() {
   filter_.init_uniform(grid_->bounds());
   initialised_ = true;
   retrieval_pending_ = false;
+  seed_within_.reset();
+  seed_yaw_.reset();
   reset_confidence();
 }
 
@@ -145,6 +149,8 @@ void Localiser::initialise_at(double x, double y, double yaw, double sigma_xy, d
   filter_.init_gaussian(x, y, yaw, sigma_xy, sigma_yaw);
   initialised_ = true;
   retrieval_pending_ = false;
+  seed_within_.reset();
+  seed_yaw_.reset();
   reset_confidence();
 }
 
@@ -159,7 +165,15 @@ std::vector<GridMatch> Localiser::retrieval_matches(const Observation& observati
 }
 
 int Localiser::seed_from_retrieval(const Observation& observation) {
-  const std::vector<GridMatch> matches = retrieval_matches(observation);
+  const auto& descriptor = std::get<DescriptorMeasurementModel::Observation>(observation);
+  std::vector<GridMatch> matches = nearest_grid_entries(
+      *grid_, descriptor, retrieval_candidates(*grid_, params_.retrieval, seed_within_), seed_within_);
+  if (seed_yaw_) {  // a prior's heading: only the candidates it allows (3σ and half a bin)
+    const double tolerance = 3.0 * seed_yaw_->second + kPi / grid_->orientations();
+    matches.erase(std::remove_if(matches.begin(), matches.end(),
+                                 [&](const GridMatch& m) { return std::abs(wrap_angle(m.yaw - seed_yaw_->first)) > tolerance; }),
+                  matches.end());
+  }
   seed_around_matches(filter_.particles(), matches, *grid_, params_.retrieval, filter_.rng());
   retrieval_pending_ = false;
   return static_cast<int>(matches.size());
@@ -168,7 +182,6 @@ int Localiser::seed_from_retrieval(const Observation& observation) {
 void Localiser::initialise_in_disc(double x, double y, double radius_m, double yaw, double yaw_sigma) {
   filter_.init_gaussian(x, y, yaw, 0.0, 0.0);  // N particles, uniform weights, a fresh monitor
   Particles& p = filter_.particles();
-  constexpr double kPi = 3.14159265358979323846;
   std::uniform_real_distribution<double> unit(0.0, 1.0), angle(-kPi, kPi);
   std::normal_distribution<double> normal(0.0, 1.0);
   for (int i = 0; i < p.size(); ++i) {
@@ -179,7 +192,11 @@ void Localiser::initialise_in_disc(double x, double y, double radius_m, double y
     p.yaw[i] = wrap_angle(std::isfinite(yaw_sigma) ? yaw + yaw_sigma * normal(filter_.rng()) : angle(filter_.rng()));
   }
   initialised_ = true;
-  retrieval_pending_ = false;
+  // kRetrieval: the disc's particles are seeded around the first descriptor's matches within
+  // it; the rest stay uniform over the disc.
+  retrieval_pending_ = params_.global_initialisation == GlobalInitialisation::kRetrieval;
+  seed_within_ = Disc{x, y, radius_m};
+  if (std::isfinite(yaw_sigma)) seed_yaw_.emplace(yaw, yaw_sigma); else seed_yaw_.reset();
   reset_confidence();
 }
 

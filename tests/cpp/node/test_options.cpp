@@ -147,7 +147,15 @@ namespace {
 
 TEST(ParseOptions, InitialisationIsParsedAndChecked) {
   using aerloc::GlobalInitialisation;
-  EXPECT_EQ(parse({"--grid", "g"}).options.localiser.global_initialisation, GlobalInitialisation::kUniform);
+  // The embedding's default is retrieval; the second paper's measurements cannot search the
+  // grid and start uniformly unless told otherwise (which is refused).
+  EXPECT_EQ(parse({"--grid", "g"}).options.localiser.global_initialisation, GlobalInitialisation::kRetrieval);
+  EXPECT_EQ(parse({"--grid", "g", "--init", "uniform"}).options.localiser.global_initialisation,
+            GlobalInitialisation::kUniform);
+  const ParsedOptions brief = parse({"--grid", "g", "--measurement", "brief", "--terrain-map", "t"});
+  ASSERT_TRUE(brief.error.empty()) << brief.error;
+  EXPECT_EQ(brief.options.localiser.global_initialisation, GlobalInitialisation::kUniform);
+  EXPECT_EQ(brief.options.localiser.recovery_injection, aerloc::RecoveryInjection::kUniform);
   const ParsedOptions p =
       parse({"--grid", "g", "--init", "retrieval", "--retrieval-share", "0.02", "--retrieval-uniform", "0.3"});
   ASSERT_TRUE(p.error.empty()) << p.error;
@@ -162,7 +170,9 @@ TEST(ParseOptions, InitialisationIsParsedAndChecked) {
   EXPECT_NE(aerloc_node::help_text().find("--init uniform|retrieval"), std::string::npos);
   EXPECT_EQ(parse({"--grid", "g", "--recovery-injection", "retrieval"}).options.localiser.recovery_injection,
             aerloc::RecoveryInjection::kRetrieval);
-  EXPECT_EQ(parse({"--grid", "g"}).options.localiser.recovery_injection, aerloc::RecoveryInjection::kUniform);
+  EXPECT_EQ(parse({"--grid", "g"}).options.localiser.recovery_injection, aerloc::RecoveryInjection::kRetrieval);
+  EXPECT_EQ(parse({"--grid", "g", "--recovery-injection", "uniform"}).options.localiser.recovery_injection,
+            aerloc::RecoveryInjection::kUniform);
   expect_refused({"--grid", "g", "--recovery-injection", "gps"}, {"--recovery-injection", "uniform or retrieval"});
   expect_refused({"--grid", "g", "--recovery-injection", "retrieval", "--measurement", "brief", "--terrain-map", "t"},
                  {"--recovery-injection retrieval needs --measurement embedding"});
