@@ -58,6 +58,27 @@ std::shared_ptr<const aerloc::DescriptorGrid> distinct_entry_grid() {
   return std::make_shared<const aerloc::DescriptorGrid>(
       w, h, th, 16, std::array<double, 6>{0.0, 80.0, 0.0, 2000.0, 0.0, -80.0}, data, 115.2, 32.0, 64, "EPSG:32618");
 }
+
+// A textured frame (the localiser skips the update of a blank one).
+cv::Mat textured_frame() {
+  cv::Mat textured(128, 128, CV_8UC1);
+  cv::RNG(5).fill(textured, cv::RNG::UNIFORM, 0, 255);
+  return textured;
+}
+// What a camera over distinct_entry_grid()'s distinct entry sees.
+Eigen::VectorXf distinct_descriptor(const cv::Mat&, double) {
+  Eigen::VectorXf d = Eigen::VectorXf::Zero(16);
+  d[1] = 32.f;
+  return d;
+}
+// Particles within 120 m and 45° of the distinct entry's pose (90°).
+int particles_at_distinct_entry(const aerloc::Particles& p, const aerloc::DescriptorGrid& grid) {
+  const double tx = grid.node_x(kDistinctNode[0]), ty = grid.node_y(kDistinctNode[1]);
+  int near = 0;
+  for (int n = 0; n < p.size(); ++n)
+    near += std::hypot(p.x[n] - tx, p.y[n] - ty) < 120.0 && std::abs(aerloc::wrap_angle(p.yaw[n] - kPi / 2)) < kPi / 4;
+  return near;
+}
 }  // namespace
 
 TEST(Localiser, SyntheticFlightEndToEnd) {
@@ -442,27 +463,17 @@ TEST(Localiser, PredictOnlyMovesWithTheFailurePriorAndRestartsTheOdometry) {
 // initialisation puts about the node's share of the area there.
 TEST(Localiser, RetrievalSeedsMostParticlesAtTheEntriesNearestTheFirstDescriptor) {
   const auto grid = distinct_entry_grid();
-  const double tx = grid->node_x(kDistinctNode[0]), ty = grid->node_y(kDistinctNode[1]);
-  const auto embed = [](const cv::Mat&, double) {
-    Eigen::VectorXf d = Eigen::VectorXf::Zero(16);
-    d[1] = 32.f;
-    return d;
-  };
-  cv::Mat textured(128, 128, CV_8UC1);
-  cv::RNG(5).fill(textured, cv::RNG::UNIFORM, 0, 255);
+  const cv::Mat textured = textured_frame();
   const auto share_near_truth = [&](aerloc::GlobalInitialisation init, aerloc::LocaliserResult* result) {
     aerloc::LocaliserParams params;
     params.filter.initial_particles = 5000;
     params.global_initialisation = init;
     params.retrieval.min_candidates = 1;
     params.retrieval.share_of_entries = 1e-6;  // the one nearest entry
-    aerloc::Localiser loc(params, grid, embed);
+    aerloc::Localiser loc(params, grid, distinct_descriptor);
     *result = loc.step(textured, 0.9, 0);
-    const aerloc::Particles& p = loc.filter().particles();
-    int near = 0;
-    for (int n = 0; n < p.size(); ++n)
-      near += std::hypot(p.x[n] - tx, p.y[n] - ty) < 120.0 && std::abs(aerloc::wrap_angle(p.yaw[n] - kPi / 2)) < kPi / 4;
-    return static_cast<double>(near) / p.size();
+    return static_cast<double>(particles_at_distinct_entry(loc.filter().particles(), *grid)) /
+           loc.filter().particles().size();
   };
   aerloc::LocaliserResult seeded, uniform;
   // Seeded: 80% of the particles around the entry (σ = 40 m, 22.5°), nearly all within 120 m and
@@ -516,9 +527,7 @@ TEST(Localiser, InitialiseInDiscFillsTheDiscUniformly) {
 // instead of uniformly over the area.
 TEST(Localiser, RetrievalInjectionDrawsLostParticlesWhereTheFrameMatchesTheMap) {
   const auto grid = distinct_entry_grid();
-  const double tx = grid->node_x(kDistinctNode[0]), ty = grid->node_y(kDistinctNode[1]);
-  cv::Mat textured(128, 128, CV_8UC1);
-  cv::RNG(5).fill(textured, cv::RNG::UNIFORM, 0, 255);
+  const cv::Mat textured = textured_frame();
   const auto near_truth_after_injection = [&](aerloc::RecoveryInjection injection) {
     aerloc::LocaliserParams params;
     params.filter.initial_particles = 5000;
@@ -535,11 +544,7 @@ TEST(Localiser, RetrievalInjectionDrawsLostParticlesWhereTheFrameMatchesTheMap) 
     int injected = 0;
     for (; step < 60 && injected < 300; ++step) injected += loc.step(textured, 0.9, step).injected;
     EXPECT_GE(injected, 300) << "recovery injected too little";
-    const aerloc::Particles& p = loc.filter().particles();
-    int near = 0;
-    for (int n = 0; n < p.size(); ++n)
-      near += std::hypot(p.x[n] - tx, p.y[n] - ty) < 120.0 && std::abs(aerloc::wrap_angle(p.yaw[n] - kPi / 2)) < kPi / 4;
-    return near;
+    return particles_at_distinct_entry(loc.filter().particles(), *grid);
   };
   const int uniform = near_truth_after_injection(aerloc::RecoveryInjection::kUniform);
   const int retrieval = near_truth_after_injection(aerloc::RecoveryInjection::kRetrieval);
@@ -553,14 +558,8 @@ TEST(Localiser, RetrievalInjectionDrawsLostParticlesWhereTheFrameMatchesTheMap) 
 // hypothesis holds it, nothing is injected.
 TEST(Localiser, SearchInjectionRedrawsParticlesWhereTheFrameMatchesOnlyWhileSearching) {
   const auto grid = distinct_entry_grid();
-  const double tx = grid->node_x(kDistinctNode[0]), ty = grid->node_y(kDistinctNode[1]);
-  cv::Mat textured(128, 128, CV_8UC1);
-  cv::RNG(5).fill(textured, cv::RNG::UNIFORM, 0, 255);
-  const auto embed = [](const cv::Mat&, double) {
-    Eigen::VectorXf d = Eigen::VectorXf::Zero(16);
-    d[1] = 32.f;  // only the distinct entry's descriptor
-    return d;
-  };
+  const cv::Mat textured = textured_frame();
+  const auto embed = distinct_descriptor;
   aerloc::LocaliserParams params;
   params.filter.initial_particles = 5000;
   params.filter.kld.max_particles = 5000;
@@ -569,11 +568,8 @@ TEST(Localiser, SearchInjectionRedrawsParticlesWhereTheFrameMatchesOnlyWhileSear
   params.recovery_injection = aerloc::RecoveryInjection::kUniform;
   params.filter.recovery.enabled = false;  // only the search injects
   const auto near_truth = [&](const aerloc::Localiser& loc) {
-    const aerloc::Particles& p = loc.filter().particles();
-    int near = 0;
-    for (int n = 0; n < p.size(); ++n)
-      near += std::hypot(p.x[n] - tx, p.y[n] - ty) < 120.0 && std::abs(aerloc::wrap_angle(p.yaw[n] - kPi / 2)) < kPi / 4;
-    return static_cast<double>(near) / p.size();
+    return static_cast<double>(particles_at_distinct_entry(loc.filter().particles(), *grid)) /
+           loc.filter().particles().size();
   };
   {
     params.search.share = 0.1;
@@ -608,13 +604,8 @@ TEST(Localiser, SearchInjectionRedrawsParticlesWhereTheFrameMatchesOnlyWhileSear
 TEST(Localiser, RetrievalWithinAPriorSeedsAtTheDiscsBestMatches) {
   const auto grid = distinct_entry_grid();
   const double tx = grid->node_x(kDistinctNode[0]), ty = grid->node_y(kDistinctNode[1]);
-  cv::Mat textured(128, 128, CV_8UC1);
-  cv::RNG(5).fill(textured, cv::RNG::UNIFORM, 0, 255);
-  const auto embed = [](const cv::Mat&, double) {
-    Eigen::VectorXf d = Eigen::VectorXf::Zero(16);
-    d[1] = 32.f;  // the distinct entry's descriptor
-    return d;
-  };
+  const cv::Mat textured = textured_frame();
+  const auto embed = distinct_descriptor;
   aerloc::LocaliserParams params;
   params.filter.initial_particles = 5000;
   params.global_initialisation = aerloc::GlobalInitialisation::kRetrieval;
