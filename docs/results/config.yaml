@@ -20,7 +20,7 @@ examples: 5
 teleport: null
 areas:
 - spec: python/train/configs/areas/val_a.yaml
-  trajectories: 20
+  trajectories: 100
   variants:
     colour: 20
     bright: 20
@@ -30,10 +30,10 @@ areas:
     jpeg: 20
   name: val_a
 - spec: python/train/configs/areas/val_b.yaml
-  trajectories: 20
+  trajectories: 100
   variants: {}
   name: val_b
 - spec: python/train/configs/areas/val_c.yaml
-  trajectories: 20
+  trajectories: 100
   variants: {}
   name: val_c
