@@ -182,6 +182,12 @@ TEST(ParseOptions, InitialisationIsParsedAndChecked) {
                  {"--retrieval-search needs --measurement embedding"});
 }
 
+TEST(ParseOptions, ConfidenceAlphaIsParsedAndChecked) {
+  EXPECT_DOUBLE_EQ(parse({"--grid", "g", "--confidence-alpha", "0.3"}).options.localiser.confidence.alpha, 0.3);
+  expect_refused({"--grid", "g", "--confidence-alpha", "0"}, {"--confidence-alpha"});
+  expect_refused({"--grid", "g", "--confidence-alpha", "1.5"}, {"--confidence-alpha"});
+}
+
 TEST(ParseOptions, FollowRatioIsParsedAndChecked) {
   EXPECT_DOUBLE_EQ(parse({"--grid", "g"}).options.localiser.filter.follow_switch_ratio, 2.0);
   EXPECT_DOUBLE_EQ(parse({"--grid", "g", "--follow-ratio", "1"}).options.localiser.filter.follow_switch_ratio, 1.0);
