@@ -166,7 +166,12 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
     } else if (arg == "--likelihood-file") o.likelihood_file = value();
     else if (arg == "--confidence-min-ratio")
       o.localiser.confidence.min_mean_log_ratio = parse_double(arg, value(), -100.0, 100.0);
-    else if (arg == "--confidence-alpha")
+    else if (arg == "--confidence-frame-floor") {
+      const std::string v = value();
+      if (v == "on") o.localiser.confidence.frame_above_floor = true;
+      else if (v == "off") o.localiser.confidence.frame_above_floor = false;
+      else usage_error("bad value '" + v + "' for --confidence-frame-floor (need on or off)");
+    } else if (arg == "--confidence-alpha")
       o.localiser.confidence.alpha = parse_double(arg, value(), 1e-6, 1.0);
     else if (arg == "--confidence-hold")
       o.localiser.confidence.hold_steps = static_cast<int>(parse_int(arg, value(), 0, 1000000));
@@ -326,6 +331,8 @@ std::string help_text() {
       "  --confidence-min-ratio R  calibrated likelihood: converged also needs the running mean of the\n"
       "                           table's LLR at the estimate to be at least R (default %g)\n"
       "  --confidence-alpha A     rate of that running mean, in (0, 1] (default %g: about the last %.0f frames)\n"
+      "  --confidence-frame-floor on|off  calibrated likelihood: converged also needs this frame's LLR at\n"
+      "                           the estimate above the table's floor (beyond 99.5%% of true matches) (default %s)\n"
       "  --confidence-hold N      converged also needs N consecutive steps of the filter's flag with the\n"
       "                           estimate moving as the odometry says (default %d)\n"
       "  --particles-schedule kld|paper  particle count at each resampling: KLD sampling (Fox 2003,\n"
@@ -378,7 +385,7 @@ std::string help_text() {
       "destroy a file, a --prior whose disc misses the grid, or no multicast route, 2 bad usage, 128+N\n"
       "offline run ended by signal N\n",
       kDefaultLcmUrl, od.particles_max, d.retrieval.share_of_entries, d.retrieval.uniform_share, d.search.share, od.prior_channel.c_str(), d.filter.initial_particles, d.filter.kld.min_particles, d.filter.min_particles, d.filter.resample_threshold,
-      d.motion.sigma_xy_m, d.motion.sigma_yaw_rad / kDegree, d.measurement.sharpness, d.confidence.min_mean_log_ratio, d.confidence.alpha, 1.0 / d.confidence.alpha, d.confidence.hold_steps,
+      d.motion.sigma_xy_m, d.motion.sigma_yaw_rad / kDegree, d.measurement.sharpness, d.confidence.min_mean_log_ratio, d.confidence.alpha, 1.0 / d.confidence.alpha, d.confidence.frame_above_floor ? "on" : "off", d.confidence.hold_steps,
       d.filter.convergence_threshold_m, d.filter.follow_switch_ratio, static_cast<unsigned long long>(d.filter.seed),
       d.min_texture_std, d.filter.recovery.enabled ? "on" : "off", d.filter.recovery.alpha_slow,
       d.filter.recovery.alpha_fast, d.filter.recovery.tolerance,

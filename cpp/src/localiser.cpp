@@ -223,17 +223,20 @@ void Localiser::check_confidence(LocaliserResult& r, const Observation& observat
   // The camera against the map at the estimate, on the calibrated scale.
   EmbeddingMeasurement* embedding = std::get_if<EmbeddingMeasurement>(&measurement_);
   const bool calibrated = embedding && params_.measurement.likelihood == LikelihoodKind::kCalibrated;
+  bool frame_at_floor = false;
   if (calibrated && !r.update_skipped && !r.frame_missing) {
     const Eigen::VectorXf& descriptor = std::get<Eigen::VectorXf>(observation);
-    const double llr =
-        params_.measurement.calibrated.log_ratio_at(embedding->model.distance(e.x, e.y, e.yaw, descriptor));
+    const LikelihoodTable& table = params_.measurement.calibrated;
+    const double llr = table.log_ratio_at(embedding->model.distance(e.x, e.y, e.yaw, descriptor));
     estimate_log_ratio_ = std::isnan(estimate_log_ratio_) ? llr : estimate_log_ratio_ + c.alpha * (llr - estimate_log_ratio_);
+    frame_at_floor = !(llr > table.floor());
   }
   r.estimate_log_ratio = estimate_log_ratio_;
   r.steps_agreeing = steps_agreeing_;
   if (!c.enabled) return;
   if (steps_agreeing_ < c.hold_steps) e.converged = false;
   if (calibrated && !(estimate_log_ratio_ >= c.min_mean_log_ratio)) e.converged = false;
+  if (c.frame_above_floor && frame_at_floor) e.converged = false;
 }
 
 std::optional<Eigen::Vector2d> Localiser::last_estimate_moved(const OdometryResult& u) const {

@@ -637,3 +637,39 @@ TEST(Localiser, RetrievalWithinAPriorSeedsAtTheDiscsBestMatches) {
     EXPECT_LT(share_near(loc, tx, ty, 120.0), 0.1);
   }
 }
+
+// ConfidenceCheckParams::frame_above_floor: one frame that the table puts at its floor (farther
+// from the map at the estimate than true matches ever are) clears the flag at once, though the
+// running mean still passes; the filter's own flag and the hold are not touched by it.
+TEST(Localiser, ConfidenceCheckClearsTheFlagOnAFrameAtTheTablesFloor) {
+  const auto grid = constant_grid();
+  cv::Mat frame(120, 120, CV_8UC1);
+  cv::randu(frame, 0, 255);
+  auto flags = [&](bool frame_above_floor) {
+    aerloc::LocaliserParams params;
+    params.filter.initial_particles = 500;
+    params.filter.kld.min_particles = 500;
+    params.measurement.likelihood = aerloc::LikelihoodKind::kCalibrated;
+    params.measurement.calibrated.z = {0.0, 32.0, 64.0};
+    params.measurement.calibrated.log_ratio = {2.0, -1.0, -1.0};  // the floor −1 from z = 32
+    params.measurement.calibrated.exponent = 0.1;  // as shipped: one bad frame leaves the monitor quiet
+    params.confidence.hold_steps = 15;
+    params.confidence.frame_above_floor = frame_above_floor;
+    params.motion.sigma_xy_m = 0.2;
+    params.motion.sigma_yaw_rad = 0.01;
+    int step = 0;
+    aerloc::Localiser loc(params, grid, [&](const cv::Mat&, double) {
+      Eigen::VectorXf d = Eigen::VectorXf::Zero(16);
+      d[0] = 32.f;
+      d[1] = step == 40 ? 48.f : 8.f;  // a good match at the estimate, then one frame at the floor
+      return d;
+    });
+    loc.initialise_at(20.0, 20.0, 0.0, 1.0, 0.01);
+    std::vector<aerloc::LocaliserResult> r;
+    for (; step < 42; ++step) r.push_back(loc.step(frame, 0.5, step));
+    EXPECT_GT(r[40].estimate_log_ratio, 0.0);  // the running mean alone would keep the flag
+    return std::vector<bool>{r[39].estimate.converged, r[40].estimate.converged, r[41].estimate.converged};
+  };
+  EXPECT_EQ(flags(true), (std::vector<bool>{true, false, true}));
+  EXPECT_EQ(flags(false), (std::vector<bool>{true, true, true}));
+}

@@ -56,6 +56,11 @@ struct ConfidenceCheckParams {
   double min_mean_log_ratio = 0.0;
   /// Rate of that running mean (0.1 ≈ the last 10 frames).
   double alpha = 0.1;
+  /// Calibrated likelihood only: this frame's own LLR at the estimate must be above the table's
+  /// floor, i.e. its distance below the 99.5th percentile of true matches (likelihood.yaml). A
+  /// true pose fails it on about 0.5% of frames; the old place after a kidnap on most, at once,
+  /// where the running mean and the likelihood monitor take a few frames.
+  bool frame_above_floor = true;
   /// The estimate may move this much more than the odometry says between two steps (metres)
   /// before it counts as a jump to another hypothesis.
   double max_jump_m = 50.0;

@@ -186,6 +186,9 @@ TEST(ParseOptions, ConfidenceAlphaIsParsedAndChecked) {
   EXPECT_DOUBLE_EQ(parse({"--grid", "g", "--confidence-alpha", "0.3"}).options.localiser.confidence.alpha, 0.3);
   expect_refused({"--grid", "g", "--confidence-alpha", "0"}, {"--confidence-alpha"});
   expect_refused({"--grid", "g", "--confidence-alpha", "1.5"}, {"--confidence-alpha"});
+  EXPECT_TRUE(parse({"--grid", "g"}).options.localiser.confidence.frame_above_floor);
+  EXPECT_FALSE(parse({"--grid", "g", "--confidence-frame-floor", "off"}).options.localiser.confidence.frame_above_floor);
+  expect_refused({"--grid", "g", "--confidence-frame-floor", "maybe"}, {"--confidence-frame-floor", "on or off"});
 }
 
 TEST(ParseOptions, FollowRatioIsParsedAndChecked) {
