@@ -1,7 +1,7 @@
 // Copyright aerloc authors.
 //
 // Monte Carlo localisation over (x, y, yaw), paper 1 §V: predict with the odometry motion
-// model, weight with a measurement model, normalise, estimate (the heaviest
+// model, weight with a measurement model, normalise, estimate (the dominant
 // cluster, cluster_estimation.hpp), and resample with the low-variance method when the
 // effective sample size falls below 2N/3, to a count chosen by KLD sampling (Fox 2003,
 // kld_sampling.hpp) or by the paper's 10 % decay.
@@ -41,9 +41,9 @@ struct ParticleFilterParams {
   double reduction = 0.9;            ///< kPaperDecay: N ← max(min, reduction·N) at each resampling.
   double resample_threshold = 2.0 / 3.0;  ///< resample when Neff < threshold·N.
   uint64_t seed = 1;                 ///< std::mt19937_64 seed: same seed, same run.
-  /// The estimate is the heaviest cluster of the particles (cluster_estimation.hpp).
+  /// The estimate is a cluster of the particles (cluster_estimation.hpp): the heaviest, or the followed one.
   ClusterEstimationParams clusters;
-  /// converged needs the heaviest cluster's spread (sqrt of the largest eigenvalue of its 2×2
+  /// converged needs the estimate's cluster's spread (sqrt of the largest eigenvalue of its 2×2
   /// position covariance) below this... (choice of both thresholds: docs/reliability.md §1.2)
   double convergence_threshold_m = 30.0;
   /// ...and that cluster to hold at least this share of the weight: one hypothesis, not the
@@ -63,13 +63,13 @@ struct ParticleFilterParams {
 
 /// The filter's summary of the particle set: the dominant hypothesis.
 struct Estimate {
-  double x = 0, y = 0, yaw = 0;     ///< heaviest cluster's weighted mean; yaw circular, in (−π, π]
+  double x = 0, y = 0, yaw = 0;     ///< the estimate's cluster's weighted mean; yaw circular, in (−π, π]
   Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();  ///< of that cluster's (x, y, yaw), yaw residuals wrapped
   double effective_particles = 0;   ///< Neff = 1/Σw² of the normalised weights
   int particles = 0;                ///< N
   /// sqrt(largest eigenvalue of the cluster's position covariance); NaN when that is not finite.
   double spread_m = 0;
-  double cluster_weight = 0;        ///< share of the weight in the heaviest cluster
+  double cluster_weight = 0;        ///< share of the weight in the estimate's cluster
   int clusters = 0;                 ///< clusters found (0: no particle with a finite state)
   /// The pose, its spread and its weight are finite, spread_m < convergence_threshold_m,
   /// cluster_weight ≥ convergence_min_weight, and the likelihood monitor has settled (warm-up
