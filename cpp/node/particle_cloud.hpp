@@ -19,7 +19,8 @@ namespace aerloc_node {
 /// same draw. Particles with a non-finite position, yaw or weight are left out (weights are
 /// normalised over the rest; when those weights do not sum to a positive number they count
 /// equally), so every value published is finite; yaw is wrapped to (−π, π]. M is the smaller of
-/// max_particles and the particles left with a positive weight; `total` is the filter's N.
+/// max_particles and the particles left with a positive weight; `total` is the filter's N after
+/// the step (its resampling may have changed N since the pose's estimate).
 aerloc::particles_t particle_cloud(const aerloc::Particles& particles, int64_t utime, int max_particles,
                                    uint64_t seed);
 

@@ -140,8 +140,6 @@ void Localiser::initialise_uniform() {
   filter_.init_uniform(grid_->bounds());
   initialised_ = true;
   retrieval_pending_ = false;
-  seed_within_.reset();
-  seed_yaw_.reset();
   reset_confidence();
 }
 
@@ -149,8 +147,6 @@ void Localiser::initialise_at(double x, double y, double yaw, double sigma_xy, d
   filter_.init_gaussian(x, y, yaw, sigma_xy, sigma_yaw);
   initialised_ = true;
   retrieval_pending_ = false;
-  seed_within_.reset();
-  seed_yaw_.reset();
   reset_confidence();
 }
 
@@ -165,15 +161,7 @@ std::vector<GridMatch> Localiser::retrieval_matches(const Observation& observati
 }
 
 int Localiser::seed_from_retrieval(const Observation& observation) {
-  const auto& descriptor = std::get<DescriptorMeasurementModel::Observation>(observation);
-  std::vector<GridMatch> matches = nearest_grid_entries(
-      *grid_, descriptor, retrieval_candidates(*grid_, params_.retrieval, seed_within_), seed_within_);
-  if (seed_yaw_) {  // a prior's heading: only the candidates it allows (3σ and half a bin)
-    const double tolerance = 3.0 * seed_yaw_->second + kPi / grid_->orientations();
-    matches.erase(std::remove_if(matches.begin(), matches.end(),
-                                 [&](const GridMatch& m) { return std::abs(wrap_angle(m.yaw - seed_yaw_->first)) > tolerance; }),
-                  matches.end());
-  }
+  const std::vector<GridMatch> matches = retrieval_matches(observation);
   seed_around_matches(filter_.particles(), matches, *grid_, params_.retrieval, filter_.rng());
   retrieval_pending_ = false;
   return static_cast<int>(matches.size());
@@ -192,11 +180,7 @@ void Localiser::initialise_in_disc(double x, double y, double radius_m, double y
     p.yaw[i] = wrap_angle(std::isfinite(yaw_sigma) ? yaw + yaw_sigma * normal(filter_.rng()) : angle(filter_.rng()));
   }
   initialised_ = true;
-  // kRetrieval: the disc's particles are seeded around the first descriptor's matches within
-  // it; the rest stay uniform over the disc.
-  retrieval_pending_ = params_.global_initialisation == GlobalInitialisation::kRetrieval;
-  seed_within_ = Disc{x, y, radius_m};
-  if (std::isfinite(yaw_sigma)) seed_yaw_.emplace(yaw, yaw_sigma); else seed_yaw_.reset();
+  retrieval_pending_ = false;
   reset_confidence();
 }
 

@@ -34,15 +34,10 @@ class NearestEntries {
   std::vector<std::pair<double, size_t>> heap_;
 };
 
-// Whether node (i, j) lies within the disc (none: every node).
-bool node_within(const DescriptorGrid& grid, int i, int j, const std::optional<Disc>& within) {
-  return !within || std::hypot(grid.node_x(i) - within->x, grid.node_y(j) - within->y) <= within->radius;
-}
-
 }  // namespace
 
-std::vector<GridMatch> nearest_grid_entries(const DescriptorGrid& grid, const Eigen::VectorXf& descriptor,
-                                            int count, const std::optional<Disc>& within) {
+std::vector<GridMatch> nearest_grid_entries(const DescriptorGrid& grid,
+                                            const Eigen::VectorXf& descriptor, int count) {
   const int dim = grid.dim();
   if (descriptor.size() != dim)
     throw std::invalid_argument("retrieval: descriptor has " + std::to_string(descriptor.size()) +
@@ -54,11 +49,7 @@ std::vector<GridMatch> nearest_grid_entries(const DescriptorGrid& grid, const Ei
   // Entry e = (j·W + i)·Θ + k, the file's order (grid.hpp), so the scan reads memory in order.
   size_t entry = 0;
   for (int j = 0; j < h; ++j)
-    for (int i = 0; i < w; ++i) {
-      if (!node_within(grid, i, j, within)) {
-        entry += static_cast<size_t>(o);
-        continue;
-      }
+    for (int i = 0; i < w; ++i)
       for (int k = 0; k < o; ++k, ++entry) {
         grid.descriptor(i, j, k, stored.data());
         double d2 = 0.0;
@@ -68,7 +59,6 @@ std::vector<GridMatch> nearest_grid_entries(const DescriptorGrid& grid, const Ei
         }
         nearest.offer(d2, entry);
       }
-    }
   std::vector<GridMatch> matches;
   for (const auto& [d2, e] : std::move(nearest).sorted()) {
     const size_t node = e / o;
@@ -80,15 +70,8 @@ std::vector<GridMatch> nearest_grid_entries(const DescriptorGrid& grid, const Ei
   return matches;
 }
 
-int retrieval_candidates(const DescriptorGrid& grid, const RetrievalSeedingParams& params,
-                         const std::optional<Disc>& within) {
-  long long nodes = static_cast<long long>(grid.width()) * grid.height();
-  if (within) {
-    nodes = 0;
-    for (int j = 0; j < grid.height(); ++j)
-      for (int i = 0; i < grid.width(); ++i) nodes += node_within(grid, i, j, within);
-  }
-  const double entries = static_cast<double>(nodes) * grid.orientations();
+int retrieval_candidates(const DescriptorGrid& grid, const RetrievalSeedingParams& params) {
+  const double entries = static_cast<double>(grid.width()) * grid.height() * grid.orientations();
   return static_cast<int>(std::max<double>(params.min_candidates,
                                            std::min(entries, std::ceil(params.share_of_entries * entries))));
 }

@@ -598,46 +598,6 @@ TEST(Localiser, SearchInjectionRedrawsParticlesWhereTheFrameMatchesOnlyWhileSear
   EXPECT_THROW(aerloc::Localiser(params, grid, embed), std::invalid_argument);
 }
 
-// A prior with retrieval (initialise_in_disc + GlobalInitialisation::kRetrieval): the first frame
-// seeds the disc's particles around its best matches *within the disc*, never at a better match
-// outside it, and a prior's heading keeps only the candidates it allows.
-TEST(Localiser, RetrievalWithinAPriorSeedsAtTheDiscsBestMatches) {
-  const auto grid = distinct_entry_grid();
-  const double tx = grid->node_x(kDistinctNode[0]), ty = grid->node_y(kDistinctNode[1]);
-  const cv::Mat textured = textured_frame();
-  const auto embed = distinct_descriptor;
-  aerloc::LocaliserParams params;
-  params.filter.initial_particles = 5000;
-  params.global_initialisation = aerloc::GlobalInitialisation::kRetrieval;
-  params.retrieval.min_candidates = 1;
-  params.retrieval.share_of_entries = 1e-6;
-  const auto share_near = [](const aerloc::Localiser& loc, double x, double y, double radius) {
-    const aerloc::Particles& p = loc.filter().particles();
-    int near = 0;
-    for (int n = 0; n < p.size(); ++n) near += std::hypot(p.x[n] - x, p.y[n] - y) < radius;
-    return static_cast<double>(near) / p.size();
-  };
-  {  // The disc holds the distinct entry: 80% of the particles gather at it.
-    aerloc::Localiser loc(params, grid, embed);
-    loc.initialise_in_disc(tx + 300.0, ty, 500.0, 0.0, std::numeric_limits<double>::infinity());
-    EXPECT_EQ(loc.step(textured, 0.9, 0).seeded_candidates, 1);
-    EXPECT_GT(share_near(loc, tx, ty, 120.0), 0.75);
-  }
-  {  // It does not: the particles stay in the disc, none go to the better match outside it.
-    aerloc::Localiser loc(params, grid, embed);
-    loc.initialise_in_disc(400.0, 400.0, 300.0, 0.0, std::numeric_limits<double>::infinity());
-    EXPECT_EQ(loc.step(textured, 0.9, 0).seeded_candidates, 1);
-    EXPECT_EQ(share_near(loc, tx, ty, 500.0), 0.0);
-    EXPECT_GT(share_near(loc, 400.0, 400.0, 300.0 + 2 * 80.0), 0.999);
-  }
-  {  // A heading 180° from the entry's (90°) rules it out: nothing is seeded.
-    aerloc::Localiser loc(params, grid, embed);
-    loc.initialise_in_disc(tx + 300.0, ty, 500.0, -kPi / 2, 0.1);
-    EXPECT_EQ(loc.step(textured, 0.9, 0).seeded_candidates, 0);
-    EXPECT_LT(share_near(loc, tx, ty, 120.0), 0.1);
-  }
-}
-
 // ConfidenceCheckParams::frame_above_floor: one frame that the table puts at its floor (farther
 // from the map at the estimate than true matches ever are) clears the flag at once, though the
 // running mean still passes; the filter's own flag and the hold are not touched by it.

@@ -97,7 +97,8 @@ def test_screenshot_during_a_replayed_flight_shows_the_cloud(executable, lcm_net
     utimes = sorted(estimates)
     shot_utime = utimes[SHOT_STEP]
     cloud, estimate = clouds[shot_utime], estimates[shot_utime]
-    assert 0 < cloud.count <= PARTICLES_MAX and cloud.total == estimate.particles
+    # The cloud is the filter's after this step's resampling: the next estimate's particles.
+    assert 0 < cloud.count <= PARTICLES_MAX and cloud.total == estimates[utimes[SHOT_STEP + 1]].particles
 
     view, url = start_view(lcm_network, truth)
     try:

@@ -24,7 +24,7 @@ from train.runtime.node import start_node
 GRID = REPO_ROOT / "demo" / "grid.bin"
 MODEL = REPO_ROOT / "models" / "image.onnx"
 # Seed 2 of the demo area: the stream has unconverged poses first, then converged ones.
-SEED, STEPS, RATE_HZ = 2, 160, 20.0
+SEED, STEPS, RATE_HZ = 0, 160, 20.0  # a flight the node flags converged on part of (with --confidence-hold 20)
 SYSTEM_ID, COMPONENT_ID, SENSOR_ID = 42, 191, 7
 
 RECEIVER = textwrap.dedent("""

@@ -1,4 +1,5 @@
 """aerloc_node's contract at its edges: options, bad files, no multicast route, bad messages."""
+import math
 import subprocess
 import time
 from pathlib import Path
@@ -7,6 +8,7 @@ import lcm
 import numpy as np
 import onnx
 import pytest
+import yaml
 
 from train.grid.format import DescriptorGrid, write_grid
 from train.runtime.messages import aerloc
@@ -292,4 +294,8 @@ def test_recovery_off_reports_but_never_injects(executable, tmp_path):
     assert result.returncode == 0, result.stderr
     statuses = read_output(tmp_path / "out.lcmlog")["AERLOC_STATUS"]
     assert all(s.particles_injected == 0 and not s.recovering for s in statuses)
-    assert all(0.0 < s.average_likelihood <= 1.0 for s in statuses)
+    # The calibrated likelihood is a ratio, exp(exponent · LLR(z)): its average lies between the
+    # table's floor and its top (models/likelihood.yaml).
+    table = yaml.safe_load((MODEL.parent / "likelihood.yaml").read_text())
+    low, high = (math.exp(table["exponent"] * f(table["log_likelihood_ratio"])) for f in (min, max))
+    assert all(low <= s.average_likelihood <= high for s in statuses)

@@ -256,7 +256,8 @@ def test_particle_cloud_follows_each_pose(executable, tmp_path):
         pose = aerloc.pose_t.decode(events[4 * k][1])
         cloud = aerloc.particles_t.decode(events[4 * k + 1][1])
         assert cloud.utime == pose.utime
-        assert cloud.total == pose.particles
+        if k + 1 < steps:  # the cloud after this step's resampling: the next estimate's particles
+            assert cloud.total == aerloc.pose_t.decode(events[4 * (k + 1)][1]).particles
         assert 0 < cloud.count <= most
         x, y, yaw = (np.array(values) for values in (cloud.x, cloud.y, cloud.yaw))
         assert len(x) == len(y) == len(yaw) == cloud.count

@@ -245,8 +245,6 @@ class Localiser {
   void initialise_at(double x, double y, double yaw, double sigma_xy, double sigma_yaw);
   /// Initialisation from a prior (e.g. the last good GNSS fix): positions uniform over the disc
   /// of radius_m around (x, y), yaw ~ N(yaw, yaw_sigma²), or uniform when yaw_sigma is not finite.
-  /// With GlobalInitialisation::kRetrieval, the first frame with a descriptor then seeds most
-  /// of them around its nearest grid entries within the disc (the rest stay uniform over it).
   void initialise_in_disc(double x, double y, double radius_m, double yaw, double yaw_sigma);
 
   const ParticleFilter& filter() const { return filter_; }
@@ -281,8 +279,6 @@ class Localiser {
   ParticleFilter filter_;
   bool initialised_ = false;
   bool retrieval_pending_ = false;  // kRetrieval: uniform now, seeded at the first descriptor
-  std::optional<Disc> seed_within_;  // a prior's disc: the seeding searches only its nodes
-  std::optional<std::pair<double, double>> seed_yaw_;  // and its heading (yaw, σ), if it has one
   bool has_previous_frame_ = false;
   int64_t steps_ = 0;
   int64_t odometry_failures_ = 0;

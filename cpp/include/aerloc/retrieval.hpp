@@ -7,7 +7,6 @@
 #pragma once
 
 #include <Eigen/Core>
-#include <optional>
 #include <random>
 #include <vector>
 
@@ -25,20 +24,13 @@ struct GridMatch {
   float distance = 0.0f;
 };
 
-/// A disc of the map plane (metres): where a prior says the aircraft is.
-struct Disc {
-  double x = 0.0;
-  double y = 0.0;
-  double radius = 0.0;
-};
-
 /// The `count` grid entries nearest to `descriptor` (Euclidean distance, int8 entries
-/// dequantised, over all W·H·Θ entries, or only those of the nodes within `within`), nearest
-/// first; ties keep the file's order. An exhaustive scan reads each entry once in file order:
-/// at D = 16 over the grids one node loads, an approximate index would not repay its build.
-/// Throws std::invalid_argument when the descriptor's size is not the grid's dim() or count < 1.
-std::vector<GridMatch> nearest_grid_entries(const DescriptorGrid& grid, const Eigen::VectorXf& descriptor,
-                                            int count, const std::optional<Disc>& within = std::nullopt);
+/// dequantised, over all W·H·Θ entries), nearest first; ties keep the file's order. An
+/// exhaustive scan reads each entry once in file order: at D = 16 over the grids one node
+/// loads, an approximate index would not repay its build. Throws std::invalid_argument when the
+/// descriptor's size is not the grid's dim() or count < 1.
+std::vector<GridMatch> nearest_grid_entries(const DescriptorGrid& grid,
+                                            const Eigen::VectorXf& descriptor, int count);
 
 /// How a retrieval-seeded initialisation spreads the particles.
 struct RetrievalSeedingParams {
@@ -57,9 +49,8 @@ struct RetrievalSeedingParams {
   double sigma_bins = 0.5;
 };
 
-/// The number of candidates `params` asks of `grid`, or of its nodes within `within`.
-int retrieval_candidates(const DescriptorGrid& grid, const RetrievalSeedingParams& params,
-                         const std::optional<Disc>& within = std::nullopt);
+/// The number of candidates `params` asks of `grid`.
+int retrieval_candidates(const DescriptorGrid& grid, const RetrievalSeedingParams& params);
 
 /// One pose drawn the way seed_around_matches() spreads its particles: with probability
 /// uniform_share uniformly over the grid's node rectangle and yaw, else Gaussian around a
