@@ -164,11 +164,28 @@ ResampleResult ParticleFilter::resample_or_inject(const InjectionSampler& sample
   const int count = resample_count(effective_particles() < params_.resample_threshold * n);
   resample(count);
   result.resampled = true;
+  result.injected = redraw(p, sampler);
+  // The averages described the cloud before the injection (RecoveryParams::reset_after_injection).
+  monitor_.injected();
+  return result;
+}
+
+int ParticleFilter::inject(double share, const InjectionSampler& sampler) {
+  if (!(share > 0.0) || particles_.size() == 0 || !sampler) return 0;
+  const int injected = redraw(std::min(share, 1.0), sampler);
+  if (injected > 0) normalise();  // updated_ is false here, so the monitor is not fed
+  return injected;
+}
+
+int ParticleFilter::redraw(double probability, const InjectionSampler& sampler) {
+  const int n = particles_.size();
+  const double mean_log_weight = -std::log(static_cast<double>(n));
   const Bounds& b = injection_bounds_;
-  std::bernoulli_distribution inject(p);
+  std::bernoulli_distribution replace(probability);
   std::uniform_real_distribution<double> ux(b.min_x, b.max_x), uy(b.min_y, b.max_y), uyaw(-kPi, kPi);
-  for (int i = 0; i < count; ++i) {
-    if (!inject(rng_)) continue;
+  int redrawn = 0;
+  for (int i = 0; i < n; ++i) {
+    if (!replace(rng_)) continue;
     if (sampler) {
       sampler(rng_, particles_.x[i], particles_.y[i], particles_.yaw[i]);
       particles_.yaw[i] = wrap_angle(particles_.yaw[i]);
@@ -177,28 +194,10 @@ ResampleResult ParticleFilter::resample_or_inject(const InjectionSampler& sample
       particles_.y[i] = uy(rng_);
       particles_.yaw[i] = wrap_angle(uyaw(rng_));
     }
-    ++result.injected;
-  }
-  // The averages described the cloud before the injection (RecoveryParams::reset_after_injection).
-  monitor_.injected();
-  return result;
-}
-
-int ParticleFilter::inject(double share, const InjectionSampler& sampler) {
-  const int n = particles_.size();
-  if (!(share > 0.0) || n == 0 || !sampler) return 0;
-  std::bernoulli_distribution replace(std::min(share, 1.0));
-  const double mean_log_weight = -std::log(static_cast<double>(n));
-  int injected = 0;
-  for (int i = 0; i < n; ++i) {
-    if (!replace(rng_)) continue;
-    sampler(rng_, particles_.x[i], particles_.y[i], particles_.yaw[i]);
-    particles_.yaw[i] = wrap_angle(particles_.yaw[i]);
     particles_.log_weight[i] = mean_log_weight;
-    ++injected;
+    ++redrawn;
   }
-  if (injected > 0) normalise();  // updated_ is false here, so the monitor is not fed
-  return injected;
+  return redrawn;
 }
 
 void ParticleFilter::resample(int count) {

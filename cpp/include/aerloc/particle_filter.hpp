@@ -151,6 +151,10 @@ class ParticleFilter {
   const ParticleFilterParams& params() const { return params_; }
 
  private:
+  /// Replaces each particle with probability `probability` by one drawn from `sampler` (empty:
+  /// uniform over the injection bounds and yaw) at the mean weight 1/N; returns how many.
+  int redraw(double probability, const InjectionSampler& sampler);
+
   ParticleFilterParams params_;
   std::mt19937_64 rng_;
   Particles particles_;
