@@ -36,6 +36,9 @@ DEFAULTS: dict = {
         # R map crops per location at the same place turned by other multiples of 45°: the
         # negatives that teach the map branch orientation (the grid stores 16 of them).
         "rotation_negatives": 0,
+        # Multiples of 45° always among those R (the rest drawn from the other offsets): v3
+        # still retrieved the half turn for 36.6% of images, where every other offset was ≤ 14%.
+        "rotation_always": [],
         # Aerial-branch appearance augmentation (train.embedding.photometric); p_*: per-view probability.
         "photometric": {
             "enabled": False,

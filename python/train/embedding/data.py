@@ -177,7 +177,7 @@ class TripletBatchSampler:
 
     With ``rotation_negatives`` R > 0 the batch's maps gain n·R rows after the n·K paired ones:
     location i's first view turned by R distinct multiples of 45° (the loss's rotation
-    negatives). With ``photometric.enabled`` the aerial views are augmented (train.embedding.photometric)
+    negatives), the ``rotation_always`` ones among them. With ``photometric.enabled`` the aerial views are augmented (train.embedding.photometric)
     before random erasing."""
 
     def __init__(self, store: TileStore, config: dict, seed: int):
@@ -195,6 +195,11 @@ class TripletBatchSampler:
                              f"{len(store)} given")
         if not 0 <= self.data["rotation_negatives"] <= 7:
             raise ValueError("data.rotation_negatives must be in 0..7 (other multiples of 45°)")
+        always = self.data["rotation_always"]
+        if (len(set(always)) != len(always) or not all(t in range(1, 8) for t in always)
+                or len(always) > self.data["rotation_negatives"]):
+            raise ValueError("data.rotation_always must be distinct multiples of 45° in 1..7, "
+                             "at most data.rotation_negatives of them")
 
     def poses(self) -> Poses:
         n, k = self.data["locations"], self.data["views"]
@@ -211,10 +216,14 @@ class TripletBatchSampler:
                      (self.data["footprint_m"] * scale).ravel())
 
     def rotated(self, poses: Poses) -> Poses:
-        """Each location's first view turned by R distinct multiples of 45° (1..7)."""
+        """Each location's first view turned by R distinct multiples of 45° (1..7): the
+        ``rotation_always`` ones, then the rest drawn without replacement from the others."""
         n, k, r = self.data["locations"], self.data["views"], self.data["rotation_negatives"]
+        always = np.asarray(self.data["rotation_always"], dtype=int)
         first = poses[np.arange(n) * k]
-        turns = np.argsort(self.rng.random((n, 7)), axis=1)[:, :r] + 1
+        others = np.setdiff1d(np.arange(1, 8), always)
+        drawn = others[np.argsort(self.rng.random((n, len(others))), axis=1)[:, :r - len(always)]]
+        turns = np.concatenate([np.broadcast_to(always, (n, len(always))), drawn], axis=1)
         rows = np.repeat(np.arange(n), r)
         return Poses(first.tile[rows], first.x[rows], first.y[rows],
                      first.yaw[rows] + turns.ravel() * (math.pi / 4), first.footprint[rows])

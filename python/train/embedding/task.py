@@ -9,6 +9,7 @@ import torch
 from ..core.config import DEFAULTS
 from ..training.task import Task, to_input
 from .data import Poses, TileStore, TripletBatchSampler, evaluation_poses, render_poses
+from .from_export import load_export
 from .model import EmbeddingModel, recall_at_fraction, true_match_ranks
 
 
@@ -63,6 +64,13 @@ class EmbeddingTask(Task):
 
     def loss(self, model, output, batch, device):
         return model.loss(output, batch["location"].to(device))
+
+    def load_export(self, model, directory, sampler, config):
+        # One training batch for the BatchNorm statistics, the sampler's stream left as it was.
+        state = sampler.state_dict()
+        batch = sampler.sample()
+        sampler.load_state_dict(state)
+        load_export(model, directory, batch["images"], batch["maps"])
 
     def validator(self, config: dict):
         tcfg = config["train"]

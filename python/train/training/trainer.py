@@ -197,6 +197,20 @@ def warm_start(model: torch.nn.Module, run_dir: Path, quiet: bool = False) -> in
     return len(copied)
 
 
+def initialise_from(trainer: "Trainer", config: dict, source: Path, quiet: bool) -> None:
+    """``train.init_from``: a run directory (its checkpoint, :func:`warm_start`) or an export
+    (a directory with model.yaml: every weight, through the task's ``load_export``)."""
+    if (source / "model.yaml").is_file() and not (source / CHECKPOINT_NAME).is_file():
+        try:
+            trainer.task.load_export(trainer.model, source, trainer.sampler, config)
+        except (OSError, ValueError) as error:
+            raise SystemExit(f"train: error: train.init_from: {error}") from error
+        if not quiet:
+            print(f"warm start from the export in {source}: every weight", file=sys.stderr)
+    else:
+        warm_start(trainer.model, source, quiet)
+
+
 def train(config: dict, out: Path, until_step: int | None = None) -> dict:
     """Train (or resume) the run in ``out``, up to ``until_step`` if given (then the run can be
     resumed); returns the last log row (rank 0; other ranks of a torchrun job return {})."""
@@ -244,7 +258,7 @@ def _train(config: dict, out: Path, until_step: int | None, ctx: Distributed) ->
                       f"this job has {ctx.world_size}: ranks ≥ {len(saved_ranks)} start fresh "
                       "sampling streams and the effective batch changes", file=sys.stderr)
     elif tcfg["init_from"]:
-        warm_start(model, REPO_ROOT / tcfg["init_from"], quiet=not ctx.is_main)
+        initialise_from(trainer, config, REPO_ROOT / tcfg["init_from"], quiet=not ctx.is_main)
     rows = read_log(log_path, step) if ctx.is_main else []
     log_fields = LOG_FIELDS + list(task.metrics)
     stop = tcfg["steps"] if until_step is None else min(tcfg["steps"], until_step)

@@ -182,3 +182,26 @@ def test_photometric_augmentation_changes_the_images_only(tiny_config):
     augmented = TripletBatchSampler(store, config, seed=5).sample()
     torch.testing.assert_close(plain["maps"], augmented["maps"])
     assert (plain["images"] - augmented["images"]).abs().mean() > 1.0
+
+
+def test_rotation_always_puts_the_half_turn_among_every_locations_negatives(tiny_config):
+    tiny_config["data"].update(rotation_negatives=3, rotation_always=[4])
+    store = TileStore.from_config(tiny_config, "train")
+    sampler = TripletBatchSampler(store, tiny_config, seed=6)
+    poses = sampler.poses()
+    rotated = sampler.rotated(poses)
+    n, k, r = tiny_config["data"]["locations"], tiny_config["data"]["views"], 3
+    drawn = set()
+    for i in range(n):
+        turns = np.round((rotated.yaw[i * r:(i + 1) * r] - poses.yaw[i * k]) / (math.pi / 4))
+        assert turns[0] == 4 and len(set(turns)) == r and set(turns) <= set(range(1, 8))
+        drawn |= set(turns[1:])
+    assert 4 not in drawn and len(drawn) > 2
+
+
+@pytest.mark.parametrize("always", [[0], [8], [4, 4], [1, 2, 3, 4]])
+def test_rotation_always_outside_the_other_offsets_or_more_than_r_is_refused(tiny_config, always):
+    tiny_config["data"].update(rotation_negatives=3, rotation_always=always)
+    store = TileStore.from_config(tiny_config, "train")
+    with pytest.raises(ValueError, match="rotation_always"):
+        TripletBatchSampler(store, tiny_config, seed=0)

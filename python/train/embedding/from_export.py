@@ -1,0 +1,94 @@
+"""Warm start from an exported embedding (``image.onnx`` + ``map.onnx``), for when the run that
+trained it is gone: only the export ships (models/).
+
+The export folds every BatchNorm into the convolution before it (W' = W·γ/σ, b' = β − γ·μ/σ), so
+each branch's ONNX Conv nodes, in graph order, are its ``conv_bn`` pairs in forward order (a
+residual block's convolutions, then its shortcut's). Each pair gets the folded weight, and its
+BatchNorm is set to give the same output in training as in evaluation: running statistics and γ
+from the folded convolution's output on a training batch, β = that mean + b'. In evaluation the
+branch is then the export exactly; in training it starts as the export on a batch like that one."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import onnx
+import torch
+from onnx import numpy_helper
+from torch import nn
+
+from .model import EmbeddingModel
+
+BRANCH_FILES = {"image": "image.onnx", "map": "map.onnx"}
+
+
+def folded_convolutions(path: Path) -> tuple[list[tuple[np.ndarray, np.ndarray]], dict]:
+    """The (weight, bias) of every Conv node in graph order, and the other initializers."""
+    graph = onnx.load(path).graph
+    tensors = {t.name: numpy_helper.to_array(t) for t in graph.initializer}
+    convs = []
+    for node in graph.node:
+        if node.op_type == "Conv":
+            if len(node.input) != 3:
+                raise ValueError(f"{path}: a Conv without a folded bias ({node.name})")
+            convs.append((tensors.pop(node.input[1]), tensors.pop(node.input[2])))
+    return convs, tensors
+
+
+def conv_bn_pairs(branch: nn.Module) -> list[tuple[nn.Conv2d, nn.BatchNorm2d]]:
+    """Every convolution followed by its BatchNorm (train.embedding.model.conv_bn), in forward order."""
+    modules = list(branch.features.modules())
+    pairs = [(conv, norm) for conv, norm in zip(modules, modules[1:])
+             if isinstance(conv, nn.Conv2d) and isinstance(norm, nn.BatchNorm2d)]
+    if len(pairs) != sum(isinstance(m, nn.Conv2d) for m in modules):
+        raise ValueError("only branches whose every convolution is followed by a BatchNorm "
+                         "can start from an export")
+    return pairs
+
+
+@torch.no_grad()
+def load_branch(branch: nn.Module, path: Path, views: torch.Tensor) -> None:
+    convs, rest = folded_convolutions(path)
+    pairs = conv_bn_pairs(branch)
+    if len(convs) != len(pairs):
+        raise ValueError(f"{path}: {len(convs)} convolutions, the configured branch has {len(pairs)}")
+    for (weight, bias), (conv, norm) in zip(convs, pairs):
+        if tuple(weight.shape) != tuple(conv.weight.shape):
+            raise ValueError(f"{path}: a convolution of shape {weight.shape} where the configured "
+                             f"branch has {tuple(conv.weight.shape)}")
+        conv.weight.copy_(torch.from_numpy(weight.copy()))
+        # Identity BatchNorm plus the folded bias: the branch is now the export in eval mode.
+        norm.running_mean.zero_(), norm.running_var.fill_(1.0 - norm.eps)
+        norm.weight.fill_(1.0), norm.bias.copy_(torch.from_numpy(bias.copy()))
+    for name, tensor in rest.items():
+        target = dict(branch.named_parameters()) | dict(branch.named_buffers())
+        if name not in target or tuple(target[name].shape) != tuple(tensor.shape):
+            raise ValueError(f"{path}: initializer {name} {tensor.shape} has no match in the branch")
+        target[name].copy_(torch.from_numpy(tensor.copy()))
+    # Each folded convolution's output statistics on a training batch (eval mode: the export's).
+    stats, hooks = {}, []
+    for conv, norm in pairs:
+        hooks.append(conv.register_forward_hook(
+            lambda module, args, out, norm=norm: stats.__setitem__(
+                norm, (out.mean(dim=(0, 2, 3)), out.var(dim=(0, 2, 3), unbiased=False)))))
+    training = branch.training
+    branch.eval()(views)
+    for hook in hooks:
+        hook.remove()
+    branch.train(training)
+    for _, norm in pairs:
+        mean, var = stats[norm]
+        norm.running_mean.copy_(mean), norm.running_var.copy_(var)
+        norm.weight.copy_(torch.sqrt(var + norm.eps))
+        norm.bias.add_(mean)
+
+
+def load_export(model: EmbeddingModel, directory: Path, images: torch.Tensor,
+                maps: torch.Tensor) -> None:
+    """Every weight of ``model`` from the export in ``directory``; ``images`` and ``maps``: a
+    training batch (raw 0–255 RGB) for the BatchNorm statistics."""
+    for name, views in (("image", images), ("map", maps)):
+        path = directory / BRANCH_FILES[name]
+        if not path.is_file():
+            raise FileNotFoundError(f"{path} does not exist")
+        load_branch(getattr(model, name), path, views)
