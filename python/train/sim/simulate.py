@@ -174,18 +174,33 @@ def step_utimes(count: int, start_utime: int = START_UTIME) -> list[int]:
     return [start_utime + int(step * FlightParameters.step_s * 1e6) for step in range(count)]
 
 
-def write_image_log(path: Path, frames: np.ndarray, utimes, metres_per_pixel, channel: str = "AERLOC_IMAGE") -> None:
+def write_image_log(path: Path, frames, utimes, metres_per_pixel, channel: str = "AERLOC_IMAGE",
+                    attitudes=None, attitude_channel: str = "AERLOC_ATTITUDE") -> None:
     """The camera frames as an LCM log of aerloc.image_t (event timestamps = image utimes),
-    written to a temporary name and renamed when complete."""
+    written to a temporary name and renamed when complete. ``frames`` may be an iterator (a
+    large camera's flight does not fit in memory at once). ``attitudes``: (roll, pitch,
+    altitude above ground) per frame, written as an aerloc.attitude_t of the frame's utime just
+    before it (the node takes the newest attitude at most as old as the frame)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(path) as tmp:
         log = lcm.EventLog(str(tmp), "w", overwrite=True)
         try:
-            for frame, utime, mpp in zip(frames, utimes, metres_per_pixel):
+            for step, (frame, utime, mpp) in enumerate(zip(frames, utimes, metres_per_pixel)):
+                if attitudes is not None:
+                    log.write_event(int(utime), attitude_channel, attitude_message(int(utime), *attitudes[step]).encode())
                 log.write_event(int(utime), channel, image_message(frame, int(utime), float(mpp)).encode())
         finally:
             log.close()
+
+
+def attitude_message(utime: int, roll: float, pitch: float, altitude_agl: float):
+    from ..runtime.messages import aerloc  # generated at build time, as in image_message
+
+    message = aerloc.attitude_t()
+    message.utime = utime
+    message.roll, message.pitch, message.altitude_agl = float(roll), float(pitch), float(altitude_agl)
+    return message
 
 
 def image_message(frame: np.ndarray, utime: int, metres_per_pixel: float):

@@ -22,6 +22,7 @@ from ...core.config import REPO_ROOT, data_root
 from ...grid import build as grid_build
 from ...sim.appearance import resolve
 from ...sim.area import write_area
+from ...sim.pinhole import DISTORTION_NAMES, PinholeCamera
 from ...sim.simulate import Teleport
 from ...terrain.classes import decoding_sha256
 
@@ -39,6 +40,8 @@ DEFAULT_CONFIG: dict = {
     # The second paper's measurement kinds (node_args --measurement brief|terrain-counts|object-counts):
     # each area's terrain map (python -m train.terrain_map) and the terrain and detector models.
     "terrain_map": False,
+    # The ideal nadir camera (the training crops' renderer), or a real one: {model: pinhole, ...}
+    # (camera_config; a variant's own `camera` overrides it, e.g. configs/eval/cameras.yaml).
     "camera": {"footprint_m": 115.2, "image_px": 128},
     "length_km": [1.0, 7.0],
     "max_steps": 3000,
@@ -104,6 +107,8 @@ def load_eval_config(path: Path) -> dict:
         for variant, value in area["variants"].items():
             if variant == "none":
                 raise ConfigError(f"area {area['name']}: 'none' is the base imagery, not a variant")
+            if isinstance(value, dict) and "camera" in value:
+                value["camera"] = camera_config(value["camera"], f"area {area['name']} variant {variant}")
             try:
                 resolve(variant_operations(variant, value))
             except ValueError as error:
@@ -116,7 +121,66 @@ def load_eval_config(path: Path) -> dict:
         raise ConfigError(f"{path}: length_km must be [lo, hi] with 0 < lo ≤ hi")
     if config["teleport"] is not None:
         config["teleport"] = teleport_config(config["teleport"], path)
+    config["camera"] = camera_config(config["camera"], path)
     return config
+
+
+PINHOLE_REQUIRED = ("width", "height", "fov_deg", "altitude_m")
+PINHOLE_DEFAULTS = {**{name: 0.0 for name in DISTORTION_NAMES}, "tilt_walk_deg": 0.0, "tilt_step_deg": None,
+                    "attitude_input": True, "attitude_noise_deg": 0.0, "motion_blur_px": 0}
+
+
+def camera_config(value, where) -> dict:
+    """A camera section, complete. Either the ideal nadir camera, {footprint_m, image_px} (frames
+    rendered like the training crops, metres per pixel stated), or a real camera rendered by
+    train.sim.pinhole: {model: pinhole, width, height, fov_deg (across the width), altitude_m
+    (above ground at the flight's altitude factor 1; the factor scales it), k1, k2, p1, p2, k3
+    (OpenCV's distortion, default 0), tilt_walk_deg (roll and pitch random walks within ±this,
+    default 0: level), tilt_step_deg (their step per frame, default a fifth of the bound),
+    attitude_input (default true: attitude_t with the true roll, pitch and height, and the node
+    derives the scale; false: no attitude_t and image_t states the nadir metres per pixel),
+    attitude_noise_deg (noise of the reported roll and pitch), motion_blur_px}."""
+    if not isinstance(value, dict):
+        raise ConfigError(f"{where}: camera must be a mapping")
+    if value.get("model", "ideal") == "ideal":
+        camera = {key: item for key, item in value.items() if key != "model"}
+        if set(camera) != {"footprint_m", "image_px"}:
+            raise ConfigError(f"{where}: the ideal camera takes footprint_m and image_px, not {', '.join(sorted(camera))}")
+        if not (camera["footprint_m"] > 0 and isinstance(camera["image_px"], int) and camera["image_px"] >= 16):
+            raise ConfigError(f"{where}: camera footprint_m must be > 0 and image_px an integer ≥ 16")
+        return camera
+    if value["model"] != "pinhole":
+        raise ConfigError(f"{where}: camera model must be ideal or pinhole, not {value['model']!r}")
+    unknown = sorted(set(value) - {"model", *PINHOLE_REQUIRED, *PINHOLE_DEFAULTS})
+    missing = [key for key in PINHOLE_REQUIRED if key not in value]
+    if unknown or missing:
+        raise ConfigError(f"{where}: pinhole camera: " + "; ".join(
+            ([f"unknown keys {', '.join(unknown)}"] if unknown else []) + ([f"missing {', '.join(missing)}"] if missing else [])))
+    camera = {"model": "pinhole", **PINHOLE_DEFAULTS, **value}
+    if camera["tilt_step_deg"] is None:
+        camera["tilt_step_deg"] = camera["tilt_walk_deg"] / 5
+    try:
+        pinhole_camera(camera)
+    except (ValueError, TypeError) as error:
+        raise ConfigError(f"{where}: {error}") from None
+    numbers = {key: camera[key] for key in ("altitude_m", "tilt_walk_deg", "tilt_step_deg", "attitude_noise_deg")}
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in numbers.values()):
+        raise ConfigError(f"{where}: pinhole camera: {', '.join(numbers)} must be numbers")
+    if not (camera["altitude_m"] > 0 and 0 <= camera["tilt_walk_deg"] < 90 and camera["tilt_step_deg"] >= 0
+            and camera["attitude_noise_deg"] >= 0):
+        raise ConfigError(f"{where}: pinhole camera: altitude_m > 0, tilt_walk_deg in [0, 90), tilt_step_deg ≥ 0 "
+                          "and attitude_noise_deg ≥ 0 required")
+    if not isinstance(camera["attitude_input"], bool):
+        raise ConfigError(f"{where}: pinhole camera: attitude_input must be true or false")
+    if not (isinstance(camera["motion_blur_px"], int) and camera["motion_blur_px"] >= 0):
+        raise ConfigError(f"{where}: pinhole camera: motion_blur_px must be an integer ≥ 0")
+    return camera
+
+
+def pinhole_camera(camera: dict) -> PinholeCamera:
+    """The PinholeCamera of a complete pinhole camera section (ValueError when it is not one)."""
+    return PinholeCamera.from_fov(camera["width"], camera["height"], camera["fov_deg"],
+                                  tuple(float(camera[name]) for name in DISTORTION_NAMES))
 
 
 def teleport_config(value, path) -> dict:
@@ -143,7 +207,14 @@ def variant_count(value) -> int:
 
 
 def variant_operations(name: str, value):
-    return value.get("operations", name) if isinstance(value, dict) else name
+    """The variant's appearance operations; a variant that only changes the camera sees the base imagery."""
+    if isinstance(value, dict):
+        return value.get("operations", "none" if "camera" in value else name)
+    return name
+
+
+def variant_camera(config: dict, value) -> dict:
+    return value["camera"] if isinstance(value, dict) and "camera" in value else config["camera"]
 
 
 def trajectory_seed(base_seed: int, area: str, index: int) -> int:
@@ -158,19 +229,20 @@ def plan(config: dict, chunk: int = 10) -> list[dict]:
     lo, hi = config["length_km"]
     base, variants = [], []
     for area in config["areas"]:
-        base.append((area["name"], "none", "none", area["trajectories"]))
-        variants += [(area["name"], name, variant_operations(name, value), variant_count(value))
-                     for name, value in area["variants"].items()]
+        base.append((area["name"], "none", "none", config["camera"], area["trajectories"]))
+        variants += [(area["name"], name, variant_operations(name, value), variant_camera(config, value),
+                      variant_count(value)) for name, value in area["variants"].items()]
     jobs = []
     for groups in (base, variants):
         longest = max((count for *_, count in groups), default=0)
         for start in range(0, longest, chunk):
-            for area, variant, operations, count in groups:
+            for area, variant, operations, camera, count in groups:
                 for index in range(start, min(start + chunk, count)):
                     seed = trajectory_seed(config["seed"], area, index)
                     length_m = 1000 * float(np.random.default_rng(seed).uniform(lo, hi))
-                    jobs.append({"area": area, "variant": variant, "operations": operations, "index": index,
-                                 "seed": seed, "length_m": round(length_m, 1), "id": f"{area}__{variant}__{index:03d}"})
+                    jobs.append({"area": area, "variant": variant, "operations": operations, "camera": camera,
+                                 "index": index, "seed": seed, "length_m": round(length_m, 1),
+                                 "id": f"{area}__{variant}__{index:03d}"})
     return jobs
 
 
@@ -294,7 +366,6 @@ def prepare(config: dict, out: Path, log=print) -> list[dict]:
         area_dir, grid = paths[job["area"]]
         job.update(area_dir=str(area_dir), grid=str(grid), model=str(models / "image.onnx"), node=str(node),
                    node_args=[str(a) for a in config["node_args"]] + terrain_args[job["area"]], max_steps=config["max_steps"],
-                   footprint_m=config["camera"]["footprint_m"], image_px=config["camera"]["image_px"],
                    embedding_every=config["embedding_every"], result=str(out / "trajectories" / f"{job['id']}.json"),
                    work_dir=str(out), teleport=config["teleport"])
     return jobs
@@ -308,5 +379,7 @@ def finished(job: dict) -> bool:
         result = json.loads(path.read_text())
     except json.JSONDecodeError:
         return False
+    # Results from before cameras were recorded were all flown with the config's camera.
     return (result.get("seed") == job["seed"] and result.get("length_m") == job["length_m"]
-            and result.get("teleport") == job.get("teleport") and "error" not in result)
+            and result.get("teleport") == job.get("teleport") and result.get("camera", job["camera"]) == job["camera"]
+            and "error" not in result)

@@ -22,25 +22,27 @@ from tqdm import tqdm
 
 from ...core.atomic import atomic_path, write_text
 from ...grid.format import read_grid
-from ...sim.appearance import apply_variant
+from ...sim.appearance import apply_variant, resolve
 from ...sim.area import load_area
+from ...sim.pinhole import attitude_walk, rectify_to_nadir, render_pinhole, write_calibration
 from ...sim.simulate import (FlightParameters, Teleport, render_camera, simulate_flight, step_utimes,
                              write_image_log)
 from ..metrics import (CONVERGED_M, confidence_metrics, dead_reckoning, estimate_track, position_errors,
                        recovery_metrics, trajectory_metrics)
-from .plan import finished
+from .plan import finished, pinhole_camera
 
 
 _CACHE: dict = {}
 
 
 def _area_for(job: dict):
-    """The (variant) area, its aerial raster and grid, cached per worker process."""
-    key = (job["area_dir"], job["variant"])
+    """The (variant) area, its aerial raster and grid, cached per worker process (keyed by the
+    imagery's operations: the camera variants of an area share its base imagery)."""
+    key = (job["area_dir"], json.dumps(job["operations"], sort_keys=True))
     if _CACHE.get("key") != key:
         _CACHE.clear()
         area = load_area(job["area_dir"])
-        if job["variant"] != "none":
+        if resolve(job["operations"]):
             area = replace(area, aerial=apply_variant(area.aerial, job["operations"], area.transform.gsd))
         _CACHE.update(key=key, area=area, raster=area.raster("aerial"))
     if _CACHE.get("grid_path") != job["grid"]:
@@ -103,6 +105,47 @@ def embedding_diagnostic(frames: np.ndarray, flight, grid, grid_flat: np.ndarray
             "embedding_true_distance": true_d}
 
 
+# The node's working frame (--working-px, default 128) spans the model's footprint: what the
+# embedding diagnostic rectifies a pinhole frame to.
+WORKING_PX = 128
+
+
+class PinholeFlight:
+    """A flight seen by the config's pinhole camera (train.sim.pinhole): the frames (rendered one
+    at a time by :meth:`frames`: a large camera's flight does not fit in memory), what image_t
+    states of their scale, the attitude_t the node receives, and the node's working view of every
+    frame (for the embedding diagnostic, filled as the frames are rendered)."""
+
+    def __init__(self, area, flight, camera: dict, seed: int, footprint_m: float):
+        self.area, self.flight, self.section = area, flight, camera
+        self.camera = pinhole_camera(camera)
+        self.altitude = camera["altitude_m"] * flight.scale
+        # Streams of their own: the flight is the one the same seed flies with the ideal camera.
+        self.roll, self.pitch = attitude_walk(len(flight), camera["tilt_walk_deg"], camera["tilt_step_deg"],
+                                              np.random.default_rng([seed, 2]))
+        noise = np.radians(camera["attitude_noise_deg"]) * np.random.default_rng([seed, 3]).standard_normal((2, len(flight)))
+        self.reported_roll, self.reported_pitch = self.roll + noise[0], self.pitch + noise[1]
+        self.nadir_mpp = self.altitude / self.camera.focal_px
+        # With attitude input the node derives the scale from the height (image_t's 0: unknown);
+        # without it, the camera driver states the nadir scale and the node takes the frame as level.
+        self.stated_mpp = np.zeros(len(flight)) if camera["attitude_input"] else self.nadir_mpp
+        self.attitudes = (list(zip(self.reported_roll, self.reported_pitch, self.altitude))
+                          if camera["attitude_input"] else None)
+        self.working_mpp = footprint_m / WORKING_PX
+        self.views: list[np.ndarray] = []
+
+    def frames(self):
+        flight, camera, level = self.flight, self.camera, not self.section["attitude_input"]
+        for step in range(len(flight)):
+            frame = render_pinhole(self.area.aerial, self.area.transform, camera, float(flight.x[step]),
+                                   float(flight.y[step]), float(flight.yaw[step]), float(self.altitude[step]),
+                                   float(self.roll[step]), float(self.pitch[step]), self.section["motion_blur_px"])
+            roll, pitch = (0.0, 0.0) if level else (self.reported_roll[step], self.reported_pitch[step])
+            self.views.append(rectify_to_nadir(frame, camera, roll, pitch, float(self.nadir_mpp[step]), WORKING_PX,
+                                               self.working_mpp))
+            yield frame
+
+
 def read_node_log(path: Path) -> dict:
     # Imported here: the generated LCM code exists only after a build (train.runtime.messages).
     from ...runtime.messages import aerloc
@@ -127,18 +170,29 @@ def run_trajectory(job: dict) -> dict:
         teleport=Teleport(teleport["at_fraction"], *teleport["distance_m"]) if teleport else None,
         # Its own stream: before the jump the flight is the one the same seed flies without it.
         teleport_rng=np.random.default_rng([job["seed"], 1]) if teleport else None)
-    frames = render_camera(area, flight, job["footprint_m"], job["image_px"], raster=raster)
-    mpp = job["footprint_m"] * flight.scale / job["image_px"]
+    camera = job["camera"]
     utimes = step_utimes(len(flight))
     truth = {"utime": np.array(utimes, dtype=np.int64), "x": flight.x, "y": flight.y, "yaw": flight.yaw}
-    result = {key: job[key] for key in ("id", "area", "variant", "index", "seed", "length_m")}
+    result = {key: job[key] for key in ("id", "area", "variant", "index", "seed", "length_m", "camera")}
     result["teleport"] = teleport
     with tempfile.TemporaryDirectory(prefix="aerloc_flight_", dir=job.get("work_dir")) as work:
         log_in, log_out = Path(work) / "in.lcmlog", Path(work) / "out.lcmlog"
-        write_image_log(log_in, frames, utimes, mpp)
+        camera_args = []
+        if camera.get("model") == "pinhole":
+            pinhole = PinholeFlight(area, flight, camera, job["seed"], grid.footprint_m)
+            write_image_log(log_in, pinhole.frames(), utimes, pinhole.stated_mpp, attitudes=pinhole.attitudes)
+            write_calibration(Path(work) / "camera.yaml", pinhole.camera)
+            camera_args = ["--camera", str(Path(work) / "camera.yaml")]
+            # The diagnostic sees what the node's image branch sees: the rectified working frame.
+            frames, mpp = np.stack(pinhole.views), np.full(len(flight), pinhole.working_mpp)
+        else:
+            frames = render_camera(area, flight, camera["footprint_m"], camera["image_px"], raster=raster)
+            mpp = camera["footprint_m"] * flight.scale / camera["image_px"]
+            write_image_log(log_in, frames, utimes, mpp)
         render_s = time.monotonic() - started
         command = [job["node"], "--grid", job["grid"], "--model", job["model"], "--log-in", str(log_in),
-                   "--log-out", str(log_out), "--seed", str(job["seed"] % 2_000_000_000), *job["node_args"]]
+                   "--log-out", str(log_out), "--seed", str(job["seed"] % 2_000_000_000), *camera_args,
+                   *job["node_args"]]
         node_start = time.monotonic()
         process = subprocess.run(command, capture_output=True, text=True)
         node_s = time.monotonic() - node_start
@@ -168,6 +222,9 @@ def run_trajectory(job: dict) -> dict:
             "poses_received": len(poses),
             "mean_step_ms": float(status.mean_step_ms) if status is not None else None,
             "odometry_failures": int(status.odometry_failures) if status is not None else None,
+            # A real camera's frames (--camera): not rectified (too tilted, footprint outside), no attitude.
+            "images_unrectifiable": int(status.images_unrectifiable) if status is not None else None,
+            "attitude_missing": int(status.attitude_missing) if status is not None else None,
             "node_converged_flag_at_end": bool(flags[-1]),
             # The node claims convergence while the error is above 95 m: over-confidence.
             "flag_wrong_fraction": float(np.mean(errors[flags] >= CONVERGED_M)) if flags.any() else None,
@@ -179,7 +236,7 @@ def run_trajectory(job: dict) -> dict:
         if flight.teleport_step is not None:
             result.update(teleport_m=flight.teleport_m, **recovery_metrics(errors, flags, flight.teleport_step))
         diagnostic = embedding_diagnostic(frames, flight, grid, grid_flat, job["model"], job["embedding_every"],
-                                          np.broadcast_to(mpp, len(frames)))
+                                          np.broadcast_to(mpp, len(flight)))
         ranks = diagnostic.get("embedding_rank", [])
         result["embedding_median_rank"] = float(np.median(ranks)) if ranks else None
         result["embedding_top1_percent"] = float(np.mean(np.array(ranks) < 0.01)) if ranks else None

@@ -94,6 +94,17 @@ def test_image_log_holds_one_frame_per_step(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["f.lcmlog"]  # written under a temporary name
 
 
+def test_image_log_carries_each_frames_attitude_just_before_it(tmp_path):
+    frames = np.zeros((2, 8, 8, 3), np.uint8)
+    utimes = step_utimes(2)
+    write_image_log(tmp_path / "f.lcmlog", iter(frames), utimes, [0.0, 0.0], attitudes=[(0.1, -0.2, 250.0), (0.0, 0.05, 260.0)])
+    events = list(lcm.EventLog(str(tmp_path / "f.lcmlog"), "r"))
+    assert [e.channel for e in events] == ["AERLOC_ATTITUDE", "AERLOC_IMAGE"] * 2
+    attitude = aerloc.attitude_t.decode(events[2].data)
+    assert (attitude.utime, attitude.roll, attitude.pitch, attitude.altitude_agl) == (utimes[1], 0.0, 0.05, 260.0)
+    assert aerloc.image_t.decode(events[3].data).utime == utimes[1] == events[2].timestamp
+
+
 def test_cli_writes_an_offline_log_and_rejects_bad_input(tmp_path, capsys):
     demo = Path(__file__).resolve().parents[4] / "demo"
     assert main(["--area", str(demo), "--distance", "60", "--seed", "1", "--truth", str(tmp_path / "t.csv"),

@@ -42,6 +42,16 @@ def test_the_paper_config_plans_100_trajectories_per_area_of_1_to_7_km():
     ({"areas": [{"dir": "demo"}], "teleport": {"at": 0.5}}, "teleport takes"),
     ({"areas": [{"dir": "demo"}], "teleport": {"at_fraction": 1.5}}, "at_fraction"),
     ({"areas": [{"dir": "demo"}], "teleport": {"distance_m": [3000, 2000]}}, "distance_m"),
+    ({"areas": [{"dir": "demo"}], "camera": {"footprint_m": 115.2}}, "ideal camera takes footprint_m and image_px"),
+    ({"areas": [{"dir": "demo"}], "camera": {"model": "fisheye"}}, "ideal or pinhole"),
+    ({"areas": [{"dir": "demo"}], "camera": {"model": "pinhole", "width": 640, "fov_deg": 60, "zoom": 2}},
+     "unknown keys zoom; missing height, altitude_m"),
+    ({"areas": [{"dir": "demo", "variants": {"wide": {"camera": {
+        "model": "pinhole", "width": 640, "height": 480, "fov_deg": 200, "altitude_m": 100}}}}]}, "variant wide: .*fov_deg"),
+    ({"areas": [{"dir": "demo"}], "camera": {"model": "pinhole", "width": 640, "height": 480, "fov_deg": 60,
+                                             "altitude_m": 100, "attitude_input": "yes"}}, "attitude_input"),
+    ({"areas": [{"dir": "demo"}], "camera": {"model": "pinhole", "width": 640, "height": 480, "fov_deg": 60,
+                                             "altitude_m": -5}}, "altitude_m > 0"),
 ])
 def test_bad_configs_are_rejected(tmp_path, config, words):
     with pytest.raises(ConfigError, match=words):
@@ -71,3 +81,21 @@ def test_the_kidnapped_configs_jump_2_to_3_km_half_way_with_and_without_recovery
     assert on["teleport"] == off["teleport"] == {"at_fraction": 0.5, "distance_m": [2000.0, 3000.0]}
     assert on["node_args"] == [] and off["node_args"] == ["--recovery", "off"]
     assert [(job["seed"], job["length_m"]) for job in plan(on)] == [(job["seed"], job["length_m"]) for job in plan(off)]
+
+
+def test_the_cameras_config_flies_the_controls_trajectories_with_real_cameras():
+    config = load_eval_config(REPO_ROOT / "python" / "train" / "configs" / "eval" / "cameras.yaml")
+    jobs = plan(config)
+    control = {job["index"]: (job["seed"], job["length_m"]) for job in jobs if job["variant"] == "none"}
+    assert len(control) == 10 and all(job["camera"] == {"footprint_m": 115.2, "image_px": 128}
+                                      for job in jobs if job["variant"] == "none")
+    cameras = {job["variant"]: job["camera"] for job in jobs if job["variant"] != "none"}
+    assert all(camera["model"] == "pinhole" for camera in cameras.values())
+    assert all(control[job["index"]] == (job["seed"], job["length_m"]) and job["operations"] == "none"
+               for job in jobs if job["variant"] != "none")
+    sizes = {(camera["width"], camera["height"]) for camera in cameras.values()}
+    assert {(96, 96), (1280, 720)} <= sizes
+    tilts = {(camera["tilt_walk_deg"], camera["attitude_input"]) for camera in cameras.values()}
+    assert {(t, a) for t in (5, 10, 20) for a in (True, False)} <= tilts
+    assert any(camera["k1"] for camera in cameras.values()) and any(camera["motion_blur_px"] for camera in cameras.values())
+    assert cameras["tilt_10_attitude"]["tilt_step_deg"] == 2.0  # a fifth of the bound by default

@@ -1,9 +1,16 @@
-"""train.evaluation.flights.worker: the embedding diagnostic cuts frames as the node does."""
+"""train.evaluation.flights.worker: the embedding diagnostic cuts frames as the node does; a
+pinhole camera's flight (what the node receives)."""
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 
 from train.evaluation.flights import worker
+from train.evaluation.flights.plan import camera_config
+from train.sim.area import load_area
+from train.sim.simulate import simulate_flight
+
+DEMO = Path(__file__).resolve().parents[5] / "demo"
 
 
 def test_the_embedding_diagnostic_crops_the_frame_as_the_node_does(monkeypatch):
@@ -30,3 +37,21 @@ def test_the_embedding_diagnostic_crops_the_frame_as_the_node_does(monkeypatch):
     assert images.shape == (2, 3, 32, 32)
     assert np.all(images[0] == 200)  # only the centre square
     assert images[1].min() == 0 and images[1].max() == 200  # the whole frame, border included
+
+
+def test_a_pinhole_flight_gives_the_node_attitude_or_a_stated_scale():
+    area = load_area(DEMO)
+    flight = simulate_flight(area, 4, np.random.default_rng(0))
+    section = {"model": "pinhole", "width": 160, "height": 120, "fov_deg": 90, "altitude_m": 200, "tilt_walk_deg": 10}
+    with_attitude = worker.PinholeFlight(area, flight, camera_config(section, "test"), 7, 115.2)
+    frames = list(with_attitude.frames())
+    assert frames[0].shape == (120, 160, 3) and frames[0].std() > 10
+    assert len(with_attitude.views) == 4 and with_attitude.views[0].shape == (128, 128, 3)
+    assert np.all(with_attitude.stated_mpp == 0)  # the node derives the scale from the height
+    roll, pitch, height = with_attitude.attitudes[3]
+    assert (roll, pitch) == (with_attitude.roll[3], with_attitude.pitch[3]) and roll != 0
+    assert height == 200 * flight.scale[3]
+    without = worker.PinholeFlight(area, flight, camera_config({**section, "attitude_input": False}, "test"), 7, 115.2)
+    assert without.attitudes is None
+    np.testing.assert_allclose(without.stated_mpp, 200 * flight.scale / 80.0)  # f = 80 px at 90° over 160 px
+    np.testing.assert_array_equal(without.roll, with_attitude.roll)  # the same walk: only the input differs
