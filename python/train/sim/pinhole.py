@@ -120,7 +120,9 @@ def camera_rays(camera: PinholeCamera) -> np.ndarray:
                                              _ITERATION).reshape(-1, 2)
     else:
         normalised = (pixels.reshape(-1, 2) - (camera.cx, camera.cy)) / (camera.fx, camera.fy)
-    return np.concatenate([normalised, np.ones((len(normalised), 1))], axis=1)
+    # float32: the per-frame arithmetic on a million rays is the renderer's cost; 1e-7 of a
+    # normalised coordinate is far below a pixel.
+    return np.concatenate([normalised, np.ones((len(normalised), 1))], axis=1).astype(np.float32)
 
 
 def _rx(angle: float) -> np.ndarray:
@@ -161,16 +163,17 @@ def render_pinhole(mosaic: np.ndarray, transform: GeoTransform, camera: PinholeC
                          f"{math.degrees(pitch):.1f}°")
     if not (isinstance(motion_blur_px, (int, np.integer)) and motion_blur_px >= 0):
         raise ValueError(f"pinhole render: motion_blur_px must be an integer ≥ 0, not {motion_blur_px!r}")
-    rays = camera_rays(camera) @ ned_from_camera(yaw, roll, pitch).T
+    rays = camera_rays(camera) @ ned_from_camera(yaw, roll, pitch).T.astype(np.float32)
     down = rays[:, 2]
-    hits = down > 1e-6
-    reach = np.where(hits, altitude_m / np.where(hits, down, 1.0), np.nan)
-    east = x + reach * rays[:, 1]
-    north = y + reach * rays[:, 0]
-    # Mosaic pixel coordinates in OpenCV's convention (centres at integers): GDAL corner − 0.5.
-    col, row = transform.world_to_pixel(east, north)
-    map_x = np.nan_to_num(col - 0.5, nan=-10.0).astype(np.float32).reshape(camera.height, camera.width)
-    map_y = np.nan_to_num(row - 0.5, nan=-10.0).astype(np.float32).reshape(camera.height, camera.width)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        reach = np.where(down > 1e-6, np.float32(altitude_m) / down, np.nan).astype(np.float32)
+    # Mosaic pixel coordinates in OpenCV's convention (centres at integers: GDAL corner − 0.5); the
+    # position in float64 (map coordinates are large), the offsets from it in float32 (speed).
+    col, row = transform.world_to_pixel(x, y)
+    scale = np.float32(1.0 / transform.gsd)
+    map_x = np.nan_to_num(np.float32(col - 0.5) + reach * rays[:, 1] * scale, nan=-10.0)
+    map_y = np.nan_to_num(np.float32(row - 0.5) - reach * rays[:, 0] * scale, nan=-10.0)
+    map_x, map_y = map_x.reshape(camera.height, camera.width), map_y.reshape(camera.height, camera.width)
     frame = cv2.remap(mosaic, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     if frame.ndim == 2 and mosaic.ndim == 3:  # cv2 drops a single channel's axis
         frame = frame[..., None]
