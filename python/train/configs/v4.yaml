@@ -7,8 +7,9 @@
 #     uniformly) still retrieved the half-turned map for 36.6% of val images, against ≤ 14.4%
 #     for every other offset;
 #   - warm start from the shipped export (train.init_from: models, train.embedding.from_export:
-#     v3's run directory does not ship), learning rate 5e-4 (v3: 1e-3), 1800 steps: what the
-#     session's time allowed at ~3 s per step (fp32 on the 2-core EPYC, 2 threads);
+#     v3's run directory does not ship), learning rate 1.5e-4 (v3: 1e-3; 5e-4 dropped the
+#     500-pair val top-1% from v3's 79.8% to 63.8% by step 250), 1300 steps: what the session's
+#     time allowed at ~3.3 s per step (fp32 on the 2-core EPYC, 2 threads);
 #   - 2 threads.
 seed: 0
 data:
@@ -51,10 +52,10 @@ loss:
   intra_weight: 1.0
   reduction: triplet_mean
 train:
-  steps: 1800
-  lr: 5.0e-4
+  steps: 1300
+  lr: 1.5e-4
   schedule: cosine
-  warmup_steps: 100
+  warmup_steps: 50
   min_lr_ratio: 0.01
   bf16: auto
   channels_last: true
