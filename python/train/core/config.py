@@ -91,7 +91,9 @@ DEFAULTS: dict = {
         "val_tiles": None,       # None: all val tiles
         "train_tiles": None,     # None: all train tiles
         # A run directory (relative to the repository) whose checkpoint initialises every
-        # parameter of the same name and shape before step 0 (warm start); None: random init.
+        # parameter of the same name and shape before step 0 (warm start), or an export's
+        # directory (model.yaml, image.onnx, map.onnx: every weight, train.embedding.from_export);
+        # None: random init.
         "init_from": None,
     },
 }
