@@ -60,8 +60,8 @@ def load_branch(branch: nn.Module, path: Path, views: torch.Tensor) -> None:
         # Identity BatchNorm plus the folded bias: the branch is now the export in eval mode.
         norm.running_mean.zero_(), norm.running_var.fill_(1.0 - norm.eps)
         norm.weight.fill_(1.0), norm.bias.copy_(torch.from_numpy(bias.copy()))
+    target = dict(branch.named_parameters()) | dict(branch.named_buffers())
     for name, tensor in rest.items():
-        target = dict(branch.named_parameters()) | dict(branch.named_buffers())
         if name not in target or tuple(target[name].shape) != tuple(tensor.shape):
             raise ValueError(f"{path}: initializer {name} {tensor.shape} has no match in the branch")
         target[name].copy_(torch.from_numpy(tensor.copy()))
