@@ -58,6 +58,11 @@ double parse_double(const std::string& option, const char* text, double min, dou
   return v;
 }
 
+bool parse_on_off(const std::string& option, const std::string& text) {
+  if (text != "on" && text != "off") usage_error("bad value '" + text + "' for " + option + " (need on or off)");
+  return text == "on";
+}
+
 NodeOptions parse_or_throw(int argc, const char* const* argv) {
   NodeOptions o;
   bool init_given = false, injection_given = false;  // --init, --recovery-injection
@@ -166,15 +171,14 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
     } else if (arg == "--likelihood-file") o.likelihood_file = value();
     else if (arg == "--confidence-min-ratio")
       o.localiser.confidence.min_mean_log_ratio = parse_double(arg, value(), -100.0, 100.0);
-    else if (arg == "--confidence-frame-floor") {
-      const std::string v = value();
-      if (v == "on") o.localiser.confidence.frame_above_floor = true;
-      else if (v == "off") o.localiser.confidence.frame_above_floor = false;
-      else usage_error("bad value '" + v + "' for --confidence-frame-floor (need on or off)");
-    } else if (arg == "--confidence-alpha")
+    else if (arg == "--confidence-frame-floor")
+      o.localiser.confidence.frame_above_floor = parse_on_off(arg, value());
+    else if (arg == "--confidence-alpha")
       o.localiser.confidence.alpha = parse_double(arg, value(), 1e-6, 1.0);
     else if (arg == "--confidence-hold")
       o.localiser.confidence.hold_steps = static_cast<int>(parse_int(arg, value(), 0, 1000000));
+    else if (arg == "--confidence-hold-odometry")
+      o.localiser.confidence.hold_needs_odometry = parse_on_off(arg, value());
     else if (arg == "--particles-schedule") {
       const std::string v = value();
       if (v == "kld") o.localiser.filter.schedule = aerloc::ParticleSchedule::kKld;
@@ -182,11 +186,9 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
       else usage_error("bad value '" + v + "' for --particles-schedule (need kld or paper)");
     }
     else if (arg == "--min-texture-std") o.localiser.min_texture_std = parse_double(arg, value(), 0.0, 255.0);
-    else if (arg == "--recovery") {
-      const std::string v = value();
-      if (v != "on" && v != "off") usage_error("bad value '" + v + "' for --recovery (need on or off)");
-      o.localiser.filter.recovery.enabled = v == "on";
-    } else if (arg == "--recovery-alpha-slow")
+    else if (arg == "--recovery")
+      o.localiser.filter.recovery.enabled = parse_on_off(arg, value());
+    else if (arg == "--recovery-alpha-slow")
       o.localiser.filter.recovery.alpha_slow = parse_double(arg, value(), 1e-6, 1.0);
     else if (arg == "--recovery-alpha-fast")
       o.localiser.filter.recovery.alpha_fast = parse_double(arg, value(), 1e-6, 1.0);
@@ -334,6 +336,8 @@ std::string help_text() {
       "                           the estimate above the table's floor (beyond 99.5%% of true matches) (default %s)\n"
       "  --confidence-hold N      converged also needs N consecutive steps of the filter's flag with the\n"
       "                           estimate moving as the odometry says (default %d)\n"
+      "  --confidence-hold-odometry on|off  a step without odometry (matching failed, no frame) restarts\n"
+      "                           that hold (default %s)\n"
       "  --particles-schedule kld|paper  particle count at each resampling: KLD sampling (Fox 2003,\n"
       "                           2000-20000, the default) or the paper's 10%% decay to --min-particles\n"
       "  --converged-spread M     report converged when the estimate's cluster's position spread (largest\n"
@@ -385,6 +389,7 @@ std::string help_text() {
       "offline run ended by signal N\n",
       kDefaultLcmUrl, od.particles_max, d.retrieval.share_of_entries, d.retrieval.uniform_share, d.search.share, od.prior_channel.c_str(), d.filter.initial_particles, d.filter.kld.min_particles, d.filter.min_particles, d.filter.resample_threshold,
       d.motion.sigma_xy_m, d.motion.sigma_yaw_rad / kDegree, d.measurement.sharpness, d.confidence.min_mean_log_ratio, d.confidence.alpha, 1.0 / d.confidence.alpha, d.confidence.frame_above_floor ? "on" : "off", d.confidence.hold_steps,
+      d.confidence.hold_needs_odometry ? "on" : "off",
       d.filter.convergence_threshold_m, d.filter.follow_switch_ratio, static_cast<unsigned long long>(d.filter.seed),
       d.min_texture_std, d.filter.recovery.enabled ? "on" : "off", d.filter.recovery.alpha_slow,
       d.filter.recovery.alpha_fast, d.filter.recovery.tolerance,

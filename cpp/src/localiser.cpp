@@ -201,7 +201,8 @@ void Localiser::check_confidence(LocaliserResult& r, const Observation& observat
     const double jump = std::hypot(e.x - predicted->x(), e.y - predicted->y());
     jumped = jump > c.max_jump_m || !std::isfinite(jump);
   }
-  steps_agreeing_ = e.converged && !jumped ? steps_agreeing_ + 1 : 0;
+  const bool odometry_break = has_last_estimate_ && !r.odometry.valid && c.hold_needs_odometry;
+  steps_agreeing_ = e.converged && !jumped && !odometry_break ? steps_agreeing_ + 1 : 0;
   last_estimate_ = e;
   has_last_estimate_ = true;
   // The camera against the map at the estimate, on the calibrated scale.

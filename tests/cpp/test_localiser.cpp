@@ -633,3 +633,47 @@ TEST(Localiser, ConfidenceCheckClearsTheFlagOnAFrameAtTheTablesFloor) {
   EXPECT_EQ(flags(true), (std::vector<bool>{true, false, true}));
   EXPECT_EQ(flags(false), (std::vector<bool>{true, true, true}));
 }
+
+// ConfidenceCheckParams::hold_needs_odometry: a frame that the odometry cannot match to the last
+// one (a kidnapped aircraft's camera jumps to unrelated ground) restarts the hold, though the
+// camera still matches the map at the estimate; without it the flag stays set across the break.
+TEST(Localiser, ConfidenceCheckRestartsTheHoldWhereTheOdometryBreaks) {
+  const auto grid = constant_grid();
+  cv::Mat frame(120, 120, CV_8UC1), unrelated(120, 120, CV_8UC1);
+  cv::theRNG().state = 7;
+  cv::randu(frame, 0, 255);
+  cv::randu(unrelated, 0, 255);
+  constexpr int kBreak = 40, kHold = 15;
+  auto run = [&](bool hold_needs_odometry) {
+    aerloc::LocaliserParams params;
+    params.filter.initial_particles = 500;
+    params.filter.kld.min_particles = 500;
+    params.measurement.likelihood = aerloc::LikelihoodKind::kCalibrated;
+    params.measurement.calibrated.z = {0.0, 64.0};
+    params.measurement.calibrated.log_ratio = {2.0, -2.0};
+    params.confidence.hold_steps = kHold;
+    params.confidence.hold_needs_odometry = hold_needs_odometry;
+    params.motion.sigma_xy_m = 0.2;
+    params.motion.sigma_yaw_rad = 0.01;
+    aerloc::Localiser loc(params, grid, [&](const cv::Mat&, double) {
+      Eigen::VectorXf d = Eigen::VectorXf::Zero(16);
+      d[0] = 32.f;
+      d[1] = 8.f;  // LLR +1.5 at every pose: the camera matches the map at the estimate throughout
+      return d;
+    });
+    loc.initialise_at(20.0, 20.0, 0.0, 1.0, 0.01);
+    std::vector<aerloc::LocaliserResult> r;
+    for (int step = 0; step < 80; ++step) r.push_back(loc.step(step == kBreak ? unrelated : frame, 0.5, step));
+    return r;
+  };
+  const auto on = run(true), off = run(false);
+  // The unrelated frame breaks the odometry into it and out of it.
+  ASSERT_FALSE(on[kBreak].odometry.valid);
+  ASSERT_FALSE(on[kBreak + 1].odometry.valid);
+  ASSERT_TRUE(on[kBreak + 2].odometry.valid);
+  EXPECT_TRUE(on[kBreak - 1].estimate.converged);
+  for (int s = kBreak; s < kBreak + 2 + kHold - 1; ++s) EXPECT_FALSE(on[s].estimate.converged) << "step " << s;
+  EXPECT_EQ(on[kBreak + 1].steps_agreeing, 0);
+  EXPECT_TRUE(on[kBreak + 2 + kHold].estimate.converged);
+  for (int s = kBreak - 1; s < 80; ++s) EXPECT_TRUE(off[s].estimate.converged) << "step " << s;
+}

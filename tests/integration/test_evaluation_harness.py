@@ -99,6 +99,10 @@ def test_a_kidnapped_flight_jumps_and_is_scored_for_recovery_and_confidence(exec
     assert trajectory["confidence"]["after_teleport"]["false"] == wrong_after
     assert trajectory["confidence"]["all"]["steps"] == trajectory["steps"] == len(tracks["spread"])
     assert np.all(tracks["spread"] > 0) and tracks["lost_probability"].min() >= 0
+    # The jump breaks the odometry (it sees two unrelated frames), and a break restarts the flag's
+    # 10-step hold (ConfidenceCheckParams::hold_needs_odometry): nothing is flagged for 10 steps.
+    assert not tracks["odometry_valid"][k] and tracks["odometry_valid"][1:k].mean() > 0.9
+    assert not flags[k:k + 10].any()
     # The node's flag needs the heaviest cluster's spread below its threshold (read here from
     # pose_t.covariance) and a quiet likelihood monitor (status_t.lost_probability), step by step
     # (up to rounding at the threshold); the cluster's weight, the monitor settling after an

@@ -68,6 +68,11 @@ struct ConfidenceCheckParams {
   /// estimate moved with the odometry: a lock onto a wrong place under a changed appearance
   /// holds for tens of steps, a true one for hundreds (docs/reliability.md §1.4).
   int hold_steps = 100;
+  /// A step without odometry (matching failed, or no frame) restarts the hold: it breaks the
+  /// chain of relative motion that the hold checks, and the aircraft may since be anywhere (a
+  /// kidnapped aircraft's odometry sees two unrelated frames; the old place's frames can stay
+  /// above the floor for tens of steps, docs/reliability.md §1.6).
+  bool hold_needs_odometry = true;
 };
 
 /// Where the particles start when nothing is known (no initialise*() call before the first step).

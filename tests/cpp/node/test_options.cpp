@@ -189,6 +189,9 @@ TEST(ParseOptions, ConfidenceAlphaIsParsedAndChecked) {
   EXPECT_TRUE(parse({"--grid", "g"}).options.localiser.confidence.frame_above_floor);
   EXPECT_FALSE(parse({"--grid", "g", "--confidence-frame-floor", "off"}).options.localiser.confidence.frame_above_floor);
   expect_refused({"--grid", "g", "--confidence-frame-floor", "maybe"}, {"--confidence-frame-floor", "on or off"});
+  EXPECT_TRUE(parse({"--grid", "g"}).options.localiser.confidence.hold_needs_odometry);
+  EXPECT_FALSE(parse({"--grid", "g", "--confidence-hold-odometry", "off"}).options.localiser.confidence.hold_needs_odometry);
+  expect_refused({"--grid", "g", "--confidence-hold-odometry", "1"}, {"--confidence-hold-odometry", "on or off"});
 }
 
 TEST(ParseOptions, FollowRatioIsParsedAndChecked) {

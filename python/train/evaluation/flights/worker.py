@@ -217,6 +217,9 @@ def run_trajectory(job: dict) -> dict:
         recovering = np.array([bool(statuses[u].recovering) if u in statuses else False for u in utimes])
         injected = np.array([int(statuses[u].particles_injected) if u in statuses else 0 for u in utimes])
         lost = np.array([float(statuses[u].lost_probability) if u in statuses else np.nan for u in utimes])
+        # odometry_t is published for each frame after the first: valid, and RANSAC's inliers.
+        odometry_valid = np.array([bool(odometry[u].valid) if u in odometry else False for u in utimes])
+        odometry_inliers = np.array([int(odometry[u].inliers) if u in odometry else 0 for u in utimes])
         errors = position_errors(estimate, truth)
         result.update({
             "poses_received": len(poses),
@@ -244,6 +247,7 @@ def run_trajectory(job: dict) -> dict:
                   "scale": flight.scale, "node_converged": flags, "spread": spread, "cluster_weight": cluster_weight,
                   "recovering": recovering,
                   "injected": injected, "lost_probability": lost,
+                  "odometry_valid": odometry_valid, "odometry_inliers": odometry_inliers,
                   "embedding_steps": np.array(diagnostic.get("embedding_steps", []), dtype=np.int64),
                   "embedding_rank": np.array(ranks)}
         with atomic_path(Path(job["result"]).with_suffix(".npz")) as tmp:
