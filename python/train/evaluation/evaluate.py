@@ -62,7 +62,7 @@ from ..embedding.model import recall_at_fraction, true_match_ranks
 from ..sim import appearance
 from ..terrain import export as terrain_export
 from ..training.onnx_io import ExportError, load_run
-from . import comparison
+from . import comparison, lock_curves
 from .flights import command as flights_command
 
 PERCENTS = np.round(np.concatenate([np.arange(0.1, 1.0, 0.1), np.arange(1, 20.5, 0.5)]), 2)
@@ -286,6 +286,8 @@ def main(argv: list[str] | None = None) -> None:
     flights_command.add_arguments(sub.add_parser("flights", help="simulated flights through aerloc_node (docs/evaluation.md)"))
     comparison.add_arguments(sub.add_parser("compare", help="measurement kinds × odometries on the same flights "
                                                             "(docs/second_paper.md)"))
+    lock_curves.add_arguments(sub.add_parser("lock-curves", help="locked within N steps against N, for "
+                                                                  "several flights runs (issue 18)"))
     detector = sub.add_parser("detector", help="building detector: precision, recall, F1 at IoU "
                                                "0.5 and count error on random crops")
     detector.add_argument("--models", type=Path, required=True,
@@ -313,6 +315,8 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(flights_command.run(args))
     if args.command == "compare":
         raise SystemExit(comparison.run(args))
+    if args.command == "lock-curves":
+        raise SystemExit(lock_curves.run(args))
     if args.command == "detector":
         evaluate_detector(args)
         return

@@ -19,7 +19,7 @@ from .plan import variant_operations
 from .summary import summarise_results
 
 
-def _save(figure, path: Path) -> None:
+def save_png(figure, path: Path) -> None:
     """Atomically, as a 256-colour PNG (the figures go into the repository: keep them small)."""
     buffer = io.BytesIO()
     figure.savefig(buffer, dpi=80, format="png")
@@ -74,7 +74,7 @@ def plot_figures(config: dict, jobs: list[dict], out: Path) -> list[Path]:
         axes[2].set(xlabel="step (1 s)", ylabel="yaw error (°)", ylim=(0, 180), title="yaw error (aerloc)")
         figure.tight_layout()
         path = out / f"fig5_{name}.png"
-        _save(figure, path)
+        save_png(figure, path)
         plt.close(figure)
         written.append(path)
 
@@ -125,7 +125,7 @@ def plot_figures(config: dict, jobs: list[dict], out: Path) -> list[Path]:
         ax.grid(alpha=0.3)
     figure.tight_layout()
     path = out / "convergence_rmse.png"
-    _save(figure, path)
+    save_png(figure, path)
     plt.close(figure)
     written.append(path)
 
@@ -151,7 +151,7 @@ def plot_figures(config: dict, jobs: list[dict], out: Path) -> list[Path]:
         axes[2].legend(fontsize=7)
         figure.tight_layout()
         path = out / "variants.png"
-        _save(figure, path)
+        save_png(figure, path)
         plt.close(figure)
         written.append(path)
     return written
@@ -184,7 +184,7 @@ def plot_variant_examples(config: dict, jobs: list[dict], out: Path) -> Path | N
         axes[-1].axis("off")
         figure.tight_layout()
         path = out / "variant_examples.png"
-        _save(figure, path)
+        save_png(figure, path)
         plt.close(figure)
         return path
     return None

@@ -64,6 +64,20 @@ def test_evaluation_areas_are_disjoint_val_patchworks_of_at_least_25_km2():
         assert pick_tiles(exclude=demo, **selection) == tiles  # reproducible from the recorded draw
 
 
+def test_the_large_area_is_a_val_patchwork_of_at_least_150_km2_drawn_as_recorded():
+    # Issue 18 item 5: it may share tiles with the 26 km² areas (it is evaluated on its own),
+    # never with training.
+    demo = yaml.safe_load((Path(__file__).resolve().parents[4] / "demo" / "spec.yaml").read_text())["tiles"]
+    spec = yaml.safe_load((AREA_SPECS / "large" / "val_large.yaml").read_text())
+    check_spec(spec)
+    assert all(tile.startswith("val/") for tile in spec["tiles"]) and not set(demo) & set(spec["tiles"])
+    rows = len(spec["tiles"]) // spec["columns"]
+    assert (spec["columns"] * 600 * spec["gsd"]) * (rows * 600 * spec["gsd"]) / 1e6 >= 150
+    selection = dict(spec["selection"])
+    assert selection.pop("exclude") == "demo/spec.yaml"
+    assert pick_tiles(exclude=demo, **selection) == spec["tiles"]
+
+
 def test_pick_tiles_is_a_seeded_shuffle_without_the_excluded():
     first = pick_tiles("val", 20, 3, ["val/1.jpg"], 0, 10)
     assert first == pick_tiles("val", 20, 3, ["val/1.jpg"], 0, 10) and "val/1.jpg" not in first
