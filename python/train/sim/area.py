@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,6 +24,10 @@ from ..core.geometry import GeoTransform
 from ..core.raster import raster_tensor
 
 TILE_PX = 600  # each pix2pix file is two 600×600 halves: aerial | map
+# The largest mosaic load_area reads. PIL refuses images over 179 Mpx as possible decompression
+# bombs; an area's mosaics are our own (write_area), and issue 18's 150 km² area is 187 Mpx at
+# 0.9 m/px. 5e8 px (~400 km² at 0.9 m/px, 1.5 GB per RGB mosaic) still refuses a header that lies.
+AREA_MAX_PIXELS = 500_000_000
 
 
 @dataclass
@@ -120,6 +125,25 @@ def write_area(spec: dict, out: Path, root: Path) -> None:
     write_text(out / "area.yaml", yaml.safe_dump(description, sort_keys=False))
 
 
+def _read_mosaic(path: Path) -> np.ndarray:
+    """An RGB mosaic of at most AREA_MAX_PIXELS, PIL's own bound lifted for this read only."""
+    default = Image.MAX_IMAGE_PIXELS
+    Image.MAX_IMAGE_PIXELS = AREA_MAX_PIXELS  # PIL warns beyond it and refuses beyond twice it
+    try:
+        with warnings.catch_warnings():  # the bound is checked below, with a message of ours
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            image = Image.open(path)
+        with image:
+            if image.width * image.height > AREA_MAX_PIXELS:
+                raise ValueError(f"{path}: {image.width}×{image.height} px is more than an area's "
+                                 f"{AREA_MAX_PIXELS / 1e6:.0f} Mpx")
+            return np.asarray(image.convert("RGB"))
+    except Image.DecompressionBombError as error:
+        raise ValueError(f"{path}: more than an area's {AREA_MAX_PIXELS / 1e6:.0f} Mpx ({error})") from None
+    finally:
+        Image.MAX_IMAGE_PIXELS = default
+
+
 def load_area(directory: Path | str) -> Area:
     directory = Path(directory)
     description_path = directory / "area.yaml"
@@ -129,8 +153,7 @@ def load_area(directory: Path | str) -> Area:
     gt = description["geotransform"]
     if gt[2] != 0 or gt[4] != 0 or gt[1] != -gt[5]:
         raise ValueError(f"{description_path}: only north-up square-pixel areas are supported")
-    aerial = np.asarray(Image.open(directory / description["aerial"]).convert("RGB"))
-    cartographic = np.asarray(Image.open(directory / description["map"]).convert("RGB"))
+    aerial, cartographic = (_read_mosaic(directory / description[which]) for which in ("aerial", "map"))
     if aerial.shape != cartographic.shape:
         raise ValueError(f"{directory}: aerial {aerial.shape} and map {cartographic.shape} differ in size")
     return Area(aerial, cartographic, GeoTransform(gt[0], gt[3], gt[1]), description["crs"])

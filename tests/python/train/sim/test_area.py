@@ -31,6 +31,28 @@ def test_area_tool_writes_a_loadable_area(tmp_path):
     assert raster.shape == (3, TILE_PX // 2, TILE_PX) and transform.gsd == pytest.approx(1.8)
 
 
+def test_an_area_larger_than_pils_bomb_guard_loads_up_to_the_areas_own_bound(tmp_path, monkeypatch):
+    # Scaled down: PIL's guard at 100 px (it refuses beyond 200), an area's bound at 720 000 px.
+    # The two-tile area (720 000 px) loads, one pixel less of bound refuses it, and PIL's guard
+    # is restored after each read.
+    import train.sim.area as area_module
+
+    spec = {"name": "t", "tiles": ["val/5.jpg", "val/6.jpg"], "columns": 2, "crs": "EPSG:32618",
+            "origin": [100.0, 900.0], "gsd": 0.9}
+    (tmp_path / "spec.yaml").write_text(yaml.safe_dump(spec))
+    assert main(["--spec", str(tmp_path / "spec.yaml"), "--out", str(tmp_path / "area")]) == 0
+    monkeypatch.setattr(Image, "MAX_IMAGE_PIXELS", 100)
+    with pytest.raises(Image.DecompressionBombError):
+        Image.open(tmp_path / "area" / "map.jpg")
+    monkeypatch.setattr(area_module, "AREA_MAX_PIXELS", 2 * TILE_PX * TILE_PX)
+    assert load_area(tmp_path / "area").map.shape == (TILE_PX, 2 * TILE_PX, 3)
+    assert Image.MAX_IMAGE_PIXELS == 100
+    monkeypatch.setattr(area_module, "AREA_MAX_PIXELS", 2 * TILE_PX * TILE_PX - 1)
+    with pytest.raises(ValueError, match="more than an area's"):
+        load_area(tmp_path / "area")
+    assert Image.MAX_IMAGE_PIXELS == 100
+
+
 def test_missing_tile_is_a_one_line_error(tmp_path, capsys):
     spec = {"name": "t", "tiles": ["val/does-not-exist.jpg"], "columns": 1, "crs": "EPSG:32618",
             "origin": [0.0, 0.0], "gsd": 0.9}
