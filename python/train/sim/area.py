@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 import warnings
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,9 +26,26 @@ from ..core.raster import raster_tensor
 
 TILE_PX = 600  # each pix2pix file is two 600×600 halves: aerial | map
 # The largest mosaic load_area reads. PIL refuses images over 179 Mpx as possible decompression
-# bombs; an area's mosaics are our own (write_area), and issue 18's 150 km² area is 187 Mpx at
-# 0.9 m/px. 5e8 px (~400 km² at 0.9 m/px, 1.5 GB per RGB mosaic) still refuses a header that lies.
-AREA_MAX_PIXELS = 500_000_000
+# bombs; an area's mosaics are our own (write_area), and issue 18's 1,000 km² map is 1.25 Gpx at
+# 0.9 m/px. 1.6e9 px (~1,300 km², 4.8 GB per RGB mosaic) still refuses a header that lies.
+AREA_MAX_PIXELS = 1_600_000_000
+# A tile may be laid mirrored ("val/12.jpg:flip_lr"), both halves alike: a distractor that is no
+# real neighbour of anything (train.sim.distractors). Reflections only: a rotated copy would be
+# the same ground at another yaw, which the grid's orientations would match exactly.
+REFLECTIONS = {
+    "flip_lr": lambda a: a[:, ::-1],
+    "flip_ud": lambda a: a[::-1],
+    "transpose": lambda a: a.transpose(1, 0, 2),
+    "transverse": lambda a: a[::-1, ::-1].transpose(1, 0, 2),  # the mirror about the other diagonal
+}
+
+
+def parse_tile(entry: str) -> tuple[str, str | None]:
+    """'val/12.jpg' → ('val/12.jpg', None); 'val/12.jpg:transpose' → ('val/12.jpg', 'transpose')."""
+    name, _, reflection = str(entry).partition(":")
+    if reflection and reflection not in REFLECTIONS:
+        raise ValueError(f"tile {entry}: unknown reflection {reflection!r} (one of {', '.join(REFLECTIONS)})")
+    return name, reflection or None
 
 
 @dataclass
@@ -53,17 +71,19 @@ def build_mosaics(tiles: list[str], columns: int, root: Path) -> tuple[np.ndarra
     rows = -(-len(tiles) // columns)
     aerial = np.zeros((rows * TILE_PX, columns * TILE_PX, 3), np.uint8)
     cartographic = np.zeros_like(aerial)
-    for index, name in enumerate(tiles):
+    for index, entry in enumerate(tiles):
+        name, reflection = parse_tile(entry)
         path = root / name
         if not path.is_file():
             raise FileNotFoundError(f"tile not found: {path}")
         pair = np.asarray(Image.open(path).convert("RGB"))
         if pair.shape != (TILE_PX, 2 * TILE_PX, 3):
             raise ValueError(f"tile {path} is {pair.shape[1]}×{pair.shape[0]}, expected 1200×600")
+        mirror = REFLECTIONS[reflection] if reflection else (lambda a: a)
         row, col = divmod(index, columns)
         window = np.s_[row * TILE_PX:(row + 1) * TILE_PX, col * TILE_PX:(col + 1) * TILE_PX]
-        aerial[window] = pair[:, :TILE_PX]
-        cartographic[window] = pair[:, TILE_PX:]
+        aerial[window] = mirror(pair[:, :TILE_PX])
+        cartographic[window] = mirror(pair[:, TILE_PX:])
     return aerial, cartographic
 
 
@@ -95,9 +115,12 @@ def check_spec(spec) -> None:
         raise ValueError(f"area spec: columns must be a positive integer, not {columns!r}")
     if len(tiles) % columns:
         raise ValueError(f"area spec: {len(tiles)} tiles do not fill rows of {columns} columns")
-    repeated = sorted({tile for tile in tiles if tiles.count(tile) > 1})
+    counts = Counter(tiles)
+    repeated = sorted(tile for tile, count in counts.items() if count > 1)
     if repeated:
         raise ValueError(f"area spec: tiles repeated: {', '.join(repeated[:5])}")
+    for tile in tiles:
+        parse_tile(tile)
     if not (isinstance(spec["origin"], list) and len(spec["origin"]) == 2) or not spec["gsd"] > 0:
         raise ValueError("area spec: origin must be [x0, y0] and gsd > 0")
 

@@ -38,7 +38,7 @@ from pathlib import Path
 from ...core.atomic import atomic_path, write_text
 from ...grid.format import read_grid
 from .figures import plot_figures, plot_variant_examples
-from .plan import ConfigError, file_hash, load_eval_config, prepare, variant_count
+from .plan import ConfigError, file_hash, load_eval_config, prepare, select_variants, variant_count
 from .summary import summarise_results
 from .tables import confidence_table, markdown_table, stage_table
 from .worker import run_jobs
@@ -99,6 +99,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=None, help="parallel trajectories (default: the config's)")
     parser.add_argument("--limit", type=int, default=None, help="only the first N trajectories of each area/variant")
     parser.add_argument("--areas", default=None, help="comma-separated subset of the config's areas (staged runs)")
+    parser.add_argument("--variants", default=None,
+                        help="comma-separated subset of the variants, \"none\" for the base imagery (staged runs)")
     parser.add_argument("--report-only", action="store_true", help="summarise the finished trajectories, run nothing")
     parser.add_argument("--publish", type=Path, default=None, help="copy the table and figures here (e.g. docs/results)")
     parser.add_argument("--node", default=None, help="aerloc_node to snapshot (default: the config's node)")
@@ -131,6 +133,8 @@ def run(args) -> int:
             if unknown:
                 raise ConfigError(f"--areas: not in the config: {', '.join(unknown)}")
             config["areas"] = [area for area in config["areas"] if area["name"] in wanted]
+        if args.variants:
+            select_variants(config, args.variants.split(","))
         out = args.out.resolve()
         jobs = prepare(config, out, log=lambda m: print(m, file=sys.stderr))
         if not args.report_only:

@@ -21,7 +21,7 @@ from ...core.atomic import atomic_path, write_text
 from ...core.config import REPO_ROOT, data_root
 from ...grid import build as grid_build
 from ...sim.appearance import resolve
-from ...sim.area import write_area
+from ...sim.area import TILE_PX, write_area
 from ...sim.pinhole import DISTORTION_NAMES, PinholeCamera
 from ...sim.simulate import Teleport
 from ...terrain.classes import decoding_sha256
@@ -76,7 +76,7 @@ def load_eval_config(path: Path) -> dict:
     for area in config["areas"]:
         if not isinstance(area, dict) or ("spec" in area) == ("dir" in area):
             raise ConfigError(f"{path}: every area needs either a spec (python -m train.area) or a dir (a built area)")
-        unknown = sorted(set(area) - {"spec", "dir", "grid", "name", "trajectories", "variants"})
+        unknown = sorted(set(area) - {"spec", "dir", "grid", "grid_spec", "name", "trajectories", "variants"})
         if unknown:
             raise ConfigError(f"{path}: unknown area keys {', '.join(unknown)}")
         area.setdefault("trajectories", 100)
@@ -97,6 +97,8 @@ def load_eval_config(path: Path) -> dict:
         if area["name"] in names:
             raise ConfigError(f"{path}: area {area['name']} appears twice")
         names.add(area["name"])
+        if "grid_spec" in area:
+            tiles = [*tiles, *check_grid_spec(area, path)]
         train_tiles = [tile for tile in tiles if not str(tile).startswith("val/")]
         if train_tiles:
             raise ConfigError(f"area {area['name']}: evaluation areas take val tiles only, not {train_tiles[0]}")
@@ -123,6 +125,32 @@ def load_eval_config(path: Path) -> dict:
         config["teleport"] = teleport_config(config["teleport"], path)
     config["camera"] = camera_config(config["camera"], path)
     return config
+
+
+def spec_extent(spec: dict) -> tuple[float, float, float, float]:
+    """An area spec's ground: x0, y_bottom, x1, y0 in its CRS."""
+    tile_m = TILE_PX * spec["gsd"]
+    x0, y0 = spec["origin"]
+    return x0, y0 - len(spec["tiles"]) // spec["columns"] * tile_m, x0 + spec["columns"] * tile_m, y0
+
+
+def check_grid_spec(area: dict, path) -> list[str]:
+    """An area's ``grid_spec``: the larger map (e.g. train.sim.distractors') whose grid the node gets
+    while the aircraft flies the area's own spec. Same CRS and resolution, and all of the flight
+    area inside it, or a ConfigError; its tiles, for the val-only check."""
+    if "spec" not in area:
+        raise ConfigError(f"{path}: area {area.get('name')}: grid_spec goes with a spec, not a dir")
+    grid_path = resolve_path(area["grid_spec"])
+    if not grid_path.is_file():
+        raise ConfigError(f"{path}: grid_spec not found: {grid_path}")
+    flight, large = (yaml.safe_load(resolve_path(p).read_text()) for p in (area["spec"], area["grid_spec"]))
+    if (large["crs"], large["gsd"]) != (flight["crs"], flight["gsd"]):
+        raise ConfigError(f"area {area['name']}: grid_spec {large['crs']} at {large['gsd']} m/px, the area "
+                          f"{flight['crs']} at {flight['gsd']} m/px")
+    (fx0, fy0, fx1, fy1), (gx0, gy0, gx1, gy1) = spec_extent(flight), spec_extent(large)
+    if not (gx0 <= fx0 and gy0 <= fy0 and fx1 <= gx1 and fy1 <= gy1):
+        raise ConfigError(f"area {area['name']}: the flight area is not inside grid_spec {grid_path.name}")
+    return large["tiles"]
 
 
 PINHOLE_REQUIRED = ("width", "height", "fov_deg", "altitude_m")
@@ -215,6 +243,19 @@ def variant_operations(name: str, value):
 
 def variant_camera(config: dict, value) -> dict:
     return value["camera"] if isinstance(value, dict) and "camera" in value else config["camera"]
+
+
+def select_variants(config: dict, names: list[str]) -> None:
+    """Keeps only the named variants of every area, in place (staged runs); "none" names the base
+    imagery, which is otherwise left out. A name that no area has is a ConfigError."""
+    known = {"none"} | {name for area in config["areas"] for name in area["variants"]}
+    unknown = sorted(set(names) - known)
+    if unknown:
+        raise ConfigError(f"--variants: not in the config: {', '.join(unknown)} (it has {', '.join(sorted(known))})")
+    for area in config["areas"]:
+        area["variants"] = {name: value for name, value in area["variants"].items() if name in names}
+        if "none" not in names:
+            area["trajectories"] = 0
 
 
 def trajectory_seed(base_seed: int, area: str, index: int) -> int:
@@ -356,7 +397,13 @@ def prepare(config: dict, out: Path, log=print) -> list[dict]:
     paths, terrain_args = {}, {}
     for area in config["areas"]:
         area_dir = ensure_area(config, area, log)
-        paths[area["name"]] = (area_dir, ensure_grid(config, area, area_dir, models, log))
+        if "grid_spec" in area:  # the grid of a larger map around the flight area
+            grid_name = yaml.safe_load(resolve_path(area["grid_spec"]).read_text())["name"]
+            grid_area = {"spec": area["grid_spec"], "name": grid_name}
+            grid = ensure_grid(config, grid_area, ensure_area(config, grid_area, log), models, log)
+        else:
+            grid = ensure_grid(config, area, area_dir, models, log)
+        paths[area["name"]] = (area_dir, grid)
         terrain_args[area["name"]] = ["--terrain-map", str(ensure_terrain_map(config, area, area_dir, log)),
                                       "--terrain-model", str(models / "terrain.onnx"),
                                       "--detector-model", str(models / "detector.onnx")] if config["terrain_map"] else []

@@ -18,6 +18,25 @@ def test_tiles_are_laid_out_row_by_row_aerial_and_map_alike():
     assert not aerial[TILE_PX:, TILE_PX:].any()  # the empty slot stays black
 
 
+def test_mirrored_tiles_are_laid_mirrored_aerial_and_map_alike():
+    pair = np.asarray(Image.open(data_root() / "val/3.jpg").convert("RGB"))
+    aerial_half, map_half = pair[:, :TILE_PX], pair[:, TILE_PX:]
+    expected = {"flip_lr": lambda a: a[:, ::-1], "flip_ud": lambda a: a[::-1],
+                "transpose": lambda a: np.swapaxes(a, 0, 1), "transverse": lambda a: np.rot90(a, 2).swapaxes(0, 1)}
+    for reflection, mirror in expected.items():
+        aerial, cartographic = build_mosaics([f"val/3.jpg:{reflection}"], columns=1, root=data_root())
+        np.testing.assert_array_equal(aerial, mirror(aerial_half))
+        np.testing.assert_array_equal(cartographic, mirror(map_half))
+        # A reflection, not a rotation: no quarter turn of the tile is the same image.
+        assert not any(np.array_equal(cartographic, np.rot90(map_half, k)) for k in range(4))
+    # The anti-diagonal mirror sends the top-left pixel to the bottom-right.
+    transverse = build_mosaics(["val/3.jpg:transverse"], columns=1, root=data_root())[1]
+    np.testing.assert_array_equal(transverse[-1, -1], map_half[0, 0])
+    with pytest.raises(ValueError, match="unknown reflection 'rot90'"):
+        check_spec({"name": "t", "tiles": ["val/3.jpg:rot90"], "columns": 1, "crs": "EPSG:32618",
+                    "origin": [0.0, 0.0], "gsd": 0.9})
+
+
 def test_area_tool_writes_a_loadable_area(tmp_path):
     spec = {"name": "t", "tiles": ["val/5.jpg", "val/6.jpg"], "columns": 2, "crs": "EPSG:32618",
             "origin": [100.0, 900.0], "gsd": 0.9}

@@ -5,7 +5,8 @@ import pytest
 import yaml
 
 from tests.python.train.evaluation.flights.conftest import PAPER_CONFIG, REPO_ROOT, write_config
-from train.evaluation.flights.plan import ConfigError, grid_label, load_eval_config, plan, trajectory_seed
+from train.evaluation.flights.plan import (ConfigError, grid_label, load_eval_config, plan, select_variants,
+                                           trajectory_seed)
 from train.grid import build as grid
 
 
@@ -99,3 +100,46 @@ def test_the_cameras_config_flies_the_controls_trajectories_with_real_cameras():
     assert {(t, a) for t in (5, 10, 20) for a in (True, False)} <= tilts
     assert any(camera["k1"] for camera in cameras.values()) and any(camera["motion_blur_px"] for camera in cameras.values())
     assert cameras["tilt_10_attitude"]["tilt_step_deg"] == 2.0  # a fifth of the bound by default
+
+
+def test_a_subset_of_the_variants_flies_the_same_trajectories_as_the_whole_config():
+    config = load_eval_config(REPO_ROOT / "python" / "train" / "configs" / "eval" / "cameras.yaml")
+    whole = plan(config)
+    select_variants(config, ["tilt_0", "tilt_20_attitude"])
+    jobs = plan(config)
+    assert {job["variant"] for job in jobs} == {"tilt_0", "tilt_20_attitude"} and len(jobs) == 20
+    assert all(job in whole for job in jobs)  # same ids, seeds and lengths: a staged run resumes the whole one
+    config = load_eval_config(REPO_ROOT / "python" / "train" / "configs" / "eval" / "cameras.yaml")
+    select_variants(config, ["none", "blur_4px"])
+    assert {job["variant"] for job in plan(config)} == {"none", "blur_4px"}
+    with pytest.raises(ConfigError, match="not in the config: tilt_90"):
+        select_variants(config, ["tilt_90"])
+
+
+def test_a_grid_spec_is_a_larger_map_around_the_flight_area(tmp_path):
+    # large_area_1000.yaml flies large_area.yaml's trajectories over the same area, with the grid
+    # of the 1,000 km² map around it.
+    configs = REPO_ROOT / "python" / "train" / "configs" / "eval"
+    large, around = (load_eval_config(configs / name) for name in ("large_area.yaml", "large_area_1000.yaml"))
+    assert plan(around) == plan(large) and around["areas"][0]["grid_spec"].endswith("val_1000.yaml")
+    flight = yaml.safe_load((REPO_ROOT / "demo" / "spec.yaml").read_text())
+    (tmp_path / "flight.yaml").write_text(yaml.safe_dump(flight))
+    tile_m = 600 * flight["gsd"]
+
+    def config_with(**grid_changes):
+        grid = {**flight, "name": "around", **grid_changes}
+        (tmp_path / "grid.yaml").write_text(yaml.safe_dump(grid))
+        return write_config(tmp_path, areas=[{"spec": str(tmp_path / "flight.yaml"),
+                                              "grid_spec": str(tmp_path / "grid.yaml")}])
+
+    x0, y0 = flight["origin"]
+    load_eval_config(config_with())  # the same ground is inside itself
+    with pytest.raises(ConfigError, match="not inside grid_spec"):
+        load_eval_config(config_with(origin=[x0 + tile_m, y0]))
+    with pytest.raises(ConfigError, match="EPSG:32617"):
+        load_eval_config(config_with(crs="EPSG:32617"))
+    with pytest.raises(ConfigError, match="val tiles only"):
+        load_eval_config(config_with(tiles=["train/1.jpg", *flight["tiles"][1:]]))
+    with pytest.raises(ConfigError, match="grid_spec not found"):
+        load_eval_config(write_config(tmp_path, areas=[{"spec": str(tmp_path / "flight.yaml"),
+                                                        "grid_spec": str(tmp_path / "nowhere.yaml")}]))
