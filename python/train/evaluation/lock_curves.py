@@ -24,20 +24,20 @@ from .flights.figures import save_png
 MARKED_STEPS = (30, 100, 200, 300, 500)
 
 
-def lock_steps(run_dir: Path, min_steps: int) -> list[int | None]:
-    """The lock step (None: never locked) of every base-imagery flight of ``run_dir`` with at
-    least ``min_steps`` steps."""
+def lock_steps(run_dir: Path, min_steps: int, variant: str = "none") -> list[int | None]:
+    """The lock step (None: never locked) of every flight of ``variant`` (default the base
+    imagery) of ``run_dir`` with at least ``min_steps`` steps."""
     trajectories = sorted((run_dir / "trajectories").glob("*.json"))
     if not trajectories:
         raise ValueError(f"{run_dir}: no trajectories/*.json (not a flights run?)")
     steps = []
     for path in trajectories:
         result = json.loads(path.read_text())
-        if result.get("error") or result.get("variant", "none") != "none" or result["steps"] < min_steps:
+        if result.get("error") or result.get("variant", "none") != variant or result["steps"] < min_steps:
             continue
         steps.append(result["stays_converged_step"])
     if not steps:
-        raise ValueError(f"{run_dir}: no base-imagery flight of at least {min_steps} steps")
+        raise ValueError(f"{run_dir}: no flight of variant {variant} of at least {min_steps} steps")
     return steps
 
 
@@ -47,16 +47,19 @@ def locked_within(steps: list[int | None], horizon: int) -> np.ndarray:
     return np.array([np.mean(first < n) for n in range(horizon + 1)])
 
 
-def parse_run(text: str) -> tuple[str, Path]:
+def parse_run(text: str) -> tuple[str, Path, str]:
+    """LABEL=DIRECTORY[@VARIANT] → (label, directory, variant; "none", the base imagery, by default)."""
     label, sep, directory = text.rpartition("=")
-    if not sep or not label or not directory:
-        raise argparse.ArgumentTypeError(f"--run needs LABEL=DIRECTORY, not {text!r}")
-    return label, Path(directory)
+    directory, at, variant = directory.partition("@")
+    if not sep or not label or not directory or (at and not variant):
+        raise argparse.ArgumentTypeError(f"--run needs LABEL=DIRECTORY[@VARIANT], not {text!r}")
+    return label, Path(directory), variant or "none"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--run", dest="runs", type=parse_run, action="append", required=True,
-                        help="LABEL=DIRECTORY of a flights run (repeat; one curve each)")
+                        help="LABEL=DIRECTORY[@VARIANT] of a flights run (repeat; one curve each; "
+                             "the base imagery unless VARIANT is named)")
     parser.add_argument("--min-steps", type=int, default=600, help="only flights at least this long (default 600)")
     parser.add_argument("--out", type=Path, required=True, help="output stem: writes OUT.png and OUT.md")
 
@@ -69,10 +72,11 @@ def run(args) -> int:
     if args.min_steps < max(MARKED_STEPS):
         raise SystemExit(f"evaluate lock-curves: error: --min-steps must be at least {max(MARKED_STEPS)}")
     try:
-        curves = {label: (lock_steps(directory, args.min_steps), directory) for label, directory in args.runs}
+        curves = {label: (lock_steps(directory, args.min_steps, variant), f"{directory}" + (f" ({variant})" if variant != "none" else ""))
+                  for label, directory, variant in args.runs}
     except ValueError as error:
         raise SystemExit(f"evaluate lock-curves: error: {error}")
-    lines = [f"Locked within N steps (flights of ≥ {args.min_steps} steps, base imagery; "
+    lines = [f"Locked within N steps (flights of ≥ {args.min_steps} steps; "
              "python -m train.evaluate lock-curves)", "",
              "| run | flights | " + " | ".join(f"N = {n}" for n in MARKED_STEPS) + " | run directory |",
              "|---|---|" + "---|" * len(MARKED_STEPS) + "---|"]

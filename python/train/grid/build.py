@@ -40,7 +40,7 @@ from tqdm import tqdm
 from ..core.atomic import atomic_path, check_output, write_text
 from ..core.geometry import GeoTransform, render_views
 from ..core.raster import MapRaster, parse_crs, raster_tensor, read_map_raster
-from ..sim.area import load_area
+from ..sim.area import load_area_map
 from .distributed import cluster_client, completed, threads_per_local_worker
 from .format import DTYPE_CODES, DescriptorGrid, write_grid
 
@@ -221,8 +221,7 @@ def compute_grid(raster: MapRaster, model: MapModel, spacing: float, orientation
 def load_raster(args) -> MapRaster:
     """The map raster that ``args`` names: .area, or .map with .crs (parsed options, a GridSource)."""
     if args.area:
-        area = load_area(args.area)
-        return MapRaster(area.map, area.transform, area.crs)
+        return MapRaster(*load_area_map(args.area))
     return read_map_raster(args.map, args.crs)
 
 

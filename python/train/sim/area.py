@@ -160,15 +160,15 @@ def _read_mosaic(path: Path) -> np.ndarray:
             if image.width * image.height > AREA_MAX_PIXELS:
                 raise ValueError(f"{path}: {image.width}×{image.height} px is more than an area's "
                                  f"{AREA_MAX_PIXELS / 1e6:.0f} Mpx")
-            return np.asarray(image.convert("RGB"))
+            # No convert() of an RGB mosaic: it would copy an image that may be gigabytes.
+            return np.asarray(image if image.mode == "RGB" else image.convert("RGB"))
     except Image.DecompressionBombError as error:
         raise ValueError(f"{path}: more than an area's {AREA_MAX_PIXELS / 1e6:.0f} Mpx ({error})") from None
     finally:
         Image.MAX_IMAGE_PIXELS = default
 
 
-def load_area(directory: Path | str) -> Area:
-    directory = Path(directory)
+def _read_description(directory: Path) -> tuple[dict, GeoTransform]:
     description_path = directory / "area.yaml"
     if not description_path.is_file():
         raise FileNotFoundError(f"no area description: {description_path}")
@@ -176,10 +176,24 @@ def load_area(directory: Path | str) -> Area:
     gt = description["geotransform"]
     if gt[2] != 0 or gt[4] != 0 or gt[1] != -gt[5]:
         raise ValueError(f"{description_path}: only north-up square-pixel areas are supported")
+    return description, GeoTransform(gt[0], gt[3], gt[1])
+
+
+def load_area(directory: Path | str) -> Area:
+    directory = Path(directory)
+    description, transform = _read_description(directory)
     aerial, cartographic = (_read_mosaic(directory / description[which]) for which in ("aerial", "map"))
     if aerial.shape != cartographic.shape:
         raise ValueError(f"{directory}: aerial {aerial.shape} and map {cartographic.shape} differ in size")
-    return Area(aerial, cartographic, GeoTransform(gt[0], gt[3], gt[1]), description["crs"])
+    return Area(aerial, cartographic, transform, description["crs"])
+
+
+def load_area_map(directory: Path | str) -> tuple[np.ndarray, GeoTransform, str]:
+    """The map mosaic alone, its transform and CRS: what the grid tool needs, without the aerial
+    mosaic's memory (3.8 GB of it for the 1,000 km² map)."""
+    directory = Path(directory)
+    description, transform = _read_description(directory)
+    return _read_mosaic(directory / description["map"]), transform, description["crs"]
 
 
 def main(argv=None) -> int:

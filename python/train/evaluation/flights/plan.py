@@ -111,6 +111,9 @@ def load_eval_config(path: Path) -> dict:
                 raise ConfigError(f"area {area['name']}: 'none' is the base imagery, not a variant")
             if isinstance(value, dict) and "camera" in value:
                 value["camera"] = camera_config(value["camera"], f"area {area['name']} variant {variant}")
+            radius = value.get("prior_radius_m") if isinstance(value, dict) else None
+            if radius is not None and not (isinstance(radius, (int, float)) and 0 < radius <= 1e5):
+                raise ConfigError(f"area {area['name']} variant {variant}: prior_radius_m must be in (0, 100000] m")
             try:
                 resolve(variant_operations(variant, value))
             except ValueError as error:
@@ -235,10 +238,17 @@ def variant_count(value) -> int:
 
 
 def variant_operations(name: str, value):
-    """The variant's appearance operations; a variant that only changes the camera sees the base imagery."""
+    """The variant's appearance operations; a variant that only changes the camera or starts from a
+    prior sees the base imagery."""
     if isinstance(value, dict):
-        return value.get("operations", "none" if "camera" in value else name)
+        return value.get("operations", "none" if {"camera", "prior_radius_m"} & set(value) else name)
     return name
+
+
+def variant_prior(value) -> float | None:
+    """The variant's prior radius (m): the node starts from a prior disc of that radius around a
+    point drawn so that the truth is uniform in it (worker.prior_argument); None: global."""
+    return value.get("prior_radius_m") if isinstance(value, dict) else None
 
 
 def variant_camera(config: dict, value) -> dict:
@@ -270,19 +280,19 @@ def plan(config: dict, chunk: int = 10) -> list[dict]:
     lo, hi = config["length_km"]
     base, variants = [], []
     for area in config["areas"]:
-        base.append((area["name"], "none", "none", config["camera"], area["trajectories"]))
+        base.append((area["name"], "none", "none", config["camera"], None, area["trajectories"]))
         variants += [(area["name"], name, variant_operations(name, value), variant_camera(config, value),
-                      variant_count(value)) for name, value in area["variants"].items()]
+                      variant_prior(value), variant_count(value)) for name, value in area["variants"].items()]
     jobs = []
     for groups in (base, variants):
         longest = max((count for *_, count in groups), default=0)
         for start in range(0, longest, chunk):
-            for area, variant, operations, camera, count in groups:
+            for area, variant, operations, camera, prior_radius_m, count in groups:
                 for index in range(start, min(start + chunk, count)):
                     seed = trajectory_seed(config["seed"], area, index)
                     length_m = 1000 * float(np.random.default_rng(seed).uniform(lo, hi))
                     jobs.append({"area": area, "variant": variant, "operations": operations, "camera": camera,
-                                 "index": index, "seed": seed, "length_m": round(length_m, 1),
+                                 "prior_radius_m": prior_radius_m, "index": index, "seed": seed, "length_m": round(length_m, 1),
                                  "id": f"{area}__{variant}__{index:03d}"})
     return jobs
 

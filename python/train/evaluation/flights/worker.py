@@ -159,6 +159,19 @@ def read_node_log(path: Path) -> dict:
     return out
 
 
+def prior_argument(area, flight, radius_m: float, seed: int) -> tuple[str, dict]:
+    """The node's --prior LAT,LON,RADIUS_M for a flight: a disc of ``radius_m`` whose centre is drawn
+    (its own seeded stream) so that the flight's start is uniform over the disc, as where a last
+    fix of that uncertainty may have put it; no heading. Also the offset, for the result."""
+    from rasterio.warp import transform
+
+    rng = np.random.default_rng([seed, 2])
+    distance, bearing = radius_m * math.sqrt(rng.uniform()), rng.uniform(0, 2 * math.pi)
+    x, y = flight.x[0] + distance * math.cos(bearing), flight.y[0] + distance * math.sin(bearing)
+    lon, lat = transform(area.crs, "EPSG:4326", [x], [y])
+    return f"{lat[0]:.8f},{lon[0]:.8f},{radius_m:g}", {"radius_m": radius_m, "offset_m": round(distance, 1)}
+
+
 def run_trajectory(job: dict) -> dict:
     """simulate → LCM log → aerloc_node offline → metrics, for one trajectory; writes
     RESULT.json and RESULT.npz atomically and returns the metrics."""
@@ -190,9 +203,13 @@ def run_trajectory(job: dict) -> dict:
             mpp = camera["footprint_m"] * flight.scale / camera["image_px"]
             write_image_log(log_in, frames, utimes, mpp)
         render_s = time.monotonic() - started
+        prior_args = []
+        if job.get("prior_radius_m"):
+            prior, result["prior"] = prior_argument(area, flight, job["prior_radius_m"], job["seed"])
+            prior_args = ["--prior", prior]
         command = [job["node"], "--grid", job["grid"], "--model", job["model"], "--log-in", str(log_in),
                    "--log-out", str(log_out), "--seed", str(job["seed"] % 2_000_000_000), *camera_args,
-                   *job["node_args"]]
+                   *prior_args, *job["node_args"]]
         node_start = time.monotonic()
         process = subprocess.run(command, capture_output=True, text=True)
         node_s = time.monotonic() - node_start

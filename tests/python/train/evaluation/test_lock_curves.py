@@ -26,26 +26,30 @@ def test_only_long_base_imagery_flights_count(tmp_path):
                                  {"stays_converged_step": 5, "variant": "haze"},   # not base imagery
                                  {"error": "aerloc_node exit 1", "stays_converged_step": 5}, {}])
     assert sorted(lock_curves.lock_steps(tmp_path / "run", 600), key=lambda s: (s is None, s)) == [20, 400, None]
+    assert lock_curves.lock_steps(tmp_path / "run", 600, "haze") == [5]  # a variant, when named
 
 
 def test_the_command_writes_the_table_and_the_figure(tmp_path, capsys):
     write_run(tmp_path / "small", [{"stays_converged_step": 20}, {"stays_converged_step": 150}])
-    write_run(tmp_path / "large", [{"stays_converged_step": 250}, {}, {}, {}])
+    write_run(tmp_path / "large", [{"stays_converged_step": 250}, {}, {}, {},
+                                   {"variant": "prior_1km", "stays_converged_step": 12}])
     out = tmp_path / "published" / "lock_curves"
     with pytest.raises(SystemExit) as exit_:
         main(["lock-curves", "--run", f"26 km²={tmp_path / 'small'}", "--run", f"150 km²={tmp_path / 'large'}",
-              "--min-steps", "600", "--out", str(out)])
+              "--run", f"150 km², prior={tmp_path / 'large'}@prior_1km", "--min-steps", "600", "--out", str(out)])
     assert exit_.value.code == 0
     table = out.with_suffix(".md").read_text()
     assert "| 26 km² | 2 | 50.0% | 50.0% | 100.0% | 100.0% | 100.0% |" in table
     assert "| 150 km² | 4 | 0.0% | 0.0% | 0.0% | 25.0% | 25.0% |" in table
+    assert "| 150 km², prior | 1 | 100.0% | 100.0% | 100.0% | 100.0% | 100.0% |" in table
     assert out.with_suffix(".png").stat().st_size > 5_000
 
 
 @pytest.mark.parametrize("arguments, words", [
     (["--run", "no-equals-sign"], "LABEL=DIRECTORY"),
     (["--run", "x={missing}"], "no trajectories"),
-    (["--run", "x={short}"], "no base-imagery flight of at least 600"),
+    (["--run", "x={short}"], "no flight of variant none of at least 600"),
+    (["--run", "x={short}@"], "LABEL=DIRECTORY[@VARIANT]"),
     (["--run", "x={short}", "--min-steps", "100"], "at least 500"),
 ])
 def test_bad_arguments_are_one_line_errors(tmp_path, capsys, arguments, words):

@@ -5,7 +5,8 @@ import pytest
 import yaml
 from PIL import Image
 
-from train.sim.area import TILE_PX, build_mosaics, check_spec, data_root, load_area, main, pick_tiles
+from train.sim.area import (TILE_PX, build_mosaics, check_spec, data_root, load_area, load_area_map, main,
+                            pick_tiles)
 
 
 def test_tiles_are_laid_out_row_by_row_aerial_and_map_alike():
@@ -48,6 +49,10 @@ def test_area_tool_writes_a_loadable_area(tmp_path):
     assert (area.transform.x0, area.transform.y0, area.transform.gsd, area.crs) == (100.0, 900.0, 0.9, "EPSG:32618")
     raster, transform = area.raster("map", factor=2)
     assert raster.shape == (3, TILE_PX // 2, TILE_PX) and transform.gsd == pytest.approx(1.8)
+    # The grid tool's read: the same map, transform and CRS without the aerial mosaic.
+    cartographic, map_transform, crs = load_area_map(tmp_path / "area")
+    np.testing.assert_array_equal(cartographic, area.map)
+    assert (map_transform, crs) == (area.transform, area.crs)
 
 
 def test_an_area_larger_than_pils_bomb_guard_loads_up_to_the_areas_own_bound(tmp_path, monkeypatch):

@@ -143,3 +143,16 @@ def test_a_grid_spec_is_a_larger_map_around_the_flight_area(tmp_path):
     with pytest.raises(ConfigError, match="grid_spec not found"):
         load_eval_config(write_config(tmp_path, areas=[{"spec": str(tmp_path / "flight.yaml"),
                                                         "grid_spec": str(tmp_path / "nowhere.yaml")}]))
+
+
+def test_the_prior_config_starts_the_same_flights_from_discs_of_three_radii(tmp_path):
+    configs = REPO_ROOT / "python" / "train" / "configs" / "eval"
+    prior, large = (load_eval_config(configs / name) for name in ("large_area_prior.yaml", "large_area.yaml"))
+    jobs = plan(prior)
+    radii = {job["variant"]: job["prior_radius_m"] for job in jobs}
+    assert radii == {"none": None, "prior_250m": 250, "prior_1km": 1000, "prior_5km": 5000}
+    assert all(job["operations"] == "none" for job in jobs)  # the base imagery
+    flights = {(job["index"], job["seed"], job["length_m"]) for job in plan(large)}
+    assert {(job["index"], job["seed"], job["length_m"]) for job in jobs} == flights
+    with pytest.raises(ConfigError, match="prior_radius_m must be"):
+        load_eval_config(write_config(tmp_path, areas=[{"dir": "demo", "variants": {"p": {"prior_radius_m": -1}}}]))

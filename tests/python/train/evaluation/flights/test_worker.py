@@ -55,3 +55,22 @@ def test_a_pinhole_flight_gives_the_node_attitude_or_a_stated_scale():
     assert without.attitudes is None
     np.testing.assert_allclose(without.stated_mpp, 200 * flight.scale / 80.0)  # f = 80 px at 90° over 160 px
     np.testing.assert_array_equal(without.roll, with_attitude.roll)  # the same walk: only the input differs
+
+
+def test_a_prior_disc_holds_the_start_uniformly_and_says_where_in_latitude_and_longitude():
+    from rasterio.warp import transform
+
+    area = SimpleNamespace(crs="EPSG:32618")
+    flight = SimpleNamespace(x=np.array([600500.0]), y=np.array([4528000.0]))
+    offsets = []
+    for seed in range(400):
+        text, recorded = worker.prior_argument(area, flight, 1000.0, seed)
+        lat, lon, radius = map(float, text.split(","))
+        assert radius == 1000.0 and recorded["radius_m"] == 1000.0
+        (x,), (y,) = transform("EPSG:4326", "EPSG:32618", [lon], [lat])
+        offset = np.hypot(x - flight.x[0], y - flight.y[0])
+        assert offset <= 1000.0 and abs(offset - recorded["offset_m"]) < 0.1
+        offsets.append(offset)
+    assert worker.prior_argument(area, flight, 1000.0, 7) == worker.prior_argument(area, flight, 1000.0, 7)
+    # Uniform over the disc: the offset's distribution is r², its mean 2R/3 and median R/√2.
+    assert abs(np.mean(offsets) - 667) < 35 and abs(np.median(offsets) - 707) < 60
