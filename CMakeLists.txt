@@ -160,6 +160,7 @@ target_compile_options(aerloc_bench_odometry PRIVATE ${AERLOC_WARNINGS})
 # Rectification + resampling time per frame of real camera frames (docs/camera.md).
 add_executable(aerloc_bench_camera bench/bench_camera.cpp)
 target_link_libraries(aerloc_bench_camera PRIVATE aerloc_core)
+target_compile_definitions(aerloc_bench_camera PRIVATE AERLOC_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_compile_options(aerloc_bench_camera PRIVATE ${AERLOC_WARNINGS})
 
 # Measurement-update time of the second paper's models (bench/README.md).

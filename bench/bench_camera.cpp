@@ -6,6 +6,13 @@
 // (a) at a steady attitude (maps cached) and (b) with roll and pitch changing every frame by
 // more than the cache step (maps rebuilt each frame). Prints a Markdown table; issue 19's
 // target is ≤ 2 ms per frame at 1280 × 720. Results: docs/camera.md.
+//
+// --tilt-sweep instead: what the odometry still measures on frames refused for the embedding.
+// The evaluation's tilt camera (800 × 600, 90° across, no distortion) flies straight over the
+// demo mosaic at a fixed tilt (roll, pitch or both, with a ±0.5° sway), its raw frames rendered
+// by the homography of the flat ground; each is rectified as the node does (the odometry view
+// beyond max_tilt_rad) and given to HomographyOdometry at the node's defaults, against the true
+// motion.
 #include <time.h>
 
 #include <algorithm>
@@ -17,7 +24,11 @@
 #include <string>
 #include <vector>
 
+#include <opencv2/imgproc.hpp>
+
 #include "aerloc/nadir_rectifier.hpp"
+#include "aerloc/odometry.hpp"
+#include "bench_area.hpp"
 #include "bench_cli.hpp"
 
 namespace {
@@ -51,19 +62,154 @@ aerloc::CameraModel camera_of(const cv::Size& size) {
   return m;
 }
 
+// Ry(pitch)·Rx(roll): body (forward, right, down) to the level frame of the same heading.
+cv::Matx33d level_from_body(double roll, double pitch) {
+  const double cr = std::cos(roll), sr = std::sin(roll), cp = std::cos(pitch), sp = std::sin(pitch);
+  return cv::Matx33d(cp, 0, sp, 0, 1, 0, -sp, 0, cp) * cv::Matx33d(1, 0, 0, 0, cr, -sr, 0, sr, cr);
+}
+
+struct SweepParams {
+  int frames = 60;          ///< per tilt and direction
+  double altitude = 300;    ///< the evaluation's tilt camera at altitude factor 1
+  double speed = 12;        ///< m per frame
+  double turn_deg = 0.5;    ///< yaw change per frame
+  double fov_deg = 90;      ///< across the 800-px width
+  bool mask = true;         ///< false: the odometry is not told which pixels are blank
+  int mask_margin_px = aerloc::HomographyOdometryParams{}.mask_margin_px;
+  std::string area_dir = AERLOC_SOURCE_DIR "/demo";
+};
+
+// The raw frame of a pinhole camera without distortion at (x, y, yaw) in the map frame,
+// `height` above flat ground: the homography from raw pixels to mosaic pixels (ray → body →
+// level frame → ground → map → mosaic). Rays above the horizon are never sampled by the
+// rectifier's working view; they are whatever the border reflection gives.
+cv::Mat render_tilted(const aerloc::NorthUpRaster& r, const aerloc::CameraModel& camera, double x, double y,
+                      double yaw, double height, double roll, double pitch) {
+  const cv::Matx33d body_from_camera(0, -1, 0, 1, 0, 0, 0, 0, 1);  // image top = nose
+  // Level ray (f, r, d) → ground (h·f/d, h·r/d) → map x = x + f·cos ψ + r·sin ψ,
+  // y = y + f·sin ψ − r·cos ψ → mosaic col = (x − x0)/g − ½, row = (y0 − y)/g − ½.
+  const double c = std::cos(yaw), s = std::sin(yaw), k = height / r.gsd;
+  const double col0 = (x - r.x0) / r.gsd - 0.5, row0 = (r.y0 - y) / r.gsd - 0.5;
+  const cv::Matx33d to_mosaic(k * c, k * s, col0, -k * s, k * c, row0, 0, 0, 1);
+  const cv::Matx33d M =
+      to_mosaic * level_from_body(roll, pitch) * body_from_camera * camera.camera_matrix.inv();
+  cv::Mat raw;
+  cv::warpPerspective(r.image, raw, cv::Mat(M), camera.image_size, cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
+                      cv::BORDER_REFLECT);
+  return raw;
+}
+
+// --tilt-sweep: one row per tilt and direction.
+int tilt_sweep(const SweepParams& p, aerloc::NadirRectifierParams rp) {
+  aerloc::NorthUpRaster mosaic;
+  try {
+    mosaic = aerloc_bench::load_area_aerial(p.area_dir);
+  } catch (const std::exception& e) {
+    kCli.fail(e.what(), 1);
+  }
+  aerloc::CameraModel camera;
+  camera.image_size = cv::Size(800, 600);
+  const double f = 400 / std::tan(p.fov_deg / 2 * kDeg);
+  camera.camera_matrix = cv::Matx33d(f, 0, 399.5, 0, f, 299.5, 0, 0, 1);
+  camera.distortion = cv::Mat::zeros(1, 5, CV_64F);
+  aerloc::GroundScale scale;
+  scale.altitude_m = p.altitude;
+  aerloc::HomographyOdometryParams op;
+  op.mask_margin_px = p.mask_margin_px;
+  std::printf("aerloc_bench_camera --tilt-sweep: 800x600 px, %.0f° across, %.0f m above the demo mosaic, %d frames "
+              "per row, %.0f m and %.1f° per frame, working %dx%d px at %.2f m/px, embedding limit %.0f°, odometry "
+              "views up to %.0f° with coverage >= %.2f, odometry mask %s (margin %d px)\n\n",
+              p.fov_deg, p.altitude, p.frames, p.speed, p.turn_deg, rp.working_size.width, rp.working_size.height,
+              rp.working_metres_per_pixel, rp.max_tilt_rad / kDeg, rp.odometry_max_tilt_rad / kDeg,
+              rp.odometry_min_coverage, p.mask ? "on" : "off", p.mask_margin_px);
+  std::printf("| tilt | direction | frames: embedding / odometry only / none | coverage mean | odometry valid %% | within 1 m %% | median error m | "
+              "rectify CPU ms median |\n|---:|---|---|---:|---:|---:|---:|---:|\n");
+  const double cx = mosaic.x0 + mosaic.image.cols * mosaic.gsd / 2, cy = mosaic.y0 - mosaic.image.rows * mosaic.gsd / 2;
+  for (const double tilt_deg : {0.0, 10.0, 20.0, 25.0, 28.0, 30.0, 35.0, 40.0, 45.0, 50.0, 55.0, 60.0}) {
+    for (const char* direction : {"roll", "pitch", "both"}) {
+      const double t = tilt_deg * kDeg;
+      // Both: equal roll and pitch giving this tilt (cos t = cos φ·cos θ).
+      const double both = std::acos(std::sqrt(std::cos(t)));
+      const double roll0 = direction[0] == 'r' ? t : direction[0] == 'p' ? 0.0 : both;
+      const double pitch0 = direction[0] == 'p' ? t : direction[0] == 'r' ? 0.0 : both;
+      aerloc::NadirRectifier rectifier(camera, rp);
+      aerloc::HomographyOdometry odometry(op);
+      // Straight through the mosaic's centre, heading 30° north of east, turning slowly.
+      double yaw = 30 * kDeg, x = cx - 0.5 * p.frames * p.speed * std::cos(yaw),
+             y = cy - 0.5 * p.frames * p.speed * std::sin(yaw);
+      double last_x = x, last_y = y, last_yaw = yaw;
+      int pairs = 0, valid = 0, close = 0;
+      double coverage = 0;
+      std::vector<double> errors, cpu;
+      int views[3] = {0, 0, 0};  // frames rectified for the embedding, for the odometry only, not at all
+      for (int k = 0; k < p.frames; ++k) {
+        const double sway = 0.5 * kDeg * std::sin(0.9 * k);
+        const aerloc::Attitude attitude{roll0 + sway, pitch0 - sway};
+        const cv::Mat raw = render_tilted(mosaic, camera, x, y, yaw, p.altitude, attitude.roll_rad, attitude.pitch_rad);
+        const double c0 = thread_cpu_ms();
+        const aerloc::RectifiedFrame w = rectifier.rectify(raw, attitude, scale);
+        cpu.push_back(thread_cpu_ms() - c0);
+        coverage += w.coverage;
+        ++views[w.usable() ? 0 : w.odometry_only() ? 1 : 2];
+        aerloc::OdometryResult r;
+        if (w.image.empty())
+          odometry.reset();  // as Localiser::predict_only
+        else
+          r = odometry.update(w.image, w.metres_per_pixel, p.mask ? w.valid_mask : cv::Mat());
+        if (k > 0) {
+          // The true motion in the body frame at k − 1.
+          const double dx = x - last_x, dy = y - last_y, c = std::cos(last_yaw), s = std::sin(last_yaw);
+          const double forward = c * dx + s * dy, left = -s * dx + c * dy;
+          ++pairs;
+          if (r.valid) {
+            ++valid;
+            const double e = std::hypot(r.forward_m - forward, r.left_m - left);
+            errors.push_back(e);
+            close += e <= 1.0;
+          }
+        }
+        last_x = x, last_y = y, last_yaw = yaw;
+        x += p.speed * std::cos(yaw);
+        y += p.speed * std::sin(yaw);
+        yaw += p.turn_deg * kDeg;
+      }
+      std::printf("| %.0f° | %s | %d / %d / %d | %.2f | %.1f | %.1f | %s | %.2f |\n", tilt_deg, direction, views[0],
+                  views[1], views[2],
+                  coverage / p.frames, 100.0 * valid / pairs, 100.0 * close / pairs,
+                  errors.empty() ? "-" : std::to_string(median(errors)).substr(0, 4).c_str(), median(cpu));
+    }
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   int frames = 300;
   double altitude = 250;  // the 1280 × 720 frame then covers 216 m across its shorter side
   aerloc::NadirRectifierParams params;
+  bool sweep = false;
+  SweepParams sp;
   for (int a = 1; a < argc; ++a) {
     const std::string arg = argv[a];
     if (arg == "--help" || arg == "-h") {
       std::printf("usage: aerloc_bench_camera [--frames N] [--altitude M] [--working-px S] [--working-mpp M]\n"
-                  "defaults: --frames %d --altitude %g --working-px %d --working-mpp %g\n",
-                  frames, altitude, params.working_size.width, params.working_metres_per_pixel);
+                  "       aerloc_bench_camera --tilt-sweep [--sweep-frames N] [--sweep-altitude M] [--sweep-fov-deg D] [--no-mask]\n"
+                  "                           [--mask-margin PX] [--odometry-max-tilt-deg DEG] [--odometry-min-coverage C]\n"
+                  "defaults: --frames %d --altitude %g --working-px %d --working-mpp %g --sweep-frames %d\n"
+                  "          --sweep-altitude %g --sweep-fov-deg %g --mask-margin %d --odometry-max-tilt-deg %g --odometry-min-coverage %g\n"
+                  "--tilt-sweep: odometry on the rectified views of a tilted camera (see the source's head)\n",
+                  frames, altitude, params.working_size.width, params.working_metres_per_pixel, sp.frames,
+                  sp.altitude, sp.fov_deg, sp.mask_margin_px, params.odometry_max_tilt_rad / kDeg, params.odometry_min_coverage);
       return 0;
+    }
+    if (arg == "--tilt-sweep") {
+      sweep = true;
+      continue;
+    }
+    if (arg == "--no-mask") {
+      sp.mask = false;
+      continue;
     }
     if (a + 1 >= argc) kCli.fail("option " + arg + " needs a value (see --help)", 2);
     const char* v = argv[++a];
@@ -71,10 +217,17 @@ int main(int argc, char** argv) {
     else if (arg == "--altitude") altitude = kCli.number(arg, v, 1, 10000);
     else if (arg == "--working-px") params.working_size = cv::Size(kCli.count(arg, v, 16, 4096), 0);
     else if (arg == "--working-mpp") params.working_metres_per_pixel = kCli.number(arg, v, 0.01, 100);
+    else if (arg == "--sweep-frames") sp.frames = kCli.count(arg, v, 2, 100000);
+    else if (arg == "--sweep-altitude") sp.altitude = kCli.number(arg, v, 1, 10000);
+    else if (arg == "--sweep-fov-deg") sp.fov_deg = kCli.number(arg, v, 10, 170);
+    else if (arg == "--mask-margin") sp.mask_margin_px = kCli.count(arg, v, 0, 200);
+    else if (arg == "--odometry-max-tilt-deg") params.odometry_max_tilt_rad = kCli.number(arg, v, 0, 89) * kDeg;
+    else if (arg == "--odometry-min-coverage") params.odometry_min_coverage = kCli.number(arg, v, 0.001, 1);
     else kCli.fail("unknown option '" + arg + "' (see --help)", 2);
   }
   if (params.working_size.height == 0) params.working_size.height = params.working_size.width;
   cv::setNumThreads(1);
+  if (sweep) return tilt_sweep(sp, params);
   std::printf("aerloc_bench_camera: %d frames, BGR, 65° horizontal field of view, k1 = -0.12, "
               "altitude %.0f m, working frame %dx%d px at %.2f m/px, OpenCV %s on 1 thread\n\n",
               frames, altitude, params.working_size.width, params.working_size.height,

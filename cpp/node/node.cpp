@@ -214,9 +214,11 @@ void Node::process_pending() {
   }
 }
 
-// The localiser's step on the rectified frame, or its predict-only step when the frame cannot
-// be rectified (too tilted, the working footprint outside it, a size the calibration does not
-// describe): a stretched or partial frame would weigh the particles with a wrong embedding.
+// The localiser's step on the rectified frame. A frame the rectifier refuses for the embedding
+// (too tilted, the working footprint outside it, a size the calibration does not describe) must
+// not weigh the particles: a stretched or partial frame would give a wrong embedding. Its
+// odometry view, where the rectifier made one, still measures the motion (odometry_step), so
+// that the next frame has a frame to match against; without one the filter predicts only.
 aerloc::LocaliserResult Node::rectified_step(const Frame& frame) {
   const int64_t utime = frame.message.utime;
   const std::optional<AttitudeSample> a = attitudes_.at(utime);
@@ -228,20 +230,24 @@ aerloc::LocaliserResult Node::rectified_step(const Frame& frame) {
   const aerloc::RectifiedFrame w =
       rectifier_->rectify(frame.image, a ? std::optional<aerloc::Attitude>(a->attitude) : std::nullopt, scale);
   c_.rectify_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  const double mpp = std::isfinite(w.metres_per_pixel) ? w.metres_per_pixel : 0.0;
   if (w.usable()) {
     // Neither a stated scale nor a height: the localiser's unknown-scale rule (counted as today).
     if (w.status == aerloc::RectifyStatus::kScaleUnknown) ++c_.unknown_scale;
-    return localiser_.step(w.image, std::isfinite(w.metres_per_pixel) ? w.metres_per_pixel : 0.0, utime);
+    return localiser_.step(w.image, mpp, utime);
   }
   ++c_.unrectifiable;
   ++(w.status == aerloc::RectifyStatus::kTooTilted      ? c_.too_tilted
      : w.status == aerloc::RectifyStatus::kOutsideFrame ? c_.outside_frame
                                                         : c_.bad_frame);
+  const bool odometry = w.odometry_only();
+  if (odometry) ++c_.odometry_views;
   if (log_this(c_.unrectifiable))
-    std::fprintf(stderr, "aerloc_node: image utime %lld not rectified (%s, tilt %.1f deg): predicted only%s\n",
+    std::fprintf(stderr, "aerloc_node: image utime %lld not rectified (%s, tilt %.1f deg): %s%s\n",
                  static_cast<long long>(utime), aerloc::to_string(w.status), w.tilt_rad * kDegreesPerRadian,
+                 odometry ? "odometry only, no update" : "predicted only",
                  c_.unrectifiable == 20 ? " (further ones: one line per 1000)" : "");
-  return localiser_.predict_only(utime);
+  return odometry ? localiser_.odometry_step(w.image, w.valid_mask, mpp, utime) : localiser_.predict_only(utime);
 }
 
 // Logged on stderr (log_this) and counted in status_t.

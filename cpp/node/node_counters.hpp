@@ -15,9 +15,10 @@ namespace aerloc_node {
 struct NodeCounters {
   long long processed = 0, dropped = 0, odometry_failures = 0, unknown_scale = 0, updates_skipped = 0;
   long long corrected = 0;  ///< published messages whose fields broke an invariant (output_invariants.hpp)
-  /// --camera: frames not rectified (by status), frames without a recent attitude, attitude_t
-  /// messages refused, and the rectification's wall time.
-  long long unrectifiable = 0, too_tilted = 0, outside_frame = 0, bad_frame = 0;
+  /// --camera: frames not rectified for the embedding (by status; odometry_views of them had a
+  /// view for the odometry), frames without a recent attitude, attitude_t messages refused, and
+  /// the rectification's wall time.
+  long long unrectifiable = 0, too_tilted = 0, outside_frame = 0, bad_frame = 0, odometry_views = 0;
   long long attitude_missing = 0, attitude_dropped = 0;
   /// prior_t messages: applied (re-initialised the particles), refused (prior.hpp), and
   /// replaced by a newer one before a frame came.

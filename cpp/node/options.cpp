@@ -205,6 +205,8 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
     else if (arg == "--attitude-max-age-ms")
       o.attitude_max_age_ms = parse_double(arg, value(), 0.0, 1e6), camera_options = true;
     else if (arg == "--max-tilt-deg") o.max_tilt_deg = parse_double(arg, value(), 0.1, 89.0), camera_options = true;
+    else if (arg == "--odometry-max-tilt-deg")
+      o.odometry_max_tilt_deg = parse_double(arg, value(), 0.0, 89.0), camera_options = true;
     else if (arg == "--working-px")
       o.working_px = static_cast<int>(parse_int(arg, value(), 16, 4096)), camera_options = true;
     else usage_error("unknown option '" + arg + "'");
@@ -232,7 +234,8 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
                                &o.attitude_channel, &o.prior_channel})
     if (c->empty()) usage_error("channel names must not be empty");
   if (camera_options && o.camera.empty())
-    usage_error("--attitude-channel, --attitude-max-age-ms, --max-tilt-deg and --working-px need --camera FILE");
+    usage_error("--attitude-channel, --attitude-max-age-ms, --max-tilt-deg, --odometry-max-tilt-deg and --working-px "
+                "need --camera FILE");
   if (particles_options && o.particles_channel.empty()) usage_error("--particles-max needs --particles-channel NAME");
   if (o.prior_channel == o.image_channel || (!o.camera.empty() && o.prior_channel == o.attitude_channel))
     usage_error("--prior-channel must differ from the other input channels");
@@ -376,8 +379,12 @@ std::string help_text() {
       "                           most MS older; none: rectified as nadir, counted in\n"
       "                           status_t.attitude_missing (default %g)\n"
       "  --max-tilt-deg DEG       frames whose optical axis is more than DEG from the vertical are not\n"
-      "                           rectified: the filter predicts only, counted in\n"
+      "                           rectified for the embedding (no update), counted in\n"
       "                           status_t.images_unrectifiable (default %g)\n"
+      "  --odometry-max-tilt-deg DEG  such frames, and those whose working footprint leaves the raw\n"
+      "                           frame, still give odometry from the part of the nadir view the raw\n"
+      "                           frame covers, up to DEG of tilt (also in status_t.updates_skipped);\n"
+      "                           beyond, or with 0, the filter predicts only (default %g)\n"
       "  --working-px N           side of the square working frame, pixels; it always spans the model's\n"
       "                           footprint, so its resolution is footprint/N m/px (default 128: 0.9 m/px\n"
       "                           for the shipped model's 115.2 m)\n"
@@ -394,7 +401,7 @@ std::string help_text() {
       d.min_texture_std, d.filter.recovery.enabled ? "on" : "off", d.filter.recovery.alpha_slow,
       d.filter.recovery.alpha_fast, d.filter.recovery.tolerance,
       d.filter.recovery.max_injection_fraction, ImageLimits{}.max_pixels,
-      od.attitude_channel.c_str(), od.attitude_max_age_ms, od.max_tilt_deg);
+      od.attitude_channel.c_str(), od.attitude_max_age_ms, od.max_tilt_deg, od.odometry_max_tilt_deg);
 }
 
 }  // namespace aerloc_node

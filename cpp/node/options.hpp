@@ -60,6 +60,8 @@ struct NodeOptions {
   std::string attitude_channel = "AERLOC_ATTITUDE";
   double attitude_max_age_ms = 50.0;
   double max_tilt_deg = aerloc::NadirRectifierParams{}.max_tilt_rad * 180.0 / 3.14159265358979323846;
+  /// Frames refused for the embedding get an odometry view up to this tilt (0: none).
+  double odometry_max_tilt_deg = aerloc::NadirRectifierParams{}.odometry_max_tilt_rad * 180.0 / 3.14159265358979323846;
   int working_px = 0;  ///< 0: NadirRectifierParams' 128 px
 };
 

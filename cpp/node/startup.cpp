@@ -119,11 +119,12 @@ std::string make_rectifier(const NodeOptions& o, const aerloc::CameraModel& came
     rp.working_size = cv::Size(px, px);
     rp.working_metres_per_pixel = out->localiser->footprint_m() / px;
     rp.max_tilt_rad = o.max_tilt_deg * kDegree;
+    rp.odometry_max_tilt_rad = o.odometry_max_tilt_deg * kDegree;
     out->rectifier = std::make_unique<aerloc::NadirRectifier>(camera, rp);
-    char line[160];
-    std::snprintf(line, sizeof line, ", camera %s (%dx%d, working %d px at %.3g m/px, tilt <= %g deg)",
+    char line[200];
+    std::snprintf(line, sizeof line, ", camera %s (%dx%d, working %d px at %.3g m/px, tilt <= %g deg, odometry <= %g deg)",
                   o.camera.c_str(), camera.image_size.width, camera.image_size.height, px,
-                  rp.working_metres_per_pixel, o.max_tilt_deg);
+                  rp.working_metres_per_pixel, o.max_tilt_deg, o.odometry_max_tilt_deg);
     *text = line;
   } catch (const std::exception& e) {
     return "--camera " + o.camera + ": " + e.what();

@@ -22,20 +22,23 @@ void FlowOdometry::reset() {
   previous_.points.clear();
 }
 
-bool FlowOdometry::prepare(const cv::Mat& frame, Frame* f) {
+bool FlowOdometry::prepare(const cv::Mat& frame, const cv::Mat& valid_mask, Frame* f) {
   f->points.clear();
   f->size = cv::Size();
   const cv::Mat frame_grey = odometry_grey(frame, grey_);
   if (frame_grey.empty()) return false;
   try {
     const cv::Mat grey = odometry_working_image(frame_grey, params_.resolution, working_, &f->sx, &f->sy);
+    // A keypoint's LK window, and its detector's border, must lie on ground the frame shows.
+    const int margin = std::max(params_.orb_border_px, params_.lk_window_px / 2 + 1);
+    if (!odometry_working_mask(valid_mask, frame_grey.size(), grey.size(), margin, &f->mask)) return false;
     // Built once per frame: frame t's pyramid is the "next" image now and, kept, the
     // "previous" one at t+1. Derivatives are stored because LK needs them on the image it
     // tracks from, which this frame is for the backward check and at t+1.
     cv::buildOpticalFlowPyramid(grey, f->pyramid, cv::Size(params_.lk_window_px, params_.lk_window_px),
                                 params_.lk_levels, true);
     std::vector<cv::KeyPoint> keypoints;
-    orb_->detect(grey, keypoints);
+    orb_->detect(grey, keypoints, f->mask);  // an empty mask: everywhere
     f->points.reserve(keypoints.size());
     for (const cv::KeyPoint& k : keypoints) f->points.push_back(k.pt);
   } catch (const cv::Exception&) {
@@ -49,11 +52,11 @@ bool FlowOdometry::prepare(const cv::Mat& frame, Frame* f) {
   return true;
 }
 
-OdometryResult FlowOdometry::update(const cv::Mat& frame, double metres_per_pixel) {
+OdometryResult FlowOdometry::update(const cv::Mat& frame, double metres_per_pixel, const cv::Mat& valid_mask) {
   OdometryResult r;
   // An unusable frame is kept as an empty one: the next update() is invalid too, as it is
   // for HomographyOdometry.
-  const bool ok = prepare(frame, &current_);
+  const bool ok = prepare(frame, valid_mask, &current_);
   if (ok && has_previous_ && previous_.size == current_.size)
     r = track(previous_, current_, previous_metres_per_pixel_);
   std::swap(previous_, current_);
@@ -62,10 +65,10 @@ OdometryResult FlowOdometry::update(const cv::Mat& frame, double metres_per_pixe
   return r;
 }
 
-OdometryResult FlowOdometry::estimate(const cv::Mat& previous, const cv::Mat& current,
-                                      double metres_per_pixel) {
+OdometryResult FlowOdometry::estimate(const cv::Mat& previous, const cv::Mat& current, double metres_per_pixel,
+                                      const cv::Mat& previous_mask, const cv::Mat& current_mask) {
   Frame a, b;
-  if (!prepare(previous, &a) || !prepare(current, &b) || a.size != b.size) return {};
+  if (!prepare(previous, previous_mask, &a) || !prepare(current, current_mask, &b) || a.size != b.size) return {};
   return track(a, b, metres_per_pixel);
 }
 
@@ -76,7 +79,12 @@ OdometryResult FlowOdometry::track(const Frame& previous, const Frame& current,
   if (static_cast<int>(previous.points.size()) < std::max(params_.min_tracked, 2)) return r;
   const cv::Size window(params_.lk_window_px, params_.lk_window_px);
   const float w = static_cast<float>(current.working.width), h = static_cast<float>(current.working.height);
-  auto inside = [w, h](const cv::Point2f& p) { return p.x >= 0 && p.y >= 0 && p.x <= w - 1 && p.y <= h - 1; };
+  // Inside the working image and, for a frame that shows ground only in part, on its ground.
+  const cv::Mat& mask = current.mask;
+  auto inside = [w, h, &mask](const cv::Point2f& p) {
+    return p.x >= 0 && p.y >= 0 && p.x <= w - 1 && p.y <= h - 1 &&
+           (mask.empty() || mask.at<uchar>(cvRound(p.y), cvRound(p.x)) != 0);
+  };
 
   std::vector<cv::Point2f> p0, p1;
   try {

@@ -234,6 +234,20 @@ std::optional<Eigen::Vector2d> Localiser::last_estimate_moved(const OdometryResu
 LocaliserResult Localiser::step(const cv::Mat& image, double metres_per_pixel, int64_t utime) {
   if (image.empty() || image.depth() != CV_8U)
     throw std::invalid_argument("Localiser::step: need a non-empty 8-bit image");
+  return step(image, cv::Mat(), metres_per_pixel, utime, true);
+}
+
+LocaliserResult Localiser::odometry_step(const cv::Mat& image, const cv::Mat& valid_mask, double metres_per_pixel,
+                                         int64_t utime) {
+  if (image.empty() || image.depth() != CV_8U)
+    throw std::invalid_argument("Localiser::odometry_step: need a non-empty 8-bit image");
+  if (!valid_mask.empty() && (valid_mask.type() != CV_8UC1 || valid_mask.size() != image.size()))
+    throw std::invalid_argument("Localiser::odometry_step: the mask must be 8-bit, one channel, of the image's size");
+  return step(image, valid_mask, metres_per_pixel, utime, false);
+}
+
+LocaliserResult Localiser::step(const cv::Mat& image, const cv::Mat& valid_mask, double metres_per_pixel,
+                                int64_t utime, bool measure) {
   const auto t_start = Clock::now();
   LocaliserResult r;
   r.utime = utime;
@@ -248,6 +262,7 @@ LocaliserResult Localiser::step(const cv::Mat& image, double metres_per_pixel, i
   // 0. Odometry-sized frame (very large frames are downscaled first; the odometry converts to
   // grey itself) and its texture: a blank frame (water, fog) carries no place information.
   const cv::Mat* frame = &image;
+  const cv::Mat* mask = &valid_mask;
   double odo_mpp = mpp;
   const int longest = std::max(image.cols, image.rows);
   if (params_.odometry_max_side > 0 && longest > params_.odometry_max_side) {
@@ -255,13 +270,17 @@ LocaliserResult Localiser::step(const cv::Mat& image, double metres_per_pixel, i
     cv::resize(image, small_, cv::Size(), f, f, cv::INTER_AREA);
     odo_mpp = mpp * image.cols / small_.cols;
     frame = &small_;
+    if (!valid_mask.empty()) {
+      cv::resize(valid_mask, small_mask_, small_.size(), 0, 0, cv::INTER_NEAREST);
+      mask = &small_mask_;
+    }
   }
   {
     cv::Scalar mean, stddev;
-    cv::meanStdDev(*frame, mean, stddev);
+    cv::meanStdDev(*frame, mean, stddev, *mask);  // of what the frame shows
     r.texture_std = std::max({stddev[0], stddev[1], stddev[2]});
   }
-  r.update_skipped = params_.min_texture_std > 0.0 && r.texture_std < params_.min_texture_std;
+  r.update_skipped = !measure || (params_.min_texture_std > 0.0 && r.texture_std < params_.min_texture_std);
 
   // 1. Observe: the camera-side network on the frame, F(Y_t) (paper 1, §V.A) or the terrain
   // classes / object detections Î (paper 2, §IV).
@@ -272,7 +291,7 @@ LocaliserResult Localiser::step(const cv::Mat& image, double metres_per_pixel, i
 
   // 2. Visual odometry u_t between t−1 and t (paper 1 §V.B, or paper 2's Lucas–Kanade flow).
   t0 = Clock::now();
-  r.odometry = std::visit([&](auto& odometry) { return odometry.update(*frame, odo_mpp); }, odometry_);
+  r.odometry = std::visit([&](auto& odometry) { return odometry.update(*frame, odo_mpp, *mask); }, odometry_);
   r.timings.odometry = ms_since(t0);
 
   // 3. Predict with the motion model (eq. 3). The first frame has no motion to apply.

@@ -59,6 +59,9 @@ NadirRectifier::NadirRectifier(const CameraModel& camera, const NadirRectifierPa
     throw std::runtime_error("NadirRectifier: working metres per pixel must be positive");
   if (!(params_.max_tilt_rad > 0) || !(params_.attitude_step_rad > 0) || !(params_.scale_step > 0))
     throw std::runtime_error("NadirRectifier: tilt limit and cache steps must be positive");
+  if (!(params_.odometry_max_tilt_rad >= 0 && params_.odometry_max_tilt_rad < M_PI / 2) ||
+      !(params_.odometry_min_coverage > 0 && params_.odometry_min_coverage <= 1))
+    throw std::runtime_error("NadirRectifier: odometry tilt limit must be in [0, 90) degrees and its coverage in (0, 1]");
   // The calibrated field of view, as the largest normalised radius of the raw frame's border:
   // beyond it the distortion polynomial is extrapolated (and may fold back into the frame).
   const std::vector<cv::Point2d> edge = border(camera_.image_size, 16);
@@ -73,35 +76,66 @@ double NadirRectifier::tilt(const Attitude& attitude) const {
   return std::acos(std::clamp(axis[2], -1.0, 1.0));
 }
 
-void NadirRectifier::build(const CameraModel& camera, const cv::Matx33d& R, double f_working,
+void NadirRectifier::build(const CameraModel& camera, const cv::Matx33d& R, double f_working, bool too_tilted,
                            Maps* maps) const {
   const cv::Size w = params_.working_size;
   const cv::Matx33d Kw(f_working, 0, w.width / 2.0 - 0.5, 0, f_working, w.height / 2.0 - 0.5, 0, 0, 1);
-  // The working footprint's border, as rays in the raw camera: it must lie in front of the
-  // camera, within the calibrated field of view, and project inside the raw frame.
+  // A ray of the raw camera can be mapped when it lies in front of the camera and within the
+  // calibrated field of view (beyond, the distortion polynomial is extrapolated).
   const cv::Matx33d back = R.t() * Kw.inv();
+  const auto in_view = [&](const cv::Vec3d& d) {
+    return d[2] > 0 && d[0] * d[0] + d[1] * d[1] <= max_undistorted_radius2_ * d[2] * d[2];
+  };
+  const auto in_frame = [&](double u, double v) {
+    return u >= -0.5 && v >= -0.5 && u <= camera.image_size.width - 0.5 && v <= camera.image_size.height - 0.5;
+  };
+  // The embedding's rule: the working footprint's border, as rays in the raw camera, all in
+  // view and projecting inside the raw frame.
+  maps->status = too_tilted ? RectifyStatus::kTooTilted : RectifyStatus::kOk;
   std::vector<cv::Point3d> rays;
-  maps->status = RectifyStatus::kOk;
   for (const cv::Point2d& p : border(w, 8)) {
+    if (maps->status != RectifyStatus::kOk) break;
     const cv::Vec3d d = back * cv::Vec3d(p.x, p.y, 1.0);
-    if (!(d[2] > 0) || (d[0] * d[0] + d[1] * d[1]) > max_undistorted_radius2_ * d[2] * d[2]) {
-      maps->status = RectifyStatus::kOutsideFrame;
-      return;
-    }
+    if (!in_view(d)) maps->status = RectifyStatus::kOutsideFrame;
     rays.emplace_back(d[0], d[1], d[2]);
   }
-  std::vector<cv::Point2d> raw;
-  cv::projectPoints(rays, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), camera.camera_matrix,
-                    camera.distortion, raw);
-  for (const cv::Point2d& q : raw) {
-    if (!(q.x >= -0.5 && q.y >= -0.5 && q.x <= camera.image_size.width - 0.5 &&
-          q.y <= camera.image_size.height - 0.5)) {
-      maps->status = RectifyStatus::kOutsideFrame;
-      return;
+  if (maps->status == RectifyStatus::kOk) {
+    std::vector<cv::Point2d> raw;
+    cv::projectPoints(rays, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), camera.camera_matrix, camera.distortion, raw);
+    for (const cv::Point2d& q : raw)
+      if (!in_frame(q.x, q.y)) maps->status = RectifyStatus::kOutsideFrame;
+  }
+  if (maps->status == RectifyStatus::kOk) {
+    cv::initUndistortRectifyMap(camera.camera_matrix, camera.distortion, R, Kw, w, CV_16SC2, maps->map1, maps->map2);
+    maps->coverage = 1;
+    return;
+  }
+  if (params_.odometry_max_tilt_rad == 0) return;
+  // The odometry view: the same map, with the pixels whose source is not in view or not inside
+  // the raw frame (their bilinear neighbours included) masked and sent outside it, where the
+  // constant border makes them black.
+  cv::Mat map_x, map_y;
+  cv::initUndistortRectifyMap(camera.camera_matrix, camera.distortion, R, Kw, w, CV_32FC1, map_x, map_y);
+  maps->valid_mask = cv::Mat(w, CV_8UC1);
+  int valid = 0;
+  for (int v = 0; v < w.height; ++v) {
+    float* mx = map_x.ptr<float>(v);
+    float* my = map_y.ptr<float>(v);
+    uchar* m = maps->valid_mask.ptr<uchar>(v);
+    for (int u = 0; u < w.width; ++u) {
+      const bool ok = in_view(back * cv::Vec3d(u, v, 1.0)) && mx[u] >= 0 && my[u] >= 0 &&
+                      mx[u] <= camera.image_size.width - 1 && my[u] <= camera.image_size.height - 1;
+      m[u] = ok ? 255 : 0;
+      valid += ok;
+      if (!ok) mx[u] = my[u] = -2.0f;
     }
   }
-  cv::initUndistortRectifyMap(camera.camera_matrix, camera.distortion, R, Kw, w, CV_16SC2,
-                              maps->map1, maps->map2);
+  maps->coverage = static_cast<double>(valid) / w.area();
+  if (maps->coverage < params_.odometry_min_coverage) {
+    maps->valid_mask.release();
+    return;
+  }
+  cv::convertMaps(map_x, map_y, maps->map1, maps->map2, CV_16SC2);
 }
 
 RectifiedFrame NadirRectifier::rectify(const cv::Mat& raw, const std::optional<Attitude>& attitude,
@@ -117,7 +151,8 @@ RectifiedFrame NadirRectifier::rectify(const cv::Mat& raw, const std::optional<A
   const Attitude a = attitude.value_or(Attitude{});
   if (!std::isfinite(a.roll_rad) || !std::isfinite(a.pitch_rad)) return out;
   out.tilt_rad = tilt(a);
-  if (out.tilt_rad > params_.max_tilt_rad) {
+  const bool too_tilted = out.tilt_rad > params_.max_tilt_rad;
+  if (too_tilted && !(out.tilt_rad <= params_.odometry_max_tilt_rad)) {
     out.status = RectifyStatus::kTooTilted;
     return out;
   }
@@ -146,7 +181,8 @@ RectifiedFrame NadirRectifier::rectify(const cv::Mat& raw, const std::optional<A
   // n × n block average first when the working view is 2× or more coarser (anti-aliasing).
   const int block = std::max(1, static_cast<int>(std::floor(f / f_working)));
   if (!(maps_.valid && maps_.roll_step == roll_step && maps_.pitch_step == pitch_step &&
-        maps_.scale_step == scale_step && maps_.raw_size == raw.size())) {
+        maps_.scale_step == scale_step && maps_.raw_size == raw.size() &&
+        (maps_.status == RectifyStatus::kTooTilted) == too_tilted)) {
     maps_ = Maps{};
     maps_.roll_step = roll_step;
     maps_.pitch_step = pitch_step;
@@ -165,13 +201,11 @@ RectifiedFrame NadirRectifier::rectify(const cv::Mat& raw, const std::optional<A
     }
     const cv::Matx33d C = params_.body_from_camera;
     const cv::Matx33d R = C.t() * level_from_body(stepped) * C;
-    build(blocked, R, f_working, &maps_);
+    build(blocked, R, f_working, too_tilted, &maps_);
     maps_.valid = true;
   }
-  if (maps_.status == RectifyStatus::kOutsideFrame) {
-    out.status = maps_.status;
-    return out;
-  }
+  if (maps_.status != RectifyStatus::kOk) out.status = maps_.status;
+  if (maps_.map1.empty()) return out;
   const cv::Mat* source = &raw;
   if (maps_.block > 1) {
     const int n = maps_.block;
@@ -179,8 +213,14 @@ RectifiedFrame NadirRectifier::rectify(const cv::Mat& raw, const std::optional<A
                cv::Size(raw.cols / n, raw.rows / n), 0, 0, cv::INTER_AREA);
     source = &block_buffer_;
   }
-  cv::remap(*source, out.image, maps_.map1, maps_.map2, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-  out.status = known ? RectifyStatus::kOk : RectifyStatus::kScaleUnknown;
+  // Replicated: bilinear taps of the footprint's edge pixels; constant: an odometry view's
+  // masked pixels (sent outside the frame) black.
+  const bool odometry_view = maps_.status != RectifyStatus::kOk;
+  cv::remap(*source, out.image, maps_.map1, maps_.map2, cv::INTER_LINEAR,
+            odometry_view ? cv::BORDER_CONSTANT : cv::BORDER_REPLICATE);
+  out.valid_mask = maps_.valid_mask.clone();  // the cached one must not change under the caller
+  out.coverage = maps_.coverage;
+  if (!odometry_view) out.status = known ? RectifyStatus::kOk : RectifyStatus::kScaleUnknown;
   if (known) {
     // The map's own resolution (f_working on its step), not the requested one.
     out.metres_per_pixel = raw_mpp * f / f_working;

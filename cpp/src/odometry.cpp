@@ -8,10 +8,15 @@
 
 namespace aerloc {
 
+namespace {
+// ORB's edge threshold and patch size: the descriptors' rotated BRIEF pattern needs a 31-px patch.
+constexpr int kOrbPatchPx = 31;
+}  // namespace
+
 HomographyOdometry::HomographyOdometry(const HomographyOdometryParams& params)
     : params_(params),
-      orb_(cv::ORB::create(params.orb_features, params.orb_scale_factor, params.orb_levels,
-                           31, 0, 2, cv::ORB::HARRIS_SCORE, 31, params.orb_fast_threshold)),
+      orb_(cv::ORB::create(params.orb_features, params.orb_scale_factor, params.orb_levels, kOrbPatchPx, 0, 2,
+                           cv::ORB::HARRIS_SCORE, kOrbPatchPx, params.orb_fast_threshold)),
       matcher_(cv::NORM_HAMMING, false) {}
 
 void HomographyOdometry::reset() {
@@ -19,7 +24,7 @@ void HomographyOdometry::reset() {
   previous_ = Features{};
 }
 
-HomographyOdometry::Features HomographyOdometry::detect(const cv::Mat& frame) {
+HomographyOdometry::Features HomographyOdometry::detect(const cv::Mat& frame, const cv::Mat& valid_mask) {
   Features f;
   if (frame.empty()) return f;
   f.size = frame.size();
@@ -27,7 +32,11 @@ HomographyOdometry::Features HomographyOdometry::detect(const cv::Mat& frame) {
   if (gray.empty()) return f;
   try {
     const cv::Mat working = odometry_working_image(gray, params_.resolution, working_, &f.sx, &f.sy);
-    orb_->detectAndCompute(working, cv::noArray(), f.keypoints, f.descriptors);
+    // ORB scales the mask to each pyramid level, so the margin shrinks with the level: the
+    // coarse levels, where a ≤ 256-px working image has little room inside ORB's own border,
+    // give few features anyway.
+    if (!odometry_working_mask(valid_mask, f.size, working.size(), params_.mask_margin_px, &mask_)) return f;
+    orb_->detectAndCompute(working, mask_, f.keypoints, f.descriptors);  // empty mask_: everywhere
   } catch (const cv::Exception&) {
     f.keypoints.clear();
     f.descriptors.release();
@@ -35,8 +44,8 @@ HomographyOdometry::Features HomographyOdometry::detect(const cv::Mat& frame) {
   return f;
 }
 
-OdometryResult HomographyOdometry::update(const cv::Mat& frame, double metres_per_pixel) {
-  Features current = detect(frame);
+OdometryResult HomographyOdometry::update(const cv::Mat& frame, double metres_per_pixel, const cv::Mat& valid_mask) {
+  Features current = detect(frame, valid_mask);
   OdometryResult r;
   if (has_previous_ && previous_.size == current.size)
     r = match(previous_, current, previous_metres_per_pixel_);
@@ -46,10 +55,10 @@ OdometryResult HomographyOdometry::update(const cv::Mat& frame, double metres_pe
   return r;
 }
 
-OdometryResult HomographyOdometry::estimate(const cv::Mat& previous, const cv::Mat& current,
-                                            double metres_per_pixel) {
-  const Features a = detect(previous);
-  const Features b = detect(current);
+OdometryResult HomographyOdometry::estimate(const cv::Mat& previous, const cv::Mat& current, double metres_per_pixel,
+                                            const cv::Mat& previous_mask, const cv::Mat& current_mask) {
+  const Features a = detect(previous, previous_mask);
+  const Features b = detect(current, current_mask);
   if (a.size != b.size) return {};
   return match(a, b, metres_per_pixel);
 }
@@ -192,6 +201,23 @@ cv::Mat odometry_working_image(const cv::Mat& grey, const OdometryResolution& re
   *sx = static_cast<double>(w.width) / grey.cols;
   *sy = static_cast<double>(w.height) / grey.rows;
   return buffer;
+}
+
+bool odometry_working_mask(const cv::Mat& valid_mask, const cv::Size& frame_size, const cv::Size& working,
+                           int margin_px, cv::Mat* out) {
+  out->release();
+  if (valid_mask.empty()) return true;
+  if (valid_mask.type() != CV_8UC1 || valid_mask.size() != frame_size) return false;
+  // Nearest neighbour: the margin that follows is far wider than a pixel of resampling.
+  if (working == frame_size)
+    valid_mask.copyTo(*out);
+  else
+    cv::resize(valid_mask, *out, working, 0, 0, cv::INTER_NEAREST);
+  // Outside the image counts as valid (erode's default border): the frame's own edge is each
+  // detector's business.
+  if (margin_px > 0)
+    cv::erode(*out, *out, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * margin_px + 1, 2 * margin_px + 1)));
+  return true;
 }
 
 cv::Matx33d motion_in_frame_pixels(const cv::Matx33d& H, double sx, double sy) {

@@ -197,6 +197,30 @@ TEST(FlowOdometry, ColourAndGreyFramesGiveTheSameMotion) {
   }
 }
 
+TEST(FlowOdometry, MaskedPixelsGiveNoTracks) {
+  // As HomographyOdometry's test: 55% of both frames is the same static texture, which tracked
+  // says the aircraft stood still. Masked, no keypoint is detected there and no track kept.
+  const Motion m{12.0, 3.0, 2 * kDeg};
+  cv::Mat f1, f2;
+  const cv::Mat ground = aerloc_test::render_partly_static_pair(kGsd, m, &f1, &f2);
+  if (ground.empty()) FAIL() << "dataset not found under " << aerloc_test::dataset_dir();
+  aerloc::FlowOdometry odo;
+  const aerloc::OdometryResult unmasked = odo.estimate(f1, f2, kGsd);
+  EXPECT_FALSE(unmasked.valid && std::abs(unmasked.forward_m - m.forward) < 1.0)
+      << "the test's static part should have won: forward " << unmasked.forward_m;
+  const aerloc::OdometryResult r = odo.estimate(f1, f2, kGsd, ground, ground);
+  ASSERT_TRUE(r.valid) << "tracks " << r.matches << " inliers " << r.inliers;
+  EXPECT_NEAR(r.forward_m, m.forward, 1.0);
+  EXPECT_NEAR(r.left_m, m.left, 1.0);
+  EXPECT_NEAR(r.dyaw_rad, m.dyaw, 0.5 * kDeg);
+  // Tracks that land on the current frame's blank part are dropped too: with only frame 2
+  // masked, frame 1's keypoints on the static patch stay put, inside frame 2's blank part.
+  const aerloc::OdometryResult landed = odo.estimate(f1, f2, kGsd, cv::Mat(), ground);
+  ASSERT_TRUE(landed.valid) << "tracks " << landed.matches;
+  EXPECT_NEAR(landed.forward_m, m.forward, 1.0);
+  EXPECT_FALSE(odo.update(f1, kGsd, cv::Mat(10, 10, CV_8UC1, cv::Scalar(255))).valid);
+}
+
 TEST(FlowOdometry, TexturelessAndBadInputFailCleanly) {
   aerloc::FlowOdometry odo;
   const cv::Mat grey(kS, kS, CV_8UC1, cv::Scalar(128));

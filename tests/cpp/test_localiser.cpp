@@ -44,6 +44,16 @@ std::shared_ptr<const aerloc::DescriptorGrid> constant_grid() {
       "EPSG:32618");
 }
 
+// The constant grid's descriptor for every frame, counting the frames it is asked for.
+aerloc::EmbedFunction constant_embedding(int* calls) {
+  return [calls](const cv::Mat&, double) {
+    ++*calls;
+    Eigen::VectorXf d = Eigen::VectorXf::Zero(16);
+    d[0] = 32.f;
+    return d;
+  };
+}
+
 // A 2 km × 2 km grid (26 × 26 nodes at 80 m, 8 orientations) whose every descriptor is 32·e₀
 // but one, 32·e₁ at node kDistinctNode and yaw 90° (bin 2): the only place a camera seeing e₁
 // matches.
@@ -413,12 +423,7 @@ TEST(Localiser, PredictOnlyMovesWithTheFailurePriorAndRestartsTheOdometry) {
   params.motion.sigma_xy_m = 0.3;
   params.motion.sigma_yaw_rad = 0.2 * kPi / 180.0;
   int calls = 0;
-  aerloc::Localiser loc(params, grid, [&](const cv::Mat&, double) {
-    ++calls;
-    Eigen::VectorXf d = Eigen::VectorXf::Zero(16);
-    d[0] = 32.f;
-    return d;
-  });
+  aerloc::Localiser loc(params, grid, constant_embedding(&calls));
   loc.initialise_at(20.0, 20.0, 0.0, 0.5, 0.002);  // facing east: forward is +x
   cv::Mat ground(400, 200, CV_8UC1);
   cv::RNG texture(7);  // its own seed: cv::randu's global RNG depends on the tests run before
@@ -456,6 +461,54 @@ TEST(Localiser, PredictOnlyMovesWithTheFailurePriorAndRestartsTheOdometry) {
   r = loc.step(frame(4), 1.0, 4);
   EXPECT_TRUE(r.odometry.valid);
   EXPECT_NEAR(r.odometry.forward_m, 4.0, 0.5);
+}
+
+TEST(Localiser, OdometryStepMeasuresTheMotionWithoutAnUpdateAndKeepsTheFrame) {
+  // A frame the embedding must not see (too tilted) whose partial nadir view the odometry can
+  // use: the filter moves with the measured motion, updates nothing, and the next frame's
+  // odometry matches against it (predict_only() would have broken the chain for two frames).
+  const auto grid = constant_grid();
+  aerloc::LocaliserParams params;
+  params.filter.initial_particles = 1000;
+  params.filter.min_particles = 500;
+  int calls = 0;
+  aerloc::Localiser loc(params, grid, constant_embedding(&calls));
+  loc.initialise_at(20.0, 20.0, 0.0, 0.5, 0.002);  // facing east: forward is +x
+  const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
+  if (aerial.empty()) FAIL() << "dataset not found under " << aerloc_test::dataset_dir();
+  cv::Mat ground;  // 200 × 400 px of a photo, taken as 1 m/px
+  cv::cvtColor(aerial(cv::Rect(200, 100, 200, 400)), ground, cv::COLOR_BGR2GRAY);
+  const auto frame = [&](int k) { return ground(cv::Rect(50, 200 - 4 * k, 100, 100)).clone(); };
+  loc.step(frame(0), 1.0, 0);
+  aerloc::LocaliserResult r = loc.step(frame(1), 1.0, 1);
+  ASSERT_TRUE(r.odometry.valid);
+  const int64_t failures = r.odometry_failures, skipped = r.updates_skipped;
+
+  // Frame 2 shows nothing in its left quarter (black, as a rectified view where the raw frame
+  // ends).
+  cv::Mat partial = frame(2);
+  cv::Mat seen(partial.size(), CV_8UC1, cv::Scalar(255));
+  partial(cv::Rect(0, 0, 25, 100)).setTo(0);
+  seen(cv::Rect(0, 0, 25, 100)).setTo(0);
+  r = loc.odometry_step(partial, seen, 1.0, 2);
+  EXPECT_TRUE(r.update_skipped);
+  EXPECT_FALSE(r.frame_missing);
+  EXPECT_EQ(r.updates_skipped, skipped + 1);
+  EXPECT_EQ(calls, 2);  // no embedding
+  EXPECT_FALSE(r.resampled);
+  EXPECT_EQ(r.injected, 0);
+  ASSERT_TRUE(r.odometry.valid);
+  EXPECT_NEAR(r.odometry.forward_m, 4.0, 0.5);
+  EXPECT_EQ(r.odometry_failures, failures);
+  EXPECT_EQ(r.steps, 3);
+  // The next frame's odometry spans one frame interval from the partial frame.
+  r = loc.step(frame(3), 1.0, 3);
+  ASSERT_TRUE(r.odometry.valid);
+  EXPECT_NEAR(r.odometry.forward_m, 4.0, 0.5);
+  EXPECT_EQ(r.odometry_failures, failures);
+  EXPECT_EQ(calls, 3);
+  EXPECT_THROW(loc.odometry_step(partial, cv::Mat(10, 10, CV_8UC1), 1.0, 4), std::invalid_argument);
+  EXPECT_THROW(loc.odometry_step(cv::Mat(), cv::Mat(), 1.0, 4), std::invalid_argument);
 }
 
 // Retrieval-seeded initialisation (issue 18): on a 2 km grid where one node and orientation hold

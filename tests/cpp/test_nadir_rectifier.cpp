@@ -204,6 +204,7 @@ TEST(NadirRectifier, TooTiltedAndOutsideTheFrameAreReported) {
   const cv::Mat raw = render(camera, 0, 0, kAltitude, &discs);
   aerloc::NadirRectifierParams p = working(0.5, {200, 150});  // 100 × 75 m of the raw 128 × 96 m
   p.max_tilt_rad = 25 * kDeg;
+  p.odometry_max_tilt_rad = 0;  // no odometry views (the next test)
   aerloc::NadirRectifier rectifier(camera, p);
   EXPECT_EQ(rectifier.rectify(raw, aerloc::Attitude{0, 0}, scale).status, aerloc::RectifyStatus::kOk);
   // 26° of roll: over the limit, whatever the footprint.
@@ -220,6 +221,122 @@ TEST(NadirRectifier, TooTiltedAndOutsideTheFrameAreReported) {
   // Flying lower shrinks the raw footprint below the working one.
   scale.altitude_m = 70;
   EXPECT_EQ(rectifier.rectify(raw, std::nullopt, scale).status, aerloc::RectifyStatus::kOutsideFrame);
+}
+
+// Where a working pixel's ground point appears in the raw frame, by forward projection through
+// the test's own camera (not the rectifier's maps): false when it falls outside the frame, true
+// when inside; *near_edge when within `band` px of the frame's border (either answer is right).
+bool seen_in_raw(const aerloc::CameraModel& camera, double roll, double pitch, const cv::Point& working_px,
+                 const cv::Size& working_size, double mpp, double band, bool* near_edge) {
+  const double forward = (working_size.height / 2.0 - 0.5 - working_px.y) * mpp;
+  const double right = (working_px.x - (working_size.width / 2.0 - 0.5)) * mpp;
+  const cv::Vec3d c = camera_from_level(roll, pitch) * cv::Vec3d(forward, right, kAltitude);
+  // Behind the camera or beyond the rendered field of view: not seen.
+  if (c[2] <= 0 || std::abs(c[0] / c[2]) > 0.75 || std::abs(c[1] / c[2]) > 0.55) {
+    *near_edge = false;
+    return false;
+  }
+  cv::Vec3d rvec;
+  cv::Rodrigues(camera_from_level(roll, pitch), rvec);
+  std::vector<cv::Point2d> q;
+  cv::projectPoints(std::vector<cv::Point3d>{{forward, right, kAltitude}}, rvec, cv::Vec3d(), camera.camera_matrix,
+                    camera.distortion, q);
+  const double w = camera.image_size.width - 1, h = camera.image_size.height - 1;
+  const double inside = std::min({q[0].x, q[0].y, w - q[0].x, h - q[0].y});  // < 0: outside
+  *near_edge = std::abs(inside) <= band;
+  return inside >= 0;
+}
+
+TEST(NadirRectifier, FramesRefusedForTheEmbeddingGetAMaskedViewForTheOdometry) {
+  const aerloc::CameraModel camera = test_camera();
+  aerloc::GroundScale scale;
+  scale.altitude_m = kAltitude;
+  aerloc::NadirRectifierParams p = working(0.5, {160, 120});
+  p.max_tilt_rad = 25 * kDeg;
+  p.odometry_max_tilt_rad = 45 * kDeg;
+  aerloc::NadirRectifier rectifier(camera, p);
+  // 28° of roll: too tilted for the embedding; 14° of pitch: the footprint's front leaves the
+  // raw frame. Both within the odometry's limit.
+  for (const auto& [roll, pitch, status] : {std::tuple{28 * kDeg, 0.0, aerloc::RectifyStatus::kTooTilted},
+                                            std::tuple{0.0, 14 * kDeg, aerloc::RectifyStatus::kOutsideFrame}}) {
+    std::vector<Disc> discs;
+    const cv::Mat raw = render(camera, roll, pitch, kAltitude, &discs);
+    const aerloc::RectifiedFrame w = rectifier.rectify(raw, aerloc::Attitude{roll, pitch}, scale);
+    ASSERT_EQ(w.status, status) << aerloc::to_string(w.status);
+    EXPECT_FALSE(w.usable());
+    ASSERT_TRUE(w.odometry_only());
+    ASSERT_EQ(w.image.size(), cv::Size(160, 120));
+    ASSERT_EQ(w.valid_mask.size(), w.image.size());
+    ASSERT_EQ(w.valid_mask.type(), CV_8UC1);
+    EXPECT_NEAR(w.metres_per_pixel, 0.5, 1e-3);
+    // Part of the footprint is seen, and the mask says which part: a working pixel is valid
+    // exactly where its ground point projects into the raw frame (but within a pixel of its edge).
+    const int valid = cv::countNonZero(w.valid_mask);
+    EXPECT_NEAR(w.coverage, static_cast<double>(valid) / w.image.total(), 1e-12);
+    EXPECT_GT(w.coverage, 0.5);
+    EXPECT_LT(w.coverage, 0.97);
+    int disagree = 0;
+    for (int v = 0; v < w.image.rows; ++v)
+      for (int u = 0; u < w.image.cols; ++u) {
+        bool near_edge = false;
+        const bool seen = seen_in_raw(camera, roll, pitch, {u, v}, w.image.size(), 0.5, 1.0, &near_edge);
+        if (!near_edge && seen != (w.valid_mask.at<uchar>(v, u) != 0)) ++disagree;
+      }
+    EXPECT_EQ(disagree, 0);
+    // Masked pixels are black; the seen part is the nadir view (the discs where they belong).
+    cv::Mat grey;
+    cv::cvtColor(w.image, grey, cv::COLOR_BGR2GRAY);
+    double brightest = 0;
+    cv::minMaxLoc(grey, nullptr, &brightest, nullptr, nullptr, w.valid_mask == 0);
+    EXPECT_EQ(brightest, 0.0);
+    cv::Mat seen_discs = w.image.clone();
+    seen_discs.setTo(cv::Scalar::all(255), w.valid_mask == 0);  // white ground where nothing is seen
+    std::vector<Disc> inside;
+    for (const Disc& d : discs) {
+      const cv::Point2d e = nadir_pixel(d, w.image.size(), 0.5);
+      const cv::Rect window(cvRound(e.x) - 6, cvRound(e.y) - 6, 13, 13);
+      if ((window & cv::Rect(0, 0, 160, 120)) == window && cv::countNonZero(w.valid_mask(window)) == 169)
+        inside.push_back(d);
+    }
+    const std::vector<double> e = disc_errors(seen_discs, inside, 0.5);
+    ASSERT_GE(e.size(), 60u);
+    EXPECT_LT(max_of(e), 0.35);
+  }
+}
+
+TEST(NadirRectifier, NoOdometryViewBeyondTheOdometrysLimits) {
+  const aerloc::CameraModel camera = test_camera();
+  aerloc::GroundScale scale;
+  scale.altitude_m = kAltitude;
+  std::vector<Disc> discs;
+  const cv::Mat raw = render(camera, 0, 0, kAltitude, &discs);
+  aerloc::NadirRectifierParams p = working(0.5, {160, 120});
+  p.max_tilt_rad = 25 * kDeg;
+  p.odometry_max_tilt_rad = 40 * kDeg;
+  p.odometry_min_coverage = 0.2;  // at 39° of roll this camera still shows about a third
+  aerloc::NadirRectifier rectifier(camera, p);
+  EXPECT_TRUE(rectifier.rectify(raw, aerloc::Attitude{39 * kDeg, 0}, scale).odometry_only());
+  // Beyond the odometry's tilt limit: reported with no image at all.
+  aerloc::RectifiedFrame w = rectifier.rectify(raw, aerloc::Attitude{41 * kDeg, 0}, scale);
+  EXPECT_EQ(w.status, aerloc::RectifyStatus::kTooTilted);
+  EXPECT_TRUE(w.image.empty());
+  EXPECT_TRUE(w.valid_mask.empty());
+  EXPECT_FALSE(w.odometry_only());
+  // Within it, but too little of the footprint seen (its coverage below the minimum).
+  p.odometry_min_coverage = 0.99;
+  aerloc::NadirRectifier demanding(camera, p);
+  w = demanding.rectify(raw, aerloc::Attitude{30 * kDeg, 0}, scale);
+  EXPECT_EQ(w.status, aerloc::RectifyStatus::kTooTilted);
+  EXPECT_TRUE(w.image.empty());
+  EXPECT_FALSE(w.odometry_only());
+  // A limit at or past the horizon, or a coverage outside (0, 1], is refused.
+  for (const auto& [tilt, coverage] : {std::pair{90 * kDeg, 0.3}, std::pair{-1 * kDeg, 0.3}, std::pair{40 * kDeg, 0.0},
+                                       std::pair{40 * kDeg, 1.5}}) {
+    aerloc::NadirRectifierParams bad = p;
+    bad.odometry_max_tilt_rad = tilt;
+    bad.odometry_min_coverage = coverage;
+    EXPECT_THROW(aerloc::NadirRectifier(camera, bad), std::runtime_error) << tilt << " " << coverage;
+  }
 }
 
 TEST(NadirRectifier, ScaleFromAltitudeStatedScaleOrUnknown) {

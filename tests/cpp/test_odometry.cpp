@@ -152,6 +152,52 @@ TEST(Odometry, TexturelessAndBadInputFailCleanly) {
   EXPECT_NO_THROW(odo.estimate(noise, other, kGsd));  // unrelated frames: whatever, no crash
 }
 
+TEST(Odometry, MaskedPixelsGiveNoFeatures) {
+  // A frame that shows the ground only in part (NadirRectifier's odometry view): here 55% of
+  // both frames is the same static texture. Matched, it says the aircraft stood still; masked,
+  // the rest of the frames measures the motion.
+  const Motion m{12.0, 3.0, 2 * kDeg};
+  cv::Mat f1, f2;
+  const cv::Mat ground = aerloc_test::render_partly_static_pair(kGsd, m, &f1, &f2);
+  if (ground.empty()) FAIL() << "dataset not found under " << aerloc_test::dataset_dir();
+  aerloc::HomographyOdometry odo;
+  const aerloc::OdometryResult unmasked = odo.estimate(f1, f2, kGsd);
+  EXPECT_FALSE(unmasked.valid && std::abs(unmasked.forward_m - m.forward) < 1.0)
+      << "the test's static part should have won: forward " << unmasked.forward_m;
+  const aerloc::OdometryResult r = odo.estimate(f1, f2, kGsd, ground, ground);
+  ASSERT_TRUE(r.valid) << "matches " << r.matches << " inliers " << r.inliers;
+  EXPECT_NEAR(r.forward_m, m.forward, 1.0);
+  EXPECT_NEAR(r.left_m, m.left, 1.0);
+  EXPECT_NEAR(r.dyaw_rad, m.dyaw, 0.5 * kDeg);
+  // The stateful form takes each frame's mask with the frame.
+  EXPECT_FALSE(odo.update(f1, kGsd, ground).valid);
+  const aerloc::OdometryResult u = odo.update(f2, kGsd, ground);
+  ASSERT_TRUE(u.valid);
+  EXPECT_NEAR(u.forward_m, r.forward_m, 1e-9);
+  // A mask that is not the frame's: the frame is unusable.
+  EXPECT_FALSE(odo.update(f1, kGsd, cv::Mat(10, 10, CV_8UC1, cv::Scalar(255))).valid);
+  EXPECT_FALSE(odo.estimate(f1, f2, kGsd, ground, cv::Mat(f2.size(), CV_32FC1, cv::Scalar(1))).valid);
+}
+
+TEST(Odometry, WorkingMaskIsResampledAndShrunkByTheMargin) {
+  cv::Mat valid(100, 200, CV_8UC1, cv::Scalar(255));
+  valid(cv::Rect(0, 0, 80, 100)).setTo(0);  // the left 80 columns show nothing
+  cv::Mat m;
+  ASSERT_TRUE(aerloc::odometry_working_mask(valid, {200, 100}, {400, 200}, 10, &m));
+  ASSERT_EQ(m.size(), cv::Size(400, 200));
+  ASSERT_EQ(m.type(), CV_8UC1);
+  // Blank up to working column 159 (2×), then 10 columns more.
+  EXPECT_EQ(m.at<uchar>(100, 169), 0);
+  EXPECT_EQ(m.at<uchar>(100, 170), 255);
+  // The frame's own edges are not shrunk (the detectors' borders do that).
+  EXPECT_EQ(m.at<uchar>(0, 399), 255);
+  EXPECT_EQ(m.at<uchar>(199, 170), 255);
+  EXPECT_TRUE(aerloc::odometry_working_mask(cv::Mat(), {200, 100}, {400, 200}, 10, &m));
+  EXPECT_TRUE(m.empty());  // no mask: everywhere
+  EXPECT_FALSE(aerloc::odometry_working_mask(valid, {100, 200}, {400, 200}, 10, &m));
+  EXPECT_FALSE(aerloc::odometry_working_mask(cv::Mat(100, 200, CV_8UC3), {200, 100}, {400, 200}, 10, &m));
+}
+
 TEST(Odometry, WorkingSizeKeepsTheAspectRatioWithinTheBounds) {
   const aerloc::OdometryResolution r{160, 256};
   EXPECT_EQ(aerloc::odometry_working_size({96, 96}, r), cv::Size(160, 160));

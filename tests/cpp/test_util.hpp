@@ -157,6 +157,25 @@ inline void render_motion_pair(const cv::Mat& aerial, double gsd, int size, doub
   render_motion_pair(aerial, gsd, cv::Size(size, size), gsd, yaw1, m, f1, f2, scale);
 }
 
+/// A frame pair that shows the ground only in part: 256-px frames of motion `m` over 1.jpg
+/// (render_motion_pair, yaw 0.3 rad), whose left 140 columns (55%) are in both frames the same
+/// part of 3.jpg: a textured part that does not move with the ground (the blank or stale part of
+/// a partial view), which an odometry that matched it would read as standing still. Returns the
+/// mask of the rest (CV_8UC1, 255 where the frames show ground); empty when the dataset is missing.
+inline cv::Mat render_partly_static_pair(double gsd, const Motion& m, cv::Mat* f1, cv::Mat* f2) {
+  const cv::Mat aerial = load_aerial("1.jpg"), texture = load_aerial("3.jpg");
+  if (aerial.empty() || texture.empty()) return {};
+  render_motion_pair(aerial, gsd, 256, 0.3, m, f1, f2);
+  const cv::Rect left(0, 0, 140, f1->rows);
+  cv::Mat patch;
+  cv::cvtColor(texture(left), patch, cv::COLOR_BGR2GRAY);
+  patch.copyTo((*f1)(left));
+  patch.copyTo((*f2)(left));
+  cv::Mat mask(f1->size(), CV_8UC1, cv::Scalar(255));
+  mask(left).setTo(0);
+  return mask;
+}
+
 /// Class names of patchwork_terrain_map(), in index order.
 inline const std::vector<std::string>& patchwork_class_names() {
   static const std::vector<std::string> names{"building", "road", "vegetation", "water"};

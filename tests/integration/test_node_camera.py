@@ -146,11 +146,17 @@ def test_attitude_rectified_frames_localise_better_than_level_ones(executable, f
         assert status.images_unrectifiable == unrectifiable, result.stderr
         assert status.images_processed == STEPS  # predicted-only frames are processed too
         assert f"too tilted {unrectifiable}," in result.stderr
-    # The too-tilted frames were predicted only: no odometry, no update.
+        # Each of them rectified for the odometry only (the 480 × 360 frame still shows about
+        # two thirds of the working footprint at 30° of roll).
+        assert f"odometry only {unrectifiable}, predicted only 0" in result.stderr
+        assert status.updates_skipped == unrectifiable
+    # The too-tilted frames were not weighed (no update), but their partial nadir views gave
+    # odometry, and the first level frame after them matched against the last one.
     true_run = runs["true"]
     for k in TOO_TILTED:
-        assert not true_run["AERLOC_ODOMETRY"][k].valid
         assert true_run["AERLOC_STATUS"][k].average_likelihood == 0.0
+    for k in range(TOO_TILTED[0], TOO_TILTED[-1] + 2):
+        assert true_run["AERLOC_ODOMETRY"][k].valid, k
     assert [s.images_unrectifiable for s in true_run["AERLOC_STATUS"]][TOO_TILTED[0] - 1:TOO_TILTED[-1] + 1] == \
         list(range(len(TOO_TILTED) + 1))
     # Without the attitude, a tilt change between frames reads as metres of motion (at 200 m,
@@ -206,7 +212,8 @@ def test_bad_calibration_is_a_one_line_error(executable, tmp_path, content, word
     assert not (tmp_path / "out.lcmlog").exists()
 
 
-def test_camera_options_without_camera_are_usage_errors(executable, tmp_path):
+@pytest.mark.parametrize("option", ["--max-tilt-deg", "--odometry-max-tilt-deg"])
+def test_camera_options_without_camera_are_usage_errors(executable, tmp_path, option):
     write_log(tmp_path / "in.lcmlog", [(T0, "OTHER_CHANNEL", b"x")])
-    result = run_offline(executable, tmp_path / "in.lcmlog", tmp_path / "out.lcmlog", "--max-tilt-deg", "20")
+    result = run_offline(executable, tmp_path / "in.lcmlog", tmp_path / "out.lcmlog", option, "20")
     assert result.returncode == 2 and "--camera" in result.stderr

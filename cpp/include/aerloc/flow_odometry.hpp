@@ -73,12 +73,17 @@ class FlowOdometry {
   /// previous frame given to update() into it (invalid on the first call), then detects this
   /// frame's keypoints and keeps them with the pyramid for the next call.
   /// `metres_per_pixel` is this frame's ground sample distance; the translation is measured
-  /// in the previous frame's pixels, so it is scaled by the previous frame's.
-  OdometryResult update(const cv::Mat& frame, double metres_per_pixel);
+  /// in the previous frame's pixels, so it is scaled by the previous frame's. `valid_mask`:
+  /// where the frame shows ground (odometry_working_mask(), shrunk by the larger of
+  /// orb_border_px and half the LK window): no keypoint is detected outside it, and no track
+  /// that lands outside it is kept; empty = everywhere; one of another size or type makes
+  /// the frame unusable.
+  OdometryResult update(const cv::Mat& frame, double metres_per_pixel, const cv::Mat& valid_mask = cv::Mat());
 
-  /// Stateless: the motion between two frames; `metres_per_pixel` is that of `previous`.
-  OdometryResult estimate(const cv::Mat& previous, const cv::Mat& current,
-                          double metres_per_pixel);
+  /// Stateless: the motion between two frames; `metres_per_pixel` is that of `previous`;
+  /// masks as update()'s.
+  OdometryResult estimate(const cv::Mat& previous, const cv::Mat& current, double metres_per_pixel,
+                          const cv::Mat& previous_mask = cv::Mat(), const cv::Mat& current_mask = cv::Mat());
 
   /// Forgets the previous frame (next update() is invalid).
   void reset();
@@ -92,9 +97,10 @@ class FlowOdometry {
     cv::Size size;                    // the frame's
     cv::Size working;                 // the working image's
     double sx = 1, sy = 1;            // working pixels per frame pixel
+    cv::Mat mask;                     // odometry_working_mask() of the working image; empty: all
   };
-  // Grey conversion, pyramid (reusing f's buffers) and keypoints; false on an unusable frame.
-  bool prepare(const cv::Mat& frame, Frame* f);
+  // Grey conversion, pyramid (reusing f's buffers), mask and keypoints; false on an unusable frame.
+  bool prepare(const cv::Mat& frame, const cv::Mat& valid_mask, Frame* f);
   OdometryResult track(const Frame& previous, const Frame& current, double metres_per_pixel);
 
   FlowOdometryParams params_;

@@ -153,7 +153,9 @@ struct LocaliserResult {
   int off_grid = 0;           ///< particles outside the grid (or terrain map) at the update
   int64_t steps = 0;          ///< steps so far, including this one
   int64_t odometry_failures = 0;  ///< steps so far where the motion prior replaced odometry
-  bool update_skipped = false;    ///< textureless frame: predict only (min_texture_std)
+  /// Odometry and predict, no measurement update: a textureless frame (min_texture_std), or one
+  /// given to odometry_step().
+  bool update_skipped = false;
   int64_t updates_skipped = 0;    ///< steps so far with update_skipped
   bool frame_missing = false;     ///< predict_only(): no usable frame at this step
   int64_t frames_missing = 0;     ///< steps so far with frame_missing
@@ -237,6 +239,17 @@ class Localiser {
   /// descriptor, before its update).
   LocaliserResult step(const cv::Mat& image, double metres_per_pixel, int64_t utime);
 
+  /// One filter step for a frame that the measurement must not see but the odometry can use
+  /// (e.g. one too tilted for the embedding, rectified for the odometry only: NadirRectifier's
+  /// odometry view): odometry and predict as step() does, then neither the camera-side network,
+  /// the measurement update nor resampling (update_skipped, as for a textureless frame). The
+  /// odometry keeps this frame, so the next frame's odometry has one to match against.
+  /// `valid_mask`: CV_8UC1 of the image's size, 0 where the image shows nothing (no features
+  /// there); empty = all of it. std::invalid_argument for an empty or non-8-bit image or a
+  /// mask of another size or type.
+  LocaliserResult odometry_step(const cv::Mat& image, const cv::Mat& valid_mask, double metres_per_pixel,
+                                int64_t utime);
+
   /// One filter step for a frame time without a usable frame (e.g. one too tilted to rectify,
   /// docs/camera.md): the particles move with the motion model's failure prior and inflated
   /// noise (counted as an odometry failure), there is no measurement update or resampling, and
@@ -260,6 +273,9 @@ class Localiser {
 
  private:
   Observation observe(const cv::Mat& image, double metres_per_pixel);
+  /// step() and odometry_step(): `measure` false skips the update whatever the texture.
+  LocaliserResult step(const cv::Mat& image, const cv::Mat& valid_mask, double metres_per_pixel, int64_t utime,
+                       bool measure);
   /// The first step's initialisation: uniform, and for kRetrieval seeding pending.
   void initialise_global();
   /// kRetrieval: seeds most particles around the grid entries nearest to the observation's
@@ -295,7 +311,7 @@ class Localiser {
   Estimate last_estimate_;
   bool has_last_estimate_ = false;
   int steps_agreeing_ = 0;
-  cv::Mat small_, grey_;
+  cv::Mat small_, small_mask_, grey_;
 };
 
 }  // namespace aerloc

@@ -46,6 +46,19 @@ struct NadirRectifierParams {
   /// rectified frame (stretched texture, parallax of buildings) is no longer a map view.
   /// Issue 19 targets ±20°.
   double max_tilt_rad = 25.0 * M_PI / 180.0;
+  /// A frame refused for the embedding (kTooTilted, kOutsideFrame) still gets its working view
+  /// for the odometry, which needs only enough ground seen in two consecutive frames, not the
+  /// whole footprint: the same nadir view where the raw frame covers it, black elsewhere, with
+  /// RectifiedFrame::valid_mask. Up to this tilt (0: never, a refused frame has no image); must
+  /// be below 90° (at 90° the ground below the aircraft is on the camera's horizon). Usually
+  /// the coverage below ends the views first (a lens sees nothing below it past half its field
+  /// of view); the limit bounds how obliquely, and so how coarsely, a wider lens may see it
+  /// (`aerloc_bench_camera --tilt-sweep`, docs/camera.md).
+  double odometry_max_tilt_rad = 60.0 * M_PI / 180.0;
+  /// ... and while at least this share of the working pixels has its source in the raw frame's
+  /// calibrated field of view: below about half the footprint the odometry fails more often
+  /// than not (the same sweep).
+  double odometry_min_coverage = 0.5;
   /// Maps are reused while roll and pitch stay within the same step of this size (and the scale
   /// within the same relative step below): a gimballed or steady camera then pays one remap per
   /// frame. 0.05° moves a 128-px working frame's corner by < 0.1 px at typical heights.
@@ -63,8 +76,8 @@ struct NadirRectifierParams {
 enum class RectifyStatus {
   kOk,            ///< rectified at the working resolution; metres_per_pixel is known
   kScaleUnknown,  ///< rectified, but neither scale nor altitude was known: metres_per_pixel NaN
-  kTooTilted,     ///< tilt over max_tilt_rad: no image
-  kOutsideFrame,  ///< the working footprint is not all inside the raw frame: no image
+  kTooTilted,     ///< tilt over max_tilt_rad: no image, or an odometry view (odometry_only())
+  kOutsideFrame,  ///< the working footprint is not all inside the raw frame: as kTooTilted
   kBadFrame,      ///< empty, not 8-bit, or an aspect ratio the calibration does not describe
 };
 
@@ -72,15 +85,25 @@ enum class RectifyStatus {
 struct RectifiedFrame {
   RectifyStatus status = RectifyStatus::kBadFrame;
   /// working_size, the raw frame's type (kScaleUnknown: the raw frame's field of view across
-  /// the shorter side); empty unless status is kOk or kScaleUnknown.
+  /// the shorter side). Empty unless usable() (the view for the embedding and the odometry) or
+  /// odometry_only() (the view for the odometry, black where valid_mask is 0).
   cv::Mat image;
+  /// odometry_only(): CV_8UC1 of working_size, 255 where the working pixel's source lies
+  /// inside the raw frame and its calibrated field of view, 0 elsewhere. Empty otherwise (a
+  /// usable frame is covered everywhere).
+  cv::Mat valid_mask;
+  /// Share of the working pixels with a source: 1 when usable(), 0 without an image.
+  double coverage = 0;
   /// m/px of `image` (working_metres_per_pixel), NaN when the scale is unknown.
   double metres_per_pixel = std::numeric_limits<double>::quiet_NaN();
   double tilt_rad = 0;  ///< angle of the optical axis from the vertical
   /// Working pixels per raw pixel at the principal point (> 1: upsampled; how much detail the
   /// working frame lacks). NaN when the scale is unknown.
   double upsampling = std::numeric_limits<double>::quiet_NaN();
+  /// Rectified for the embedding (and the odometry): the whole footprint at a bounded tilt.
   bool usable() const { return status == RectifyStatus::kOk || status == RectifyStatus::kScaleUnknown; }
+  /// Refused for the embedding, but a partial working view for the odometry (valid_mask).
+  bool odometry_only() const { return !usable() && !image.empty(); }
 };
 
 /// A short name of a status ("ok", "scale unknown", "too tilted", "outside frame", "bad frame").
@@ -98,12 +121,19 @@ const char* to_string(RectifyStatus status);
 /// working frame is coarser than the raw one by 2× or more, the raw frame is first averaged
 /// over n × n blocks (INTER_AREA, n = ⌊m_w/m_raw⌋) so that the bilinear remap does not alias.
 ///
+/// A frame refused for the embedding (too tilted, or the footprint leaving the raw frame) gets
+/// the same map, up to NadirRectifierParams' odometry limits, for an odometry view: working
+/// pixels whose ray misses the raw frame or its calibrated field of view, or lies behind the
+/// camera, are marked in a mask (computed when the maps are built, so cached with them) and
+/// left black.
+///
 /// Assumes flat ground below the aircraft (the homography of a plane); buildings' parallax
 /// remains. Never throws on a frame: problems are reported in the status.
 class NadirRectifier {
  public:
   /// Throws std::runtime_error when the camera or params are invalid (working size, resolution,
-  /// tilt limit or a cache step ≤ 0).
+  /// tilt limit or a cache step ≤ 0; an odometry tilt limit outside [0, 90°) or a coverage
+  /// outside (0, 1]).
   explicit NadirRectifier(const CameraModel& camera, const NadirRectifierParams& params = {});
 
   /// The working frame of `raw` (8-bit, 1, 3 or 4 channels; any size with the calibration's
@@ -124,10 +154,15 @@ class NadirRectifier {
     long roll_step = 0, pitch_step = 0, scale_step = 0;  // cache key
     cv::Size raw_size;
     int block = 1;                 // n of the n × n block average before the remap
-    RectifyStatus status = RectifyStatus::kBadFrame;  // kOk, kScaleUnknown or kOutsideFrame
-    cv::Mat map1, map2;            // cv::convertMaps' CV_16SC2 + CV_16UC1 (fast remap)
+    // kOk, or why the embedding refuses the frame (kTooTilted, kOutsideFrame)
+    RectifyStatus status = RectifyStatus::kBadFrame;
+    cv::Mat map1, map2;            // cv::convertMaps' CV_16SC2 + CV_16UC1 (fast remap); empty: no view
+    cv::Mat valid_mask;            // an odometry view's (RectifiedFrame::valid_mask)
+    double coverage = 0;
   };
-  void build(const CameraModel& camera, const cv::Matx33d& R, double f_working, Maps* maps) const;
+  // The maps of rotation R and working focal length f_working on `camera` (the raw or the
+  // block-averaged frame); `too_tilted`: refused for the embedding whatever the footprint.
+  void build(const CameraModel& camera, const cv::Matx33d& R, double f_working, bool too_tilted, Maps* maps) const;
 
   CameraModel camera_;
   NadirRectifierParams params_;

@@ -54,6 +54,15 @@ cv::Size odometry_working_size(const cv::Size& size, const OdometryResolution& r
 cv::Mat odometry_working_image(const cv::Mat& grey, const OdometryResolution& resolution,
                                cv::Mat& buffer, double* sx, double* sy);
 
+/// Where features may be detected in a frame that shows ground only in part (an odometry
+/// view of NadirRectifier: black where the raw frame does not reach). `valid_mask` (CV_8UC1 of
+/// `frame_size`, 0 where the frame shows nothing) resampled to the `working` size and shrunk by
+/// `margin_px` working pixels, so that no feature's patch or window reaches the blank part: its
+/// edge would give corners that stay put while the ground moves. An empty `valid_mask` (all
+/// valid) gives an empty *out; false when it is not a CV_8UC1 mask of `frame_size`.
+bool odometry_working_mask(const cv::Mat& valid_mask, const cv::Size& frame_size, const cv::Size& working,
+                           int margin_px, cv::Mat* out);
+
 /// A motion fitted in working pixels expressed in frame pixels: D⁻¹·H·D with D = diag(sx, sy, 1).
 cv::Matx33d motion_in_frame_pixels(const cv::Matx33d& H_working, double sx, double sy);
 
@@ -68,6 +77,11 @@ struct HomographyOdometryParams {
   int min_inliers = 10;              ///< fewer RANSAC inliers -> invalid.
   double ransac_threshold_px = 3.0;  ///< RANSAC reprojection threshold, working pixels.
   OdometryLimits limits;             ///< validity checks of the fitted motion (frame pixels).
+  /// A frame's valid_mask (update()) is shrunk by this many working pixels before detection:
+  /// the corners of the blank part's edge, which stays put while the ground moves, and
+  /// orientations measured across it (ORB's 15-px radius) are kept out. ORB's own 31-px edge
+  /// would leave little of a partial 160-px frame (docs/camera.md).
+  int mask_margin_px = 16;
   /// The working image size: shorter side in [160, 256] px. 160 rather than 128 because the
   /// descriptors' 31-px patch needs it: small frames upscaled to 160 px give valid motions on
   /// more frame pairs than at 128 px, 128-px frames included (the sweep: docs/camera.md).
@@ -125,13 +139,15 @@ class HomographyOdometry {
   /// frame given to update() (invalid on the first call) and keeps this frame's features.
   /// `metres_per_pixel` is this frame's ground sample distance; the translation is measured
   /// in the previous frame's pixels, so it is scaled by the previous frame's (they differ
-  /// when the altitude changes).
-  OdometryResult update(const cv::Mat& frame, double metres_per_pixel);
+  /// when the altitude changes). `valid_mask`: where the frame shows ground
+  /// (odometry_working_mask(), shrunk by mask_margin_px); empty = everywhere; one of another
+  /// size or type makes the frame unusable (no features).
+  OdometryResult update(const cv::Mat& frame, double metres_per_pixel, const cv::Mat& valid_mask = cv::Mat());
 
   /// Stateless: the motion between two frames (features of both are computed);
-  /// `metres_per_pixel` is the ground sample distance of `previous`.
-  OdometryResult estimate(const cv::Mat& previous, const cv::Mat& current,
-                          double metres_per_pixel);
+  /// `metres_per_pixel` is the ground sample distance of `previous`; masks as update()'s.
+  OdometryResult estimate(const cv::Mat& previous, const cv::Mat& current, double metres_per_pixel,
+                          const cv::Mat& previous_mask = cv::Mat(), const cv::Mat& current_mask = cv::Mat());
 
   /// Forgets the previous frame (next update() is invalid).
   void reset();
@@ -151,7 +167,7 @@ class HomographyOdometry {
     cv::Size size;           // the frame's
     double sx = 1, sy = 1;   // working pixels per frame pixel
   };
-  Features detect(const cv::Mat& frame);
+  Features detect(const cv::Mat& frame, const cv::Mat& valid_mask);
   static bool fit_similarity(const std::vector<cv::Point2f>& a, const std::vector<cv::Point2f>& b,
                              cv::Matx33d* H);
   OdometryResult match(const Features& previous, const Features& current,
@@ -163,7 +179,7 @@ class HomographyOdometry {
   Features previous_;
   double previous_metres_per_pixel_ = 0;
   bool has_previous_ = false;
-  cv::Mat gray_, working_;
+  cv::Mat gray_, working_, mask_;
 };
 
 }  // namespace aerloc

@@ -12,12 +12,14 @@
 #include <string>
 #include <vector>
 
+#include "aerloc/attitude_t.hpp"
 #include "aerloc/odometry_t.hpp"
 #include "aerloc/particles_t.hpp"
 #include "aerloc/pose_t.hpp"
 #include "aerloc/prior_t.hpp"
 #include "aerloc/status_t.hpp"
 #include "node.hpp"
+#include "test_util.hpp"
 
 namespace {
 
@@ -62,10 +64,10 @@ class NodeTest : public ::testing::Test {
       lcm_.subscribe(c, &Collector::on, &out_);
   }
 
-  // Starts the node; call after changing options_.
+  // Starts the node (with rectifier_ when set, as --camera does); call after changing options_.
   aerloc_node::Node& node() {
     if (!node_) {
-      node_ = std::make_unique<aerloc_node::Node>(options_, lcm_, *localiser_, geo_, nullptr);
+      node_ = std::make_unique<aerloc_node::Node>(options_, lcm_, *localiser_, geo_, rectifier_.get());
       node_->subscribe(lcm_);
     }
     return *node_;
@@ -107,6 +109,7 @@ class NodeTest : public ::testing::Test {
   aerloc::LocaliserParams params_;
   std::unique_ptr<aerloc::Localiser> localiser_;
   aerloc_node::NodeOptions options_;
+  std::unique_ptr<aerloc::NadirRectifier> rectifier_;
   std::unique_ptr<aerloc_node::Node> node_;
   Collector out_;
   std::mt19937 rng_{1};
@@ -228,6 +231,119 @@ TEST_F(NodeTest, BrokenPriorsAreDroppedAndCounted) {
   EXPECT_EQ(node().counters().priors_dropped, 3);
   EXPECT_EQ(node().counters().priors_applied, 0);
   EXPECT_NE(node().summary().find("priors applied 0, dropped 3"), std::string::npos);
+}
+
+// --camera: a 320 × 240 pinhole camera (90° across) 150 m above a photo taken as 0.9 m/px, flying
+// 8 m per frame towards the image top; the rectifier's working frame is the grid's 115.2 m at
+// 64 px. A raw frame is rendered by the homography from its pixels to the ground (camera ray →
+// body → level frame → flat ground), independent of the rectifier's maps.
+class NodeCameraTest : public NodeTest {
+ protected:
+  static constexpr double kHeight = 150.0, kPhotoGsd = 0.9, kStep = 8.0;
+
+  NodeCameraTest() {
+    camera_.camera_matrix = cv::Matx33d(160, 0, 159.5, 0, 160, 119.5, 0, 0, 1);
+    camera_.distortion = cv::Mat::zeros(1, 5, CV_64F);
+    camera_.image_size = cv::Size(320, 240);
+    const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
+    if (!aerial.empty()) cv::cvtColor(aerial, photo_, cv::COLOR_BGR2GRAY);
+  }
+
+  void use_rectifier(double odometry_max_tilt_deg) {
+    aerloc::NadirRectifierParams p;
+    p.working_size = cv::Size(64, 64);
+    p.working_metres_per_pixel = 115.2 / 64;
+    p.odometry_max_tilt_rad = odometry_max_tilt_deg * kPi / 180.0;
+    rectifier_ = std::make_unique<aerloc::NadirRectifier>(camera_, p);
+  }
+
+  // Frame k (k·kStep metres along), its attitude_t 5 ms before it.
+  void send_camera_frame(int k, double roll) {
+    node();
+    const int64_t utime = 1'000'000 * (k + 1);
+    aerloc::attitude_t a{};
+    a.utime = utime - 5000;
+    a.roll = roll;
+    a.pitch = 0.0;
+    a.altitude_agl = kHeight;
+    lcm_.publish(options_.attitude_channel, &a);
+    const cv::Mat raw = render(k * kStep - 16.0, roll);
+    aerloc::image_t m;
+    m.utime = utime;
+    m.width = raw.cols;
+    m.height = raw.rows;
+    m.encoding = aerloc::image_t::ENCODING_GRAY8;
+    m.metres_per_pixel = 0.0;  // the scale comes from the height
+    m.size = static_cast<int32_t>(raw.total());
+    m.data.assign(raw.data, raw.data + raw.total());
+    send(m);
+  }
+
+  // The raw frame `forward` metres up the photo from its centre, rolled by `roll` (right wing
+  // down), level in pitch. The camera looks down with image top = nose = up the photo.
+  cv::Mat render(double forward, double roll) const {
+    const cv::Matx33d body_from_camera(0, -1, 0, 1, 0, 0, 0, 0, 1);
+    const double c = std::cos(roll), s = std::sin(roll);
+    const cv::Matx33d level_from_body(1, 0, 0, 0, c, -s, 0, s, c);  // Rx(roll)
+    // Level ray (forward, right, down) → photo pixel: right/gsd across, forward/gsd up.
+    const double k = kHeight / kPhotoGsd;
+    const cv::Matx33d to_photo(0, k, photo_.cols / 2.0 - 0.5,  //
+                               -k, 0, photo_.rows / 2.0 - 0.5 - forward / kPhotoGsd,  //
+                               0, 0, 1);
+    const cv::Matx33d M = to_photo * level_from_body * body_from_camera * camera_.camera_matrix.inv();
+    cv::Mat raw;
+    cv::warpPerspective(photo_, raw, cv::Mat(M), camera_.image_size, cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
+                        cv::BORDER_REFLECT);
+    return raw;
+  }
+
+  // Five frames, the third rolled 30° (the others within ±1.2°); 4 messages each.
+  void fly_with_frame_2_rolled() {
+    const double roll[] = {0.0, 0.02, 30.0 * kPi / 180.0, -0.02, 0.0};
+    for (int k = 0; k < 5; ++k) send_camera_frame(k, roll[k]);
+    ASSERT_EQ(channels().size(), 20u);  // pose, cloud, odometry, status per frame
+  }
+
+  static constexpr double kPi = 3.14159265358979323846;
+  aerloc::CameraModel camera_;
+  cv::Mat photo_;
+};
+
+TEST_F(NodeCameraTest, ATooTiltedFrameBetweenGoodOnesKeepsTheOdometryGoing) {
+  // Frame 2 is rolled 30°, past the embedding's 25°: it is not weighed, but its partial nadir
+  // view measures the motion, and frame 3 matches against it.
+  if (photo_.empty()) FAIL() << "dataset not found under " << aerloc_test::dataset_dir();
+  use_rectifier(45.0);
+  fly_with_frame_2_rolled();
+  for (int k = 1; k < 5; ++k) {
+    const auto odometry = out_.decoded<aerloc::odometry_t>(4 * k + 2);
+    const auto status = out_.decoded<aerloc::status_t>(4 * k + 3);
+    ASSERT_TRUE(odometry.valid) << "frame " << k;
+    EXPECT_NEAR(odometry.forward, kStep, 1.0) << "frame " << k;
+    EXPECT_EQ(status.odometry_failures, 0) << "frame " << k;
+    EXPECT_EQ(status.images_unrectifiable, k >= 2 ? 1 : 0) << "frame " << k;
+    EXPECT_EQ(status.updates_skipped, k >= 2 ? 1 : 0) << "frame " << k;
+  }
+  EXPECT_EQ(out_.decoded<aerloc::status_t>(4 * 2 + 3).average_likelihood, 0.0);  // no update
+  EXPECT_EQ(node().counters().too_tilted, 1);
+  EXPECT_NE(node().summary().find("too tilted 1, outside frame 0, bad frame 0; odometry only 1, predicted only 0"),
+            std::string::npos)
+      << node().summary();
+}
+
+TEST_F(NodeCameraTest, WithoutOdometryViewsATooTiltedFrameCostsTwoOdometrySteps) {
+  // As before odometry views: frame 2 is predicted only, and frame 3 has nothing to match.
+  if (photo_.empty()) FAIL() << "dataset not found under " << aerloc_test::dataset_dir();
+  use_rectifier(0.0);
+  fly_with_frame_2_rolled();
+  const bool valid[] = {false, true, false, false, true};
+  for (int k = 1; k < 5; ++k)
+    EXPECT_EQ(out_.decoded<aerloc::odometry_t>(4 * k + 2).valid, valid[k]) << "frame " << k;
+  const auto status = out_.decoded<aerloc::status_t>(4 * 4 + 3);
+  EXPECT_EQ(status.odometry_failures, 2);
+  EXPECT_EQ(status.images_unrectifiable, 1);
+  EXPECT_EQ(status.updates_skipped, 0);
+  EXPECT_NE(node().summary().find("odometry only 0, predicted only 1"), std::string::npos) << node().summary();
 }
 
 }  // namespace

@@ -67,8 +67,16 @@ TEST(NodeCounters, SummaryMeansPerProcessedFrameAndTheCameraLineOnlyWithACamera)
   EXPECT_NE(plain.find("embed 10.00"), std::string::npos) << plain;
   EXPECT_NE(plain.find("total 20.00"), std::string::npos) << plain;
   EXPECT_EQ(plain.find("camera:"), std::string::npos);
+  c.unrectifiable = 3;
+  c.too_tilted = 2;
+  c.outside_frame = 1;
+  c.odometry_views = 2;
   const std::string camera = aerloc_node::summary(c, queue, true);
   EXPECT_NE(camera.find("camera: mean ms rectify 2.50"), std::string::npos) << camera;
+  // Frames refused for the embedding, by reason and by what the filter still had of them.
+  EXPECT_NE(camera.find("unrectifiable 3 (too tilted 2, outside frame 1, bad frame 0; odometry only 2, predicted only 1)"),
+            std::string::npos)
+      << camera;
 }
 
 }  // namespace

@@ -12,6 +12,7 @@
 namespace {
 
 using aerloc_node::ParsedOptions;
+constexpr double kDegree = 3.14159265358979323846 / 180.0;
 
 ParsedOptions parse(std::initializer_list<const char*> arguments) {
   std::vector<const char*> argv{"aerloc_node"};
@@ -89,6 +90,15 @@ TEST(ParseOptions, BadValuesAreRefusedNamingTheOptionAndRange) {
   expect_refused({}, {"missing required option --grid"});
 }
 
+TEST(ParseOptions, OdometryViewsOfRefusedFramesCanBeTurnedOff) {
+  ParsedOptions p = parse({"--grid", "g", "--camera", "c.yaml"});
+  ASSERT_EQ(p.error, "");
+  EXPECT_DOUBLE_EQ(p.options.odometry_max_tilt_deg * kDegree, aerloc::NadirRectifierParams{}.odometry_max_tilt_rad);
+  p = parse({"--grid", "g", "--camera", "c.yaml", "--odometry-max-tilt-deg", "0"});
+  ASSERT_EQ(p.error, "");
+  EXPECT_EQ(p.options.odometry_max_tilt_deg, 0.0);
+}
+
 TEST(ParseOptions, InconsistentCombinationsAreRefused) {
   expect_refused({"--grid", "g", "--measurement", "brief"}, {"--terrain-map"});
   expect_refused({"--grid", "g", "--terrain-map", "t"}, {"--terrain-map is used only"});
@@ -99,6 +109,8 @@ TEST(ParseOptions, InconsistentCombinationsAreRefused) {
   expect_refused({"--grid", "g", "--log-in", "a?b", "--log-out", "b"}, {"must not contain '?'"});
   expect_refused({"--grid", "g", "--pose-channel", ""}, {"channel names must not be empty"});
   expect_refused({"--grid", "g", "--max-tilt-deg", "10"}, {"need --camera"});
+  expect_refused({"--grid", "g", "--odometry-max-tilt-deg", "40"}, {"need --camera"});
+  expect_refused({"--grid", "g", "--camera", "c.yaml", "--odometry-max-tilt-deg", "90"}, {"--odometry-max-tilt-deg"});
   expect_refused({"--grid", "g", "--camera", "c.yaml", "--attitude-channel", "AERLOC_IMAGE"},
                  {"--attitude-channel must differ"});
 }
