@@ -111,9 +111,7 @@ def load_eval_config(path: Path) -> dict:
                 raise ConfigError(f"area {area['name']}: 'none' is the base imagery, not a variant")
             if isinstance(value, dict) and "camera" in value:
                 value["camera"] = camera_config(value["camera"], f"area {area['name']} variant {variant}")
-            radius = value.get("prior_radius_m") if isinstance(value, dict) else None
-            if radius is not None and not (isinstance(radius, (int, float)) and 0 < radius <= 1e5):
-                raise ConfigError(f"area {area['name']} variant {variant}: prior_radius_m must be in (0, 100000] m")
+            check_prior(value, f"area {area['name']} variant {variant}")
             try:
                 resolve(variant_operations(variant, value))
             except ValueError as error:
@@ -245,10 +243,24 @@ def variant_operations(name: str, value):
     return name
 
 
-def variant_prior(value) -> float | None:
-    """The variant's prior radius (m): the node starts from a prior disc of that radius around a
-    point drawn so that the truth is uniform in it (worker.prior_argument); None: global."""
-    return value.get("prior_radius_m") if isinstance(value, dict) else None
+def check_prior(value, where: str) -> None:
+    """A variant's prior_radius_m (0, 100 km] and optional prior_yaw_sigma_deg (0, 180], or a ConfigError."""
+    if not isinstance(value, dict):
+        return
+    radius, sigma = value.get("prior_radius_m"), value.get("prior_yaw_sigma_deg")
+    if radius is not None and not (isinstance(radius, (int, float)) and 0 < radius <= 1e5):
+        raise ConfigError(f"{where}: prior_radius_m must be in (0, 100000] m")
+    if sigma is not None and (radius is None or not (isinstance(sigma, (int, float)) and 0 < sigma <= 180)):
+        raise ConfigError(f"{where}: prior_yaw_sigma_deg must be in (0, 180] and go with a prior_radius_m")
+
+
+def variant_prior(value) -> dict | None:
+    """The variant's prior, {radius_m, yaw_sigma_deg}: the node starts from a disc of that radius
+    around a point drawn so that the truth is uniform in it, and with a heading of that
+    uncertainty when yaw_sigma_deg is not None (worker.prior_argument); None: global."""
+    if not isinstance(value, dict) or "prior_radius_m" not in value:
+        return None
+    return {"radius_m": value["prior_radius_m"], "yaw_sigma_deg": value.get("prior_yaw_sigma_deg")}
 
 
 def variant_camera(config: dict, value) -> dict:
@@ -287,12 +299,12 @@ def plan(config: dict, chunk: int = 10) -> list[dict]:
     for groups in (base, variants):
         longest = max((count for *_, count in groups), default=0)
         for start in range(0, longest, chunk):
-            for area, variant, operations, camera, prior_radius_m, count in groups:
+            for area, variant, operations, camera, prior, count in groups:
                 for index in range(start, min(start + chunk, count)):
                     seed = trajectory_seed(config["seed"], area, index)
                     length_m = 1000 * float(np.random.default_rng(seed).uniform(lo, hi))
                     jobs.append({"area": area, "variant": variant, "operations": operations, "camera": camera,
-                                 "prior_radius_m": prior_radius_m, "index": index, "seed": seed, "length_m": round(length_m, 1),
+                                 "prior": prior, "index": index, "seed": seed, "length_m": round(length_m, 1),
                                  "id": f"{area}__{variant}__{index:03d}"})
     return jobs
 
@@ -439,4 +451,6 @@ def finished(job: dict) -> bool:
     # Results from before cameras were recorded were all flown with the config's camera.
     return (result.get("seed") == job["seed"] and result.get("length_m") == job["length_m"]
             and result.get("teleport") == job.get("teleport") and result.get("camera", job["camera"]) == job["camera"]
+            and all((result.get("prior") or {}).get(key) == (job.get("prior") or {}).get(key)
+                    for key in ("radius_m", "yaw_sigma_deg"))
             and "error" not in result)

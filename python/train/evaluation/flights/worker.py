@@ -159,17 +159,26 @@ def read_node_log(path: Path) -> dict:
     return out
 
 
-def prior_argument(area, flight, radius_m: float, seed: int) -> tuple[str, dict]:
-    """The node's --prior LAT,LON,RADIUS_M for a flight: a disc of ``radius_m`` whose centre is drawn
-    (its own seeded stream) so that the flight's start is uniform over the disc, as where a last
-    fix of that uncertainty may have put it; no heading. Also the offset, for the result."""
+def prior_argument(area, flight, prior: dict, seed: int) -> tuple[str, dict]:
+    """The node's --prior LAT,LON,RADIUS_M[,YAW_DEG,YAW_SIGMA_DEG] for a flight: a disc of
+    ``prior["radius_m"]`` whose centre is drawn (its own seeded stream) so that the flight's start
+    is uniform over the disc, as where a last fix of that uncertainty may have put it; with
+    ``yaw_sigma_deg``, a heading off the true one by a draw of N(0, σ). Also what was drawn, for
+    the result."""
     from rasterio.warp import transform
 
     rng = np.random.default_rng([seed, 2])
+    radius_m, sigma = prior["radius_m"], prior.get("yaw_sigma_deg")
     distance, bearing = radius_m * math.sqrt(rng.uniform()), rng.uniform(0, 2 * math.pi)
     x, y = flight.x[0] + distance * math.cos(bearing), flight.y[0] + distance * math.sin(bearing)
     lon, lat = transform(area.crs, "EPSG:4326", [x], [y])
-    return f"{lat[0]:.8f},{lon[0]:.8f},{radius_m:g}", {"radius_m": radius_m, "offset_m": round(distance, 1)}
+    text = f"{lat[0]:.8f},{lon[0]:.8f},{radius_m:g}"
+    drawn = {"radius_m": radius_m, "offset_m": round(distance, 1)}
+    if sigma is not None:
+        error = float(rng.normal(0, sigma))
+        text += f",{math.degrees(flight.yaw[0]) + error:.3f},{sigma:g}"
+        drawn.update(yaw_sigma_deg=sigma, yaw_error_deg=round(error, 2))
+    return text, drawn
 
 
 def run_trajectory(job: dict) -> dict:
@@ -204,8 +213,8 @@ def run_trajectory(job: dict) -> dict:
             write_image_log(log_in, frames, utimes, mpp)
         render_s = time.monotonic() - started
         prior_args = []
-        if job.get("prior_radius_m"):
-            prior, result["prior"] = prior_argument(area, flight, job["prior_radius_m"], job["seed"])
+        if job.get("prior"):
+            prior, result["prior"] = prior_argument(area, flight, job["prior"], job["seed"])
             prior_args = ["--prior", prior]
         command = [job["node"], "--grid", job["grid"], "--model", job["model"], "--log-in", str(log_in),
                    "--log-out", str(log_out), "--seed", str(job["seed"] % 2_000_000_000), *camera_args,

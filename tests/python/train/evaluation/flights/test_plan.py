@@ -149,10 +149,15 @@ def test_the_prior_config_starts_the_same_flights_from_discs_of_three_radii(tmp_
     configs = REPO_ROOT / "python" / "train" / "configs" / "eval"
     prior, large = (load_eval_config(configs / name) for name in ("large_area_prior.yaml", "large_area.yaml"))
     jobs = plan(prior)
-    radii = {job["variant"]: job["prior_radius_m"] for job in jobs}
-    assert radii == {"none": None, "prior_250m": 250, "prior_1km": 1000, "prior_5km": 5000}
+    priors = {job["variant"]: job["prior"] for job in jobs}
+    assert priors == {"none": None, "prior_250m": {"radius_m": 250, "yaw_sigma_deg": None},
+                      "prior_1km": {"radius_m": 1000, "yaw_sigma_deg": None},
+                      "prior_1km_heading": {"radius_m": 1000, "yaw_sigma_deg": 10},
+                      "prior_5km": {"radius_m": 5000, "yaw_sigma_deg": None}}
     assert all(job["operations"] == "none" for job in jobs)  # the base imagery
     flights = {(job["index"], job["seed"], job["length_m"]) for job in plan(large)}
     assert {(job["index"], job["seed"], job["length_m"]) for job in jobs} == flights
     with pytest.raises(ConfigError, match="prior_radius_m must be"):
         load_eval_config(write_config(tmp_path, areas=[{"dir": "demo", "variants": {"p": {"prior_radius_m": -1}}}]))
+    with pytest.raises(ConfigError, match="go with a prior_radius_m"):
+        load_eval_config(write_config(tmp_path, areas=[{"dir": "demo", "variants": {"p": {"prior_yaw_sigma_deg": 5}}}]))

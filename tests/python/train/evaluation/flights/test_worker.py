@@ -64,13 +64,24 @@ def test_a_prior_disc_holds_the_start_uniformly_and_says_where_in_latitude_and_l
     flight = SimpleNamespace(x=np.array([600500.0]), y=np.array([4528000.0]))
     offsets = []
     for seed in range(400):
-        text, recorded = worker.prior_argument(area, flight, 1000.0, seed)
+        text, recorded = worker.prior_argument(area, flight, {"radius_m": 1000.0}, seed)
         lat, lon, radius = map(float, text.split(","))
         assert radius == 1000.0 and recorded["radius_m"] == 1000.0
         (x,), (y,) = transform("EPSG:4326", "EPSG:32618", [lon], [lat])
         offset = np.hypot(x - flight.x[0], y - flight.y[0])
         assert offset <= 1000.0 and abs(offset - recorded["offset_m"]) < 0.1
         offsets.append(offset)
-    assert worker.prior_argument(area, flight, 1000.0, 7) == worker.prior_argument(area, flight, 1000.0, 7)
+    assert worker.prior_argument(area, flight, {"radius_m": 1000.0}, 7) == \
+        worker.prior_argument(area, flight, {"radius_m": 1000.0}, 7)
     # Uniform over the disc: the offset's distribution is r², its mean 2R/3 and median R/√2.
     assert abs(np.mean(offsets) - 667) < 35 and abs(np.median(offsets) - 707) < 60
+    # With a heading: the true one (the map frame's yaw, as the node takes it) off by N(0, σ).
+    flight.yaw = np.array([0.5])
+    errors = []
+    for seed in range(400):
+        text, recorded = worker.prior_argument(area, flight, {"radius_m": 1000.0, "yaw_sigma_deg": 10.0}, seed)
+        fields = list(map(float, text.split(",")))
+        assert len(fields) == 5 and fields[4] == 10.0
+        errors.append(fields[3] - np.degrees(0.5))
+        assert abs(errors[-1] - recorded["yaw_error_deg"]) < 0.01
+    assert abs(np.mean(errors)) < 1.5 and abs(np.std(errors) - 10) < 1.0
