@@ -38,7 +38,8 @@ from pathlib import Path
 from ...core.atomic import atomic_path, write_text
 from ...grid.format import read_grid
 from .figures import plot_figures, plot_variant_examples
-from .plan import ConfigError, file_hash, load_eval_config, prepare, select_variants, variant_count
+from .config import ConfigError, load_eval_config, select_variants, variant_count
+from .plan import file_hash, prepare
 from .summary import summarise_results
 from .tables import confidence_table, markdown_table, stage_table
 from .worker import run_jobs

@@ -15,7 +15,7 @@ from ...core.atomic import atomic_path
 from ...sim.appearance import apply_variant
 from ...sim.area import load_area
 from ..metrics import CONVERGED_M, position_errors, yaw_errors_deg
-from .plan import variant_operations
+from .config import variant_operations
 from .summary import summarise_results
 
 

@@ -29,7 +29,8 @@ from ...sim.simulate import (FlightParameters, Teleport, render_camera, simulate
                              write_image_log)
 from ..metrics import (CONVERGED_M, confidence_metrics, dead_reckoning, estimate_track, position_errors,
                        recovery_metrics, trajectory_metrics)
-from .plan import finished, pinhole_camera
+from .config import pinhole_camera
+from .plan import finished
 
 
 _CACHE: dict = {}

@@ -5,7 +5,7 @@ import yaml
 
 from train.evaluation.comparison import (ComparisonError, comparison_rows, load_comparison_config, markdown,
                                          run_config)
-from train.evaluation.flights.plan import load_eval_config
+from train.evaluation.flights.config import load_eval_config
 
 
 def write_config(tmp_path, **overrides):

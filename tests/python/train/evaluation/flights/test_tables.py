@@ -5,7 +5,8 @@ from pathlib import Path
 import pytest
 
 from tests.python.train.evaluation.flights.conftest import result, write_config
-from train.evaluation.flights.plan import load_eval_config, plan
+from train.evaluation.flights.config import load_eval_config
+from train.evaluation.flights.plan import plan
 from train.evaluation.flights.summary import summarise_results
 from train.evaluation.flights.tables import markdown_table
 

@@ -6,7 +6,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from train.evaluation.flights import worker
-from train.evaluation.flights.plan import camera_config
+from train.evaluation.flights.config import camera_config
 from train.sim.area import load_area
 from train.sim.simulate import simulate_flight
 
