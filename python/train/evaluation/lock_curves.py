@@ -5,9 +5,9 @@ lock time against the area's size, or uniform against retrieval-seeded initialis
         --run "152 km², retrieval=out/eval/large_retrieval" --min-steps 600 --out docs/results/large_area/lock_curves
 
 A flight is *locked within N steps* when its lock (below 95 m from that step to the end of the
-flight, ``stays_converged_step`` of train.evaluation.metrics) starts before step N. Only base-imagery
-flights of at least ``--min-steps`` steps count, so that every curve is defined up to there (a
-short flight cannot show a late lock). Writes OUT.png (one curve per run) and OUT.md (the table at
+flight, ``stays_converged_step`` of train.evaluation.metrics) starts before step N. Only the flights
+of the run's variant (the base imagery unless ``@VARIANT`` names one) of at least ``--min-steps``
+steps count, so that every curve is defined up to there (a short flight cannot show a late lock). Writes OUT.png (one curve per run) and OUT.md (the table at
 the marked steps).
 """
 from __future__ import annotations
@@ -72,7 +72,8 @@ def run(args) -> int:
     if args.min_steps < max(MARKED_STEPS):
         raise SystemExit(f"evaluate lock-curves: error: --min-steps must be at least {max(MARKED_STEPS)}")
     try:
-        curves = {label: (lock_steps(directory, args.min_steps, variant), f"{directory}" + (f" ({variant})" if variant != "none" else ""))
+        curves = {label: (lock_steps(directory, args.min_steps, variant),
+                          f"{directory} ({variant})" if variant != "none" else f"{directory}")
                   for label, directory, variant in args.runs}
     except ValueError as error:
         raise SystemExit(f"evaluate lock-curves: error: {error}")

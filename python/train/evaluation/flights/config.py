@@ -73,8 +73,8 @@ def load_eval_config(path: Path) -> dict:
             spec_path = resolve_path(area["spec"])
             if not spec_path.is_file():
                 raise ConfigError(f"{path}: area spec not found: {spec_path}")
-            tiles = yaml.safe_load(spec_path.read_text()).get("tiles", [])
-            default_name = yaml.safe_load(spec_path.read_text()).get("name")
+            spec = yaml.safe_load(spec_path.read_text())
+            tiles, default_name = spec.get("tiles", []), spec.get("name")
         else:
             description = resolve_path(area["dir"]) / "area.yaml"
             if not description.is_file():
@@ -86,7 +86,9 @@ def load_eval_config(path: Path) -> dict:
             raise ConfigError(f"{path}: area {area['name']} appears twice")
         names.add(area["name"])
         if "grid_spec" in area:
-            tiles = [*tiles, *check_grid_spec(area, path)]
+            if "spec" not in area:
+                raise ConfigError(f"{path}: area {area['name']}: grid_spec goes with a spec, not a dir")
+            tiles = [*tiles, *check_grid_spec(area, spec, path)]
         train_tiles = [tile for tile in tiles if not str(tile).startswith("val/")]
         if train_tiles:
             raise ConfigError(f"area {area['name']}: evaluation areas take val tiles only, not {train_tiles[0]}")
@@ -123,16 +125,14 @@ def spec_extent(spec: dict) -> tuple[float, float, float, float]:
     return x0, y0 - len(spec["tiles"]) // spec["columns"] * tile_m, x0 + spec["columns"] * tile_m, y0
 
 
-def check_grid_spec(area: dict, path) -> list[str]:
+def check_grid_spec(area: dict, flight: dict, path) -> list[str]:
     """An area's ``grid_spec``: the larger map (e.g. train.sim.distractors') whose grid the node gets
-    while the aircraft flies the area's own spec. Same CRS and resolution, and all of the flight
-    area inside it, or a ConfigError; its tiles, for the val-only check."""
-    if "spec" not in area:
-        raise ConfigError(f"{path}: area {area.get('name')}: grid_spec goes with a spec, not a dir")
+    while the aircraft flies the area's own spec, ``flight``. Same CRS and resolution, and all of
+    the flight area inside it, or a ConfigError; its tiles, for the val-only check."""
     grid_path = resolve_path(area["grid_spec"])
     if not grid_path.is_file():
         raise ConfigError(f"{path}: grid_spec not found: {grid_path}")
-    flight, large = (yaml.safe_load(resolve_path(p).read_text()) for p in (area["spec"], area["grid_spec"]))
+    large = yaml.safe_load(grid_path.read_text())
     if (large["crs"], large["gsd"]) != (flight["crs"], flight["gsd"]):
         raise ConfigError(f"area {area['name']}: grid_spec {large['crs']} at {large['gsd']} m/px, the area "
                           f"{flight['crs']} at {flight['gsd']} m/px")
