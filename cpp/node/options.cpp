@@ -159,6 +159,10 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
       const double k = parse_double(arg, value(), 0.01, 100.0);
       o.localiser.measurement.sharpness = o.localiser.brief.sharpness = o.localiser.class_counts.sharpness = k;
     }
+    else if (arg == "--odometry-failure-window")
+      o.localiser.motion.failure_window = static_cast<int>(parse_int(arg, value(), 1, 1000));
+    else if (arg == "--recovery-gate")
+      o.localiser.recovery_gate.enabled = parse_on_off(arg, value());
     else if (arg == "--motion-noise") {
       const std::string v = value();
       if (v == "fixed") o.localiser.motion.noise = aerloc::MotionNoise::kFixed;
@@ -327,6 +331,8 @@ std::string help_text() {
       "  --sigma-yaw DEG          yaw noise per step, degrees (default %g)\n"
       "  --motion-noise fixed|odometry  fixed: --sigma-xy/--sigma-yaw at every step; odometry: those as\n"
       "                           floors, grown with the step's motion and with few RANSAC inliers\n"
+      "  --odometry-failure-window N  where odometry fails, predict with the mean motion of the last N\n"
+      "                           valid steps, noise inflated (default %d; 1 = repeat the last step)\n"
       "  --sharpness K            measurement likelihood exponent, P(z|x)^K; 1 = the paper's\n"
       "                           (64 - z)/64 (default %g)\n"
       "  --likelihood paper|calibrated  the embedding's P(z|x): the paper's (64 - z)/64, or the table of\n"
@@ -362,6 +368,9 @@ std::string help_text() {
       "  --recovery-alpha-fast A  short-term average rate, > alpha-slow (default %g)\n"
       "  --recovery-tolerance T   inject with probability max(0, 1 - w_fast/(T*w_slow)) (default %g)\n"
       "  --recovery-max-fraction F  at most this fraction of the particles per step (default %g)\n"
+      "  --recovery-gate on|off   calibrated likelihood: inject only while the running mean of the\n"
+      "                           LLR at the estimate is below 0, i.e. the estimate itself looks lost\n"
+      "                           (default %s)\n"
       "\n"
       "input:\n"
       "  --max-image-pixels N     drop frames with more than N pixels (default %lld)\n"
@@ -395,12 +404,12 @@ std::string help_text() {
       "destroy a file, a --prior whose disc misses the grid, or no multicast route, 2 bad usage, 128+N\n"
       "offline run ended by signal N\n",
       kDefaultLcmUrl, od.particles_max, d.retrieval.share_of_entries, d.retrieval.uniform_share, d.search.share, od.prior_channel.c_str(), d.filter.initial_particles, d.filter.kld.min_particles, d.filter.min_particles, d.filter.resample_threshold,
-      d.motion.sigma_xy_m, d.motion.sigma_yaw_rad / kDegree, d.measurement.sharpness, d.confidence.min_mean_log_ratio, d.confidence.alpha, 1.0 / d.confidence.alpha, d.confidence.frame_above_floor ? "on" : "off", d.confidence.hold_steps,
+      d.motion.sigma_xy_m, d.motion.sigma_yaw_rad / kDegree, d.motion.failure_window, d.measurement.sharpness, d.confidence.min_mean_log_ratio, d.confidence.alpha, 1.0 / d.confidence.alpha, d.confidence.frame_above_floor ? "on" : "off", d.confidence.hold_steps,
       d.confidence.hold_needs_odometry ? "on" : "off",
       d.filter.convergence_threshold_m, d.filter.follow_switch_ratio, static_cast<unsigned long long>(d.filter.seed),
       d.min_texture_std, d.filter.recovery.enabled ? "on" : "off", d.filter.recovery.alpha_slow,
       d.filter.recovery.alpha_fast, d.filter.recovery.tolerance,
-      d.filter.recovery.max_injection_fraction, ImageLimits{}.max_pixels,
+      d.filter.recovery.max_injection_fraction, d.recovery_gate.enabled ? "on" : "off", ImageLimits{}.max_pixels,
       od.attitude_channel.c_str(), od.attitude_max_age_ms, od.max_tilt_deg, od.odometry_max_tilt_deg);
 }
 

@@ -224,6 +224,11 @@ void Localiser::check_confidence(LocaliserResult& r, const Observation& observat
   if (c.frame_above_floor && frame_at_floor) e.converged = false;
 }
 
+bool Localiser::recovery_gate_open() const {
+  const RecoveryGateParams& g = params_.recovery_gate;
+  return !g.enabled || std::isnan(estimate_log_ratio_) || estimate_log_ratio_ < g.max_estimate_log_ratio;
+}
+
 std::optional<Eigen::Vector2d> Localiser::last_estimate_moved(const OdometryResult& u) const {
   if (!has_last_estimate_) return std::nullopt;
   const double cy = std::cos(last_estimate_.yaw), sy = std::sin(last_estimate_.yaw);
@@ -323,15 +328,16 @@ LocaliserResult Localiser::step(const cv::Mat& image, const cv::Mat& valid_mask,
   t0 = Clock::now();
   if (!r.update_skipped) {
     // The scan is one pass over the grid: only on a step that draws around this frame's matches.
-    const bool retrieval_recovery =
-        params_.recovery_injection == RecoveryInjection::kRetrieval && filter_.monitor().injection_probability() > 0.0;
+    const bool injecting = filter_.monitor().injection_probability() > 0.0 && recovery_gate_open();
+    const bool retrieval_recovery = injecting && params_.recovery_injection == RecoveryInjection::kRetrieval;
     const bool searching = params_.search.share > 0.0 && r.estimate.cluster_weight < params_.search.max_cluster_weight;
     std::vector<GridMatch> matches;
     if (retrieval_recovery || searching) matches = retrieval_matches(observation);
     const ParticleFilter::InjectionSampler around_matches = [&](std::mt19937_64& rng, double& x, double& y, double& yaw) {
       draw_around_matches(matches, *grid_, params_.retrieval, rng, x, y, yaw);
     };
-    const ResampleResult resampling = filter_.resample_or_inject(retrieval_recovery ? around_matches : nullptr);
+    const ResampleResult resampling =
+        filter_.resample_or_inject(retrieval_recovery ? around_matches : nullptr, injecting);
     r.resampled = resampling.resampled;
     r.injected = resampling.injected;
     if (searching) r.injected += filter_.inject(params_.search.share, around_matches);

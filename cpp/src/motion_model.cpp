@@ -3,8 +3,28 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 namespace aerloc {
+
+OdometryMotionModel::OdometryMotionModel(const OdometryMotionModelParams& params) : params_(params) {
+  if (params_.failure_window < 1) throw std::invalid_argument("OdometryMotionModel: failure_window must be >= 1");
+}
+
+OdometryResult OdometryMotionModel::failure_motion() const {
+  OdometryResult u;  // invalid, zero motion
+  if (params_.failure_prior == MotionPrior::kZero || recent_.empty()) return u;
+  for (const OdometryResult& step : recent_) {
+    u.forward_m += step.forward_m;
+    u.left_m += step.left_m;
+    u.dyaw_rad += step.dyaw_rad;
+  }
+  const double n = static_cast<double>(recent_.size());
+  u.forward_m /= n;
+  u.left_m /= n;
+  u.dyaw_rad /= n;
+  return u;
+}
 
 std::pair<double, double> OdometryMotionModel::sigmas(const OdometryResult& u) const {
   if (params_.noise == MotionNoise::kFixed) return {params_.sigma_xy_m, params_.sigma_yaw_rad};
@@ -19,16 +39,18 @@ void OdometryMotionModel::apply(Particles& particles, const OdometryResult& odom
   OdometryResult u = odometry;
   double inflation = 1.0;
   if (odometry.valid) {
-    last_valid_ = odometry;
+    recent_.push_back(odometry);
+    if (static_cast<int>(recent_.size()) > params_.failure_window) recent_.pop_front();
   } else {
     inflation = params_.failure_inflation;
-    u = params_.failure_prior == MotionPrior::kLastValid ? last_valid_ : OdometryResult{};
+    u = failure_motion();
   }
   applied_ = u;
   // Standard normals scaled by σ, so that σ = 0 (noise-free, tests) is allowed.
   std::normal_distribution<double> normal(0.0, 1.0);
   // A failed step has no inliers to judge by: the last valid step's noise, inflated.
-  const auto [base_xy, base_yaw] = sigmas(odometry.valid ? odometry : last_valid_);
+  const auto [base_xy, base_yaw] =
+      sigmas(odometry.valid || recent_.empty() ? odometry : recent_.back());
   const double sigma_yaw = base_yaw * inflation;
   const double sigma_xy = base_xy * inflation;
   const int n = particles.size();

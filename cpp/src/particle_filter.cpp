@@ -151,9 +151,9 @@ bool ParticleFilter::resample_if_needed() {
   return true;
 }
 
-ResampleResult ParticleFilter::resample_or_inject(const InjectionSampler& sampler) {
+ResampleResult ParticleFilter::resample_or_inject(const InjectionSampler& sampler, bool allow_injection) {
   ResampleResult result;
-  const double p = monitor_.injection_probability();
+  const double p = allow_injection ? monitor_.injection_probability() : 0.0;
   const int n = particles_.size();
   if (!(p > 0.0) || n == 0 || !has_injection_bounds_) {
     result.resampled = resample_if_needed();

@@ -730,3 +730,52 @@ TEST(Localiser, ConfidenceCheckRestartsTheHoldWhereTheOdometryBreaks) {
   EXPECT_TRUE(on[kBreak + 2 + kHold].estimate.converged);
   for (int s = kBreak - 1; s < 80; ++s) EXPECT_TRUE(off[s].estimate.converged) << "step " << s;
 }
+
+// RecoveryGateParams: a dip of the likelihood while the camera still matches the map at the
+// estimate makes the monitor fire, but the gate keeps recovery from injecting; once the camera
+// stops matching there (a kidnapped aircraft), injection starts.
+TEST(Localiser, RecoveryGateInjectsOnlyWhileTheEstimateLooksLost) {
+  const auto grid = constant_grid();  // every node 32·e₀: all particles weigh the same
+  const cv::Mat frame = textured_frame();
+  struct Counts { int dip_injected = 0, dip_steps_firing = 0, lost_injected = 0; };
+  const auto run = [&](bool gate) {
+    aerloc::LocaliserParams params;
+    params.filter.initial_particles = 500;
+    params.filter.kld.min_particles = 500;
+    params.measurement.likelihood = aerloc::LikelihoodKind::kCalibrated;
+    params.measurement.calibrated.z = {0.0, 64.0};
+    params.measurement.calibrated.log_ratio = {2.0, -2.0};  // LLR(z) = 2 − z/16
+    params.recovery_gate.enabled = gate;
+    params.motion.sigma_xy_m = 0.2;
+    params.motion.sigma_yaw_rad = 0.01;
+    int step = 0;
+    // The camera's descriptor z from the map's: a good match (LLR 1.5), a dip that still
+    // matches (LLR 0.5: the monitor's short-term average falls to e^−1 of its long-term one),
+    // then no match (LLR −1).
+    const auto distance = [&] { return step < 30 ? 8.0 : step < 45 ? 24.0 : 48.0; };
+    aerloc::Localiser loc(params, grid, [&](const cv::Mat&, double) {
+      Eigen::VectorXf d = Eigen::VectorXf::Zero(16);
+      d[0] = 32.f;
+      d[1] = static_cast<float>(distance());
+      return d;
+    });
+    loc.initialise_at(20.0, 20.0, 0.0, 1.0, 0.01);
+    Counts c;
+    for (; step < 80; ++step) {
+      const aerloc::LocaliserResult r = loc.step(frame, 0.5, step);
+      if (step >= 30 && step < 45) {
+        c.dip_injected += r.injected;
+        c.dip_steps_firing += loc.filter().monitor().lost_probability() > 0.0;
+        EXPECT_GT(r.estimate_log_ratio, 0.0) << "step " << step;
+      } else if (step >= 45) {
+        c.lost_injected += r.injected;
+      }
+    }
+    return c;
+  };
+  const Counts gated = run(true), ungated = run(false);
+  EXPECT_GT(gated.dip_steps_firing, 0);   // the monitor fires during the dip either way
+  EXPECT_GT(ungated.dip_injected, 0);     // Thrun's rule injects then
+  EXPECT_EQ(gated.dip_injected, 0);       // the gate does not: the estimate still matches
+  EXPECT_GT(gated.lost_injected, 0);      // and it does once the estimate no longer matches
+}

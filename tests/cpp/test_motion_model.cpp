@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <stdexcept>
 
 #include "aerloc/motion_model.hpp"
 
@@ -36,6 +37,8 @@ TEST(MotionModel, DefaultsAreTheAblationsChoice) {
   EXPECT_DOUBLE_EQ(p.sigma_xy_m, 2.0);
   EXPECT_EQ(p.noise, aerloc::MotionNoise::kFixed);
   EXPECT_GT(p.failure_inflation, 1.0);
+  EXPECT_EQ(p.failure_prior, aerloc::MotionPrior::kRecentMean);
+  EXPECT_EQ(p.failure_window, 10);  // docs/odometry.md, "When odometry fails"
 }
 
 // The paper's noise (10 m, 5°), which the tests below check the spread of.
@@ -82,7 +85,7 @@ TEST(MotionModel, NoiseHasTheConfiguredSpread) {
   EXPECT_NEAR(stddev(p.yaw), 5.0 * kPi / 180.0, 0.003);
 }
 
-TEST(MotionModel, FailureUsesLastValidMotionWithInflatedNoise) {
+TEST(MotionModel, FailureUsesTheRecentMotionWithInflatedNoise) {
   aerloc::OdometryMotionModel model(paper_noise());
   std::mt19937_64 rng(11);
   aerloc::Particles p = cloud(40000, 0.0, 0.0, 0.0);
@@ -93,6 +96,51 @@ TEST(MotionModel, FailureUsesLastValidMotionWithInflatedNoise) {
   EXPECT_NEAR(p.x.mean(), 30.0, 1.0);
   EXPECT_NEAR(stddev(p.x), 30.0, 1.0);  // 3 × 10 m
   EXPECT_NEAR(stddev(p.yaw), 3 * 5.0 * kPi / 180.0, 0.01);
+}
+
+TEST(MotionModel, FailurePriorIsTheMeanOfTheLastWindowValidSteps) {
+  aerloc::OdometryMotionModelParams params;
+  params.sigma_xy_m = 0;
+  params.sigma_yaw_rad = 0;
+  params.failure_window = 4;
+  aerloc::OdometryMotionModel model(params);
+  std::mt19937_64 rng(2);
+  aerloc::Particles p = cloud(1, 0.0, 0.0, 0.0);
+  // Six valid steps: only the last four count. Their turns alternate, so repeating the last one
+  // (+0.2 rad) would turn the estimate in circles; their mean turns it by 0.
+  const double turns[] = {0.9, 0.9, -0.2, 0.2, -0.2, 0.2};
+  const double forwards[] = {100.0, 100.0, 8.0, 10.0, 12.0, 10.0};
+  for (int i = 0; i < 6; ++i) model.apply(p, odo(forwards[i], 1.0, turns[i]), rng);
+  p = cloud(1, 0.0, 0.0, 0.0);
+  model.apply(p, odo(99.0, 99.0, 1.0, /*valid=*/false), rng);  // invalid values are ignored
+  EXPECT_NEAR(model.last_applied().forward_m, 10.0, 1e-12);
+  EXPECT_NEAR(model.last_applied().left_m, 1.0, 1e-12);
+  EXPECT_NEAR(model.last_applied().dyaw_rad, 0.0, 1e-12);
+  EXPECT_NEAR(p.x[0], 10.0, 1e-12);
+  EXPECT_NEAR(p.y[0], 1.0, 1e-12);
+  // A failure adds nothing to the window: the next failure applies the same motion.
+  model.apply(p, odo(0.0, 0.0, 0.0, false), rng);
+  EXPECT_NEAR(p.x[0], 20.0, 1e-12);
+  EXPECT_NEAR(p.yaw[0], 0.0, 1e-12);
+  // Window 1 repeats the last valid step; before any valid step a failure holds still.
+  params.failure_window = 1;
+  aerloc::OdometryMotionModel last(params);
+  last.apply(p, odo(0.0, 0.0, 0.0, false), rng);
+  EXPECT_NEAR(last.last_applied().forward_m, 0.0, 1e-12);
+  for (int i = 0; i < 6; ++i) last.apply(p, odo(forwards[i], 1.0, turns[i]), rng);
+  last.apply(p, odo(0.0, 0.0, 0.0, false), rng);
+  EXPECT_NEAR(last.last_applied().dyaw_rad, 0.2, 1e-12);
+  EXPECT_NEAR(last.last_applied().forward_m, 10.0, 1e-12);
+  // reset() forgets the window.
+  last.reset();
+  last.apply(p, odo(0.0, 0.0, 0.0, false), rng);
+  EXPECT_NEAR(last.last_applied().forward_m, 0.0, 1e-12);
+}
+
+TEST(MotionModel, RefusesAnEmptyFailureWindow) {
+  aerloc::OdometryMotionModelParams params;
+  params.failure_window = 0;
+  EXPECT_THROW(aerloc::OdometryMotionModel{params}, std::invalid_argument);
 }
 
 TEST(MotionModel, FailureWithZeroPriorHoldsStill) {

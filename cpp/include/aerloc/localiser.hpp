@@ -105,6 +105,20 @@ struct SearchInjectionParams {
   double max_cluster_weight = 0.5;
 };
 
+/// When recovery (recovery.hpp) may inject: the likelihood monitor fires on every dip of the
+/// average likelihood, also while the aircraft is tracked, and particles injected then around
+/// the frame's best matches can outgrow a true lock at an aliased place (docs/reliability.md
+/// §1.7). With the calibrated likelihood, the estimate's own match decides whether it is lost.
+struct RecoveryGateParams {
+  /// Inject only while the running mean of LLR(z) at the estimate (ConfidenceCheckParams::alpha)
+  /// is below max_estimate_log_ratio, or there is none yet. Off, or with the paper's
+  /// likelihood: whenever the monitor says so (Thrun's augmented MCL).
+  bool enabled = true;
+  /// 0, as the converged flag's min_mean_log_ratio: the estimate matches no better than a
+  /// place matches a true pose as often as a false one.
+  double max_estimate_log_ratio = 0.0;
+};
+
 /// Parameters of Localiser: the choice of measurement and odometry, then one struct per
 /// component (only the chosen ones are used).
 struct LocaliserParams {
@@ -126,6 +140,7 @@ struct LocaliserParams {
   BriefMeasurementModelParams brief;
   ClassCountMeasurementModelParams class_counts;
   ParticleFilterParams filter;
+  RecoveryGateParams recovery_gate;
   ConfidenceCheckParams confidence;
   /// Frames larger than this (longest side, pixels) are downscaled (INTER_AREA) before ORB:
   /// odometry needs only a few hundred features. 0 = never.
@@ -290,6 +305,8 @@ class Localiser {
   /// Where the last estimate is now if it moved by `motion` (none before the first estimate
   /// of an initialisation).
   std::optional<Eigen::Vector2d> last_estimate_moved(const OdometryResult& motion) const;
+  /// Recovery may inject at this step (RecoveryGateParams), after check_confidence().
+  bool recovery_gate_open() const;
   int update(const Observation& observation);
 
   LocaliserParams params_;

@@ -4,6 +4,7 @@
 // docs/conventions.md.
 #pragma once
 
+#include <deque>
 #include <random>
 #include <utility>
 
@@ -16,9 +17,10 @@ namespace aerloc {
 enum class MotionPrior {
   /// Hold still: safest when nothing is known about the platform.
   kZero,
-  /// Repeat the last valid odometry: an aircraft keeps flying at roughly constant velocity
-  /// between frames, so this is the better guess (default).
-  kLastValid,
+  /// The mean of the last failure_window valid steps (forward, left and turn): an aircraft
+  /// keeps roughly its velocity and turn rate, while one step's turn is mostly noise that,
+  /// repeated over a run of failures, would fly the estimate in circles (default).
+  kRecentMean,
 };
 
 /// How the per-step noise is chosen.
@@ -53,7 +55,11 @@ struct OdometryMotionModelParams {
   /// Noise multiplier on both σ when odometry failed: the prior is only a guess.
   double failure_inflation = 3.0;
   /// Motion assumed when odometry failed.
-  MotionPrior failure_prior = MotionPrior::kLastValid;
+  MotionPrior failure_prior = MotionPrior::kRecentMean;
+  /// kRecentMean: how many of the last valid steps it averages (1 = repeat the last step).
+  /// 10 from the dead-reckoning study of docs/odometry.md ("When odometry fails"): over runs of
+  /// 20 failed steps it ends a median 33 m off the truth, repeating the last step 63 m.
+  int failure_window = 10;
 };
 
 /// Propagates particles with the odometry u_t = (forward, left, dyaw) (eq. 3):
@@ -63,7 +69,8 @@ struct OdometryMotionModelParams {
 /// measured in the body frame at t−1, hence R(yaw_{t−1}) (docs/conventions.md).
 class OdometryMotionModel {
  public:
-  explicit OdometryMotionModel(const OdometryMotionModelParams& params = {}) : params_(params) {}
+  /// Throws std::invalid_argument when failure_window < 1.
+  explicit OdometryMotionModel(const OdometryMotionModelParams& params = {});
 
   /// Applies one step. `odometry.valid == false` uses the failure prior with inflated noise.
   void apply(Particles& particles, const OdometryResult& odometry, std::mt19937_64& rng);
@@ -75,13 +82,16 @@ class OdometryMotionModel {
   const OdometryResult& last_applied() const { return applied_; }
   const OdometryMotionModelParams& params() const { return params_; }
   void reset() {
-    last_valid_ = OdometryResult{};
+    recent_.clear();
     applied_ = OdometryResult{};
   }
 
  private:
+  /// The failure prior's motion: zero, or the mean of the recent valid steps (zero before any).
+  OdometryResult failure_motion() const;
+
   OdometryMotionModelParams params_;
-  OdometryResult last_valid_;  // zero motion until the first valid odometry
+  std::deque<OdometryResult> recent_;  // the last failure_window valid steps, newest last
   OdometryResult applied_;
 };
 

@@ -126,9 +126,10 @@ class ParticleFilter {
   /// Step 5 with recovery (augmented MCL): when the likelihood monitor gives an injection
   /// probability p > 0, resample (to resample_count()) and replace each particle with
   /// probability p by one drawn from `sampler` (by default uniformly over the injection bounds
-  /// and yaw), then tell the monitor (RecoveryParams::reset_after_injection). Otherwise
+  /// and yaw), then tell the monitor (RecoveryParams::reset_after_injection). Otherwise, or
+  /// when the caller withholds it (`allow_injection` false: Localiser's RecoveryGateParams),
   /// resample_if_needed().
-  ResampleResult resample_or_inject(const InjectionSampler& sampler = {});
+  ResampleResult resample_or_inject(const InjectionSampler& sampler = {}, bool allow_injection = true);
   /// Where resample_or_inject() draws from (init_uniform() sets it too).
   void set_injection_bounds(const Bounds& bounds);
   /// After normalise(): replaces each particle with probability `share` by one drawn from

@@ -5,6 +5,7 @@
     python -m train.evaluate recall --models ../models --rotated  (+ rotated-pair recall)
     python -m train.evaluate orientation --models ../models
     python -m train.evaluate flights --config python/train/configs/eval/paper.yaml --out out/eval/paper
+    python -m train.evaluate failure-prior --out docs/results/odometry/failure_prior
     python -m train.evaluate terrain --models ../models --out ../models/terrain_val.json
     python -m train.evaluate detector --models ../models        (building detector, val crops)
 
@@ -62,7 +63,7 @@ from ..embedding.model import recall_at_fraction, true_match_ranks
 from ..sim import appearance
 from ..terrain import export as terrain_export
 from ..training.onnx_io import ExportError, load_run
-from . import comparison, lock_curves
+from . import comparison, failure_prior, lock_curves
 from .flights import command as flights_command
 
 PERCENTS = np.round(np.concatenate([np.arange(0.1, 1.0, 0.1), np.arange(1, 20.5, 0.5)]), 2)
@@ -288,6 +289,8 @@ def main(argv: list[str] | None = None) -> None:
                                                             "(docs/second_paper.md)"))
     lock_curves.add_arguments(sub.add_parser("lock-curves", help="locked within N steps against N, for "
                                                                   "several flights runs (issue 18)"))
+    failure_prior.add_arguments(sub.add_parser("failure-prior", help="dead reckoning over runs of failed "
+                                                                     "odometry: which motion prior (issue 14)"))
     detector = sub.add_parser("detector", help="building detector: precision, recall, F1 at IoU "
                                                "0.5 and count error on random crops")
     detector.add_argument("--models", type=Path, required=True,
@@ -317,6 +320,8 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(comparison.run(args))
     if args.command == "lock-curves":
         raise SystemExit(lock_curves.run(args))
+    if args.command == "failure-prior":
+        raise SystemExit(failure_prior.run(args))
     if args.command == "detector":
         evaluate_detector(args)
         return

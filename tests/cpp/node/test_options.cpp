@@ -206,6 +206,21 @@ TEST(ParseOptions, ConfidenceAlphaIsParsedAndChecked) {
   expect_refused({"--grid", "g", "--confidence-hold-odometry", "1"}, {"--confidence-hold-odometry", "on or off"});
 }
 
+TEST(ParseOptions, OdometryFailureWindowAndRecoveryGateAreParsedAndChecked) {
+  const auto defaults = parse({"--grid", "g"}).options.localiser;
+  EXPECT_EQ(defaults.motion.failure_window, 10);
+  EXPECT_TRUE(defaults.recovery_gate.enabled);
+  EXPECT_EQ(parse({"--grid", "g", "--odometry-failure-window", "1"}).options.localiser.motion.failure_window, 1);
+  expect_refused({"--grid", "g", "--odometry-failure-window", "0"}, {"--odometry-failure-window"});
+  expect_refused({"--grid", "g", "--odometry-failure-window", "2.5"}, {"--odometry-failure-window"});
+  EXPECT_FALSE(parse({"--grid", "g", "--recovery-gate", "off"}).options.localiser.recovery_gate.enabled);
+  expect_refused({"--grid", "g", "--recovery-gate", "yes"}, {"--recovery-gate", "on or off"});
+  const std::string help = aerloc_node::help_text();
+  EXPECT_NE(help.find("--odometry-failure-window N"), std::string::npos);
+  EXPECT_NE(help.find("valid steps, noise inflated (default 10;"), std::string::npos);
+  EXPECT_NE(help.find("--recovery-gate on|off"), std::string::npos);
+}
+
 TEST(ParseOptions, FollowRatioIsParsedAndChecked) {
   EXPECT_DOUBLE_EQ(parse({"--grid", "g"}).options.localiser.filter.follow_switch_ratio, 2.0);
   EXPECT_DOUBLE_EQ(parse({"--grid", "g", "--follow-ratio", "1"}).options.localiser.filter.follow_switch_ratio, 1.0);
