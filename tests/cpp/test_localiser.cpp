@@ -69,6 +69,21 @@ std::shared_ptr<const aerloc::DescriptorGrid> distinct_entry_grid() {
       w, h, th, 16, std::array<double, 6>{0.0, 80.0, 0.0, 2000.0, 0.0, -80.0}, data, 115.2, 32.0, 64, "EPSG:32618");
 }
 
+// Over constant_grid(): 500 particles, the calibrated table LLR(z) = 2 − z/16 and motion noise
+// small enough that the cloud stays tight over the 40 m area; a camera descriptor 32·e₀ + z·e₁
+// is z from every map entry.
+aerloc::LocaliserParams tight_calibrated_params() {
+  aerloc::LocaliserParams params;
+  params.filter.initial_particles = 500;
+  params.filter.kld.min_particles = 500;
+  params.measurement.likelihood = aerloc::LikelihoodKind::kCalibrated;
+  params.measurement.calibrated.z = {0.0, 64.0};
+  params.measurement.calibrated.log_ratio = {2.0, -2.0};
+  params.motion.sigma_xy_m = 0.2;
+  params.motion.sigma_yaw_rad = 0.01;
+  return params;
+}
+
 // A textured frame (the localiser skips the update of a blank one).
 cv::Mat textured_frame() {
   cv::Mat textured(128, 128, CV_8UC1);
@@ -380,16 +395,9 @@ TEST(Localiser, ConfidenceCheckClearsTheFlagWhereTheCameraDoesNotMatchTheEstimat
   cv::Mat frame(120, 120, CV_8UC1);
   cv::randu(frame, 0, 255);
   auto flag_after = [&](double z, bool enabled) {
-    aerloc::LocaliserParams params;
-    params.filter.initial_particles = 500;
-    params.filter.kld.min_particles = 500;
-    params.measurement.likelihood = aerloc::LikelihoodKind::kCalibrated;
-    params.measurement.calibrated.z = {0.0, 64.0};
-    params.measurement.calibrated.log_ratio = {2.0, -2.0};  // LLR(z) = 2 − z/16
+    aerloc::LocaliserParams params = tight_calibrated_params();
     params.confidence.enabled = enabled;
     params.confidence.hold_steps = 15;
-    params.motion.sigma_xy_m = 0.2;  // the cloud stays tight over the 40 m area
-    params.motion.sigma_yaw_rad = 0.01;
     aerloc::Localiser loc(params, grid, [&](const cv::Mat&, double) {
       Eigen::VectorXf d = Eigen::VectorXf::Zero(16);
       d[0] = 32.f;
@@ -698,16 +706,9 @@ TEST(Localiser, ConfidenceCheckRestartsTheHoldWhereTheOdometryBreaks) {
   cv::randu(unrelated, 0, 255);
   constexpr int kBreak = 40, kHold = 15;
   auto run = [&](bool hold_needs_odometry) {
-    aerloc::LocaliserParams params;
-    params.filter.initial_particles = 500;
-    params.filter.kld.min_particles = 500;
-    params.measurement.likelihood = aerloc::LikelihoodKind::kCalibrated;
-    params.measurement.calibrated.z = {0.0, 64.0};
-    params.measurement.calibrated.log_ratio = {2.0, -2.0};
+    aerloc::LocaliserParams params = tight_calibrated_params();
     params.confidence.hold_steps = kHold;
     params.confidence.hold_needs_odometry = hold_needs_odometry;
-    params.motion.sigma_xy_m = 0.2;
-    params.motion.sigma_yaw_rad = 0.01;
     aerloc::Localiser loc(params, grid, [&](const cv::Mat&, double) {
       Eigen::VectorXf d = Eigen::VectorXf::Zero(16);
       d[0] = 32.f;
@@ -739,15 +740,8 @@ TEST(Localiser, RecoveryGateInjectsOnlyWhileTheEstimateLooksLost) {
   const cv::Mat frame = textured_frame();
   struct Counts { int dip_injected = 0, dip_steps_firing = 0, lost_injected = 0; };
   const auto run = [&](bool gate) {
-    aerloc::LocaliserParams params;
-    params.filter.initial_particles = 500;
-    params.filter.kld.min_particles = 500;
-    params.measurement.likelihood = aerloc::LikelihoodKind::kCalibrated;
-    params.measurement.calibrated.z = {0.0, 64.0};
-    params.measurement.calibrated.log_ratio = {2.0, -2.0};  // LLR(z) = 2 − z/16
+    aerloc::LocaliserParams params = tight_calibrated_params();
     params.recovery_gate.enabled = gate;
-    params.motion.sigma_xy_m = 0.2;
-    params.motion.sigma_yaw_rad = 0.01;
     int step = 0;
     // The camera's descriptor z from the map's: a good match (LLR 1.5), a dip that still
     // matches (LLR 0.5: the monitor's short-term average falls to e^−1 of its long-term one),
