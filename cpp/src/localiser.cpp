@@ -329,6 +329,7 @@ LocaliserResult Localiser::step(const cv::Mat& image, const cv::Mat& valid_mask,
   if (!r.update_skipped) {
     // The scan is one pass over the grid: only on a step that draws around this frame's matches.
     const bool injecting = filter_.monitor().injection_probability() > 0.0 && recovery_gate_open();
+    r.estimate.recovering = injecting;  // status_t: recovery is injecting (the monitor alone may doubt)
     const bool retrieval_recovery = injecting && params_.recovery_injection == RecoveryInjection::kRetrieval;
     const bool searching = params_.search.share > 0.0 && r.estimate.cluster_weight < params_.search.max_cluster_weight;
     std::vector<GridMatch> matches;

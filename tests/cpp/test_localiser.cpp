@@ -738,7 +738,7 @@ TEST(Localiser, ConfidenceCheckRestartsTheHoldWhereTheOdometryBreaks) {
 TEST(Localiser, RecoveryGateInjectsOnlyWhileTheEstimateLooksLost) {
   const auto grid = constant_grid();  // every node 32·e₀: all particles weigh the same
   const cv::Mat frame = textured_frame();
-  struct Counts { int dip_injected = 0, dip_steps_firing = 0, lost_injected = 0; };
+  struct Counts { int dip_injected = 0, dip_steps_firing = 0, dip_steps_recovering = 0, lost_injected = 0; };
   const auto run = [&](bool gate) {
     aerloc::LocaliserParams params = tight_calibrated_params();
     params.recovery_gate.enabled = gate;
@@ -760,6 +760,7 @@ TEST(Localiser, RecoveryGateInjectsOnlyWhileTheEstimateLooksLost) {
       if (step >= 30 && step < 45) {
         c.dip_injected += r.injected;
         c.dip_steps_firing += loc.filter().monitor().lost_probability() > 0.0;
+        c.dip_steps_recovering += r.estimate.recovering;
         EXPECT_GT(r.estimate_log_ratio, 0.0) << "step " << step;
       } else if (step >= 45) {
         c.lost_injected += r.injected;
@@ -771,5 +772,7 @@ TEST(Localiser, RecoveryGateInjectsOnlyWhileTheEstimateLooksLost) {
   EXPECT_GT(gated.dip_steps_firing, 0);   // the monitor fires during the dip either way
   EXPECT_GT(ungated.dip_injected, 0);     // Thrun's rule injects then
   EXPECT_EQ(gated.dip_injected, 0);       // the gate does not: the estimate still matches
+  EXPECT_EQ(gated.dip_steps_recovering, 0);  // and status_t does not say it is recovering
+  EXPECT_GT(ungated.dip_steps_recovering, 0);
   EXPECT_GT(gated.lost_injected, 0);      // and it does once the estimate no longer matches
 }
