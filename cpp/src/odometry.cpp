@@ -205,9 +205,12 @@ cv::Mat odometry_working_image(const cv::Mat& grey, const OdometryResolution& re
 
 bool odometry_working_mask(const cv::Mat& valid_mask, const cv::Size& frame_size, const cv::Size& working,
                            int margin_px, cv::Mat* out) {
-  out->release();
-  if (valid_mask.empty()) return true;
-  if (valid_mask.type() != CV_8UC1 || valid_mask.size() != frame_size) return false;
+  // *out keeps its buffer from frame to frame (copyTo, resize and erode reuse it); released only
+  // where it must come out empty.
+  if (valid_mask.empty() || valid_mask.type() != CV_8UC1 || valid_mask.size() != frame_size) {
+    out->release();
+    return valid_mask.empty();
+  }
   // Nearest neighbour: the margin that follows is far wider than a pixel of resampling.
   if (working == frame_size)
     valid_mask.copyTo(*out);
