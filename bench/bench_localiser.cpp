@@ -146,18 +146,21 @@ struct Run {
   std::vector<std::vector<double>> stages;  // one vector per row of kRows, one value per step
   std::vector<double> resample_when_done;   // resample time of the steps that resampled
   int64_t odometry_failures = 0;            // over all steps: the frames must be trackable
-  int threads = 0;
+  std::string label;                        // how the step ran: OpenCV threads, concurrency
 };
 
 const char* const kRows[] = {"embedding", "odometry", "predict", "update (+ normalise, estimate)",
                              "resample", "odometry + filter", "total step"};
 
 Run run(const BenchParams& p, std::shared_ptr<const aerloc::DescriptorGrid> grid,
-        const std::vector<cv::Mat>& frames, int threads) {
+        const std::vector<cv::Mat>& frames, int threads, bool concurrent) {
   cv::setNumThreads(threads);
   Run out;
-  out.threads = cv::getNumThreads();
+  const int n = cv::getNumThreads();
+  out.label = concurrent ? "concurrent, " + std::to_string(n) + " OpenCV thread" + (n == 1 ? "" : "s")
+                         : std::to_string(n) + " thread" + (n == 1 ? "" : "s");
   aerloc::LocaliserParams lp;
+  lp.concurrent_observation = concurrent;
   lp.embedder.model_path = p.model;
   lp.filter.initial_particles = p.particles;
   lp.filter.schedule = aerloc::ParticleSchedule::kPaperDecay;
@@ -370,7 +373,7 @@ void scale_child(const BenchParams& p) {
     const aerloc::DescriptorGrid again = aerloc::DescriptorGrid::load(path);
     warm_ms = std::min(warm_ms, ms_since(t0));
   }
-  const Run r = run(p, grid, frames, 1);
+  const Run r = run(p, grid, frames, 1, false);
   const Memory stepped = memory_now();
 
   // Worst case for memory and cache: one update's lookups at uniform random points of the whole
@@ -474,8 +477,10 @@ int main(int argc, char** argv) {
   const int default_threads = cv::getNumThreads();
   std::vector<Run> runs;
   try {
-    runs.push_back(run(p, grid, frames, 1));
-    runs.push_back(run(p, grid, frames, default_threads));
+    // One core, all stages in turn; OpenCV's own threads; the observation on a second thread.
+    runs.push_back(run(p, grid, frames, 1, false));
+    runs.push_back(run(p, grid, frames, default_threads, false));
+    runs.push_back(run(p, grid, frames, 1, true));
   } catch (const std::exception& e) {
     kCli.fail(e.what(), 1);
   }
@@ -485,7 +490,7 @@ int main(int argc, char** argv) {
               p.particles, p.steps, p.warmup, p.image_px, p.image_px, p.footprint_m, p.speed_mps,
               CV_VERSION);
   std::printf("| stage (ms per step) |");
-  for (const Run& r : runs) std::printf(" %d thread%s median | p90 |", r.threads, r.threads == 1 ? "" : "s");
+  for (const Run& r : runs) std::printf(" %s median | p90 |", r.label.c_str());
   std::printf("\n|---|");
   for (size_t n = 0; n < runs.size(); ++n) std::printf("---:|---:|");
   std::printf("\n");
@@ -504,9 +509,8 @@ int main(int argc, char** argv) {
   }
   std::printf("\n\nresampled in");
   for (const Run& r : runs)
-    std::printf(" %zu/%d steps, odometry failed in %lld/%d (%d thread%s);", r.resample_when_done.size(),
-                p.steps, static_cast<long long>(r.odometry_failures), p.warmup + p.steps - 1, r.threads,
-                r.threads == 1 ? "" : "s");
+    std::printf(" %zu/%d steps, odometry failed in %lld/%d (%s);", r.resample_when_done.size(),
+                p.steps, static_cast<long long>(r.odometry_failures), p.warmup + p.steps - 1, r.label.c_str());
   std::printf("\n");
 
   TempDir tmp(p.tmp_dir);
@@ -516,7 +520,7 @@ int main(int argc, char** argv) {
   try {
     for (aerloc::GridDtype dtype : kDtypes) {
       const auto g = as_dtype(*grid, dtype, tmp);
-      const Stats s = stats(run(p, g, frames, 1).stages[3]);
+      const Stats s = stats(run(p, g, frames, 1, false).stages[3]);
       std::printf("| %s | %.2f | %.2f | %.2f |\n", aerloc::grid_dtype_name(dtype), g->data_bytes() / 1e6, s.median, s.p90);
     }
   } catch (const std::exception& e) {

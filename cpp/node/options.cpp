@@ -190,6 +190,8 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
       else usage_error("bad value '" + v + "' for --particles-schedule (need kld or paper)");
     }
     else if (arg == "--min-texture-std") o.localiser.min_texture_std = parse_double(arg, value(), 0.0, 255.0);
+    else if (arg == "--concurrent-observation")
+      o.localiser.concurrent_observation = parse_on_off(arg, value());
     else if (arg == "--recovery")
       o.localiser.filter.recovery.enabled = parse_on_off(arg, value());
     else if (arg == "--recovery-alpha-slow")
@@ -359,6 +361,9 @@ std::string help_text() {
       "  --min-texture-std V      frames whose grey-level standard deviation is below V (fog, water,\n"
       "                           a blank frame) skip the measurement update: predict only (default %g;\n"
       "                           0 = never skip)\n"
+      "  --concurrent-observation on|off  run the camera-side network on a second thread while the\n"
+      "                           odometry and the prediction run: the same result, a shorter step\n"
+      "                           on two or more cores (default %s; off for a single core)\n"
       "\n"
       "lost-aircraft recovery (augmented MCL, docs/reliability.md):\n"
       "  --recovery on|off        inject particles uniformly over the grid when the short-term\n"
@@ -407,7 +412,7 @@ std::string help_text() {
       d.motion.sigma_xy_m, d.motion.sigma_yaw_rad / kDegree, d.motion.failure_window, d.measurement.sharpness, d.confidence.min_mean_log_ratio, d.confidence.alpha, 1.0 / d.confidence.alpha, d.confidence.frame_above_floor ? "on" : "off", d.confidence.hold_steps,
       d.confidence.hold_needs_odometry ? "on" : "off",
       d.filter.convergence_threshold_m, d.filter.follow_switch_ratio, static_cast<unsigned long long>(d.filter.seed),
-      d.min_texture_std, d.filter.recovery.enabled ? "on" : "off", d.filter.recovery.alpha_slow,
+      d.min_texture_std, d.concurrent_observation ? "on" : "off", d.filter.recovery.enabled ? "on" : "off", d.filter.recovery.alpha_slow,
       d.filter.recovery.alpha_fast, d.filter.recovery.tolerance,
       d.filter.recovery.max_injection_fraction, d.recovery_gate.enabled ? "on" : "off", ImageLimits{}.max_pixels,
       od.attitude_channel.c_str(), od.attitude_max_age_ms, od.max_tilt_deg, od.odometry_max_tilt_deg);

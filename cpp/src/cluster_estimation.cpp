@@ -187,11 +187,14 @@ std::vector<Cluster> cluster_particles(const Particles& particles, const Eigen::
     for (size_t m = cell_start[cell]; m < cell_start[cell + 1]; ++m) {
       const int i = keyed[m].second;
       const double w = weights[i];
+      // One load of the yaw for both: the compiler then computes them in one sincos call (a
+      // store to the sums between two loads could alias the particles, which kept it from that).
+      const double yaw = particles.yaw[i];
       a.w += w;
       a.x += w * particles.x[i];
       a.y += w * particles.y[i];
-      a.s += w * std::sin(particles.yaw[i]);
-      a.c += w * std::cos(particles.yaw[i]);
+      a.s += w * std::sin(yaw);
+      a.c += w * std::cos(yaw);
       ++a.n;
     }
   }

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <future>
 #include <memory>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
@@ -288,14 +289,21 @@ LocaliserResult Localiser::step(const cv::Mat& image, const cv::Mat& valid_mask,
   r.update_skipped = !measure || (params_.min_texture_std > 0.0 && r.texture_std < params_.min_texture_std);
 
   // 1. Observe: the camera-side network on the frame, F(Y_t) (paper 1, §V.A) or the terrain
-  // classes / object detections Î (paper 2, §IV).
-  auto t0 = Clock::now();
+  // classes / object detections Î (paper 2, §IV); on its own thread where concurrent.
   Observation observation;
-  if (!r.update_skipped) observation = observe(image, metres_per_pixel);
-  r.timings.embed = ms_since(t0);
+  const auto observe_frame = [&] {
+    const auto t = Clock::now();
+    if (!r.update_skipped) observation = observe(image, metres_per_pixel);
+    r.timings.embed = ms_since(t);
+  };
+  std::future<void> observing;
+  if (params_.concurrent_observation)
+    observing = std::async(std::launch::async, observe_frame);
+  else
+    observe_frame();
 
   // 2. Visual odometry u_t between t−1 and t (paper 1 §V.B, or paper 2's Lucas–Kanade flow).
-  t0 = Clock::now();
+  auto t0 = Clock::now();
   r.odometry = std::visit([&](auto& odometry) { return odometry.update(*frame, odo_mpp, *mask); }, odometry_);
   r.timings.odometry = ms_since(t0);
 
@@ -307,6 +315,7 @@ LocaliserResult Localiser::step(const cv::Mat& image, const cv::Mat& valid_mask,
   }
   has_previous_frame_ = true;
   r.timings.predict = ms_since(t0);
+  if (observing.valid()) observing.get();  // rethrows what observe threw
 
   // 4. Update: ω_t = ω_{t−1} P(z_t | x_t), then normalise (§V.A); estimate from the weighted set.
   // A textureless frame leaves the (normalised) weights as they are.

@@ -46,21 +46,29 @@ void OdometryMotionModel::apply(Particles& particles, const OdometryResult& odom
     u = failure_motion();
   }
   applied_ = u;
-  // Standard normals scaled by σ, so that σ = 0 (noise-free, tests) is allowed.
-  std::normal_distribution<double> normal(0.0, 1.0);
   // A failed step has no inliers to judge by: the last valid step's noise, inflated.
   const auto [base_xy, base_yaw] =
       sigmas(odometry.valid || recent_.empty() ? odometry : recent_.back());
   const double sigma_yaw = base_yaw * inflation;
   const double sigma_xy = base_xy * inflation;
   const int n = particles.size();
+  if (n == 0) return;
+  // Standard normals scaled by σ, so that σ = 0 (noise-free, tests) is allowed. One row per
+  // component, drawn in bulk by OpenCV's ziggurat sampler (cv::RNG, seeded from `rng` so that the
+  // same seed gives the same run): std::normal_distribution's polar method, with a logarithm and
+  // a rejection loop per draw, made up most of the predict stage (bench/README.md).
+  noise_.create(3, n, CV_64F);
+  cv::RNG(rng()).fill(noise_, cv::RNG::NORMAL, 0.0, 1.0);
+  const double* nx = noise_.ptr<double>(0);
+  const double* ny = noise_.ptr<double>(1);
+  const double* nyaw = noise_.ptr<double>(2);
   for (int i = 0; i < n; ++i) {
     const double yaw0 = particles.yaw[i];
     const double c = std::cos(yaw0), s = std::sin(yaw0);
     // Position first: the displacement is in the body frame at t−1, rotated by yaw_{t−1}.
-    particles.x[i] += c * u.forward_m - s * u.left_m + sigma_xy * normal(rng);
-    particles.y[i] += s * u.forward_m + c * u.left_m + sigma_xy * normal(rng);
-    particles.yaw[i] = wrap_angle(yaw0 + u.dyaw_rad + sigma_yaw * normal(rng));
+    particles.x[i] += c * u.forward_m - s * u.left_m + sigma_xy * nx[i];
+    particles.y[i] += s * u.forward_m + c * u.left_m + sigma_xy * ny[i];
+    particles.yaw[i] = wrap_angle(yaw0 + u.dyaw_rad + sigma_yaw * nyaw[i]);
   }
 }
 

@@ -73,7 +73,8 @@ double ParticleFilter::normalise() {
   if (!std::isfinite(max)) {  // all −∞ or NaN: restart from uniform weights
     particles_.log_weight.setConstant(-std::log(static_cast<double>(particles_.size())));
   } else {
-    const double sum = (particles_.log_weight - max).exp().sum();
+    const Eigen::ArrayXd scaled = (particles_.log_weight - max).exp();  // w_i · Σ/e^max
+    const double sum = scaled.sum();
     const double log_total = max + std::log(sum);
     // The weights were normalised before the update, so their new total is the weighted
     // average likelihood of the observation: what the lost-aircraft monitor follows.
@@ -82,6 +83,8 @@ double ParticleFilter::normalise() {
       monitor_.observe(average_likelihood_);
     }
     particles_.log_weight -= log_total;
+    updated_ = false;
+    return sum * sum / scaled.square().sum();  // 1/Σw² from the same exponentials
   }
   updated_ = false;
   return effective_particles();

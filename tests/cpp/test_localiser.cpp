@@ -4,6 +4,8 @@
 #include <cmath>
 #include <fstream>
 #include <memory>
+#include <stdexcept>
+#include <thread>
 
 #include "aerloc/localiser.hpp"
 #include "aerloc/camera_view.hpp"
@@ -156,6 +158,73 @@ TEST(Localiser, SyntheticFlightEndToEnd) {
   EXPECT_LT(std::abs(aerloc::wrap_angle(r.estimate.yaw - yaw)), 15.0 * kPi / 180.0);
   EXPECT_GT(r.estimate.effective_particles, 1.0);
   EXPECT_LE(r.estimate.particles, 5000);
+}
+
+TEST(Localiser, ConcurrentObservationGivesTheSameStepsAsSequential) {
+  // The observation depends only on the frame, so running it beside the odometry and the
+  // prediction must change nothing: the same estimates, odometry and particles, bit for bit.
+  const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
+  if (aerial.empty() || !exists(AERLOC_TINY_MODEL)) FAIL() << "dataset or tiny model missing";
+  aerloc::ImageEmbedderParams ep;
+  ep.model_path = AERLOC_TINY_MODEL;
+  ep.input_px = 64;
+  ep.footprint_m = 64 * kGsd;
+  aerloc::ImageEmbedder map_embedder(ep);
+  const auto grid = grid_from_aerial(aerial, map_embedder);
+  aerloc::LocaliserParams params;
+  params.embedder.model_path = AERLOC_TINY_MODEL;
+  params.filter.initial_particles = 3000;
+  params.filter.seed = 7;
+  params.concurrent_observation = false;
+  aerloc::Localiser sequential(params, grid);
+  params.concurrent_observation = true;
+  aerloc::Localiser concurrent(params, grid);
+  double x = 220.0, y = -260.0, yaw = 0.3;
+  for (int step = 0; step < 10; ++step) {
+    x += std::cos(yaw) * 7.0;
+    y += std::sin(yaw) * 7.0;
+    yaw += 0.03;
+    const cv::Mat frame = aerloc::render_camera_view({aerial, 0, 0, kGsd}, x, y, yaw, 128, kGsd);
+    const aerloc::LocaliserResult a = sequential.step(frame, kGsd, step);
+    const aerloc::LocaliserResult b = concurrent.step(frame, kGsd, step);
+    EXPECT_FALSE(a.update_skipped);
+    EXPECT_EQ(a.odometry.valid, b.odometry.valid);
+    EXPECT_EQ(a.odometry.forward_m, b.odometry.forward_m);
+    EXPECT_EQ(a.odometry.dyaw_rad, b.odometry.dyaw_rad);
+    EXPECT_EQ(a.estimate.x, b.estimate.x) << "step " << step;
+    EXPECT_EQ(a.estimate.y, b.estimate.y) << "step " << step;
+    EXPECT_EQ(a.estimate.yaw, b.estimate.yaw) << "step " << step;
+    EXPECT_EQ(a.estimate.cluster_weight, b.estimate.cluster_weight) << "step " << step;
+    EXPECT_EQ(a.resampled, b.resampled);
+    EXPECT_GT(b.timings.embed, 0.0);
+  }
+  const aerloc::Particles& pa = sequential.filter().particles();
+  const aerloc::Particles& pb = concurrent.filter().particles();
+  ASSERT_EQ(pa.size(), pb.size());
+  EXPECT_TRUE((pa.x == pb.x).all() && (pa.y == pb.y).all() && (pa.yaw == pb.yaw).all());
+  EXPECT_TRUE((pa.log_weight == pb.log_weight).all());
+}
+
+TEST(Localiser, ConcurrentObservationRunsOffTheCallersThreadAndPassesOnItsErrors) {
+  const auto grid = constant_grid();
+  for (const bool concurrent : {false, true}) {
+    aerloc::LocaliserParams params;
+    params.filter.initial_particles = 500;
+    params.concurrent_observation = concurrent;
+    std::thread::id observed_on;
+    bool fail = false;
+    aerloc::Localiser loc(params, grid, [&](const cv::Mat&, double) {
+      observed_on = std::this_thread::get_id();
+      if (fail) throw std::runtime_error("camera network failed");
+      Eigen::VectorXf d = Eigen::VectorXf::Zero(16);
+      d[0] = 32.f;
+      return d;
+    });
+    loc.step(textured_frame(), 0.4, 0);
+    EXPECT_EQ(observed_on == std::this_thread::get_id(), !concurrent) << "concurrent " << concurrent;
+    fail = true;
+    EXPECT_THROW(loc.step(textured_frame(), 0.4, 1), std::runtime_error) << "concurrent " << concurrent;
+  }
 }
 
 TEST(Localiser, CustomEmbedFunctionAndUnknownScale) {

@@ -150,6 +150,11 @@ struct LocaliserParams {
   /// the measurement update (and the embedding) is skipped and the filter only predicts, with
   /// the motion model's failure noise when odometry fails too. 0 = never skip.
   double min_texture_std = 2.0;
+  /// Observe on a second thread while the odometry and the prediction run on the caller's: the
+  /// two depend only on the frame, so a step's result is the same either way and its wall time
+  /// falls from embed + odometry + predict to about the longer of the two branches. false: all
+  /// stages on the caller's thread, one after the other (a single-core computer).
+  bool concurrent_observation = true;
 };
 
 /// Wall time of each stage of one step, milliseconds. `embed` is the camera-side network,

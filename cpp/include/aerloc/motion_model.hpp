@@ -5,6 +5,7 @@
 #pragma once
 
 #include <deque>
+#include <opencv2/core.hpp>
 #include <random>
 #include <utility>
 
@@ -93,6 +94,7 @@ class OdometryMotionModel {
   OdometryMotionModelParams params_;
   std::deque<OdometryResult> recent_;  // the last failure_window valid steps, newest last
   OdometryResult applied_;
+  cv::Mat noise_;  // 3 × N standard normals of the last apply(): kept to reuse its buffer
 };
 
 }  // namespace aerloc

@@ -221,6 +221,15 @@ TEST(ParseOptions, OdometryFailureWindowAndRecoveryGateAreParsedAndChecked) {
   EXPECT_NE(help.find("--recovery-gate on|off"), std::string::npos);
 }
 
+TEST(ParseOptions, ConcurrentObservationIsParsedAndChecked) {
+  EXPECT_TRUE(parse({"--grid", "g"}).options.localiser.concurrent_observation);
+  EXPECT_FALSE(parse({"--grid", "g", "--concurrent-observation", "off"}).options.localiser.concurrent_observation);
+  expect_refused({"--grid", "g", "--concurrent-observation", "2"}, {"--concurrent-observation", "on or off"});
+  const std::string help = aerloc_node::help_text();
+  EXPECT_NE(help.find("--concurrent-observation on|off"), std::string::npos);
+  EXPECT_NE(help.find("on two or more cores (default on;"), std::string::npos);
+}
+
 TEST(ParseOptions, FollowRatioIsParsedAndChecked) {
   EXPECT_DOUBLE_EQ(parse({"--grid", "g"}).options.localiser.filter.follow_switch_ratio, 2.0);
   EXPECT_DOUBLE_EQ(parse({"--grid", "g", "--follow-ratio", "1"}).options.localiser.filter.follow_switch_ratio, 1.0);
