@@ -75,6 +75,7 @@ struct SweepParams {
   double turn_deg = 0.5;    ///< yaw change per frame
   double fov_deg = 90;      ///< across the 800-px width
   bool mask = true;         ///< false: the odometry is not told which pixels are blank
+  bool attitude_input = true;  ///< false: every frame rectified as if level (no attitude message)
   int mask_margin_px = aerloc::HomographyOdometryParams{}.mask_margin_px;
   std::string area_dir = AERLOC_SOURCE_DIR "/demo";
 };
@@ -118,10 +119,11 @@ int tilt_sweep(const SweepParams& p, aerloc::NadirRectifierParams rp) {
   op.mask_margin_px = p.mask_margin_px;
   std::printf("aerloc_bench_camera --tilt-sweep: 800x600 px, %.0f° across, %.0f m above the demo mosaic, %d frames "
               "per row, %.0f m and %.1f° per frame, working %dx%d px at %.2f m/px, embedding limit %.0f°, odometry "
-              "views up to %.0f° with coverage >= %.2f, odometry mask %s (margin %d px)\n\n",
+              "views up to %.0f° with coverage >= %.2f, odometry mask %s (margin %d px), %s\n\n",
               p.fov_deg, p.altitude, p.frames, p.speed, p.turn_deg, rp.working_size.width, rp.working_size.height,
               rp.working_metres_per_pixel, rp.max_tilt_rad / kDeg, rp.odometry_max_tilt_rad / kDeg,
-              rp.odometry_min_coverage, p.mask ? "on" : "off", p.mask_margin_px);
+              rp.odometry_min_coverage, p.mask ? "on" : "off", p.mask_margin_px,
+              p.attitude_input ? "rectified with the true attitude" : "no attitude input: rectified as if level");
   std::printf("| tilt | direction | frames: embedding / odometry only / none | coverage mean | odometry valid %% | within 1 m %% | median error m | "
               "rectify CPU ms median |\n|---:|---|---|---:|---:|---:|---:|---:|\n");
   const double cx = mosaic.x0 + mosaic.image.cols * mosaic.gsd / 2, cy = mosaic.y0 - mosaic.image.rows * mosaic.gsd / 2;
@@ -147,7 +149,8 @@ int tilt_sweep(const SweepParams& p, aerloc::NadirRectifierParams rp) {
         const aerloc::Attitude attitude{roll0 + sway, pitch0 - sway};
         const cv::Mat raw = render_tilted(mosaic, camera, x, y, yaw, p.altitude, attitude.roll_rad, attitude.pitch_rad);
         const double c0 = thread_cpu_ms();
-        const aerloc::RectifiedFrame w = rectifier.rectify(raw, attitude, scale);
+        const aerloc::RectifiedFrame w =
+            rectifier.rectify(raw, p.attitude_input ? attitude : aerloc::Attitude{0.0, 0.0}, scale);
         cpu.push_back(thread_cpu_ms() - c0);
         coverage += w.coverage;
         ++views[w.usable() ? 0 : w.odometry_only() ? 1 : 2];
@@ -195,6 +198,7 @@ int main(int argc, char** argv) {
     if (arg == "--help" || arg == "-h") {
       std::printf("usage: aerloc_bench_camera [--frames N] [--altitude M] [--working-px S] [--working-mpp M]\n"
                   "       aerloc_bench_camera --tilt-sweep [--sweep-frames N] [--sweep-altitude M] [--sweep-fov-deg D] [--no-mask]\n"
+                  "                           [--no-attitude]\n"
                   "                           [--mask-margin PX] [--odometry-max-tilt-deg DEG] [--odometry-min-coverage C]\n"
                   "defaults: --frames %d --altitude %g --working-px %d --working-mpp %g --sweep-frames %d\n"
                   "          --sweep-altitude %g --sweep-fov-deg %g --mask-margin %d --odometry-max-tilt-deg %g --odometry-min-coverage %g\n"
@@ -209,6 +213,10 @@ int main(int argc, char** argv) {
     }
     if (arg == "--no-mask") {
       sp.mask = false;
+      continue;
+    }
+    if (arg == "--no-attitude") {
+      sp.attitude_input = false;
       continue;
     }
     if (a + 1 >= argc) kCli.fail("option " + arg + " needs a value (see --help)", 2);
