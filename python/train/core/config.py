@@ -39,6 +39,14 @@ DEFAULTS: dict = {
         # Multiples of 45° always among those R (the rest drawn from the other offsets): v3
         # still retrieved the half turn for 36.6% of images, where every other offset was ≤ 14%.
         "rotation_always": [],
+        # Aerial-branch camera-geometry augmentation (train.embedding.camera_residual): what
+        # rectification leaves behind, a residual tilt's keystone (roll and pitch each U(±tilt_deg)),
+        # re-centred because the shift part is shift_m's, and a leftover radial distortion
+        # moving the edge midpoints by U(±edge_distortion) of the half-width, on a view spanning
+        # U(fov_deg) of the camera's field (a 115 m view: 60° at 100 m, 22° at 300 m). 5° is
+        # wider than an autopilot's attitude error (about 1°; cameras.yaml's attitude_noise_deg).
+        "camera_residual": {"enabled": False, "p": 0.5, "tilt_deg": 5.0, "fov_deg": [20.0, 60.0],
+                            "edge_distortion": 0.03},
         # Aerial-branch appearance augmentation (train.embedding.photometric); p_*: per-view probability.
         "photometric": {
             "enabled": False,

@@ -19,7 +19,7 @@ from PIL import Image
 from ..core.atomic import atomic_path
 from ..core.config import cache_dir, data_root
 from ..core.geometry import GeoTransform, render_views
-from . import photometric
+from . import camera_residual, photometric
 
 # Tiles are separate islands: tile t gets its own frame, offset by t × this easting, so a
 # (x, y) position identifies the tile it lies on.
@@ -177,8 +177,9 @@ class TripletBatchSampler:
 
     With ``rotation_negatives`` R > 0 the batch's maps gain n·R rows after the n·K paired ones:
     location i's first view turned by R distinct multiples of 45° (the loss's rotation
-    negatives), the ``rotation_always`` ones among them. With ``photometric.enabled`` the aerial views are augmented (train.embedding.photometric)
-    before random erasing."""
+    negatives), the ``rotation_always`` ones among them. With ``camera_residual.enabled`` and
+    ``photometric.enabled`` the aerial views are warped (train.embedding.camera_residual) and
+    augmented (train.embedding.photometric), in that order, before random erasing."""
 
     def __init__(self, store: TileStore, config: dict, seed: int):
         self.store = store
@@ -234,6 +235,9 @@ class TripletBatchSampler:
         if self.data["rotation_negatives"]:
             _, rotated_maps = render_poses(self.store, self.rotated(poses), self.data["input_px"])
             maps = torch.cat([maps, rotated_maps])
+        # The camera's geometry first, then its light and sensor.
+        if self.data["camera_residual"]["enabled"]:
+            images = camera_residual.augment(images, self.data["camera_residual"], self.generator)
         if self.data["photometric"]["enabled"]:
             images = photometric.augment(images, self.data["photometric"], self.generator)
         erasing = self.data["erasing"]

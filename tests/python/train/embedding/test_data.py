@@ -174,14 +174,16 @@ def test_rotation_negatives_are_the_first_view_turned_by_other_multiples_of_45_d
     torch.testing.assert_close(batch["maps"][n * k:], direct)
 
 
-def test_photometric_augmentation_changes_the_images_only(tiny_config):
+# The camera residual is a small warp (a few pixels at the edges): a smaller mean change.
+@pytest.mark.parametrize("augmentation, change", [("photometric", 1.0), ("camera_residual", 0.2)])
+def test_aerial_augmentation_changes_the_images_only(tiny_config, augmentation, change):
     config = no_erasing(tiny_config)
     store = TileStore.from_config(config, "train")
     plain = TripletBatchSampler(store, config, seed=5).sample()
-    config["data"]["photometric"]["enabled"] = True
+    config["data"][augmentation]["enabled"] = True
     augmented = TripletBatchSampler(store, config, seed=5).sample()
     torch.testing.assert_close(plain["maps"], augmented["maps"])
-    assert (plain["images"] - augmented["images"]).abs().mean() > 1.0
+    assert (plain["images"] - augmented["images"]).abs().mean() > change
 
 
 def test_rotation_always_puts_the_half_turn_among_every_locations_negatives(tiny_config):
