@@ -36,6 +36,15 @@ std::shared_ptr<const aerloc::DescriptorGrid> grid_from_aerial(const cv::Mat& ae
       w, h, th, 16, std::array<double, 6>{x0, spacing, 0.0, y0, 0.0, -spacing}, data,
       px * kGsd, 32.0, px, "EPSG:32618");
 }
+// grid_from_aerial() with the tiny model as the map branch, at 64 px over 64 px of the aerial.
+std::shared_ptr<const aerloc::DescriptorGrid> tiny_model_grid(const cv::Mat& aerial) {
+  aerloc::ImageEmbedderParams ep;
+  ep.model_path = AERLOC_TINY_MODEL;
+  ep.input_px = 64;
+  ep.footprint_m = 64 * kGsd;
+  aerloc::ImageEmbedder map_embedder(ep);
+  return grid_from_aerial(aerial, map_embedder);
+}
 // A 40 m × 40 m grid (5 × 5 nodes, 8 orientations) whose every descriptor is 32·e₀: the
 // measurement says nothing about the place, so the tests see the odometry and the filter alone.
 std::shared_ptr<const aerloc::DescriptorGrid> constant_grid() {
@@ -111,12 +120,7 @@ int particles_at_distinct_entry(const aerloc::Particles& p, const aerloc::Descri
 TEST(Localiser, SyntheticFlightEndToEnd) {
   const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
   if (aerial.empty() || !exists(AERLOC_TINY_MODEL)) FAIL() << "dataset or tiny model missing";
-  aerloc::ImageEmbedderParams ep;
-  ep.model_path = AERLOC_TINY_MODEL;
-  ep.input_px = 64;
-  ep.footprint_m = 64 * kGsd;
-  aerloc::ImageEmbedder map_embedder(ep);
-  auto grid = grid_from_aerial(aerial, map_embedder);
+  auto grid = tiny_model_grid(aerial);
 
   aerloc::LocaliserParams params;
   params.embedder.model_path = AERLOC_TINY_MODEL;
@@ -165,12 +169,7 @@ TEST(Localiser, ConcurrentObservationGivesTheSameStepsAsSequential) {
   // prediction must change nothing: the same estimates, odometry and particles, bit for bit.
   const cv::Mat aerial = aerloc_test::load_aerial("1.jpg");
   if (aerial.empty() || !exists(AERLOC_TINY_MODEL)) FAIL() << "dataset or tiny model missing";
-  aerloc::ImageEmbedderParams ep;
-  ep.model_path = AERLOC_TINY_MODEL;
-  ep.input_px = 64;
-  ep.footprint_m = 64 * kGsd;
-  aerloc::ImageEmbedder map_embedder(ep);
-  const auto grid = grid_from_aerial(aerial, map_embedder);
+  const auto grid = tiny_model_grid(aerial);
   aerloc::LocaliserParams params;
   params.embedder.model_path = AERLOC_TINY_MODEL;
   params.filter.initial_particles = 3000;
