@@ -79,6 +79,7 @@ add_dependencies(aerloc_lcm_types aerloc_lcm_gen)
 # Core library: no LCM (OpenCV, Eigen, PROJ, zlib).
 add_library(aerloc_core STATIC
   cpp/src/grid.cpp
+  cpp/src/reachable_region.cpp
   cpp/src/retrieval.cpp
   cpp/src/georeference.cpp
   cpp/src/lcm_log_check.cpp

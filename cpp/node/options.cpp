@@ -190,6 +190,8 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
       else usage_error("bad value '" + v + "' for --particles-schedule (need kld or paper)");
     }
     else if (arg == "--min-texture-std") o.localiser.min_texture_std = parse_double(arg, value(), 0.0, 255.0);
+    else if (arg == "--prior-region")
+      o.localiser.reachable.enabled = parse_on_off(arg, value());
     else if (arg == "--concurrent-observation")
       o.localiser.concurrent_observation = parse_on_off(arg, value());
     else if (arg == "--recovery")
@@ -313,6 +315,8 @@ std::string help_text() {
       "                           or uniform without one (default: no prior; --init applies without one)\n"
       "  --prior-channel NAME     aerloc.prior_t in: each re-initialises the particles the same way,\n"
       "                           between two frames, before the next one processed (default %s)\n"
+      "  --prior-region on|off    after a prior, recovery and search injection stay within its disc\n"
+      "                           grown by the distance flown (default %s)\n"
       "  --max-images N           exit after N images received, 0 = run until SIGINT/SIGTERM or the\n"
       "                           end of --log-in (default 0)\n"
       "  --log-in FILE            offline mode: read the images from this LCM log (lcm-logger's\n"
@@ -408,7 +412,7 @@ std::string help_text() {
       "footprint) or not in a projected CRS in metres, an output log that is unwritable or would\n"
       "destroy a file, a --prior whose disc misses the grid, or no multicast route, 2 bad usage, 128+N\n"
       "offline run ended by signal N\n",
-      kDefaultLcmUrl, od.particles_max, d.retrieval.share_of_entries, d.retrieval.uniform_share, d.search.share, od.prior_channel.c_str(), d.filter.initial_particles, d.filter.kld.min_particles, d.filter.min_particles, d.filter.resample_threshold,
+      kDefaultLcmUrl, od.particles_max, d.retrieval.share_of_entries, d.retrieval.uniform_share, d.search.share, od.prior_channel.c_str(), d.reachable.enabled ? "on" : "off", d.filter.initial_particles, d.filter.kld.min_particles, d.filter.min_particles, d.filter.resample_threshold,
       d.motion.sigma_xy_m, d.motion.sigma_yaw_rad / kDegree, d.motion.failure_window, d.measurement.sharpness, d.confidence.min_mean_log_ratio, d.confidence.alpha, 1.0 / d.confidence.alpha, d.confidence.frame_above_floor ? "on" : "off", d.confidence.hold_steps,
       d.confidence.hold_needs_odometry ? "on" : "off",
       d.filter.convergence_threshold_m, d.filter.follow_switch_ratio, static_cast<unsigned long long>(d.filter.seed),

@@ -103,7 +103,8 @@ Localiser::Localiser(const LocaliserParams& params, std::shared_ptr<const Descri
       measurement_(make_measurement(params_, grid_, terrain_map)),
       odometry_(make_odometry(params_)),
       motion_(params_.motion),
-      filter_(params_.filter) {
+      filter_(params_.filter),
+      region_(params_.reachable) {
   filter_.set_injection_bounds(grid_->bounds());
 }
 
@@ -114,7 +115,8 @@ Localiser::Localiser(const LocaliserParams& params, std::shared_ptr<const Descri
       measurement_(embedding_measurement(params_, grid_, std::move(embed))),
       odometry_(make_odometry(params_)),
       motion_(params_.motion),
-      filter_(params_.filter) {
+      filter_(params_.filter),
+      region_(params_.reachable) {
   filter_.set_injection_bounds(grid_->bounds());
 }
 
@@ -141,6 +143,7 @@ void Localiser::initialise_uniform() {
   filter_.init_uniform(grid_->bounds());
   initialised_ = true;
   retrieval_pending_ = false;
+  region_.clear();
   reset_confidence();
 }
 
@@ -148,6 +151,7 @@ void Localiser::initialise_at(double x, double y, double yaw, double sigma_xy, d
   filter_.init_gaussian(x, y, yaw, sigma_xy, sigma_yaw);
   initialised_ = true;
   retrieval_pending_ = false;
+  region_.clear();
   reset_confidence();
 }
 
@@ -158,7 +162,8 @@ void Localiser::initialise_global() {
 
 std::vector<GridMatch> Localiser::retrieval_matches(const Observation& observation) const {
   const auto& descriptor = std::get<DescriptorMeasurementModel::Observation>(observation);
-  return nearest_grid_entries(*grid_, descriptor, retrieval_candidates(*grid_, params_.retrieval));
+  const Disc* within = region_.disc() ? &*region_.disc() : nullptr;
+  return nearest_grid_entries(*grid_, descriptor, retrieval_candidates(*grid_, params_.retrieval, within), within);
 }
 
 int Localiser::seed_from_retrieval(const Observation& observation) {
@@ -182,6 +187,7 @@ void Localiser::initialise_in_disc(double x, double y, double radius_m, double y
   }
   initialised_ = true;
   retrieval_pending_ = false;
+  region_.start(x, y, radius_m);
   reset_confidence();
 }
 
@@ -312,6 +318,7 @@ LocaliserResult Localiser::step(const cv::Mat& image, const cv::Mat& valid_mask,
   if (has_previous_frame_) {
     if (!r.odometry.valid) ++odometry_failures_;
     filter_.predict(motion_, r.odometry);
+    region_.grow(motion_.last_applied(), r.odometry.valid, params_.motion.failure_inflation, grid_->bounds());
   }
   has_previous_frame_ = true;
   r.timings.predict = ms_since(t0);
@@ -343,11 +350,20 @@ LocaliserResult Localiser::step(const cv::Mat& image, const cv::Mat& valid_mask,
     const bool searching = params_.search.share > 0.0 && r.estimate.cluster_weight < params_.search.max_cluster_weight;
     std::vector<GridMatch> matches;
     if (retrieval_recovery || searching) matches = retrieval_matches(observation);
-    const ParticleFilter::InjectionSampler around_matches = [&](std::mt19937_64& rng, double& x, double& y, double& yaw) {
-      draw_around_matches(matches, *grid_, params_.retrieval, rng, x, y, yaw);
+    // Within the reachable region when a prior set one (none: the whole grid).
+    const Disc* within = region_.disc() ? &*region_.disc() : nullptr;
+    const ParticleFilter::InjectionSampler uniform_in_region = [&](std::mt19937_64& rng, double& x, double& y,
+                                                                   double& yaw) {
+      draw_uniform(*grid_, rng, x, y, yaw, within);
     };
-    const ResampleResult resampling =
-        filter_.resample_or_inject(retrieval_recovery ? around_matches : nullptr, injecting);
+    const ParticleFilter::InjectionSampler around_matches = [&](std::mt19937_64& rng, double& x, double& y, double& yaw) {
+      if (matches.empty())  // a region without a node in it
+        draw_uniform(*grid_, rng, x, y, yaw, within);
+      else
+        draw_around_matches(matches, *grid_, params_.retrieval, rng, x, y, yaw, within);
+    };
+    const ResampleResult resampling = filter_.resample_or_inject(
+        retrieval_recovery ? around_matches : within ? uniform_in_region : nullptr, injecting);
     r.resampled = resampling.resampled;
     r.injected = resampling.injected;
     if (searching) r.injected += filter_.inject(params_.search.share, around_matches);
@@ -373,6 +389,7 @@ LocaliserResult Localiser::predict_only(int64_t utime) {
   if (has_previous_frame_) {
     ++odometry_failures_;
     filter_.predict(motion_, r.odometry);  // invalid: the failure prior
+    region_.grow(motion_.last_applied(), false, params_.motion.failure_inflation, grid_->bounds());
   }
   r.timings.predict = ms_since(t_start);
   r.estimate = filter_.estimate(last_estimate_moved(motion_.last_applied()));

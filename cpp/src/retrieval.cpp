@@ -5,6 +5,8 @@
 #include <cmath>
 #include <cstdint>
 #include <stdexcept>
+#include <tuple>
+#include <utility>
 
 namespace aerloc {
 namespace {
@@ -36,29 +38,55 @@ class NearestEntries {
 
 }  // namespace
 
-std::vector<GridMatch> nearest_grid_entries(const DescriptorGrid& grid,
-                                            const Eigen::VectorXf& descriptor, int count) {
+namespace {
+
+// The node index range [lo, hi] whose positions along one axis lie within [a, b], where node n is
+// at origin + n·step (step < 0 for rows, whose y falls with j); empty when lo > hi.
+std::pair<int, int> nodes_between(double a, double b, double origin, double step, int count) {
+  double lo = (a - origin) / step, hi = (b - origin) / step;
+  if (lo > hi) std::swap(lo, hi);
+  return {std::max(0, static_cast<int>(std::ceil(lo))), std::min(count - 1, static_cast<int>(std::floor(hi)))};
+}
+
+// Calls f(i, j) for every node of the grid, or of those inside `within`, in file order.
+template <typename F>
+void for_each_node(const DescriptorGrid& grid, const Disc* within, F f) {
+  int i0 = 0, i1 = grid.width() - 1, j0 = 0, j1 = grid.height() - 1;
+  if (within) {
+    std::tie(i0, i1) = nodes_between(within->x - within->radius_m, within->x + within->radius_m, grid.node_x(0),
+                                     grid.spacing(), grid.width());
+    std::tie(j0, j1) = nodes_between(within->y - within->radius_m, within->y + within->radius_m, grid.node_y(0),
+                                     -grid.spacing(), grid.height());
+  }
+  for (int j = j0; j <= j1; ++j)
+    for (int i = i0; i <= i1; ++i)
+      if (!within || within->contains(grid.node_x(i), grid.node_y(j))) f(i, j);
+}
+
+}  // namespace
+
+std::vector<GridMatch> nearest_grid_entries(const DescriptorGrid& grid, const Eigen::VectorXf& descriptor,
+                                            int count, const Disc* within) {
   const int dim = grid.dim();
   if (descriptor.size() != dim)
     throw std::invalid_argument("retrieval: descriptor has " + std::to_string(descriptor.size()) +
                                 " components, the grid " + std::to_string(dim));
   if (count < 1) throw std::invalid_argument("retrieval: count must be >= 1");
-  const int w = grid.width(), h = grid.height(), o = grid.orientations();
-  NearestEntries nearest(std::min<long long>(count, static_cast<long long>(w) * h * o));
+  const int w = grid.width(), o = grid.orientations();
+  NearestEntries nearest(std::min<long long>(count, static_cast<long long>(w) * grid.height() * o));
   std::vector<float> stored(dim);
   // Entry e = (j·W + i)·Θ + k, the file's order (grid.hpp), so the scan reads memory in order.
-  size_t entry = 0;
-  for (int j = 0; j < h; ++j)
-    for (int i = 0; i < w; ++i)
-      for (int k = 0; k < o; ++k, ++entry) {
-        grid.descriptor(i, j, k, stored.data());
-        double d2 = 0.0;
-        for (int d = 0; d < dim; ++d) {
-          const double diff = static_cast<double>(stored[d]) - descriptor[d];
-          d2 += diff * diff;
-        }
-        nearest.offer(d2, entry);
+  for_each_node(grid, within, [&](int i, int j) {
+    for (int k = 0; k < o; ++k) {
+      grid.descriptor(i, j, k, stored.data());
+      double d2 = 0.0;
+      for (int d = 0; d < dim; ++d) {
+        const double diff = static_cast<double>(stored[d]) - descriptor[d];
+        d2 += diff * diff;
       }
+      nearest.offer(d2, (static_cast<size_t>(j) * w + i) * o + k);
+    }
+  });
   std::vector<GridMatch> matches;
   for (const auto& [d2, e] : std::move(nearest).sorted()) {
     const size_t node = e / o;
@@ -70,10 +98,39 @@ std::vector<GridMatch> nearest_grid_entries(const DescriptorGrid& grid,
   return matches;
 }
 
-int retrieval_candidates(const DescriptorGrid& grid, const RetrievalSeedingParams& params) {
-  const double entries = static_cast<double>(grid.width()) * grid.height() * grid.orientations();
+int retrieval_candidates(const DescriptorGrid& grid, const RetrievalSeedingParams& params, const Disc* within) {
+  long long nodes = 0;
+  if (within)
+    for_each_node(grid, within, [&](int, int) { ++nodes; });
+  else
+    nodes = static_cast<long long>(grid.width()) * grid.height();
+  const double entries = static_cast<double>(nodes) * grid.orientations();
   return static_cast<int>(std::max<double>(params.min_candidates,
                                            std::min(entries, std::ceil(params.share_of_entries * entries))));
+}
+
+void draw_uniform(const DescriptorGrid& grid, std::mt19937_64& rng, double& x, double& y, double& yaw,
+                  const Disc* within) {
+  Bounds b = grid.bounds();
+  // x, y, then yaw: without a region, the same draws as before regions existed.
+  const auto draw_yaw = [&] { yaw = wrap_angle(std::uniform_real_distribution<double>(-kPi, kPi)(rng)); };
+  if (within) {
+    b.min_x = std::max(b.min_x, within->x - within->radius_m);
+    b.max_x = std::min(b.max_x, within->x + within->radius_m);
+    b.min_y = std::max(b.min_y, within->y - within->radius_m);
+    b.max_y = std::min(b.max_y, within->y + within->radius_m);
+  }
+  if (b.min_x <= b.max_x && b.min_y <= b.max_y) {
+    for (int attempt = 0; attempt < 1000; ++attempt) {
+      x = std::uniform_real_distribution<double>(b.min_x, b.max_x)(rng);
+      y = std::uniform_real_distribution<double>(b.min_y, b.max_y)(rng);
+      if (!within || within->contains(x, y)) return draw_yaw();
+    }
+  }
+  const Bounds g = grid.bounds();
+  x = std::clamp(within ? within->x : x, g.min_x, g.max_x);
+  y = std::clamp(within ? within->y : y, g.min_y, g.max_y);
+  draw_yaw();
 }
 
 namespace {
@@ -95,17 +152,20 @@ void draw_near(const GridMatch& m, const DescriptorGrid& grid, const RetrievalSe
 
 void draw_around_matches(const std::vector<GridMatch>& matches, const DescriptorGrid& grid,
                          const RetrievalSeedingParams& params, std::mt19937_64& rng, double& x, double& y,
-                         double& yaw) {
+                         double& yaw, const Disc* within) {
   if (std::bernoulli_distribution(std::clamp(params.uniform_share, 0.0, 1.0))(rng)) {
-    const Bounds b = grid.bounds();
-    x = std::uniform_real_distribution<double>(b.min_x, b.max_x)(rng);
-    y = std::uniform_real_distribution<double>(b.min_y, b.max_y)(rng);
-    yaw = wrap_angle(std::uniform_real_distribution<double>(-kPi, kPi)(rng));
+    draw_uniform(grid, rng, x, y, yaw, within);
     return;
   }
   const size_t k = std::uniform_int_distribution<size_t>(0, matches.size() - 1)(rng);
   std::normal_distribution<double> normal(0.0, 1.0);
   draw_near(matches[k], grid, params, normal, rng, x, y, yaw);
+  if (within && !within->contains(x, y)) {
+    // A draw around a candidate near the rim that fell outside: onto the rim, towards the centre.
+    const double d = std::hypot(x - within->x, y - within->y);
+    x = within->x + (x - within->x) * within->radius_m / d;
+    y = within->y + (y - within->y) * within->radius_m / d;
+  }
 }
 
 void seed_around_matches(Particles& particles, const std::vector<GridMatch>& matches,

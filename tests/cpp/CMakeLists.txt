@@ -17,7 +17,7 @@ set(AERLOC_TEST_DEFINITIONS
 
 # One test file per header of cpp/include/aerloc.
 foreach(name grid onnx_metadata georeference embedder odometry flow_odometry motion_model measurement_model measurement_update
-             particle_filter recovery localiser camera_view kld_sampling cluster_estimation spatial_hash likelihood
+             particle_filter recovery reachable_region localiser camera_view kld_sampling cluster_estimation spatial_hash likelihood
              terrain_map dense_model terrain_classifier object_detector brief_measurement_model
              class_count_measurement_model lcm_log_check camera_model nadir_rectifier retrieval compatibility)
   add_executable(test_${name} test_${name}.cpp)

@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <memory>
 #include <stdexcept>
 #include <thread>
@@ -730,6 +731,50 @@ TEST(Localiser, SearchInjectionRedrawsParticlesWhereTheFrameMatchesOnlyWhileSear
 // ConfidenceCheckParams::frame_above_floor: one frame that the table puts at its floor (farther
 // from the map at the estimate than true matches ever are) clears the flag at once, though the
 // running mean still passes; the filter's own flag and the hold are not touched by it.
+TEST(Localiser, APriorKeepsSearchAndRecoveryInjectionInsideTheReachableRegion) {
+  // The camera matches only the distinct entry, 1.3 km from the prior. Search injection (a
+  // uniform cloud has no heavy cluster) and recovery would draw particles there; with a prior they
+  // stay within its disc grown by the distance flown, and without the region they do not.
+  const auto grid = distinct_entry_grid();
+  const cv::Mat textured = textured_frame();
+  aerloc::LocaliserParams params;
+  params.filter.initial_particles = 3000;
+  params.filter.kld.max_particles = 3000;
+  params.retrieval.min_candidates = 1;
+  params.retrieval.share_of_entries = 1e-6;
+  params.search.share = 0.2;
+  params.recovery_injection = aerloc::RecoveryInjection::kRetrieval;
+  const double px = grid->node_x(5), py = grid->node_y(20);  // the distinct node is (20, 5)
+  for (const bool bounded : {true, false}) {
+    params.reachable.enabled = bounded;
+    aerloc::Localiser loc(params, grid, distinct_descriptor);
+    loc.initialise_in_disc(px, py, 300.0, 0.0, std::numeric_limits<double>::infinity());
+    ASSERT_EQ(loc.reachable_region().has_value(), bounded);
+    int injected = 0;
+    for (int t = 0; t < 5; ++t) injected += loc.step(textured, 0.9, t).injected;
+    EXPECT_GT(injected, 0) << "bounded " << bounded;
+    const aerloc::Particles& p = loc.filter().particles();
+    int outside = 0;
+    // Beyond the region's 308 m by more than the motion noise of the steps since a draw.
+    for (int n = 0; n < p.size(); ++n) outside += std::hypot(p.x[n] - px, p.y[n] - py) > 308.0 + 40.0;
+    if (bounded) {
+      // The random texture gives no odometry: 4 failed steps of the margin's 2 m each.
+      ASSERT_TRUE(loc.reachable_region());
+      EXPECT_DOUBLE_EQ(loc.reachable_region()->radius_m, 300.0 + 4 * 2.0);
+      EXPECT_EQ(outside, 0);
+      EXPECT_EQ(particles_at_distinct_entry(p, *grid), 0);
+    } else {
+      EXPECT_GT(particles_at_distinct_entry(p, *grid), 0);
+    }
+  }
+  // A global start ends the region.
+  params.reachable.enabled = true;
+  aerloc::Localiser loc(params, grid, distinct_descriptor);
+  loc.initialise_in_disc(px, py, 300.0, 0.0, std::numeric_limits<double>::infinity());
+  loc.initialise_uniform();
+  EXPECT_FALSE(loc.reachable_region());
+}
+
 TEST(Localiser, ConfidenceCheckClearsTheFlagOnAFrameAtTheTablesFloor) {
   const auto grid = constant_grid();
   cv::Mat frame(120, 120, CV_8UC1);

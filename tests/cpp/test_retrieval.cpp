@@ -87,6 +87,70 @@ TEST(RetrievalCandidates, AShareOfTheGridWithAFloor) {
   EXPECT_EQ(aerloc::retrieval_candidates(grid, p), 864);
 }
 
+// The nodes of `grid` inside `disc`, by brute force.
+int nodes_inside(const aerloc::DescriptorGrid& grid, const aerloc::Disc& disc) {
+  int n = 0;
+  for (int j = 0; j < grid.height(); ++j)
+    for (int i = 0; i < grid.width(); ++i) n += disc.contains(grid.node_x(i), grid.node_y(j));
+  return n;
+}
+
+TEST(NearestGridEntries, WithinADiscScansOnlyTheNodesInsideIt) {
+  const aerloc::DescriptorGrid grid = random_grid();
+  const aerloc::Disc disc{grid.node_x(5), grid.node_y(4), 170.0};  // 2 spacings and a bit
+  const int inside = nodes_inside(grid, disc);
+  ASSERT_EQ(inside, 13);  // offsets (di, dj) with di² + dj² ≤ 4: (2, 1) is 179 m away
+  const Eigen::VectorXf query = stored(grid, 0, 0, 0);  // a node far outside the disc
+  const auto every = aerloc::nearest_grid_entries(grid, query, 100000, &disc);
+  ASSERT_EQ(every.size(), static_cast<size_t>(inside * grid.orientations()));
+  std::vector<float> want;
+  for (int j = 0; j < grid.height(); ++j)
+    for (int i = 0; i < grid.width(); ++i)
+      if (disc.contains(grid.node_x(i), grid.node_y(j)))
+        for (int k = 0; k < grid.orientations(); ++k) want.push_back((stored(grid, i, j, k) - query).norm());
+  std::sort(want.begin(), want.end());
+  for (size_t m = 0; m < every.size(); ++m) {
+    EXPECT_TRUE(disc.contains(every[m].x, every[m].y)) << m;
+    EXPECT_NEAR(every[m].distance, want[m], 1e-4) << m;
+  }
+  // A disc off the grid holds no node.
+  const aerloc::Disc away{grid.node_x(0) - 1000.0, grid.node_y(0), 500.0};
+  EXPECT_TRUE(aerloc::nearest_grid_entries(grid, query, 10, &away).empty());
+}
+
+TEST(RetrievalCandidates, WithinADiscAShareOfItsEntries) {
+  const aerloc::DescriptorGrid grid = random_grid();
+  const aerloc::Disc disc{grid.node_x(5), grid.node_y(4), 170.0};  // 13 nodes, 104 entries
+  aerloc::RetrievalSeedingParams p;
+  p.min_candidates = 1;
+  p.share_of_entries = 0.1;
+  EXPECT_EQ(aerloc::retrieval_candidates(grid, p, &disc), 11);  // ceil(10.4)
+  EXPECT_EQ(aerloc::retrieval_candidates(grid, p), 87);         // of the whole grid's 864
+}
+
+TEST(DrawUniform, StaysInsideTheDiscAndTheGridAndCoversTheirOverlap) {
+  const aerloc::DescriptorGrid grid = random_grid();
+  const aerloc::Bounds b = grid.bounds();
+  const aerloc::Disc edge{b.min_x, 0.5 * (b.min_y + b.max_y), 200.0};  // half of it off the grid
+  std::mt19937_64 rng(11);
+  int upper = 0;
+  const int draws = 4000;
+  for (int n = 0; n < draws; ++n) {
+    double x = 0, y = 0, yaw = 0;
+    aerloc::draw_uniform(grid, rng, x, y, yaw, &edge);
+    ASSERT_TRUE(edge.contains(x, y) && x >= b.min_x && x <= b.max_x) << x << ", " << y;
+    ASSERT_TRUE(yaw >= -kPi && yaw <= kPi);
+    upper += y > edge.y;
+  }
+  EXPECT_NEAR(static_cast<double>(upper) / draws, 0.5, 0.05);
+  // No overlap: the disc's centre, clipped to the grid.
+  const aerloc::Disc away{b.min_x - 1000.0, b.max_y + 50.0, 100.0};
+  double x = 0, y = 0, yaw = 0;
+  aerloc::draw_uniform(grid, rng, x, y, yaw, &away);
+  EXPECT_DOUBLE_EQ(x, b.min_x);
+  EXPECT_DOUBLE_EQ(y, b.max_y);
+}
+
 TEST(SeedAroundMatches, MostParticlesStartNearTheCandidatesTheRestAsTheyWere) {
   const aerloc::DescriptorGrid grid = random_grid();
   const std::vector<aerloc::GridMatch> matches = {{500160.0, 4499760.0, 0.5, 1.f}, {500720.0, 4499440.0, -2.0, 2.f}};

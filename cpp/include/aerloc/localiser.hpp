@@ -24,6 +24,7 @@
 #include "aerloc/object_detector.hpp"
 #include "aerloc/odometry.hpp"
 #include "aerloc/particle_filter.hpp"
+#include "aerloc/reachable_region.hpp"
 #include "aerloc/retrieval.hpp"
 #include "aerloc/terrain_classifier.hpp"
 #include "aerloc/terrain_map.hpp"
@@ -141,6 +142,9 @@ struct LocaliserParams {
   ClassCountMeasurementModelParams class_counts;
   ParticleFilterParams filter;
   RecoveryGateParams recovery_gate;
+  /// After initialise_in_disc(): recovery and search injection, and their retrieval, stay
+  /// within the prior's disc grown by the distance flown.
+  ReachableRegionParams reachable;
   ConfidenceCheckParams confidence;
   /// Frames larger than this (longest side, pixels) are downscaled (INTER_AREA) before ORB:
   /// odometry needs only a few hundred features. 0 = never.
@@ -283,7 +287,10 @@ class Localiser {
   void initialise_at(double x, double y, double yaw, double sigma_xy, double sigma_yaw);
   /// Initialisation from a prior (e.g. the last good GNSS fix): positions uniform over the disc
   /// of radius_m around (x, y), yaw ~ N(yaw, yaw_sigma²), or uniform when yaw_sigma is not finite.
+  /// Starts the reachable region (ReachableRegionParams); the other initialisations end it.
   void initialise_in_disc(double x, double y, double radius_m, double yaw, double yaw_sigma);
+  /// Where the aircraft can be since the last prior; none without one (the whole grid).
+  const std::optional<Disc>& reachable_region() const { return region_.disc(); }
 
   const ParticleFilter& filter() const { return filter_; }
   const DescriptorGrid& grid() const { return *grid_; }
@@ -320,6 +327,7 @@ class Localiser {
   std::variant<HomographyOdometry, FlowOdometry> odometry_;
   OdometryMotionModel motion_;
   ParticleFilter filter_;
+  ReachableRegion region_;
   bool initialised_ = false;
   bool retrieval_pending_ = false;  // kRetrieval: uniform now, seeded at the first descriptor
   bool has_previous_frame_ = false;

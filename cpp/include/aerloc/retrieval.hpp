@@ -12,6 +12,7 @@
 
 #include "aerloc/grid.hpp"
 #include "aerloc/particles.hpp"
+#include "aerloc/reachable_region.hpp"
 
 namespace aerloc {
 
@@ -25,12 +26,12 @@ struct GridMatch {
 };
 
 /// The `count` grid entries nearest to `descriptor` (Euclidean distance, int8 entries
-/// dequantised, over all W·H·Θ entries), nearest first; ties keep the file's order. An
-/// exhaustive scan reads each entry once in file order: at D = 16 over the grids one node
-/// loads, an approximate index would not repay its build. Throws std::invalid_argument when the
-/// descriptor's size is not the grid's dim() or count < 1.
-std::vector<GridMatch> nearest_grid_entries(const DescriptorGrid& grid,
-                                            const Eigen::VectorXf& descriptor, int count);
+/// dequantised, over all W·H·Θ entries, or only those of nodes inside `within`), nearest first;
+/// ties keep the file's order. An exhaustive scan reads each entry once in file order: at D = 16
+/// over the grids one node loads, an approximate index would not repay its build. Throws
+/// std::invalid_argument when the descriptor's size is not the grid's dim() or count < 1.
+std::vector<GridMatch> nearest_grid_entries(const DescriptorGrid& grid, const Eigen::VectorXf& descriptor,
+                                            int count, const Disc* within = nullptr);
 
 /// How a retrieval-seeded initialisation spreads the particles.
 struct RetrievalSeedingParams {
@@ -49,17 +50,26 @@ struct RetrievalSeedingParams {
   double sigma_bins = 0.5;
 };
 
-/// The number of candidates `params` asks of `grid`.
-int retrieval_candidates(const DescriptorGrid& grid, const RetrievalSeedingParams& params);
+/// The number of candidates `params` asks of `grid`: its share of the entries (of the nodes
+/// inside `within`, if given), at least min_candidates.
+int retrieval_candidates(const DescriptorGrid& grid, const RetrievalSeedingParams& params,
+                         const Disc* within = nullptr);
 
 /// One pose drawn the way seed_around_matches() spreads its particles: with probability
-/// uniform_share uniformly over the grid's node rectangle and yaw, else Gaussian around a
-/// candidate chosen uniformly (clipped to the rectangle). `matches` must not be empty. Recovery
-/// uses it to inject particles where the current frame matches the map (Localiser,
-/// RecoveryInjection::kRetrieval).
+/// uniform_share uniformly over the grid's node rectangle (and inside `within`, if given) and
+/// yaw, else Gaussian around a candidate chosen uniformly (clipped to the rectangle, and a draw
+/// outside `within` moved onto its rim). `matches`
+/// must not be empty. Recovery uses it to inject particles where the current frame matches the
+/// map (Localiser, RecoveryInjection::kRetrieval).
 void draw_around_matches(const std::vector<GridMatch>& matches, const DescriptorGrid& grid,
                          const RetrievalSeedingParams& params, std::mt19937_64& rng, double& x, double& y,
-                         double& yaw);
+                         double& yaw, const Disc* within = nullptr);
+
+/// A position drawn uniformly over the grid's node rectangle, inside `within` if given (by
+/// rejection within the disc's bounding box; the disc's centre, clipped to the rectangle, after
+/// 1000 misses), and a yaw uniform over the circle.
+void draw_uniform(const DescriptorGrid& grid, std::mt19937_64& rng, double& x, double& y, double& yaw,
+                  const Disc* within = nullptr);
 
 /// Replaces the first (1 − uniform_share)·N particles of `particles` by Gaussian draws around
 /// `matches` (an equal share each, clipped to `bounds`), leaving the rest (e.g. uniform draws)

@@ -221,6 +221,13 @@ TEST(ParseOptions, OdometryFailureWindowAndRecoveryGateAreParsedAndChecked) {
   EXPECT_NE(help.find("--recovery-gate on|off"), std::string::npos);
 }
 
+TEST(ParseOptions, PriorRegionIsParsedAndChecked) {
+  EXPECT_TRUE(parse({"--grid", "g"}).options.localiser.reachable.enabled);
+  EXPECT_FALSE(parse({"--grid", "g", "--prior-region", "off"}).options.localiser.reachable.enabled);
+  expect_refused({"--grid", "g", "--prior-region", "maybe"}, {"--prior-region", "on or off"});
+  EXPECT_NE(aerloc_node::help_text().find("grown by the distance flown (default on)"), std::string::npos);
+}
+
 TEST(ParseOptions, ConcurrentObservationIsParsedAndChecked) {
   EXPECT_TRUE(parse({"--grid", "g"}).options.localiser.concurrent_observation);
   EXPECT_FALSE(parse({"--grid", "g", "--concurrent-observation", "off"}).options.localiser.concurrent_observation);
