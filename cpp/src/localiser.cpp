@@ -167,7 +167,16 @@ std::vector<GridMatch> Localiser::retrieval_matches(const Observation& observati
 }
 
 int Localiser::seed_from_retrieval(const Observation& observation) {
-  const std::vector<GridMatch> matches = retrieval_matches(observation);
+  std::vector<GridMatch> matches = retrieval_matches(observation);
+  if (prior_heading_) {
+    // Candidates whose orientation the prior's heading rules out (beyond 3σ and half a bin).
+    const double tolerance = 3.0 * prior_heading_->second + kPi / grid_->orientations();
+    matches.erase(std::remove_if(matches.begin(), matches.end(),
+                                 [&](const GridMatch& m) {
+                                   return std::abs(wrap_angle(m.yaw - prior_heading_->first)) > tolerance;
+                                 }),
+                  matches.end());
+  }
   seed_around_matches(filter_.particles(), matches, *grid_, params_.retrieval, filter_.rng());
   retrieval_pending_ = false;
   return static_cast<int>(matches.size());
@@ -186,8 +195,12 @@ void Localiser::initialise_in_disc(double x, double y, double radius_m, double y
     p.yaw[i] = wrap_angle(std::isfinite(yaw_sigma) ? yaw + yaw_sigma * normal(filter_.rng()) : angle(filter_.rng()));
   }
   initialised_ = true;
-  retrieval_pending_ = false;
   region_.start(x, y, radius_m);
+  // With the region, retrieval seeds the first frame's particles as for a global start, but
+  // from the candidates inside the disc and, given a heading, near it.
+  retrieval_pending_ = params_.global_initialisation == GlobalInitialisation::kRetrieval && region_.disc();
+  prior_heading_.reset();
+  if (std::isfinite(yaw_sigma)) prior_heading_ = {yaw, yaw_sigma};
   reset_confidence();
 }
 

@@ -775,6 +775,38 @@ TEST(Localiser, APriorKeepsSearchAndRecoveryInjectionInsideTheReachableRegion) {
   EXPECT_FALSE(loc.reachable_region());
 }
 
+TEST(Localiser, APriorSeedsTheFirstFrameFromTheCandidatesInsideItsDiscAndNearItsHeading) {
+  // The distinct entry (node (20, 5), yaw 90°) lies inside a 700 m prior, 500 m from its centre.
+  const auto grid = distinct_entry_grid();
+  aerloc::LocaliserParams params;
+  params.filter.initial_particles = 3000;
+  params.filter.kld.max_particles = 3000;
+  params.filter.recovery.enabled = false;
+  params.retrieval.min_candidates = 1;
+  params.retrieval.share_of_entries = 1e-6;  // one candidate: the distinct entry
+  params.global_initialisation = aerloc::GlobalInitialisation::kRetrieval;  // the node's default
+  const double cx = grid->node_x(20) - 500.0, cy = grid->node_y(5);
+  const double inf = std::numeric_limits<double>::infinity();
+  const auto seeded_near_entry = [&](bool region, double yaw, double yaw_sigma) {
+    params.reachable.enabled = region;
+    aerloc::Localiser loc(params, grid, distinct_descriptor);
+    loc.initialise_in_disc(cx, cy, 700.0, yaw, yaw_sigma);
+    const aerloc::LocaliserResult r = loc.step(textured_frame(), 0.9, 0);
+    return std::make_pair(r.seeded_candidates, particles_at_distinct_entry(loc.filter().particles(), *grid));
+  };
+  // Uniform over the 1.54 km² disc, the 120 m × 90° window around the entry holds ~0.7% of them.
+  const auto [candidates, near] = seeded_near_entry(true, 0.0, inf);
+  EXPECT_EQ(candidates, 1);
+  EXPECT_GT(near, 3000 * 0.6);  // 80% are seeded around the one candidate
+  EXPECT_EQ(seeded_near_entry(false, 0.0, inf).first, 0);
+  EXPECT_LT(seeded_near_entry(false, 0.0, inf).second, 3000 * 0.05);
+  // A heading of 90° ± 5° keeps the candidate; 0° ± 5° rules it out.
+  EXPECT_GT(seeded_near_entry(true, kPi / 2, 5 * kPi / 180).second, 3000 * 0.6);
+  const auto [ruled_out, left] = seeded_near_entry(true, 0.0, 5 * kPi / 180);
+  EXPECT_EQ(ruled_out, 0);
+  EXPECT_EQ(left, 0);
+}
+
 TEST(Localiser, ConfidenceCheckClearsTheFlagOnAFrameAtTheTablesFloor) {
   const auto grid = constant_grid();
   cv::Mat frame(120, 120, CV_8UC1);

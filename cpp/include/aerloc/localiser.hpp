@@ -288,6 +288,8 @@ class Localiser {
   /// Initialisation from a prior (e.g. the last good GNSS fix): positions uniform over the disc
   /// of radius_m around (x, y), yaw ~ N(yaw, yaw_sigma²), or uniform when yaw_sigma is not finite.
   /// Starts the reachable region (ReachableRegionParams); the other initialisations end it.
+  /// With the region and GlobalInitialisation::kRetrieval, the first frame then seeds most
+  /// particles around its retrieval candidates inside the disc (and within 3σ of the heading).
   void initialise_in_disc(double x, double y, double radius_m, double yaw, double yaw_sigma);
   /// Where the aircraft can be since the last prior; none without one (the whole grid).
   const std::optional<Disc>& reachable_region() const { return region_.disc(); }
@@ -328,6 +330,7 @@ class Localiser {
   OdometryMotionModel motion_;
   ParticleFilter filter_;
   ReachableRegion region_;
+  std::optional<std::pair<double, double>> prior_heading_;  // the last prior's (yaw, σ), if it had one
   bool initialised_ = false;
   bool retrieval_pending_ = false;  // kRetrieval: uniform now, seeded at the first descriptor
   bool has_previous_frame_ = false;

@@ -3,8 +3,8 @@
 // Where the aircraft can be since a prior (issue 18, item 1). A prior, e.g. the last good GNSS
 // fix, says that the aircraft was within a disc; after that it can only be as far from the
 // disc's centre as it has flown. Everything the filter draws from the map rather than from its
-// particles (recovery injection, search injection, their retrieval candidates) stays inside that
-// disc. Otherwise a 1 km prior over a 152 km² grid gets particles kilometres away at look-alike
+// particles (the first frame's retrieval seeding, recovery injection, search injection, and
+// their retrieval candidates) stays inside that disc. Otherwise a 1 km prior over a 152 km² grid gets particles kilometres away at look-alike
 // places, where the prior had ruled them out (docs/results/large_area).
 #pragma once
 
