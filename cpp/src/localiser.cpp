@@ -162,7 +162,7 @@ void Localiser::initialise_global() {
 
 std::vector<GridMatch> Localiser::retrieval_matches(const Observation& observation) const {
   const auto& descriptor = std::get<DescriptorMeasurementModel::Observation>(observation);
-  const Disc* within = region_.disc() ? &*region_.disc() : nullptr;
+  const Disc* within = region_disc();
   return nearest_grid_entries(*grid_, descriptor, retrieval_candidates(*grid_, params_.retrieval, within), within);
 }
 
@@ -364,7 +364,7 @@ LocaliserResult Localiser::step(const cv::Mat& image, const cv::Mat& valid_mask,
     std::vector<GridMatch> matches;
     if (retrieval_recovery || searching) matches = retrieval_matches(observation);
     // Within the reachable region when a prior set one (none: the whole grid).
-    const Disc* within = region_.disc() ? &*region_.disc() : nullptr;
+    const Disc* within = region_disc();
     const ParticleFilter::InjectionSampler uniform_in_region = [&](std::mt19937_64& rng, double& x, double& y,
                                                                    double& yaw) {
       draw_uniform(*grid_, rng, x, y, yaw, within);

@@ -310,7 +310,10 @@ class Localiser {
   /// kRetrieval: seeds most particles around the grid entries nearest to the observation's
   /// descriptor; returns how many entries.
   int seed_from_retrieval(const Observation& observation);
-  /// The grid entries nearest to the observation's descriptor (RetrievalSeedingParams' count).
+  /// The reachable region's disc, or nullptr for the whole grid.
+  const Disc* region_disc() const { return region_.disc() ? &*region_.disc() : nullptr; }
+  /// The grid entries nearest to the observation's descriptor (RetrievalSeedingParams' count),
+  /// inside the reachable region if there is one.
   std::vector<GridMatch> retrieval_matches(const Observation& observation) const;
   /// Forgets the confidence check's state (a new initialisation).
   void reset_confidence();

@@ -2,9 +2,9 @@
 //
 // Where the aircraft can be since a prior (issue 18, item 1). A prior, e.g. the last good GNSS
 // fix, says that the aircraft was within a disc; after that it can only be as far from the
-// disc's centre as it has flown. Everything the filter draws from the map rather than from its
-// particles (the first frame's retrieval seeding, recovery injection, search injection, and
-// their retrieval candidates) stays inside that disc. Otherwise a 1 km prior over a 152 km² grid gets particles kilometres away at look-alike
+// disc's centre as it has flown. What the filter draws from the map rather than from its
+// particles keeps to that disc: the retrieval candidates of the first frame's seeding, of
+// recovery and of search injection come from inside it, and the injected particles stay in it. Otherwise a 1 km prior over a 152 km² grid gets particles kilometres away at look-alike
 // places, where the prior had ruled them out (docs/results/large_area).
 #pragma once
 
