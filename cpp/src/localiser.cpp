@@ -167,6 +167,11 @@ std::vector<GridMatch> Localiser::retrieval_matches(const Observation& observati
 }
 
 int Localiser::seed_from_retrieval(const Observation& observation) {
+  retrieval_pending_ = false;
+  // A disc that holds no more entries than the retrieval asks for (a prior finer than a few
+  // grid spacings): the candidates would be all of them, spread by σ beyond what the prior says.
+  const Disc* within = region_disc();
+  if (within && entries_within(*grid_, within) <= retrieval_candidates(*grid_, params_.retrieval, within)) return 0;
   std::vector<GridMatch> matches = retrieval_matches(observation);
   if (prior_heading_) {
     // Candidates whose orientation the prior's heading rules out (beyond 3σ and half a bin).
@@ -177,8 +182,7 @@ int Localiser::seed_from_retrieval(const Observation& observation) {
                                  }),
                   matches.end());
   }
-  seed_around_matches(filter_.particles(), matches, *grid_, params_.retrieval, filter_.rng());
-  retrieval_pending_ = false;
+  seed_around_matches(filter_.particles(), matches, *grid_, params_.retrieval, filter_.rng(), within);
   return static_cast<int>(matches.size());
 }
 

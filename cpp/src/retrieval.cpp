@@ -98,13 +98,17 @@ std::vector<GridMatch> nearest_grid_entries(const DescriptorGrid& grid, const Ei
   return matches;
 }
 
-int retrieval_candidates(const DescriptorGrid& grid, const RetrievalSeedingParams& params, const Disc* within) {
+long long entries_within(const DescriptorGrid& grid, const Disc* within) {
   long long nodes = 0;
   if (within)
     for_each_node(grid, within, [&](int, int) { ++nodes; });
   else
     nodes = static_cast<long long>(grid.width()) * grid.height();
-  const double entries = static_cast<double>(nodes) * grid.orientations();
+  return nodes * grid.orientations();
+}
+
+int retrieval_candidates(const DescriptorGrid& grid, const RetrievalSeedingParams& params, const Disc* within) {
+  const double entries = static_cast<double>(entries_within(grid, within));
   return static_cast<int>(std::max<double>(params.min_candidates,
                                            std::min(entries, std::ceil(params.share_of_entries * entries))));
 }
@@ -148,6 +152,15 @@ void draw_near(const GridMatch& m, const DescriptorGrid& grid, const RetrievalSe
   yaw = wrap_angle(m.yaw + sigma_yaw * normal(rng));
 }
 
+// A draw around a candidate near the rim that fell outside `within`: onto the rim, towards the
+// centre. Nothing without a disc.
+void onto_disc(const Disc* within, double& x, double& y) {
+  if (!within || within->contains(x, y)) return;
+  const double d = std::hypot(x - within->x, y - within->y);
+  x = within->x + (x - within->x) * within->radius_m / d;
+  y = within->y + (y - within->y) * within->radius_m / d;
+}
+
 }  // namespace
 
 void draw_around_matches(const std::vector<GridMatch>& matches, const DescriptorGrid& grid,
@@ -160,24 +173,21 @@ void draw_around_matches(const std::vector<GridMatch>& matches, const Descriptor
   const size_t k = std::uniform_int_distribution<size_t>(0, matches.size() - 1)(rng);
   std::normal_distribution<double> normal(0.0, 1.0);
   draw_near(matches[k], grid, params, normal, rng, x, y, yaw);
-  if (within && !within->contains(x, y)) {
-    // A draw around a candidate near the rim that fell outside: onto the rim, towards the centre.
-    const double d = std::hypot(x - within->x, y - within->y);
-    x = within->x + (x - within->x) * within->radius_m / d;
-    y = within->y + (y - within->y) * within->radius_m / d;
-  }
+  onto_disc(within, x, y);
 }
 
 void seed_around_matches(Particles& particles, const std::vector<GridMatch>& matches,
                          const DescriptorGrid& grid, const RetrievalSeedingParams& params,
-                         std::mt19937_64& rng) {
+                         std::mt19937_64& rng, const Disc* within) {
   const int n = particles.size();
   if (matches.empty() || n == 0) return;
   const int seeded = static_cast<int>(std::lround((1.0 - std::clamp(params.uniform_share, 0.0, 1.0)) * n));
   std::normal_distribution<double> normal(0.0, 1.0);
-  for (int p = 0; p < seeded; ++p)  // candidates in turn, so each gets an equal share (± 1)
+  for (int p = 0; p < seeded; ++p) {  // candidates in turn, so each gets an equal share (± 1)
     draw_near(matches[static_cast<size_t>(p) % matches.size()], grid, params, normal, rng, particles.x[p],
               particles.y[p], particles.yaw[p]);
+    onto_disc(within, particles.x[p], particles.y[p]);
+  }
   particles.log_weight.setConstant(-std::log(static_cast<double>(n)));
 }
 

@@ -805,6 +805,16 @@ TEST(Localiser, APriorSeedsTheFirstFrameFromTheCandidatesInsideItsDiscAndNearIts
   const auto [ruled_out, left] = seeded_near_entry(true, 0.0, 5 * kPi / 180);
   EXPECT_EQ(ruled_out, 0);
   EXPECT_EQ(left, 0);
+  // A prior finer than the grid (one node, 8 entries, within 60 m; at least 50 candidates asked
+  // for): no retrieval to select with, the particles stay uniform within the disc.
+  params.retrieval.min_candidates = 50;
+  params.reachable.enabled = true;
+  aerloc::Localiser fine(params, grid, distinct_descriptor);
+  fine.initialise_in_disc(grid->node_x(20) + 10.0, grid->node_y(5), 60.0, 0.0, inf);
+  EXPECT_EQ(fine.step(textured_frame(), 0.9, 0).seeded_candidates, 0);
+  const aerloc::Particles& p = fine.filter().particles();
+  for (int n = 0; n < p.size(); ++n)
+    ASSERT_LT(std::hypot(p.x[n] - grid->node_x(20) - 10.0, p.y[n] - grid->node_y(5)), 60.0 + 20.0);
 }
 
 TEST(Localiser, ConfidenceCheckClearsTheFlagOnAFrameAtTheTablesFloor) {

@@ -128,6 +128,30 @@ TEST(RetrievalCandidates, WithinADiscAShareOfItsEntries) {
   EXPECT_EQ(aerloc::retrieval_candidates(grid, p), 87);         // of the whole grid's 864
 }
 
+TEST(SeedAroundMatches, WithinADiscTheSeededParticlesStayInsideIt) {
+  const aerloc::DescriptorGrid grid = random_grid();
+  const aerloc::Disc disc{grid.node_x(5), grid.node_y(4), 100.0};
+  // A candidate on the rim: half of the draws around it (σ 40 m) fall outside, then onto the rim.
+  const std::vector<aerloc::GridMatch> matches{{grid.node_x(5) + 100.0, grid.node_y(4), 0.0, 0.f}};
+  aerloc::Particles particles;
+  particles.resize(1000);
+  particles.x.setConstant(disc.x);
+  particles.y.setConstant(disc.y);
+  particles.yaw.setZero();
+  aerloc::RetrievalSeedingParams p;
+  std::mt19937_64 rng(5);
+  aerloc::seed_around_matches(particles, matches, grid, p, rng, &disc);
+  int on_rim = 0;
+  for (int n = 0; n < particles.size(); ++n) {
+    const double r = std::hypot(particles.x[n] - disc.x, particles.y[n] - disc.y);
+    ASSERT_LE(r, 100.0 + 1e-9);
+    on_rim += r > 100.0 - 1e-9;
+  }
+  EXPECT_NEAR(on_rim, 400, 60);  // half of the 80% seeded
+  EXPECT_EQ(aerloc::entries_within(grid, &disc), 5 * 8);  // the node and its 4 neighbours at 80 m
+  EXPECT_EQ(aerloc::entries_within(grid), 12 * 9 * 8);
+}
+
 TEST(DrawUniform, StaysInsideTheDiscAndTheGridAndCoversTheirOverlap) {
   const aerloc::DescriptorGrid grid = random_grid();
   const aerloc::Bounds b = grid.bounds();

@@ -50,6 +50,9 @@ struct RetrievalSeedingParams {
   double sigma_bins = 0.5;
 };
 
+/// The grid's entries (W·H·Θ), or those of the nodes inside `within`.
+long long entries_within(const DescriptorGrid& grid, const Disc* within = nullptr);
+
 /// The number of candidates `params` asks of `grid`: its share of the entries (of the nodes
 /// inside `within`, if given), at least min_candidates.
 int retrieval_candidates(const DescriptorGrid& grid, const RetrievalSeedingParams& params,
@@ -72,10 +75,11 @@ void draw_uniform(const DescriptorGrid& grid, std::mt19937_64& rng, double& x, d
                   const Disc* within = nullptr);
 
 /// Replaces the first (1 − uniform_share)·N particles of `particles` by Gaussian draws around
-/// `matches` (an equal share each, clipped to `bounds`), leaving the rest (e.g. uniform draws)
-/// as they are, and sets every weight to 1/N. `matches` empty: nothing changes.
+/// `matches` (an equal share each, clipped to `bounds`, and a draw outside `within` moved onto its
+/// rim), leaving the rest (e.g. uniform draws) as they are, and sets every weight to 1/N.
+/// `matches` empty: nothing changes.
 void seed_around_matches(Particles& particles, const std::vector<GridMatch>& matches,
                          const DescriptorGrid& grid, const RetrievalSeedingParams& params,
-                         std::mt19937_64& rng);
+                         std::mt19937_64& rng, const Disc* within = nullptr);
 
 }  // namespace aerloc
