@@ -375,7 +375,7 @@ LocaliserResult Localiser::step(const cv::Mat& image, const cv::Mat& valid_mask,
     };
     const ParticleFilter::InjectionSampler around_matches = [&](std::mt19937_64& rng, double& x, double& y, double& yaw) {
       if (matches.empty())  // a region without a node in it
-        draw_uniform(*grid_, rng, x, y, yaw, within);
+        uniform_in_region(rng, x, y, yaw);
       else
         draw_around_matches(matches, *grid_, params_.retrieval, rng, x, y, yaw, within);
     };

@@ -70,8 +70,10 @@ void ParticleFilter::predict(OdometryMotionModel& motion, const OdometryResult& 
 double ParticleFilter::normalise() {
   // log-sum-exp: subtract the maximum before exponentiating so nothing underflows to 0/0.
   const double max = particles_.log_weight.maxCoeff();
+  double neff = 0.0;
   if (!std::isfinite(max)) {  // all −∞ or NaN: restart from uniform weights
     particles_.log_weight.setConstant(-std::log(static_cast<double>(particles_.size())));
+    neff = effective_particles();
   } else {
     const Eigen::ArrayXd scaled = (particles_.log_weight - max).exp();  // w_i · Σ/e^max
     const double sum = scaled.sum();
@@ -83,11 +85,10 @@ double ParticleFilter::normalise() {
       monitor_.observe(average_likelihood_);
     }
     particles_.log_weight -= log_total;
-    updated_ = false;
-    return sum * sum / scaled.square().sum();  // 1/Σw² from the same exponentials
+    neff = sum * sum / scaled.square().sum();  // 1/Σw² from the same exponentials
   }
   updated_ = false;
-  return effective_particles();
+  return neff;
 }
 
 double ParticleFilter::effective_particles() const {

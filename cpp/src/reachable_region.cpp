@@ -6,8 +6,6 @@
 
 namespace aerloc {
 
-bool Disc::contains(double px, double py) const { return std::hypot(px - x, py - y) <= radius_m; }
-
 void ReachableRegion::start(double x, double y, double radius_m) {
   if (!params_.enabled || !(radius_m >= 0.0) || !std::isfinite(radius_m) || !std::isfinite(x) || !std::isfinite(y)) {
     disc_.reset();

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <array>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <memory>
@@ -19,6 +20,14 @@ struct Bounds {
   double min_y = 0.0;
   double max_x = 0.0;
   double max_y = 0.0;
+};
+
+/// A disc of the map frame: centre and radius in metres (a prior's reachable region).
+struct Disc {
+  double x = 0.0;
+  double y = 0.0;
+  double radius_m = 0.0;
+  bool contains(double px, double py) const { return std::hypot(px - x, py - y) <= radius_m; }
 };
 
 /// How descriptor components are stored (the `dtype` header field of docs/grid_format.md).

@@ -15,14 +15,6 @@
 
 namespace aerloc {
 
-/// A disc of the map frame: centre and radius in metres.
-struct Disc {
-  double x = 0.0;
-  double y = 0.0;
-  double radius_m = 0.0;
-  bool contains(double px, double py) const;
-};
-
 /// Parameters of ReachableRegion.
 struct ReachableRegionParams {
   /// false: a prior only places the initial particles (before 2026-12-22).

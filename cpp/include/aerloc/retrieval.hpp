@@ -12,7 +12,6 @@
 
 #include "aerloc/grid.hpp"
 #include "aerloc/particles.hpp"
-#include "aerloc/reachable_region.hpp"
 
 namespace aerloc {
 
