@@ -6,7 +6,11 @@ each branch's ONNX Conv nodes, in graph order, are its ``conv_bn`` pairs in forw
 residual block's convolutions, then its shortcut's). Each pair gets the folded weight, and its
 BatchNorm is set to give the same output in training as in evaluation: running statistics and γ
 from the folded convolution's output on a training batch, β = that mean + b'. In evaluation the
-branch is then the export exactly; in training it starts as the export on a batch like that one."""
+branch is then the export exactly; in training it starts as the export on a batch like that one.
+
+The other tensors (the projection) are copied where their shape matches, as a warm start from a
+run directory does (train.training.trainer.warm_start): a branch at another input size, whose
+flattened feature map is larger, keeps the export's convolutions and starts a fresh projection."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -47,7 +51,9 @@ def conv_bn_pairs(branch: nn.Module) -> list[tuple[nn.Conv2d, nn.BatchNorm2d]]:
 
 
 @torch.no_grad()
-def load_branch(branch: nn.Module, path: Path, views: torch.Tensor) -> None:
+def load_branch(branch: nn.Module, path: Path, views: torch.Tensor) -> list[str]:
+    """Loads ``path`` into ``branch``; returns the names of the tensors left as initialised
+    (shape differs from the export's)."""
     convs, rest = folded_convolutions(path)
     pairs = conv_bn_pairs(branch)
     if len(convs) != len(pairs):
@@ -61,10 +67,14 @@ def load_branch(branch: nn.Module, path: Path, views: torch.Tensor) -> None:
         norm.running_mean.zero_(), norm.running_var.fill_(1.0 - norm.eps)
         norm.weight.fill_(1.0), norm.bias.copy_(torch.from_numpy(bias.copy()))
     target = dict(branch.named_parameters()) | dict(branch.named_buffers())
+    fresh = []
     for name, tensor in rest.items():
-        if name not in target or tuple(target[name].shape) != tuple(tensor.shape):
+        if name not in target:
             raise ValueError(f"{path}: initializer {name} {tensor.shape} has no match in the branch")
-        target[name].copy_(torch.from_numpy(tensor.copy()))
+        if tuple(target[name].shape) != tuple(tensor.shape):
+            fresh.append(name)
+        else:
+            target[name].copy_(torch.from_numpy(tensor.copy()))
     # Each folded convolution's output statistics on a training batch (eval mode: the export's).
     stats, hooks = {}, []
     for conv, norm in pairs:
@@ -81,14 +91,18 @@ def load_branch(branch: nn.Module, path: Path, views: torch.Tensor) -> None:
         norm.running_mean.copy_(mean), norm.running_var.copy_(var)
         norm.weight.copy_(torch.sqrt(var + norm.eps))
         norm.bias.add_(mean)
+    return fresh
 
 
 def load_export(model: EmbeddingModel, directory: Path, images: torch.Tensor,
-                maps: torch.Tensor) -> None:
-    """Every weight of ``model`` from the export in ``directory``; ``images`` and ``maps``: a
-    training batch (raw 0–255 RGB) for the BatchNorm statistics."""
+                maps: torch.Tensor) -> list[str]:
+    """Every weight of ``model`` from the export in ``directory`` whose shape matches; ``images``
+    and ``maps``: a training batch (raw 0–255 RGB) for the BatchNorm statistics. Returns the
+    tensors left as initialised, as ``branch.name``."""
+    fresh = []
     for name, views in (("image", images), ("map", maps)):
         path = directory / BRANCH_FILES[name]
         if not path.is_file():
             raise FileNotFoundError(f"{path} does not exist")
-        load_branch(getattr(model, name), path, views)
+        fresh += [f"{name}.{tensor}" for tensor in load_branch(getattr(model, name), path, views)]
+    return fresh

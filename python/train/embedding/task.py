@@ -70,7 +70,7 @@ class EmbeddingTask(Task):
         state = sampler.state_dict()
         batch = sampler.sample()
         sampler.load_state_dict(state)
-        load_export(model, directory, batch["images"], batch["maps"])
+        return load_export(model, directory, batch["images"], batch["maps"])
 
     def validator(self, config: dict):
         tcfg = config["train"]

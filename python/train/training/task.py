@@ -53,10 +53,12 @@ class Task:
              device: torch.device) -> torch.Tensor:
         raise NotImplementedError
 
-    def load_export(self, model: torch.nn.Module, directory: Path, sampler, config: dict) -> None:
+    def load_export(self, model: torch.nn.Module, directory: Path, sampler,
+                    config: dict) -> list[str]:
         """Every weight of ``model`` from the task's export in ``directory`` (``train.init_from``
-        naming an export instead of a run); ``sampler``: the training sampler, for statistics
-        the export no longer holds (it is restored afterwards)."""
+        naming an export instead of a run) whose shape matches; ``sampler``: the training
+        sampler, for statistics the export no longer holds (it is restored afterwards).
+        Returns the names of the tensors left as initialised."""
         raise ValueError(f"a {self.name} run cannot start from an export; name a run directory")
 
     def validator(self, config: dict) -> Callable[[torch.nn.Module], dict[str, float]]:

@@ -199,14 +199,16 @@ def warm_start(model: torch.nn.Module, run_dir: Path, quiet: bool = False) -> in
 
 def initialise_from(trainer: "Trainer", config: dict, source: Path, quiet: bool) -> None:
     """``train.init_from``: a run directory (its checkpoint, :func:`warm_start`) or an export
-    (a directory with model.yaml: every weight, through the task's ``load_export``)."""
+    (a directory with model.yaml: every weight of the same shape, through the task's
+    ``load_export``)."""
     if (source / "model.yaml").is_file() and not (source / CHECKPOINT_NAME).is_file():
         try:
-            trainer.task.load_export(trainer.model, source, trainer.sampler, config)
+            fresh = trainer.task.load_export(trainer.model, source, trainer.sampler, config)
         except (OSError, ValueError) as error:
             raise SystemExit(f"train: error: train.init_from: {error}") from error
         if not quiet:
-            print(f"warm start from the export in {source}: every weight", file=sys.stderr)
+            print(f"warm start from the export in {source}: every weight but "
+                  f"{', '.join(fresh) or 'none'} (initialised afresh)", file=sys.stderr)
     else:
         warm_start(trainer.model, source, quiet)
 

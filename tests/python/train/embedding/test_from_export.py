@@ -74,3 +74,34 @@ def test_an_export_of_another_architecture_is_refused_with_its_file_named(export
     trainer = Trainer(config, task_of(config).train_data(config))
     with pytest.raises(SystemExit, match="train.init_from: .*map.onnx"):
         initialise_from(trainer, config, directory, quiet=True)
+
+
+def test_an_export_at_another_input_size_gives_its_convolutions_and_a_fresh_projection(
+        tiny_config, tmp_path):
+    # Flattened feature maps grow with the input: a 24-px branch's projection cannot take the
+    # 16-px export's, while every convolution can.
+    for branch in ("image", "map"):
+        tiny_config["model"][branch]["pooling"] = "flatten"
+    run, directory = tmp_path / "run", tmp_path / "models"
+    train(tiny_config, run)
+    export.main(["--run", str(run), "--out", str(directory)])
+    batch = training_batch(tiny_config, seed=3)
+    same_size = EmbeddingModel.build(tiny_config)
+    assert load_export(same_size, directory, batch["images"], batch["maps"]) == []
+    larger = {**tiny_config, "data": {**tiny_config["data"], "input_px": 24}}
+    torch.manual_seed(5)
+    model = EmbeddingModel.build(larger)
+    initial = model.image.projection.weight.detach().clone()
+    larger_batch = training_batch(larger, seed=3)
+    fresh = load_export(model, directory, larger_batch["images"], larger_batch["maps"])
+    assert fresh == ["image.projection.weight", "map.projection.weight"]
+    torch.testing.assert_close(model.image.projection.weight, initial)
+    torch.testing.assert_close(model.image.projection.bias, same_size.image.projection.bias)
+    # In eval mode each loaded convolution is the export's, whatever batch set its statistics.
+    model.eval(), same_size.eval()
+    with torch.no_grad():
+        for name in ("image", "map"):
+            views = larger_batch[f"{name}s"]
+            torch.testing.assert_close(getattr(model, name).features(views),
+                                       getattr(same_size, name).features(views),
+                                       atol=1e-4, rtol=1e-4)
