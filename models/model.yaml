@@ -1,32 +1,32 @@
-input_px: 64
+input_px: 96
 footprint_m: 115.2
-gsd_m: 1.8
+gsd_m: 1.2
 radius: 32.0
 embedding_dim: 16
-trained_steps: 3000
-model_version: e3707dc8a2dc385b
+trained_steps: 2000
+model_version: 786b1fc6e673dad1
 onnx:
   image:
     file: image.onnx
     input: image
     output: descriptor
-    sha256: 72819eefdd00c0312200f6c8e5e6ea91eca10ed02949c0b5b89c9f61d65406e2
-    parity_max_abs_diff: 5.7220458984375e-06
+    sha256: eed12c9e487531523df947501c48ecc42577b3334ad48a0134e84a2bb9be6376
+    parity_max_abs_diff: 6.67572021484375e-06
   map:
     file: map.onnx
     input: map
     output: descriptor
-    sha256: 2a8c5dd28260daa6f6a4eacd955f6e90ce8203fb309814969e2c061b4a04419e
-    parity_max_abs_diff: 7.62939453125e-06
+    sha256: 8682aa3af6e8d753e12f5a7813e7acd88f55fe01a7151220f9a07164f7783c74
+    parity_max_abs_diff: 5.7220458984375e-06
 training_config:
   seed: 0
   data:
     root: null
     cache_dir: null
     tile_gsd_m: 0.9
-    downsample: 2
+    downsample: 1
     footprint_m: 115.2
-    input_px: 64
+    input_px: 96
     locations: 32
     views: 2
     shift_m: 30.0
@@ -44,6 +44,15 @@ training_config:
       - 3.3
     distinct_tiles: true
     rotation_negatives: 2
+    rotation_always: []
+    camera_residual:
+      enabled: true
+      p: 0.5
+      tilt_deg: 5.0
+      fov_deg:
+      - 20.0
+      - 60.0
+      edge_distortion: 0.03
     photometric:
       enabled: true
       p_colour: 0.6
@@ -153,19 +162,19 @@ training_config:
     intra_weight: 1.0
     reduction: triplet_mean
   train:
-    steps: 3000
-    lr: 0.001
+    steps: 2000
+    lr: 0.0005
     schedule: cosine
     warmup_steps: 100
     min_lr_ratio: 0.01
     weight_decay: 0.0
     bf16: auto
     channels_last: true
-    threads: 1
+    threads: 2
     log_every: 10
     checkpoint_every: 100
     val_every: 250
     val_pairs: 500
     val_tiles: null
     train_tiles: null
-    init_from: runs/v2
+    init_from: models

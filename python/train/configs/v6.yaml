@@ -6,8 +6,11 @@
 #     (downsample 1, 0.9 m/px): v3's 64 px from the half-resolution store (1.8 m/px) lose single
 #     buildings, which is what tells a block from itself turned by 180° (the street grid does
 #     not). The image branch costs ~2.25× v3's per frame, inside the 8 ms budget;
-#   - warm start from the shipped v3 export (train.init_from: models): every convolution; the
-#     projections start afresh, since the flattened 6 × 6 × 256 map no longer fits v3's 4 × 4;
+#   - warm start from the v3 export: every convolution; the projections start afresh, since the
+#     flattened 6 × 6 × 256 map no longer fits v3's 4 × 4. The run read v3 from models/, where
+#     v6 now is; v3's files are those of commit 6aeea50:
+#       mkdir -p out/v3_models && for f in image.onnx map.onnx model.yaml; do
+#         git show 6aeea50:models/$f > out/v3_models/$f; done
 #   - camera_residual: the residual tilt and lens distortion that rectification leaves (±5°,
 #     ±3% at the edge), on half the aerial views;
 #   - learning rate 5e-4 with 100 warm-up steps: the projections are new, the convolutions see
@@ -67,4 +70,4 @@ train:
   checkpoint_every: 100
   val_every: 250
   val_pairs: 500
-  init_from: models
+  init_from: out/v3_models
