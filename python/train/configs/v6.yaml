@@ -1,5 +1,5 @@
-# Embedding v6 (issue 13): v3 at 96 px from the full-resolution tiles, warm-started from the
-# shipped export, with the camera-residual augmentation (issue 19 item 5).
+# Embedding v6 (issue 13, shipped): v3 at 96 px from the full-resolution tiles, warm-started
+# from the v3 export, with the camera-residual augmentation (issue 19 item 5).
 # From v3.yaml (rotation negatives, photometric augmentation of the aerial branch, eq. 1 as
 # written, distinct tiles, flatten pooling), changed:
 #   - input 96 px over the same 115.2 m (1.2 m/px) from tiles decoded at full resolution
