@@ -151,11 +151,41 @@ def parse_overrides(overrides: list[str]) -> dict:
     return nested
 
 
+def overlay(base: dict, override: dict) -> dict:
+    """``override`` on ``base``, recursively, new keys allowed: one config file on the one it
+    names as its ``base`` (the defaults' :func:`merge` then rejects unknown keys)."""
+    layered = copy.deepcopy(base)
+    for key, value in override.items():
+        if isinstance(layered.get(key), dict) and isinstance(value, dict):
+            layered[key] = overlay(layered[key], value)
+        else:
+            layered[key] = copy.deepcopy(value)
+    return layered
+
+
+def read_config_file(path: str | Path, _chain: tuple[Path, ...] = ()) -> dict:
+    """A config file as a dict, on top of the file its ``base`` key names (relative to its own
+    directory, recursively), so that a run that changes a few settings of another says only
+    those: v6.yaml is ``base: v3.yaml`` and what it changes."""
+    path = Path(path).resolve()
+    if path in _chain:
+        raise ValueError(f"config {path}: its base chain returns to itself ({' → '.join(p.name for p in _chain + (path,))})")
+    with open(path) as f:
+        raw = yaml.safe_load(f) or {}
+    if not isinstance(raw, dict):
+        raise ValueError(f"config {path}: not a mapping")
+    base = raw.pop("base", None)
+    if base is None:
+        return raw
+    if not isinstance(base, str):
+        raise ValueError(f"config {path}: base must be a file name, not {base!r}")
+    return overlay(read_config_file(path.parent / base, _chain + (path,)), raw)
+
+
 def load_config(path: str | Path | None = None, overrides: list[str] | None = None) -> dict:
     config = DEFAULTS
     if path is not None:
-        with open(path) as f:
-            config = merge(config, yaml.safe_load(f) or {})
+        config = merge(config, read_config_file(path))
     return merge(config, parse_overrides(overrides or []))
 
 

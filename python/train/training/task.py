@@ -8,9 +8,8 @@ from pathlib import Path
 from typing import Callable
 
 import torch
-import yaml
 
-from ..core.config import merge, parse_overrides
+from ..core.config import merge, parse_overrides, read_config_file
 
 
 class Task:
@@ -88,10 +87,10 @@ def task_of(config: dict) -> Task:
 
 
 def load_task_config(path: str | Path, overrides: list[str] | None = None) -> dict:
-    """A run config: the YAML merged onto the defaults of its ``task`` (the embedding's
+    """A run config: the YAML (on its ``base``, train.core.config.read_config_file) merged onto
+    the defaults of its ``task`` (the embedding's
     :data:`train.core.config.DEFAULTS` when there is no ``task`` key), then ``overrides``."""
-    with open(path) as f:
-        raw = yaml.safe_load(f) or {}
+    raw = read_config_file(path)
     name = raw.get("task", DEFAULT_TASK)
     if name == DEFAULT_TASK:
         raw.pop("task", None)  # the embedding's configs carry no task key

@@ -1,8 +1,8 @@
-"""train.core.config and the shipped configurations (paper, cpu, skeleton)."""
+"""train.core.config and the shipped configurations (paper, cpu, skeleton, v3–v6)."""
 import pytest
 import torch
 
-from train.core.config import CONFIG_DIR, DEFAULTS, load_config, merge, parse_overrides
+from train.core.config import CONFIG_DIR, DEFAULTS, load_config, merge, parse_overrides, read_config_file
 from train.embedding.model import EmbeddingModel
 
 
@@ -55,3 +55,37 @@ def test_cpu_config_is_the_skeleton_recipe_sized_for_two_hours():
     # shipped skeleton: 4000 steps in 60.5 min of wall time (models/README.md)
     hours = cpu["train"]["steps"] * 60.5 * 60 / 4000 / 3600
     assert 1.8 < hours < 2.2
+
+
+def test_a_config_says_only_what_it_changes_from_its_base(tmp_path):
+    (tmp_path / "a.yaml").write_text("seed: 3\ndata: {views: 4, input_px: 96}\ntrain: {steps: 10}\n")
+    (tmp_path / "b.yaml").write_text("base: a.yaml\ndata: {views: 6}\n")
+    (tmp_path / "c.yaml").write_text("base: b.yaml\ntrain: {steps: 20}\n")
+    config = load_config(tmp_path / "c.yaml")
+    assert config["seed"] == 3 and config["data"]["input_px"] == 96  # from a, two files down
+    assert config["data"]["views"] == 6 and config["train"]["steps"] == 20  # the nearer file wins
+    assert config["data"]["locations"] == DEFAULTS["data"]["locations"]  # what no file says
+    assert "base" not in read_config_file(tmp_path / "c.yaml")
+
+
+def test_a_base_chain_that_returns_to_itself_or_names_no_file_is_refused(tmp_path):
+    (tmp_path / "a.yaml").write_text("base: b.yaml\n")
+    (tmp_path / "b.yaml").write_text("base: a.yaml\n")
+    with pytest.raises(ValueError, match="returns to itself"):
+        load_config(tmp_path / "a.yaml")
+    (tmp_path / "c.yaml").write_text("base: [a.yaml]\n")
+    with pytest.raises(ValueError, match="base must be a file name"):
+        load_config(tmp_path / "c.yaml")
+    (tmp_path / "d.yaml").write_text("base: missing.yaml\n")
+    with pytest.raises(FileNotFoundError):
+        load_config(tmp_path / "d.yaml")
+
+
+def test_v6_is_v3_at_96_px_from_the_v3_export_with_the_camera_residual():
+    v3, v6 = (load_config(CONFIG_DIR / f"{name}.yaml") for name in ("v3", "v6"))
+    assert v6["model"] == v3["model"] and v6["loss"] == v3["loss"]
+    assert (v6["data"]["input_px"], v6["data"]["downsample"]) == (96, 1)
+    assert v6["data"]["camera_residual"]["enabled"] and not v3["data"]["camera_residual"]["enabled"]
+    assert {k: v for k, v in v6["data"].items() if k not in ("input_px", "downsample", "camera_residual")} == \
+        {k: v for k, v in v3["data"].items() if k not in ("input_px", "downsample", "camera_residual")}
+    assert (v6["train"]["steps"], v6["train"]["lr"], v6["train"]["init_from"]) == (2000, 5e-4, "out/v3_models")
