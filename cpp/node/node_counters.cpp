@@ -1,6 +1,7 @@
 // Copyright aerloc authors.
 #include "node_counters.hpp"
 
+#include <cmath>
 #include <cstdio>
 
 namespace aerloc_node {
@@ -37,6 +38,8 @@ aerloc::status_t status_message(const NodeCounters& c, const FrameQueue& queue, 
   st.average_likelihood = r.update_skipped || r.frame_missing ? 0.0 : average_likelihood;
   st.images_unrectifiable = c.unrectifiable;
   st.attitude_missing = c.attitude_missing;
+  st.estimate_log_ratio_known = std::isfinite(r.estimate_log_ratio);
+  st.estimate_log_ratio = st.estimate_log_ratio_known ? r.estimate_log_ratio : 0.0;
   return st;
 }
 

@@ -163,6 +163,8 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
       o.localiser.motion.failure_window = static_cast<int>(parse_int(arg, value(), 1, 1000));
     else if (arg == "--recovery-gate")
       o.localiser.recovery_gate.enabled = parse_on_off(arg, value());
+    else if (arg == "--recovery-gate-floor")
+      o.localiser.recovery_gate.open_at_floor = parse_on_off(arg, value());
     else if (arg == "--motion-noise") {
       const std::string v = value();
       if (v == "fixed") o.localiser.motion.noise = aerloc::MotionNoise::kFixed;
@@ -381,6 +383,8 @@ std::string help_text() {
       "  --recovery-gate on|off   calibrated likelihood: inject only while the running mean of the\n"
       "                           LLR at the estimate is below 0, i.e. the estimate itself looks lost\n"
       "                           (default %s)\n"
+      "  --recovery-gate-floor on|off  the gate opens too on a frame whose LLR at the estimate is at\n"
+      "                           the table's floor, as after a kidnap (default %s)\n"
       "\n"
       "input:\n"
       "  --max-image-pixels N     drop frames with more than N pixels (default %lld)\n"
@@ -419,7 +423,8 @@ std::string help_text() {
       d.filter.convergence_threshold_m, d.filter.follow_switch_ratio, static_cast<unsigned long long>(d.filter.seed),
       d.min_texture_std, d.concurrent_observation ? "on" : "off", d.filter.recovery.enabled ? "on" : "off", d.filter.recovery.alpha_slow,
       d.filter.recovery.alpha_fast, d.filter.recovery.tolerance,
-      d.filter.recovery.max_injection_fraction, d.recovery_gate.enabled ? "on" : "off", ImageLimits{}.max_pixels,
+      d.filter.recovery.max_injection_fraction, d.recovery_gate.enabled ? "on" : "off",
+      d.recovery_gate.open_at_floor ? "on" : "off", ImageLimits{}.max_pixels,
       od.attitude_channel.c_str(), od.attitude_max_age_ms, od.max_tilt_deg, od.odometry_max_tilt_deg);
 }
 

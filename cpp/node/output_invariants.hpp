@@ -178,7 +178,8 @@ inline Checked<aerloc::odometry_t> checked_odometry(const aerloc::OdometryResult
 
 /// A status_t's floating-point fields made finite and in range: times ≥ 0 (else 0), the lost
 /// probability in [0, 1] (NaN: 1, a monitor that cannot tell is not sure the filter is fine),
-/// the average likelihood ≥ 0 (else 0). The counters are integers and need nothing.
+/// the average likelihood ≥ 0 (else 0), the estimate's LLR finite (NaN: 0 and not known). The
+/// counters are integers and need nothing.
 inline Checked<aerloc::status_t> checked_status(const aerloc::status_t& s) {
   Checked<aerloc::status_t> out{s, {}};
   aerloc::status_t& t = out.message;
@@ -192,6 +193,8 @@ inline Checked<aerloc::status_t> checked_status(const aerloc::status_t& s) {
   fix(&t.mean_step_ms, 0.0, 0.0, kHuge, "mean_step_ms");
   fix(&t.lost_probability, 1.0, 0.0, 1.0, "lost_probability");
   fix(&t.average_likelihood, 0.0, 0.0, kHuge, "average_likelihood");
+  if (std::isnan(t.estimate_log_ratio)) t.estimate_log_ratio_known = false;  // nothing measured
+  fix(&t.estimate_log_ratio, 0.0, -kHuge, kHuge, "estimate_log_ratio");
   return out;
 }
 

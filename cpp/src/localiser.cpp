@@ -213,6 +213,7 @@ void Localiser::reset_confidence() {
   estimate_log_ratio_ = std::numeric_limits<double>::quiet_NaN();
   has_last_estimate_ = false;
   steps_agreeing_ = 0;
+  frame_at_floor_ = false;
 }
 
 void Localiser::check_confidence(LocaliserResult& r, const Observation& observation) {
@@ -240,6 +241,7 @@ void Localiser::check_confidence(LocaliserResult& r, const Observation& observat
     estimate_log_ratio_ = std::isnan(estimate_log_ratio_) ? llr : estimate_log_ratio_ + c.alpha * (llr - estimate_log_ratio_);
     frame_at_floor = !(llr > table.floor());
   }
+  frame_at_floor_ = frame_at_floor;
   r.estimate_log_ratio = estimate_log_ratio_;
   r.steps_agreeing = steps_agreeing_;
   if (!c.enabled) return;
@@ -250,7 +252,8 @@ void Localiser::check_confidence(LocaliserResult& r, const Observation& observat
 
 bool Localiser::recovery_gate_open() const {
   const RecoveryGateParams& g = params_.recovery_gate;
-  return !g.enabled || std::isnan(estimate_log_ratio_) || estimate_log_ratio_ < g.max_estimate_log_ratio;
+  return !g.enabled || std::isnan(estimate_log_ratio_) || estimate_log_ratio_ < g.max_estimate_log_ratio ||
+         (g.open_at_floor && frame_at_floor_);
 }
 
 std::optional<Eigen::Vector2d> Localiser::last_estimate_moved(const OdometryResult& u) const {

@@ -931,3 +931,40 @@ TEST(Localiser, RecoveryGateInjectsOnlyWhileTheEstimateLooksLost) {
   EXPECT_GT(ungated.dip_steps_recovering, 0);
   EXPECT_GT(gated.lost_injected, 0);      // and it does once the estimate no longer matches
 }
+
+// RecoveryGateParams::open_at_floor: after a kidnap the old place's frames fall to the table's
+// floor at once, and the monitor doubts at once; the gate opens then, where the running mean of
+// the LLR would keep it shut for about ten frames more.
+TEST(Localiser, RecoveryGateOpensAtOnceOnAFrameAtTheFloor) {
+  const auto grid = constant_grid();
+  const cv::Mat frame = textured_frame();
+  constexpr int kJump = 30;
+  struct First { int step = -1; double mean_log_ratio = 0.0; };
+  const auto first_injection = [&](bool open_at_floor) {
+    aerloc::LocaliserParams params = tight_calibrated_params();
+    params.measurement.calibrated.z = {0.0, 32.0, 64.0};
+    params.measurement.calibrated.log_ratio = {2.0, -1.0, -1.0};  // the floor −1 from z = 32
+    params.recovery_gate.open_at_floor = open_at_floor;
+    int step = 0;
+    aerloc::Localiser loc(params, grid, [&](const cv::Mat&, double) {
+      Eigen::VectorXf d = Eigen::VectorXf::Zero(16);
+      d[0] = 32.f;
+      d[1] = step < kJump ? 8.f : 48.f;  // LLR 1.25 at the estimate, then the floor on every frame
+      return d;
+    });
+    loc.initialise_at(20.0, 20.0, 0.0, 1.0, 0.01);
+    First first;
+    for (; step < 80 && first.step < 0; ++step) {
+      const aerloc::LocaliserResult r = loc.step(frame, 0.5, step);
+      if (step < kJump) EXPECT_EQ(r.injected, 0) << "step " << step;
+      if (r.injected > 0) first = {step, r.estimate_log_ratio};
+    }
+    return first;
+  };
+  const First at_floor = first_injection(true), by_mean = first_injection(false);
+  ASSERT_GE(at_floor.step, kJump);
+  EXPECT_LE(at_floor.step, kJump + 1);
+  EXPECT_GT(at_floor.mean_log_ratio, 0.0);  // the running mean alone would not have opened it
+  ASSERT_GT(by_mean.step, at_floor.step + 4);
+  EXPECT_LT(by_mean.mean_log_ratio, 0.0);
+}

@@ -110,6 +110,10 @@ def test_a_kidnapped_flight_jumps_and_is_scored_for_recovery_and_confidence(exec
     necessary = (tracks["spread"] < 100.0) & (tracks["lost_probability"] == 0)
     assert not np.any(flags & ~necessary & (np.abs(tracks["spread"] - 100.0) > 1e-6))
     assert flags.any() and np.any(tracks["lost_probability"][k:] > 0)  # both parts of the rule are exercised
+    # status_t.estimate_log_ratio, the calibrated match at the estimate that the flag tests: known
+    # from the first update on, and never ≥ 0 (the flag's min_mean_log_ratio) below a set flag.
+    llr = tracks["estimate_log_ratio"]
+    assert np.isfinite(llr[1:]).all() and np.all(llr[flags] >= 0)
     # Recovery after the jump, recomputed: the first step from the jump on that starts a run below
     # 95 m lasting to the end of the flight.
     after = errors[k:] >= 95

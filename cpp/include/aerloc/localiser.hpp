@@ -118,6 +118,12 @@ struct RecoveryGateParams {
   /// 0, as the converged flag's min_mean_log_ratio: the estimate matches no better than a
   /// place matches a true pose as often as a false one.
   double max_estimate_log_ratio = 0.0;
+  /// Open too while this frame's LLR at the estimate is at the table's floor (the flag's
+  /// ConfidenceCheckParams::frame_above_floor test). After a kidnap the monitor doubts at once
+  /// while the running mean takes ~10 frames to fall below 0, and by then the monitor has often
+  /// settled again. Off by default: it did not recover more kidnapped flights
+  /// (docs/reliability.md §1.8).
+  bool open_at_floor = false;
 };
 
 /// Parameters of Localiser: the choice of measurement and odometry, then one struct per
@@ -346,6 +352,7 @@ class Localiser {
   double estimate_log_ratio_ = std::numeric_limits<double>::quiet_NaN();
   Estimate last_estimate_;
   bool has_last_estimate_ = false;
+  bool frame_at_floor_ = false;  ///< this step's frame: LLR at the estimate at the table's floor
   int steps_agreeing_ = 0;
   cv::Mat small_, small_mask_, grey_;
 };

@@ -3,6 +3,8 @@
 // cpp/node/node_counters.hpp: what status_t and the exit summary report.
 #include <gtest/gtest.h>
 
+#include <limits>
+
 #include "node_counters.hpp"
 
 namespace {
@@ -54,6 +56,20 @@ TEST(NodeCounters, NoMeasurementNoAverageLikelihood) {
   r.frame_missing = true;
   EXPECT_EQ(aerloc_node::status_message(c, queue, r, 0.7).average_likelihood, 0.0);
   EXPECT_EQ(aerloc_node::status_message(c, queue, r, 0.7).mean_step_ms, 0.0);  // none processed
+}
+
+TEST(NodeCounters, TheEstimateLogRatioIsReportedOnceThereIsOne) {
+  aerloc_node::FrameQueue queue(aerloc_node::FrameQueuePolicy{});
+  aerloc_node::NodeCounters c;
+  aerloc::LocaliserResult r = step(1, 1.0);
+  r.estimate_log_ratio = std::numeric_limits<double>::quiet_NaN();  // none yet, or the paper's likelihood
+  const aerloc::status_t before = aerloc_node::status_message(c, queue, r, 0.7);
+  EXPECT_FALSE(before.estimate_log_ratio_known);
+  EXPECT_EQ(before.estimate_log_ratio, 0.0);
+  r.estimate_log_ratio = -1.25;
+  const aerloc::status_t after = aerloc_node::status_message(c, queue, r, 0.7);
+  EXPECT_TRUE(after.estimate_log_ratio_known);
+  EXPECT_EQ(after.estimate_log_ratio, -1.25);
 }
 
 TEST(NodeCounters, SummaryMeansPerProcessedFrameAndTheCameraLineOnlyWithACamera) {

@@ -219,6 +219,10 @@ TEST(ParseOptions, OdometryFailureWindowAndRecoveryGateAreParsedAndChecked) {
   EXPECT_NE(help.find("--odometry-failure-window N"), std::string::npos);
   EXPECT_NE(help.find("valid steps, noise inflated (default 10;"), std::string::npos);
   EXPECT_NE(help.find("--recovery-gate on|off"), std::string::npos);
+  EXPECT_FALSE(defaults.recovery_gate.open_at_floor);
+  EXPECT_TRUE(parse({"--grid", "g", "--recovery-gate-floor", "on"}).options.localiser.recovery_gate.open_at_floor);
+  expect_refused({"--grid", "g", "--recovery-gate-floor", "1"}, {"--recovery-gate-floor", "on or off"});
+  EXPECT_NE(help.find("--recovery-gate-floor on|off"), std::string::npos);
 }
 
 TEST(ParseOptions, PriorRegionIsParsedAndChecked) {

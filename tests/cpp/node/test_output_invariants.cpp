@@ -289,7 +289,24 @@ TEST(CheckedStatus, FloatingPointFieldsAreMadeFiniteAndInRange) {
   s = aerloc::status_t{};
   s.lost_probability = 0.25;
   s.average_likelihood = 0.6;
+  s.estimate_log_ratio_known = true;
+  s.estimate_log_ratio = -3.5;
   EXPECT_EQ(aerloc_node::checked_status(s).problem, "");
+  EXPECT_EQ(aerloc_node::checked_status(s).message.estimate_log_ratio, -3.5);
+}
+
+TEST(CheckedStatus, ANonFiniteEstimateLogRatioIsZeroAndNotKnown) {
+  aerloc::status_t s{};
+  s.estimate_log_ratio_known = true;
+  s.estimate_log_ratio = kNaN;
+  const auto nan = aerloc_node::checked_status(s);
+  EXPECT_NE(nan.problem.find("estimate_log_ratio"), std::string::npos);
+  EXPECT_EQ(nan.message.estimate_log_ratio, 0.0);
+  EXPECT_FALSE(nan.message.estimate_log_ratio_known);
+  s.estimate_log_ratio = -kInf;
+  const auto inf = aerloc_node::checked_status(s);
+  EXPECT_EQ(inf.message.estimate_log_ratio, -1e300);
+  EXPECT_TRUE(inf.message.estimate_log_ratio_known);
 }
 
 std::shared_ptr<const aerloc::DescriptorGrid> random_grid(int width, int height, const std::string& crs,

@@ -244,6 +244,9 @@ def run_trajectory(job: dict) -> dict:
         recovering = np.array([bool(statuses[u].recovering) if u in statuses else False for u in utimes])
         injected = np.array([int(statuses[u].particles_injected) if u in statuses else 0 for u in utimes])
         lost = np.array([float(statuses[u].lost_probability) if u in statuses else np.nan for u in utimes])
+        # How well the camera matches the map at the estimate (calibrated LLR, running mean; NaN: unknown).
+        estimate_llr = np.array([float(statuses[u].estimate_log_ratio)
+                                 if u in statuses and statuses[u].estimate_log_ratio_known else np.nan for u in utimes])
         # odometry_t is published for each frame after the first: valid, and RANSAC's inliers.
         odometry_valid = np.array([bool(odometry[u].valid) if u in odometry else False for u in utimes])
         odometry_inliers = np.array([int(odometry[u].inliers) if u in odometry else 0 for u in utimes])
@@ -273,7 +276,7 @@ def run_trajectory(job: dict) -> dict:
         tracks = {"truth": np.stack([flight.x, flight.y, flight.yaw], 1), "estimate": estimate, "vo": vo,
                   "scale": flight.scale, "node_converged": flags, "spread": spread, "cluster_weight": cluster_weight,
                   "recovering": recovering,
-                  "injected": injected, "lost_probability": lost,
+                  "injected": injected, "lost_probability": lost, "estimate_log_ratio": estimate_llr,
                   "odometry_valid": odometry_valid, "odometry_inliers": odometry_inliers,
                   "embedding_steps": np.array(diagnostic.get("embedding_steps", []), dtype=np.int64),
                   "embedding_rank": np.array(ranks)}
