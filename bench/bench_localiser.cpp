@@ -477,10 +477,12 @@ int main(int argc, char** argv) {
   const int default_threads = cv::getNumThreads();
   std::vector<Run> runs;
   try {
-    // One core, all stages in turn; OpenCV's own threads; the observation on a second thread.
+    // One core, all stages in turn; OpenCV's own threads; the observation on a second thread,
+    // with OpenCV single-threaded in each branch and, as the node runs it, with OpenCV's own.
     runs.push_back(run(p, grid, frames, 1, false));
     runs.push_back(run(p, grid, frames, default_threads, false));
     runs.push_back(run(p, grid, frames, 1, true));
+    if (default_threads > 1) runs.push_back(run(p, grid, frames, default_threads, true));
   } catch (const std::exception& e) {
     kCli.fail(e.what(), 1);
   }
