@@ -163,6 +163,8 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
       o.localiser.motion.failure_window = static_cast<int>(parse_int(arg, value(), 1, 1000));
     else if (arg == "--recovery-gate")
       o.localiser.recovery_gate.enabled = parse_on_off(arg, value());
+    else if (arg == "--recovery-gate-ratio")
+      o.localiser.recovery_gate.max_estimate_log_ratio = parse_double(arg, value(), -100.0, 100.0);
     else if (arg == "--recovery-gate-floor")
       o.localiser.recovery_gate.open_at_floor = parse_on_off(arg, value());
     else if (arg == "--motion-noise") {
@@ -383,6 +385,8 @@ std::string help_text() {
       "  --recovery-gate on|off   calibrated likelihood: inject only while the running mean of the\n"
       "                           LLR at the estimate is below 0, i.e. the estimate itself looks lost\n"
       "                           (default %s)\n"
+      "  --recovery-gate-ratio R  the gate's bound on that running mean (tempered LLR, as\n"
+      "                           status_t.estimate_log_ratio; default %g)\n"
       "  --recovery-gate-floor on|off  the gate opens too on a frame whose LLR at the estimate is at\n"
       "                           the table's floor, as after a kidnap (default %s)\n"
       "\n"
@@ -424,7 +428,7 @@ std::string help_text() {
       d.min_texture_std, d.concurrent_observation ? "on" : "off", d.filter.recovery.enabled ? "on" : "off", d.filter.recovery.alpha_slow,
       d.filter.recovery.alpha_fast, d.filter.recovery.tolerance,
       d.filter.recovery.max_injection_fraction, d.recovery_gate.enabled ? "on" : "off",
-      d.recovery_gate.open_at_floor ? "on" : "off", ImageLimits{}.max_pixels,
+      d.recovery_gate.max_estimate_log_ratio, d.recovery_gate.open_at_floor ? "on" : "off", ImageLimits{}.max_pixels,
       od.attitude_channel.c_str(), od.attitude_max_age_ms, od.max_tilt_deg, od.odometry_max_tilt_deg);
 }
 
