@@ -38,6 +38,9 @@ DEFAULT_CONFIG: dict = {
     # Kidnapped aircraft (issue 8): {at_fraction: 0.5, distance_m: [2000, 3000]} makes every
     # trajectory of the config jump that far half way (train.sim.simulate.Teleport); null: none.
     "teleport": None,
+    # The split every area's tiles come from: val for an evaluation; train for a tuning run, where
+    # node defaults are chosen before they are checked on val (configs/eval/tune_*.yaml).
+    "split": "val",
     "areas": [],
 }
 
@@ -60,6 +63,8 @@ def load_eval_config(path: Path) -> dict:
     config.update(loaded)
     if not config["areas"]:
         raise ConfigError(f"{path}: no areas")
+    if config["split"] not in ("val", "train"):
+        raise ConfigError(f"{path}: split is val (an evaluation) or train (a tuning run), not {config['split']!r}")
     names = set()
     for area in config["areas"]:
         if not isinstance(area, dict) or ("spec" in area) == ("dir" in area):
@@ -89,9 +94,10 @@ def load_eval_config(path: Path) -> dict:
             if "spec" not in area:
                 raise ConfigError(f"{path}: area {area['name']}: grid_spec goes with a spec, not a dir")
             tiles = [*tiles, *check_grid_spec(area, spec, path)]
-        train_tiles = [tile for tile in tiles if not str(tile).startswith("val/")]
-        if train_tiles:
-            raise ConfigError(f"area {area['name']}: evaluation areas take val tiles only, not {train_tiles[0]}")
+        other_tiles = [tile for tile in tiles if not str(tile).startswith(config["split"] + "/")]
+        if other_tiles:
+            kind = "evaluation" if config["split"] == "val" else "tuning"
+            raise ConfigError(f"area {area['name']}: {kind} areas take {config['split']} tiles only, not {other_tiles[0]}")
         if "grid" in area and not resolve_path(area["grid"]).is_file():
             raise ConfigError(f"area {area['name']}: grid not found: {resolve_path(area['grid'])}")
         if not isinstance(area["trajectories"], int) or area["trajectories"] < 0:

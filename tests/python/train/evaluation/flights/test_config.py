@@ -42,6 +42,21 @@ def test_training_tiles_are_refused(tmp_path):
     (tmp_path / "spec.yaml").write_text(yaml.safe_dump(spec))
     with pytest.raises(ConfigError, match="val tiles only"):
         load_eval_config(write_config(tmp_path, areas=[{"spec": str(tmp_path / "spec.yaml")}]))
+    # A tuning run takes train tiles only: the same mixed area is refused there too.
+    with pytest.raises(ConfigError, match="tuning areas take train tiles only, not val/11.jpg"):
+        load_eval_config(write_config(tmp_path, split="train", areas=[{"spec": str(tmp_path / "spec.yaml")}]))
+    with pytest.raises(ConfigError, match="split is val .* or train"):
+        load_eval_config(write_config(tmp_path, split="test", areas=[{"spec": str(tmp_path / "spec.yaml")}]))
+
+
+def test_the_tuning_configs_fly_train_tiles_only():
+    configs = REPO_ROOT / "python" / "train" / "configs" / "eval"
+    for name in ("tune_flights.yaml", "tune_kidnapped.yaml"):
+        config = load_eval_config(configs / name)
+        spec = yaml.safe_load((REPO_ROOT / config["areas"][0]["spec"]).read_text())
+        assert config["split"] == "train" and all(tile.startswith("train/") for tile in spec["tiles"])
+    paper = load_eval_config(configs / "paper.yaml")
+    assert paper["split"] == "val"
 
 
 def test_a_subset_of_the_variants_flies_the_same_trajectories_as_the_whole_config():
