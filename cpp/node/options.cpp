@@ -206,6 +206,8 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
       o.localiser.filter.recovery.alpha_fast = parse_double(arg, value(), 1e-6, 1.0);
     else if (arg == "--recovery-tolerance")
       o.localiser.filter.recovery.tolerance = parse_double(arg, value(), 1e-6, 1.0);
+    else if (arg == "--recovery-doubt-tolerance")
+      o.localiser.filter.recovery.doubt_tolerance = parse_double(arg, value(), 1e-6, 1.0);
     else if (arg == "--recovery-max-fraction")
       o.localiser.filter.recovery.max_injection_fraction = parse_double(arg, value(), 0.0, 1.0);
     else if (arg == "--max-image-pixels") o.limits.max_pixels = parse_int(arg, value(), 1, 1LL << 40);
@@ -376,11 +378,12 @@ std::string help_text() {
       "\n"
       "lost-aircraft recovery (augmented MCL, docs/reliability.md):\n"
       "  --recovery on|off        inject particles uniformly over the grid when the short-term\n"
-      "                           average likelihood w_fast falls below tolerance*w_slow; converged\n"
-      "                           is reported false meanwhile (default %s)\n"
+      "                           average likelihood w_fast falls below tolerance*w_slow (default %s)\n"
       "  --recovery-alpha-slow A  long-term average rate (default %g)\n"
       "  --recovery-alpha-fast A  short-term average rate, > alpha-slow (default %g)\n"
       "  --recovery-tolerance T   inject with probability max(0, 1 - w_fast/(T*w_slow)) (default %g)\n"
+      "  --recovery-doubt-tolerance T  the monitor doubts, and converged is reported false, while\n"
+      "                           w_fast < T*w_slow (status_t.lost_probability; default %g)\n"
       "  --recovery-max-fraction F  at most this fraction of the particles per step (default %g)\n"
       "  --recovery-gate on|off   calibrated likelihood: inject only while the running mean of the\n"
       "                           LLR at the estimate is below 0, i.e. the estimate itself looks lost\n"
@@ -426,7 +429,7 @@ std::string help_text() {
       d.confidence.hold_needs_odometry ? "on" : "off",
       d.filter.convergence_threshold_m, d.filter.follow_switch_ratio, static_cast<unsigned long long>(d.filter.seed),
       d.min_texture_std, d.concurrent_observation ? "on" : "off", d.filter.recovery.enabled ? "on" : "off", d.filter.recovery.alpha_slow,
-      d.filter.recovery.alpha_fast, d.filter.recovery.tolerance,
+      d.filter.recovery.alpha_fast, d.filter.recovery.tolerance, d.filter.recovery.doubt_tolerance,
       d.filter.recovery.max_injection_fraction, d.recovery_gate.enabled ? "on" : "off",
       d.recovery_gate.max_estimate_log_ratio, d.recovery_gate.open_at_floor ? "on" : "off", ImageLimits{}.max_pixels,
       od.attitude_channel.c_str(), od.attitude_max_age_ms, od.max_tilt_deg, od.odometry_max_tilt_deg);

@@ -13,8 +13,9 @@ LikelihoodMonitor::LikelihoodMonitor(const RecoveryParams& params) : params_(par
     throw std::invalid_argument("RecoveryParams: alpha_slow and alpha_fast must be in (0, 1]");
   if (!(params_.alpha_slow < params_.alpha_fast))
     throw std::invalid_argument("RecoveryParams: need alpha_slow < alpha_fast");
-  if (!(params_.tolerance > 0.0 && params_.tolerance <= 1.0))
-    throw std::invalid_argument("RecoveryParams: tolerance must be in (0, 1]");
+  if (!(params_.tolerance > 0.0 && params_.tolerance <= 1.0) ||
+      !(params_.doubt_tolerance > 0.0 && params_.doubt_tolerance <= 1.0))
+    throw std::invalid_argument("RecoveryParams: tolerance and doubt_tolerance must be in (0, 1]");
   if (!(params_.max_injection_fraction >= 0.0 && params_.max_injection_fraction <= 1.0))
     throw std::invalid_argument("RecoveryParams: max_injection_fraction must be in [0, 1]");
   if (params_.warmup_updates < 0)
@@ -42,14 +43,16 @@ void LikelihoodMonitor::injected() {
   updates_at_injection_ = updates_;
 }
 
-double LikelihoodMonitor::lost_probability() const {
+double LikelihoodMonitor::shortfall(double tolerance) const {
   if (updates_ < std::max(1, params_.warmup_updates) || !(w_slow_ > 0.0)) return 0.0;
-  return std::max(0.0, 1.0 - w_fast_ / (params_.tolerance * w_slow_));
+  return std::max(0.0, 1.0 - w_fast_ / (tolerance * w_slow_));
 }
+
+double LikelihoodMonitor::lost_probability() const { return shortfall(params_.doubt_tolerance); }
 
 double LikelihoodMonitor::injection_probability() const {
   if (!params_.enabled) return 0.0;
-  return std::min(params_.max_injection_fraction, lost_probability());
+  return std::min(params_.max_injection_fraction, shortfall(params_.tolerance));
 }
 
 }  // namespace aerloc

@@ -932,6 +932,42 @@ TEST(Localiser, RecoveryGateInjectsOnlyWhileTheEstimateLooksLost) {
   EXPECT_GT(gated.lost_injected, 0);      // and it does once the estimate no longer matches
 }
 
+// RecoveryGateParams::max_estimate_log_ratio (−0.15): a long stretch where the camera matches
+// the estimate a little worse than a false pose (LLR −0.05) keeps the gate shut, where a gate at
+// 0 would inject (docs/reliability.md §1.9); no match at all (LLR −1) opens it.
+TEST(Localiser, RecoveryGateStaysShutOverAStretchThatMatchesSlightlyWorseThanUsual) {
+  const auto grid = constant_grid();
+  const cv::Mat frame = textured_frame();
+  struct Injected { int stretch = 0, lost = 0; double stretch_mean_log_ratio = 0.0; };
+  const auto run = [&](double max_estimate_log_ratio) {
+    aerloc::LocaliserParams params = tight_calibrated_params();  // LLR = 2 − z/16
+    EXPECT_EQ(params.recovery_gate.max_estimate_log_ratio, -0.15);  // the default
+    params.recovery_gate.max_estimate_log_ratio = max_estimate_log_ratio;
+    int step = 0;
+    aerloc::Localiser loc(params, grid, [&](const cv::Mat&, double) {
+      Eigen::VectorXf d = Eigen::VectorXf::Zero(16);
+      d[0] = 32.f;
+      d[1] = step < 30 ? 8.f : step < 90 ? 32.8f : 48.f;  // LLR 1.5, then −0.05, then −1
+      return d;
+    });
+    loc.initialise_at(20.0, 20.0, 0.0, 1.0, 0.01);
+    Injected n;
+    for (; step < 130; ++step) {
+      const aerloc::LocaliserResult r = loc.step(frame, 0.5, step);
+      if (step >= 30 && step < 90) n.stretch += r.injected;
+      if (step == 89) n.stretch_mean_log_ratio = r.estimate_log_ratio;
+      if (step >= 90) n.lost += r.injected;
+    }
+    return n;
+  };
+  const Injected shipped = run(-0.15), at_zero = run(0.0);
+  EXPECT_LT(shipped.stretch_mean_log_ratio, 0.0);  // the mean has settled below 0 …
+  EXPECT_GT(shipped.stretch_mean_log_ratio, -0.15);  // … but not below the gate
+  EXPECT_EQ(shipped.stretch, 0);
+  EXPECT_GT(at_zero.stretch, 0);
+  EXPECT_GT(shipped.lost, 0);
+}
+
 // RecoveryGateParams::open_at_floor: after a kidnap the old place's frames fall to the table's
 // floor at once, and the monitor doubts at once; the gate opens then, where the running mean of
 // the LLR would keep it shut for about ten frames more.

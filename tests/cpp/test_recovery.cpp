@@ -33,8 +33,11 @@ TEST(LikelihoodMonitor, CollapseInjectsThenSettles) {
   const double expected = 1.0 - m.w_fast() / (p.tolerance * m.w_slow());
   EXPECT_GT(expected, 0.2);
   EXPECT_DOUBLE_EQ(m.injection_probability(), expected);
-  for (int t = 0; t < 2000; ++t) m.observe(0.4);  // the new level becomes the usual one
-  EXPECT_EQ(m.injection_probability(), 0.0);
+  for (int t = 0; t < 2000; ++t) m.observe(0.4);  // the new level becomes the usual one:
+  // w_fast approaches w_slow from below, so Thrun's rule (tolerance 1) fades without reaching 0,
+  // while the monitor's doubt, with its slack, is over.
+  EXPECT_LT(m.injection_probability(), 1e-6);
+  EXPECT_EQ(m.lost_probability(), 0.0);
 }
 
 TEST(LikelihoodMonitor, CapWarmupDisableAndBadInput) {
@@ -65,6 +68,21 @@ TEST(LikelihoodMonitor, CapWarmupDisableAndBadInput) {
   EXPECT_GT(off.lost_probability(), 0.0);  // still reported
 }
 
+TEST(LikelihoodMonitor, InjectionAndDoubtHaveTheirOwnTolerances) {
+  aerloc::RecoveryParams p;
+  p.tolerance = 1.0;  // inject below 1.0 · w_slow (Thrun's rule), doubt only below 0.9 · w_slow
+  p.doubt_tolerance = 0.9;
+  aerloc::LikelihoodMonitor m(p);
+  for (int t = 0; t < 100; ++t) m.observe(0.8);
+  m.observe(0.6);  // a small dip: w_fast falls 5% below w_slow
+  ASSERT_LT(m.w_fast(), m.w_slow());
+  ASSERT_GT(m.w_fast(), 0.9 * m.w_slow());
+  EXPECT_DOUBLE_EQ(m.injection_probability(), 1.0 - m.w_fast() / m.w_slow());  // Thrun's rule injects
+  EXPECT_EQ(m.lost_probability(), 0.0);  // the flag's slack is not used up
+  for (int t = 0; t < 5; ++t) m.observe(0.3);
+  EXPECT_DOUBLE_EQ(m.lost_probability(), 1.0 - m.w_fast() / (0.9 * m.w_slow()));
+}
+
 TEST(LikelihoodMonitor, RejectsBadParameters) {
   aerloc::RecoveryParams p;
   p.alpha_slow = 0.5;
@@ -72,6 +90,9 @@ TEST(LikelihoodMonitor, RejectsBadParameters) {
   EXPECT_THROW(aerloc::LikelihoodMonitor{p}, std::invalid_argument);
   p = {};
   p.tolerance = 0.0;
+  EXPECT_THROW(aerloc::LikelihoodMonitor{p}, std::invalid_argument);
+  p = {};
+  p.doubt_tolerance = 1.5;
   EXPECT_THROW(aerloc::LikelihoodMonitor{p}, std::invalid_argument);
   p = {};
   p.max_injection_fraction = 1.5;
@@ -141,6 +162,7 @@ TEST(LikelihoodMonitor, ResamplingIsReportedWhenTheMonitorFiresButNothingIsInjec
   params.initial_particles = 2;
   params.schedule = aerloc::ParticleSchedule::kPaperDecay;
   params.min_particles = 1;
+  params.recovery.tolerance = 0.9;  // a slack, so that the dip below makes p small
   aerloc::ParticleFilter f(params);
   f.set_injection_bounds({0.0, 0.0, 1000.0, 1000.0});
   f.init_gaussian(500.0, 500.0, 0.0, 5.0, 0.05);

@@ -115,9 +115,11 @@ struct RecoveryGateParams {
   /// is below max_estimate_log_ratio, or there is none yet. Off, or with the paper's
   /// likelihood: whenever the monitor says so (Thrun's augmented MCL).
   bool enabled = true;
-  /// 0, as the converged flag's min_mean_log_ratio: the estimate matches no better than a
-  /// place matches a true pose as often as a false one.
-  double max_estimate_log_ratio = 0.0;
+  /// Below the converged flag's min_mean_log_ratio (0): a stretch where the camera matches the
+  /// true place a little worse than usual keeps its particles, which the injected ones at
+  /// look-alike places would outgrow; a lost estimate's mean falls well below it. Chosen on train
+  /// tiles (docs/reliability.md §1.9).
+  double max_estimate_log_ratio = -0.15;
   /// Open too while this frame's LLR at the estimate is at the table's floor (the flag's
   /// ConfidenceCheckParams::frame_above_floor test). After a kidnap the monitor doubts at once
   /// while the running mean takes ~10 frames to fall below 0, and by then the monitor has often

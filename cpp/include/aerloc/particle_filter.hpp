@@ -78,7 +78,7 @@ struct Estimate {
   bool converged = false;
   /// The likelihood monitor says the filter is lost and injection is enabled (recovery.hpp).
   bool recovering = false;
-  double lost_probability = 0;      ///< max(0, 1 − w_fast/(tolerance·w_slow)), injection or not
+  double lost_probability = 0;      ///< max(0, 1 − w_fast/(doubt_tolerance·w_slow)), injection or not
 };
 
 /// What the resampling step did (resample_or_inject()).

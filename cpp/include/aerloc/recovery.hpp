@@ -22,10 +22,15 @@ struct RecoveryParams {
   double alpha_slow = 0.01;
   /// Smoothing of the short-term average. 0.2 ≈ the last 5 frames.
   double alpha_fast = 0.2;
-  /// Injection starts only when w_fast < tolerance · w_slow (Thrun's rule is tolerance = 1).
-  /// The descriptor likelihood of one frame varies a lot even at the true pose, so a little
-  /// slack keeps a tracking filter from being sprinkled with random particles.
-  double tolerance = 0.9;
+  /// Injection starts when w_fast < tolerance · w_slow: Thrun's rule, tolerance = 1. With the
+  /// calibrated likelihood the recovery gate (localiser.hpp) decides whether the estimate still
+  /// matches; a slack below 1 here only cut short the few steps of doubt after a kidnap, so that
+  /// fewer kidnapped flights recovered (chosen on train tiles: docs/reliability.md §1.9).
+  double tolerance = 1.0;
+  /// The monitor doubts (lost_probability() > 0, which withholds the converged flag and is
+  /// reported in status_t) when w_fast < doubt_tolerance · w_slow. The descriptor likelihood of
+  /// one frame varies a lot even at the true pose, so the flag keeps a little slack.
+  double doubt_tolerance = 0.9;
   /// Cap on the fraction of particles replaced in one step, so a filter that is only unsure
   /// keeps most of its hypotheses.
   double max_injection_fraction = 0.25;
@@ -60,7 +65,8 @@ class LikelihoodMonitor {
   /// max(0, 1 − w_fast / (tolerance · w_slow)), capped at max_injection_fraction; 0 while
   /// disabled or warming up.
   double injection_probability() const;
-  /// The same ratio, whether or not injection is enabled: > 0 means "looks lost".
+  /// max(0, 1 − w_fast / (doubt_tolerance · w_slow)), whether or not injection is enabled (0
+  /// while warming up): > 0 means "looks lost".
   double lost_probability() const;
 
   double w_slow() const { return w_slow_; }
@@ -69,6 +75,9 @@ class LikelihoodMonitor {
   const RecoveryParams& params() const { return params_; }
 
  private:
+  /// max(0, 1 − w_fast / (tolerance · w_slow)); 0 while warming up.
+  double shortfall(double tolerance) const;
+
   RecoveryParams params_;
   double w_slow_ = 0.0, w_fast_ = 0.0;
   int64_t updates_ = 0;

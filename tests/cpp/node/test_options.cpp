@@ -125,7 +125,8 @@ TEST(ParseOptions, ParticleCloudOptionsAreChecked) {
 TEST(HelpText, DocumentsEveryOptionWithTheStructDefaults) {
   const std::string help = aerloc_node::help_text();
   for (const char* option : {"--grid", "--model", "--max-images", "--log-in", "--log-out", "--particles ",
-                             "--particles-channel", "--particles-max", "--seed", "--camera", "--recovery-tolerance"})
+                             "--particles-channel", "--particles-max", "--seed", "--camera", "--recovery-tolerance",
+                             "--recovery-doubt-tolerance"})
     EXPECT_NE(help.find(option), std::string::npos) << option;
   const aerloc::LocaliserParams d;
   EXPECT_NE(help.find("(default " + std::to_string(d.filter.initial_particles) + ")"), std::string::npos);
@@ -227,6 +228,8 @@ TEST(ParseOptions, OdometryFailureWindowAndRecoveryGateAreParsedAndChecked) {
   EXPECT_EQ(parse({"--grid", "g", "--recovery-gate-ratio", "-0.05"}).options.localiser.recovery_gate.max_estimate_log_ratio, -0.05);
   expect_refused({"--grid", "g", "--recovery-gate-ratio", "nan"}, {"--recovery-gate-ratio"});
   EXPECT_NE(help.find("--recovery-gate-ratio R"), std::string::npos);
+  EXPECT_EQ(parse({"--grid", "g", "--recovery-doubt-tolerance", "0.8"}).options.localiser.filter.recovery.doubt_tolerance, 0.8);
+  expect_refused({"--grid", "g", "--recovery-doubt-tolerance", "0"}, {"--recovery-doubt-tolerance"});
 }
 
 TEST(ParseOptions, PriorRegionIsParsedAndChecked) {
