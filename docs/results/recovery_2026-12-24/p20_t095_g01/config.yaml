@@ -1,0 +1,37 @@
+name: paper
+seed: 6
+models: models
+node: build/aerloc_node
+node_args:
+- --recovery-tolerance
+- '0.95'
+- --recovery-gate-ratio
+- '-0.1'
+workers: 2
+cache: out/eval/cache
+data_root: null
+grid_args: {}
+terrain_map: false
+camera:
+  footprint_m: 115.2
+  image_px: 128
+length_km:
+- 1.0
+- 7.0
+max_steps: 3000
+embedding_every: 10
+examples: 5
+teleport: null
+areas:
+- spec: python/train/configs/areas/val_a.yaml
+  trajectories: 20
+  variants: {}
+  name: val_a
+- spec: python/train/configs/areas/val_b.yaml
+  trajectories: 20
+  variants: {}
+  name: val_b
+- spec: python/train/configs/areas/val_c.yaml
+  trajectories: 20
+  variants: {}
+  name: val_c
