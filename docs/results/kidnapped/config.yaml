@@ -22,6 +22,7 @@ teleport:
   distance_m:
   - 2000.0
   - 3000.0
+split: val
 areas:
 - spec: python/train/configs/areas/val_a.yaml
   trajectories: 20

@@ -224,7 +224,7 @@ TEST(ParseOptions, OdometryFailureWindowAndRecoveryGateAreParsedAndChecked) {
   EXPECT_TRUE(parse({"--grid", "g", "--recovery-gate-floor", "on"}).options.localiser.recovery_gate.open_at_floor);
   expect_refused({"--grid", "g", "--recovery-gate-floor", "1"}, {"--recovery-gate-floor", "on or off"});
   EXPECT_NE(help.find("--recovery-gate-floor on|off"), std::string::npos);
-  EXPECT_EQ(defaults.recovery_gate.max_estimate_log_ratio, 0.0);
+  EXPECT_EQ(defaults.recovery_gate.max_estimate_log_ratio, -0.15);
   EXPECT_EQ(parse({"--grid", "g", "--recovery-gate-ratio", "-0.05"}).options.localiser.recovery_gate.max_estimate_log_ratio, -0.05);
   expect_refused({"--grid", "g", "--recovery-gate-ratio", "nan"}, {"--recovery-gate-ratio"});
   EXPECT_NE(help.find("--recovery-gate-ratio R"), std::string::npos);
