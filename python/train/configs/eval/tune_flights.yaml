@@ -1,4 +1,4 @@
-# Ordinary flights over the train-tile tuning area (areas/train_a.yaml), for choosing node defaults
+# Ordinary flights over the train-tile tuning area (areas/tune/train_a.yaml), for choosing node defaults
 # on train tiles before they are checked on the val areas (paper.yaml): paper.yaml's flights (the
 # same lengths, camera and node), 60 trajectories over one area.
 #   python -m train.evaluate flights --config python/train/configs/eval/tune_flights.yaml --out out/eval/tune_flights [--node-args "..."]
@@ -18,5 +18,5 @@ max_steps: 3000
 embedding_every: 0
 examples: 5
 areas:
-  - spec: python/train/configs/areas/train_a.yaml
+  - spec: python/train/configs/areas/tune/train_a.yaml
     trajectories: 60

@@ -110,6 +110,15 @@ def test_evaluation_areas_are_disjoint_val_patchworks_of_at_least_25_km2():
         assert pick_tiles(exclude=demo, **selection) == tiles  # reproducible from the recorded draw
 
 
+def test_the_tuning_area_is_a_train_patchwork_drawn_as_recorded():
+    # Node defaults are chosen over train tiles (configs/eval/tune_*.yaml) and checked on val.
+    spec = yaml.safe_load((AREA_SPECS / "tune" / "train_a.yaml").read_text())
+    check_spec(spec)
+    assert all(tile.startswith("train/") for tile in spec["tiles"])
+    assert len(spec["tiles"]) == 90 and spec["columns"] == 10
+    assert pick_tiles(**spec["selection"]) == spec["tiles"]
+
+
 def test_the_large_area_is_a_val_patchwork_of_at_least_150_km2_drawn_as_recorded():
     # Issue 18 item 5: it may share tiles with the 26 km² areas (it is evaluated on its own),
     # never with training.
