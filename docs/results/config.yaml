@@ -18,6 +18,7 @@ max_steps: 3000
 embedding_every: 10
 examples: 5
 teleport: null
+split: val
 areas:
 - spec: python/train/configs/areas/val_a.yaml
   trajectories: 100

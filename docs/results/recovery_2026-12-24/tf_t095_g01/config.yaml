@@ -24,7 +24,7 @@ examples: 5
 teleport: null
 split: train
 areas:
-- spec: python/train/configs/areas/train_a.yaml
+- spec: python/train/configs/areas/tune/train_a.yaml
   trajectories: 60
   variants: {}
   name: train_a

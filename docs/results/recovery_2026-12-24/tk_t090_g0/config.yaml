@@ -28,7 +28,7 @@ teleport:
   - 3000.0
 split: train
 areas:
-- spec: python/train/configs/areas/train_a.yaml
+- spec: python/train/configs/areas/tune/train_a.yaml
   trajectories: 40
   variants: {}
   name: train_a
