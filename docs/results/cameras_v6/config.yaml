@@ -18,12 +18,13 @@ max_steps: 3000
 embedding_every: 10
 examples: 5
 teleport: null
+split: val
 areas:
 - spec: python/train/configs/areas/val_a.yaml
-  trajectories: 5
+  trajectories: 10
   variants:
     res_96:
-      trajectories: 5
+      trajectories: 10
       camera:
         model: pinhole
         k1: 0.0
@@ -41,7 +42,7 @@ areas:
         fov_deg: 60
         altitude_m: 127
     res_128:
-      trajectories: 5
+      trajectories: 10
       camera:
         model: pinhole
         k1: 0.0
@@ -59,7 +60,7 @@ areas:
         fov_deg: 60
         altitude_m: 127
     res_640x480:
-      trajectories: 5
+      trajectories: 10
       camera:
         model: pinhole
         k1: 0.0
@@ -77,7 +78,7 @@ areas:
         fov_deg: 60
         altitude_m: 250
     res_1280x720:
-      trajectories: 5
+      trajectories: 10
       camera:
         model: pinhole
         k1: 0.0
@@ -95,7 +96,7 @@ areas:
         fov_deg: 60
         altitude_m: 250
     tilt_0:
-      trajectories: 5
+      trajectories: 10
       camera:
         model: pinhole
         k1: 0.0
@@ -113,7 +114,7 @@ areas:
         fov_deg: 90
         altitude_m: 300
     tilt_5_attitude:
-      trajectories: 5
+      trajectories: 10
       camera:
         model: pinhole
         k1: 0.0
@@ -131,7 +132,7 @@ areas:
         fov_deg: 90
         altitude_m: 300
     tilt_5_no_attitude:
-      trajectories: 5
+      trajectories: 10
       camera:
         model: pinhole
         k1: 0.0
@@ -149,7 +150,7 @@ areas:
         fov_deg: 90
         altitude_m: 300
     tilt_10_attitude:
-      trajectories: 5
+      trajectories: 10
       camera:
         model: pinhole
         k1: 0.0
@@ -167,7 +168,7 @@ areas:
         fov_deg: 90
         altitude_m: 300
     tilt_10_no_attitude:
-      trajectories: 5
+      trajectories: 10
       camera:
         model: pinhole
         k1: 0.0
@@ -185,7 +186,7 @@ areas:
         fov_deg: 90
         altitude_m: 300
     tilt_20_attitude:
-      trajectories: 5
+      trajectories: 10
       camera:
         model: pinhole
         k1: 0.0
@@ -203,7 +204,7 @@ areas:
         fov_deg: 90
         altitude_m: 300
     tilt_20_no_attitude:
-      trajectories: 5
+      trajectories: 10
       camera:
         model: pinhole
         k1: 0.0
@@ -221,7 +222,7 @@ areas:
         fov_deg: 90
         altitude_m: 300
     lens_k1_0.05:
-      trajectories: 5
+      trajectories: 10
       camera:
         model: pinhole
         k1: -0.05
@@ -239,7 +240,7 @@ areas:
         fov_deg: 60
         altitude_m: 250
     lens_barrel_tilt_10:
-      trajectories: 5
+      trajectories: 10
       camera:
         model: pinhole
         k1: -0.12
@@ -257,7 +258,7 @@ areas:
         fov_deg: 90
         altitude_m: 300
     blur_4px:
-      trajectories: 5
+      trajectories: 10
       camera:
         model: pinhole
         k1: 0.0
