@@ -122,7 +122,7 @@ struct RecoveryGateParams {
   double max_estimate_log_ratio = -0.15;
   /// Open too while this frame's LLR at the estimate is at the table's floor (the flag's
   /// ConfidenceCheckParams::frame_above_floor test). After a kidnap the monitor doubts at once
-  /// while the running mean takes ~10 frames to fall below 0, and by then the monitor has often
+  /// while the running mean takes ~10 frames to fall below the bound above, and by then the monitor has often
   /// settled again. Off by default: it did not recover more kidnapped flights
   /// (docs/reliability.md §1.8).
   bool open_at_floor = false;

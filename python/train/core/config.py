@@ -123,14 +123,16 @@ def cache_dir(config: dict | None = None) -> Path:
     return REPO_ROOT / "build" / "cache"
 
 
-def merge(base: dict, override: dict) -> dict:
-    """Recursive merge; unknown keys are rejected so that a typo cannot silently do nothing."""
+def merge(base: dict, override: dict, new_keys: bool = False) -> dict:
+    """Recursive merge; unknown keys are rejected so that a typo cannot silently do nothing,
+    unless ``new_keys`` (one config file on the one it names as its ``base``: the defaults'
+    merge rejects unknown keys afterwards)."""
     merged = copy.deepcopy(base)
     for key, value in override.items():
-        if key not in merged:
+        if key not in merged and not new_keys:
             raise KeyError(f"unknown config key {key!r}")
-        if isinstance(merged[key], dict) and isinstance(value, dict):
-            merged[key] = merge(merged[key], value)
+        if isinstance(merged.get(key), dict) and isinstance(value, dict):
+            merged[key] = merge(merged[key], value, new_keys)
         else:
             merged[key] = copy.deepcopy(value)
     return merged
@@ -151,18 +153,6 @@ def parse_overrides(overrides: list[str]) -> dict:
     return nested
 
 
-def overlay(base: dict, override: dict) -> dict:
-    """``override`` on ``base``, recursively, new keys allowed: one config file on the one it
-    names as its ``base`` (the defaults' :func:`merge` then rejects unknown keys)."""
-    layered = copy.deepcopy(base)
-    for key, value in override.items():
-        if isinstance(layered.get(key), dict) and isinstance(value, dict):
-            layered[key] = overlay(layered[key], value)
-        else:
-            layered[key] = copy.deepcopy(value)
-    return layered
-
-
 def read_config_file(path: str | Path, _chain: tuple[Path, ...] = ()) -> dict:
     """A config file as a dict, on top of the file its ``base`` key names (relative to its own
     directory, recursively), so that a run that changes a few settings of another says only
@@ -179,7 +169,7 @@ def read_config_file(path: str | Path, _chain: tuple[Path, ...] = ()) -> dict:
         return raw
     if not isinstance(base, str):
         raise ValueError(f"config {path}: base must be a file name, not {base!r}")
-    return overlay(read_config_file(path.parent / base, _chain + (path,)), raw)
+    return merge(read_config_file(path.parent / base, _chain + (path,)), raw, new_keys=True)
 
 
 def load_config(path: str | Path | None = None, overrides: list[str] | None = None) -> dict:
