@@ -35,6 +35,7 @@
 
 #include "aerloc/camera_view.hpp"
 #include "aerloc/grid.hpp"
+#include "aerloc/likelihood.hpp"
 #include "aerloc/localiser.hpp"
 #include "bench_area.hpp"
 #include "bench_cli.hpp"
@@ -117,16 +118,22 @@ BenchParams parse_options(int argc, char** argv) {
   return p;
 }
 
-// A circle around the mosaic's centre, flown counter-clockwise at constant speed.
-std::vector<cv::Mat> render_flight(const aerloc::NorthUpRaster& r, const BenchParams& p, int frames) {
+struct Pose {
+  double x, y, yaw;
+};
+// Frame t of a circle around the mosaic's centre, flown counter-clockwise at constant speed.
+Pose flight_pose(const aerloc::NorthUpRaster& r, const BenchParams& p, int t) {
   const double turn = p.turn_deg * kPi / 180.0;
   const double radius = p.speed_mps / turn;  // 1 s per frame
   const double cx = r.x0 + r.image.cols * r.gsd / 2, cy = r.y0 - r.image.rows * r.gsd / 2;
+  const double angle = t * turn;  // position angle around the centre; heading = angle + 90°
+  return {cx + radius * std::cos(angle), cy + radius * std::sin(angle), angle + kPi / 2};
+}
+std::vector<cv::Mat> render_flight(const aerloc::NorthUpRaster& r, const BenchParams& p, int frames) {
   std::vector<cv::Mat> out;
   for (int t = 0; t < frames; ++t) {
-    const double angle = t * turn;  // position angle around the centre; heading = angle + 90°
-    out.push_back(aerloc::render_camera_view(r, cx + radius * std::cos(angle), cy + radius * std::sin(angle),
-                         angle + kPi / 2, p.image_px, p.footprint_m / p.image_px));
+    const Pose pose = flight_pose(r, p, t);
+    out.push_back(aerloc::render_camera_view(r, pose.x, pose.y, pose.yaw, p.image_px, p.footprint_m / p.image_px));
   }
   return out;
 }
@@ -180,6 +187,51 @@ Run run(const BenchParams& p, std::shared_ptr<const aerloc::DescriptorGrid> grid
     out.odometry_failures = r.odometry_failures;
   }
   return out;
+}
+
+// Once locked: the node's own configuration (KLD sampling, the calibrated likelihood beside the
+// model, the camera network on a second thread, OpenCV's default thread count,
+// MeasurementThinningParams as given), started at the flight's
+// true pose, timed over the steps after the converged flag is first set (the steps where the
+// thinning applies). Throughput is what a locked aircraft's computer spends, so the mean counts.
+struct LockedRun {
+  std::vector<double> total;    // ms per step after the first converged step
+  std::vector<double> flagged;  // those of them that follow a converged step (thinning applies)
+  int deferred = 0, particles = 0, first_converged = -1;
+};
+LockedRun run_locked(const BenchParams& p, std::shared_ptr<const aerloc::DescriptorGrid> grid,
+                     const std::vector<cv::Mat>& frames, const Pose& start, int converged_every) {
+  cv::setNumThreads(-1);  // OpenCV's default, as in the node
+  aerloc::LocaliserParams lp;
+  lp.embedder.model_path = p.model;
+  lp.thinning.converged_every = converged_every;
+  lp.measurement.calibrated = aerloc::read_likelihood_table(aerloc::likelihood_table_beside(p.model));
+  lp.measurement.likelihood = aerloc::LikelihoodKind::kCalibrated;
+  aerloc::Localiser localiser(lp, std::move(grid));
+  localiser.initialise_at(start.x, start.y, start.yaw, 5.0, 0.05);
+  LockedRun out;
+  const double mpp = p.footprint_m / p.image_px;
+  bool locked = false, flagged = false;
+  for (size_t t = 0; t < frames.size(); ++t) {
+    const aerloc::LocaliserResult r = localiser.step(frames[t], mpp, static_cast<int64_t>(t) * 1000000);
+    if (locked) {
+      out.total.push_back(r.timings.total);
+      if (flagged) out.flagged.push_back(r.timings.total);
+      out.deferred += r.update_deferred;
+      out.particles = r.estimate.particles;
+    }
+    if (!locked && r.estimate.converged) out.first_converged = static_cast<int>(t);
+    locked = locked || r.estimate.converged;
+    flagged = r.estimate.converged;
+  }
+  if (out.total.size() < 20) kCli.fail("the flight locked for fewer than 20 steps: no once-locked timing", 1);
+  return out;
+}
+
+double mean(const std::vector<double>& v) {
+  double sum = 0;
+  for (double x : v) sum += x;
+  return v.empty() ? 0.0 : sum / static_cast<double>(v.size());
 }
 
 // A temporary directory for the generated grid files, removed with them at exit.
@@ -473,6 +525,8 @@ int main(int argc, char** argv) {
     kCli.fail(e.what(), 1);
   }
   const std::vector<cv::Mat> frames = render_flight(aerial, p, p.warmup + p.steps);
+  // The locked runs need the ~100 steps the converged flag waits for (ConfidenceCheckParams).
+  const std::vector<cv::Mat> locked_frames = render_flight(aerial, p, 150 + p.steps);
 
   const int default_threads = cv::getNumThreads();
   std::vector<Run> runs;
@@ -514,6 +568,28 @@ int main(int argc, char** argv) {
     std::printf(" %zu/%d steps, odometry failed in %lld/%d (%s);", r.resample_when_done.size(),
                 p.steps, static_cast<long long>(r.odometry_failures), p.warmup + p.steps - 1, r.label.c_str());
   std::printf("\n");
+
+  std::printf("\nonce locked: the node's configuration (KLD sampling from %d particles, the network on a "
+              "second thread, OpenCV's %d threads), started at the true pose, %zu frames; the steps after the "
+              "first converged one, and those of them that follow a converged step (the flag drops now and "
+              "then; thinning applies only while it is set):\n\n| measured frames once converged | first "
+              "converged step | steps | deferred | particles | total step mean ms | median | p90 | steps after a "
+              "converged one | their mean ms |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+              aerloc::LocaliserParams{}.filter.initial_particles, default_threads, locked_frames.size());
+  const int thinning_default = aerloc::MeasurementThinningParams{}.converged_every;
+  std::vector<int> everies = {1};
+  if (thinning_default != 1) everies.push_back(thinning_default);
+  try {
+    for (int every : everies) {
+      const LockedRun r = run_locked(p, grid, locked_frames, flight_pose(aerial, p, 0), every);
+      const Stats s = stats(r.total);
+      std::printf("| one in %d%s | %d | %zu | %d | %d | %.2f | %.2f | %.2f | %zu | %.2f |\n", every,
+                  every == thinning_default ? " (default)" : "", r.first_converged, r.total.size(), r.deferred,
+                  r.particles, mean(r.total), s.median, s.p90, r.flagged.size(), mean(r.flagged));
+    }
+  } catch (const std::exception& e) {
+    kCli.fail(e.what(), 1);
+  }
 
   TempDir tmp(p.tmp_dir);
   std::printf("\nupdate stage with the demo grid (%dx%dx%d) stored as each dtype, 1 thread:\n\n",

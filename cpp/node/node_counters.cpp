@@ -35,7 +35,7 @@ aerloc::status_t status_message(const NodeCounters& c, const FrameQueue& queue, 
   st.recovering = r.estimate.recovering;
   st.particles_injected = r.injected;
   st.lost_probability = r.estimate.lost_probability;
-  st.average_likelihood = r.update_skipped || r.frame_missing ? 0.0 : average_likelihood;
+  st.average_likelihood = r.update_skipped || r.update_deferred || r.frame_missing ? 0.0 : average_likelihood;
   st.images_unrectifiable = c.unrectifiable;
   st.attitude_missing = c.attitude_missing;
   st.estimate_log_ratio_known = std::isfinite(r.estimate_log_ratio);

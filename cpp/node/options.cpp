@@ -198,6 +198,8 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
       o.localiser.reachable.enabled = parse_on_off(arg, value());
     else if (arg == "--concurrent-observation")
       o.localiser.concurrent_observation = parse_on_off(arg, value());
+    else if (arg == "--converged-measure-every")
+      o.localiser.thinning.converged_every = static_cast<int>(parse_int(arg, value(), 1, 1000));
     else if (arg == "--recovery")
       o.localiser.filter.recovery.enabled = parse_on_off(arg, value());
     else if (arg == "--recovery-alpha-slow")
@@ -375,6 +377,9 @@ std::string help_text() {
       "  --concurrent-observation on|off  run the camera-side network on a second thread while the\n"
       "                           odometry and the prediction run: the same result, a shorter step\n"
       "                           on two or more cores (default %s; off for a single core)\n"
+      "  --converged-measure-every N  while converged, run the camera-side network and the update on\n"
+      "                           one frame in N, weighted for all N (AMCL's update_min_d) (default %d;\n"
+      "                           1 = every frame)\n"
       "\n"
       "lost-aircraft recovery (augmented MCL, docs/reliability.md):\n"
       "  --recovery on|off        inject particles uniformly over the grid when the short-term\n"
@@ -428,7 +433,7 @@ std::string help_text() {
       d.motion.sigma_xy_m, d.motion.sigma_yaw_rad / kDegree, d.motion.failure_window, d.measurement.sharpness, d.confidence.min_mean_log_ratio, d.confidence.alpha, 1.0 / d.confidence.alpha, d.confidence.frame_above_floor ? "on" : "off", d.confidence.hold_steps,
       d.confidence.hold_needs_odometry ? "on" : "off",
       d.filter.convergence_threshold_m, d.filter.follow_switch_ratio, static_cast<unsigned long long>(d.filter.seed),
-      d.min_texture_std, d.concurrent_observation ? "on" : "off", d.filter.recovery.enabled ? "on" : "off", d.filter.recovery.alpha_slow,
+      d.min_texture_std, d.concurrent_observation ? "on" : "off", d.thinning.converged_every, d.filter.recovery.enabled ? "on" : "off", d.filter.recovery.alpha_slow,
       d.filter.recovery.alpha_fast, d.filter.recovery.tolerance, d.filter.recovery.doubt_tolerance,
       d.filter.recovery.max_injection_fraction, d.recovery_gate.enabled ? "on" : "off",
       d.recovery_gate.max_estimate_log_ratio, d.recovery_gate.open_at_floor ? "on" : "off", ImageLimits{}.max_pixels,

@@ -46,6 +46,8 @@ const LocaliserParams& checked_initialisation(const LocaliserParams& p) {
     throw std::invalid_argument("Localiser: search injection needs share and max_cluster_weight in [0, 1]");
   if (p.search.share > 0.0 && p.measurement_kind != MeasurementKind::kEmbedding)
     throw std::invalid_argument("Localiser: search injection needs the embedding measurement");
+  if (p.thinning.converged_every < 1)
+    throw std::invalid_argument("Localiser: thinning.converged_every must be at least 1 (1 = every frame)");
   const RetrievalSeedingParams& r = p.retrieval;
   if (!(r.share_of_entries > 0.0) || r.min_candidates < 1 || !(r.uniform_share >= 0.0 && r.uniform_share <= 1.0) ||
       !(r.sigma_spacings > 0.0) || !(r.sigma_bins > 0.0) || !std::isfinite(r.share_of_entries + r.sigma_spacings + r.sigma_bins))
@@ -129,12 +131,12 @@ Observation Localiser::observe(const cv::Mat& image, double metres_per_pixel) {
                     measurement_);
 }
 
-int Localiser::update(const Observation& z) {
+int Localiser::update(const Observation& z, int frames) {
   // The observation came from the same measurement, so it holds the Observation of its model.
   return std::visit(
       [&](auto& measurement) {
         using Model = decltype(measurement.model);
-        return filter_.update(measurement.model, std::get<typename Model::Observation>(z));
+        return filter_.update(measurement.model, std::get<typename Model::Observation>(z), frames);
       },
       measurement_);
 }
@@ -214,6 +216,8 @@ void Localiser::reset_confidence() {
   has_last_estimate_ = false;
   steps_agreeing_ = 0;
   frame_at_floor_ = false;
+  last_converged_ = false;
+  deferred_frames_ = 0;
 }
 
 void Localiser::check_confidence(LocaliserResult& r, const Observation& observation) {
@@ -234,7 +238,7 @@ void Localiser::check_confidence(LocaliserResult& r, const Observation& observat
   EmbeddingMeasurement* embedding = std::get_if<EmbeddingMeasurement>(&measurement_);
   const bool calibrated = embedding && params_.measurement.likelihood == LikelihoodKind::kCalibrated;
   bool frame_at_floor = false;
-  if (calibrated && !r.update_skipped && !r.frame_missing) {
+  if (calibrated && !r.update_skipped && !r.update_deferred && !r.frame_missing) {
     const Eigen::VectorXf& descriptor = std::get<Eigen::VectorXf>(observation);
     const LikelihoodTable& table = params_.measurement.calibrated;
     const double llr = table.log_ratio_at(embedding->model.distance(e.x, e.y, e.yaw, descriptor));
@@ -313,13 +317,17 @@ LocaliserResult Localiser::step(const cv::Mat& image, const cv::Mat& valid_mask,
     r.texture_std = std::max({stddev[0], stddev[1], stddev[2]});
   }
   r.update_skipped = !measure || (params_.min_texture_std > 0.0 && r.texture_std < params_.min_texture_std);
+  // Locked: this frame is left for a later one (MeasurementThinningParams).
+  r.update_deferred =
+      !r.update_skipped && last_converged_ && deferred_frames_ + 1 < params_.thinning.converged_every;
+  const bool measured = !r.update_skipped && !r.update_deferred;
 
   // 1. Observe: the camera-side network on the frame, F(Y_t) (paper 1, §V.A) or the terrain
   // classes / object detections Î (paper 2, §IV); on its own thread where concurrent.
   Observation observation;
   const auto observe_frame = [&] {
     const auto t = Clock::now();
-    if (!r.update_skipped) observation = observe(image, metres_per_pixel);
+    if (measured) observation = observe(image, metres_per_pixel);
     r.timings.embed = ms_since(t);
   };
   std::future<void> observing;
@@ -345,12 +353,16 @@ LocaliserResult Localiser::step(const cv::Mat& image, const cv::Mat& valid_mask,
   if (observing.valid()) observing.get();  // rethrows what observe threw
 
   // 4. Update: ω_t = ω_{t−1} P(z_t | x_t), then normalise (§V.A); estimate from the weighted set.
-  // A textureless frame leaves the (normalised) weights as they are.
+  // A textureless or deferred frame leaves the (normalised) weights as they are; the measured
+  // frame after deferred ones stands for them too.
   t0 = Clock::now();
-  if (!r.update_skipped && retrieval_pending_) r.seeded_candidates = seed_from_retrieval(observation);
-  if (!r.update_skipped) {
-    r.off_grid = update(observation);
+  if (measured && retrieval_pending_) r.seeded_candidates = seed_from_retrieval(observation);
+  if (measured) {
+    r.off_grid = update(observation, 1 + deferred_frames_);
+    deferred_frames_ = 0;
     filter_.normalise();
+  } else if (r.update_deferred) {
+    ++deferred_frames_;
   } else {
     ++updates_skipped_;
   }
@@ -362,7 +374,7 @@ LocaliserResult Localiser::step(const cv::Mat& image, const cv::Mat& valid_mask,
   // while the likelihood monitor says the filter is lost, resampling with uniform injection;
   // while no hypothesis holds the weight, sensor resetting (SearchInjectionParams).
   t0 = Clock::now();
-  if (!r.update_skipped) {
+  if (measured) {
     // The scan is one pass over the grid: only on a step that draws around this frame's matches.
     const bool injecting = filter_.monitor().injection_probability() > 0.0 && recovery_gate_open();
     r.estimate.recovering = injecting;  // status_t: recovery is injecting (the monitor alone may doubt)
@@ -390,6 +402,7 @@ LocaliserResult Localiser::step(const cv::Mat& image, const cv::Mat& valid_mask,
   }
   r.timings.resample = ms_since(t0);
 
+  last_converged_ = r.estimate.converged;
   r.steps = ++steps_;
   r.odometry_failures = odometry_failures_;
   r.updates_skipped = updates_skipped_;
@@ -414,6 +427,7 @@ LocaliserResult Localiser::predict_only(int64_t utime) {
   r.timings.predict = ms_since(t_start);
   r.estimate = filter_.estimate(last_estimate_moved(motion_.last_applied()));
   check_confidence(r, Observation{});
+  last_converged_ = r.estimate.converged;
   r.steps = ++steps_;
   r.odometry_failures = odometry_failures_;
   r.updates_skipped = updates_skipped_;

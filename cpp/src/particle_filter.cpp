@@ -80,8 +80,10 @@ double ParticleFilter::normalise() {
     const double log_total = max + std::log(sum);
     // The weights were normalised before the update, so their new total is the weighted
     // average likelihood of the observation: what the lost-aircraft monitor follows.
+    // An update standing for F frames is F frames' likelihoods multiplied: its F-th root keeps
+    // the monitor's averages on one frame's scale whether or not frames were left unmeasured.
     if (updated_) {
-      average_likelihood_ = std::exp(log_total);
+      average_likelihood_ = std::exp(log_total / update_frames_);
       monitor_.observe(average_likelihood_);
     }
     particles_.log_weight -= log_total;

@@ -831,6 +831,7 @@ TEST(Localiser, ConfidenceCheckClearsTheFlagOnAFrameAtTheTablesFloor) {
     params.measurement.calibrated.exponent = 0.1;  // as shipped: one bad frame leaves the monitor quiet
     params.confidence.hold_steps = 15;
     params.confidence.frame_above_floor = frame_above_floor;
+    params.thinning.converged_every = 1;  // every frame measured: step 40's is checked
     params.motion.sigma_xy_m = 0.2;
     params.motion.sigma_yaw_rad = 0.01;
     int step = 0;
@@ -1004,3 +1005,52 @@ TEST(Localiser, RecoveryGateOpensAtOnceOnAFrameAtTheFloor) {
   ASSERT_GT(by_mean.step, at_floor.step + 4);
   EXPECT_LT(by_mean.mean_log_ratio, 0.0);
 }
+
+// MeasurementThinningParams: once the flag is set, the network runs on one frame in
+// converged_every and the update after deferred frames weighs for all of them; before the flag,
+// and with converged_every 1, on every frame.
+TEST(Localiser, OnceConvergedTheNetworkRunsOnOneFrameInNAndItsUpdateStandsForAllOfThem) {
+  const auto grid = constant_grid();
+  const cv::Mat frame = textured_frame();
+  struct Run { std::vector<aerloc::LocaliserResult> steps; int calls = 0; };
+  const auto run = [&](int every) {
+    aerloc::LocaliserParams params = tight_calibrated_params();  // LLR = 2 − z/16
+    params.confidence.hold_steps = 10;
+    params.thinning.converged_every = every;
+    Run out;
+    aerloc::Localiser loc(params, grid, [&](const cv::Mat&, double) {
+      ++out.calls;
+      Eigen::VectorXf d = Eigen::VectorXf::Zero(16);
+      d[0] = 32.f;
+      d[1] = 8.f;  // LLR 1.5 at every pose
+      return d;
+    });
+    loc.initialise_at(20.0, 20.0, 0.0, 1.0, 0.01);
+    for (int step = 0; step < 60; ++step) out.steps.push_back(loc.step(frame, 0.5, step));
+    return out;
+  };
+  const Run every = run(1), thinned = run(3);
+  EXPECT_EQ(every.calls, 60);
+  int first = -1;
+  for (int s = 0; s < 60 && first < 0; ++s)
+    if (thinned.steps[s].estimate.converged) first = s;
+  ASSERT_GE(first, 10);
+  ASSERT_LT(first, 40);
+  for (int s = 0; s <= first; ++s) EXPECT_FALSE(thinned.steps[s].update_deferred) << "step " << s;
+  // After the first converged step: two frames deferred, one measured, and so on.
+  for (int s = first + 1; s < 60; ++s) {
+    ASSERT_TRUE(thinned.steps[s].estimate.converged) << "step " << s;
+    EXPECT_EQ(thinned.steps[s].update_deferred, (s - first) % 3 != 0) << "step " << s;
+    EXPECT_FALSE(thinned.steps[s].update_skipped) << "step " << s;
+  }
+  const int deferred = 2 * ((60 - 1 - first) / 3) + (60 - 1 - first) % 3;
+  EXPECT_EQ(thinned.calls, 60 - deferred);
+  EXPECT_EQ(thinned.steps.back().updates_skipped, 0);  // deferred frames are not skipped ones
+  // A deferred frame neither resamples nor feeds the running mean at the estimate.
+  for (int s = first + 1; s < 60; ++s)
+    if (thinned.steps[s].update_deferred) {
+      EXPECT_FALSE(thinned.steps[s].resampled) << "step " << s;
+      EXPECT_EQ(thinned.steps[s].estimate_log_ratio, thinned.steps[s - 1].estimate_log_ratio) << "step " << s;
+    }
+}
+

@@ -96,3 +96,17 @@ TEST(Reweight, AnEmptySetIsNoWork) {
   EXPECT_EQ(aerloc::reweight(p, model, 1.0), 0);
   EXPECT_EQ(p.size(), 0);
 }
+
+// `frames`: an observation standing for three frames (Localiser's thinning once converged) weighs
+// as the same observation applied three times, off the map included.
+TEST(Reweight, AnObservationForSeveralFramesWeighsAsThatManyUpdates) {
+  EastwardModel model;
+  model.shaping_ = aerloc::likelihood_shaping("test", 1e-3, 1e-4, 1.5);
+  aerloc::Particles each = particles_at_x({0.0, 1.0, 2.0, -1.0, 20.0}, -1.0);
+  aerloc::Particles once = each;
+  for (int f = 0; f < 3; ++f) EXPECT_EQ(aerloc::reweight(each, model, 0.5), 1);
+  EXPECT_EQ(aerloc::reweight(once, model, 0.5, 3.0), 1);
+  for (int i = 0; i < once.size(); ++i) EXPECT_NEAR(once.log_weight[i], each.log_weight[i], 1e-12) << i;
+  EXPECT_NEAR(once.log_weight[1] - once.log_weight[0], 3.0 * 1.5 * -0.5, 1e-12);
+  EXPECT_NEAR(once.log_weight[3], -1.0 + 3.0 * 1.5 * std::log(1e-4), 1e-12);  // off the map
+}

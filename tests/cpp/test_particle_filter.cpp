@@ -359,6 +359,15 @@ TEST(ParticleFilter, AverageLikelihoodIsTheWeightedMeanOfTheUpdate) {
   EXPECT_EQ(f.monitor().updates(), 1);
   f.normalise();  // without an update: not observed again
   EXPECT_EQ(f.monitor().updates(), 1);
+  // An update standing for 3 frames (thinning once converged): the monitor sees one frame's
+  // average, the cube root of Σ ω P³, once.
+  p.log_weight << std::log(0.25), std::log(0.75);
+  f.update(measurement, z, 3.0);
+  f.normalise();
+  const double cubed = 0.25 * std::pow(measurement.likelihood(0.0), 3) +
+                       0.75 * std::pow(measurement.likelihood((z - g).norm()), 3);
+  EXPECT_NEAR(f.average_likelihood(), std::cbrt(cubed), 1e-6);
+  EXPECT_EQ(f.monitor().updates(), 2);
 }
 
 TEST(ParticleFilter, NonFiniteOrAbsurdPosesNeverReadAsConverged) {

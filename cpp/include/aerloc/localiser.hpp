@@ -128,6 +128,20 @@ struct RecoveryGateParams {
   bool open_at_floor = false;
 };
 
+/// Once the filter is locked, the camera-side network and the measurement update run on one
+/// frame in `converged_every`, weighted for all of them (reweight()'s `frames`): AMCL's and
+/// Beluga's update_min_d, which update only after the robot has moved. Frames 5 m apart under a
+/// 115 m footprint see mostly the same ground, so one measured frame carries about what the
+/// frames in between would (the calibrated table is tempered per frame for that reason,
+/// likelihood.yaml's exponent), and the network is most of a locked step's time
+/// (docs/results/bench.txt). Locked: the previous step's converged flag, after the confidence
+/// checks. While searching, or once the flag drops, every frame is measured. A deferred frame
+/// is not compared with the map at all, so the confidence checks see one frame in N too.
+struct MeasurementThinningParams {
+  /// Measure one frame in this many while converged; 1 = every frame.
+  int converged_every = 2;
+};
+
 /// Parameters of Localiser: the choice of measurement and odometry, then one struct per
 /// component (only the chosen ones are used).
 struct LocaliserParams {
@@ -150,6 +164,7 @@ struct LocaliserParams {
   ClassCountMeasurementModelParams class_counts;
   ParticleFilterParams filter;
   RecoveryGateParams recovery_gate;
+  MeasurementThinningParams thinning;
   /// After initialise_in_disc(): recovery and search injection, and their retrieval, stay
   /// within the prior's disc grown by the distance flown.
   ReachableRegionParams reachable;
@@ -189,6 +204,9 @@ struct LocaliserResult {
   /// given to odometry_step().
   bool update_skipped = false;
   int64_t updates_skipped = 0;    ///< steps so far with update_skipped
+  /// Locked, and left for the next measured frame (MeasurementThinningParams): odometry and
+  /// predict only, like update_skipped, but not counted there.
+  bool update_deferred = false;
   bool frame_missing = false;     ///< predict_only(): no usable frame at this step
   int64_t frames_missing = 0;     ///< steps so far with frame_missing
   int injected = 0;               ///< particles injected at this step (recovery and search)
@@ -332,7 +350,8 @@ class Localiser {
   std::optional<Eigen::Vector2d> last_estimate_moved(const OdometryResult& motion) const;
   /// Recovery may inject at this step (RecoveryGateParams), after check_confidence().
   bool recovery_gate_open() const;
-  int update(const Observation& observation);
+  /// The update for `frames` frames (1 + those deferred, MeasurementThinningParams).
+  int update(const Observation& observation, int frames);
 
   LocaliserParams params_;
   std::shared_ptr<const DescriptorGrid> grid_;
@@ -356,6 +375,10 @@ class Localiser {
   bool has_last_estimate_ = false;
   bool frame_at_floor_ = false;  ///< this step's frame: LLR at the estimate at the table's floor
   int steps_agreeing_ = 0;
+  // MeasurementThinningParams' state: the last step's final flag, frames deferred since the
+  // last update.
+  bool last_converged_ = false;
+  int deferred_frames_ = 0;
   cv::Mat small_, small_mask_, grey_;
 };
 

@@ -51,13 +51,16 @@ LikelihoodShaping likelihood_shaping(const std::string& model, double min_likeli
 ///     before the shaping, std::nullopt where the pose is off the map. f may use the model's
 ///     buffers: it is valid until the model's next call.
 ///
-/// log ω^n += shaping(log P(z | x^n)) for every particle (off the map: the off-map value).
-/// Returns the number of particles that were off the map.
+/// log ω^n += frames · shaping(log P(z | x^n)) for every particle (off the map: the off-map
+/// value). `frames` is how many frames the observation stands for: 1, or more where frames were
+/// left unmeasured in between (Localiser's MeasurementThinningParams), whose log-likelihoods
+/// would have added up. Returns the number of particles that were off the map.
 template <class Model>
-int reweight(Particles& particles, Model& model, const typename Model::Observation& observation) {
+int reweight(Particles& particles, Model& model, const typename Model::Observation& observation,
+             double frames = 1.0) {
   auto log_likelihood = model(observation);
   const LikelihoodShaping& shaping = model.shaping();
-  const double off_map = shaping.log_weight_off_map();
+  const double off_map = frames * shaping.log_weight_off_map();
   int off_map_count = 0;
   const int n = particles.size();
   for (int i = 0; i < n; ++i) {
@@ -67,7 +70,7 @@ int reweight(Particles& particles, Model& model, const typename Model::Observati
       ++off_map_count;
       continue;
     }
-    particles.log_weight[i] += shaping.log_weight(*log_p);
+    particles.log_weight[i] += frames * shaping.log_weight(*log_p);
   }
   return off_map_count;
 }

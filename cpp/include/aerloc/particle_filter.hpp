@@ -100,11 +100,15 @@ class ParticleFilter {
   void predict(OdometryMotionModel& motion, const OdometryResult& odometry);
   /// Step 2 — update: log ω ← log ω + log P(z|x) (§V.A) with any measurement model
   /// (measurement_update.hpp: the descriptor model of paper 1, the terrain models of paper 2).
-  /// Returns the number of particles off the model's map.
+  /// `frames` > 1: the observation stands for that many frames (reweight()); the likelihood
+  /// monitor still sees one frame's average likelihood. Returns the number of particles off the
+  /// model's map.
   template <class MeasurementModel>
-  int update(MeasurementModel& model, const typename MeasurementModel::Observation& observation) {
-    const int off_map = reweight(particles_, model, observation);
+  int update(MeasurementModel& model, const typename MeasurementModel::Observation& observation,
+             double frames = 1.0) {
+    const int off_map = reweight(particles_, model, observation, frames);
     updated_ = true;
+    update_frames_ = frames;
     return off_map;
   }
   /// Step 3 — normalise: ω ← η ω (log-sum-exp). Returns Neff = 1/Σω².
@@ -138,7 +142,8 @@ class ParticleFilter {
   /// many particles were replaced.
   int inject(double share, const InjectionSampler& sampler);
 
-  /// Average measurement likelihood of the last update, Σ ω_{t−1} P(z|x) (0 before any).
+  /// Average measurement likelihood of the last update, Σ ω_{t−1} P(z|x) (0 before any); for an
+  /// update standing for F frames, (Σ ω_{t−1} P(z|x)^F)^(1/F), one frame's.
   double average_likelihood() const { return average_likelihood_; }
   const LikelihoodMonitor& monitor() const { return monitor_; }
 
@@ -164,6 +169,7 @@ class ParticleFilter {
   Bounds injection_bounds_;
   bool has_injection_bounds_ = false;
   bool updated_ = false;  // update() ran since the last normalise()
+  double update_frames_ = 1.0;  // the frames that update() stood for
   double average_likelihood_ = 0.0;
 };
 

@@ -248,6 +248,16 @@ TEST(ParseOptions, ConcurrentObservationIsParsedAndChecked) {
   EXPECT_NE(help.find("on two or more cores (default on;"), std::string::npos);
 }
 
+TEST(ParseOptions, ConvergedMeasureEveryIsParsedAndChecked) {
+  EXPECT_EQ(parse({"--grid", "g"}).options.localiser.thinning.converged_every,
+            aerloc::MeasurementThinningParams{}.converged_every);
+  EXPECT_EQ(parse({"--grid", "g", "--converged-measure-every", "1"}).options.localiser.thinning.converged_every, 1);
+  EXPECT_EQ(parse({"--grid", "g", "--converged-measure-every", "3"}).options.localiser.thinning.converged_every, 3);
+  expect_refused({"--grid", "g", "--converged-measure-every", "0"}, {"--converged-measure-every", "[1, 1000]"});
+  expect_refused({"--grid", "g", "--converged-measure-every", "1.5"}, {"--converged-measure-every"});
+  EXPECT_NE(aerloc_node::help_text().find("--converged-measure-every N"), std::string::npos);
+}
+
 TEST(ParseOptions, FollowRatioIsParsedAndChecked) {
   EXPECT_DOUBLE_EQ(parse({"--grid", "g"}).options.localiser.filter.follow_switch_ratio, 2.0);
   EXPECT_DOUBLE_EQ(parse({"--grid", "g", "--follow-ratio", "1"}).options.localiser.filter.follow_switch_ratio, 1.0);
