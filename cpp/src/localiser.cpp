@@ -231,7 +231,13 @@ void Localiser::check_confidence(LocaliserResult& r, const Observation& observat
     jumped = jump > c.max_jump_m || !std::isfinite(jump);
   }
   const bool odometry_break = has_last_estimate_ && !r.odometry.valid && c.hold_needs_odometry;
-  steps_agreeing_ = e.converged && !jumped && !odometry_break ? steps_agreeing_ + 1 : 0;
+  // The hold counts the current hypothesis's steps with the filter's flag set. A jump or an
+  // odometry break starts a new hypothesis; a step where the filter's own flag is off (the cloud
+  // a little wider, the monitor doubting) is the same hypothesis, and only pauses the count.
+  if (jumped || odometry_break)
+    steps_agreeing_ = 0;
+  else if (e.converged)
+    ++steps_agreeing_;
   last_estimate_ = e;
   has_last_estimate_ = true;
   // The camera against the map at the estimate, on the calibrated scale.

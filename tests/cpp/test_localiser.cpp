@@ -1054,3 +1054,38 @@ TEST(Localiser, OnceConvergedTheNetworkRunsOnOneFrameInNAndItsUpdateStandsForAll
     }
 }
 
+
+// ConfidenceCheckParams::hold_steps counts the hypothesis's flagged steps: a few frames that
+// match worse (the monitor doubts, so the filter's own flag drops) pause the count, and the flag
+// is back as soon as the filter's is, not a whole hold later.
+TEST(Localiser, ConfidenceHoldPausesWhileTheFiltersOwnFlagDipsAndResumesAfter) {
+  const auto grid = constant_grid();
+  const cv::Mat frame = textured_frame();
+  constexpr int kHold = 30, kDip = 50, kDipFrames = 5;
+  aerloc::LocaliserParams params = tight_calibrated_params();  // LLR = 2 − z/16
+  params.confidence.hold_steps = kHold;
+  params.thinning.converged_every = 1;  // the dip's frames are all measured
+  int step = 0;
+  aerloc::Localiser loc(params, grid, [&](const cv::Mat&, double) {
+    Eigen::VectorXf d = Eigen::VectorXf::Zero(16);
+    d[0] = 32.f;
+    d[1] = step >= kDip && step < kDip + kDipFrames ? 28.f : 8.f;  // LLR 1.5, a dip to 0.25
+    return d;
+  });
+  loc.initialise_at(20.0, 20.0, 0.0, 1.0, 0.01);
+  std::vector<aerloc::LocaliserResult> r;
+  for (; step < 120; ++step) r.push_back(loc.step(frame, 0.5, step));
+  ASSERT_TRUE(r[kDip - 1].estimate.converged);
+  const int before = r[kDip - 1].steps_agreeing;
+  int off = 0, back = -1;
+  for (int s = kDip; s < 120; ++s) {
+    off += !r[s].estimate.converged;
+    EXPECT_GE(r[s].steps_agreeing, before) << "step " << s;  // never restarted
+    if (s > kDip && back < 0 && r[s].estimate.converged && !r[s - 1].estimate.converged) back = s;
+  }
+  ASSERT_GT(off, 0);          // the dip did clear the flag …
+  ASSERT_GT(back, 0);
+  EXPECT_EQ(off, back - kDip);  // … only until the filter's own flag was back, in one stretch
+  EXPECT_LT(back, kDip + kDipFrames + kHold);  // well before a restarted hold would end
+  for (int s = back; s < 120; ++s) EXPECT_TRUE(r[s].estimate.converged) << "step " << s;
+}

@@ -65,9 +65,13 @@ struct ConfidenceCheckParams {
   /// The estimate may move this much more than the odometry says between two steps (metres)
   /// before it counts as a jump to another hypothesis.
   double max_jump_m = 50.0;
-  /// The flag needs this many consecutive steps on which the filter's own flag was set and the
-  /// estimate moved with the odometry: a lock onto a wrong place under a changed appearance
-  /// holds for tens of steps, a true one for hundreds (docs/reliability.md §1.4).
+  /// The flag needs this many steps of the current hypothesis with the filter's own flag set: a
+  /// lock onto a wrong place under a changed appearance holds for tens of steps, a true one for
+  /// hundreds (docs/reliability.md §1.4). The hypothesis ends where the estimate jumps (more
+  /// than max_jump_m against the odometry) or the odometry breaks (hold_needs_odometry); a step
+  /// with the filter's own flag off (the cloud briefly wider than its threshold, the monitor
+  /// doubting) pauses the count instead of restarting it, so that a held track is not withheld
+  /// for another hundred steps after each dip (docs/reliability.md §1.10).
   int hold_steps = 100;
   /// A step without odometry (matching failed, or no frame) restarts the hold: it breaks the
   /// chain of relative motion that the hold checks, and the aircraft may since be anywhere (a
@@ -214,7 +218,8 @@ struct LocaliserResult {
   /// Running mean of the calibrated LLR(z) at the estimate's pose (NaN: none yet, or the paper's
   /// likelihood); estimate.converged is cleared while it is below the check's minimum.
   double estimate_log_ratio = 0;
-  /// Consecutive steps (this one included) with the filter's flag set and no jump of the estimate.
+  /// Steps of the current hypothesis (since the estimate last jumped or the odometry broke, this
+  /// one included) with the filter's flag set (ConfidenceCheckParams::hold_steps).
   int steps_agreeing = 0;
   /// kRetrieval: the grid entries the particles were seeded around at this step (0: none).
   int seeded_candidates = 0;
