@@ -191,8 +191,8 @@ Run run(const BenchParams& p, std::shared_ptr<const aerloc::DescriptorGrid> grid
 
 // Once locked: the node's own configuration (KLD sampling, the calibrated likelihood beside the
 // model, the camera network on a second thread, OpenCV's default thread count,
-// MeasurementThinningParams as given), started at the flight's
-// true pose, timed over the steps after the converged flag is first set (the steps where the
+// MeasurementThinningParams as given), started at the flight's true pose, timed over the steps
+// after the converged flag is first set, and over those that follow a flagged step (where the
 // thinning applies). Throughput is what a locked aircraft's computer spends, so the mean counts.
 struct LockedRun {
   std::vector<double> total;    // ms per step after the first converged step

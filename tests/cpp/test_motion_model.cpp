@@ -34,7 +34,7 @@ aerloc::OdometryResult odo(double forward, double left, double dyaw, bool valid 
 TEST(MotionModel, DefaultsAreTheAblationsChoice) {
   const aerloc::OdometryMotionModelParams p;  // docs/results/motion_noise.md
   EXPECT_NEAR(p.sigma_yaw_rad, 2.0 * kPi / 180.0, 1e-12);
-  EXPECT_DOUBLE_EQ(p.sigma_xy_m, 2.0);
+  EXPECT_DOUBLE_EQ(p.sigma_xy_m, 1.5);  // its rerun, docs/results/tracking_2026-12-24
   EXPECT_EQ(p.noise, aerloc::MotionNoise::kFixed);
   EXPECT_GT(p.failure_inflation, 1.0);
   EXPECT_EQ(p.failure_prior, aerloc::MotionPrior::kRecentMean);

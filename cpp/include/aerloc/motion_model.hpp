@@ -43,8 +43,11 @@ struct OdometryMotionModelParams {
   double sigma_yaw_rad = 2.0 * 3.14159265358979323846 / 180.0;
   /// Standard deviation of each position noise component N_X per step, metres; kOdometry: its
   /// floor. Paper 1: Σ = diag(10, 10), σ = 10 m per axis as a standard deviation or 3.2 m as a
-  /// variance; 2 m from the ablation of docs/results/motion_noise.md.
-  double sigma_xy_m = 2.0;
+  /// variance; 2 m from the ablation of docs/results/motion_noise.md (the filter of commit
+  /// 37b96ce), 1.5 m from its rerun with today's filter on the train-tile tuning area
+  /// (docs/results/tracking_2026-12-24): a cloud that diffuses less drifts less along streets,
+  /// where the embedding matches a stretch of positions about equally.
+  double sigma_xy_m = 1.5;
   /// kOdometry: added σ_xy per metre of the step's displacement (about twice the odometry's
   /// per-step error on the evaluation flights, docs/results/motion_noise.md).
   double sigma_xy_per_m = 0.02;
