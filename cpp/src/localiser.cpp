@@ -216,7 +216,6 @@ void Localiser::reset_confidence() {
   has_last_estimate_ = false;
   steps_agreeing_ = 0;
   frame_at_floor_ = false;
-  last_converged_ = false;
   deferred_frames_ = 0;
 }
 
@@ -238,8 +237,6 @@ void Localiser::check_confidence(LocaliserResult& r, const Observation& observat
     steps_agreeing_ = 0;
   else if (e.converged)
     ++steps_agreeing_;
-  last_estimate_ = e;
-  has_last_estimate_ = true;
   // The camera against the map at the estimate, on the calibrated scale.
   EmbeddingMeasurement* embedding = std::get_if<EmbeddingMeasurement>(&measurement_);
   const bool calibrated = embedding && params_.measurement.likelihood == LikelihoodKind::kCalibrated;
@@ -254,10 +251,14 @@ void Localiser::check_confidence(LocaliserResult& r, const Observation& observat
   frame_at_floor_ = frame_at_floor;
   r.estimate_log_ratio = estimate_log_ratio_;
   r.steps_agreeing = steps_agreeing_;
-  if (!c.enabled) return;
-  if (steps_agreeing_ < c.hold_steps) e.converged = false;
-  if (calibrated && !(estimate_log_ratio_ >= c.min_mean_log_ratio)) e.converged = false;
-  if (c.frame_above_floor && frame_at_floor) e.converged = false;
+  if (c.enabled) {
+    if (steps_agreeing_ < c.hold_steps) e.converged = false;
+    if (calibrated && !(estimate_log_ratio_ >= c.min_mean_log_ratio)) e.converged = false;
+    if (c.frame_above_floor && frame_at_floor) e.converged = false;
+  }
+  // With the flag as published: the next step's thinning follows it (MeasurementThinningParams).
+  last_estimate_ = e;
+  has_last_estimate_ = true;
 }
 
 bool Localiser::recovery_gate_open() const {
@@ -325,7 +326,8 @@ LocaliserResult Localiser::step(const cv::Mat& image, const cv::Mat& valid_mask,
   r.update_skipped = !measure || (params_.min_texture_std > 0.0 && r.texture_std < params_.min_texture_std);
   // Locked: this frame is left for a later one (MeasurementThinningParams).
   r.update_deferred =
-      !r.update_skipped && last_converged_ && deferred_frames_ + 1 < params_.thinning.converged_every;
+      !r.update_skipped && has_last_estimate_ && last_estimate_.converged &&
+      deferred_frames_ + 1 < params_.thinning.converged_every;
   const bool measured = !r.update_skipped && !r.update_deferred;
 
   // 1. Observe: the camera-side network on the frame, F(Y_t) (paper 1, §V.A) or the terrain
@@ -408,7 +410,6 @@ LocaliserResult Localiser::step(const cv::Mat& image, const cv::Mat& valid_mask,
   }
   r.timings.resample = ms_since(t0);
 
-  last_converged_ = r.estimate.converged;
   r.steps = ++steps_;
   r.odometry_failures = odometry_failures_;
   r.updates_skipped = updates_skipped_;
@@ -433,7 +434,6 @@ LocaliserResult Localiser::predict_only(int64_t utime) {
   r.timings.predict = ms_since(t_start);
   r.estimate = filter_.estimate(last_estimate_moved(motion_.last_applied()));
   check_confidence(r, Observation{});
-  last_converged_ = r.estimate.converged;
   r.steps = ++steps_;
   r.odometry_failures = odometry_failures_;
   r.updates_skipped = updates_skipped_;

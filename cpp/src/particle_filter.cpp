@@ -82,14 +82,14 @@ double ParticleFilter::normalise() {
     // average likelihood of the observation: what the lost-aircraft monitor follows.
     // An update standing for F frames is F frames' likelihoods multiplied: its F-th root keeps
     // the monitor's averages on one frame's scale whether or not frames were left unmeasured.
-    if (updated_) {
+    if (update_frames_ > 0.0) {
       average_likelihood_ = std::exp(log_total / update_frames_);
       monitor_.observe(average_likelihood_);
     }
     particles_.log_weight -= log_total;
     neff = sum * sum / scaled.square().sum();  // 1/Σw² from the same exponentials
   }
-  updated_ = false;
+  update_frames_ = 0.0;
   return neff;
 }
 
@@ -179,7 +179,7 @@ ResampleResult ParticleFilter::resample_or_inject(const InjectionSampler& sample
 int ParticleFilter::inject(double share, const InjectionSampler& sampler) {
   if (!(share > 0.0) || particles_.size() == 0 || !sampler) return 0;
   const int injected = redraw(std::min(share, 1.0), sampler);
-  if (injected > 0) normalise();  // updated_ is false here, so the monitor is not fed
+  if (injected > 0) normalise();  // no update since the last normalise(): the monitor is not fed
   return injected;
 }
 

@@ -373,17 +373,14 @@ class Localiser {
   int64_t odometry_failures_ = 0;
   int64_t updates_skipped_ = 0;
   int64_t frames_missing_ = 0;
-  // ConfidenceCheckParams' state: the running mean at the estimate, the last estimate, the
-  // consecutive steps agreeing.
+  // ConfidenceCheckParams' state: the running mean at the estimate, the last estimate (its flag
+  // as published), the steps agreeing.
   double estimate_log_ratio_ = std::numeric_limits<double>::quiet_NaN();
   Estimate last_estimate_;
   bool has_last_estimate_ = false;
   bool frame_at_floor_ = false;  ///< this step's frame: LLR at the estimate at the table's floor
   int steps_agreeing_ = 0;
-  // MeasurementThinningParams' state: the last step's final flag, frames deferred since the
-  // last update.
-  bool last_converged_ = false;
-  int deferred_frames_ = 0;
+  int deferred_frames_ = 0;  ///< MeasurementThinningParams: frames deferred since the last update
   cv::Mat small_, small_mask_, grey_;
 };
 

@@ -59,8 +59,10 @@ template <class Model>
 int reweight(Particles& particles, Model& model, const typename Model::Observation& observation,
              double frames = 1.0) {
   auto log_likelihood = model(observation);
-  const LikelihoodShaping& shaping = model.shaping();
-  const double off_map = frames * shaping.log_weight_off_map();
+  // Frames' log-likelihoods add up: the same as the model's exponent times `frames`.
+  LikelihoodShaping shaping = model.shaping();
+  shaping.sharpness *= frames;
+  const double off_map = shaping.log_weight_off_map();
   int off_map_count = 0;
   const int n = particles.size();
   for (int i = 0; i < n; ++i) {
@@ -70,7 +72,7 @@ int reweight(Particles& particles, Model& model, const typename Model::Observati
       ++off_map_count;
       continue;
     }
-    particles.log_weight[i] += frames * shaping.log_weight(*log_p);
+    particles.log_weight[i] += shaping.log_weight(*log_p);
   }
   return off_map_count;
 }

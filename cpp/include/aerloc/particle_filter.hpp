@@ -107,7 +107,6 @@ class ParticleFilter {
   int update(MeasurementModel& model, const typename MeasurementModel::Observation& observation,
              double frames = 1.0) {
     const int off_map = reweight(particles_, model, observation, frames);
-    updated_ = true;
     update_frames_ = frames;
     return off_map;
   }
@@ -168,8 +167,7 @@ class ParticleFilter {
   LikelihoodMonitor monitor_;
   Bounds injection_bounds_;
   bool has_injection_bounds_ = false;
-  bool updated_ = false;  // update() ran since the last normalise()
-  double update_frames_ = 1.0;  // the frames that update() stood for
+  double update_frames_ = 0.0;  // frames the update() since the last normalise() stood for; 0: none
   double average_likelihood_ = 0.0;
 };
 
