@@ -39,6 +39,13 @@ DEFAULTS: dict = {
         # Multiples of 45° always among those R (the rest drawn from the other offsets): v3
         # still retrieved the half turn for 36.6% of images, where every other offset was ≤ 14%.
         "rotation_always": [],
+        # S map crops per location at the same orientation, their centre U(shift_negative_m)
+        # from the first view's, towards the tile's middle: the negatives that teach position
+        # within a block. With a positive shift of ±30 m the embedding matched views 40–70 m
+        # off, so a found track slid (docs/results/tracking_2026-12-24); keep shift_m well
+        # below the lower bound so that no positive pair lies farther apart than a negative.
+        "shift_negatives": 0,
+        "shift_negative_m": [50.0, 100.0],
         # Aerial-branch camera-geometry augmentation (train.embedding.camera_residual): what
         # rectification leaves behind, a residual tilt's keystone (roll and pitch each U(±tilt_deg)),
         # re-centred because the shift part is shift_m's, and a leftover radial distortion

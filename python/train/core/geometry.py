@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 
@@ -72,6 +73,25 @@ def render_views(raster: torch.Tensor, transform: GeoTransform, x, y, yaw, footp
                          align_corners=False)
     source = raster.unsqueeze(0).expand(n, -1, -1, -1)
     return F.grid_sample(source, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
+
+
+def view_window(raster: torch.Tensor, transform: GeoTransform, x, y, footprint,
+                margin_px: int = 2) -> tuple[torch.Tensor, GeoTransform]:
+    """The part of ``raster`` (C, H, W, any dtype) that views centred at x, y (metres) of
+    ``footprint`` at any yaw can sample, as float32, and where it lies. Rendering from it gives
+    the views that rendering from the whole raster gives (to float32 rounding of the sampling
+    coordinates): a view reaches footprint/√2 from its centre, and the margin covers bilinear
+    sampling's neighbours. So a grid over a mosaic needs floats only for one batch's window."""
+    height, width = raster.shape[-2:]
+    reach = float(np.max(footprint)) / math.sqrt(2) / transform.gsd + margin_px
+    col, row = transform.world_to_pixel(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
+    left = int(np.clip(math.floor(np.min(col) - reach), 0, width - 1))
+    right = int(np.clip(math.ceil(np.max(col) + reach), left + 1, width))
+    top = int(np.clip(math.floor(np.min(row) - reach), 0, height - 1))
+    bottom = int(np.clip(math.ceil(np.max(row) + reach), top + 1, height))
+    x0, y0 = transform.pixel_to_world(left, top)
+    return (raster[..., top:bottom, left:right].to(torch.float32),
+            GeoTransform(x0, y0, transform.gsd))
 
 
 def wrap_angle(angle):

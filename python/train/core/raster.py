@@ -37,13 +37,17 @@ class MapRaster:
         return self.transform.extent_m(self.image.shape)
 
 
-def raster_tensor(image: np.ndarray, transform: GeoTransform, factor: int = 1) -> tuple[torch.Tensor, GeoTransform]:
-    """An H×W×3 uint8 image as a float C×H×W tensor of 0–255 values, box-downsampled by ``factor``."""
-    picture = Image.fromarray(image)
+def raster_tensor(image: np.ndarray, transform: GeoTransform, factor: int = 1,
+                  dtype: torch.dtype = torch.float32) -> tuple[torch.Tensor, GeoTransform]:
+    """An H×W×3 uint8 image as a C×H×W tensor of 0–255 values, box-downsampled by ``factor``.
+    ``torch.uint8`` at factor 1 is a view of ``image``, no copy: a 1,000 km² mosaic at full
+    resolution is 3.7 GB as bytes and 14.8 GB as floats."""
     if factor > 1:
-        picture = picture.reduce(factor)
-    tensor = torch.from_numpy(np.asarray(picture).copy()).permute(2, 0, 1).float()
-    return tensor, transform.downsampled(factor)
+        image = np.asarray(Image.fromarray(image).reduce(factor))
+    with warnings.catch_warnings():  # a read-only image: the tensor is only ever read
+        warnings.filterwarnings("ignore", "The given NumPy array is not writable")
+        tensor = torch.from_numpy(image).permute(2, 0, 1)
+    return tensor.to(dtype), transform.downsampled(factor)
 
 
 def parse_crs(text: str):

@@ -177,7 +177,9 @@ class TripletBatchSampler:
 
     With ``rotation_negatives`` R > 0 the batch's maps gain n·R rows after the n·K paired ones:
     location i's first view turned by R distinct multiples of 45° (the loss's rotation
-    negatives), the ``rotation_always`` ones among them. With ``camera_residual.enabled`` and
+    negatives), the ``rotation_always`` ones among them. With ``shift_negatives`` S > 0, n·S
+    more follow: the first view moved by U(``shift_negative_m``) metres on its own tile (shift
+    negatives). With ``camera_residual.enabled`` and
     ``photometric.enabled`` the aerial views are warped (train.embedding.camera_residual) and
     augmented (train.embedding.photometric), in that order, before random erasing."""
 
@@ -201,6 +203,19 @@ class TripletBatchSampler:
                 or len(always) > self.data["rotation_negatives"]):
             raise ValueError("data.rotation_always must be distinct multiples of 45° in 1..7, "
                              "at most data.rotation_negatives of them")
+        near, far = self.data["shift_negative_m"]
+        # The first view's centre lies at least its worst-case reach from the tile's edges, and
+        # the shift points towards the tile's middle, so the crop stays on the tile if the
+        # shift is at most half the tile less that reach.
+        reach = self.margin_m - self.data["shift_m"]
+        if self.data["shift_negatives"] < 0:
+            raise ValueError("data.shift_negatives must be ≥ 0")
+        if self.data["shift_negatives"] and not (
+                self.data["shift_m"] * math.sqrt(8) < near <= far <= min(store.size_m) / 2 - reach):
+            raise ValueError(f"data.shift_negative_m must satisfy 2√2·shift_m "
+                             f"({self.data['shift_m'] * math.sqrt(8):.1f} m) < near ≤ far ≤ "
+                             f"{min(store.size_m) / 2 - reach:.1f} m (half the tile less a "
+                             f"view's reach), not {near}, {far}")
 
     def poses(self) -> Poses:
         n, k = self.data["locations"], self.data["views"]
@@ -229,12 +244,28 @@ class TripletBatchSampler:
         return Poses(first.tile[rows], first.x[rows], first.y[rows],
                      first.yaw[rows] + turns.ravel() * (math.pi / 4), first.footprint[rows])
 
+    def shifted(self, poses: Poses) -> Poses:
+        """Each location's first view moved by S distances U(``shift_negative_m``) in uniform
+        directions, each axis's sign turned towards the tile's middle; same yaw and footprint."""
+        n, k, s = self.data["locations"], self.data["views"], self.data["shift_negatives"]
+        first = poses[np.repeat(np.arange(n) * k, s)]
+        distance = self.rng.uniform(*self.data["shift_negative_m"], n * s)
+        direction = self.rng.uniform(0, 2 * math.pi, n * s)
+        width, height = self.store.size_m
+        towards_x = np.where(first.x - first.tile * TILE_SPACING_M < width / 2, 1.0, -1.0)
+        towards_y = np.where(first.y < height / 2, 1.0, -1.0)
+        return Poses(first.tile, first.x + towards_x * np.abs(distance * np.cos(direction)),
+                     first.y + towards_y * np.abs(distance * np.sin(direction)), first.yaw,
+                     first.footprint)
+
     def sample(self) -> dict:
         poses = self.poses()
         images, maps = render_poses(self.store, poses, self.data["input_px"])
-        if self.data["rotation_negatives"]:
-            _, rotated_maps = render_poses(self.store, self.rotated(poses), self.data["input_px"])
-            maps = torch.cat([maps, rotated_maps])
+        negatives = ([self.rotated(poses)] if self.data["rotation_negatives"] else []) + (
+            [self.shifted(poses)] if self.data["shift_negatives"] else [])
+        for extra in negatives:
+            _, extra_maps = render_poses(self.store, extra, self.data["input_px"])
+            maps = torch.cat([maps, extra_maps])
         # The camera's geometry first, then its light and sensor.
         if self.data["camera_residual"]["enabled"]:
             images = camera_residual.augment(images, self.data["camera_residual"], self.generator)

@@ -8,7 +8,9 @@ x = map descriptors, y = image descriptors, i/j = locations, k/l/m = augmentatio
 Rotation negatives (issue 13): map crops x̃ of a location at another orientation are negatives
 for every map anchor (image → map and map → map triplets), their own location's included: the
 grid stores each place at several orientations, so the map branch must tell them apart. They
-are never anchors or positives.
+are never anchors or positives. Shift negatives (crops of the same tile 50–100 m away, same
+orientation) join them the same way: the filter needs the descriptor to tell a place from the
+next block.
 
 Reduction: eq. (1) sums every triplet. ``triplet_mean`` divides that sum by the number of
 triplets (the scale then does not depend on n, K or R; intra_weight 1 is eq. 1 exactly);
@@ -42,9 +44,9 @@ def triplet_terms(anchor: torch.Tensor, other: torch.Tensor, positive: torch.Ten
 
 def embedding_loss(map_desc: torch.Tensor, image_desc: torch.Tensor, location: torch.Tensor,
                    alpha: float, intra_weight: float, reduction: str = "family_mean",
-                   rotated_map_desc: torch.Tensor | None = None) -> torch.Tensor:
+                   negative_map_desc: torch.Tensor | None = None) -> torch.Tensor:
     """Eq. (1) (see module docstring). ``location`` (N,) labels each (map, image) row;
-    ``rotated_map_desc`` (R, D), optional: extra map negatives."""
+    ``negative_map_desc`` (R, D), optional: extra map negatives (rotated or shifted crops)."""
     if reduction not in REDUCTIONS:
         raise ValueError(f"loss.reduction must be one of {REDUCTIONS}, not {reduction!r}")
     x, y = map_desc.float(), image_desc.float()
@@ -53,11 +55,11 @@ def embedding_loss(map_desc: torch.Tensor, image_desc: torch.Tensor, location: t
     different = ~same
     not_self = ~torch.eye(n, dtype=torch.bool, device=location.device)
     # Map "others" for the triplets whose negatives are maps: the batch's maps, then the
-    # rotated ones (negative for every anchor, never positive).
+    # extra ones (negative for every anchor, never positive).
     maps, map_positive, map_negative = x, same, different
-    if rotated_map_desc is not None and len(rotated_map_desc):
-        extra = len(rotated_map_desc)
-        maps = torch.cat([x, rotated_map_desc.float()])
+    if negative_map_desc is not None and len(negative_map_desc):
+        extra = len(negative_map_desc)
+        maps = torch.cat([x, negative_map_desc.float()])
         map_positive = torch.cat([same, same.new_zeros(n, extra)], dim=1)
         map_negative = torch.cat([different, different.new_ones(n, extra)], dim=1)
     cross = torch.cat([triplet_terms(x, y, same, different, alpha),

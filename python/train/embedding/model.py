@@ -156,11 +156,11 @@ class EmbeddingModel(nn.Module):
 
     def loss(self, output: dict, location: torch.Tensor) -> torch.Tensor:
         """Eq. 1 over the batch; map rows beyond the first len(location) are the sampler's
-        rotation negatives (data.TripletBatchSampler)."""
+        rotation and shift negatives (data.TripletBatchSampler)."""
         n, cfg = len(location), self.loss_config
         return embedding_loss(output["map"][:n], output["image"], location, cfg["alpha"],
                               cfg["intra_weight"], cfg["reduction"],
-                              rotated_map_desc=output["map"][n:])
+                              negative_map_desc=output["map"][n:])
 
     @staticmethod
     def metrics(output: dict, fractions=(0.01, 0.05)) -> dict:

@@ -38,7 +38,7 @@ import yaml
 from tqdm import tqdm
 
 from ..core.atomic import atomic_path, check_output, write_text
-from ..core.geometry import GeoTransform, render_views
+from ..core.geometry import GeoTransform, render_views, view_window
 from ..core.raster import MapRaster, parse_crs, raster_tensor, read_map_raster
 from ..sim.area import load_area_map
 from .distributed import cluster_client, completed, threads_per_local_worker
@@ -155,14 +155,19 @@ class ChunkStore:
 
 def describe_rows(raster: torch.Tensor, transform: GeoTransform, lattice: Lattice, rows: range,
                   model: MapModel, orientations: int, batch_views: int = 256) -> np.ndarray:
-    """Descriptors of ``rows`` of the lattice: len(rows) × W × Θ × D."""
+    """Descriptors of ``rows`` of the lattice: len(rows) × W × Θ × D. ``raster`` may be uint8:
+    each node's Θ views render from a float window around that node alone
+    (train.core.geometry.view_window), so a node's descriptors do not depend on how the rows
+    are cut into chunks or batches."""
     x, y = lattice.row_positions(rows)
     yaws = np.arange(orientations) * 2 * math.pi / orientations
-    x, y, yaw = np.repeat(x, orientations), np.repeat(y, orientations), np.tile(yaws, len(x))
+    nodes_per_batch = max(1, batch_views // orientations)
     out = []
-    for start in range(0, len(x), batch_views):
-        window = slice(start, start + batch_views)
-        views = render_views(raster, transform, x[window], y[window], yaw[window], model.footprint_m, model.input_px)
+    for start in range(0, len(x), nodes_per_batch):
+        views = torch.cat([render_views(*view_window(raster, transform, node_x, node_y, model.footprint_m),
+                                        node_x, node_y, yaws, model.footprint_m, model.input_px)
+                           for node_x, node_y in zip(x[start:start + nodes_per_batch],
+                                                     y[start:start + nodes_per_batch])])
         out.append(model.describe(views.numpy().astype(np.float32)))
     return np.concatenate(out).reshape(len(rows), lattice.width, orientations, -1)
 
@@ -172,9 +177,11 @@ ROWS_PER_CHUNK = 4  # lattice rows per resumable chunk, and per task on a cluste
 
 def model_input_raster(raster: MapRaster, model: MapModel) -> tuple[torch.Tensor, GeoTransform]:
     """The map raster as the map branch's crops sample it: box-downsampled close to the model's
-    footprint_m / input_px, so that bilinear sampling does not alias (training crops do the same)."""
+    footprint_m / input_px, so that bilinear sampling does not alias (training crops do the same).
+    Kept as uint8 (at factor 1 a view of the raster's own bytes): describe_rows takes float
+    windows of it batch by batch."""
     factor = max(1, round(model.footprint_m / model.input_px / raster.transform.gsd))
-    return raster_tensor(raster.image, raster.transform, factor)
+    return raster_tensor(raster.image, raster.transform, factor, torch.uint8)
 
 
 def row_chunks(lattice: Lattice, rows_per_chunk: int = ROWS_PER_CHUNK) -> list[range]:

@@ -207,3 +207,39 @@ def test_rotation_always_outside_the_other_offsets_or_more_than_r_is_refused(tin
     store = TileStore.from_config(tiny_config, "train")
     with pytest.raises(ValueError, match="rotation_always"):
         TripletBatchSampler(store, tiny_config, seed=0)
+
+
+def test_shift_negatives_are_the_first_view_moved_within_their_range_on_its_own_tile(tiny_config):
+    tiny_config["data"].update(rotation_negatives=2, shift_negatives=3, shift_negative_m=[15.0, 35.0])
+    config = no_erasing(tiny_config)
+    store = TileStore.from_config(config, "train")
+    sampler = TripletBatchSampler(store, config, seed=7)
+    batch = sampler.sample()
+    n, k, r, s = config["data"]["locations"], config["data"]["views"], 2, 3
+    assert batch["maps"].shape[0] == n * k + n * r + n * s
+    # Re-draw the same batch's poses: the shifted crops come after the rotated ones.
+    sampler.load_state_dict(TripletBatchSampler(store, config, seed=7).state_dict())
+    poses = sampler.poses()
+    sampler.rotated(poses)
+    shifted = sampler.shifted(poses)
+    first = poses[np.repeat(np.arange(n) * k, s)]
+    distance = np.hypot(shifted.x - first.x, shifted.y - first.y)
+    assert (15.0 <= distance).all() and (distance <= 35.0).all()
+    assert (shifted.tile == first.tile).all() and (shifted.yaw == first.yaw).all()
+    assert (shifted.footprint == first.footprint).all()
+    _, direct = render_poses(store, shifted, config["data"]["input_px"])
+    torch.testing.assert_close(batch["maps"][n * k + n * r:], direct)
+    # On a raster of ones every shifted crop renders ones: none reaches off its tile.
+    ones = TileStore(np.ones_like(store.rasters), store.gsd)
+    for seed in range(10):
+        negatives = TripletBatchSampler(ones, config, seed=seed).sample()["maps"][n * k + n * r:]
+        torch.testing.assert_close(negatives, torch.ones_like(negatives))
+
+
+@pytest.mark.parametrize("near_far", [[10.0, 30.0], [20.0, 45.0], [30.0, 20.0]])
+def test_shift_negatives_overlapping_the_positives_or_off_the_tile_are_refused(tiny_config, near_far):
+    # shift_m 5: positives lie up to 2√2·5 = 14.1 m apart; a 120 m tile less a 20 m reach leaves 40 m.
+    tiny_config["data"].update(shift_negatives=1, shift_negative_m=near_far)
+    store = TileStore.from_config(tiny_config, "train")
+    with pytest.raises(ValueError, match="shift_negative_m"):
+        TripletBatchSampler(store, tiny_config, seed=0)

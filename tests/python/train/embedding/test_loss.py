@@ -121,7 +121,7 @@ def test_triplet_mean_is_eq1_divided_by_the_triplet_count(n, k, r):
     x, y = torch.randn(n * k, 4, generator=generator), torch.randn(n * k, 4, generator=generator)
     rotated = torch.randn(n * r, 4, generator=generator)
     location = torch.arange(n).repeat_interleave(k)
-    loss = embedding_loss(x, y, location, 0.4, 1.0, "triplet_mean", rotated_map_desc=rotated)
+    loss = embedding_loss(x, y, location, 0.4, 1.0, "triplet_mean", negative_map_desc=rotated)
     total, count = brute_force_eq1_sum(x, y, n, k, 0.4, rotated)
     assert loss.item() == pytest.approx(total / count, rel=1e-5)
 
@@ -130,8 +130,8 @@ def test_rotated_map_near_the_image_costs_more_than_far_from_it():
     generator = torch.Generator().manual_seed(3)
     location = torch.arange(3).repeat_interleave(2)
     x, y = torch.randn(6, 8, generator=generator), torch.randn(6, 8, generator=generator)
-    near = embedding_loss(x, y, location, 0.5, 1.0, "triplet_mean", rotated_map_desc=y[:1] + 0.01)
-    far = embedding_loss(x, y, location, 0.5, 1.0, "triplet_mean", rotated_map_desc=y[:1] + 50)
+    near = embedding_loss(x, y, location, 0.5, 1.0, "triplet_mean", negative_map_desc=y[:1] + 0.01)
+    far = embedding_loss(x, y, location, 0.5, 1.0, "triplet_mean", negative_map_desc=y[:1] + 50)
     assert near > far
 
 

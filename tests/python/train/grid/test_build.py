@@ -33,7 +33,10 @@ def test_grid_holds_the_map_branch_descriptor_of_every_node_and_orientation(mode
     for i, j, k in [(0, 0, 0), (4, 7, 3), (8, 8, 7)]:
         x, y = grid.node_position(i, j)
         view = render_views(raster, transform, x, y, k * 2 * math.pi / 8, 115.2, 32)
-        np.testing.assert_allclose(grid.descriptors[j, i, k], model.describe(view.numpy())[0], atol=1e-5)
+        # The grid renders each node from its own window of the raster, whose sampling
+        # coordinates round differently in float32 (the whole raster's are the coarser):
+        # far below the int8 step of 0.25 or float16's 0.008 at this size.
+        np.testing.assert_allclose(grid.descriptors[j, i, k], model.describe(view.numpy())[0], atol=1e-3)
     assert np.linalg.norm(grid.descriptors, axis=-1) == pytest.approx(32.0, abs=1e-3)
     assert grid.model_hash == sha256(models / "map.onnx")
 
@@ -73,7 +76,7 @@ def test_an_interrupted_run_resumes_from_its_chunks(models, demo_map, tmp_path, 
     resumed = compute_grid(demo_map, model, 400.0, 8, store, rows_per_chunk=2, progress=False)
     assert computed == [range(2, 4), range(4, 5)]  # only the unfinished rows
     assert store.reused_nodes == 2 * resumed.width
-    np.testing.assert_allclose(resumed.descriptors, full.descriptors, atol=1e-5)
+    np.testing.assert_array_equal(resumed.descriptors, full.descriptors)  # chunking changes nothing
     # Chunks of another job (another spacing here) are discarded, not mixed in.
     ChunkStore(tmp_path / "g.partial", {**job, "spacing": 200.0})
     assert not list((tmp_path / "g.partial").glob("rows_*.npy"))
