@@ -173,6 +173,9 @@ def describe_rows(raster: torch.Tensor, transform: GeoTransform, lattice: Lattic
 
 
 ROWS_PER_CHUNK = 4  # lattice rows per resumable chunk, and per task on a cluster
+# How describe_rows renders a node's crops, recorded in a resumable build's job: chunks that an
+# older renderer left (rounded differently) are discarded rather than mixed into the grid.
+RENDERER = "node-window-1"
 
 
 def model_input_raster(raster: MapRaster, model: MapModel) -> tuple[torch.Tensor, GeoTransform]:
@@ -310,7 +313,7 @@ def main(argv=None) -> int:
             raise ValueError(problem)
         job = {"model_sha256": model.sha256, "raster_shape": list(raster.image.shape),
                "raster_crc32": zlib.crc32(raster.image.data), "transform": list(vars(raster.transform).values()),
-               "spacing": args.spacing, "orientations": args.orientations}
+               "spacing": args.spacing, "orientations": args.orientations, "renderer": RENDERER}
         chunks = ChunkStore(args.out.with_name(args.out.name + ".partial"), job)
         started = time.perf_counter()
         where = ""
