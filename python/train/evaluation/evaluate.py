@@ -4,6 +4,7 @@
     python -m train.evaluate recall --models ../models          (exported ONNX, onnxruntime)
     python -m train.evaluate recall --models ../models --rotated  (+ rotated-pair recall)
     python -m train.evaluate orientation --models ../models
+    python -m train.evaluate position --models ../models
     python -m train.evaluate flights --config python/train/configs/eval/paper.yaml --out out/eval/paper
     python -m train.evaluate failure-prior --out docs/results/odometry/failure_prior
     python -m train.evaluate terrain --models ../models --out ../models/terrain_val.json
@@ -29,6 +30,11 @@ pairs):
     orientations (8N map descriptors); query: the image; match: its own place at its own
     orientation, so the same place turned by 45°…315° competes with it. Recall within the top
     1% of the 8N database.
+
+position: for N random places, the image is compared with the map of the same place at the same
+yaw moved by 10, 20, 30, 45, 60, 80 and 100 m. Writes position_<split>.json: the mean descriptor
+distance per offset and how often the moved map is nearer than the true one. A tracking filter
+needs both to say "not here" well within the particle cloud's spread.
 
 detector: the building detector (train.detector, docs/detection.md) on random unaugmented crops
 of val tiles (random tile, position, yaw; nominal footprint): precision, recall and F1 at IoU 0.5
@@ -57,7 +63,7 @@ import yaml
 from ..core.atomic import atomic_path, write_text
 from ..core.config import DEFAULTS, merge
 from ..detection import export as detection_export
-from ..embedding.data import Poses, TileStore, evaluation_poses, render_poses
+from ..embedding.data import TILE_SPACING_M, Poses, TileStore, evaluation_poses, render_poses
 from ..embedding.export import BRANCHES, MODEL_YAML
 from ..embedding.model import recall_at_fraction, true_match_ranks
 from ..sim import appearance
@@ -174,6 +180,43 @@ def evaluate_orientation(encoder, config: dict, places: int, split: str, seed: i
             "database_all_orientations": len(database)}
 
 
+POSITION_OFFSETS_M = (10.0, 20.0, 30.0, 45.0, 60.0, 80.0, 100.0)
+
+
+def evaluate_position(encoder, config: dict, places: int, split: str, seed: int,
+                      offsets_m=POSITION_OFFSETS_M, tiles: int | None = None) -> dict:
+    """Position selectivity of ``encoder`` at ``places`` random places of ``split``: each image
+    against the map at its own pose and at the same yaw moved by each offset (a uniform
+    direction, each axis turned towards the tile's middle so the view stays on the tile). A
+    tracking filter needs the distance to grow with the offset: where the map 40 m away is as
+    near as the true one, the estimate can slide that far (docs/results/tracking_2026-12-24)."""
+    store = TileStore.from_config(config, split, tiles)
+    poses = evaluation_poses(store, places, config["data"]["footprint_m"], seed)
+    input_px = config["data"]["input_px"]
+    images, maps = render_poses(store, poses, input_px)
+    image_descriptors = encoder("image", images)
+    true_distance = torch.linalg.vector_norm(encoder("map", maps) - image_descriptors, dim=1)
+    direction = np.random.default_rng(seed + 1).uniform(0, 2 * math.pi, places)
+    width, height = store.size_m
+    towards_x = np.where(poses.x - poses.tile * TILE_SPACING_M < width / 2, 1.0, -1.0)
+    towards_y = np.where(poses.y < height / 2, 1.0, -1.0)
+    mean_distance, nearer = {0.0: float(true_distance.mean())}, {}
+    for offset in offsets_m:
+        moved = Poses(poses.tile, poses.x + towards_x * np.abs(offset * np.cos(direction)),
+                      poses.y + towards_y * np.abs(offset * np.sin(direction)), poses.yaw, poses.footprint)
+        _, moved_maps = render_poses(store, moved, input_px)
+        distance = torch.linalg.vector_norm(encoder("map", moved_maps) - image_descriptors, dim=1)
+        mean_distance[offset] = float(distance.mean())
+        nearer[offset] = float((distance < true_distance).double().mean())
+    return {"split": split, "places": places, "seed": seed, "mean_distance_by_offset_m": mean_distance,
+            "moved_map_nearer_by_offset_m": nearer}
+
+
+def position_summary(result: dict) -> str:
+    return "; ".join(f"{offset:g} m: distance {result['mean_distance_by_offset_m'][offset]:.1f}, "
+                     f"nearer {100 * nearer:.1f}%" for offset, nearer in result["moved_map_nearer_by_offset_m"].items())
+
+
 def database_ranks(queries: torch.Tensor, database: torch.Tensor, true_rows: torch.Tensor,
                    chunk: int = 1024) -> torch.Tensor:
     """For query i, how many database rows are strictly closer than its true row."""
@@ -268,7 +311,9 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     for command, help_text, count in (("recall", "top-k%% recall curve on random val pairs", 5000),
-                                      ("orientation", "does the map branch tell 45° rotations apart", 2000)):
+                                      ("orientation", "does the map branch tell 45° rotations apart", 2000),
+                                      ("position", "does the embedding tell a place from the same block "
+                                                   "10–100 m away", 2000)):
         tool = sub.add_parser(command, help=help_text)
         source = tool.add_mutually_exclusive_group(required=True)
         source.add_argument("--run", type=Path, help="training run directory (torch)")
@@ -333,7 +378,10 @@ def main(argv: list[str] | None = None) -> None:
     out = args.out or args.run or args.models
     out.mkdir(parents=True, exist_ok=True)
     stem = out / f"{args.command}_{args.split}"
-    if args.command == "orientation":
+    if args.command == "position":
+        result = evaluate_position(encoder, encoder.config, args.pairs, args.split, args.seed)
+        summary = position_summary(result)
+    elif args.command == "orientation":
         result = evaluate_orientation(encoder, encoder.config, args.pairs, args.split, args.seed)
         summary = (f"nearest orientation correct {100 * result['nearest_is_true_orientation']:.1f}%, "
                    f"within ±45° {100 * result['nearest_within_one_bin']:.1f}%; "
@@ -360,5 +408,5 @@ def main(argv: list[str] | None = None) -> None:
             summary += "\nrotated: " + rotated_summary(result["rotated"])
     result["source"] = str(args.run or args.models)
     write_text(stem.with_suffix(".json"), json.dumps(result, indent=1) + "\n")
-    print(f"{args.split} ({args.pairs} {args.command == 'orientation' and 'places' or 'pairs'}): {summary}"
+    print(f"{args.split} ({args.pairs} {args.command == 'recall' and 'pairs' or 'places'}): {summary}"
           f" → {stem}.json")
