@@ -3,20 +3,20 @@ footprint_m: 115.2
 gsd_m: 1.2
 radius: 32.0
 embedding_dim: 16
-trained_steps: 2000
-model_version: 786b1fc6e673dad1
+trained_steps: 6000
+model_version: f1721a6fcba5195d
 onnx:
   image:
     file: image.onnx
     input: image
     output: descriptor
-    sha256: eed12c9e487531523df947501c48ecc42577b3334ad48a0134e84a2bb9be6376
-    parity_max_abs_diff: 6.67572021484375e-06
+    sha256: 2c153416704f5d3fd90d402dbead79e98d2bfd92c6293617234815e1c5f1c182
+    parity_max_abs_diff: 4.76837158203125e-06
   map:
     file: map.onnx
     input: map
     output: descriptor
-    sha256: 8682aa3af6e8d753e12f5a7813e7acd88f55fe01a7151220f9a07164f7783c74
+    sha256: bb2bad0479262e6f7d958dced80f0da330b7edce2633cae796f8591f451a858c
     parity_max_abs_diff: 5.7220458984375e-06
 training_config:
   seed: 0
@@ -29,7 +29,7 @@ training_config:
     input_px: 96
     locations: 32
     views: 2
-    shift_m: 30.0
+    shift_m: 10.0
     scale_range:
     - 0.707
     - 1.414
@@ -43,8 +43,13 @@ training_config:
       - 0.3
       - 3.3
     distinct_tiles: true
-    rotation_negatives: 2
-    rotation_always: []
+    rotation_negatives: 3
+    rotation_always:
+    - 4
+    shift_negatives: 2
+    shift_negative_m:
+    - 45.0
+    - 100.0
     camera_residual:
       enabled: true
       p: 0.5
@@ -162,10 +167,10 @@ training_config:
     intra_weight: 1.0
     reduction: triplet_mean
   train:
-    steps: 2000
-    lr: 0.0005
+    steps: 6000
+    lr: 0.0003
     schedule: cosine
-    warmup_steps: 100
+    warmup_steps: 50
     min_lr_ratio: 0.01
     weight_decay: 0.0
     bf16: auto
@@ -177,4 +182,4 @@ training_config:
     val_pairs: 500
     val_tiles: null
     train_tiles: null
-    init_from: models
+    init_from: out/v6_models

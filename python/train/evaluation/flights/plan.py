@@ -58,11 +58,17 @@ def file_hash(path: Path) -> str:
 
 
 def snapshot_models(config: dict, out: Path) -> Path:
-    """OUT/models: the models of the first run (resumed runs keep them)."""
+    """OUT/models: the models of the first run (resumed runs keep them). A resumed run whose
+    config now names other networks is refused: it would mix, or pass off, the old models'
+    trajectories as the new ones'."""
     target = out / "models"
-    if (target / "map.onnx").is_file() and (target / "image.onnx").is_file():
-        return target
     source = resolve_path(config["models"])
+    if (target / "map.onnx").is_file() and (target / "image.onnx").is_file():
+        for name in ("image.onnx", "map.onnx"):
+            if (source / name).is_file() and file_hash(source / name) != file_hash(target / name):
+                raise ValueError(f"{out} is a run of other models ({source / name} differs from the run's "
+                                 f"snapshot): give a new --out, or delete {out} to start again")
+        return target
     names = ["image.onnx", "map.onnx", "model.yaml"]
     if config["terrain_map"]:
         names += ["terrain.onnx", "detector.onnx"]

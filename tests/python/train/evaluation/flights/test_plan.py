@@ -6,7 +6,7 @@ import pytest
 
 from tests.python.train.evaluation.flights.conftest import PAPER_CONFIG, REPO_ROOT, write_config
 from train.evaluation.flights.config import ConfigError, load_eval_config
-from train.evaluation.flights.plan import grid_label, plan, trajectory_seed
+from train.evaluation.flights.plan import grid_label, plan, snapshot_models, trajectory_seed
 from train.grid import build as grid
 
 
@@ -64,3 +64,19 @@ def test_the_cameras_config_flies_the_controls_trajectories_with_real_cameras():
     assert {(t, a) for t in (5, 10, 20) for a in (True, False)} <= tilts
     assert any(camera["k1"] for camera in cameras.values()) and any(camera["motion_blur_px"] for camera in cameras.values())
     assert cameras["tilt_10_attitude"]["tilt_step_deg"] == 2.0  # a fifth of the bound by default
+
+
+def test_a_resumed_run_keeps_its_models_and_refuses_other_ones(tmp_path):
+    source = tmp_path / "models"
+    source.mkdir()
+    for name in ("image.onnx", "map.onnx", "model.yaml", "likelihood.yaml"):
+        (source / name).write_bytes(name.encode())
+    config = {"models": str(source), "terrain_map": False}
+    out = tmp_path / "run"
+    snapshot = snapshot_models(config, out)
+    assert sorted(p.name for p in snapshot.iterdir()) == ["image.onnx", "likelihood.yaml", "map.onnx", "model.yaml"]
+    assert snapshot_models(config, out) == snapshot  # the same models: resumed
+    (source / "map.onnx").write_bytes(b"retrained")
+    with pytest.raises(ValueError, match="run of other models.*map.onnx differs"):
+        snapshot_models(config, out)
+    assert (snapshot / "map.onnx").read_bytes() == b"map.onnx"  # the run's snapshot is left as it was
