@@ -75,23 +75,50 @@ def render_views(raster: torch.Tensor, transform: GeoTransform, x, y, yaw, footp
     return F.grid_sample(source, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
 
 
-def view_window(raster: torch.Tensor, transform: GeoTransform, x, y, footprint,
+def view_window(raster: torch.Tensor, transform: GeoTransform, x: float, y: float, footprint: float,
                 margin_px: int = 2) -> tuple[torch.Tensor, GeoTransform]:
-    """The part of ``raster`` (C, H, W, any dtype) that views centred at x, y (metres) of
-    ``footprint`` at any yaw can sample, as float32, and where it lies. Rendering from it gives
-    the views that rendering from the whole raster gives (to float32 rounding of the sampling
-    coordinates): a view reaches footprint/√2 from its centre, and the margin covers bilinear
-    sampling's neighbours. So a grid over a mosaic needs floats only for one batch's window."""
-    height, width = raster.shape[-2:]
-    reach = float(np.max(footprint)) / math.sqrt(2) / transform.gsd + margin_px
-    col, row = transform.world_to_pixel(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
-    left = int(np.clip(math.floor(np.min(col) - reach), 0, width - 1))
-    right = int(np.clip(math.ceil(np.max(col) + reach), left + 1, width))
-    top = int(np.clip(math.floor(np.min(row) - reach), 0, height - 1))
-    bottom = int(np.clip(math.ceil(np.max(row) + reach), top + 1, height))
-    x0, y0 = transform.pixel_to_world(left, top)
-    return (raster[..., top:bottom, left:right].to(torch.float32),
-            GeoTransform(x0, y0, transform.gsd))
+    """The square of ``raster`` (C, H, W, any dtype) that views centred at (x, y) (metres) of
+    ``footprint`` at any yaw can sample, as float32 with zeros beyond the raster, and where it
+    lies. Its side depends only on the footprint, so the windows of many centres stack.
+    Rendering from it gives the views that rendering from the whole raster gives (to float32
+    rounding of the sampling coordinates): a view reaches footprint/√2 from its centre, and the
+    margin covers bilinear sampling's neighbours. So a grid over a mosaic needs floats only for
+    the windows of one batch."""
+    channels, height, width = raster.shape
+    reach = footprint / math.sqrt(2) / transform.gsd + margin_px
+    side = math.ceil(2 * reach) + 1
+    col, row = transform.world_to_pixel(x, y)
+    left, top = math.floor(col - reach), math.floor(row - reach)
+    window = torch.zeros(channels, side, side, dtype=torch.float32)
+    rows = slice(max(top, 0), min(top + side, height))
+    cols = slice(max(left, 0), min(left + side, width))
+    if rows.start < rows.stop and cols.start < cols.stop:
+        window[:, rows.start - top:rows.stop - top, cols.start - left:cols.stop - left] = raster[:, rows, cols]
+    return window, GeoTransform(*transform.pixel_to_world(left, top), transform.gsd)
+
+
+def render_node_views(raster: torch.Tensor, transform: GeoTransform, x, y, yaws, footprint: float,
+                      out_px: int) -> torch.Tensor:
+    """Views at every yaw of ``yaws`` around each centre (x_i, y_i): (N·Θ, C, out_px, out_px),
+    centre-major, each centre's from its own :func:`view_window`, so a centre's views do not
+    depend on which other centres share the batch. One sampling call: a centre's Θ sampling
+    grids are stacked along the height of one output."""
+    windows, x_local, y_local = [], [], []
+    for cx, cy in zip(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)):
+        window, where = view_window(raster, transform, float(cx), float(cy), footprint)
+        windows.append(window)
+        x_local.append(cx - where.x0)
+        y_local.append(cy - where.y0)
+    windows = torch.stack(windows)
+    n, channels, side, orientations = len(windows), windows.shape[1], windows.shape[-1], len(yaws)
+    local = GeoTransform(0.0, 0.0, transform.gsd)  # each window's own frame, its corner at the origin
+    theta = view_affines((side, side), local, np.repeat(x_local, orientations), np.repeat(y_local, orientations),
+                         np.tile(np.asarray(yaws, dtype=np.float64), n), footprint)
+    grid = F.affine_grid(theta.to(torch.float32), [n * orientations, channels, out_px, out_px], align_corners=False)
+    views = F.grid_sample(windows, grid.reshape(n, orientations * out_px, out_px, 2), mode="bilinear",
+                          padding_mode="zeros", align_corners=False)
+    return (views.reshape(n, channels, orientations, out_px, out_px).transpose(1, 2)
+            .reshape(n * orientations, channels, out_px, out_px))
 
 
 def wrap_angle(angle):

@@ -7,8 +7,9 @@
     python -m train.grid --map city.tif --models models --out city.bin --cluster tcp://host:8786
 
 The map branch (ONNX, run with onnxruntime) describes the map crop at every node of a regular
-lattice and at Θ orientations; the C++ filter interpolates between them. Crops are rendered by
-the same function as the training pairs (train.core.geometry.render_views). The work goes in chunks
+lattice and at Θ orientations; the C++ filter interpolates between them. Crops are rendered with
+the same view geometry as the training pairs (train.core.geometry.view_affines), each node's from a
+window of the raster around it (render_node_views). The work goes in chunks
 of lattice rows saved beside the output (OUT.partial/), so an interrupted run resumes where it
 stopped; the grid appears under its final name only when complete. With --workers N or
 --cluster ADDRESS the chunks are tasks on a Dask cluster (train.grid.distributed), and the file
@@ -38,7 +39,7 @@ import yaml
 from tqdm import tqdm
 
 from ..core.atomic import atomic_path, check_output, write_text
-from ..core.geometry import GeoTransform, render_views, view_window
+from ..core.geometry import GeoTransform, render_node_views
 from ..core.raster import MapRaster, parse_crs, raster_tensor, read_map_raster
 from ..sim.area import load_area_map
 from .distributed import cluster_client, completed, threads_per_local_worker
@@ -157,17 +158,15 @@ def describe_rows(raster: torch.Tensor, transform: GeoTransform, lattice: Lattic
                   model: MapModel, orientations: int, batch_views: int = 256) -> np.ndarray:
     """Descriptors of ``rows`` of the lattice: len(rows) × W × Θ × D. ``raster`` may be uint8:
     each node's Θ views render from a float window around that node alone
-    (train.core.geometry.view_window), so a node's descriptors do not depend on how the rows
-    are cut into chunks or batches."""
+    (train.core.geometry.render_node_views), so a node's descriptors do not depend on how the
+    rows are cut into chunks or batches."""
     x, y = lattice.row_positions(rows)
     yaws = np.arange(orientations) * 2 * math.pi / orientations
     nodes_per_batch = max(1, batch_views // orientations)
     out = []
     for start in range(0, len(x), nodes_per_batch):
-        views = torch.cat([render_views(*view_window(raster, transform, node_x, node_y, model.footprint_m),
-                                        node_x, node_y, yaws, model.footprint_m, model.input_px)
-                           for node_x, node_y in zip(x[start:start + nodes_per_batch],
-                                                     y[start:start + nodes_per_batch])])
+        nodes = slice(start, start + nodes_per_batch)
+        views = render_node_views(raster, transform, x[nodes], y[nodes], yaws, model.footprint_m, model.input_px)
         out.append(model.describe(views.numpy().astype(np.float32)))
     return np.concatenate(out).reshape(len(rows), lattice.width, orientations, -1)
 
@@ -175,7 +174,7 @@ def describe_rows(raster: torch.Tensor, transform: GeoTransform, lattice: Lattic
 ROWS_PER_CHUNK = 4  # lattice rows per resumable chunk, and per task on a cluster
 # How describe_rows renders a node's crops, recorded in a resumable build's job: chunks that an
 # older renderer left (rounded differently) are discarded rather than mixed into the grid.
-RENDERER = "node-window-1"
+RENDERER = "node-window-2"
 
 
 def model_input_raster(raster: MapRaster, model: MapModel) -> tuple[torch.Tensor, GeoTransform]:

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from train.core.geometry import GeoTransform, render_views, view_affines, view_window, wrap_angle
+from train.core.geometry import GeoTransform, render_node_views, render_views, view_affines, view_window, wrap_angle
 
 
 @pytest.fixture
@@ -66,27 +66,31 @@ def test_wrap_angle(angle, wrapped):
     assert wrap_angle(angle) == pytest.approx(wrapped)
 
 
-def test_views_from_their_window_are_the_views_from_the_whole_raster():
-    # A uint8 raster (3 channels); views at every yaw, two of them hanging off the edges.
+def test_views_of_each_node_from_its_window_are_the_views_from_the_whole_raster():
+    # A uint8 raster (3 channels); nodes anywhere, two of them hanging off the edges, 8 yaws each.
     rows, cols = torch.meshgrid(torch.arange(100), torch.arange(120), indexing="ij")
     raster = torch.stack([(rows * 2 + cols) % 256, (rows * cols) % 251, (3 * rows) % 256]).to(torch.uint8)
     rng = np.random.default_rng(0)
-    x = np.concatenate([rng.uniform(1060, 1180, 6), [TRANSFORM.x0 + 2.0, TRANSFORM.x0 + 238.0]])
-    y = np.concatenate([rng.uniform(4860, 4940, 6), [TRANSFORM.y0 - 3.0, TRANSFORM.y0 - 198.0]])
-    yaw = rng.uniform(-math.pi, math.pi, len(x))
-    whole = render_views(raster.float(), TRANSFORM, x, y, yaw, 30.0, 12)
-    for view in range(len(x)):
-        window, window_transform = view_window(raster, TRANSFORM, x[view], y[view], 30.0)
-        assert window.dtype == torch.float32 and window.shape[-1] < raster.shape[-1]
-        windowed = render_views(window, window_transform, x[view], y[view], yaw[view], 30.0, 12)
-        # Float32 sampling coordinates: a hundredth of a grey level at most.
-        torch.testing.assert_close(windowed[0], whole[view], rtol=0, atol=1e-2)
+    x = np.concatenate([rng.uniform(1060, 1180, 4), [TRANSFORM.x0 + 2.0, TRANSFORM.x0 + 238.0]])
+    y = np.concatenate([rng.uniform(4860, 4940, 4), [TRANSFORM.y0 - 3.0, TRANSFORM.y0 - 198.0]])
+    yaws = np.arange(8) * math.pi / 4 + 0.1
+    views = render_node_views(raster, TRANSFORM, x, y, yaws, 30.0, 12)
+    whole = render_views(raster.float(), TRANSFORM, np.repeat(x, 8), np.repeat(y, 8), np.tile(yaws, len(x)), 30.0, 12)
+    # Float32 sampling coordinates: a hundredth of a grey level at most.
+    torch.testing.assert_close(views, whole, rtol=0, atol=1e-2)
+    # A node's views are the same whichever nodes share its batch.
+    torch.testing.assert_close(render_node_views(raster, TRANSFORM, x[2:3], y[2:3], yaws, 30.0, 12), views[16:24],
+                               rtol=0, atol=0)
 
 
 def test_a_window_holds_only_what_its_views_reach():
-    raster = torch.zeros(1, 1000, 1000, dtype=torch.uint8)
-    x, y = TRANSFORM.pixel_to_world(np.array([400.0, 420.0]), np.array([500.0, 500.0]))
+    raster = torch.ones(1, 1000, 1000, dtype=torch.uint8)
+    x, y = TRANSFORM.pixel_to_world(400.3, 500.6)
     window, window_transform = view_window(raster, TRANSFORM, x, y, 20.0)
-    # 20 m / √2 = 14.1 m = 7.1 px each side, plus the 2 px margin.
-    assert window.shape[-2:] == (20, 40)
-    assert window_transform.pixel_to_world(0, 0) == TRANSFORM.pixel_to_world(390, 490)
+    # 20 m / √2 = 14.1 m = 7.07 px each side, plus the 2 px margin: 9.07 px, a side of 20 px.
+    assert window.dtype == torch.float32 and window.shape == (1, 20, 20)
+    assert window_transform.pixel_to_world(0, 0) == TRANSFORM.pixel_to_world(391, 491)
+    assert (window == 1).all()
+    # Off the raster's corner the window keeps its side, zeros where the raster ends.
+    corner, _ = view_window(raster, TRANSFORM, *TRANSFORM.pixel_to_world(1.0, 1.0), 20.0)
+    assert corner.shape == (1, 20, 20) and corner[0, :9, :9].sum() == 0 and corner[0, 9:, 9:].min() == 1
