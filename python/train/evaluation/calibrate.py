@@ -6,7 +6,8 @@
 The paper's P(z|x) = (64 − z)/64 is a guess at how the descriptor distance z between the camera's
 embedding and the map grid's interpolated descriptor behaves. This measures it, the way the node
 sees it: a patchwork area of training tiles (never val) and its descriptor grid (python -m
-train.grid, its defaults: the interpolation error of the grid is part of z), camera views rendered
+train.grid at ``--spacing``, by default train.grid's: the interpolation error of the grid is part
+of z, so a table fits the spacing it was fitted through best), camera views rendered
 at random poses and altitudes (train.sim.simulate) and cut as the node cuts them
 (train.evaluation.flights.worker.node_view), and z against the grid at
 - the true pose;
@@ -39,7 +40,7 @@ import yaml
 
 from ..core.atomic import atomic_path, write_text
 from ..core.config import REPO_ROOT, data_root
-from ..grid.build import sha256
+from ..grid.build import DEFAULT_SPACING_M, sha256
 from ..grid.format import read_grid
 from ..sim.area import load_area, pick_tiles, write_area
 from ..sim.simulate import Flight, render_camera
@@ -92,18 +93,18 @@ def evaluate_llr(table: dict, z: np.ndarray) -> np.ndarray:
     return np.interp(z, table["z"], table["llr"])
 
 
-def ensure_area_and_grid(models: Path, cache: Path, log=print) -> tuple[Path, Path]:
+def ensure_area_and_grid(models: Path, cache: Path, spacing: float, log=print) -> tuple[Path, Path]:
     area_dir = cache / "area"
     spec = dict(AREA, tiles=pick_tiles(AREA_TILES["split"], AREA_TILES["available"], AREA_TILES["seed"], [],
                                        AREA_TILES["start"], AREA_TILES["count"]))
     if not (area_dir / "area.yaml").is_file():
         log(f"calibrate: building a {len(spec['tiles'])}-tile training area in {area_dir}")
         write_area(spec, area_dir, data_root())
-    grid = cache / f"grid.{sha256(models / 'map.onnx')[:12]}.bin"
+    grid = cache / f"grid.{sha256(models / 'map.onnx')[:12]}.{spacing:g}m.bin"
     if not grid.is_file():
         log(f"calibrate: computing its grid → {grid} (minutes)")
         result = subprocess.run([sys.executable, "-m", "train.grid", "--area", str(area_dir), "--models", str(models),
-                                 "--out", str(grid)], cwd=REPO_ROOT / "python", stderr=subprocess.PIPE, text=True)
+                                 "--spacing", str(spacing), "--out", str(grid)], cwd=REPO_ROOT / "python", stderr=subprocess.PIPE, text=True)
         if result.returncode != 0:
             raise RuntimeError(f"train.grid failed: {result.stderr.strip().splitlines()[-1:]}")
     return area_dir, grid
@@ -225,6 +226,9 @@ def main(argv=None) -> int:
     parser.add_argument("--cache", type=Path, default=REPO_ROOT / "out" / "calibrate",
                         help="the training area and its grid (rebuilt per map model)")
     parser.add_argument("--samples", type=int, default=3000, help="random views")
+    parser.add_argument("--spacing", type=float, default=DEFAULT_SPACING_M,
+                        help="grid spacing in metres the table is fitted through (default: train.grid's); "
+                             "the grid's interpolation error is part of z")
     parser.add_argument("--seed", type=int, default=14)
     args = parser.parse_args(argv)
     for name in ("image.onnx", "map.onnx"):
@@ -235,7 +239,7 @@ def main(argv=None) -> int:
         print("calibrate: --samples must be at least 100", file=sys.stderr)
         return 2
     start = time.monotonic()
-    area_dir, grid = ensure_area_and_grid(args.models, args.cache)
+    area_dir, grid = ensure_area_and_grid(args.models, args.cache, args.spacing)
     d = sample_distances(area_dir, grid, args.models, args.samples, args.seed)
     z_max = 2 * d["radius"]
     fit_side = d["x"] < d["split_x"]

@@ -46,9 +46,11 @@ from .distributed import cluster_client, completed, threads_per_local_worker
 from .format import DTYPE_CODES, DescriptorGrid, write_grid
 
 # Defaults chosen from the interpolation-accuracy study (docs/grid_accuracy.md, with its numbers):
-# the descriptors change slowly with position but fast with yaw, so the grid departs from the
-# paper's 8 orientations towards more orientations at a coarser spacing, in int8.
-DEFAULT_SPACING_M = 80.0
+# the descriptors change fast with yaw, so the grid departs from the paper's 8 orientations
+# towards 16, in int8. The spacing follows the embedding: 80 m suited v6, whose descriptor changed
+# slowly with position; v7 was trained to tell a place from the block 45 m away, and through an
+# 80 m grid it loses that (docs/results/embedding_v7).
+DEFAULT_SPACING_M = 40.0
 DEFAULT_ORIENTATIONS = 16
 DEFAULT_DTYPE = "int8"
 
