@@ -23,7 +23,8 @@ from train.view.screenshot import find_browser, screenshot
 REPO_ROOT = Path(__file__).resolve().parents[2]
 DEMO = REPO_ROOT / "demo"
 STEPS = 60
-SHOT_STEP = 45                      # the image whose cloud the screenshot must show
+SHOT_STEP = 10                      # the image whose cloud the screenshot must show (still spread:
+                                    # by step 45 embedding v7 has locked it under the estimate)
 PARTICLES_MAX = 1500
 WINDOW = (1200, 800)
 PANEL_PX = 280                      # train/view/page/view.css --panel: the map canvas is the rest
