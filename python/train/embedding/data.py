@@ -92,6 +92,16 @@ class TileStore:
     def raster(self, tile: int) -> torch.Tensor:
         return torch.from_numpy(np.array(self.rasters[tile], dtype=np.float32))
 
+    def moved_towards_middle(self, poses: "Poses", distance, direction) -> "Poses":
+        """``poses`` moved by ``distance`` metres along ``direction`` (radians), each axis's sign
+        turned towards its tile's middle, so that a view near an edge stays on its tile; same
+        tile, yaw and footprint."""
+        width, height = self.size_m
+        towards_x = np.where(poses.x - poses.tile * TILE_SPACING_M < width / 2, 1.0, -1.0)
+        towards_y = np.where(poses.y < height / 2, 1.0, -1.0)
+        return Poses(poses.tile, poses.x + towards_x * np.abs(distance * np.cos(direction)),
+                     poses.y + towards_y * np.abs(distance * np.sin(direction)), poses.yaw, poses.footprint)
+
     def sample_centres(self, tiles: np.ndarray, margin_m: float, rng: np.random.Generator):
         """Uniform positions at least ``margin_m`` from the edges of the given tiles."""
         width, height = self.size_m
@@ -250,13 +260,7 @@ class TripletBatchSampler:
         n, k, s = self.data["locations"], self.data["views"], self.data["shift_negatives"]
         first = poses[np.repeat(np.arange(n) * k, s)]
         distance = self.rng.uniform(*self.data["shift_negative_m"], n * s)
-        direction = self.rng.uniform(0, 2 * math.pi, n * s)
-        width, height = self.store.size_m
-        towards_x = np.where(first.x - first.tile * TILE_SPACING_M < width / 2, 1.0, -1.0)
-        towards_y = np.where(first.y < height / 2, 1.0, -1.0)
-        return Poses(first.tile, first.x + towards_x * np.abs(distance * np.cos(direction)),
-                     first.y + towards_y * np.abs(distance * np.sin(direction)), first.yaw,
-                     first.footprint)
+        return self.store.moved_towards_middle(first, distance, self.rng.uniform(0, 2 * math.pi, n * s))
 
     def sample(self) -> dict:
         poses = self.poses()

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import torch
 
-from ..embedding.data import TILE_SPACING_M, Poses, TileStore, evaluation_poses, render_poses
+from ..embedding.data import TileStore, evaluation_poses, render_poses
 
 POSITION_OFFSETS_M = (10.0, 20.0, 30.0, 45.0, 60.0, 80.0, 100.0)
 
@@ -28,14 +28,9 @@ def evaluate_position(encoder, config: dict, places: int, split: str, seed: int,
     image_descriptors = encoder("image", images)
     true_distance = torch.linalg.vector_norm(encoder("map", maps) - image_descriptors, dim=1)
     direction = np.random.default_rng(seed + 1).uniform(0, 2 * math.pi, places)
-    width, height = store.size_m
-    towards_x = np.where(poses.x - poses.tile * TILE_SPACING_M < width / 2, 1.0, -1.0)
-    towards_y = np.where(poses.y < height / 2, 1.0, -1.0)
     mean_distance, nearer = {0.0: float(true_distance.mean())}, {}
     for offset in offsets_m:
-        moved = Poses(poses.tile, poses.x + towards_x * np.abs(offset * np.cos(direction)),
-                      poses.y + towards_y * np.abs(offset * np.sin(direction)), poses.yaw, poses.footprint)
-        _, moved_maps = render_poses(store, moved, input_px)
+        _, moved_maps = render_poses(store, store.moved_towards_middle(poses, offset, direction), input_px)
         distance = torch.linalg.vector_norm(encoder("map", moved_maps) - image_descriptors, dim=1)
         mean_distance[offset] = float(distance.mean())
         nearer[offset] = float((distance < true_distance).double().mean())
