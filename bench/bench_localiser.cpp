@@ -62,6 +62,7 @@ struct BenchParams {
   std::string tmp_dir;         ///< where generated grids go; empty: $TMPDIR or /tmp
   bool scale = false;          ///< --scale: only the area scaling table
   std::vector<double> scale_km2 = {26.0, 1000.0, 10000.0};  ///< areas of the scaling table
+  double scale_spacing_m = 40.0;  ///< node spacing of the scaling table's grids (train.grid's default)
   std::string scale_child;     ///< internal: measure this grid file and print one row
 };
 
@@ -94,12 +95,13 @@ BenchParams parse_options(int argc, char** argv) {
     if (arg == "--help" || arg == "-h") {
       std::printf(
           "usage: aerloc_bench [--area DIR] [--model FILE] [--particles N] [--steps N] [--warmup N]\n"
-          "                    [--large-km2 A] [--tmp DIR] [--scale [--scale-km2 A,B,...]]\n"
+          "                    [--large-km2 A] [--tmp DIR] [--scale [--scale-km2 A,B,...] [--scale-spacing M]]\n"
           "defaults: --area %s --model %s --particles %d --steps %d --warmup %d --large-km2 %g\n"
           "--tmp: where the generated grids are written (default $TMPDIR or /tmp)\n"
           "--scale: only load time, resident memory and step time on int8 grids of 26, 1000 and\n"
-          "         10000 km2 (--scale-km2 to change), each in a fresh process\n",
-          p.area_dir.c_str(), p.model.c_str(), p.particles, p.steps, p.warmup, p.large_km2);
+          "         10000 km2 (--scale-km2 to change), each in a fresh process, nodes every %g m\n"
+          "         (--scale-spacing to change; python -m train.grid's default)\n",
+          p.area_dir.c_str(), p.model.c_str(), p.particles, p.steps, p.warmup, p.large_km2, p.scale_spacing_m);
       std::exit(0);
     }
     if (a + 1 >= argc) kCli.fail("option " + arg + " needs a value (see aerloc_bench --help)", 2);
@@ -112,6 +114,7 @@ BenchParams parse_options(int argc, char** argv) {
     else if (arg == "--large-km2") p.large_km2 = kCli.count(arg, v, 1, 10000000);
     else if (arg == "--tmp") p.tmp_dir = v;
     else if (arg == "--scale-km2") p.scale_km2 = parse_areas(v);
+    else if (arg == "--scale-spacing") p.scale_spacing_m = kCli.number(arg, v, 1, 10000);
     else if (arg == "--scale-child") p.scale_child = v;
     else kCli.fail("unknown option '" + arg + "' (see aerloc_bench --help)", 2);
   }
@@ -269,13 +272,13 @@ std::shared_ptr<const aerloc::DescriptorGrid> as_dtype(const aerloc::DescriptorG
   return std::make_shared<const aerloc::DescriptorGrid>(aerloc::DescriptorGrid::load(path));
 }
 
-// The generated grids: python -m train.grid's defaults, and the demo's denser layout (16 times
-// the nodes, 8 times the data), where the lookups no longer fit the cache.
+// The generated grids: python -m train.grid's defaults, and a denser layout (4 times the nodes,
+// twice the data), where the lookups no longer fit the cache.
 struct LargeGridLayout {
   double spacing_m;
   int orientations;
 };
-const LargeGridLayout kLargeLayouts[] = {{80.0, 16}, {20.0, 8}};
+const LargeGridLayout kLargeLayouts[] = {{40.0, 16}, {20.0, 8}};
 
 // A square grid of `km2` with random descriptors on the sphere of radius 32.
 aerloc::DescriptorGrid random_grid(double km2, const LargeGridLayout& layout) {
@@ -375,12 +378,12 @@ Memory memory_now() {
 // random descriptor components (uniform in ±127 steps), written row by row: any area fits in
 // memory. The step time does not depend on what the descriptors hold.
 void write_random_int8_grid(const std::string& path, double km2, const BenchParams& p) {
-  constexpr double kSpacing = 80.0;
+  const double spacing = p.scale_spacing_m;
   aerloc::GridFileInfo info;
-  info.width = info.height = static_cast<int>(std::lround(std::sqrt(km2) * 1000.0 / kSpacing)) + 1;
+  info.width = info.height = static_cast<int>(std::lround(std::sqrt(km2) * 1000.0 / spacing)) + 1;
   info.orientations = 16;
   info.dim = 16;
-  info.geotransform = {500000.0, kSpacing, 0.0, 4500000.0, 0.0, -kSpacing};
+  info.geotransform = {500000.0, spacing, 0.0, 4500000.0, 0.0, -spacing};
   info.footprint_m = p.footprint_m;
   info.input_px = 64;
   info.crs = "EPSG:32618";
@@ -457,11 +460,11 @@ void scale_child(const BenchParams& p) {
 // The scaling table: each area written to a temporary file, then measured by a fresh process.
 int scale_table(const BenchParams& p) {
   TempDir tmp(p.tmp_dir);
-  std::printf("aerloc_bench --scale: int8 grids at python -m train.grid's defaults (80 m, 16 orientations, "
-              "D = 16) of random descriptors; %d particles (fixed), %d timed steps after %d warm-up, 1 "
+  std::printf("aerloc_bench --scale: int8 grids of random descriptors, nodes every %g m (--scale-spacing), 16 "
+              "orientations, D = 16; %d particles (fixed), %d timed steps after %d warm-up, 1 "
               "thread; each area in a fresh process. Memory: VmRSS / VmHWM, in brackets RssFile (mapped "
               "file pages: the grid's and the libraries'), MB.\n\n",
-              p.particles, p.steps, p.warmup);
+              p.scale_spacing_m, p.particles, p.steps, p.warmup);
   std::printf("| area km2 | nodes | file MB | load ms, cold | load ms, warm | RSS before load | after load | "
               "peak after %d steps | after %d uniform lookups | step median ms | x 1st area | update median "
               "ms | %d uniform lookups ms |\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",

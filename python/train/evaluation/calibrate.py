@@ -103,8 +103,10 @@ def ensure_area_and_grid(models: Path, cache: Path, spacing: float, log=print) -
     grid = cache / f"grid.{sha256(models / 'map.onnx')[:12]}.{spacing:g}m.bin"
     if not grid.is_file():
         log(f"calibrate: computing its grid → {grid} (minutes)")
-        result = subprocess.run([sys.executable, "-m", "train.grid", "--area", str(area_dir), "--models", str(models),
-                                 "--spacing", str(spacing), "--out", str(grid)], cwd=REPO_ROOT / "python", stderr=subprocess.PIPE, text=True)
+        # Absolute paths: the child runs in python/, where the caller's relative ones do not resolve.
+        result = subprocess.run([sys.executable, "-m", "train.grid", "--area", str(area_dir.resolve()),
+                                 "--models", str(models.resolve()), "--spacing", str(spacing),
+                                 "--out", str(grid.resolve())], cwd=REPO_ROOT / "python", stderr=subprocess.PIPE, text=True)
         if result.returncode != 0:
             raise RuntimeError(f"train.grid failed: {result.stderr.strip().splitlines()[-1:]}")
     return area_dir, grid

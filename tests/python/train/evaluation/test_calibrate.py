@@ -1,10 +1,12 @@
 """The calibrated likelihood's fit on synthetic distances with known answers (train.calibrate)."""
 import math
+import subprocess
 
 import numpy as np
 import pytest
 import yaml
 
+from train.evaluation import calibrate
 from train.evaluation.calibrate import evaluate_llr, fit_llr, pav_non_increasing, reliability, table_text
 
 
@@ -47,3 +49,26 @@ def test_the_table_file_is_yaml_the_node_can_read(tmp_path):
     assert loaded["format"] == "aerloc-likelihood-1" and loaded["exponent"] > 0
     assert loaded["z"] == [0.5, 1.5] and loaded["log_likelihood_ratio"] == [1.0, -2.0]
     assert len(loaded["map_model_sha256"]) == 64
+
+
+def test_the_grid_build_gets_paths_that_resolve_from_its_own_directory(tmp_path, monkeypatch):
+    # The build runs in python/: relative --models/--out of the caller's directory would not resolve there.
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "models").mkdir()
+    (tmp_path / "models" / "map.onnx").write_bytes(b"map")
+    (tmp_path / "cache" / "area").mkdir(parents=True)
+    (tmp_path / "cache" / "area" / "area.yaml").write_text("name: x\n")
+    calls = []
+
+    def run(command, cwd, **kwargs):
+        calls.append((command, cwd))
+        return subprocess.CompletedProcess(command, 0, "", "")
+
+    monkeypatch.setattr(calibrate.subprocess, "run", run)
+    area, grid = calibrate.ensure_area_and_grid(calibrate.Path("models"), calibrate.Path("cache"), 40.0, log=lambda _: None)
+    (command, cwd), = calls
+    value = lambda flag: calibrate.Path(command[command.index(flag) + 1])  # noqa: E731
+    assert value("--models").is_absolute() and (value("--models") / "map.onnx").is_file()
+    assert value("--area").is_absolute() and (value("--area") / "area.yaml").is_file()
+    assert value("--out") == (tmp_path / grid).resolve() and value("--spacing") == calibrate.Path("40.0")
+    assert cwd != tmp_path
