@@ -161,6 +161,12 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
     }
     else if (arg == "--odometry-failure-window")
       o.localiser.motion.failure_window = static_cast<int>(parse_int(arg, value(), 1, 1000));
+    else if (arg == "--odometry-failure-turn") {
+      const std::string v = value();
+      if (v == "mean") o.localiser.motion.failure_prior = aerloc::MotionPrior::kRecentMean;
+      else if (v == "shrunk") o.localiser.motion.failure_prior = aerloc::MotionPrior::kRecentMeanShrunkTurn;
+      else usage_error("bad value '" + v + "' for --odometry-failure-turn (need mean or shrunk)");
+    }
     else if (arg == "--recovery-gate")
       o.localiser.recovery_gate.enabled = parse_on_off(arg, value());
     else if (arg == "--recovery-gate-ratio")
@@ -347,7 +353,11 @@ std::string help_text() {
       "  --motion-noise fixed|odometry  fixed: --sigma-xy/--sigma-yaw at every step; odometry: those as\n"
       "                           floors, grown with the step's motion and with few RANSAC inliers\n"
       "  --odometry-failure-window N  where odometry fails, predict with the mean motion of the last N\n"
-      "                           valid steps, noise inflated (default %d; 1 = repeat the last step)\n"
+      "                           valid steps, noise inflated (default %d; 1 with --odometry-failure-turn\n"
+      "                           mean = repeat the last step)\n"
+      "  --odometry-failure-turn mean|shrunk  the turn of that motion: the window's mean, or the mean\n"
+      "                           shrunk towards 0 by its standard error, so that a sustained turn is\n"
+      "                           kept and a mean of noisy turns is not flown on (default %s)\n"
       "  --sharpness K            measurement likelihood exponent, P(z|x)^K; 1 = the paper's\n"
       "                           (64 - z)/64 (default %g)\n"
       "  --likelihood paper|calibrated  the embedding's P(z|x): the paper's (64 - z)/64, or the table of\n"
@@ -431,7 +441,8 @@ std::string help_text() {
       "destroy a file, a --prior whose disc misses the grid, or no multicast route, 2 bad usage, 128+N\n"
       "offline run ended by signal N\n",
       kDefaultLcmUrl, od.particles_max, d.retrieval.share_of_entries, d.retrieval.uniform_share, d.search.share, od.prior_channel.c_str(), d.reachable.enabled ? "on" : "off", d.filter.initial_particles, d.filter.kld.min_particles, d.filter.min_particles, d.filter.resample_threshold,
-      d.motion.sigma_xy_m, d.motion.sigma_yaw_rad / kDegree, d.motion.failure_window, d.measurement.sharpness, d.confidence.min_mean_log_ratio, d.confidence.alpha, 1.0 / d.confidence.alpha, d.confidence.frame_above_floor ? "on" : "off", d.confidence.hold_steps,
+      d.motion.sigma_xy_m, d.motion.sigma_yaw_rad / kDegree, d.motion.failure_window,
+      d.motion.failure_prior == aerloc::MotionPrior::kRecentMean ? "mean" : "shrunk", d.measurement.sharpness, d.confidence.min_mean_log_ratio, d.confidence.alpha, 1.0 / d.confidence.alpha, d.confidence.frame_above_floor ? "on" : "off", d.confidence.hold_steps,
       d.confidence.hold_needs_odometry ? "on" : "off",
       d.filter.convergence_threshold_m, d.filter.follow_switch_ratio, static_cast<unsigned long long>(d.filter.seed),
       d.min_texture_std, d.concurrent_observation ? "on" : "off", d.thinning.converged_every, d.filter.recovery.enabled ? "on" : "off", d.filter.recovery.alpha_slow,

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 
 namespace aerloc {
@@ -23,6 +24,14 @@ OdometryResult OdometryMotionModel::failure_motion() const {
   u.forward_m /= n;
   u.left_m /= n;
   u.dyaw_rad /= n;
+  if (params_.failure_prior == MotionPrior::kRecentMeanShrunkTurn) {
+    // SE² = s²/n of the mean turn; one step has no spread to judge it by, so its turn is dropped.
+    double squares = 0;
+    for (const OdometryResult& step : recent_) squares += (step.dyaw_rad - u.dyaw_rad) * (step.dyaw_rad - u.dyaw_rad);
+    const double se2 = n > 1 ? squares / (n - 1) / n : std::numeric_limits<double>::infinity();
+    const double m2 = u.dyaw_rad * u.dyaw_rad;
+    u.dyaw_rad = m2 > 0 ? u.dyaw_rad * std::max(0.0, 1.0 - se2 / m2) : 0.0;
+  }
   return u;
 }
 

@@ -37,7 +37,7 @@ TEST(MotionModel, DefaultsAreTheAblationsChoice) {
   EXPECT_DOUBLE_EQ(p.sigma_xy_m, 1.5);  // its rerun, docs/results/tracking_2026-12-24
   EXPECT_EQ(p.noise, aerloc::MotionNoise::kFixed);
   EXPECT_GT(p.failure_inflation, 1.0);
-  EXPECT_EQ(p.failure_prior, aerloc::MotionPrior::kRecentMean);
+  EXPECT_EQ(p.failure_prior, aerloc::MotionPrior::kRecentMeanShrunkTurn);  // docs/odometry.md
   EXPECT_EQ(p.failure_window, 10);  // docs/odometry.md, "When odometry fails"
 }
 
@@ -122,8 +122,10 @@ TEST(MotionModel, FailurePriorIsTheMeanOfTheLastWindowValidSteps) {
   model.apply(p, odo(0.0, 0.0, 0.0, false), rng);
   EXPECT_NEAR(p.x[0], 20.0, 1e-12);
   EXPECT_NEAR(p.yaw[0], 0.0, 1e-12);
-  // Window 1 repeats the last valid step; before any valid step a failure holds still.
+  // Window 1 with the plain mean repeats the last valid step (the rule before 2026-12-22);
+  // before any valid step a failure holds still.
   params.failure_window = 1;
+  params.failure_prior = aerloc::MotionPrior::kRecentMean;
   aerloc::OdometryMotionModel last(params);
   last.apply(p, odo(0.0, 0.0, 0.0, false), rng);
   EXPECT_NEAR(last.last_applied().forward_m, 0.0, 1e-12);
@@ -187,4 +189,39 @@ TEST(MotionModel, OdometryNoiseGrowsWithTheMotionAndFewerInliers) {
   EXPECT_NEAR(stddev(p.x), 3 * 2.0, 0.15);
   // Fixed noise ignores the odometry's quality.
   EXPECT_NEAR(aerloc::OdometryMotionModel(paper_noise()).sigmas(u).first, 10.0, 1e-12);
+}
+
+TEST(MotionModel, ShrunkTurnKeepsASustainedTurnAndDropsANoisyOne) {
+  aerloc::OdometryMotionModelParams params;
+  params.sigma_xy_m = 0;
+  params.sigma_yaw_rad = 0;
+  params.failure_window = 4;
+  ASSERT_EQ(params.failure_prior, aerloc::MotionPrior::kRecentMeanShrunkTurn);  // the default
+  std::mt19937_64 rng(2);
+  aerloc::Particles p = cloud(1, 0.0, 0.0, 0.0);
+  // A loiter: turns 0.09, 0.11, 0.10, 0.10: m = 0.1, s² = 0.0002/3, SE² = s²/4 = 1/60000, so
+  // m·(1 − SE²/m²) = 0.1 − (1/60000)/0.1 = 0.1 − 1/6000.
+  aerloc::OdometryMotionModel loiter(params);
+  for (double turn : {0.09, 0.11, 0.10, 0.10}) loiter.apply(p, odo(5.0, 0.0, turn), rng);
+  loiter.apply(p, odo(0.0, 0.0, 0.0, false), rng);
+  EXPECT_NEAR(loiter.last_applied().dyaw_rad, 0.1 - 1.0 / 6000.0, 1e-12);
+  EXPECT_NEAR(loiter.last_applied().forward_m, 5.0, 1e-12);
+  // Noisy turns with a small mean: 0.3, −0.2, 0.25, −0.15 (mean 0.05, SE ≈ 0.13 > m): dropped.
+  aerloc::OdometryMotionModel noisy(params);
+  for (double turn : {0.3, -0.2, 0.25, -0.15}) noisy.apply(p, odo(5.0, 0.0, turn), rng);
+  noisy.apply(p, odo(0.0, 0.0, 0.0, false), rng);
+  EXPECT_DOUBLE_EQ(noisy.last_applied().dyaw_rad, 0.0);
+  // The plain mean keeps it.
+  params.failure_prior = aerloc::MotionPrior::kRecentMean;
+  aerloc::OdometryMotionModel mean(params);
+  for (double turn : {0.3, -0.2, 0.25, -0.15}) mean.apply(p, odo(5.0, 0.0, turn), rng);
+  mean.apply(p, odo(0.0, 0.0, 0.0, false), rng);
+  EXPECT_NEAR(mean.last_applied().dyaw_rad, 0.05, 1e-12);
+  // One valid step has no spread to judge its turn by: the turn is dropped, the motion kept.
+  params.failure_prior = aerloc::MotionPrior::kRecentMeanShrunkTurn;
+  aerloc::OdometryMotionModel single(params);
+  single.apply(p, odo(7.0, 0.0, 0.2), rng);
+  single.apply(p, odo(0.0, 0.0, 0.0, false), rng);
+  EXPECT_DOUBLE_EQ(single.last_applied().dyaw_rad, 0.0);
+  EXPECT_NEAR(single.last_applied().forward_m, 7.0, 1e-12);
 }

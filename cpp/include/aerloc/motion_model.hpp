@@ -20,8 +20,14 @@ enum class MotionPrior {
   kZero,
   /// The mean of the last failure_window valid steps (forward, left and turn): an aircraft
   /// keeps roughly its velocity and turn rate, while one step's turn is mostly noise that,
-  /// repeated over a run of failures, would fly the estimate in circles (default).
+  /// repeated over a run of failures, would fly the estimate in circles.
   kRecentMean,
+  /// kRecentMean with the window's mean turn m shrunk towards zero by its own standard error
+  /// SE = s/√n (positive-part James–Stein): m·max(0, 1 − SE²/m²). A sustained turn (a loiter,
+  /// |m| ≫ SE) is kept nearly whole; the mean of turns that are noise (|m| ≈ SE) is not flown
+  /// on for the whole outage, which turned the estimate's heading by tens of degrees over water
+  /// (docs/odometry.md, "When odometry fails") (default).
+  kRecentMeanShrunkTurn,
 };
 
 /// How the per-step noise is chosen.
@@ -59,7 +65,7 @@ struct OdometryMotionModelParams {
   /// Noise multiplier on both σ when odometry failed: the prior is only a guess.
   double failure_inflation = 3.0;
   /// Motion assumed when odometry failed.
-  MotionPrior failure_prior = MotionPrior::kRecentMean;
+  MotionPrior failure_prior = MotionPrior::kRecentMeanShrunkTurn;
   /// kRecentMean: how many of the last valid steps it averages (1 = repeat the last step).
   /// 10 from the dead-reckoning study of docs/odometry.md ("When odometry fails"): over runs of
   /// 20 failed steps it ends a median 33 m off the truth, repeating the last step 63 m.
@@ -91,7 +97,8 @@ class OdometryMotionModel {
   }
 
  private:
-  /// The failure prior's motion: zero, or the mean of the recent valid steps (zero before any).
+  /// The failure prior's motion: zero, or the mean of the recent valid steps, its turn shrunk
+  /// for kRecentMeanShrunkTurn (zero before any valid step).
   OdometryResult failure_motion() const;
 
   OdometryMotionModelParams params_;

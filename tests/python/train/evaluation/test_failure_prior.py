@@ -28,6 +28,14 @@ def test_candidates_average_the_newest_steps():
     np.testing.assert_allclose(priors["mean of last 10"], [10.0, 0.0, 0.0], atol=1e-12)
     np.testing.assert_allclose(priors["mean of last 20"], [10.0, 0.0, 0.0], atol=1e-12)
     np.testing.assert_allclose(priors["mean of last 1, no turn"], [12.0, -1.0, 0.0])
+    assert "mean of last 1, turn shrunk" not in priors  # one step has no spread to shrink by
+
+
+def test_the_shrunk_turn_keeps_a_sustained_turn_and_drops_noise():
+    # m = 0.1, SE² = (0.0002 / 3) / 4: m − SE²/m (the C++ test's numbers, test_motion_model.cpp).
+    assert failure_prior.shrunk_turn(np.array([0.09, 0.11, 0.10, 0.10])) == pytest.approx(0.1 - 1 / 6000)
+    assert failure_prior.shrunk_turn(np.array([0.3, -0.2, 0.25, -0.15])) == 0.0
+    assert failure_prior.shrunk_turn(np.zeros(5)) == 0.0
 
 
 def test_the_command_writes_the_study_and_the_mean_beats_repeating_one_noisy_turn(tmp_path, capsys):
@@ -41,6 +49,12 @@ def test_the_command_writes_the_study_and_the_mean_beats_repeating_one_noisy_tur
     # The flight model turns by N(0, 5°) per step: one step's turn repeated flies in circles.
     assert errors["mean of last 10"]["20"]["median_m"] < 0.8 * errors["mean of last 1"]["20"]["median_m"]
     assert errors["mean of last 1"]["20"]["median_m"] < errors["hold still"]["20"]["median_m"]
+    # Shrinking the turn gains on this flight model's noisy turns, and keeps a sustained one,
+    # which the no-turn prior flies straight out of.
+    assert errors["mean of last 10, turn shrunk"]["40"]["median_m"] < errors["mean of last 10"]["40"]["median_m"]
+    loiter = result["loiter_errors"]
+    assert loiter["mean of last 10, turn shrunk"]["20"]["median_m"] < 1.2 * loiter["mean of last 10"]["20"]["median_m"]
+    assert loiter["mean of last 10, turn shrunk"]["20"]["median_m"] < 0.2 * loiter["mean of last 10, no turn"]["20"]["median_m"]
     assert "| mean of last 10 |" in out.with_suffix(".md").read_text()
     assert "| L = 20 |" in capsys.readouterr().out
 
