@@ -37,7 +37,7 @@ TEST(MotionModel, DefaultsAreTheAblationsChoice) {
   EXPECT_DOUBLE_EQ(p.sigma_xy_m, 1.5);  // its rerun, docs/results/tracking_2026-12-24
   EXPECT_EQ(p.noise, aerloc::MotionNoise::kFixed);
   EXPECT_GT(p.failure_inflation, 1.0);
-  EXPECT_EQ(p.failure_prior, aerloc::MotionPrior::kRecentMeanShrunkTurn);  // docs/odometry.md
+  EXPECT_EQ(p.failure_prior, aerloc::MotionPrior::kRecentMean);  // docs/odometry.md
   EXPECT_EQ(p.failure_window, 10);  // docs/odometry.md, "When odometry fails"
 }
 
@@ -122,10 +122,9 @@ TEST(MotionModel, FailurePriorIsTheMeanOfTheLastWindowValidSteps) {
   model.apply(p, odo(0.0, 0.0, 0.0, false), rng);
   EXPECT_NEAR(p.x[0], 20.0, 1e-12);
   EXPECT_NEAR(p.yaw[0], 0.0, 1e-12);
-  // Window 1 with the plain mean repeats the last valid step (the rule before 2026-12-22);
-  // before any valid step a failure holds still.
+  // Window 1 repeats the last valid step (the rule before 2026-12-22); before any valid step
+  // a failure holds still.
   params.failure_window = 1;
-  params.failure_prior = aerloc::MotionPrior::kRecentMean;
   aerloc::OdometryMotionModel last(params);
   last.apply(p, odo(0.0, 0.0, 0.0, false), rng);
   EXPECT_NEAR(last.last_applied().forward_m, 0.0, 1e-12);
@@ -196,7 +195,7 @@ TEST(MotionModel, ShrunkTurnKeepsASustainedTurnAndDropsANoisyOne) {
   params.sigma_xy_m = 0;
   params.sigma_yaw_rad = 0;
   params.failure_window = 4;
-  ASSERT_EQ(params.failure_prior, aerloc::MotionPrior::kRecentMeanShrunkTurn);  // the default
+  params.failure_prior = aerloc::MotionPrior::kRecentMeanShrunkTurn;
   std::mt19937_64 rng(2);
   aerloc::Particles p = cloud(1, 0.0, 0.0, 0.0);
   // A loiter: turns 0.09, 0.11, 0.10, 0.10: m = 0.1, s² = 0.0002/3, SE² = s²/4 = 1/60000, so

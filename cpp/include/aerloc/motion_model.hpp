@@ -20,13 +20,13 @@ enum class MotionPrior {
   kZero,
   /// The mean of the last failure_window valid steps (forward, left and turn): an aircraft
   /// keeps roughly its velocity and turn rate, while one step's turn is mostly noise that,
-  /// repeated over a run of failures, would fly the estimate in circles.
+  /// repeated over a run of failures, would fly the estimate in circles (default).
   kRecentMean,
   /// kRecentMean with the window's mean turn m shrunk towards zero by its own standard error
   /// SE = s/√n (positive-part James–Stein): m·max(0, 1 − SE²/m²). A sustained turn (a loiter,
   /// |m| ≫ SE) is kept nearly whole; the mean of turns that are noise (|m| ≈ SE) is not flown
-  /// on for the whole outage, which turned the estimate's heading by tens of degrees over water
-  /// (docs/odometry.md, "When odometry fails") (default).
+  /// on for the whole outage. Better in the dead-reckoning study, not in the filter's flights
+  /// (docs/odometry.md, "When odometry fails"): not the default.
   kRecentMeanShrunkTurn,
 };
 
@@ -65,7 +65,7 @@ struct OdometryMotionModelParams {
   /// Noise multiplier on both σ when odometry failed: the prior is only a guess.
   double failure_inflation = 3.0;
   /// Motion assumed when odometry failed.
-  MotionPrior failure_prior = MotionPrior::kRecentMeanShrunkTurn;
+  MotionPrior failure_prior = MotionPrior::kRecentMean;
   /// kRecentMean: how many of the last valid steps it averages (1 = repeat the last step).
   /// 10 from the dead-reckoning study of docs/odometry.md ("When odometry fails"): over runs of
   /// 20 failed steps it ends a median 33 m off the truth, repeating the last step 63 m.

@@ -214,7 +214,7 @@ TEST(ParseOptions, OdometryFailureWindowAndRecoveryGateAreParsedAndChecked) {
   EXPECT_EQ(parse({"--grid", "g", "--odometry-failure-window", "1"}).options.localiser.motion.failure_window, 1);
   expect_refused({"--grid", "g", "--odometry-failure-window", "0"}, {"--odometry-failure-window"});
   expect_refused({"--grid", "g", "--odometry-failure-window", "2.5"}, {"--odometry-failure-window"});
-  EXPECT_EQ(defaults.motion.failure_prior, aerloc::MotionPrior::kRecentMeanShrunkTurn);
+  EXPECT_EQ(defaults.motion.failure_prior, aerloc::MotionPrior::kRecentMean);
   EXPECT_EQ(parse({"--grid", "g", "--odometry-failure-turn", "mean"}).options.localiser.motion.failure_prior,
             aerloc::MotionPrior::kRecentMean);
   EXPECT_EQ(parse({"--grid", "g", "--odometry-failure-turn", "shrunk"}).options.localiser.motion.failure_prior,
@@ -225,7 +225,7 @@ TEST(ParseOptions, OdometryFailureWindowAndRecoveryGateAreParsedAndChecked) {
   const std::string help = aerloc_node::help_text();
   EXPECT_NE(help.find("--odometry-failure-window N"), std::string::npos);
   EXPECT_NE(help.find("valid steps, noise inflated (default 10;"), std::string::npos);
-  EXPECT_NE(help.find("not flown on (default shrunk)"), std::string::npos);
+  EXPECT_NE(help.find("not flown on (default mean;"), std::string::npos);
   EXPECT_NE(help.find("--recovery-gate on|off"), std::string::npos);
   EXPECT_FALSE(defaults.recovery_gate.open_at_floor);
   EXPECT_TRUE(parse({"--grid", "g", "--recovery-gate-floor", "on"}).options.localiser.recovery_gate.open_at_floor);
