@@ -68,8 +68,8 @@ def shrunk_turn(turns: np.ndarray) -> float:
     whole; the mean of white-noise turns (|m| ≈ SE) mostly vanishes. The node's
     MotionPrior::kRecentMeanShrunkTurn (cpp/include/aerloc/motion_model.hpp)."""
     mean = float(turns.mean())
-    if len(turns) < 2 or mean == 0.0:
-        return 0.0 if len(turns) < 2 else mean
+    if len(turns) < 2 or mean == 0.0:  # one step has no spread to judge its turn by
+        return 0.0
     se2 = float(turns.var(ddof=1)) / len(turns)
     return mean * max(0.0, 1.0 - se2 / mean ** 2)
 
