@@ -1,4 +1,4 @@
-# Embedding v8 (issue 13; in training on 2026-12-24, not shipped): v7 trained on with v7's recipe, for its two open targets (the half
+# Embedding v8 (issue 13; not shipped: within the noise of v7 on every val figure, models/README.md): v7 trained on with v7's recipe, for its two open targets (the half
 # turn ≤ 3%, the true 45° bin nearest ≥ 95%). v7's 500-pair val curve and its half-turn
 # recall were still improving when its 6000 steps ended (models/README.md, Limitations).
 # base: v7.yaml, changed:
