@@ -46,6 +46,9 @@ const aerloc_bench::Cli kCli{"aerloc_bench"};
 
 constexpr double kPi = 3.14159265358979323846;
 
+// python -m train.grid's DEFAULT_SPACING_M (python/train/grid/build.py): the generated grids' node spacing.
+constexpr double kGridDefaultSpacingM = 40.0;
+
 /// What is benchmarked; defaults as in bench/README.md.
 struct BenchParams {
   std::string area_dir = AERLOC_SOURCE_DIR "/demo";   ///< area.yaml, its aerial mosaic, grid.bin
@@ -62,7 +65,7 @@ struct BenchParams {
   std::string tmp_dir;         ///< where generated grids go; empty: $TMPDIR or /tmp
   bool scale = false;          ///< --scale: only the area scaling table
   std::vector<double> scale_km2 = {26.0, 1000.0, 10000.0};  ///< areas of the scaling table
-  double scale_spacing_m = 40.0;  ///< node spacing of the scaling table's grids (train.grid's default)
+  double scale_spacing_m = kGridDefaultSpacingM;  ///< node spacing of the scaling table's grids
   std::string scale_child;     ///< internal: measure this grid file and print one row
 };
 
@@ -278,7 +281,7 @@ struct LargeGridLayout {
   double spacing_m;
   int orientations;
 };
-const LargeGridLayout kLargeLayouts[] = {{40.0, 16}, {20.0, 8}};
+const LargeGridLayout kLargeLayouts[] = {{kGridDefaultSpacingM, 16}, {20.0, 8}};
 
 // A square grid of `km2` with random descriptors on the sphere of radius 32.
 aerloc::DescriptorGrid random_grid(double km2, const LargeGridLayout& layout) {

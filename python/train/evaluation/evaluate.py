@@ -70,8 +70,8 @@ from ..sim import appearance
 from ..terrain import export as terrain_export
 from ..training.onnx_io import ExportError, load_run
 from . import comparison, failure_prior, lock_curves
-from .position import evaluate_position, position_summary
 from .flights import command as flights_command
+from .position import evaluate_position, position_summary
 
 PERCENTS = np.round(np.concatenate([np.arange(0.1, 1.0, 0.1), np.arange(1, 20.5, 0.5)]), 2)
 

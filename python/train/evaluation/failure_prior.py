@@ -98,8 +98,10 @@ def retrace(steps: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The poses that body-frame steps lead through from the origin, heading east."""
     x, y, yaw = [0.0], [0.0], [0.0]
     for step in steps:
-        nx, ny = extrapolate(x[-1], y[-1], yaw[-1], step, 1)
-        x.append(nx), y.append(ny), yaw.append(yaw[-1] + step[2])
+        next_x, next_y = extrapolate(x[-1], y[-1], yaw[-1], step, 1)
+        x.append(next_x)
+        y.append(next_y)
+        yaw.append(yaw[-1] + step[2])
     return np.array(x), np.array(y), np.array(yaw)
 
 
