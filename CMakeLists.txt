@@ -89,6 +89,7 @@ add_library(aerloc_core STATIC
   cpp/src/flow_odometry.cpp
   cpp/src/camera_model.cpp
   cpp/src/nadir_rectifier.cpp
+  cpp/src/visual_attitude.cpp
   cpp/src/motion_model.cpp
   cpp/src/measurement_model.cpp
   cpp/src/measurement_update.cpp

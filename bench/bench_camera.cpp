@@ -13,6 +13,12 @@
 // by the homography of the flat ground; each is rectified as the node does (the odometry view
 // beyond max_tilt_rad) and given to HomographyOdometry at the node's defaults, against the true
 // motion.
+//
+// --tilt-walk instead: the evaluation's tilt walk (roll and pitch random walks within ±LIMIT°,
+// LIMIT/5 per frame per axis, as train.sim.pinhole.attitude_walk) on the same camera, with the
+// frames rectified by the true attitude, by the attitude from the frames (aerloc::VisualAttitude,
+// the node's --visual-attitude) and as if level: the odometry against the true motion, the
+// attitude's error, and the estimator's CPU time per frame.
 #include <time.h>
 
 #include <algorithm>
@@ -21,6 +27,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <opencv2/core.hpp>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -28,6 +35,7 @@
 
 #include "aerloc/nadir_rectifier.hpp"
 #include "aerloc/odometry.hpp"
+#include "aerloc/visual_attitude.hpp"
 #include "bench_area.hpp"
 #include "bench_cli.hpp"
 
@@ -100,6 +108,95 @@ cv::Mat render_tilted(const aerloc::NorthUpRaster& r, const aerloc::CameraModel&
   return raw;
 }
 
+// The evaluation's tilt camera: 800 × 600 px, fov_deg across, no distortion.
+aerloc::CameraModel tilt_camera(const SweepParams& p) {
+  aerloc::CameraModel camera;
+  camera.image_size = cv::Size(800, 600);
+  const double f = 400 / std::tan(p.fov_deg / 2 * kDeg);
+  camera.camera_matrix = cv::Matx33d(f, 0, 399.5, 0, f, 299.5, 0, 0, 1);
+  camera.distortion = cv::Mat::zeros(1, 5, CV_64F);
+  return camera;
+}
+
+// --tilt-walk: one row per source of the attitude.
+int tilt_walk(const SweepParams& p, const aerloc::NadirRectifierParams& rp, double limit_deg) {
+  aerloc::NorthUpRaster mosaic;
+  try {
+    mosaic = aerloc_bench::load_area_aerial(p.area_dir);
+  } catch (const std::exception& e) {
+    kCli.fail(e.what(), 1);
+  }
+  const aerloc::CameraModel camera = tilt_camera(p);
+  aerloc::GroundScale scale;
+  scale.altitude_m = p.altitude;
+  // The walk: N(0, limit/5) per frame and axis, reflected at ±limit (seeded).
+  std::mt19937_64 rng(1);
+  std::normal_distribution<double> step(0.0, limit_deg / 5 * kDeg);
+  const double limit = limit_deg * kDeg;
+  std::vector<aerloc::Attitude> walk{{0.0, 0.0}};
+  const auto reflect = [limit](double a) { return std::clamp(a > limit ? 2 * limit - a : a < -limit ? -2 * limit - a : a, -limit, limit); };
+  for (int k = 1; k < p.frames; ++k)
+    walk.push_back({reflect(walk.back().roll_rad + step(rng)), reflect(walk.back().pitch_rad + step(rng))});
+  std::printf("aerloc_bench_camera --tilt-walk: 800x600 px, %.0f° across, %.0f m above the demo mosaic, %d frames, "
+              "%.0f m and %.1f° per frame, roll and pitch within ±%.0f° (%.1f° per frame and axis), working %dx%d px "
+              "at %.2f m/px, OpenCV %s on 1 thread\n\n",
+              p.fov_deg, p.altitude, p.frames, p.speed, p.turn_deg, limit_deg, limit_deg / 5,
+              rp.working_size.width, rp.working_size.height, rp.working_metres_per_pixel, CV_VERSION);
+  std::printf("| attitude | odometry valid %% | within 1 m %% | median error m | attitude error median ° | p90 ° | "
+              "estimator CPU ms median | p90 |\n|---|---:|---:|---:|---:|---:|---:|---:|\n");
+  const double cx = mosaic.x0 + mosaic.image.cols * mosaic.gsd / 2, cy = mosaic.y0 - mosaic.image.rows * mosaic.gsd / 2;
+  for (const char* source : {"true (attitude_t)", "from the frames", "level (none)"}) {
+    aerloc::NadirRectifier rectifier(camera, rp);
+    aerloc::HomographyOdometry odometry;
+    aerloc::VisualAttitude visual(camera);
+    double yaw = 30 * kDeg, x = cx - 0.5 * p.frames * p.speed * std::cos(yaw),
+           y = cy - 0.5 * p.frames * p.speed * std::sin(yaw);
+    double last_x = x, last_y = y, last_yaw = yaw;
+    int pairs = 0, valid = 0, close = 0;
+    std::vector<double> errors, attitude_errors, cpu;
+    for (int k = 0; k < p.frames; ++k) {
+      const cv::Mat raw = render_tilted(mosaic, camera, x, y, yaw, p.altitude, walk[k].roll_rad, walk[k].pitch_rad);
+      aerloc::Attitude used = walk[k];
+      if (source[0] == 'f') {
+        const double c0 = thread_cpu_ms();
+        used = visual.update(raw).attitude;
+        cpu.push_back(thread_cpu_ms() - c0);
+      } else if (source[0] == 'l') {
+        used = {0.0, 0.0};
+      }
+      attitude_errors.push_back(std::max(std::abs(used.roll_rad - walk[k].roll_rad),
+                                         std::abs(used.pitch_rad - walk[k].pitch_rad)) / kDeg);
+      const aerloc::RectifiedFrame w = rectifier.rectify(raw, used, scale);
+      aerloc::OdometryResult r;
+      if (w.image.empty())
+        odometry.reset();
+      else
+        r = odometry.update(w.image, w.metres_per_pixel, w.valid_mask);
+      if (k > 0) {
+        const double dx = x - last_x, dy = y - last_y, c = std::cos(last_yaw), s = std::sin(last_yaw);
+        const double forward = c * dx + s * dy, left = -s * dx + c * dy;
+        ++pairs;
+        if (r.valid) {
+          ++valid;
+          const double e = std::hypot(r.forward_m - forward, r.left_m - left);
+          errors.push_back(e);
+          close += e <= 1.0;
+        }
+      }
+      last_x = x, last_y = y, last_yaw = yaw;
+      x += p.speed * std::cos(yaw);
+      y += p.speed * std::sin(yaw);
+      yaw += p.turn_deg * kDeg;
+    }
+    std::printf("| %s | %.1f | %.1f | %s | %.2f | %.2f | %s | %s |\n", source, 100.0 * valid / pairs,
+                100.0 * close / pairs, errors.empty() ? "-" : std::to_string(median(errors)).substr(0, 4).c_str(),
+                median(attitude_errors), p90(attitude_errors),
+                cpu.empty() ? "-" : std::to_string(median(cpu)).substr(0, 5).c_str(),
+                cpu.empty() ? "-" : std::to_string(p90(cpu)).substr(0, 5).c_str());
+  }
+  return 0;
+}
+
 // --tilt-sweep: one row per tilt and direction.
 int tilt_sweep(const SweepParams& p, aerloc::NadirRectifierParams rp) {
   aerloc::NorthUpRaster mosaic;
@@ -108,11 +205,7 @@ int tilt_sweep(const SweepParams& p, aerloc::NadirRectifierParams rp) {
   } catch (const std::exception& e) {
     kCli.fail(e.what(), 1);
   }
-  aerloc::CameraModel camera;
-  camera.image_size = cv::Size(800, 600);
-  const double f = 400 / std::tan(p.fov_deg / 2 * kDeg);
-  camera.camera_matrix = cv::Matx33d(f, 0, 399.5, 0, f, 299.5, 0, 0, 1);
-  camera.distortion = cv::Mat::zeros(1, 5, CV_64F);
+  const aerloc::CameraModel camera = tilt_camera(p);
   aerloc::GroundScale scale;
   scale.altitude_m = p.altitude;
   aerloc::HomographyOdometryParams op;
@@ -191,24 +284,35 @@ int main(int argc, char** argv) {
   int frames = 300;
   double altitude = 250;  // the 1280 × 720 frame then covers 216 m across its shorter side
   aerloc::NadirRectifierParams params;
-  bool sweep = false;
+  bool sweep = false, walk = false;
+  double walk_limit_deg = 20;
+  bool frames_given = false, speed_given = false;
   SweepParams sp;
   for (int a = 1; a < argc; ++a) {
     const std::string arg = argv[a];
     if (arg == "--help" || arg == "-h") {
       std::printf("usage: aerloc_bench_camera [--frames N] [--altitude M] [--working-px S] [--working-mpp M]\n"
                   "       aerloc_bench_camera --tilt-sweep [--sweep-frames N] [--sweep-altitude M] [--sweep-fov-deg D] [--no-mask]\n"
+                  "       aerloc_bench_camera --tilt-walk [--walk-limit-deg DEG] [--sweep-frames N] [--sweep-altitude M]\n"
+                  "                           [--sweep-speed M] [--sweep-fov-deg D]\n"
                   "                           [--no-attitude]\n"
                   "                           [--mask-margin PX] [--odometry-max-tilt-deg DEG] [--odometry-min-coverage C]\n"
                   "defaults: --frames %d --altitude %g --working-px %d --working-mpp %g --sweep-frames %d\n"
                   "          --sweep-altitude %g --sweep-fov-deg %g --mask-margin %d --odometry-max-tilt-deg %g --odometry-min-coverage %g\n"
-                  "--tilt-sweep: odometry on the rectified views of a tilted camera (see the source's head)\n",
+                  "--tilt-sweep: odometry on the rectified views of a tilted camera (see the source's head)\n"
+                  "--tilt-walk: the odometry and the attitude with the attitude true, from the frames or level (default\n"
+                  "             --walk-limit-deg %g --sweep-frames 300 --sweep-speed 4.5)\n",
                   frames, altitude, params.working_size.width, params.working_metres_per_pixel, sp.frames,
-                  sp.altitude, sp.fov_deg, sp.mask_margin_px, params.odometry_max_tilt_rad / kDeg, params.odometry_min_coverage);
+                  sp.altitude, sp.fov_deg, sp.mask_margin_px, params.odometry_max_tilt_rad / kDeg, params.odometry_min_coverage,
+                  walk_limit_deg);
       return 0;
     }
     if (arg == "--tilt-sweep") {
       sweep = true;
+      continue;
+    }
+    if (arg == "--tilt-walk") {
+      walk = true;
       continue;
     }
     if (arg == "--no-mask") {
@@ -225,7 +329,9 @@ int main(int argc, char** argv) {
     else if (arg == "--altitude") altitude = kCli.number(arg, v, 1, 10000);
     else if (arg == "--working-px") params.working_size = cv::Size(kCli.count(arg, v, 16, 4096), 0);
     else if (arg == "--working-mpp") params.working_metres_per_pixel = kCli.number(arg, v, 0.01, 100);
-    else if (arg == "--sweep-frames") sp.frames = kCli.count(arg, v, 2, 100000);
+    else if (arg == "--sweep-frames") sp.frames = kCli.count(arg, v, 2, 100000), frames_given = true;
+    else if (arg == "--sweep-speed") sp.speed = kCli.number(arg, v, 0, 100), speed_given = true;
+    else if (arg == "--walk-limit-deg") walk_limit_deg = kCli.number(arg, v, 0, 40);
     else if (arg == "--sweep-altitude") sp.altitude = kCli.number(arg, v, 1, 10000);
     else if (arg == "--sweep-fov-deg") sp.fov_deg = kCli.number(arg, v, 10, 170);
     else if (arg == "--mask-margin") sp.mask_margin_px = kCli.count(arg, v, 0, 200);
@@ -235,7 +341,14 @@ int main(int argc, char** argv) {
   }
   if (params.working_size.height == 0) params.working_size.height = params.working_size.width;
   cv::setNumThreads(1);
+  if (sweep && walk) kCli.fail("--tilt-sweep and --tilt-walk are two different runs", 2);
   if (sweep) return tilt_sweep(sp, params);
+  if (walk) {
+    // The evaluation's flights: 3.5–5 m per frame over a few hundred frames.
+    if (!frames_given) sp.frames = 300;
+    if (!speed_given) sp.speed = 4.5;
+    return tilt_walk(sp, params, walk_limit_deg);
+  }
   std::printf("aerloc_bench_camera: %d frames, BGR, 65° horizontal field of view, k1 = -0.12, "
               "altitude %.0f m, working frame %dx%d px at %.2f m/px, OpenCV %s on 1 thread\n\n",
               frames, altitude, params.working_size.width, params.working_size.height,

@@ -66,7 +66,7 @@ int run_live(const NodeOptions& o, LoadedNode& loaded) {
     std::fprintf(stderr, "aerloc_node: cannot open LCM provider '%s'\n", url.c_str());
     return 1;
   }
-  Node node(o, lcm, *loaded.localiser, *loaded.geo, loaded.rectifier.get());
+  Node node(o, lcm, *loaded.localiser, *loaded.geo, loaded.rectifier.get(), loaded.visual_attitude.get());
   node.subscribe(lcm);
   std::fprintf(stderr, "%s, listening on %s\n", loaded.ready.c_str(), inputs(o).c_str());
   // Wait for a message, then drain what else has queued up (handleTimeout(0) dispatches one
@@ -100,7 +100,7 @@ int run_offline(const NodeOptions& o, LoadedNode& loaded) {
     std::fprintf(stderr, "aerloc_node: cannot open LCM log '%s'\n", (in.good() ? o.log_out : o.log_in).c_str());
     return 1;
   }
-  Node node(o, *out, *loaded.localiser, *loaded.geo, loaded.rectifier.get());
+  Node node(o, *out, *loaded.localiser, *loaded.geo, loaded.rectifier.get(), loaded.visual_attitude.get());
   // Attitudes and frames are handled in the log's order, as they were received live.
   node.subscribe(in);
   std::fprintf(stderr, "%s, reading %s from log %s, writing log %s\n", loaded.ready.c_str(), inputs(o).c_str(),
@@ -129,13 +129,14 @@ int run_offline(const NodeOptions& o, LoadedNode& loaded) {
 }  // namespace
 
 Node::Node(const NodeOptions& o, lcm::LCM& out, aerloc::Localiser& localiser, const aerloc::Georeference& geo,
-           aerloc::NadirRectifier* rectifier)
+           aerloc::NadirRectifier* rectifier, aerloc::VisualAttitude* visual_attitude)
     : o_(o),
       lcm_(out),
       localiser_(localiser),
       geo_(geo),
       grid_bounds_(localiser.grid().bounds()),
       rectifier_(rectifier),
+      visual_attitude_(visual_attitude),
       attitudes_(o.attitude_max_age_ms),
       queue_(FrameQueuePolicy{o.offline() || o.process_all, o.max_images}) {}
 
@@ -222,13 +223,27 @@ void Node::process_pending() {
 aerloc::LocaliserResult Node::rectified_step(const Frame& frame) {
   const int64_t utime = frame.message.utime;
   const std::optional<AttitudeSample> a = attitudes_.at(utime);
-  if (!a) ++c_.attitude_missing;
+  std::optional<aerloc::Attitude> attitude;
+  if (a) {
+    attitude = a->attitude;
+    // The autopilot's attitude is the better one: the estimator restarts from it when it stops.
+    if (visual_attitude_ != nullptr) visual_attitude_->reset(a->attitude);
+  } else {
+    ++c_.attitude_missing;
+    if (visual_attitude_ != nullptr) {
+      const auto t0 = std::chrono::steady_clock::now();
+      const aerloc::VisualAttitudeResult v = visual_attitude_->update(frame.image);
+      c_.visual_attitude_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      ++c_.visual_attitudes;
+      if (!v.measured) ++c_.visual_attitude_held;
+      attitude = v.attitude;
+    }
+  }
   aerloc::GroundScale scale;
   if (frame.metres_per_pixel > 0.0) scale.metres_per_pixel = frame.metres_per_pixel;
   if (a) scale.altitude_m = a->altitude_m;
   const auto t0 = std::chrono::steady_clock::now();
-  const aerloc::RectifiedFrame w =
-      rectifier_->rectify(frame.image, a ? std::optional<aerloc::Attitude>(a->attitude) : std::nullopt, scale);
+  const aerloc::RectifiedFrame w = rectifier_->rectify(frame.image, attitude, scale);
   c_.rectify_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   const double mpp = std::isfinite(w.metres_per_pixel) ? w.metres_per_pixel : 0.0;
   if (w.usable()) {

@@ -14,6 +14,7 @@
 #include "aerloc/georeference.hpp"
 #include "aerloc/localiser.hpp"
 #include "aerloc/nadir_rectifier.hpp"
+#include "aerloc/visual_attitude.hpp"
 #include "attitude_buffer.hpp"
 #include "frame_queue.hpp"
 #include "node_counters.hpp"
@@ -28,8 +29,10 @@ class Node {
  public:
   /// Publishes on `out`: the live LCM instance itself, or the output log in offline mode.
   /// `rectifier`: --camera's, nullptr without one (frames go to the localiser as they come).
+  /// `visual_attitude`: the attitude of frames without an attitude_t (with a rectifier only;
+  /// nullptr: they are rectified as if level).
   Node(const NodeOptions& o, lcm::LCM& out, aerloc::Localiser& localiser, const aerloc::Georeference& geo,
-       aerloc::NadirRectifier* rectifier);
+       aerloc::NadirRectifier* rectifier, aerloc::VisualAttitude* visual_attitude);
 
   /// Subscribes on_image and on_prior (and, with a rectifier, on_attitude) on `in`.
   void subscribe(lcm::LCM& in);
@@ -70,6 +73,7 @@ class Node {
   const aerloc::Georeference& geo_;
   const aerloc::Bounds grid_bounds_;
   aerloc::NadirRectifier* rectifier_;
+  aerloc::VisualAttitude* visual_attitude_;
   AttitudeBuffer attitudes_;
   FrameQueue queue_;
   NodeCounters c_;

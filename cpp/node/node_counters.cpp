@@ -58,9 +58,10 @@ std::string summary(const NodeCounters& c, const FrameQueue& queue, bool camera)
     std::snprintf(text, sizeof text,
                   "aerloc_node: camera: mean ms rectify %.2f; unrectifiable %lld (too tilted %lld, outside frame "
                   "%lld, bad frame %lld; odometry only %lld, predicted only %lld), attitude missing %lld, attitudes "
-                  "dropped %lld\n",
+                  "dropped %lld; attitude from the frames %lld (held %lld, mean ms %.2f)\n",
                   c.rectify_ms / n, c.unrectifiable, c.too_tilted, c.outside_frame, c.bad_frame, c.odometry_views,
-                  c.unrectifiable - c.odometry_views, c.attitude_missing, c.attitude_dropped);
+                  c.unrectifiable - c.odometry_views, c.attitude_missing, c.attitude_dropped, c.visual_attitudes,
+                  c.visual_attitude_held, c.visual_attitudes > 0 ? c.visual_attitude_ms / c.visual_attitudes : 0.0);
     out += text;
   }
   if (c.priors_applied + c.priors_dropped + c.priors_replaced > 0) {

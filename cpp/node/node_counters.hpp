@@ -20,6 +20,11 @@ struct NodeCounters {
   /// the rectification's wall time.
   long long unrectifiable = 0, too_tilted = 0, outside_frame = 0, bad_frame = 0, odometry_views = 0;
   long long attitude_missing = 0, attitude_dropped = 0;
+  /// Frames without an attitude_t rectified with the attitude from the frames
+  /// (--visual-attitude), those of them whose rotation was not measured (the estimate held),
+  /// and the estimator's wall time.
+  long long visual_attitudes = 0, visual_attitude_held = 0;
+  double visual_attitude_ms = 0.0;
   /// prior_t messages: applied (re-initialised the particles), refused (prior.hpp), and
   /// replaced by a newer one before a frame came.
   long long priors_applied = 0, priors_dropped = 0, priors_replaced = 0;

@@ -231,6 +231,7 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
       o.odometry_max_tilt_deg = parse_double(arg, value(), 0.0, 89.0), camera_options = true;
     else if (arg == "--working-px")
       o.working_px = static_cast<int>(parse_int(arg, value(), 16, 4096)), camera_options = true;
+    else if (arg == "--visual-attitude") o.visual_attitude = parse_on_off(arg, value()), camera_options = true;
     else usage_error("unknown option '" + arg + "'");
   }
   if (o.grid.empty()) usage_error("missing required option --grid FILE");
@@ -256,8 +257,8 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
                                &o.attitude_channel, &o.prior_channel})
     if (c->empty()) usage_error("channel names must not be empty");
   if (camera_options && o.camera.empty())
-    usage_error("--attitude-channel, --attitude-max-age-ms, --max-tilt-deg, --odometry-max-tilt-deg and --working-px "
-                "need --camera FILE");
+    usage_error("--attitude-channel, --attitude-max-age-ms, --max-tilt-deg, --odometry-max-tilt-deg, --working-px "
+                "and --visual-attitude need --camera FILE");
   if (particles_options && o.particles_channel.empty()) usage_error("--particles-max needs --particles-channel NAME");
   if (o.prior_channel == o.image_channel || (!o.camera.empty() && o.prior_channel == o.attitude_channel))
     usage_error("--prior-channel must differ from the other input channels");
@@ -422,8 +423,12 @@ std::string help_text() {
       "                           nadir with the attitude and resampled to the working frame first\n"
       "  --attitude-channel NAME  aerloc.attitude_t in (roll, pitch, altitude above ground; default %s)\n"
       "  --attitude-max-age-ms MS  a frame uses the newest attitude_t with utime at most its own and at\n"
-      "                           most MS older; none: rectified as nadir, counted in\n"
-      "                           status_t.attitude_missing (default %g)\n"
+      "                           most MS older; none: counted in status_t.attitude_missing, and\n"
+      "                           rectified with the attitude from the frames (--visual-attitude)\n"
+      "                           (default %g)\n"
+      "  --visual-attitude on|off  frames without an attitude_t: roll and pitch estimated from the raw\n"
+      "                           frames (full-frame homography between consecutive frames); off: as\n"
+      "                           if level (default %s)\n"
       "  --max-tilt-deg DEG       frames whose optical axis is more than DEG from the vertical are not\n"
       "                           rectified for the embedding (no update), counted in\n"
       "                           status_t.images_unrectifiable (default %g)\n"
@@ -449,7 +454,8 @@ std::string help_text() {
       d.filter.recovery.alpha_fast, d.filter.recovery.tolerance, d.filter.recovery.doubt_tolerance,
       d.filter.recovery.max_injection_fraction, d.recovery_gate.enabled ? "on" : "off",
       d.recovery_gate.max_estimate_log_ratio, d.recovery_gate.open_at_floor ? "on" : "off", ImageLimits{}.max_pixels,
-      od.attitude_channel.c_str(), od.attitude_max_age_ms, od.max_tilt_deg, od.odometry_max_tilt_deg);
+      od.attitude_channel.c_str(), od.attitude_max_age_ms, od.visual_attitude ? "on" : "off", od.max_tilt_deg,
+      od.odometry_max_tilt_deg);
 }
 
 }  // namespace aerloc_node

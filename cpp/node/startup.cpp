@@ -121,10 +121,18 @@ std::string make_rectifier(const NodeOptions& o, const aerloc::CameraModel& came
     rp.max_tilt_rad = o.max_tilt_deg * kDegree;
     rp.odometry_max_tilt_rad = o.odometry_max_tilt_deg * kDegree;
     out->rectifier = std::make_unique<aerloc::NadirRectifier>(camera, rp);
-    char line[200];
-    std::snprintf(line, sizeof line, ", camera %s (%dx%d, working %d px at %.3g m/px, tilt <= %g deg, odometry <= %g deg)",
+    if (o.visual_attitude) {
+      aerloc::VisualAttitudeParams vp;
+      vp.body_from_camera = rp.body_from_camera;
+      out->visual_attitude = std::make_unique<aerloc::VisualAttitude>(camera, vp);
+    }
+    char line[240];
+    std::snprintf(line, sizeof line,
+                  ", camera %s (%dx%d, working %d px at %.3g m/px, tilt <= %g deg, odometry <= %g deg, attitude "
+                  "without attitude_t: %s)",
                   o.camera.c_str(), camera.image_size.width, camera.image_size.height, px,
-                  rp.working_metres_per_pixel, o.max_tilt_deg, o.odometry_max_tilt_deg);
+                  rp.working_metres_per_pixel, o.max_tilt_deg, o.odometry_max_tilt_deg,
+                  o.visual_attitude ? "from the frames" : "level");
     *text = line;
   } catch (const std::exception& e) {
     return "--camera " + o.camera + ": " + e.what();

@@ -15,6 +15,7 @@
 #include "aerloc/grid.hpp"
 #include "aerloc/localiser.hpp"
 #include "aerloc/nadir_rectifier.hpp"
+#include "aerloc/visual_attitude.hpp"
 #include "options.hpp"
 
 namespace aerloc_node {
@@ -24,6 +25,7 @@ struct LoadedNode {
   std::unique_ptr<aerloc::Georeference> geo;  ///< of the grid's CRS
   std::unique_ptr<aerloc::Localiser> localiser;
   std::unique_ptr<aerloc::NadirRectifier> rectifier;  ///< --camera only
+  std::unique_ptr<aerloc::VisualAttitude> visual_attitude;  ///< --camera with --visual-attitude on
   /// "aerloc_node: ready: grid ..." without the inputs: what was loaded, for the ready line.
   std::string ready;
 };

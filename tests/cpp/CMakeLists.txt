@@ -19,7 +19,7 @@ set(AERLOC_TEST_DEFINITIONS
 foreach(name grid onnx_metadata georeference embedder odometry flow_odometry motion_model measurement_model measurement_update
              particle_filter recovery reachable_region localiser camera_view kld_sampling cluster_estimation spatial_hash likelihood
              terrain_map dense_model terrain_classifier object_detector brief_measurement_model
-             class_count_measurement_model lcm_log_check camera_model nadir_rectifier retrieval compatibility)
+             class_count_measurement_model lcm_log_check camera_model nadir_rectifier visual_attitude retrieval compatibility)
   add_executable(test_${name} test_${name}.cpp)
   target_link_libraries(test_${name} PRIVATE aerloc_core GTest::gtest GTest::gtest_main)
   target_compile_definitions(test_${name} PRIVATE ${AERLOC_TEST_DEFINITIONS})

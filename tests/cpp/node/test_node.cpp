@@ -64,10 +64,12 @@ class NodeTest : public ::testing::Test {
       lcm_.subscribe(c, &Collector::on, &out_);
   }
 
-  // Starts the node (with rectifier_ when set, as --camera does); call after changing options_.
+  // Starts the node (with rectifier_ and visual_attitude_ when set, as --camera does); call after
+  // changing options_.
   aerloc_node::Node& node() {
     if (!node_) {
-      node_ = std::make_unique<aerloc_node::Node>(options_, lcm_, *localiser_, geo_, rectifier_.get());
+      node_ = std::make_unique<aerloc_node::Node>(options_, lcm_, *localiser_, geo_, rectifier_.get(),
+                                                  visual_attitude_.get());
       node_->subscribe(lcm_);
     }
     return *node_;
@@ -110,6 +112,7 @@ class NodeTest : public ::testing::Test {
   std::unique_ptr<aerloc::Localiser> localiser_;
   aerloc_node::NodeOptions options_;
   std::unique_ptr<aerloc::NadirRectifier> rectifier_;
+  std::unique_ptr<aerloc::VisualAttitude> visual_attitude_;
   std::unique_ptr<aerloc_node::Node> node_;
   Collector out_;
   std::mt19937 rng_{1};
@@ -257,8 +260,9 @@ class NodeCameraTest : public NodeTest {
     rectifier_ = std::make_unique<aerloc::NadirRectifier>(camera_, p);
   }
 
-  // Frame k (k·kStep metres along), its attitude_t 5 ms before it.
-  void send_camera_frame(int k, double roll) {
+  // Frame k (k·kStep metres along), its attitude_t 5 ms before it; without the attitude_t, the
+  // frame states its nadir scale instead (as a camera driver without an autopilot link would).
+  void send_camera_frame(int k, double roll, bool with_attitude = true) {
     node();
     const int64_t utime = 1'000'000 * (k + 1);
     aerloc::attitude_t a{};
@@ -266,14 +270,14 @@ class NodeCameraTest : public NodeTest {
     a.roll = roll;
     a.pitch = 0.0;
     a.altitude_agl = kHeight;
-    lcm_.publish(options_.attitude_channel, &a);
+    if (with_attitude) lcm_.publish(options_.attitude_channel, &a);
     const cv::Mat raw = render(k * kStep - 16.0, roll);
     aerloc::image_t m;
     m.utime = utime;
     m.width = raw.cols;
     m.height = raw.rows;
     m.encoding = aerloc::image_t::ENCODING_GRAY8;
-    m.metres_per_pixel = 0.0;  // the scale comes from the height
+    m.metres_per_pixel = with_attitude ? 0.0 : kHeight / camera_.fx();  // else the scale comes from the height
     m.size = static_cast<int32_t>(raw.total());
     m.data.assign(raw.data, raw.data + raw.total());
     send(m);
@@ -295,6 +299,22 @@ class NodeCameraTest : public NodeTest {
     cv::warpPerspective(photo_, raw, cv::Mat(M), camera_.image_size, cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
                         cv::BORDER_REFLECT);
     return raw;
+  }
+
+  // Six frames without attitude_t, rolled 2.5° more at each; the largest sideways motion the
+  // odometry reports (each must be valid and about kStep forward).
+  double max_sideways_while_rolling() {
+    for (int k = 0; k < 6; ++k) send_camera_frame(k, 2.5 * k * kPi / 180.0, false);
+    EXPECT_EQ(channels().size(), 24u);
+    double worst = 0;
+    for (int k = 1; k < 6; ++k) {
+      const auto odometry = out_.decoded<aerloc::odometry_t>(4 * k + 2);
+      EXPECT_TRUE(odometry.valid) << "frame " << k;
+      EXPECT_NEAR(odometry.forward, kStep, 1.5) << "frame " << k;
+      worst = std::max(worst, std::abs(odometry.left));
+    }
+    EXPECT_EQ(node().counters().attitude_missing, 6);
+    return worst;
   }
 
   // Five frames, the third rolled 30° (the others within ±1.2°); 4 messages each.
@@ -344,6 +364,25 @@ TEST_F(NodeCameraTest, WithoutOdometryViewsATooTiltedFrameCostsTwoOdometrySteps)
   EXPECT_EQ(status.images_unrectifiable, 1);
   EXPECT_EQ(status.updates_skipped, 0);
   EXPECT_NE(node().summary().find("odometry only 0, predicted only 1"), std::string::npos) << node().summary();
+}
+
+// The camera rolls 2.5° more at every frame and no attitude_t comes. Taken as level, each roll
+// step reads as h·tan(2.5°) ≈ 6.5 m of sideways motion; with the attitude from the frames the
+// odometry sees the straight flight it is.
+TEST_F(NodeCameraTest, FramesWithoutAttitudeTakenAsLevelReadTheRollAsSidewaysMotion) {
+  if (photo_.empty()) FAIL() << "dataset not found under " << aerloc_test::dataset_dir();
+  use_rectifier(45.0);
+  EXPECT_GT(max_sideways_while_rolling(), 4.0);
+  EXPECT_NE(node().summary().find("attitude from the frames 0 (held 0"), std::string::npos) << node().summary();
+}
+
+TEST_F(NodeCameraTest, FramesWithoutAttitudeAreRectifiedWithTheAttitudeFromTheFrames) {
+  if (photo_.empty()) FAIL() << "dataset not found under " << aerloc_test::dataset_dir();
+  use_rectifier(45.0);
+  visual_attitude_ = std::make_unique<aerloc::VisualAttitude>(camera_);
+  EXPECT_LT(max_sideways_while_rolling(), 2.5);
+  // The first frame has nothing to be matched against: its attitude is held (level).
+  EXPECT_NE(node().summary().find("attitude from the frames 6 (held 1"), std::string::npos) << node().summary();
 }
 
 }  // namespace

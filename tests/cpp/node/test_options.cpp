@@ -99,6 +99,18 @@ TEST(ParseOptions, OdometryViewsOfRefusedFramesCanBeTurnedOff) {
   EXPECT_EQ(p.options.odometry_max_tilt_deg, 0.0);
 }
 
+TEST(ParseOptions, AttitudeFromTheFramesIsOnUnlessTurnedOff) {
+  ParsedOptions p = parse({"--grid", "g", "--camera", "c.yaml"});
+  ASSERT_EQ(p.error, "");
+  EXPECT_TRUE(p.options.visual_attitude);
+  p = parse({"--grid", "g", "--camera", "c.yaml", "--visual-attitude", "off"});
+  ASSERT_EQ(p.error, "");
+  EXPECT_FALSE(p.options.visual_attitude);
+  expect_refused({"--grid", "g", "--visual-attitude", "on"}, {"need --camera"});
+  expect_refused({"--grid", "g", "--camera", "c.yaml", "--visual-attitude", "yes"}, {"--visual-attitude"});
+  EXPECT_NE(aerloc_node::help_text().find("if level (default on)"), std::string::npos);
+}
+
 TEST(ParseOptions, InconsistentCombinationsAreRefused) {
   expect_refused({"--grid", "g", "--measurement", "brief"}, {"--terrain-map"});
   expect_refused({"--grid", "g", "--terrain-map", "t"}, {"--terrain-map is used only"});

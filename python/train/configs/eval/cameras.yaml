@@ -31,9 +31,12 @@ areas:
       res_640x480: {trajectories: 10, camera: {model: pinhole, width: 640, height: 480, fov_deg: 60, altitude_m: 250}}
       res_1280x720: {trajectories: 10, camera: {model: pinhole, width: 1280, height: 720, fov_deg: 60, altitude_m: 250}}
       # Tilt: roll and pitch random walks within ±5/±10/±20° (steps of a fifth of the bound per frame),
-      # with the true attitude given to the node and without (image_t then states the nadir scale);
-      # tilt_0 is their level reference with the same camera.
+      # with the true attitude given to the node and without (image_t then states the nadir scale, and
+      # the node estimates roll and pitch from the frames: --visual-attitude, on by default);
+      # tilt_0 is their level reference with the same camera, and tilt_0_no_attitude checks that the
+      # estimate costs a level camera nothing.
       tilt_0: {trajectories: 10, camera: {model: pinhole, width: 800, height: 600, fov_deg: 90, altitude_m: 300}}
+      tilt_0_no_attitude: {trajectories: 10, camera: {model: pinhole, width: 800, height: 600, fov_deg: 90, altitude_m: 300, attitude_input: false}}
       tilt_5_attitude: {trajectories: 10, camera: {model: pinhole, width: 800, height: 600, fov_deg: 90, altitude_m: 300, tilt_walk_deg: 5}}
       tilt_5_no_attitude: {trajectories: 10, camera: {model: pinhole, width: 800, height: 600, fov_deg: 90, altitude_m: 300, tilt_walk_deg: 5, attitude_input: false}}
       tilt_10_attitude: {trajectories: 10, camera: {model: pinhole, width: 800, height: 600, fov_deg: 90, altitude_m: 300, tilt_walk_deg: 10}}
@@ -44,5 +47,7 @@ areas:
       # with decentring (the node's integration test's) on the tilt camera at ±10° with attitude.
       lens_k1_0.05: {trajectories: 10, camera: {model: pinhole, width: 1280, height: 720, fov_deg: 60, altitude_m: 250, k1: -0.05}}
       lens_barrel_tilt_10: {trajectories: 10, camera: {model: pinhole, width: 800, height: 600, fov_deg: 90, altitude_m: 300, k1: -0.12, k2: 0.02, p1: 0.001, p2: -0.0008, tilt_walk_deg: 10}}
+      # The same lens without attitude input: the attitude from the frames through the distortion.
+      lens_barrel_tilt_10_no_attitude: {trajectories: 10, camera: {model: pinhole, width: 800, height: 600, fov_deg: 90, altitude_m: 300, k1: -0.12, k2: 0.02, p1: 0.001, p2: -0.0008, tilt_walk_deg: 10, attitude_input: false}}
       # Motion blur: a 4-px box along the flight direction (1.8 m at 0.45 m/px).
       blur_4px: {trajectories: 10, camera: {model: pinhole, width: 640, height: 480, fov_deg: 60, altitude_m: 250, motion_blur_px: 4}}
