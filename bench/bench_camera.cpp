@@ -138,7 +138,7 @@ int tilt_walk(const SweepParams& p, const aerloc::NadirRectifierParams& rp, doub
   for (int k = 1; k < p.frames; ++k)
     walk.push_back({reflect(walk.back().roll_rad + step(rng)), reflect(walk.back().pitch_rad + step(rng))});
   std::printf("aerloc_bench_camera --tilt-walk: 800x600 px, %.0f° across, %.0f m above the demo mosaic, %d frames, "
-              "%.0f m and %.1f° per frame, roll and pitch within ±%.0f° (%.1f° per frame and axis), working %dx%d px "
+              "%.1f m and %.1f° per frame, roll and pitch within ±%.0f° (%.1f° per frame and axis), working %dx%d px "
               "at %.2f m/px, OpenCV %s on 1 thread\n\n",
               p.fov_deg, p.altitude, p.frames, p.speed, p.turn_deg, limit_deg, limit_deg / 5,
               rp.working_size.width, rp.working_size.height, rp.working_metres_per_pixel, CV_VERSION);

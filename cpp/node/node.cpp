@@ -230,7 +230,9 @@ aerloc::LocaliserResult Node::rectified_step(const Frame& frame) {
     if (visual_attitude_ != nullptr) visual_attitude_->reset(a->attitude);
   } else {
     ++c_.attitude_missing;
-    if (visual_attitude_ != nullptr) {
+    // Only with a stated scale: without one the working view keeps the raw frame's whole field
+    // of view across its shorter side, and any rotation would take it out of the frame.
+    if (visual_attitude_ != nullptr && frame.metres_per_pixel > 0.0) {
       const auto t0 = std::chrono::steady_clock::now();
       const aerloc::VisualAttitudeResult v = visual_attitude_->update(frame.image);
       c_.visual_attitude_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();

@@ -29,8 +29,8 @@ class Node {
  public:
   /// Publishes on `out`: the live LCM instance itself, or the output log in offline mode.
   /// `rectifier`: --camera's, nullptr without one (frames go to the localiser as they come).
-  /// `visual_attitude`: the attitude of frames without an attitude_t (with a rectifier only;
-  /// nullptr: they are rectified as if level).
+  /// `visual_attitude`: the attitude of frames without an attitude_t that state their scale
+  /// (with a rectifier only; nullptr: they are rectified as if level).
   Node(const NodeOptions& o, lcm::LCM& out, aerloc::Localiser& localiser, const aerloc::Georeference& geo,
        aerloc::NadirRectifier* rectifier, aerloc::VisualAttitude* visual_attitude);
 

@@ -63,8 +63,9 @@ struct NodeOptions {
   /// Frames refused for the embedding get an odometry view up to this tilt (0: none).
   double odometry_max_tilt_deg = aerloc::NadirRectifierParams{}.odometry_max_tilt_rad * 180.0 / 3.14159265358979323846;
   int working_px = 0;  ///< 0: NadirRectifierParams' 128 px
-  /// Frames without a recent attitude_t take the roll and pitch that aerloc::VisualAttitude
-  /// estimates from the raw frames (docs/camera.md, "Attitude from the frames"); false: as if level.
+  /// Frames without a recent attitude_t (and with a stated scale) take the roll and pitch that
+  /// aerloc::VisualAttitude estimates from the raw frames (docs/camera.md, "Attitude from the
+  /// frames"); false: as if level.
   bool visual_attitude = true;
 };
 

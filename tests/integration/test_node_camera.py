@@ -93,8 +93,9 @@ def attitude_message(utime, roll, pitch, altitude):
 
 @pytest.fixture(scope="module")
 def flight_logs(tmp_path_factory):
-    """Two logs of the same frames: one with the true attitude, one whose attitude_t says level
-    (the height is the same in both, so that only the attitude differs)."""
+    """Three logs of the same frames: one with the true attitude, one whose attitude_t says level
+    (the height is the same in both, so that only the attitude differs), and one without any
+    attitude_t, whose image_t states the nadir scale instead (a camera without an autopilot link)."""
     directory = tmp_path_factory.mktemp("camera")
     area = load_area(GRID.parent)
     rng = np.random.default_rng(19)
@@ -103,7 +104,7 @@ def flight_logs(tmp_path_factory):
     roll, pitch = np.radians(walk[:, 0]), np.radians(walk[:, 1])
     roll[list(TOO_TILTED)] = math.radians(30.0)
     rays = undistorted_rays()
-    true_events, level_events = [], []
+    true_events, level_events, none_events = [], [], []
     for k in range(STEPS):
         utime = T0 + 1_000_000 * k
         height = ALTITUDE_M * flight.scale[k]
@@ -118,8 +119,10 @@ def flight_logs(tmp_path_factory):
                                  attitude_message(utime - 5000, 0.0, 0.0, height).encode()))
         true_events.append(image)
         level_events.append(image)
+        none_events.append((utime, "AERLOC_IMAGE", image_message(frame, utime, height / F).encode()))
     write_log(directory / "true.lcmlog", true_events)
     write_log(directory / "level.lcmlog", level_events)
+    write_log(directory / "none.lcmlog", none_events)
     write_calibration(directory / "camera.yaml")
     return directory, flight
 
@@ -170,6 +173,29 @@ def test_attitude_rectified_frames_localise_better_than_level_ones(executable, f
           {name: float(np.median(e)) for name, e in odometry.items()})
     assert np.median(poses["true"]) < 40.0
     assert np.median(poses["true"]) < np.median(poses["level"])
+
+
+def test_without_attitude_t_the_attitude_from_the_frames_measures_the_motion(executable, flight_logs):
+    # No attitude_t at all: by default the node estimates roll and pitch from the raw frames
+    # (--visual-attitude); off, it rectifies them as if level, and every tilt change between two
+    # frames reads as motion.
+    directory, flight = flight_logs
+    odometry = {}
+    for visual in ("on", "off"):
+        out = directory / f"none_{visual}.out.lcmlog"
+        result = run_offline(executable, directory / "none.lcmlog", out, "--camera", str(directory / "camera.yaml"),
+                             "--visual-attitude", visual, timeout=300)
+        assert result.returncode == 0, result.stderr
+        run = read_log(out)
+        status = run["AERLOC_STATUS"][-1]
+        assert status.images_processed == STEPS and status.attitude_missing == STEPS
+        assert status.images_unknown_scale == 0  # image_t states the scale
+        estimated = STEPS if visual == "on" else 0
+        assert f"attitude from the frames {estimated} (held" in result.stderr, result.stderr
+        odometry[visual] = odometry_errors(run, flight)
+    print({name: float(np.median(e)) for name, e in odometry.items()})
+    assert np.median(odometry["on"]) < 1.5
+    assert np.median(odometry["on"]) * 3 < np.median(odometry["off"])
 
 
 def odometry_errors(run, flight):
