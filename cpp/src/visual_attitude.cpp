@@ -29,9 +29,10 @@ VisualAttitude::VisualAttitude(const CameraModel& camera, const VisualAttitudePa
   const auto angle_ok = [](double a) { return a > 0 && a <= M_PI / 2; };
   if (params.max_side < 64 || params.orb_features < 8 || params.orb_levels < 1 || params.min_inliers < 8 || !(params.ratio_test > 0) ||
       !(params.ratio_test <= 1) || !(params.ransac_threshold_px > 0) || !(params.normal_gain >= 0) ||
-      !(params.normal_gain <= 1) || !angle_ok(params.max_normal_change_rad) || !angle_ok(params.max_rotation_rad))
+      !(params.normal_gain <= 1) || !angle_ok(params.max_normal_change_rad) || !angle_ok(params.max_rotation_rad) || !(params.min_translation >= 0))
     throw std::runtime_error("visual attitude: max_side >= 64, orb_features >= 8, orb_levels >= 1, min_inliers >= 8, ratio_test in "
-                             "(0, 1], ransac_threshold_px > 0, normal_gain in [0, 1] and angle limits in (0, 90] deg");
+                             "(0, 1], ransac_threshold_px > 0, normal_gain in [0, 1], angle limits in (0, 90] deg and "
+                             "min_translation >= 0");
   orb_ = cv::ORB::create(params.orb_features, 1.2f, params.orb_levels, 31, 0, 2, cv::ORB::HARRIS_SCORE, 31, params.orb_fast_threshold);
 }
 
@@ -123,12 +124,13 @@ VisualAttitudeResult VisualAttitude::update(const cv::Mat& raw) {
   const cv::Matx33d R(rotations[best]);
   const cv::Vec3d normal(normals[best]);
   result.rotation_rad = rotation_angle(R);
+  result.translation = cv::norm(cv::Vec3d(translations[best]));
   if (!(result.rotation_rad <= params_.max_rotation_rad) || !cv::checkRange(normal)) return result;
 
   // Complementary filter: the previous down carried into this frame by R, pulled towards this
   // pair's normal (measured in the previous frame's axes, so carried by R too).
   cv::Vec3d down = R * down_;
-  result.normal_used = best_angle <= params_.max_normal_change_rad;
+  result.normal_used = best_angle <= params_.max_normal_change_rad && result.translation >= params_.min_translation;
   if (result.normal_used) down = (1.0 - params_.normal_gain) * down + params_.normal_gain * (R * cv::normalize(normal));
   if (!cv::checkRange(down) || cv::norm(down) < 1e-9) return result;
   down_ = cv::normalize(down);

@@ -122,6 +122,25 @@ TEST(VisualAttitude, FollowsATiltingCameraOverFlatGround) {
   EXPECT_LT(*std::max_element(errors.begin(), errors.end()), 5.0 * kDeg);
 }
 
+TEST(VisualAttitude, HoveringTheRotationIsFollowedAndTheUndeterminedNormalIgnored) {
+  // In place, the homography is the rotation alone: the ground's normal is undetermined, and
+  // only the rotation may move the estimate.
+  const cv::Mat texture = ground_texture();
+  const aerloc::CameraModel camera = test_camera();
+  aerloc::VisualAttitude estimator(camera);
+  estimator.reset({0.1, 0.05});
+  double worst = 0;
+  for (int k = 0; k < 30; ++k) {
+    const double roll = 0.1 + 0.05 * std::sin(0.4 * k), pitch = 0.05 - 0.04 * std::sin(0.3 * k);
+    const aerloc::VisualAttitudeResult r = estimator.update(render(texture, camera, 0, 0, 0.01 * k, roll, pitch));
+    if (k == 0) continue;
+    EXPECT_TRUE(r.measured) << k;
+    EXPECT_FALSE(r.normal_used) << k << ": |t|/d " << r.translation;
+    worst = std::max({worst, std::abs(r.attitude.roll_rad - roll), std::abs(r.attitude.pitch_rad - pitch)});
+  }
+  EXPECT_LT(worst, 1.0 * kDeg);
+}
+
 TEST(VisualAttitude, TheFirstFrameAfterResetHasTheResetAttitude) {
   const cv::Mat texture = ground_texture();
   const aerloc::CameraModel camera = test_camera();
@@ -183,6 +202,8 @@ TEST(VisualAttitude, RefusesInvalidParams) {
   refused([](aerloc::VisualAttitudeParams& p) { p.normal_gain = 1.5; });
   refused([](aerloc::VisualAttitudeParams& p) { p.max_rotation_rad = 0; });
   refused([](aerloc::VisualAttitudeParams& p) { p.max_normal_change_rad = 2.0; });
+  refused([](aerloc::VisualAttitudeParams& p) { p.min_translation = -0.1; });
+  refused([](aerloc::VisualAttitudeParams& p) { p.orb_levels = 0; });
   aerloc::CameraModel broken = camera;
   broken.camera_matrix(0, 0) = -1;
   EXPECT_THROW(aerloc::VisualAttitude(broken, {}), std::runtime_error);

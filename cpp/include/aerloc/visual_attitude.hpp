@@ -47,8 +47,11 @@ struct VisualAttitudeParams {
   /// from the first estimate; 1: each frame's noisy normal alone).
   double normal_gain = 0.05;
   /// A frame whose normal is further than this from the propagated estimate only propagates it
-  /// (a decomposition of a poorly conditioned homography, e.g. hovering: t/d ≈ 0).
+  /// (a decomposition of a poorly conditioned homography).
   double max_normal_change_rad = 30.0 * M_PI / 180.0;
+  /// ... and so does a frame that moved less than this share of the height (|t|/d): the normal
+  /// shows only through t·nᵀ/d, and hovering leaves it undetermined (at 300 m, 0.005 is 1.5 m).
+  double min_translation = 0.005;
   /// A rotation between consecutive frames larger than this is taken as a mismatch: not measured.
   double max_rotation_rad = 30.0 * M_PI / 180.0;
   /// The camera's mounting (as NadirRectifierParams::body_from_camera).
@@ -61,15 +64,16 @@ struct VisualAttitudeResult {
   bool measured = false;  ///< the rotation from the previous frame was measured
   int inliers = 0;        ///< RANSAC inliers of the full-frame homography
   double rotation_rad = 0;        ///< angle of the measured rotation between the frames
+  double translation = 0;         ///< |t|/d of the measured motion (metres per metre of height)
   bool normal_used = false;       ///< this frame's ground normal entered the filter
 };
 
 /// Estimates roll and pitch of each raw frame of one calibrated camera from the previous one.
 class VisualAttitude {
  public:
-  /// Throws std::runtime_error for invalid params (a max_side < 64, feature count < 8, min_inliers
-  /// < 8, a ratio outside (0, 1], a threshold ≤ 0, a gain outside [0, 1], or an angle limit
-  /// outside (0, 90°]) or camera.
+  /// Throws std::runtime_error for invalid params (a max_side < 64, feature count < 8, levels < 1,
+  /// min_inliers < 8, a ratio outside (0, 1], a threshold ≤ 0, a gain outside [0, 1], an angle
+  /// limit outside (0, 90°], a min_translation < 0) or camera.
   explicit VisualAttitude(const CameraModel& camera, const VisualAttitudeParams& params = {});
 
   /// The attitude of `raw` (8-bit, 1, 3 or 4 channels; any size with the calibration's aspect
