@@ -121,6 +121,7 @@ add_library(aerloc_node_lib STATIC
   cpp/node/lcm_url.cpp
   cpp/node/output_log.cpp
   cpp/node/attitude_buffer.cpp
+  cpp/node/heading_input.cpp
   cpp/node/frame_queue.cpp
   cpp/node/particle_cloud.cpp
   cpp/node/prior.cpp

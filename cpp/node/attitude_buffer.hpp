@@ -1,17 +1,16 @@
 // Copyright aerloc authors.
 //
-// --camera's attitudes: the aerloc.attitude_t messages received, kept in utime order, and the
-// one a frame is rectified with (the newest at most max_age before it, docs/camera.md).
+// --camera's attitudes: the aerloc.attitude_t messages received, and the one a frame is
+// rectified with (the newest at most max_age before it, docs/camera.md).
 #pragma once
 
 #include <cstdint>
-#include <deque>
 #include <limits>
-#include <optional>
 #include <string>
 
 #include "aerloc/attitude_t.hpp"
 #include "aerloc/nadir_rectifier.hpp"
+#include "sample_buffer.hpp"
 
 namespace aerloc_node {
 
@@ -26,25 +25,8 @@ struct AttitudeSample {
 /// that is not a positive finite number (NaN is the message's "unknown") are a broken publisher.
 std::string attitude_problem(const aerloc::attitude_t& m);
 
-class AttitudeBuffer {
- public:
-  /// Bounded: a second of 50-Hz attitudes is more than any frame looks back (--attitude-max-age-ms).
-  static constexpr size_t kCapacity = 256;
-
-  explicit AttitudeBuffer(double max_age_ms) : max_age_us_(max_age_ms * 1000.0) {}
-
-  /// Nearly always in order (appended); a reordered one goes to its place, a repeated utime
-  /// replaces the earlier sample; the oldest beyond kCapacity are forgotten.
-  void insert(const AttitudeSample& a);
-  /// The newest sample with utime at most `utime` and at most max_age older: what the aircraft's
-  /// attitude was when the frame was taken, from what has been received (live and offline alike,
-  /// so that a log replays as it ran). None: the frame is taken as nadir.
-  std::optional<AttitudeSample> at(int64_t utime) const;
-  size_t size() const { return samples_.size(); }
-
- private:
-  double max_age_us_;
-  std::deque<AttitudeSample> samples_;  // by utime
-};
+/// Bounded: a second of 50-Hz attitudes is more than any frame looks back (--attitude-max-age-ms);
+/// none: the frame is taken as nadir, or its attitude estimated from the frames.
+using AttitudeBuffer = SampleBuffer<AttitudeSample>;
 
 }  // namespace aerloc_node

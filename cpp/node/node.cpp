@@ -138,11 +138,13 @@ Node::Node(const NodeOptions& o, lcm::LCM& out, aerloc::Localiser& localiser, co
       rectifier_(rectifier),
       visual_attitude_(visual_attitude),
       attitudes_(o.attitude_max_age_ms),
+      headings_(o.heading_max_age_ms),
       queue_(FrameQueuePolicy{o.offline() || o.process_all, o.max_images}) {}
 
 void Node::subscribe(lcm::LCM& in) {
   in.subscribe(o_.image_channel, &Node::on_image, this);
   in.subscribe(o_.prior_channel, &Node::on_prior, this);
+  in.subscribe(o_.heading_channel, &Node::on_heading, this);
   if (rectifier_ != nullptr) in.subscribe(o_.attitude_channel, &Node::on_attitude, this);
 }
 
@@ -158,6 +160,20 @@ void Node::on_attitude(const lcm::ReceiveBuffer* rbuf, const std::string& channe
     return;
   }
   attitudes_.insert(AttitudeSample{m.utime, {m.roll, m.pitch}, m.altitude_agl});
+}
+
+void Node::on_heading(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
+  aerloc::heading_t m{};
+  const bool decoded =
+      m.decode(rbuf->data, 0, static_cast<int>(rbuf->data_size)) == static_cast<int>(rbuf->data_size);
+  const std::string problem = decoded ? heading_problem(m) : "not an aerloc.heading_t";
+  if (!problem.empty()) {
+    if (log_this(++c_.headings_dropped))
+      std::fprintf(stderr, "aerloc_node: dropped heading on %s (utime %lld): %s\n", channel.c_str(),
+                   static_cast<long long>(decoded ? m.utime : 0), problem.c_str());
+    return;
+  }
+  headings_.insert(HeadingSample{m.utime, {m.yaw, m.yaw_sigma}});
 }
 
 void Node::on_prior(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
@@ -205,6 +221,10 @@ void Node::process_pending() {
     pending_prior_.reset();
   }
   try {
+    if (const std::optional<HeadingSample> h = headings_.at(frame->message.utime)) {
+      localiser_.set_heading(h->heading);
+      ++c_.headings_used;
+    }
     const aerloc::LocaliserResult r = rectifier_ != nullptr
                                           ? rectified_step(*frame)
                                           : localiser_.step(frame->image, frame->metres_per_pixel, frame->message.utime);

@@ -17,6 +17,7 @@
 #include "aerloc/visual_attitude.hpp"
 #include "attitude_buffer.hpp"
 #include "frame_queue.hpp"
+#include "heading_input.hpp"
 #include "node_counters.hpp"
 #include "options.hpp"
 #include "output_invariants.hpp"
@@ -34,7 +35,7 @@ class Node {
   Node(const NodeOptions& o, lcm::LCM& out, aerloc::Localiser& localiser, const aerloc::Georeference& geo,
        aerloc::NadirRectifier* rectifier, aerloc::VisualAttitude* visual_attitude);
 
-  /// Subscribes on_image and on_prior (and, with a rectifier, on_attitude) on `in`.
+  /// Subscribes on_image, on_prior and on_heading (and, with a rectifier, on_attitude) on `in`.
   void subscribe(lcm::LCM& in);
 
   /// Every message on the image channel: decoded and validated at once (malformed ones are
@@ -44,6 +45,9 @@ class Node {
   /// Every message on the attitude channel (only subscribed with --camera): kept for the frames
   /// that follow; broken ones are dropped, logged and counted.
   void on_attitude(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
+  /// Every message on the heading channel: kept for the frames that follow; broken ones are
+  /// dropped, logged and counted.
+  void on_heading(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
   /// Every message on the prior channel: a valid prior waits for the next frame processed
   /// (a newer one replaces it); broken ones are dropped, logged and counted.
   void on_prior(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
@@ -75,6 +79,7 @@ class Node {
   aerloc::NadirRectifier* rectifier_;
   aerloc::VisualAttitude* visual_attitude_;
   AttitudeBuffer attitudes_;
+  HeadingBuffer headings_;
   FrameQueue queue_;
   NodeCounters c_;
   bool logged_scale_ = false;

@@ -64,6 +64,11 @@ std::string summary(const NodeCounters& c, const FrameQueue& queue, bool camera)
                   c.visual_attitude_held, c.visual_attitudes > 0 ? c.visual_attitude_ms / c.visual_attitudes : 0.0);
     out += text;
   }
+  if (c.headings_used + c.headings_dropped > 0) {
+    std::snprintf(text, sizeof text, "aerloc_node: frames weighed by a heading %lld, headings dropped %lld\n",
+                  c.headings_used, c.headings_dropped);
+    out += text;
+  }
   if (c.priors_applied + c.priors_dropped + c.priors_replaced > 0) {
     std::snprintf(text, sizeof text, "aerloc_node: priors applied %lld, dropped %lld, replaced %lld\n", c.priors_applied,
                   c.priors_dropped, c.priors_replaced);

@@ -28,6 +28,8 @@ struct NodeCounters {
   /// prior_t messages: applied (re-initialised the particles), refused (prior.hpp), and
   /// replaced by a newer one before a frame came.
   long long priors_applied = 0, priors_dropped = 0, priors_replaced = 0;
+  /// heading_t messages: frames weighed by one, and messages refused (heading_input.hpp).
+  long long headings_used = 0, headings_dropped = 0;
   double rectify_ms = 0.0;
   aerloc::StageTimings sum;  ///< of every processed frame
 
@@ -41,8 +43,8 @@ struct NodeCounters {
 aerloc::status_t status_message(const NodeCounters& c, const FrameQueue& queue, const aerloc::LocaliserResult& r,
                                 double average_likelihood);
 
-/// The exit summary: one line, a second about the camera when `camera` (--camera given), and one
-/// about the priors received when there were any.
+/// The exit summary: one line, a second about the camera when `camera` (--camera given), one
+/// about the headings and one about the priors received when there were any.
 std::string summary(const NodeCounters& c, const FrameQueue& queue, bool camera);
 
 }  // namespace aerloc_node

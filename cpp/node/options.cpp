@@ -151,6 +151,10 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
       if (!problem.empty()) usage_error(problem);
       o.prior = prior;
     } else if (arg == "--prior-channel") o.prior_channel = value();
+    else if (arg == "--heading-channel") o.heading_channel = value();
+    else if (arg == "--heading-max-age-ms") o.heading_max_age_ms = parse_double(arg, value(), 0.0, 1e6);
+    else if (arg == "--heading-correlation-frames")
+      o.localiser.heading.correlation_frames = parse_double(arg, value(), 1.0, 1e6);
     else if (arg == "--particles-max")
       o.particles_max = static_cast<int>(parse_int(arg, value(), 1, 10000000)), particles_options = true;
     else if (arg == "--max-images") o.max_images = parse_int(arg, value(), 0, LLONG_MAX);
@@ -254,7 +258,7 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
   for (const std::string* p : {&o.log_in, &o.log_out})
     if (p->find('?') != std::string::npos) usage_error("log path '" + *p + "' must not contain '?'");
   for (const std::string* c : {&o.image_channel, &o.pose_channel, &o.odometry_channel, &o.status_channel,
-                               &o.attitude_channel, &o.prior_channel})
+                               &o.attitude_channel, &o.prior_channel, &o.heading_channel})
     if (c->empty()) usage_error("channel names must not be empty");
   if (camera_options && o.camera.empty())
     usage_error("--attitude-channel, --attitude-max-age-ms, --max-tilt-deg, --odometry-max-tilt-deg, --working-px "
@@ -264,6 +268,9 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
     usage_error("--prior-channel must differ from the other input channels");
   if (!o.camera.empty() && o.attitude_channel == o.image_channel)
     usage_error("--attitude-channel must differ from --image-channel");
+  if (o.heading_channel == o.image_channel || o.heading_channel == o.prior_channel ||
+      (!o.camera.empty() && o.heading_channel == o.attitude_channel))
+    usage_error("--heading-channel must differ from the other input channels");
   return o;
 }
 
@@ -330,6 +337,12 @@ std::string help_text() {
       "                           or uniform without one (default: no prior; --init applies without one)\n"
       "  --prior-channel NAME     aerloc.prior_t in: each re-initialises the particles the same way,\n"
       "                           between two frames, before the next one processed (default %s)\n"
+      "  --heading-channel NAME   aerloc.heading_t in (the autopilot's heading, ENU yaw and sigma): each\n"
+      "                           frame's particles are also weighed by the newest one at most\n"
+      "                           --heading-max-age-ms older (default %s)\n"
+      "  --heading-max-age-ms MS  (default %g)\n"
+      "  --heading-correlation-frames N  a heading's weight is tempered by N frames: a compass's error\n"
+      "                           is mostly a slow bias, so N headings weigh as one (default %g)\n"
       "  --prior-region on|off    after a prior, seed the first frame from the retrieval candidates in\n"
       "                           its disc, and keep recovery and search injection within the disc\n"
       "                           grown by the distance flown (default %s)\n"
@@ -445,7 +458,7 @@ std::string help_text() {
       "footprint) or not in a projected CRS in metres, an output log that is unwritable or would\n"
       "destroy a file, a --prior whose disc misses the grid, or no multicast route, 2 bad usage, 128+N\n"
       "offline run ended by signal N\n",
-      kDefaultLcmUrl, od.particles_max, d.retrieval.share_of_entries, d.retrieval.uniform_share, d.search.share, od.prior_channel.c_str(), d.reachable.enabled ? "on" : "off", d.filter.initial_particles, d.filter.kld.min_particles, d.filter.min_particles, d.filter.resample_threshold,
+      kDefaultLcmUrl, od.particles_max, d.retrieval.share_of_entries, d.retrieval.uniform_share, d.search.share, od.prior_channel.c_str(), od.heading_channel.c_str(), od.heading_max_age_ms, d.heading.correlation_frames, d.reachable.enabled ? "on" : "off", d.filter.initial_particles, d.filter.kld.min_particles, d.filter.min_particles, d.filter.resample_threshold,
       d.motion.sigma_xy_m, d.motion.sigma_yaw_rad / kDegree, d.motion.failure_window,
       d.motion.failure_prior == aerloc::MotionPrior::kRecentMean ? "mean" : "shrunk", d.measurement.sharpness, d.confidence.min_mean_log_ratio, d.confidence.alpha, 1.0 / d.confidence.alpha, d.confidence.frame_above_floor ? "on" : "off", d.confidence.hold_steps,
       d.confidence.hold_needs_odometry ? "on" : "off",

@@ -49,6 +49,10 @@ struct NodeOptions {
   std::optional<Prior> prior;
   /// aerloc.prior_t in: each one re-initialises the particles before the next frame processed.
   std::string prior_channel = "AERLOC_PRIOR";
+  /// aerloc.heading_t in: a frame is weighed by the newest heading at most heading_max_age_ms
+  /// older (docs/heading.md); none: by the camera alone.
+  std::string heading_channel = "AERLOC_HEADING";
+  double heading_max_age_ms = 200.0;
   long long max_images = 0;
   std::string log_in;   ///< offline mode when set: LCM log to read images from
   std::string log_out;  ///< offline mode: LCM log to write the output messages to

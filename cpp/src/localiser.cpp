@@ -374,6 +374,7 @@ LocaliserResult Localiser::step(const cv::Mat& image, const cv::Mat& valid_mask,
   } else {
     ++updates_skipped_;
   }
+  weigh_pending_heading(r);
   r.estimate = filter_.estimate(last_estimate_moved(motion_.last_applied()));
   check_confidence(r, observation);
   r.timings.update = ms_since(t0);
@@ -418,6 +419,19 @@ LocaliserResult Localiser::step(const cv::Mat& image, const cv::Mat& valid_mask,
   return r;
 }
 
+void Localiser::set_heading(const Heading& heading) {
+  if (!std::isfinite(heading.yaw) || !(heading.sigma > 0.0) || !std::isfinite(heading.sigma))
+    throw std::invalid_argument("Localiser::set_heading: need a finite yaw and a positive finite sigma");
+  pending_heading_ = heading;
+}
+
+void Localiser::weigh_pending_heading(LocaliserResult& r) {
+  if (!pending_heading_) return;
+  filter_.weigh_heading(*pending_heading_, params_.heading);
+  pending_heading_.reset();
+  r.heading_used = true;
+}
+
 LocaliserResult Localiser::predict_only(int64_t utime) {
   const auto t_start = Clock::now();
   LocaliserResult r;
@@ -432,6 +446,7 @@ LocaliserResult Localiser::predict_only(int64_t utime) {
     region_.grow(motion_.last_applied(), false, params_.motion.failure_inflation, grid_->bounds());
   }
   r.timings.predict = ms_since(t_start);
+  weigh_pending_heading(r);
   r.estimate = filter_.estimate(last_estimate_moved(motion_.last_applied()));
   check_confidence(r, Observation{});
   r.steps = ++steps_;

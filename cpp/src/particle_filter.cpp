@@ -67,6 +67,13 @@ void ParticleFilter::predict(OdometryMotionModel& motion, const OdometryResult& 
   motion.apply(particles_, odometry, rng_);
 }
 
+double ParticleFilter::weigh_heading(const Heading& heading, const HeadingModelParams& params) {
+  for (int i = 0; i < particles_.size(); ++i)
+    particles_.log_weight[i] += heading_log_likelihood(particles_.yaw[i], heading, params);
+  update_frames_ = 0.0;  // not an update of the camera's
+  return normalise();
+}
+
 double ParticleFilter::normalise() {
   // log-sum-exp: subtract the maximum before exponentiating so nothing underflows to 0/0.
   const double max = particles_.log_weight.maxCoeff();

@@ -19,7 +19,7 @@ set(AERLOC_TEST_DEFINITIONS
 foreach(name grid onnx_metadata georeference embedder odometry flow_odometry motion_model measurement_model measurement_update
              particle_filter recovery reachable_region localiser camera_view kld_sampling cluster_estimation spatial_hash likelihood
              terrain_map dense_model terrain_classifier object_detector brief_measurement_model
-             class_count_measurement_model lcm_log_check camera_model nadir_rectifier visual_attitude retrieval compatibility)
+             class_count_measurement_model lcm_log_check camera_model nadir_rectifier visual_attitude heading_model retrieval compatibility)
   add_executable(test_${name} test_${name}.cpp)
   target_link_libraries(test_${name} PRIVATE aerloc_core GTest::gtest GTest::gtest_main)
   target_compile_definitions(test_${name} PRIVATE ${AERLOC_TEST_DEFINITIONS})
@@ -33,8 +33,8 @@ target_link_libraries(test_lcm_log_check PRIVATE PkgConfig::LCM)
 
 # One test file per header of cpp/node, in node/ (the node library: options, loading, the LCM
 # handler, the message boundary; LCM's memq provider, no network).
-foreach(name image_message output_invariants options lcm_url output_log attitude_buffer frame_queue
-             particle_cloud prior node_counters startup node)
+foreach(name image_message output_invariants options lcm_url output_log sample_buffer attitude_buffer heading_input
+             frame_queue particle_cloud prior node_counters startup node)
   add_executable(test_${name} node/test_${name}.cpp)
   target_link_libraries(test_${name} PRIVATE aerloc_node_lib GTest::gtest GTest::gtest_main)
   target_compile_definitions(test_${name} PRIVATE ${AERLOC_TEST_DEFINITIONS})

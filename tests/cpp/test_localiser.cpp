@@ -490,6 +490,35 @@ TEST(Localiser, ConfidenceCheckClearsTheFlagWhereTheCameraDoesNotMatchTheEstimat
   EXPECT_TRUE(flag_after(48.0, false));  // the filter alone would say converged
 }
 
+TEST(Localiser, AHeadingWeighsTheNextStepOnce) {
+  // Particles at every yaw over a constant grid (the camera tells nothing apart): a heading of
+  // 90° leaves the estimate's yaw there, for one step, whichever kind of step it is.
+  const auto grid = constant_grid();
+  aerloc::LocaliserParams params;
+  params.filter.initial_particles = params.filter.kld.max_particles = 4000;
+  params.filter.min_particles = params.filter.kld.min_particles = 1000;
+  params.heading.correlation_frames = 1.0;
+  int calls = 0;
+  aerloc::Localiser loc(params, grid, constant_embedding(&calls));
+  loc.initialise_at(20.0, 20.0, 0.0, 0.5, 10.0);  // σ 10 rad: yaw all round the circle
+  cv::Mat frame(100, 100, CV_8UC1);
+  cv::RNG(3).fill(frame, cv::RNG::UNIFORM, 0, 255);
+  aerloc::LocaliserResult r = loc.step(frame, 1.0, 0);
+  EXPECT_FALSE(r.heading_used);
+  loc.set_heading({kPi / 2, 5 * kPi / 180});
+  r = loc.step(frame, 1.0, 1);
+  EXPECT_TRUE(r.heading_used);
+  EXPECT_NEAR(r.estimate.yaw, kPi / 2, 3 * kPi / 180);
+  r = loc.step(frame, 1.0, 2);
+  EXPECT_FALSE(r.heading_used);  // spent
+  loc.set_heading({-kPi / 2, 5 * kPi / 180});
+  r = loc.predict_only(3);
+  EXPECT_TRUE(r.heading_used);
+  EXPECT_THROW(loc.set_heading({std::nan(""), 0.1}), std::invalid_argument);
+  EXPECT_THROW(loc.set_heading({0.0, 0.0}), std::invalid_argument);
+  EXPECT_THROW(loc.set_heading({0.0, std::numeric_limits<double>::infinity()}), std::invalid_argument);
+}
+
 TEST(Localiser, PredictOnlyMovesWithTheFailurePriorAndRestartsTheOdometry) {
   // A frame that cannot be used (too tilted to rectify): the filter predicts with the last
   // valid motion, updates nothing, and the next frame's odometry does not reach across the gap.

@@ -402,6 +402,30 @@ TEST(ParticleFilter, NonFiniteOrAbsurdPosesNeverReadAsConverged) {
 
 // Sensor resetting (ParticleFilter::inject): about the asked share is redrawn from the sampler at
 // the mean weight, the weights stay normalised, and the monitor sees no observation.
+TEST(ParticleFilter, AHeadingWeighsTheParticlesByTheirYawWithoutFeedingTheMonitor) {
+  aerloc::ParticleFilter f(small_params(10000, 1000));
+  f.init_uniform({0.0, 1000.0, 0.0, 1000.0});
+  f.normalise();
+  const int updates = f.monitor().updates();
+  aerloc::HeadingModelParams untempered;
+  untempered.correlation_frames = 1.0;
+  const double neff = f.weigh_heading({kPi / 2, 10 * kPi / 180}, untempered);
+  const auto& p = f.particles();
+  const Eigen::ArrayXd w = f.weights();
+  EXPECT_NEAR(w.sum(), 1.0, 1e-9);
+  double within_20 = 0.0, half_turned = 0.0;
+  for (int i = 0; i < p.size(); ++i) {
+    const double d = std::abs(aerloc::wrap_angle(p.yaw[i] - kPi / 2));
+    if (d < 20 * kPi / 180) within_20 += w[i];
+    if (d > 150 * kPi / 180) half_turned += w[i];
+  }
+  EXPECT_NEAR(within_20, 0.954, 0.01);  // ±2σ of a Gaussian
+  EXPECT_LT(half_turned, 1e-20);
+  // Uniform yaw through a 10° Gaussian: Neff ≈ N·σ·2√π/2π ≈ 0.098·N.
+  EXPECT_NEAR(neff / p.size(), 2 * std::sqrt(kPi) * 10 * kPi / 180 / (2 * kPi), 0.01);
+  EXPECT_EQ(f.monitor().updates(), updates);
+}
+
 TEST(ParticleFilter, InjectRedrawsAShareAtTheMeanWeightWithoutFeedingTheMonitor) {
   aerloc::ParticleFilter f(small_params(10000, 1000));
   f.init_uniform({0.0, 1000.0, 0.0, 1000.0});

@@ -19,6 +19,7 @@
 #include "aerloc/embedder.hpp"
 #include "aerloc/flow_odometry.hpp"
 #include "aerloc/grid.hpp"
+#include "aerloc/heading_model.hpp"
 #include "aerloc/measurement_model.hpp"
 #include "aerloc/motion_model.hpp"
 #include "aerloc/object_detector.hpp"
@@ -173,6 +174,8 @@ struct LocaliserParams {
   /// within the prior's disc grown by the distance flown.
   ReachableRegionParams reachable;
   ConfidenceCheckParams confidence;
+  /// set_heading(): how the autopilot's heading weighs the particles.
+  HeadingModelParams heading;
   /// Frames larger than this (longest side, pixels) are downscaled (INTER_AREA) before ORB:
   /// odometry needs only a few hundred features. 0 = never.
   int odometry_max_side = 640;
@@ -223,6 +226,8 @@ struct LocaliserResult {
   int steps_agreeing = 0;
   /// kRetrieval: the grid entries the particles were seeded around at this step (0: none).
   int seeded_candidates = 0;
+  /// A heading (set_heading()) weighed the particles at this step.
+  bool heading_used = false;
 };
 
 /// F(image) for a frame and its ground sample distance (metres per pixel, ≤ 0/NaN: unknown).
@@ -312,6 +317,11 @@ class Localiser {
   /// this interval a second time.
   LocaliserResult predict_only(int64_t utime);
 
+  /// The autopilot's heading for the next step (step(), odometry_step() or predict_only()): it
+  /// weighs the particles after the camera's update (heading_model.hpp), once. Throws
+  /// std::invalid_argument for a non-finite yaw or a sigma that is not a positive finite number.
+  void set_heading(const Heading& heading);
+
   /// Global initialisation over the grid's node rectangle (kUniform's first step).
   void initialise_uniform();
   /// Tracking initialisation around a known pose.
@@ -346,6 +356,8 @@ class Localiser {
   /// The grid entries nearest to the observation's descriptor (RetrievalSeedingParams' count),
   /// inside the reachable region if there is one.
   std::vector<GridMatch> retrieval_matches(const Observation& observation) const;
+  /// The pending heading, if any, weighs the particles (then it is spent).
+  void weigh_pending_heading(LocaliserResult& r);
   /// Forgets the confidence check's state (a new initialisation).
   void reset_confidence();
   /// ConfidenceCheckParams applied to r.estimate (after the filter's own flag).
@@ -366,6 +378,7 @@ class Localiser {
   ParticleFilter filter_;
   ReachableRegion region_;
   std::optional<std::pair<double, double>> prior_heading_;  // the last prior's (yaw, σ), if it had one
+  std::optional<Heading> pending_heading_;  // set_heading()'s, for the next step
   bool initialised_ = false;
   bool retrieval_pending_ = false;  // kRetrieval: uniform now, seeded at the first descriptor
   bool has_previous_frame_ = false;

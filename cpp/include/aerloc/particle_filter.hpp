@@ -15,6 +15,7 @@
 
 #include "aerloc/cluster_estimation.hpp"
 #include "aerloc/grid.hpp"
+#include "aerloc/heading_model.hpp"
 #include "aerloc/kld_sampling.hpp"
 #include "aerloc/measurement_update.hpp"
 #include "aerloc/motion_model.hpp"
@@ -112,6 +113,10 @@ class ParticleFilter {
   }
   /// Step 3 — normalise: ω ← η ω (log-sum-exp). Returns Neff = 1/Σω².
   double normalise();
+  /// After normalise(): log ω ← log ω + log p(heading | ψ) (heading_model.hpp), normalised
+  /// again. The likelihood monitor does not see it: it follows how well the camera matches the
+  /// map, which the heading says nothing about. Returns Neff.
+  double weigh_heading(const Heading& heading, const HeadingModelParams& params);
   /// Step 4 — estimate from the weighted set: the heaviest cluster, or, given `follow` (where
   /// the last estimate has moved to), the cluster there while it holds at least 1 /
   /// follow_switch_ratio of the heaviest's weight.

@@ -215,6 +215,40 @@ TEST_F(NodeTest, APriorReinitialisesTheParticlesBeforeTheNextFrame) {
   EXPECT_LT(std::hypot(pose.x - 500050.0, pose.y - 4499950.0), 30.0);
 }
 
+TEST_F(NodeTest, ARecentHeadingWeighsTheFrameAStaleOrBrokenOneDoesNot) {
+  constexpr double kPi = 3.14159265358979323846;
+  options_.particles_max = 800;
+  node();
+  const auto heading = [this](int64_t utime, double yaw, double sigma) {
+    aerloc::heading_t h{};
+    h.utime = utime;
+    h.yaw = yaw;
+    h.yaw_sigma = sigma;
+    lcm_.publish(options_.heading_channel, &h);
+  };
+  heading(1'000'000, kPi / 2, 0.02);           // 1 s before frame 2: too old (200 ms)
+  heading(2'100'000, kPi / 2, 0.02);           // after frame 2: not yet
+  heading(1'900'000, kPi / 2, std::nan(""));  // broken
+  heading(1'950'000, 40.0, 0.02);              // broken (degrees?)
+  drain();
+  send(frame(2'000'000));
+  EXPECT_EQ(node().counters().headings_used, 0);
+  EXPECT_EQ(node().counters().headings_dropped, 2);
+  // Frame 3, 50 ms after a heading of 90° ± 1.1° (tempered by 10 frames: ± 3.6°): the particles,
+  // uniform in yaw, are weighed by it, and the cloud drawn from them is near 90°.
+  heading(2'950'000, kPi / 2, 0.02);
+  drain();
+  send(frame(3'000'000));
+  EXPECT_EQ(node().counters().headings_used, 1);
+  const auto cloud = out_.decoded<aerloc::particles_t>(5);
+  ASSERT_EQ(cloud.utime, 3'000'000);
+  int near = 0;
+  for (int j = 0; j < cloud.count; ++j) near += std::abs(aerloc::wrap_angle(cloud.yaw[j] - kPi / 2)) < 0.2;
+  EXPECT_GT(near, 0.95 * cloud.count);
+  EXPECT_NE(node().summary().find("frames weighed by a heading 1, headings dropped 2"), std::string::npos)
+      << node().summary();
+}
+
 TEST_F(NodeTest, BrokenPriorsAreDroppedAndCounted) {
   node();
   aerloc::prior_t far{};
