@@ -153,8 +153,7 @@ NodeOptions parse_or_throw(int argc, const char* const* argv) {
     } else if (arg == "--prior-channel") o.prior_channel = value();
     else if (arg == "--heading-channel") o.heading_channel = value();
     else if (arg == "--heading-max-age-ms") o.heading_max_age_ms = parse_double(arg, value(), 0.0, 1e6);
-    else if (arg == "--heading-correlation-frames")
-      o.localiser.heading.correlation_frames = parse_double(arg, value(), 1.0, 1e6);
+    else if (arg == "--heading-flat-sigmas") o.localiser.heading.flat_sigmas = parse_double(arg, value(), 0.0, 10.0);
     else if (arg == "--particles-max")
       o.particles_max = static_cast<int>(parse_int(arg, value(), 1, 10000000)), particles_options = true;
     else if (arg == "--max-images") o.max_images = parse_int(arg, value(), 0, LLONG_MAX);
@@ -341,8 +340,8 @@ std::string help_text() {
       "                           frame's particles are also weighed by the newest one at most\n"
       "                           --heading-max-age-ms older (default %s)\n"
       "  --heading-max-age-ms MS  (default %g)\n"
-      "  --heading-correlation-frames N  a heading's weight is tempered by N frames: a compass's error\n"
-      "                           is mostly a slow bias, so N headings weigh as one (default %g)\n"
+      "  --heading-flat-sigmas K  every yaw within K sigma of the heading is as likely (a compass's\n"
+      "                           error is mostly a bias); beyond, a Gaussian tail (default %g)\n"
       "  --prior-region on|off    after a prior, seed the first frame from the retrieval candidates in\n"
       "                           its disc, and keep recovery and search injection within the disc\n"
       "                           grown by the distance flown (default %s)\n"
@@ -458,7 +457,7 @@ std::string help_text() {
       "footprint) or not in a projected CRS in metres, an output log that is unwritable or would\n"
       "destroy a file, a --prior whose disc misses the grid, or no multicast route, 2 bad usage, 128+N\n"
       "offline run ended by signal N\n",
-      kDefaultLcmUrl, od.particles_max, d.retrieval.share_of_entries, d.retrieval.uniform_share, d.search.share, od.prior_channel.c_str(), od.heading_channel.c_str(), od.heading_max_age_ms, d.heading.correlation_frames, d.reachable.enabled ? "on" : "off", d.filter.initial_particles, d.filter.kld.min_particles, d.filter.min_particles, d.filter.resample_threshold,
+      kDefaultLcmUrl, od.particles_max, d.retrieval.share_of_entries, d.retrieval.uniform_share, d.search.share, od.prior_channel.c_str(), od.heading_channel.c_str(), od.heading_max_age_ms, d.heading.flat_sigmas, d.reachable.enabled ? "on" : "off", d.filter.initial_particles, d.filter.kld.min_particles, d.filter.min_particles, d.filter.resample_threshold,
       d.motion.sigma_xy_m, d.motion.sigma_yaw_rad / kDegree, d.motion.failure_window,
       d.motion.failure_prior == aerloc::MotionPrior::kRecentMean ? "mean" : "shrunk", d.measurement.sharpness, d.confidence.min_mean_log_ratio, d.confidence.alpha, 1.0 / d.confidence.alpha, d.confidence.frame_above_floor ? "on" : "off", d.confidence.hold_steps,
       d.confidence.hold_needs_odometry ? "on" : "off",

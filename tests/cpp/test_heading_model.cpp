@@ -12,16 +12,18 @@ constexpr double kDeg = kPi / 180.0;
 
 }  // namespace
 
-TEST(HeadingModel, TemperedGaussianOfTheWrappedYawDifference) {
+TEST(HeadingModel, FlatWithinTheCompasssUncertaintyAGaussianTailBeyond) {
   const aerloc::Heading h{170 * kDeg, 10 * kDeg};
-  aerloc::HeadingModelParams p;
-  EXPECT_DOUBLE_EQ(aerloc::heading_log_likelihood(170 * kDeg, h, p), 0.0);
-  // One sigma either way, and across ±π (−170° is 20° from 170°: two sigma).
-  EXPECT_NEAR(aerloc::heading_log_likelihood(160 * kDeg, h, p), -0.5 / p.correlation_frames, 1e-12);
-  EXPECT_NEAR(aerloc::heading_log_likelihood(180 * kDeg, h, p), -0.5 / p.correlation_frames, 1e-12);
-  EXPECT_NEAR(aerloc::heading_log_likelihood(-170 * kDeg, h, p), -2.0 / p.correlation_frames, 1e-12);
-  // The half turn, the embedding's look-alike: 18 sigma, e^-16.2 at the default tempering.
-  EXPECT_NEAR(aerloc::heading_log_likelihood(-10 * kDeg, h, p), -162.0 / p.correlation_frames, 1e-9);
-  p.correlation_frames = 1.0;  // untempered: one independent measurement per frame
-  EXPECT_NEAR(aerloc::heading_log_likelihood(160 * kDeg, h, p), -0.5, 1e-12);
+  const aerloc::HeadingModelParams p;  // flat within 2σ
+  for (double yaw : {170.0, 155.0, 185.0, 150.0, -170.0})  // −170° is 20° from 170°, across ±π
+    EXPECT_NEAR(aerloc::heading_log_likelihood(yaw * kDeg, h, p), 0.0, 1e-12) << yaw;
+  // One sigma beyond the flat part, either way.
+  EXPECT_NEAR(aerloc::heading_log_likelihood(140 * kDeg, h, p), -0.5, 1e-12);
+  EXPECT_NEAR(aerloc::heading_log_likelihood(-160 * kDeg, h, p), -0.5, 1e-12);
+  // The half turn, the embedding's look-alike: 16 sigma beyond.
+  EXPECT_NEAR(aerloc::heading_log_likelihood(-10 * kDeg, h, p), -128.0, 1e-9);
+  aerloc::HeadingModelParams gaussian;
+  gaussian.flat_sigmas = 0.0;  // the plain Gaussian
+  EXPECT_NEAR(aerloc::heading_log_likelihood(160 * kDeg, h, gaussian), -0.5, 1e-12);
+  EXPECT_NEAR(aerloc::heading_log_likelihood(150 * kDeg, h, gaussian), -2.0, 1e-12);
 }

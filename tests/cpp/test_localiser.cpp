@@ -497,7 +497,7 @@ TEST(Localiser, AHeadingWeighsTheNextStepOnce) {
   aerloc::LocaliserParams params;
   params.filter.initial_particles = params.filter.kld.max_particles = 4000;
   params.filter.min_particles = params.filter.kld.min_particles = 1000;
-  params.heading.correlation_frames = 1.0;
+  params.heading.flat_sigmas = 0.0;
   int calls = 0;
   aerloc::Localiser loc(params, grid, constant_embedding(&calls));
   loc.initialise_at(20.0, 20.0, 0.0, 0.5, 10.0);  // σ 10 rad: yaw all round the circle

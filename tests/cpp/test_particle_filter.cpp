@@ -407,9 +407,9 @@ TEST(ParticleFilter, AHeadingWeighsTheParticlesByTheirYawWithoutFeedingTheMonito
   f.init_uniform({0.0, 1000.0, 0.0, 1000.0});
   f.normalise();
   const int updates = f.monitor().updates();
-  aerloc::HeadingModelParams untempered;
-  untempered.correlation_frames = 1.0;
-  const double neff = f.weigh_heading({kPi / 2, 10 * kPi / 180}, untempered);
+  aerloc::HeadingModelParams gaussian;
+  gaussian.flat_sigmas = 0.0;
+  const double neff = f.weigh_heading({kPi / 2, 10 * kPi / 180}, gaussian);
   const auto& p = f.particles();
   const Eigen::ArrayXd w = f.weights();
   EXPECT_NEAR(w.sum(), 1.0, 1e-9);

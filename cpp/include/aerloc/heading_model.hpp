@@ -7,6 +7,7 @@
 // coarse, rules those out: each particle is weighed by how far its yaw is from the heading.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 
 #include "aerloc/particles.hpp"
@@ -22,19 +23,21 @@ struct Heading {
 
 /// How the heading weighs the particles.
 struct HeadingModelParams {
-  /// A compass's error is mostly a slowly varying bias (interference, declination, calibration),
-  /// not independent noise: N headings in a row carry about what one does, not N times as much.
-  /// Each frame's factor is tempered by this many frames, so that a heading held over that many
-  /// frames weighs as one measurement, and a biased compass cannot pull the cloud's yaw tighter
-  /// than its own sigma.
-  double correlation_frames = 10.0;
+  /// Within this many sigma of the heading every yaw is as likely; beyond, the Gaussian's tail.
+  /// A compass's error is mostly a slowly varying bias (calibration, the airframe's fields,
+  /// declination), not independent noise: a likelihood peaked at its reading would, frame after
+  /// frame, pull the cloud's yaw onto the bias, and every odometry step would then be turned by
+  /// it (measured: docs/heading.md). Flat over the compass's own uncertainty, it only rules out
+  /// what the compass rules out: the half-turned and the far-turned hypotheses.
+  double flat_sigmas = 2.0;
 };
 
-/// log p(heading | particle yaw ψ), tempered: −½ (wrap(ψ − yaw)/σ)² / correlation_frames (the
-/// wrapped Gaussian's main term; the constant drops out when the weights are normalised).
+/// log p(heading | particle yaw ψ) = −½ (max(0, |wrap(ψ − yaw)| − flat_sigmas·σ) / σ)², up to a
+/// constant (which drops out when the weights are normalised).
 inline double heading_log_likelihood(double particle_yaw, const Heading& heading, const HeadingModelParams& params) {
-  const double d = wrap_angle(particle_yaw - heading.yaw) / heading.sigma;
-  return -0.5 * d * d / params.correlation_frames;
+  const double beyond = std::max(0.0, std::abs(wrap_angle(particle_yaw - heading.yaw)) - params.flat_sigmas * heading.sigma);
+  const double d = beyond / heading.sigma;
+  return -0.5 * d * d;
 }
 
 }  // namespace aerloc

@@ -175,12 +175,14 @@ def step_utimes(count: int, start_utime: int = START_UTIME) -> list[int]:
 
 
 def write_image_log(path: Path, frames, utimes, metres_per_pixel, channel: str = "AERLOC_IMAGE",
-                    attitudes=None, attitude_channel: str = "AERLOC_ATTITUDE") -> None:
+                    attitudes=None, attitude_channel: str = "AERLOC_ATTITUDE", headings=None,
+                    heading_channel: str = "AERLOC_HEADING") -> None:
     """The camera frames as an LCM log of aerloc.image_t (event timestamps = image utimes),
     written to a temporary name and renamed when complete. ``frames`` may be an iterator (a
     large camera's flight does not fit in memory at once). ``attitudes``: (roll, pitch,
     altitude above ground) per frame, written as an aerloc.attitude_t of the frame's utime just
-    before it (the node takes the newest attitude at most as old as the frame)."""
+    before it (the node takes the newest attitude at most as old as the frame); ``headings``:
+    (yaw, yaw_sigma) per frame, as an aerloc.heading_t the same way."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(path) as tmp:
@@ -189,6 +191,8 @@ def write_image_log(path: Path, frames, utimes, metres_per_pixel, channel: str =
             for step, (frame, utime, mpp) in enumerate(zip(frames, utimes, metres_per_pixel)):
                 if attitudes is not None:
                     log.write_event(int(utime), attitude_channel, attitude_message(int(utime), *attitudes[step]).encode())
+                if headings is not None:
+                    log.write_event(int(utime), heading_channel, heading_message(int(utime), *headings[step]).encode())
                 log.write_event(int(utime), channel, image_message(frame, int(utime), float(mpp)).encode())
         finally:
             log.close()
@@ -200,6 +204,15 @@ def attitude_message(utime: int, roll: float, pitch: float, altitude_agl: float)
     message = aerloc.attitude_t()
     message.utime = utime
     message.roll, message.pitch, message.altitude_agl = float(roll), float(pitch), float(altitude_agl)
+    return message
+
+
+def heading_message(utime: int, yaw: float, yaw_sigma: float):
+    from ..runtime.messages import aerloc  # generated at build time, as in image_message
+
+    message = aerloc.heading_t()
+    message.utime = utime
+    message.yaw, message.yaw_sigma = float(yaw), float(yaw_sigma)
     return message
 
 

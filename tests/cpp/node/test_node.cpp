@@ -234,8 +234,8 @@ TEST_F(NodeTest, ARecentHeadingWeighsTheFrameAStaleOrBrokenOneDoesNot) {
   send(frame(2'000'000));
   EXPECT_EQ(node().counters().headings_used, 0);
   EXPECT_EQ(node().counters().headings_dropped, 2);
-  // Frame 3, 50 ms after a heading of 90° ± 1.1° (tempered by 10 frames: ± 3.6°): the particles,
-  // uniform in yaw, are weighed by it, and the cloud drawn from them is near 90°.
+  // Frame 3, 50 ms after a heading of 90° ± 1.1° (flat within ± 2.3°): the particles, uniform in
+  // yaw, are weighed by it, and the cloud drawn from them is near 90°.
   heading(2'950'000, kPi / 2, 0.02);
   drain();
   send(frame(3'000'000));

@@ -116,15 +116,15 @@ TEST(ParseOptions, HeadingInputOptions) {
   ASSERT_EQ(p.error, "");
   EXPECT_EQ(p.options.heading_channel, "AERLOC_HEADING");
   EXPECT_EQ(p.options.heading_max_age_ms, 200.0);
-  EXPECT_EQ(p.options.localiser.heading.correlation_frames, aerloc::HeadingModelParams{}.correlation_frames);
-  p = parse({"--grid", "g", "--heading-channel", "H", "--heading-max-age-ms", "80", "--heading-correlation-frames", "1"});
+  EXPECT_EQ(p.options.localiser.heading.flat_sigmas, aerloc::HeadingModelParams{}.flat_sigmas);
+  p = parse({"--grid", "g", "--heading-channel", "H", "--heading-max-age-ms", "80", "--heading-flat-sigmas", "0"});
   ASSERT_EQ(p.error, "");
   EXPECT_EQ(p.options.heading_channel, "H");
   EXPECT_EQ(p.options.heading_max_age_ms, 80.0);
-  EXPECT_EQ(p.options.localiser.heading.correlation_frames, 1.0);
+  EXPECT_EQ(p.options.localiser.heading.flat_sigmas, 0.0);
   expect_refused({"--grid", "g", "--heading-channel", "AERLOC_IMAGE"}, {"--heading-channel must differ"});
   expect_refused({"--grid", "g", "--heading-channel", "AERLOC_PRIOR"}, {"--heading-channel must differ"});
-  expect_refused({"--grid", "g", "--heading-correlation-frames", "0.5"}, {"--heading-correlation-frames"});
+  expect_refused({"--grid", "g", "--heading-flat-sigmas", "-1"}, {"--heading-flat-sigmas"});
   expect_refused({"--grid", "g", "--heading-channel", ""}, {"channel names must not be empty"});
   EXPECT_NE(aerloc_node::help_text().find("--heading-channel NAME"), std::string::npos);
 }

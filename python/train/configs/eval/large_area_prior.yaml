@@ -26,3 +26,7 @@ areas:
       prior_1km: {trajectories: 20, prior_radius_m: 1000}
       prior_1km_heading: {trajectories: 20, prior_radius_m: 1000, prior_yaw_sigma_deg: 10}
       prior_5km: {trajectories: 20, prior_radius_m: 5000}
+      # The autopilot's heading at every frame (aerloc.heading_t, σ 10°: a per-flight bias and
+      # per-frame noise, each N(0, 7.1°); docs/heading.md), from a 1 km prior and from nothing.
+      prior_1km_compass: {trajectories: 20, prior_radius_m: 1000, heading_sigma_deg: 10}
+      compass: {trajectories: 20, heading_sigma_deg: 10}

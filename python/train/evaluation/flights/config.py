@@ -108,6 +108,7 @@ def load_eval_config(path: Path) -> dict:
             if isinstance(value, dict) and "camera" in value:
                 value["camera"] = camera_config(value["camera"], f"area {area['name']} variant {variant}")
             check_prior(value, f"area {area['name']} variant {variant}")
+            check_heading(value, f"area {area['name']} variant {variant}")
             try:
                 resolve(variant_operations(variant, value))
             except ValueError as error:
@@ -233,7 +234,7 @@ def variant_operations(name: str, value):
     """The variant's appearance operations; a variant that only changes the camera or starts from a
     prior sees the base imagery."""
     if isinstance(value, dict):
-        return value.get("operations", "none" if {"camera", "prior_radius_m"} & set(value) else name)
+        return value.get("operations", "none" if {"camera", "prior_radius_m", "heading_sigma_deg"} & set(value) else name)
     return name
 
 
@@ -246,6 +247,22 @@ def check_prior(value, where: str) -> None:
         raise ConfigError(f"{where}: prior_radius_m must be in (0, 100000] m")
     if sigma is not None and (radius is None or not (isinstance(sigma, (int, float)) and 0 < sigma <= 180)):
         raise ConfigError(f"{where}: prior_yaw_sigma_deg must be in (0, 180] and go with a prior_radius_m")
+
+
+def check_heading(value, where: str) -> None:
+    """A variant's heading_sigma_deg in (0, 90], or a ConfigError."""
+    sigma = value.get("heading_sigma_deg") if isinstance(value, dict) else None
+    if sigma is not None and not (isinstance(sigma, (int, float)) and 0 < sigma <= 90):
+        raise ConfigError(f"{where}: heading_sigma_deg must be in (0, 90]")
+
+
+def variant_heading(value) -> dict | None:
+    """The variant's heading input, {sigma_deg}: the log carries an aerloc.heading_t before every
+    frame, the true heading off by a bias drawn once per flight and noise drawn per frame, each
+    N(0, σ/√2), stating σ (worker.heading_track); None: no heading input."""
+    if not isinstance(value, dict) or "heading_sigma_deg" not in value:
+        return None
+    return {"sigma_deg": value["heading_sigma_deg"]}
 
 
 def variant_prior(value) -> dict | None:

@@ -21,7 +21,7 @@ from ...core.config import REPO_ROOT, data_root
 from ...grid import build as grid_build
 from ...sim.area import write_area
 from ...terrain.classes import decoding_sha256
-from .config import resolve_path, variant_camera, variant_count, variant_operations, variant_prior
+from .config import resolve_path, variant_camera, variant_count, variant_heading, variant_operations, variant_prior
 
 
 def trajectory_seed(base_seed: int, area: str, index: int) -> int:
@@ -36,19 +36,21 @@ def plan(config: dict, chunk: int = 10) -> list[dict]:
     lo, hi = config["length_km"]
     base, variants = [], []
     for area in config["areas"]:
-        base.append((area["name"], "none", "none", config["camera"], None, area["trajectories"]))
+        base.append((area["name"], "none", "none", config["camera"], None, None, area["trajectories"]))
         variants += [(area["name"], name, variant_operations(name, value), variant_camera(config, value),
-                      variant_prior(value), variant_count(value)) for name, value in area["variants"].items()]
+                      variant_prior(value), variant_heading(value), variant_count(value))
+                     for name, value in area["variants"].items()]
     jobs = []
     for groups in (base, variants):
         longest = max((count for *_, count in groups), default=0)
         for start in range(0, longest, chunk):
-            for area, variant, operations, camera, prior, count in groups:
+            for area, variant, operations, camera, prior, heading, count in groups:
                 for index in range(start, min(start + chunk, count)):
                     seed = trajectory_seed(config["seed"], area, index)
                     length_m = 1000 * float(np.random.default_rng(seed).uniform(lo, hi))
                     jobs.append({"area": area, "variant": variant, "operations": operations, "camera": camera,
-                                 "prior": prior, "index": index, "seed": seed, "length_m": round(length_m, 1),
+                                 "prior": prior, "heading": heading, "index": index, "seed": seed,
+                                 "length_m": round(length_m, 1),
                                  "id": f"{area}__{variant}__{index:03d}"})
     return jobs
 
@@ -203,4 +205,5 @@ def finished(job: dict) -> bool:
             and result.get("teleport") == job.get("teleport") and result.get("camera", job["camera"]) == job["camera"]
             and all((result.get("prior") or {}).get(key) == (job.get("prior") or {}).get(key)
                     for key in ("radius_m", "yaw_sigma_deg"))
+            and (result.get("heading") or {}).get("sigma_deg") == (job.get("heading") or {}).get("sigma_deg")
             and "error" not in result)

@@ -21,6 +21,7 @@ from PIL import Image
 from tqdm import tqdm
 
 from ...core.atomic import atomic_path, write_text
+from ...core.geometry import wrap_angle
 from ...grid.format import read_grid
 from ...sim.appearance import apply_variant, resolve
 from ...sim.area import load_area
@@ -182,6 +183,18 @@ def prior_argument(area, flight, prior: dict, seed: int) -> tuple[str, dict]:
     return text, drawn
 
 
+def heading_track(flight, heading: dict, seed: int) -> tuple[list[tuple[float, float]], dict]:
+    """The autopilot's heading_t per frame for a flight (config.variant_heading): the true yaw off
+    by a bias drawn once (a compass's calibration and interference) and white noise per frame,
+    each N(0, σ/√2) from a stream of their own, stating σ. Also what was drawn, for the result."""
+    rng = np.random.default_rng([seed, 4])
+    sigma = math.radians(heading["sigma_deg"])
+    bias = float(rng.normal(0.0, sigma / math.sqrt(2)))
+    noise = rng.normal(0.0, sigma / math.sqrt(2), len(flight.yaw))
+    yaws = [(float(wrap_angle(yaw + bias + n)), sigma) for yaw, n in zip(flight.yaw, noise)]
+    return yaws, {"sigma_deg": heading["sigma_deg"], "bias_deg": round(math.degrees(bias), 2)}
+
+
 def run_trajectory(job: dict) -> dict:
     """simulate → LCM log → aerloc_node offline → metrics, for one trajectory; writes
     RESULT.json and RESULT.npz atomically and returns the metrics."""
@@ -198,12 +211,16 @@ def run_trajectory(job: dict) -> dict:
     truth = {"utime": np.array(utimes, dtype=np.int64), "x": flight.x, "y": flight.y, "yaw": flight.yaw}
     result = {key: job[key] for key in ("id", "area", "variant", "index", "seed", "length_m", "camera")}
     result["teleport"] = teleport
+    headings = None
+    if job.get("heading"):
+        headings, result["heading"] = heading_track(flight, job["heading"], job["seed"])
     with tempfile.TemporaryDirectory(prefix="aerloc_flight_", dir=job.get("work_dir")) as work:
         log_in, log_out = Path(work) / "in.lcmlog", Path(work) / "out.lcmlog"
         camera_args = []
         if camera.get("model") == "pinhole":
             pinhole = PinholeFlight(area, flight, camera, job["seed"], grid.footprint_m)
-            write_image_log(log_in, pinhole.frames(), utimes, pinhole.stated_mpp, attitudes=pinhole.attitudes)
+            write_image_log(log_in, pinhole.frames(), utimes, pinhole.stated_mpp, attitudes=pinhole.attitudes,
+                            headings=headings)
             write_calibration(Path(work) / "camera.yaml", pinhole.camera)
             camera_args = ["--camera", str(Path(work) / "camera.yaml")]
             # The diagnostic sees what the node's image branch sees: the rectified working frame.
@@ -211,7 +228,7 @@ def run_trajectory(job: dict) -> dict:
         else:
             frames = render_camera(area, flight, camera["footprint_m"], camera["image_px"], raster=raster)
             mpp = camera["footprint_m"] * flight.scale / camera["image_px"]
-            write_image_log(log_in, frames, utimes, mpp)
+            write_image_log(log_in, frames, utimes, mpp, headings=headings)
         render_s = time.monotonic() - started
         prior_args = []
         if job.get("prior"):

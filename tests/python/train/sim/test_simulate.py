@@ -105,6 +105,16 @@ def test_image_log_carries_each_frames_attitude_just_before_it(tmp_path):
     assert aerloc.image_t.decode(events[3].data).utime == utimes[1] == events[2].timestamp
 
 
+def test_image_log_carries_each_frames_heading_just_before_it(tmp_path):
+    frames = np.zeros((2, 8, 8, 3), np.uint8)
+    utimes = step_utimes(2)
+    write_image_log(tmp_path / "f.lcmlog", frames, utimes, [0.9, 0.9], headings=[(1.0, 0.1), (-2.0, 0.2)])
+    events = list(lcm.EventLog(str(tmp_path / "f.lcmlog"), "r"))
+    assert [e.channel for e in events] == ["AERLOC_HEADING", "AERLOC_IMAGE"] * 2
+    heading = aerloc.heading_t.decode(events[2].data)
+    assert (heading.utime, heading.yaw, heading.yaw_sigma) == (utimes[1], -2.0, 0.2) and events[2].timestamp == utimes[1]
+
+
 def test_cli_writes_an_offline_log_and_rejects_bad_input(tmp_path, capsys):
     demo = Path(__file__).resolve().parents[4] / "demo"
     assert main(["--area", str(demo), "--distance", "60", "--seed", "1", "--truth", str(tmp_path / "t.csv"),

@@ -102,7 +102,7 @@ def test_a_grid_spec_is_a_larger_map_around_the_flight_area(tmp_path):
                                                         "grid_spec": str(tmp_path / "nowhere.yaml")}]))
 
 
-def test_the_prior_config_starts_the_same_flights_from_discs_of_three_radii(tmp_path):
+def test_the_prior_config_starts_the_same_flights_from_discs_of_three_radii_and_with_a_compass(tmp_path):
     configs = REPO_ROOT / "python" / "train" / "configs" / "eval"
     prior, large = (load_eval_config(configs / name) for name in ("large_area_prior.yaml", "large_area.yaml"))
     jobs = plan(prior)
@@ -110,7 +110,11 @@ def test_the_prior_config_starts_the_same_flights_from_discs_of_three_radii(tmp_
     assert priors == {"none": None, "prior_250m": {"radius_m": 250, "yaw_sigma_deg": None},
                       "prior_1km": {"radius_m": 1000, "yaw_sigma_deg": None},
                       "prior_1km_heading": {"radius_m": 1000, "yaw_sigma_deg": 10},
-                      "prior_5km": {"radius_m": 5000, "yaw_sigma_deg": None}}
+                      "prior_5km": {"radius_m": 5000, "yaw_sigma_deg": None},
+                      "prior_1km_compass": {"radius_m": 1000, "yaw_sigma_deg": None}, "compass": None}
+    headings = {job["variant"]: job["heading"] for job in jobs}
+    assert headings["compass"] == headings["prior_1km_compass"] == {"sigma_deg": 10}
+    assert all(headings[name] is None for name in ("none", "prior_250m", "prior_1km", "prior_1km_heading", "prior_5km"))
     assert all(job["operations"] == "none" for job in jobs)  # the base imagery
     flights = {(job["index"], job["seed"], job["length_m"]) for job in plan(large)}
     assert {(job["index"], job["seed"], job["length_m"]) for job in jobs} == flights
@@ -118,3 +122,6 @@ def test_the_prior_config_starts_the_same_flights_from_discs_of_three_radii(tmp_
         load_eval_config(write_config(tmp_path, areas=[{"dir": "demo", "variants": {"p": {"prior_radius_m": -1}}}]))
     with pytest.raises(ConfigError, match="go with a prior_radius_m"):
         load_eval_config(write_config(tmp_path, areas=[{"dir": "demo", "variants": {"p": {"prior_yaw_sigma_deg": 5}}}]))
+    for bad in (0, -3, 120, "10"):
+        with pytest.raises(ConfigError, match="heading_sigma_deg must be in"):
+            load_eval_config(write_config(tmp_path, areas=[{"dir": "demo", "variants": {"h": {"heading_sigma_deg": bad}}}]))

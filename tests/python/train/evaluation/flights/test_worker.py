@@ -85,3 +85,20 @@ def test_a_prior_disc_holds_the_start_uniformly_and_says_where_in_latitude_and_l
         errors.append(fields[3] - np.degrees(0.5))
         assert abs(errors[-1] - recorded["yaw_error_deg"]) < 0.01
     assert abs(np.mean(errors)) < 1.5 and abs(np.std(errors) - 10) < 1.0
+
+
+def test_a_heading_track_is_the_true_yaw_off_by_a_flights_bias_and_each_frames_noise():
+    steps = 2000
+    flight = SimpleNamespace(yaw=np.linspace(-3.0, 3.0, steps))
+    track, recorded = worker.heading_track(flight, {"sigma_deg": 10.0}, 5)
+    assert track == worker.heading_track(flight, {"sigma_deg": 10.0}, 5)[0]  # seeded
+    yaws, sigmas = np.array(track).T
+    assert np.all(sigmas == np.radians(10.0)) and np.all(np.abs(yaws) <= np.pi)
+    errors = np.degrees(np.angle(np.exp(1j * (yaws - flight.yaw))))
+    # Per frame around the flight's bias, with σ/√2 of noise.
+    assert abs(np.mean(errors) - recorded["bias_deg"]) < 0.5
+    assert abs(np.std(errors) - 10 / np.sqrt(2)) < 0.4
+    assert recorded["sigma_deg"] == 10.0
+    # The bias over flights: N(0, σ/√2).
+    biases = [worker.heading_track(flight, {"sigma_deg": 10.0}, seed)[1]["bias_deg"] for seed in range(300)]
+    assert abs(np.mean(biases)) < 1.0 and abs(np.std(biases) - 10 / np.sqrt(2)) < 0.8
