@@ -312,6 +312,35 @@ def test_prior_at_start_and_from_a_prior_message(executable, tmp_path):
     assert np.abs(np.angle(np.exp(1j * (first_yaw - flight.yaw[0])))).mean() < np.radians(15)
 
 
+def test_heading_messages_in_the_log_weigh_the_frames_after_them(executable, tmp_path):
+    # A heading_t 10 ms before every image from the third on, at the true yaw + 90°: the
+    # particles, uniform in yaw over the demo grid, are drawn to it (a heading the camera cannot
+    # confirm; the plumbing, not the filter, is under test). One broken heading is dropped.
+    steps = 6
+    flight = simulate_flight(load_area(REPO_ROOT / "demo"), steps, np.random.default_rng(0))  # image_messages' flight
+    events = []
+    for k, image in enumerate(image_messages(steps)):
+        if k >= 2:
+            heading = aerloc.heading_t()
+            heading.utime = image.utime - 10_000
+            heading.yaw, heading.yaw_sigma = float(flight.yaw[k] + np.pi / 2), np.radians(2.0)
+            events.append((heading.utime, "AERLOC_HEADING", heading.encode()))
+        events.append((image.utime, "AERLOC_IMAGE", image.encode()))
+    broken = aerloc.heading_t()
+    broken.utime, broken.yaw, broken.yaw_sigma = events[0][0] - 1, 0.0, -1.0
+    events.insert(0, (broken.utime, "AERLOC_HEADING", broken.encode()))
+    write_log(tmp_path / "in.lcmlog", events)
+    result = run_offline(executable, tmp_path / "in.lcmlog", tmp_path / "out.lcmlog", *SMALL_FILTER,
+                         "--particles-channel", "AERLOC_PARTICLES")
+    assert result.returncode == 0, result.stderr
+    assert f"frames weighed by a heading {steps - 2}, headings dropped 1" in result.stderr, result.stderr
+    clouds = [aerloc.particles_t.decode(event.data) for event in lcm.EventLog(str(tmp_path / "out.lcmlog"), "r")
+              if event.channel == "AERLOC_PARTICLES"]
+    off = [np.abs(np.angle(np.exp(1j * (np.array(c.yaw) - flight.yaw[k] - np.pi / 2)))) for k, c in enumerate(clouds)]
+    assert np.mean(off[1] < np.radians(10)) < 0.2  # before any heading: yaw all round the circle
+    assert np.mean(off[-1] < np.radians(10)) > 0.9
+
+
 def test_a_prior_outside_the_grid_is_refused(executable, tmp_path):
     write_log(tmp_path / "in.lcmlog", [(image.utime, "AERLOC_IMAGE", image.encode()) for image in image_messages(1)])
     result = run_offline(executable, tmp_path / "in.lcmlog", tmp_path / "out.lcmlog", "--prior", "0,0,100")

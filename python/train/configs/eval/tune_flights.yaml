@@ -20,3 +20,7 @@ examples: 5
 areas:
   - spec: python/train/configs/areas/tune/train_a.yaml
     trajectories: 60
+    variants:
+      # The same flights with the autopilot's heading at every frame (heading_sigma_deg, docs/heading.md):
+      # what chose --heading-flat-sigmas.
+      compass: {trajectories: 60, heading_sigma_deg: 10}
