@@ -108,6 +108,43 @@ cv::Mat render_tilted(const aerloc::NorthUpRaster& r, const aerloc::CameraModel&
   return raw;
 }
 
+// The flight of --tilt-walk and --tilt-sweep: straight through the mosaic's centre, heading 30°
+// north of east, turning slowly; the true motion between consecutive frames.
+struct SweepFlight {
+  double x, y, yaw, last_x, last_y, last_yaw;
+  SweepFlight(const aerloc::NorthUpRaster& mosaic, const SweepParams& p) : yaw(30 * kDeg) {
+    const double cx = mosaic.x0 + mosaic.image.cols * mosaic.gsd / 2, cy = mosaic.y0 - mosaic.image.rows * mosaic.gsd / 2;
+    x = cx - 0.5 * p.frames * p.speed * std::cos(yaw);
+    y = cy - 0.5 * p.frames * p.speed * std::sin(yaw);
+    last_x = x, last_y = y, last_yaw = yaw;
+  }
+  void advance(const SweepParams& p) {
+    last_x = x, last_y = y, last_yaw = yaw;
+    x += p.speed * std::cos(yaw);
+    y += p.speed * std::sin(yaw);
+    yaw += p.turn_deg * kDeg;
+  }
+  // The true motion from the previous frame in the body frame there: forward, left.
+  std::pair<double, double> motion() const {
+    const double dx = x - last_x, dy = y - last_y, c = std::cos(last_yaw), s = std::sin(last_yaw);
+    return {c * dx + s * dy, -s * dx + c * dy};
+  }
+};
+
+// The odometry's motions against the true ones.
+struct OdometryScore {
+  int pairs = 0, valid = 0, close = 0;  // close: within 1 m
+  std::vector<double> errors;
+  void add(const aerloc::OdometryResult& r, const std::pair<double, double>& truth) {
+    ++pairs;
+    if (!r.valid) return;
+    ++valid;
+    errors.push_back(std::hypot(r.forward_m - truth.first, r.left_m - truth.second));
+    close += errors.back() <= 1.0;
+  }
+  std::string median_error() const { return errors.empty() ? "-" : std::to_string(median(errors)).substr(0, 4); }
+};
+
 // The evaluation's tilt camera: 800 × 600 px, fov_deg across, no distortion.
 aerloc::CameraModel tilt_camera(const SweepParams& p) {
   aerloc::CameraModel camera;
@@ -144,18 +181,15 @@ int tilt_walk(const SweepParams& p, const aerloc::NadirRectifierParams& rp, doub
               rp.working_size.width, rp.working_size.height, rp.working_metres_per_pixel, CV_VERSION);
   std::printf("| attitude | odometry valid %% | within 1 m %% | median error m | attitude error median ° | p90 ° | "
               "estimator CPU ms median | p90 |\n|---|---:|---:|---:|---:|---:|---:|---:|\n");
-  const double cx = mosaic.x0 + mosaic.image.cols * mosaic.gsd / 2, cy = mosaic.y0 - mosaic.image.rows * mosaic.gsd / 2;
   for (const char* source : {"true (attitude_t)", "from the frames", "level (none)"}) {
     aerloc::NadirRectifier rectifier(camera, rp);
     aerloc::HomographyOdometry odometry;
     aerloc::VisualAttitude visual(camera);
-    double yaw = 30 * kDeg, x = cx - 0.5 * p.frames * p.speed * std::cos(yaw),
-           y = cy - 0.5 * p.frames * p.speed * std::sin(yaw);
-    double last_x = x, last_y = y, last_yaw = yaw;
-    int pairs = 0, valid = 0, close = 0;
-    std::vector<double> errors, attitude_errors, cpu;
-    for (int k = 0; k < p.frames; ++k) {
-      const cv::Mat raw = render_tilted(mosaic, camera, x, y, yaw, p.altitude, walk[k].roll_rad, walk[k].pitch_rad);
+    SweepFlight f(mosaic, p);
+    OdometryScore score;
+    std::vector<double> attitude_errors, cpu;
+    for (int k = 0; k < p.frames; ++k, f.advance(p)) {
+      const cv::Mat raw = render_tilted(mosaic, camera, f.x, f.y, f.yaw, p.altitude, walk[k].roll_rad, walk[k].pitch_rad);
       aerloc::Attitude used = walk[k];
       if (source[0] == 'f') {
         const double c0 = thread_cpu_ms();
@@ -172,24 +206,10 @@ int tilt_walk(const SweepParams& p, const aerloc::NadirRectifierParams& rp, doub
         odometry.reset();
       else
         r = odometry.update(w.image, w.metres_per_pixel, w.valid_mask);
-      if (k > 0) {
-        const double dx = x - last_x, dy = y - last_y, c = std::cos(last_yaw), s = std::sin(last_yaw);
-        const double forward = c * dx + s * dy, left = -s * dx + c * dy;
-        ++pairs;
-        if (r.valid) {
-          ++valid;
-          const double e = std::hypot(r.forward_m - forward, r.left_m - left);
-          errors.push_back(e);
-          close += e <= 1.0;
-        }
-      }
-      last_x = x, last_y = y, last_yaw = yaw;
-      x += p.speed * std::cos(yaw);
-      y += p.speed * std::sin(yaw);
-      yaw += p.turn_deg * kDeg;
+      if (k > 0) score.add(r, f.motion());
     }
-    std::printf("| %s | %.1f | %.1f | %s | %.2f | %.2f | %s | %s |\n", source, 100.0 * valid / pairs,
-                100.0 * close / pairs, errors.empty() ? "-" : std::to_string(median(errors)).substr(0, 4).c_str(),
+    std::printf("| %s | %.1f | %.1f | %s | %.2f | %.2f | %s | %s |\n", source, 100.0 * score.valid / score.pairs,
+                100.0 * score.close / score.pairs, score.median_error().c_str(),
                 median(attitude_errors), p90(attitude_errors),
                 cpu.empty() ? "-" : std::to_string(median(cpu)).substr(0, 5).c_str(),
                 cpu.empty() ? "-" : std::to_string(p90(cpu)).substr(0, 5).c_str());
@@ -219,7 +239,6 @@ int tilt_sweep(const SweepParams& p, aerloc::NadirRectifierParams rp) {
               p.attitude_input ? "rectified with the true attitude" : "no attitude input: rectified as if level");
   std::printf("| tilt | direction | frames: embedding / odometry only / none | coverage mean | odometry valid %% | within 1 m %% | median error m | "
               "rectify CPU ms median |\n|---:|---|---|---:|---:|---:|---:|---:|\n");
-  const double cx = mosaic.x0 + mosaic.image.cols * mosaic.gsd / 2, cy = mosaic.y0 - mosaic.image.rows * mosaic.gsd / 2;
   for (const double tilt_deg : {0.0, 10.0, 20.0, 25.0, 28.0, 30.0, 35.0, 40.0, 45.0, 50.0, 55.0, 60.0}) {
     for (const char* direction : {"roll", "pitch", "both"}) {
       const double t = tilt_deg * kDeg;
@@ -229,18 +248,15 @@ int tilt_sweep(const SweepParams& p, aerloc::NadirRectifierParams rp) {
       const double pitch0 = direction[0] == 'p' ? t : direction[0] == 'r' ? 0.0 : both;
       aerloc::NadirRectifier rectifier(camera, rp);
       aerloc::HomographyOdometry odometry(op);
-      // Straight through the mosaic's centre, heading 30° north of east, turning slowly.
-      double yaw = 30 * kDeg, x = cx - 0.5 * p.frames * p.speed * std::cos(yaw),
-             y = cy - 0.5 * p.frames * p.speed * std::sin(yaw);
-      double last_x = x, last_y = y, last_yaw = yaw;
-      int pairs = 0, valid = 0, close = 0;
+      SweepFlight f(mosaic, p);
+      OdometryScore score;
       double coverage = 0;
-      std::vector<double> errors, cpu;
+      std::vector<double> cpu;
       int views[3] = {0, 0, 0};  // frames rectified for the embedding, for the odometry only, not at all
-      for (int k = 0; k < p.frames; ++k) {
+      for (int k = 0; k < p.frames; ++k, f.advance(p)) {
         const double sway = 0.5 * kDeg * std::sin(0.9 * k);
         const aerloc::Attitude attitude{roll0 + sway, pitch0 - sway};
-        const cv::Mat raw = render_tilted(mosaic, camera, x, y, yaw, p.altitude, attitude.roll_rad, attitude.pitch_rad);
+        const cv::Mat raw = render_tilted(mosaic, camera, f.x, f.y, f.yaw, p.altitude, attitude.roll_rad, attitude.pitch_rad);
         const double c0 = thread_cpu_ms();
         const aerloc::RectifiedFrame w =
             rectifier.rectify(raw, p.attitude_input ? attitude : aerloc::Attitude{0.0, 0.0}, scale);
@@ -252,27 +268,12 @@ int tilt_sweep(const SweepParams& p, aerloc::NadirRectifierParams rp) {
           odometry.reset();  // as Localiser::predict_only
         else
           r = odometry.update(w.image, w.metres_per_pixel, p.mask ? w.valid_mask : cv::Mat());
-        if (k > 0) {
-          // The true motion in the body frame at k − 1.
-          const double dx = x - last_x, dy = y - last_y, c = std::cos(last_yaw), s = std::sin(last_yaw);
-          const double forward = c * dx + s * dy, left = -s * dx + c * dy;
-          ++pairs;
-          if (r.valid) {
-            ++valid;
-            const double e = std::hypot(r.forward_m - forward, r.left_m - left);
-            errors.push_back(e);
-            close += e <= 1.0;
-          }
-        }
-        last_x = x, last_y = y, last_yaw = yaw;
-        x += p.speed * std::cos(yaw);
-        y += p.speed * std::sin(yaw);
-        yaw += p.turn_deg * kDeg;
+        if (k > 0) score.add(r, f.motion());
       }
       std::printf("| %.0f° | %s | %d / %d / %d | %.2f | %.1f | %.1f | %s | %.2f |\n", tilt_deg, direction, views[0],
                   views[1], views[2],
-                  coverage / p.frames, 100.0 * valid / pairs, 100.0 * close / pairs,
-                  errors.empty() ? "-" : std::to_string(median(errors)).substr(0, 4).c_str(), median(cpu));
+                  coverage / p.frames, 100.0 * score.valid / score.pairs, 100.0 * score.close / score.pairs,
+                  score.median_error().c_str(), median(cpu));
     }
   }
   return 0;
