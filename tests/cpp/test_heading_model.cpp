@@ -14,7 +14,8 @@ constexpr double kDeg = kPi / 180.0;
 
 TEST(HeadingModel, FlatWithinTheCompasssUncertaintyAGaussianTailBeyond) {
   const aerloc::Heading h{170 * kDeg, 10 * kDeg};
-  const aerloc::HeadingModelParams p;  // flat within 2σ
+  aerloc::HeadingModelParams p;
+  p.flat_sigmas = 2.0;
   for (double yaw : {170.0, 155.0, 185.0, 150.0, -170.0})  // −170° is 20° from 170°, across ±π
     EXPECT_NEAR(aerloc::heading_log_likelihood(yaw * kDeg, h, p), 0.0, 1e-12) << yaw;
   // One sigma beyond the flat part, either way.
@@ -26,4 +27,8 @@ TEST(HeadingModel, FlatWithinTheCompasssUncertaintyAGaussianTailBeyond) {
   gaussian.flat_sigmas = 0.0;  // the plain Gaussian
   EXPECT_NEAR(aerloc::heading_log_likelihood(160 * kDeg, h, gaussian), -0.5, 1e-12);
   EXPECT_NEAR(aerloc::heading_log_likelihood(150 * kDeg, h, gaussian), -2.0, 1e-12);
+  // The default, chosen on the train-tile flights (docs/heading.md): flat within 3σ.
+  EXPECT_EQ(aerloc::HeadingModelParams{}.flat_sigmas, 3.0);
+  EXPECT_NEAR(aerloc::heading_log_likelihood(140 * kDeg, h, {}), 0.0, 1e-12);
+  EXPECT_NEAR(aerloc::heading_log_likelihood(130 * kDeg, h, {}), -0.5, 1e-12);
 }

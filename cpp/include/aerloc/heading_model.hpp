@@ -29,7 +29,7 @@ struct HeadingModelParams {
   /// frame, pull the cloud's yaw onto the bias, and every odometry step would then be turned by
   /// it (measured: docs/heading.md). Flat over the compass's own uncertainty, it only rules out
   /// what the compass rules out: the half-turned and the far-turned hypotheses.
-  double flat_sigmas = 2.0;
+  double flat_sigmas = 3.0;
 };
 
 /// log p(heading | particle yaw ψ) = −½ (max(0, |wrap(ψ − yaw)| − flat_sigmas·σ) / σ)², up to a

@@ -234,7 +234,7 @@ TEST_F(NodeTest, ARecentHeadingWeighsTheFrameAStaleOrBrokenOneDoesNot) {
   send(frame(2'000'000));
   EXPECT_EQ(node().counters().headings_used, 0);
   EXPECT_EQ(node().counters().headings_dropped, 2);
-  // Frame 3, 50 ms after a heading of 90° ± 1.1° (flat within ± 2.3°): the particles, uniform in
+  // Frame 3, 50 ms after a heading of 90° ± 1.1° (flat within ± 3.4°): the particles, uniform in
   // yaw, are weighed by it, and the cloud drawn from them is near 90°.
   heading(2'950'000, kPi / 2, 0.02);
   drain();
