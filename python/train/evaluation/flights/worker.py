@@ -77,6 +77,17 @@ def node_view(frame: np.ndarray, metres_per_pixel: float, footprint_m: float, si
     return np.asarray(Image.fromarray(frame[top:top + side, left:left + side]).resize((size, size), Image.BOX))
 
 
+def diagnostic_every(job: dict) -> int:
+    """The embedding diagnostic's frame interval for a job (0: none). A pinhole camera without
+    attitude input has none: the node rectifies its frames with the attitude it estimates from
+    them (--visual-attitude), which the harness does not see, and a diagnostic of the frame
+    rectified as if level would describe another view than the node's."""
+    camera = job["camera"]
+    if camera.get("model") == "pinhole" and not camera["attitude_input"]:
+        return 0
+    return job["embedding_every"]
+
+
 def embedding_diagnostic(frames: np.ndarray, flight, grid, grid_flat: np.ndarray, model: str, every: int,
                          metres_per_pixel: np.ndarray) -> dict:
     """How well the image branch finds the true place on this area's grid, every ``every`` frames.
@@ -285,7 +296,7 @@ def run_trajectory(job: dict) -> dict:
         })
         if flight.teleport_step is not None:
             result.update(teleport_m=flight.teleport_m, **recovery_metrics(errors, flags, flight.teleport_step))
-        diagnostic = embedding_diagnostic(frames, flight, grid, grid_flat, job["model"], job["embedding_every"],
+        diagnostic = embedding_diagnostic(frames, flight, grid, grid_flat, job["model"], diagnostic_every(job),
                                           np.broadcast_to(mpp, len(flight)))
         ranks = diagnostic.get("embedding_rank", [])
         result["embedding_median_rank"] = float(np.median(ranks)) if ranks else None

@@ -102,3 +102,13 @@ def test_a_heading_track_is_the_true_yaw_off_by_a_flights_bias_and_each_frames_n
     # The bias over flights: N(0, σ/√2).
     biases = [worker.heading_track(flight, {"sigma_deg": 10.0}, seed)[1]["bias_deg"] for seed in range(300)]
     assert abs(np.mean(biases)) < 1.0 and abs(np.std(biases) - 10 / np.sqrt(2)) < 0.8
+
+
+def test_no_embedding_diagnostic_of_a_view_the_node_does_not_see():
+    section = {"model": "pinhole", "width": 160, "height": 120, "fov_deg": 90, "altitude_m": 200, "tilt_walk_deg": 10}
+    with_attitude = {"camera": camera_config(section, "test"), "embedding_every": 5}
+    assert worker.diagnostic_every(with_attitude) == 5
+    without = {"camera": camera_config({**section, "attitude_input": False}, "test"), "embedding_every": 5}
+    assert worker.diagnostic_every(without) == 0
+    ideal = {"camera": {"footprint_m": 115.2, "image_px": 128}, "embedding_every": 3}
+    assert worker.diagnostic_every(ideal) == 3
