@@ -155,14 +155,19 @@ aerloc::CameraModel tilt_camera(const SweepParams& p) {
   return camera;
 }
 
-// --tilt-walk: one row per source of the attitude.
-int tilt_walk(const SweepParams& p, const aerloc::NadirRectifierParams& rp, double limit_deg) {
-  aerloc::NorthUpRaster mosaic;
+// The aerial mosaic both runs fly over (exit 1 when it cannot be read).
+aerloc::NorthUpRaster sweep_mosaic(const SweepParams& p) {
   try {
-    mosaic = aerloc_bench::load_area_aerial(p.area_dir);
+    return aerloc_bench::load_area_aerial(p.area_dir);
   } catch (const std::exception& e) {
     kCli.fail(e.what(), 1);
   }
+  return {};
+}
+
+// --tilt-walk: one row per source of the attitude.
+int tilt_walk(const SweepParams& p, const aerloc::NadirRectifierParams& rp, double limit_deg) {
+  const aerloc::NorthUpRaster mosaic = sweep_mosaic(p);
   const aerloc::CameraModel camera = tilt_camera(p);
   aerloc::GroundScale scale;
   scale.altitude_m = p.altitude;
@@ -219,12 +224,7 @@ int tilt_walk(const SweepParams& p, const aerloc::NadirRectifierParams& rp, doub
 
 // --tilt-sweep: one row per tilt and direction.
 int tilt_sweep(const SweepParams& p, aerloc::NadirRectifierParams rp) {
-  aerloc::NorthUpRaster mosaic;
-  try {
-    mosaic = aerloc_bench::load_area_aerial(p.area_dir);
-  } catch (const std::exception& e) {
-    kCli.fail(e.what(), 1);
-  }
+  const aerloc::NorthUpRaster mosaic = sweep_mosaic(p);
   const aerloc::CameraModel camera = tilt_camera(p);
   aerloc::GroundScale scale;
   scale.altitude_m = p.altitude;
