@@ -11,3 +11,7 @@ embedding_every: 0
 areas:
   - spec: python/train/configs/areas/tune/train_a.yaml
     trajectories: 40
+    variants:
+      # The same flights with the autopilot's heading at every frame (docs/heading.md): recovery
+      # with a compass.
+      compass: {trajectories: 40, heading_sigma_deg: 10}
