@@ -48,6 +48,22 @@ const char* sigabbrev(int signal) { return signal == SIGINT ? "SIGINT" : signal 
 // cannot flood the log too; every case is counted.
 bool log_this(long long count) { return count <= 20 || count % 1000 == 0; }
 
+// Decodes a message from the autopilot's side (attitude_t, heading_t, prior_t: `what` names it)
+// into `m`. One that does not decode, or whose `check(m)` names a problem, is counted in
+// `dropped` and logged; returns whether `m` is usable.
+template <class Message, class Check>
+bool accept(const lcm::ReceiveBuffer* rbuf, const std::string& channel, const char* what, long long& dropped,
+            Message& m, Check check) {
+  const bool decoded =
+      m.decode(rbuf->data, 0, static_cast<int>(rbuf->data_size)) == static_cast<int>(rbuf->data_size);
+  const std::string problem = decoded ? check(m) : std::string("not an aerloc.") + what + "_t";
+  if (problem.empty()) return true;
+  if (log_this(++dropped))
+    std::fprintf(stderr, "aerloc_node: dropped %s on %s (utime %lld): %s\n", what, channel.c_str(),
+                 static_cast<long long>(decoded ? m.utime : 0), problem.c_str());
+  return false;
+}
+
 constexpr double kDegreesPerRadian = 180.0 / 3.14159265358979323846;
 
 // The channels the node reads, for the ready line.
@@ -150,45 +166,25 @@ void Node::subscribe(lcm::LCM& in) {
 
 void Node::on_attitude(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
   aerloc::attitude_t m{};
-  const bool decoded =
-      m.decode(rbuf->data, 0, static_cast<int>(rbuf->data_size)) == static_cast<int>(rbuf->data_size);
-  const std::string problem = decoded ? attitude_problem(m) : "not an aerloc.attitude_t";
-  if (!problem.empty()) {
-    if (log_this(++c_.attitude_dropped))
-      std::fprintf(stderr, "aerloc_node: dropped attitude on %s (utime %lld): %s\n", channel.c_str(),
-                   static_cast<long long>(decoded ? m.utime : 0), problem.c_str());
-    return;
-  }
-  attitudes_.insert(AttitudeSample{m.utime, {m.roll, m.pitch}, m.altitude_agl});
+  if (accept(rbuf, channel, "attitude", c_.attitude_dropped, m, attitude_problem))
+    attitudes_.insert(AttitudeSample{m.utime, {m.roll, m.pitch}, m.altitude_agl});
 }
 
 void Node::on_heading(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
   aerloc::heading_t m{};
-  const bool decoded =
-      m.decode(rbuf->data, 0, static_cast<int>(rbuf->data_size)) == static_cast<int>(rbuf->data_size);
-  const std::string problem = decoded ? heading_problem(m) : "not an aerloc.heading_t";
-  if (!problem.empty()) {
-    if (log_this(++c_.headings_dropped))
-      std::fprintf(stderr, "aerloc_node: dropped heading on %s (utime %lld): %s\n", channel.c_str(),
-                   static_cast<long long>(decoded ? m.utime : 0), problem.c_str());
-    return;
-  }
-  headings_.insert(HeadingSample{m.utime, {m.yaw, m.yaw_sigma}});
+  if (accept(rbuf, channel, "heading", c_.headings_dropped, m, heading_problem))
+    headings_.insert(HeadingSample{m.utime, {m.yaw, m.yaw_sigma}});
 }
 
 void Node::on_prior(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
   aerloc::prior_t m{};
-  const bool decoded =
-      m.decode(rbuf->data, 0, static_cast<int>(rbuf->data_size)) == static_cast<int>(rbuf->data_size);
-  const Prior prior = prior_from_message(m);
-  double x = 0.0, y = 0.0;
-  const std::string problem = decoded ? prior_problem(prior, geo_, grid_bounds_, &x, &y) : "not an aerloc.prior_t";
-  if (!problem.empty()) {
-    if (log_this(++c_.priors_dropped))
-      std::fprintf(stderr, "aerloc_node: dropped prior on %s (utime %lld): %s\n", channel.c_str(),
-                   static_cast<long long>(decoded ? m.utime : 0), problem.c_str());
-    return;
-  }
+  Prior prior;
+  const auto check = [&](const aerloc::prior_t& message) {
+    prior = prior_from_message(message);
+    double x = 0.0, y = 0.0;
+    return prior_problem(prior, geo_, grid_bounds_, &x, &y);
+  };
+  if (!accept(rbuf, channel, "prior", c_.priors_dropped, m, check)) return;
   if (pending_prior_) ++c_.priors_replaced;
   pending_prior_ = prior;
   pending_prior_utime_ = m.utime;

@@ -79,9 +79,8 @@ VisualAttitudeResult VisualAttitude::update(const cv::Mat& raw) {
     pixels.emplace_back(static_cast<float>((k.pt.x + 0.5) / s - 0.5), static_cast<float>((k.pt.y + 0.5) / s - 0.5));
   if (!pixels.empty()) cv::undistortPoints(pixels, points, camera.camera_matrix, camera.distortion);
 
-  const bool had_previous = has_previous_;
   std::vector<cv::Point2f> before, after;
-  if (had_previous && !descriptors.empty() && !previous_descriptors_.empty()) {
+  if (has_previous_ && !descriptors.empty() && !previous_descriptors_.empty()) {
     std::vector<std::vector<cv::DMatch>> knn;
     matcher_.knnMatch(previous_descriptors_, descriptors, knn, 2);
     for (const auto& m : knn)
