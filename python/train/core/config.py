@@ -73,14 +73,16 @@ DEFAULTS: dict = {
         "embedding_dim": 16,
         "radius": 32.0,
         # backbone "resnet" (the keys below) or "efficientnet_lite0" (pretrained, stages, head);
-        # pooling "average" or "flatten" (train.embedding.model.EmbeddingBranch).
+        # pooling "average" or "flatten" (train.embedding.model.EmbeddingBranch); quarter_turns
+        # None, or {invariant: I, sign: S}: a descriptor that turns with the crop
+        # (train.embedding.quarter_turn).
         "image": {"backbone": "resnet", "pretrained": False, "stages": 7, "head": True,
-                  "pooling": "average",
+                  "pooling": "average", "quarter_turns": None,
                   "block": "basic", "stem_width": 32, "stem_kernel": 7, "stem_pool": False,
                   "widths": [32, 64, 128, 256], "blocks": [1, 1, 1, 1],
                   "mean": [0.485, 0.456, 0.406], "std": [0.229, 0.224, 0.225]},
         "map": {"backbone": "resnet", "pretrained": False, "stages": 7, "head": True,
-                "pooling": "average",
+                "pooling": "average", "quarter_turns": None,
                 "block": "basic", "stem_width": 32, "stem_kernel": 7, "stem_pool": False,
                 "widths": [32, 64, 128, 256], "blocks": [1, 1, 1, 1],
                 "mean": [0.485, 0.456, 0.406], "std": [0.229, 0.224, 0.225]},

@@ -26,6 +26,7 @@ from ..terrain import export as terrain_export
 from ..training.onnx_io import ExportError, export_branch, load_run, sha256, weights_version
 from .data import TileStore, evaluation_poses, render_poses
 from .model import EmbeddingModel
+from .quarter_turn import METADATA_KEY as QUARTER_TURNS_KEY, QuarterTurns
 
 BRANCHES = {"image": "image.onnx", "map": "map.onnx"}
 MODEL_YAML = "model.yaml"
@@ -46,7 +47,15 @@ def branch_metadata(branch_name: str, config: dict, version: str) -> dict[str, s
         "aerloc.embedding_dim": str(model["embedding_dim"]),
         "aerloc.radius": f"{model['radius']:g}",
         "aerloc.model_version": version,
-    }
+    } | quarter_turn_metadata(branch_name, config)
+
+
+def quarter_turn_metadata(branch_name: str, config: dict) -> dict[str, str]:
+    """``aerloc.quarter_turns`` for a branch whose descriptors turn with the crop (the grid
+    describes a quarter of its orientations and turns the rest: train.grid.build)."""
+    turns = QuarterTurns.from_config(config["model"][branch_name].get("quarter_turns"),
+                                     config["model"]["embedding_dim"])
+    return {QUARTER_TURNS_KEY: turns.metadata()} if turns else {}
 
 
 def onnx_descriptors(path: Path, input_name: str, views: torch.Tensor) -> np.ndarray:

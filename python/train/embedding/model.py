@@ -10,6 +10,7 @@ from torch import nn
 
 from .efficientnet import EfficientNetLite0
 from .loss import embedding_loss
+from .quarter_turn import QuarterTurns, turn_crops
 
 
 def conv_bn(in_ch: int, out_ch: int, kernel: int, stride: int = 1) -> nn.Sequential:
@@ -102,7 +103,11 @@ class EmbeddingBranch(nn.Module):
     ``pooling``: ``average`` (global average pooling, the skeleton's) discards where features
     lie, and with it most of what tells a place from itself turned by 90° or 180° (street grids
     look alike in every direction); ``flatten`` keeps the final S/8 × S/8 feature map's layout
-    in the projection, so a turned view gives another descriptor (issue 13)."""
+    in the projection, so a turned view gives another descriptor (issue 13).
+
+    ``quarter_turns`` (``{invariant: I, sign: S}``, optional): the branch describes the crop at
+    its four quarter turns and projects them so that a turn acts on the descriptor by a fixed
+    rotation (train.embedding.quarter_turn); it costs four passes per crop."""
 
     def __init__(self, config: dict, embedding_dim: int, radius: float, input_px: int):
         super().__init__()
@@ -117,6 +122,7 @@ class EmbeddingBranch(nn.Module):
             features *= self.feature_cells(input_px)
         self.projection = nn.Linear(features, embedding_dim)
         self.radius = radius
+        self.quarter_turns = QuarterTurns.from_config(config.get("quarter_turns"), embedding_dim)
 
     @torch.no_grad()
     def feature_cells(self, input_px: int) -> int:
@@ -127,12 +133,21 @@ class EmbeddingBranch(nn.Module):
         return shape[2] * shape[3]
 
     def forward(self, rgb):
+        if self.quarter_turns is None:
+            x = self.unnormalised(rgb)
+        else:
+            turned = torch.cat([turn_crops(rgb, k) for k in range(4)])
+            x = self.quarter_turns.project(self.unnormalised(turned).unflatten(0, (4, -1)))
+        # F.normalize exports to ONNX ops OpenCV 4.6 loads (a sum()-based norm does not).
+        return F.normalize(x, dim=1) * self.radius
+
+    def unnormalised(self, rgb):
+        """h: the projection of the features, before any quarter-turn projection and the sphere."""
         x = self.features((rgb - self.mean) / self.std)
         x = self.projection(x.mean(dim=(2, 3)) if self.pooling == "average" else x.flatten(1))
         if x.dtype != torch.float32:  # bf16 under autocast; the fp32 export emits no Cast
             x = x.float()
-        # F.normalize exports to ONNX ops OpenCV 4.6 loads (a sum()-based norm does not).
-        return F.normalize(x, dim=1) * self.radius
+        return x
 
 
 class EmbeddingModel(nn.Module):
@@ -158,9 +173,14 @@ class EmbeddingModel(nn.Module):
         """Eq. 1 over the batch; map rows beyond the first len(location) are the sampler's
         rotation and shift negatives (data.TripletBatchSampler)."""
         n, cfg = len(location), self.loss_config
-        return embedding_loss(output["map"][:n], output["image"], location, cfg["alpha"],
-                              cfg["intra_weight"], cfg["reduction"],
-                              negative_map_desc=output["map"][n:])
+        maps = output["map"]
+        negatives = maps[n:]
+        if self.map.quarter_turns is not None:
+            # Every map at its three other quarter turns, for free: f(Rᵏx) = Dᵏ f(x).
+            negatives = torch.cat([negatives] + [self.map.quarter_turns.act(maps, k)
+                                                 for k in (1, 2, 3)])
+        return embedding_loss(maps[:n], output["image"], location, cfg["alpha"],
+                              cfg["intra_weight"], cfg["reduction"], negative_map_desc=negatives)
 
     @staticmethod
     def metrics(output: dict, fractions=(0.01, 0.05)) -> dict:

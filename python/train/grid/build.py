@@ -42,6 +42,7 @@ from ..core.atomic import atomic_path, check_output, write_text
 from ..core.geometry import GeoTransform, render_node_views
 from ..core.raster import MapRaster, parse_crs, raster_tensor, read_map_raster
 from ..sim.area import load_area_map
+from ..embedding.quarter_turn import METADATA_KEY as QUARTER_TURNS_KEY, QuarterTurns
 from .distributed import cluster_client, completed, threads_per_local_worker
 from .format import DTYPE_CODES, DescriptorGrid, write_grid
 
@@ -64,6 +65,9 @@ class MapModel:
     input_px: int
     radius: float
     sha256: str
+    # How a quarter turn acts on the descriptors (train.embedding.quarter_turn); None when the
+    # model's descriptors do not turn with the map.
+    quarter_turns: QuarterTurns | None = None
 
     @classmethod
     def load(cls, path: Path, threads: int = 0) -> "MapModel":
@@ -77,7 +81,9 @@ class MapModel:
         options = onnxruntime.SessionOptions()
         options.intra_op_num_threads = threads
         session = onnxruntime.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
-        return cls(session, float(footprint), int(input_px), float(radius), sha256(path))
+        turns = QuarterTurns.from_metadata(metadata.get(QUARTER_TURNS_KEY),
+                                           int(metadata.get("aerloc.embedding_dim", 0)))
+        return cls(session, float(footprint), int(input_px), float(radius), sha256(path), turns)
 
     def describe(self, views: np.ndarray) -> np.ndarray:
         (out,) = self.session.run(None, {self.session.get_inputs()[0].name: views})
@@ -163,14 +169,22 @@ def describe_rows(raster: torch.Tensor, transform: GeoTransform, lattice: Lattic
     (train.core.geometry.render_node_views), so a node's descriptors do not depend on how the
     rows are cut into chunks or batches."""
     x, y = lattice.row_positions(rows)
-    yaws = np.arange(orientations) * 2 * math.pi / orientations
+    # A model whose descriptors turn with the map describes the first quarter of the yaws; the
+    # rest are its quarter turns, D^k f (train.embedding.quarter_turn), at no cost.
+    turns = model.quarter_turns if orientations % 4 == 0 else None
+    described = orientations // 4 if turns else orientations
+    yaws = np.arange(described) * 2 * math.pi / orientations
     nodes_per_batch = max(1, batch_views // orientations)
     out = []
     for start in range(0, len(x), nodes_per_batch):
         nodes = slice(start, start + nodes_per_batch)
         views = render_node_views(raster, transform, x[nodes], y[nodes], yaws, model.footprint_m, model.input_px)
         out.append(model.describe(views.numpy().astype(np.float32)))
-    return np.concatenate(out).reshape(len(rows), lattice.width, orientations, -1)
+    desc = np.concatenate(out).reshape(len(rows) * lattice.width, described, -1)
+    if turns:  # orientation k·Θ/4 + j is yaw j·2π/Θ turned by k quarter turns
+        first = torch.from_numpy(desc)
+        desc = torch.cat([turns.act(first, k) for k in range(4)], dim=1).numpy()
+    return desc.reshape(len(rows), lattice.width, orientations, -1)
 
 
 ROWS_PER_CHUNK = 4  # lattice rows per resumable chunk, and per task on a cluster

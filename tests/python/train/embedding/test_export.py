@@ -61,6 +61,26 @@ def test_export_matches_torch_on_real_crops(real_crop_setup, tmp_path):
     assert saved["training_config"] == config
 
 
+def test_a_map_branch_that_turns_with_the_map_exports_its_turns(real_crop_setup, tmp_path):
+    config, _, views = real_crop_setup
+    config["model"]["map"]["quarter_turns"] = {"invariant": 4, "sign": 2}
+    torch.manual_seed(0)
+    model = EmbeddingModel.build(config)
+    out = tmp_path / "models"
+    card = export.export_models(model, config, out, views)
+    assert card["onnx"]["map"]["parity_max_abs_diff"] <= 1e-4
+    assert read_metadata(out / "map.onnx")["aerloc.quarter_turns"] == "invariant=4,sign=2"
+    assert "aerloc.quarter_turns" not in read_metadata(out / "image.onnx")
+    # The exported graph turns its descriptor with the crop, for any batch size.
+    session = onnxruntime.InferenceSession(str(out / "map.onnx"), providers=["CPUExecutionProvider"])
+    crops = views["map"][:3].numpy()
+    turned = np.ascontiguousarray(np.rot90(crops, -1, axes=(2, 3)))
+    desc, desc_turned = (session.run(None, {"map": batch})[0] for batch in (crops, turned))
+    np.testing.assert_allclose(desc_turned[:, :4], desc[:, :4], atol=1e-3)
+    np.testing.assert_allclose(desc_turned[:, 4:6], -desc[:, 4:6], atol=1e-3)
+    np.testing.assert_allclose(desc_turned[:, 6::2], -desc[:, 7::2], atol=1e-3)
+
+
 def test_induced_mismatch_fails_and_leaves_no_file(real_crop_setup, tmp_path, monkeypatch):
     config, model, views = real_crop_setup
     exact = export.onnx_descriptors

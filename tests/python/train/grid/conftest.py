@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from train.core.raster import MapRaster
+from train.embedding.quarter_turn import METADATA_KEY, QuarterTurns, turn_crops
 from train.sim.area import load_area
 
 AREA_DIR = Path(__file__).resolve().parents[4] / "demo"
@@ -24,19 +25,38 @@ class TinyMapNet(torch.nn.Module):
         return torch.nn.functional.normalize(self.project(self.features(x / 255.0)), dim=1) * 32
 
 
-@pytest.fixture(scope="module")
-def models(tmp_path_factory):
-    directory = tmp_path_factory.mktemp("models")
-    net = TinyMapNet()
+class TinyTurningMapNet(TinyMapNet):
+    """TinyMapNet whose descriptor turns with the crop (train.embedding.quarter_turn)."""
+
+    turns = QuarterTurns(16, invariant=4, sign=2)
+
+    def forward(self, x):
+        h = self.project(self.features(torch.cat([turn_crops(x, k) for k in range(4)]) / 255.0))
+        return torch.nn.functional.normalize(self.turns.project(h.unflatten(0, (4, -1))), dim=1) * 32
+
+
+def export_tiny(net: torch.nn.Module, directory, metadata: dict):
     example = torch.zeros(2, 3, 32, 32)
     net(example)
     path = directory / "map.onnx"
     torch.onnx.export(net, example, path, dynamo=False, opset_version=17, input_names=["map"],
                       output_names=["descriptor"], dynamic_axes={"map": {0: "n"}, "descriptor": {0: "n"}})
     model = onnx.load(str(path))
-    onnx.helper.set_model_props(model, {"aerloc.footprint_m": "115.2", "aerloc.input_px": "32", "aerloc.radius": "32"})
+    onnx.helper.set_model_props(model, {"aerloc.footprint_m": "115.2", "aerloc.input_px": "32",
+                                        "aerloc.radius": "32", "aerloc.embedding_dim": "16"} | metadata)
     onnx.save(model, str(path))
     return directory
+
+
+@pytest.fixture(scope="module")
+def models(tmp_path_factory):
+    return export_tiny(TinyMapNet(), tmp_path_factory.mktemp("models"), {})
+
+
+@pytest.fixture(scope="module")
+def turning_models(tmp_path_factory):
+    return export_tiny(TinyTurningMapNet(), tmp_path_factory.mktemp("turning_models"),
+                       {METADATA_KEY: TinyTurningMapNet.turns.metadata()})
 
 
 @pytest.fixture(scope="module")

@@ -41,6 +41,25 @@ def test_grid_holds_the_map_branch_descriptor_of_every_node_and_orientation(mode
     assert grid.model_hash == sha256(models / "map.onnx")
 
 
+@pytest.mark.parametrize("orientations,described", [(8, 2), (6, 6)])
+def test_a_model_that_turns_with_the_map_describes_a_quarter_of_the_orientations(
+        turning_models, demo_map, monkeypatch, orientations, described):
+    """Θ divisible by 4: the first Θ/4 yaws are described and turned into the rest, which must
+    be what describing every yaw gives; otherwise every yaw is described."""
+    model = MapModel.load(turning_models / "map.onnx")
+    assert model.quarter_turns is not None
+    views = []
+    monkeypatch.setattr(MapModel, "describe", lambda self, batch: views.append(len(batch)) or
+                        self.session.run(None, {"map": batch})[0])
+    grid = compute_grid(demo_map, model, spacing=400.0, orientations=orientations, progress=False)
+    assert sum(views) == grid.width * grid.height * described
+    raster, transform = raster_tensor(demo_map.image, demo_map.transform, 4)
+    for i, j, k in [(0, 0, orientations - 1), (2, 3, orientations // 2), (4, 4, 1)]:
+        x, y = grid.node_position(i, j)
+        view = render_views(raster, transform, x, y, k * 2 * math.pi / orientations, 115.2, 32)
+        np.testing.assert_allclose(grid.descriptors[j, i, k], model.describe(view.numpy())[0], atol=1e-3)
+
+
 def test_tool_writes_a_grid_with_the_model_hash(models, tmp_path, capsys):
     out = tmp_path / "grid.bin"
     assert main(["--area", str(AREA_DIR), "--models", str(models), "--spacing", "400", "--out", str(out),
