@@ -105,9 +105,12 @@ class OnnxEncoder:
             self.sessions[branch] = onnxruntime.InferenceSession(
                 str(path), providers=["CPUExecutionProvider"])
 
-    def __call__(self, branch: str, views: torch.Tensor) -> torch.Tensor:
-        output = self.sessions[branch].run(["descriptor"], {branch: views.numpy()})[0]
-        return torch.from_numpy(output)
+    def __call__(self, branch: str, views: torch.Tensor, batch: int = 256) -> torch.Tensor:
+        # In batches: onnxruntime holds every activation of a call at once (a map branch that
+        # turns with the map runs four passes per crop), and 2000 crops in one call took 22 GB.
+        return torch.cat([torch.from_numpy(self.sessions[branch].run(
+            ["descriptor"], {branch: views[start:start + batch].numpy()})[0])
+            for start in range(0, len(views), batch)])
 
 
 def appearance_store(store: TileStore, variant: str) -> TileStore:
