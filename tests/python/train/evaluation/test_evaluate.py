@@ -68,6 +68,17 @@ def test_the_shipped_models_retrieve_real_val_pairs(real_data_root, tmp_path, ca
     assert "top-1% recall" in capsys.readouterr().out
 
 
+def test_the_onnx_encoder_describes_in_batches_as_in_one_call():
+    """More views than one batch: every view described once, in order, as a single call would."""
+    shipped = Path(__file__).resolve().parents[4] / "models"
+    encoder = evaluate.OnnxEncoder(shipped)
+    side = encoder.config["data"]["input_px"]
+    views = torch.rand(7, 3, side, side) * 255
+    batched = encoder("map", views, batch=3)
+    assert batched.shape == (7, 16)
+    torch.testing.assert_close(batched, encoder("map", views, batch=7), atol=1e-4, rtol=0)
+
+
 def test_orientation_oracle_finds_the_true_orientation(tiny_config):
     """With the pixel oracle, only the map at the image's own yaw matches (up to the synthetic
     tiles' JPEG noise)."""
