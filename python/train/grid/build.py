@@ -41,8 +41,8 @@ from tqdm import tqdm
 from ..core.atomic import atomic_path, check_output, write_text
 from ..core.geometry import GeoTransform, render_node_views
 from ..core.raster import MapRaster, parse_crs, raster_tensor, read_map_raster
-from ..sim.area import load_area_map
 from ..embedding.quarter_turn import METADATA_KEY as QUARTER_TURNS_KEY, QuarterTurns
+from ..sim.area import load_area_map
 from .distributed import cluster_client, completed, threads_per_local_worker
 from .format import DTYPE_CODES, DescriptorGrid, write_grid
 
