@@ -90,7 +90,9 @@ DEFAULTS: dict = {
     # reduction "family_mean": mean(cross) + intra_weight·mean(intra) (the skeleton's);
     # "triplet_mean": (Σ cross + intra_weight·Σ intra) / (number of triplets), so with
     # intra_weight 1 every triplet of eq. 1 weighs the same whatever n, K and R.
-    "loss": {"alpha": 0.15, "intra_weight": 0.5, "reduction": "family_mean"},
+    # turn_weight (quarter-turn map branches only): weight of the own-turn family, each image
+    # against its own place's map and that map's three other quarter turns (loss.own_turn_terms).
+    "loss": {"alpha": 0.15, "intra_weight": 0.5, "reduction": "family_mean", "turn_weight": 0.0},
     "train": {
         "steps": 1000,
         "lr": 1.0e-3,

@@ -12,6 +12,12 @@ are never anchors or positives. Shift negatives (crops of the same tile 50–100
 orientation) join them the same way: the filter needs the descriptor to tell a place from the
 next block.
 
+Own-turn family (issue 13, ``turn_weight``): J(y_i, x_l, Dᵏ x_m) for l, m of y_i's own location
+and k = 1, 2, 3, where Dᵏ x is the map descriptor of the same crop turned by k quarter turns
+(train.embedding.quarter_turn). Among the batch-all negatives these are 3 of about 4N per anchor,
+so their share of eq. 1 is too small to move what a turn leaves alone; this family weighs them
+on their own.
+
 Reduction: eq. (1) sums every triplet. ``triplet_mean`` divides that sum by the number of
 triplets (the scale then does not depend on n, K or R; intra_weight 1 is eq. 1 exactly);
 ``family_mean`` (the skeleton's) is mean(cross) + intra_weight · mean(intra), which equals
@@ -73,6 +79,19 @@ def embedding_loss(map_desc: torch.Tensor, image_desc: torch.Tensor, location: t
     if intra.numel():  # K = 1 has no intra-domain positives
         loss = loss + intra_weight * intra.mean()
     return loss
+
+
+def own_turn_terms(map_desc: torch.Tensor, image_desc: torch.Tensor, turned_map_desc: torch.Tensor,
+                   location: torch.Tensor, alpha: float) -> torch.Tensor:
+    """J(y_i, x_l, Dᵏ x_m) over every image y_i, map x_l of its location and turned map Dᵏ x_m
+    of its location (module docstring); ``turned_map_desc`` (T, N, D) holds Dᵏ x for T turns."""
+    n = len(location)
+    same = location[:, None] == location[None, :]
+    turns = len(turned_map_desc)
+    maps = torch.cat([map_desc.float(), turned_map_desc.float().flatten(0, 1)])
+    positive = torch.cat([same, same.new_zeros(n, turns * n)], dim=1)
+    negative = torch.cat([same.new_zeros(n, n), same.repeat(1, turns)], dim=1)
+    return triplet_terms(image_desc.float(), maps, positive, negative, alpha)
 
 
 def _pad(mask: torch.Tensor, others: torch.Tensor) -> torch.Tensor:

@@ -9,7 +9,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from .efficientnet import EfficientNetLite0
-from .loss import embedding_loss
+from .loss import embedding_loss, own_turn_terms
 from .quarter_turn import QuarterTurns, turn_crops
 
 
@@ -175,12 +175,19 @@ class EmbeddingModel(nn.Module):
         n, cfg = len(location), self.loss_config
         maps = output["map"]
         negatives = maps[n:]
+        turned = None
         if self.map.quarter_turns is not None:
             # Every map at its three other quarter turns, for free: f(Rᵏx) = Dᵏ f(x).
-            negatives = torch.cat([negatives] + [self.map.quarter_turns.act(maps, k)
-                                                 for k in (1, 2, 3)])
-        return embedding_loss(maps[:n], output["image"], location, cfg["alpha"],
+            turned = torch.stack([self.map.quarter_turns.act(maps, k) for k in (1, 2, 3)])
+            negatives = torch.cat([negatives, turned.flatten(0, 1)])
+        loss = embedding_loss(maps[:n], output["image"], location, cfg["alpha"],
                               cfg["intra_weight"], cfg["reduction"], negative_map_desc=negatives)
+        if cfg["turn_weight"]:
+            if turned is None:
+                raise ValueError("loss.turn_weight needs a map branch with quarter_turns")
+            loss = loss + cfg["turn_weight"] * own_turn_terms(
+                maps[:n], output["image"], turned[:, :n], location, cfg["alpha"]).mean()
+        return loss
 
     @staticmethod
     def metrics(output: dict, fractions=(0.01, 0.05)) -> dict:

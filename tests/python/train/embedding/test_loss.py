@@ -4,7 +4,7 @@ import math
 import pytest
 import torch
 
-from train.embedding.loss import embedding_loss, pairwise_distances, triplet_terms
+from train.embedding.loss import embedding_loss, own_turn_terms, pairwise_distances, triplet_terms
 
 
 def softplus(v):
@@ -138,3 +138,19 @@ def test_rotated_map_near_the_image_costs_more_than_far_from_it():
 def test_unknown_reduction_is_refused():
     with pytest.raises(ValueError, match="reduction"):
         embedding_loss(torch.zeros(2, 4), torch.zeros(2, 4), torch.tensor([0, 1]), 0.15, 0.5, "sum")
+
+
+def test_own_turn_terms_are_every_image_against_its_own_maps_and_their_turns():
+    n, k, turns = 3, 2, 3
+    generator = torch.Generator().manual_seed(7)
+    x, y = torch.randn(n * k, 4, generator=generator), torch.randn(n * k, 4, generator=generator)
+    turned = torch.randn(turns, n * k, 4, generator=generator)
+    location = torch.arange(n).repeat_interleave(k)
+    expected = []
+    for a in range(n * k):
+        own = [r for r in range(n * k) if location[r] == location[a]]
+        for p, q, t in itertools.product(own, own, range(turns)):
+            expected.append(softplus(0.15 * ((y[a] - x[p]).norm() - (y[a] - turned[t, q]).norm())))
+    terms = own_turn_terms(x, y, turned, location, 0.15)
+    assert terms.numel() == n * k * k * k * turns
+    assert sorted(terms.tolist()) == pytest.approx(sorted(expected), rel=1e-5)

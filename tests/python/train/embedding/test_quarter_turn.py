@@ -82,6 +82,34 @@ def test_every_map_is_a_negative_of_itself_at_its_other_quarter_turns(turning_mo
     assert extra["blind"] > 10 * extra["turning"]
 
 
+def test_the_own_turn_family_charges_what_a_half_turn_leaves_alone(turning_model):
+    """Two descriptors that tell places apart equally well: one with its energy where a half turn
+    leaves it (invariant and sign dimensions), one in the pairs. Only the first costs the family."""
+    location = torch.arange(4).repeat_interleave(2)
+    kept, paired = torch.zeros(8, 16), torch.zeros(8, 16)
+    kept[:, :6] = torch.randn(4, 6).repeat_interleave(2, 0)
+    paired[:, 6:12] = kept[:, :6]
+    cost = {}
+    for name, maps in (("kept", kept), ("paired", paired)):
+        maps = torch.nn.functional.normalize(maps, dim=1) * 32
+        output = {"map": maps, "image": maps.clone()}
+        turning_model.loss_config["turn_weight"] = 0.0
+        without = turning_model.loss(output, location)
+        turning_model.loss_config["turn_weight"] = 1.0
+        cost[name] = turning_model.loss(output, location) - without
+    assert cost["kept"] > 0.2  # the half turn alone: ln 2 / 3
+    assert cost["kept"] > 5 * cost["paired"]
+
+
+def test_the_own_turn_family_needs_a_turning_map_branch(tiny_config):
+    tiny_config["model"]["map"]["quarter_turns"] = None
+    tiny_config["loss"]["turn_weight"] = 1.0
+    plain = EmbeddingModel.build(tiny_config)
+    maps = torch.nn.functional.normalize(torch.randn(4, 16), dim=1) * 32
+    with pytest.raises(ValueError, match="quarter_turns"):
+        plain.loss({"map": maps, "image": maps.clone()}, torch.arange(2).repeat_interleave(2))
+
+
 @pytest.mark.parametrize("invariant,sign", [(4, 1), (-1, 2), (16, 2)])
 def test_a_split_that_leaves_no_even_number_of_pair_dimensions_is_refused(invariant, sign):
     with pytest.raises(ValueError, match="even number"):
