@@ -19,7 +19,9 @@ k up to 20%.
 orientation: the descriptor grid stores each place at 8 orientations, so the map branch must
 tell them apart. For N random places, the image at yaw θ is compared with the map of the same
 place at θ + k·45°, k = 0…7. Writes orientation_<split>.json: how often k = 0 is the nearest,
-how often the nearest is within ±45°, the mean descriptor distance per offset, and two
+how often the nearest is within ±45°, the same split by whether the image retrieves its place
+(its true map in the top 1% at k = 0: an image that matches nothing picks a random orientation
+too), the mean descriptor distance per offset, and two
 rotated-pair recalls (also written by ``recall --rotated`` under "rotated", on the recall's own
 pairs):
   top1_percent_recall_by_offset_deg[k·45°]: top-1% recall when every map crop is rotated by k·45°
@@ -167,21 +169,34 @@ def evaluate_orientation(encoder, config: dict, places: int, split: str, seed: i
     nearest = distances.argmin(1)
     within_one_bin = (nearest <= 1) | (nearest == orientations - 1)
     degrees = [round(360 * k / orientations) for k in range(orientations)]
+    ranks_by_offset = [true_match_ranks(image_descriptors, m) for m in map_descriptors]
+    # Split by whether the image retrieves its place at all (true map in the top 1% at 0°): an
+    # image that matches nothing also picks a random orientation, which no rotation-aware
+    # training can fix.
+    retrieved = ranks_by_offset[0] + 1 <= 0.01 * places
+    right = nearest == 0
     # Rank of each image's true map (place i, offset 0) among all places × orientations.
     database = torch.cat(map_descriptors)  # offset-major: row k·places + i
     all_ranks = database_ranks(image_descriptors, database, torch.arange(places))
     return {"split": split, "places": places, "seed": seed, "orientations": orientations,
             "nearest_is_true_orientation": float((nearest == 0).double().mean()),
             "nearest_within_one_bin": float(within_one_bin.double().mean()),
+            "retrieved_share": float(retrieved.double().mean()),
+            "nearest_is_true_orientation_if_retrieved": _share(right[retrieved]),
+            "nearest_is_true_orientation_if_not_retrieved": _share(right[~retrieved]),
             "mean_distance_by_offset_deg": {deg: float(distances[:, k].mean())
                                             for k, deg in enumerate(degrees)},
             "top1_percent_recall_by_offset_deg": {
-                deg: recall_at_fraction(true_match_ranks(image_descriptors, map_descriptors[k]), 0.01)
-                for k, deg in enumerate(degrees)},
+                deg: recall_at_fraction(ranks_by_offset[k], 0.01) for k, deg in enumerate(degrees)},
             "top1_percent_recall_all_orientations": database_recall(all_ranks, len(database), 0.01),
             "top5_percent_recall_all_orientations": database_recall(all_ranks, len(database), 0.05),
             "median_rank_all_orientations": float(all_ranks.double().median()),
             "database_all_orientations": len(database)}
+
+
+def _share(flags: torch.Tensor) -> float | None:
+    """Mean of boolean ``flags``; None for an empty set (JSON null, not NaN)."""
+    return float(flags.double().mean()) if len(flags) else None
 
 
 def database_ranks(queries: torch.Tensor, database: torch.Tensor, true_rows: torch.Tensor,

@@ -89,6 +89,23 @@ def test_orientation_oracle_finds_the_true_orientation(tiny_config):
     assert distances[0] < 0.2 * min(list(distances.values())[1:])
 
 
+def test_orientation_is_split_by_whether_the_image_retrieves_its_place(tiny_config):
+    """Half the images are noise, so they retrieve nothing: the split shows the oracle's
+    orientation is right for every image that finds its place."""
+    def half_blind(branch, views):
+        descriptors = oracle(branch, views)
+        if branch == "image":
+            generator = torch.Generator().manual_seed(1)
+            descriptors[::2] = torch.rand(descriptors[::2].shape, generator=generator) * 255
+        return descriptors
+
+    result = evaluate.evaluate_orientation(half_blind, tiny_config, places=100, split="val", seed=0)
+    assert 0.45 <= result["retrieved_share"] <= 0.55  # a noise image may find a place by chance
+    assert result["nearest_is_true_orientation_if_retrieved"] == 1.0
+    assert result["nearest_is_true_orientation_if_not_retrieved"] < 0.5
+    assert result["nearest_is_true_orientation"] < 0.8
+
+
 def test_orientation_cli_writes_its_json(exported_models, capsys):
     out = exported_models
     evaluate.main(["orientation", "--models", str(out), "--pairs", "20"])
