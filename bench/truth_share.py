@@ -11,8 +11,6 @@ reused; the flights are the same seeds); VARIANT is one of its variants ("none":
 Writes OUT_DIR/truth_share.json and prints the share's quartiles over the flights at chosen steps.
 Results: docs/results/large_area/README.md."""
 import json
-import shutil
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -37,19 +35,11 @@ jobs = [job for job in prepare(load_eval_config(config_path), eval_out, log=lamb
 if len(jobs) < flights:
     sys.exit(f"truth_share: error: {eval_out} plans {len(jobs)} flights of variant {variant!r}, not {flights}")
 
-run_node = subprocess.run
 flights_out = []
 with tempfile.TemporaryDirectory(prefix="truth_share_") as work:
     for job in jobs[:flights]:
         log = Path(work) / f"{job['id']}.lcmlog"
-
-        def keep_log(command, **kwargs):  # the worker's node run, its output log kept for the particles
-            done = run_node(command, **kwargs)
-            shutil.copy(command[command.index("--log-out") + 1], log)
-            return done
-
-        worker.subprocess.run = keep_log
-        result = worker.run_trajectory({**job, "node_args": job["node_args"] + node_args,
+        result = worker.run_trajectory({**job, "node_args": job["node_args"] + node_args, "output_log": str(log),
                                         "result": str(Path(work) / f"{job['id']}.json")})
         if "error" in result:
             sys.exit(f"truth_share: error: {job['id']}: {result['error']}")

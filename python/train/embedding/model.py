@@ -208,10 +208,15 @@ def true_match_ranks(image_desc: torch.Tensor, map_desc: torch.Tensor) -> torch.
     return torch.cat(ranks)
 
 
-def recall_at_fraction(ranks: torch.Tensor, fraction: float) -> float:
-    """Share of queries whose true match is among the first ``fraction`` × N retrieved (its
+def in_top_fraction(ranks: torch.Tensor, fraction: float) -> torch.Tensor:
+    """Per query, whether its true match is among the first ``fraction`` × N retrieved (its
     1-based position ≤ fraction · N; the database holds one map per query)."""
-    return (ranks + 1 <= fraction * len(ranks)).double().mean().item()
+    return ranks + 1 <= fraction * len(ranks)
+
+
+def recall_at_fraction(ranks: torch.Tensor, fraction: float) -> float:
+    """Share of queries whose true match is among the first ``fraction`` × N retrieved."""
+    return in_top_fraction(ranks, fraction).double().mean().item()
 
 
 def parameter_count(module: nn.Module) -> int:

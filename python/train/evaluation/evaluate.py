@@ -67,7 +67,7 @@ from ..core.config import DEFAULTS, merge
 from ..detection import export as detection_export
 from ..embedding.data import Poses, TileStore, evaluation_poses, render_poses
 from ..embedding.export import BRANCHES, MODEL_YAML
-from ..embedding.model import recall_at_fraction, true_match_ranks
+from ..embedding.model import in_top_fraction, recall_at_fraction, true_match_ranks
 from ..sim import appearance
 from ..terrain import export as terrain_export
 from ..training.onnx_io import ExportError, load_run
@@ -173,13 +173,13 @@ def evaluate_orientation(encoder, config: dict, places: int, split: str, seed: i
     # Split by whether the image retrieves its place at all (true map in the top 1% at 0°): an
     # image that matches nothing also picks a random orientation, which no rotation-aware
     # training can fix.
-    retrieved = ranks_by_offset[0] + 1 <= 0.01 * places
+    retrieved = in_top_fraction(ranks_by_offset[0], 0.01)
     right = nearest == 0
     # Rank of each image's true map (place i, offset 0) among all places × orientations.
     database = torch.cat(map_descriptors)  # offset-major: row k·places + i
     all_ranks = database_ranks(image_descriptors, database, torch.arange(places))
     return {"split": split, "places": places, "seed": seed, "orientations": orientations,
-            "nearest_is_true_orientation": float((nearest == 0).double().mean()),
+            "nearest_is_true_orientation": _share(right),
             "nearest_within_one_bin": float(within_one_bin.double().mean()),
             "retrieved_share": float(retrieved.double().mean()),
             "nearest_is_true_orientation_if_retrieved": _share(right[retrieved]),

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 import subprocess
 import tempfile
 import time
@@ -256,6 +257,8 @@ def run_trajectory(job: dict) -> dict:
             messages = None
         else:
             messages = read_node_log(log_out)
+            if job.get("output_log"):  # the node's whole output kept (bench/truth_share.py reads its particles)
+                shutil.copy(log_out, job["output_log"])
     if messages is not None:
         poses, odometry, statuses = messages["AERLOC_POSE"], messages["AERLOC_ODOMETRY"], messages["AERLOC_STATUS"]
         estimate = estimate_track(truth, poses)
