@@ -112,7 +112,7 @@ def test_imports_are_at_the_top_except_the_optional_heavy_ones():
 @pytest.mark.parametrize("command", ["appearance", "area", "bench_throughput", "calibrate", "demo", "detector",
                                      "evaluate", "export", "flights", "grid", "grid_accuracy", "gridfile",
                                      "live_view", "map_classes", "mavlink_bridge", "page_screenshot", "simulate", "terrain_map",
-                                     "train"])
+                                     "train", "tune_projection"])
 def test_every_documented_command_is_a_thin_entry(command):
     """``python -m train.<command>``: train/<command>.py, or train/<command>/__main__.py where the
     command names a subpackage, imports the command's main and runs it, nothing else."""

@@ -1,0 +1,65 @@
+"""train.embedding.projection_tuning: the banked path is the network, and tuning moves only the
+projections, on the tiny synthetic config."""
+import csv
+
+import pytest
+import torch
+
+from train.embedding.model import EmbeddingModel
+from train.embedding.projection_tuning import (BANK_NAME, map_trunk_features, project, trunk_features,
+                                               tune)
+from train.training.onnx_io import load_run
+from train.training.trainer import train
+
+
+@pytest.fixture
+def flatten_config(tiny_config):
+    for branch in ("image", "map"):
+        tiny_config["model"][branch]["pooling"] = "flatten"
+    tiny_config["model"]["map"]["quarter_turns"] = {"invariant": 4, "sign": 2}
+    tiny_config["loss"]["turn_weight"] = 1.0
+    return tiny_config
+
+
+def test_banked_features_through_the_projections_give_the_branches_descriptors(flatten_config):
+    torch.manual_seed(0)
+    model = EmbeddingModel.build(flatten_config).eval()
+    crops = torch.rand(6, 3, 16, 16) * 255
+    with torch.no_grad():
+        image = project(model.image, trunk_features(model.image, crops))
+        turned = project(model.map, map_trunk_features(model.map, crops))
+        torch.testing.assert_close(image, model.image(crops), atol=0.05, rtol=0)
+        torch.testing.assert_close(turned, model.map(crops), atol=0.05, rtol=0)
+    # float16 features, yet the descriptors of different crops stay far apart
+    assert (turned[0] - turned[1]).norm() > 1.0
+
+
+def test_an_average_pooled_branch_is_refused(tiny_config):
+    model = EmbeddingModel.build(tiny_config).eval()
+    with pytest.raises(ValueError, match="flatten"):
+        trunk_features(model.image, torch.rand(2, 3, 16, 16) * 255)
+
+
+def test_tuning_lowers_the_loss_and_changes_only_the_projections(flatten_config, tmp_path):
+    start = tmp_path / "start"
+    train(flatten_config, start)
+    before = torch.load(start / "checkpoint.pt", weights_only=False)["model"]
+    config = {**flatten_config, "projection_tuning": {"bank_batches": 2},
+              "train": {**flatten_config["train"], "init_from": str(start), "steps": 40,
+                        "lr": 1e-2, "warmup_steps": 1, "log_every": 10, "val_every": 20,
+                        "checkpoint_every": 20}}
+    out = tmp_path / "tuned"
+    last = tune(config, out)
+    assert int(last["step"]) == 40 and last["val_top1"] != ""
+    _, model, steps = load_run(out)  # what train.export reads
+    assert steps == 40
+    after = model.state_dict()
+    changed = {name for name in before if not torch.equal(before[name], after[name])}
+    assert changed == {f"{b}.projection.{p}" for b in ("image", "map") for p in ("weight", "bias")}
+    with open(out / "log.csv") as f:
+        losses = [float(row["loss"]) for row in csv.DictReader(f)]
+    assert losses[-1] < losses[0]
+    assert len(torch.load(out / BANK_NAME, weights_only=False)["images"]) == 2
+    # Rerunning the finished command resumes at its end and changes nothing.
+    assert int(tune(config, out)["step"]) == 40
+    torch.testing.assert_close(load_run(out)[1].state_dict(), after)
