@@ -105,6 +105,13 @@ def tune(config: dict, out: Path) -> dict:
     if not tcfg["init_from"]:
         raise SystemExit("tune_projection: error: train.init_from must name the export (or run) "
                          "whose trunks are kept")
+    if int(pcfg["bank_batches"]) < 1:
+        raise SystemExit(f"tune_projection: error: projection_tuning.bank_batches must be ≥ 1, "
+                         f"got {pcfg['bank_batches']}")
+    for branch in ("image", "map"):
+        if config["model"][branch]["pooling"] != "flatten":
+            raise SystemExit(f"tune_projection: error: model.{branch}.pooling must be flatten (the "
+                             "projection must see the feature map's layout)")
     torch.set_num_threads(tcfg["threads"])
     out.mkdir(parents=True, exist_ok=True)
     prepare_run_dir(config, out)

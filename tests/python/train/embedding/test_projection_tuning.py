@@ -63,3 +63,24 @@ def test_tuning_lowers_the_loss_and_changes_only_the_projections(flatten_config,
     # Rerunning the finished command resumes at its end and changes nothing.
     assert int(tune(config, out)["step"]) == 40
     torch.testing.assert_close(load_run(out)[1].state_dict(), after)
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"train": {"init_from": None}}, "train.init_from"),
+    ({"projection_tuning": {"bank_batches": 0}}, "bank_batches must be ≥ 1"),
+    ({"model": {"image": {"pooling": "average"}}}, "model.image.pooling must be flatten"),
+])
+def test_a_run_that_cannot_tune_is_refused_before_anything_is_written(flatten_config, tmp_path,
+                                                                      change, message):
+    config = {**flatten_config, "projection_tuning": {"bank_batches": 2},
+              "train": {**flatten_config["train"], "init_from": str(tmp_path / "start")}}
+    for section, values in change.items():
+        for key, value in values.items():
+            if isinstance(value, dict):
+                config[section] = {**config[section], key: {**config[section][key], **value}}
+            else:
+                config[section] = {**config[section], key: value}
+    out = tmp_path / "tuned"
+    with pytest.raises(SystemExit, match=message):
+        tune(config, out)
+    assert not out.exists()
