@@ -5,8 +5,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import lcm
 import numpy as np
 import yaml
+
+from train.evaluation.flights import worker
+from train.evaluation.flights.config import load_eval_config
+from train.evaluation.flights.plan import prepare
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
@@ -130,3 +135,24 @@ def test_bad_config_is_a_one_line_error(tmp_path):
     assert "fog" in result.stderr and len(result.stderr.strip().splitlines()) == 1, result.stderr
     assert evaluate(tmp_path / "missing.yaml", tmp_path / "out").returncode == 1
     assert not (tmp_path / "out").exists()
+
+
+def test_a_job_that_asks_for_the_node_output_keeps_every_message_the_node_wrote(executable, tmp_path):
+    """bench/truth_share.py reads the particle clouds from the log a job keeps (job output_log)."""
+    executable("aerloc_node")
+    config = {"name": "kept", "seed": 3, "cache": str(tmp_path / "cache"), "workers": 1, "length_km": [0.2, 0.25],
+              "node_args": ["--particles", "3000", "--min-particles", "1500", "--particles-channel", "CLOUD",
+                            "--particles-max", "100"],
+              "embedding_every": 0, "areas": [{"dir": "demo", "grid": "demo/grid.bin", "trajectories": 1}]}
+    (tmp_path / "eval.yaml").write_text(yaml.safe_dump(config))
+    [job] = prepare(load_eval_config(tmp_path / "eval.yaml"), tmp_path / "out", log=lambda *a: None)
+    kept = tmp_path / "node.lcmlog"
+    result = worker.run_trajectory({**job, "output_log": str(kept)})
+    assert "error" not in result, result
+    channels = [event.channel for event in lcm.EventLog(str(kept), "r")]
+    assert channels.count("AERLOC_POSE") == channels.count("CLOUD") == result["poses_received"] == result["steps"] > 20
+    # Without output_log the job keeps nothing beside its result.
+    before = {p.name for p in tmp_path.iterdir()}
+    again = worker.run_trajectory({**job, "result": str(tmp_path / "again.json")})
+    assert again["poses_received"] == result["poses_received"]
+    assert {p.name for p in tmp_path.iterdir()} - before == {"again.json", "again.npz"}
