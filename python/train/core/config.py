@@ -94,8 +94,9 @@ DEFAULTS: dict = {
     # against its own place's map and that map's three other quarter turns (loss.own_turn_terms).
     "loss": {"alpha": 0.15, "intra_weight": 0.5, "reduction": "family_mean", "turn_weight": 0.0},
     # python -m train.tune_projection only (train.embedding.projection_tuning): the number of
-    # sampler batches described once by the frozen trunks, on which the projections are trained.
-    "projection_tuning": {"bank_batches": 300},
+    # sampler batches described once by the frozen trunks, on which the projections are trained,
+    # and how many of each trunk's last layers (ResNet residual blocks) are trained with them.
+    "projection_tuning": {"bank_batches": 300, "trainable_blocks": 0},
     "train": {
         "steps": 1000,
         "lr": 1.0e-3,

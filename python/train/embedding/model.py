@@ -171,20 +171,24 @@ class EmbeddingModel(nn.Module):
 
     def loss(self, output: dict, location: torch.Tensor) -> torch.Tensor:
         """Eq. 1 over the batch; map rows beyond the first len(location) are the sampler's
-        rotation and shift negatives (data.TripletBatchSampler)."""
+        rotation and shift negatives (data.TripletBatchSampler). ``output["turned_map"]``
+        (3, M, D), optional: the descriptors of every map crop turned by 90°, 180° and 270°,
+        described rather than derived (a map branch without quarter_turns)."""
         n, cfg = len(location), self.loss_config
         maps = output["map"]
         negatives = maps[n:]
-        turned = None
-        if self.map.quarter_turns is not None:
+        turned = output.get("turned_map")
+        if turned is None and self.map.quarter_turns is not None:
             # Every map at its three other quarter turns, for free: f(Rᵏx) = Dᵏ f(x).
             turned = torch.stack([self.map.quarter_turns.act(maps, k) for k in (1, 2, 3)])
+        if turned is not None:
             negatives = torch.cat([negatives, turned.flatten(0, 1)])
         loss = embedding_loss(maps[:n], output["image"], location, cfg["alpha"],
                               cfg["intra_weight"], cfg["reduction"], negative_map_desc=negatives)
         if cfg["turn_weight"]:
             if turned is None:
-                raise ValueError("loss.turn_weight needs a map branch with quarter_turns")
+                raise ValueError("loss.turn_weight needs a map branch with quarter_turns "
+                                 "(or the turned maps described)")
             loss = loss + cfg["turn_weight"] * own_turn_terms(
                 maps[:n], output["image"], turned[:, :n], location, cfg["alpha"]).mean()
         return loss

@@ -1,20 +1,26 @@
-"""Retrain only the two projections of an exported embedding on frozen trunk features (issue 13).
+"""Retrain the two projections of an exported embedding, and optionally each trunk's last
+residual blocks, on banked features of the frozen rest (issue 13).
 
 Each branch is a ResNet trunk followed by one Linear projection onto the 16-D sphere. The trunks
-cost nearly all of a training step, and on a 2-core CPU whose convolutions run at ~10 GFLOP/s a
+cost nearly all of a training step, and on a 2-core CPU whose convolutions run at ~130 GFLOP/s a
 step of v9's recipe (four map passes per crop) takes 10 s: the 1500–2200 steps a rotation-aware
-model needs are 4–6 hours. Here the trunks stay as the export has them, and what changes is the
-projection, where the quarter-turn structure of the map descriptor lives
-(train.embedding.quarter_turn: f(x) = ¼ Σₖ D⁻ᵏ W t(Rᵏ x)).
+model needs are 4–6 hours. Here the front of each trunk stays as the export has it, and what
+changes is the projection, where the quarter-turn structure of the map descriptor lives
+(train.embedding.quarter_turn: f(x) = ¼ Σₖ D⁻ᵏ W t(Rᵏ x)), and the last
+``projection_tuning.trainable_blocks`` layers of the trunk (0: the projections alone).
 
 1. A **feature bank**: ``bank_batches`` batches of the training sampler (the config's
    locations, views, rotation and shift negatives and augmentation), each described once by the
-   frozen trunks (eval mode): the image views' flattened features s, and every map crop's
-   features t(Rᵏ x) at its four quarter turns. float16, about 12 MB per batch at 96 px.
-2. **Steps on the bank**: per step one banked batch through the two projections and the
+   frozen fronts (eval mode): the image views' features, and every map crop's features t(Rᵏ x) at
+   its four quarter turns. float16: about 12 MB per batch at 96 px where the whole trunk is
+   frozen, 26 MB where the last block trains.
+2. **Steps on the bank**: per step one banked batch through the trained layers and the
    config's loss (eq. 1, the rotation and shift negatives, the three other quarter turns of
-   every map, and the own-turn family at ``loss.turn_weight``), Adam on the projections only.
-   A step costs milliseconds, so the projections see each banked batch many times.
+   every map, and the own-turn family at ``loss.turn_weight``), Adam on those layers only, in
+   evaluation mode (BatchNorm keeps the export's statistics). A step costs a fraction of a
+   second to about a second, so the trained layers see each banked batch many times.
+   A quarter-turn map branch derives its descriptor from all four turns; a plain one describes
+   t(x) and takes W t(Rᵏ x), k = 1..3, as the turned maps (EmbeddingModel.loss).
 
 The run directory is train.train's (config.yaml, checkpoint.pt, log.csv, curves.png), so that
 ``python -m train.export --run DIR`` exports it and the validator is the trainer's.
@@ -31,6 +37,7 @@ from pathlib import Path
 import numpy as np
 import torch
 import torch.nn.functional as F
+from torch import nn
 from tqdm import tqdm
 
 from ..core.config import REPO_ROOT
@@ -45,56 +52,73 @@ from .task import TASK
 BANK_NAME = "feature_bank.pt"
 
 
-@torch.no_grad()
-def trunk_features(branch: EmbeddingBranch, rgb: torch.Tensor, chunk: int = 128) -> torch.Tensor:
-    """(N, F) flattened trunk features of raw RGB views (the projection's input), float16."""
+def split_trunk(branch: EmbeddingBranch, trainable_blocks: int) -> tuple[nn.Module, nn.Module]:
+    """The trunk's frozen front, whose output the bank keeps, and its last ``trainable_blocks``
+    layers, trained with the projection (none: nn.Identity)."""
     if branch.pooling != "flatten":
         raise ValueError("projection tuning needs flatten pooling (the projection sees the layout)")
-    out = []
-    for start in range(0, len(rgb), chunk):
-        x = branch.features((rgb[start:start + chunk] - branch.mean) / branch.std)
-        out.append(x.flatten(1).half())
-    return torch.cat(out)
+    if trainable_blocks == 0:
+        return branch.features, nn.Identity()
+    layers = getattr(branch.features, "layers", None)
+    if layers is None or not 0 < trainable_blocks < len(layers):
+        raise ValueError(f"projection_tuning.trainable_blocks {trainable_blocks}: the trunk must be "
+                         "a ResNet with more layers than that")
+    return layers[:-trainable_blocks], layers[-trainable_blocks:]
 
 
 @torch.no_grad()
-def map_trunk_features(branch: EmbeddingBranch, rgb: torch.Tensor) -> torch.Tensor:
-    """(4, N, F): the trunk features of each crop at its four quarter turns, t(Rᵏ x)."""
-    return torch.stack([trunk_features(branch, turn_crops(rgb, k)) for k in range(4)])
+def trunk_features(branch: EmbeddingBranch, rgb: torch.Tensor, trainable_blocks: int = 0,
+                   chunk: int = 128) -> torch.Tensor:
+    """(N, C, H, W) features of raw RGB views where the frozen front of the trunk ends, float16."""
+    front, _ = split_trunk(branch, trainable_blocks)
+    return torch.cat([front((rgb[i:i + chunk] - branch.mean) / branch.std).half()
+                      for i in range(0, len(rgb), chunk)])
 
 
-def project(branch: EmbeddingBranch, features: torch.Tensor) -> torch.Tensor:
-    """The branch's descriptor from banked features: (N, F) for a plain branch, (4, N, F) for a
-    quarter-turn one (EmbeddingBranch.forward after its trunk)."""
-    h = branch.projection(features.float())
-    if branch.quarter_turns is not None:
+@torch.no_grad()
+def map_trunk_features(branch: EmbeddingBranch, rgb: torch.Tensor, trainable_blocks: int = 0) -> torch.Tensor:
+    """(4, N, C, H, W): the features of each crop at its four quarter turns, t(Rᵏ x)."""
+    return torch.stack([trunk_features(branch, turn_crops(rgb, k), trainable_blocks) for k in range(4)])
+
+
+def project(branch: EmbeddingBranch, features: torch.Tensor, trainable_blocks: int = 0) -> torch.Tensor:
+    """The branch's descriptors from banked features (EmbeddingBranch.forward from where the
+    frozen front ends): (N, C, H, W) → (N, D); a quarter-turn branch's (4, N, C, H, W), the crops'
+    four turns → (N, D); a plain branch's (4, N, C, H, W) → (4, N, D), each turn described."""
+    _, back = split_trunk(branch, trainable_blocks)
+    lead = features.shape[:-3]
+    x = back(features.float().flatten(0, len(lead) - 1))
+    h = branch.projection(x.flatten(1)).unflatten(0, lead)
+    if branch.quarter_turns is not None and h.dim() == 3:
         h = branch.quarter_turns.project(h)
-    return F.normalize(h, dim=1) * branch.radius
+    return F.normalize(h, dim=-1) * branch.radius
 
 
-def build_bank(model: EmbeddingModel, sampler, batches: int) -> dict:
+def build_bank(model: EmbeddingModel, sampler, batches: int, trainable_blocks: int) -> dict:
     """``batches`` sampler batches described by the frozen trunks (module docstring, 1)."""
     model.eval()
     images, maps, location = [], [], None
     for _ in tqdm(range(batches), desc="feature bank", mininterval=5, dynamic_ncols=True):
         batch = sampler.sample()
-        images.append(trunk_features(model.image, batch["images"]))
-        maps.append(map_trunk_features(model.map, batch["maps"])
-                    if model.map.quarter_turns is not None else trunk_features(model.map, batch["maps"]))
+        images.append(trunk_features(model.image, batch["images"], trainable_blocks))
+        maps.append(map_trunk_features(model.map, batch["maps"], trainable_blocks))
         location = batch["location"]
-    return {"images": torch.stack(images), "maps": torch.stack(maps), "location": location}
+    return {"images": torch.stack(images), "maps": torch.stack(maps), "location": location,
+            "trainable_blocks": trainable_blocks}
 
 
-def load_or_build_bank(path: Path, model: EmbeddingModel, sampler, batches: int) -> dict:
+def load_or_build_bank(path: Path, model: EmbeddingModel, sampler, batches: int,
+                       trainable_blocks: int) -> dict:
     """The run's bank, built once and kept (written atomically) so that a resumed run steps on
     the same features."""
     if path.is_file():
         bank = torch.load(path, map_location="cpu", weights_only=False)
-        if len(bank["images"]) == batches:
+        held = (len(bank["images"]), bank.get("trainable_blocks"))
+        if held == (batches, trainable_blocks):
             return bank
-        print(f"tune_projection: {path} holds {len(bank['images'])} batches, the config asks "
-              f"{batches}: rebuilding", file=sys.stderr)
-    bank = build_bank(model, sampler, batches)
+        print(f"tune_projection: {path} holds {held[0]} batches cut before {held[1]} trained "
+              f"blocks, the config asks {batches} and {trainable_blocks}: rebuilding", file=sys.stderr)
+    bank = build_bank(model, sampler, batches, trainable_blocks)
     atomic_save(bank, path)
     return bank
 
@@ -112,6 +136,9 @@ def tune(config: dict, out: Path) -> dict:
         if config["model"][branch]["pooling"] != "flatten":
             raise SystemExit(f"tune_projection: error: model.{branch}.pooling must be flatten (the "
                              "projection must see the feature map's layout)")
+    if int(pcfg["trainable_blocks"]) < 0:
+        raise SystemExit(f"tune_projection: error: projection_tuning.trainable_blocks must be ≥ 0, "
+                         f"got {pcfg['trainable_blocks']}")
     torch.set_num_threads(tcfg["threads"])
     out.mkdir(parents=True, exist_ok=True)
     prepare_run_dir(config, out)
@@ -120,8 +147,10 @@ def tune(config: dict, out: Path) -> dict:
     trainer = Trainer(config, TASK.train_data(config))
     model = trainer.model
     checkpoint_path, log_path = out / CHECKPOINT_NAME, out / LOG_NAME
-    projections = [p for branch in (model.image, model.map) for p in branch.projection.parameters()]
-    optimizer = torch.optim.Adam(projections, lr=tcfg["lr"], weight_decay=tcfg["weight_decay"])
+    blocks = int(pcfg["trainable_blocks"])
+    trained = [p for branch in (model.image, model.map)
+               for part in (split_trunk(branch, blocks)[1], branch.projection) for p in part.parameters()]
+    optimizer = torch.optim.Adam(trained, lr=tcfg["lr"], weight_decay=tcfg["weight_decay"])
     scheduler = torch.optim.lr_scheduler.LambdaLR(
         optimizer, lambda step: learning_rate_factor(step, tcfg))
     step, elapsed, rows = 0, 0.0, []
@@ -138,7 +167,7 @@ def tune(config: dict, out: Path) -> dict:
     else:
         initialise_from(trainer, config, REPO_ROOT / tcfg["init_from"], quiet=False)
     model.eval()  # the trunks are frozen, BatchNorm included
-    bank = load_or_build_bank(out / BANK_NAME, model, trainer.sampler, pcfg["bank_batches"])
+    bank = load_or_build_bank(out / BANK_NAME, model, trainer.sampler, pcfg["bank_batches"], blocks)
     log_fields = LOG_FIELDS + list(TASK.metrics)
 
     def record(losses: list[float], validate_now: bool) -> None:
@@ -154,8 +183,12 @@ def tune(config: dict, out: Path) -> dict:
         write_log(log_path, rows, log_fields)
 
     def batch_loss(index: int) -> torch.Tensor:
-        output = {"image": project(model.image, bank["images"][index]),
-                  "map": project(model.map, bank["maps"][index])}
+        output = {"image": project(model.image, bank["images"][index], blocks)}
+        maps = project(model.map, bank["maps"][index], blocks)
+        if maps.dim() == 3:  # a plain map branch: each turn described
+            output["turned_map"] = maps[1:]
+            maps = maps[0]
+        output["map"] = maps
         return model.loss(output, bank["location"])
 
     if step == 0:

@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from train.embedding.model import EmbeddingModel
+from train.embedding.quarter_turn import turn_crops
 from train.embedding.projection_tuning import (BANK_NAME, map_trunk_features, project, trunk_features,
                                                tune)
 from train.training.onnx_io import load_run
@@ -32,6 +33,25 @@ def test_banked_features_through_the_projections_give_the_branches_descriptors(f
         torch.testing.assert_close(turned, model.map(crops), atol=0.05, rtol=0)
     # float16 features, yet the descriptors of different crops stay far apart
     assert (turned[0] - turned[1]).norm() > 1.0
+    # A plain branch describes each turn: the descriptors of the turned crops.
+    flatten_config["model"]["map"]["quarter_turns"] = None
+    plain = EmbeddingModel.build(flatten_config).eval()
+    with torch.no_grad():
+        each = project(plain.map, map_trunk_features(plain.map, crops))
+        for k in range(4):
+            torch.testing.assert_close(each[k], plain.map(turn_crops(crops, k)), atol=0.05, rtol=0)
+
+
+def test_the_last_block_trained_gives_the_same_descriptors_from_its_own_bank(flatten_config):
+    torch.manual_seed(0)
+    model = EmbeddingModel.build(flatten_config).eval()
+    crops = torch.rand(6, 3, 16, 16) * 255
+    with torch.no_grad():
+        torch.testing.assert_close(project(model.map, map_trunk_features(model.map, crops, 1), 1),
+                                   model.map(crops), atol=0.05, rtol=0)
+        assert trunk_features(model.image, crops, 1).shape[1:] != trunk_features(model.image, crops).shape[1:]
+    with pytest.raises(ValueError, match="trainable_blocks 4"):
+        trunk_features(model.image, crops, 4)
 
 
 def test_an_average_pooled_branch_is_refused(tiny_config):
@@ -40,11 +60,14 @@ def test_an_average_pooled_branch_is_refused(tiny_config):
         trunk_features(model.image, torch.rand(2, 3, 16, 16) * 255)
 
 
-def test_tuning_lowers_the_loss_and_changes_only_the_projections(flatten_config, tmp_path):
+@pytest.mark.parametrize("map_turns, blocks", [("derived", 0), ("described", 0), ("derived", 1)])
+def test_tuning_lowers_the_loss_and_changes_only_the_trained_layers(flatten_config, tmp_path, map_turns, blocks):
+    if map_turns == "described":  # a plain map branch: the turned crops' own descriptors
+        flatten_config["model"]["map"]["quarter_turns"] = None
     start = tmp_path / "start"
-    train(flatten_config, start)
+    train({**flatten_config, "loss": {**flatten_config["loss"], "turn_weight": 0.0}}, start)
     before = torch.load(start / "checkpoint.pt", weights_only=False)["model"]
-    config = {**flatten_config, "projection_tuning": {"bank_batches": 2},
+    config = {**flatten_config, "projection_tuning": {"bank_batches": 2, "trainable_blocks": blocks},
               "train": {**flatten_config["train"], "init_from": str(start), "steps": 40,
                         "lr": 1e-2, "warmup_steps": 1, "log_every": 10, "val_every": 20,
                         "checkpoint_every": 20}}
@@ -55,7 +78,10 @@ def test_tuning_lowers_the_loss_and_changes_only_the_projections(flatten_config,
     assert steps == 40
     after = model.state_dict()
     changed = {name for name in before if not torch.equal(before[name], after[name])}
-    assert changed == {f"{b}.projection.{p}" for b in ("image", "map") for p in ("weight", "bias")}
+    projections = {f"{b}.projection.{p}" for b in ("image", "map") for p in ("weight", "bias")}
+    last_block = {name for name in before if ".features.layers.3." in name and not name.endswith(("running_mean",
+                  "running_var", "num_batches_tracked"))}  # the tiny trunk: stem conv, ReLU, two blocks
+    assert changed == (projections | last_block if blocks else projections)
     with open(out / "log.csv") as f:
         losses = [float(row["loss"]) for row in csv.DictReader(f)]
     assert losses[-1] < losses[0]
@@ -69,10 +95,11 @@ def test_tuning_lowers_the_loss_and_changes_only_the_projections(flatten_config,
     ({"train": {"init_from": None}}, "train.init_from"),
     ({"projection_tuning": {"bank_batches": 0}}, "bank_batches must be ≥ 1"),
     ({"model": {"image": {"pooling": "average"}}}, "model.image.pooling must be flatten"),
+    ({"projection_tuning": {"trainable_blocks": -1}}, "trainable_blocks must be ≥ 0"),
 ])
 def test_a_run_that_cannot_tune_is_refused_before_anything_is_written(flatten_config, tmp_path,
                                                                       change, message):
-    config = {**flatten_config, "projection_tuning": {"bank_batches": 2},
+    config = {**flatten_config, "projection_tuning": {"bank_batches": 2, "trainable_blocks": 0},
               "train": {**flatten_config["train"], "init_from": str(tmp_path / "start")}}
     for section, values in change.items():
         for key, value in values.items():
