@@ -29,7 +29,6 @@ The run directory is train.train's (config.yaml, checkpoint.pt, log.csv, curves.
 """
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
@@ -41,10 +40,10 @@ from torch import nn
 from tqdm import tqdm
 
 from ..core.config import REPO_ROOT
-from ..training.task import load_task_config
 from ..training.trainer import (CHECKPOINT_NAME, LOG_FIELDS, LOG_NAME, PLOT_NAME, Trainer,
                                 atomic_save, initialise_from, learning_rate_factor, plot_curves,
-                                prepare_run_dir, read_log, write_log)
+                                prepare_run_dir, read_log, run_config, run_parser,
+                                write_log)
 from .model import EmbeddingBranch, EmbeddingModel
 from .quarter_turn import turn_crops
 from .task import TASK
@@ -221,16 +220,5 @@ def tune(config: dict, out: Path) -> dict:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--config", required=True, type=Path, help="experiment YAML")
-    parser.add_argument("--out", required=True, type=Path, help="run directory")
-    parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
-                        help="config overrides, e.g. train.steps=10")
-    args = parser.parse_args(argv)
-    if not args.config.is_file():
-        raise SystemExit(f"tune_projection: error: config {args.config} not found")
-    try:
-        config = load_task_config(args.config, args.set)
-    except (KeyError, ValueError) as error:
-        raise SystemExit(f"tune_projection: error: {args.config}: {error}")
-    tune(config, args.out)
+    args = run_parser(__doc__.split("\n\n")[0]).parse_args(argv)
+    tune(run_config(args, "tune_projection"), args.out)

@@ -327,21 +327,32 @@ def _train(config: dict, out: Path, until_step: int | None, ctx: Distributed) ->
     return rows[-1] if rows else {}
 
 
-def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def run_parser(description: str) -> argparse.ArgumentParser:
+    """The arguments of a command that trains into a run directory: --config, --out, --set."""
+    parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--config", required=True, type=Path, help="experiment YAML")
     parser.add_argument("--out", required=True, type=Path, help="run directory")
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                         help="config overrides, e.g. train.steps=10")
+    return parser
+
+
+def run_config(args: argparse.Namespace, command: str) -> dict:
+    """The config of ``run_parser``'s arguments, or a one-line error naming ``command``."""
+    if not args.config.is_file():
+        raise SystemExit(f"{command}: error: config {args.config} not found")
+    try:
+        return load_task_config(args.config, args.set)
+    except (KeyError, ValueError) as error:
+        raise SystemExit(f"{command}: error: {args.config}: {error}")
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = run_parser(__doc__.split("\n\n")[0])
     parser.add_argument("--until-step", type=int, metavar="N",
                         help="stop after step N with a checkpoint; run again to continue")
     args = parser.parse_args(argv)
-    if not args.config.is_file():
-        raise SystemExit(f"train: error: config {args.config} not found")
+    config = run_config(args, "train")
     if args.until_step is not None and args.until_step < 1:
         raise SystemExit(f"train: error: --until-step must be ≥ 1, got {args.until_step}")
-    try:
-        config = load_task_config(args.config, args.set)
-    except (KeyError, ValueError) as error:
-        raise SystemExit(f"train: error: {args.config}: {error}")
     train(config, args.out, args.until_step)
