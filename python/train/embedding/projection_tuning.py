@@ -125,6 +125,7 @@ def load_or_build_bank(path: Path, model: EmbeddingModel, sampler, batches: int,
 def tune(config: dict, out: Path) -> dict:
     """Tune (or resume) the run in ``out``; returns the last log row."""
     tcfg, pcfg = config["train"], config["projection_tuning"]
+    blocks = int(pcfg["trainable_blocks"])
     if not tcfg["init_from"]:
         raise SystemExit("tune_projection: error: train.init_from must name the export (or run) "
                          "whose trunks are kept")
@@ -135,9 +136,9 @@ def tune(config: dict, out: Path) -> dict:
         if config["model"][branch]["pooling"] != "flatten":
             raise SystemExit(f"tune_projection: error: model.{branch}.pooling must be flatten (the "
                              "projection must see the feature map's layout)")
-    if int(pcfg["trainable_blocks"]) < 0:
+    if blocks < 0:
         raise SystemExit(f"tune_projection: error: projection_tuning.trainable_blocks must be ≥ 0, "
-                         f"got {pcfg['trainable_blocks']}")
+                         f"got {blocks}")
     torch.set_num_threads(tcfg["threads"])
     out.mkdir(parents=True, exist_ok=True)
     prepare_run_dir(config, out)
@@ -146,7 +147,6 @@ def tune(config: dict, out: Path) -> dict:
     trainer = Trainer(config, TASK.train_data(config))
     model = trainer.model
     checkpoint_path, log_path = out / CHECKPOINT_NAME, out / LOG_NAME
-    blocks = int(pcfg["trainable_blocks"])
     trained = [p for branch in (model.image, model.map)
                for part in (split_trunk(branch, blocks)[1], branch.projection) for p in part.parameters()]
     optimizer = torch.optim.Adam(trained, lr=tcfg["lr"], weight_decay=tcfg["weight_decay"])
