@@ -66,6 +66,7 @@ struct BenchParams {
   bool scale = false;          ///< --scale: only the area scaling table
   std::vector<double> scale_km2 = {26.0, 1000.0, 10000.0};  ///< areas of the scaling table
   double scale_spacing_m = kGridDefaultSpacingM;  ///< node spacing of the scaling table's grids
+  aerloc::GridDtype scale_dtype = aerloc::GridDtype::kInt8;  ///< their element type (int8 or int4)
   std::string scale_child;     ///< internal: measure this grid file and print one row
 };
 
@@ -75,7 +76,7 @@ double ms_since(Clock::time_point t0) {
 }
 
 const aerloc::GridDtype kDtypes[] = {aerloc::GridDtype::kFloat32, aerloc::GridDtype::kFloat16,
-                                     aerloc::GridDtype::kInt8};
+                                     aerloc::GridDtype::kInt8, aerloc::GridDtype::kInt4};
 
 // "26,1000,10000": areas in km², each in [1, 1e6].
 std::vector<double> parse_areas(const std::string& text) {
@@ -98,12 +99,14 @@ BenchParams parse_options(int argc, char** argv) {
     if (arg == "--help" || arg == "-h") {
       std::printf(
           "usage: aerloc_bench [--area DIR] [--model FILE] [--particles N] [--steps N] [--warmup N]\n"
-          "                    [--large-km2 A] [--tmp DIR] [--scale [--scale-km2 A,B,...] [--scale-spacing M]]\n"
+          "                    [--large-km2 A] [--tmp DIR]\n"
+          "                    [--scale [--scale-km2 A,B,...] [--scale-spacing M] [--scale-dtype int8|int4]]\n"
           "defaults: --area %s --model %s --particles %d --steps %d --warmup %d --large-km2 %g\n"
           "--tmp: where the generated grids are written (default $TMPDIR or /tmp)\n"
           "--scale: only load time, resident memory and step time on int8 grids of 26, 1000 and\n"
           "         10000 km2 (--scale-km2 to change), each in a fresh process, nodes every %g m\n"
-          "         (--scale-spacing to change; python -m train.grid's default)\n",
+          "         (--scale-spacing to change; python -m train.grid's default; --scale-dtype int4\n"
+          "         for half the bytes)\n",
           p.area_dir.c_str(), p.model.c_str(), p.particles, p.steps, p.warmup, p.large_km2, p.scale_spacing_m);
       std::exit(0);
     }
@@ -118,6 +121,11 @@ BenchParams parse_options(int argc, char** argv) {
     else if (arg == "--tmp") p.tmp_dir = v;
     else if (arg == "--scale-km2") p.scale_km2 = parse_areas(v);
     else if (arg == "--scale-spacing") p.scale_spacing_m = kCli.number(arg, v, 1, 10000);
+    else if (arg == "--scale-dtype") {
+      const std::string dtype = v;
+      if (dtype != "int8" && dtype != "int4") kCli.fail("--scale-dtype must be int8 or int4, not '" + dtype + "'", 2);
+      p.scale_dtype = dtype == "int8" ? aerloc::GridDtype::kInt8 : aerloc::GridDtype::kInt4;
+    }
     else if (arg == "--scale-child") p.scale_child = v;
     else kCli.fail("unknown option '" + arg + "' (see aerloc_bench --help)", 2);
   }
@@ -377,10 +385,11 @@ Memory memory_now() {
   return m;
 }
 
-// python -m train.grid's defaults (80 m, Θ = 16, D = 16, int8) over a square of `km2`, with
-// random descriptor components (uniform in ±127 steps), written row by row: any area fits in
-// memory. The step time does not depend on what the descriptors hold.
-void write_random_int8_grid(const std::string& path, double km2, const BenchParams& p) {
+// A grid at --scale-spacing and --scale-dtype (Θ = 16, D = 16) over a square of `km2`, with
+// random descriptor components (uniform over the dtype's steps: ±127 for int8, ±7 for int4),
+// written row by row: any area fits in memory. The step time does not depend on what the
+// descriptors hold.
+void write_random_grid(const std::string& path, double km2, const BenchParams& p) {
   const double spacing = p.scale_spacing_m;
   aerloc::GridFileInfo info;
   info.width = info.height = static_cast<int>(std::lround(std::sqrt(km2) * 1000.0 / spacing)) + 1;
@@ -391,16 +400,17 @@ void write_random_int8_grid(const std::string& path, double km2, const BenchPara
   info.input_px = 64;
   info.crs = "EPSG:32618";
   info.model_sha256 = std::string(64, '0');
-  aerloc::GridFileWriter writer(path, info, aerloc::GridDtype::kInt8);
+  aerloc::GridFileWriter writer(path, info, p.scale_dtype);
   std::vector<float> row(static_cast<size_t>(info.width) * info.orientations * info.dim);
   uint64_t state = 0x9e3779b97f4a7c15ull;  // splitmix64: fast enough for 10^9 components
-  const float step = static_cast<float>(info.radius / 127.0);
+  const float step = static_cast<float>(aerloc::nominal_quant_scale(p.scale_dtype, info.radius, info.dim));
+  const uint64_t levels = p.scale_dtype == aerloc::GridDtype::kInt8 ? 127 : 7;
   for (int j = 0; j < info.height; ++j) {
     for (float& v : row) {
       uint64_t z = (state += 0x9e3779b97f4a7c15ull);
       z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
       z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-      v = step * static_cast<float>(static_cast<int>((z ^ (z >> 31)) % 255) - 127);
+      v = step * static_cast<float>(static_cast<int>((z ^ (z >> 31)) % (2 * levels + 1)) - static_cast<int>(levels));
     }
     writer.write_row(row.data());
   }
@@ -463,11 +473,11 @@ void scale_child(const BenchParams& p) {
 // The scaling table: each area written to a temporary file, then measured by a fresh process.
 int scale_table(const BenchParams& p) {
   TempDir tmp(p.tmp_dir);
-  std::printf("aerloc_bench --scale: int8 grids of random descriptors, nodes every %g m (--scale-spacing), 16 "
+  std::printf("aerloc_bench --scale: %s grids (--scale-dtype) of random descriptors, nodes every %g m (--scale-spacing), 16 "
               "orientations, D = 16; %d particles (fixed), %d timed steps after %d warm-up, 1 "
               "thread; each area in a fresh process. Memory: VmRSS / VmHWM, in brackets RssFile (mapped "
               "file pages: the grid's and the libraries'), MB.\n\n",
-              p.scale_spacing_m, p.particles, p.steps, p.warmup);
+              aerloc::grid_dtype_name(p.scale_dtype), p.scale_spacing_m, p.particles, p.steps, p.warmup);
   std::printf("| area km2 | nodes | file MB | load ms, cold | load ms, warm | RSS before load | after load | "
               "peak after %d steps | after %d uniform lookups | step median ms | x 1st area | update median "
               "ms | %d uniform lookups ms |\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
@@ -479,7 +489,7 @@ int scale_table(const BenchParams& p) {
   double first_step = 0;
   for (double km2 : p.scale_km2) {
     const std::string path = tmp.file("scale_" + std::to_string(static_cast<long>(km2)) + ".bin");
-    write_random_int8_grid(path, km2, p);
+    write_random_grid(path, km2, p);
     std::ostringstream cmd;
     cmd << "'" << self << "' --area '" << p.area_dir << "' --model '" << p.model << "' --particles "
         << p.particles << " --steps " << p.steps << " --warmup " << p.warmup << " --scale-child '" << path << "'";

@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -40,13 +41,31 @@ constexpr double kTwoPi = 6.283185307179586476925286766559;
   throw std::runtime_error("descriptor grid '" + path + "': " + problem);
 }
 
-size_t item_bytes(GridDtype t) {
-  switch (t) {
-    case GridDtype::kFloat32: return 4;
-    case GridDtype::kFloat16: return 2;
-    case GridDtype::kInt8: return 1;
+bool known_dtype(uint32_t code) { return code >= 1 && code <= 4; }
+
+// Bytes that `components` descriptor components take in `dtype` (int4: two a byte; callers
+// keep `components` even).
+uint64_t data_size(GridDtype dtype, uint64_t components) {
+  switch (dtype) {
+    case GridDtype::kFloat32: return 4 * components;
+    case GridDtype::kFloat16: return 2 * components;
+    case GridDtype::kInt8: return components;
+    case GridDtype::kInt4: return components / 2;
   }
   return 0;
+}
+
+// The two signed 4-bit components of every byte (low nibble first) as floats: one load per
+// pair in the interpolation instead of shifts and sign extension.
+using NibblePair = std::array<float, 2>;
+const NibblePair* nibble_table() {
+  static const std::array<NibblePair, 256> table = [] {
+    std::array<NibblePair, 256> t{};
+    const auto signed4 = [](unsigned v) { return static_cast<float>(v >= 8 ? static_cast<int>(v) - 16 : static_cast<int>(v)); };
+    for (unsigned b = 0; b < 256; ++b) t[b] = {signed4(b & 0xfu), signed4(b >> 4)};
+    return t;
+  }();
+  return table.data();
 }
 
 
@@ -147,8 +166,15 @@ const char* grid_dtype_name(GridDtype dtype) {
     case GridDtype::kFloat32: return "float32";
     case GridDtype::kFloat16: return "float16";
     case GridDtype::kInt8: return "int8";
+    case GridDtype::kInt4: return "int4";
   }
   return "unknown";
+}
+
+double nominal_quant_scale(GridDtype dtype, double radius, int dim) {
+  if (dtype == GridDtype::kInt8) return radius / 127.0;
+  if (dtype == GridDtype::kInt4) return 0.3 * radius / std::sqrt(static_cast<double>(dim));
+  return 0.0;
 }
 
 float half_to_float(uint16_t h) {
@@ -220,7 +246,7 @@ DescriptorGrid::DescriptorGrid(int width, int height, int orientations, int dim,
 }
 
 size_t DescriptorGrid::data_bytes() const {
-  return static_cast<size_t>(width_) * height_ * orientations_ * dim_ * (f32_ ? 4 : f16_ ? 2 : 1);
+  return static_cast<size_t>(data_size(file_dtype_, static_cast<uint64_t>(width_) * height_ * orientations_ * dim_));
 }
 
 Bounds DescriptorGrid::bounds() const {
@@ -257,9 +283,11 @@ DescriptorGrid DescriptorGrid::load(const std::string& path) {
       th > 4096 || d > 4096)
     fail(path, "bad dimensions W=" + std::to_string(w) + " H=" + std::to_string(hh) +
                    " orientations=" + std::to_string(th) + " D=" + std::to_string(d));
-  if (dtype < 1 || dtype > 3)
+  if (!known_dtype(dtype))
     fail(path, "bad dtype " + std::to_string(dtype) +
-                   " (expected 1 = float32, 2 = float16 or 3 = int8)");
+                   " (expected 1 = float32, 2 = float16, 3 = int8 or 4 = int4)");
+  if (dtype == static_cast<uint32_t>(GridDtype::kInt4) && d % 2 != 0)
+    fail(path, "int4 data needs an even D (two components a byte), got D=" + std::to_string(d));
 
   DescriptorGrid g;
   g.file_dtype_ = static_cast<GridDtype>(dtype);
@@ -285,27 +313,25 @@ DescriptorGrid DescriptorGrid::load(const std::string& path) {
   g.input_px_ = static_cast<int>(read<uint32_t>(h + 104));
   g.model_sha256_ = fixed_string(h + 112, 64);
   g.crs_ = fixed_string(h + 176, 128);
-  if (g.file_dtype_ == GridDtype::kInt8) {
+  const double nominal = nominal_quant_scale(g.file_dtype_, g.radius_, static_cast<int>(d));
+  if (nominal > 0.0) {
     g.quant_scale_ = read<double>(h + 304);
-    // docs/grid_format.md: quant_scale = radius / 127, so that ±127 spans the sphere; a value
-    // far from it decodes descriptors off the sphere (a fuzzed 1e161 decoded to ±inf).
-    const double nominal = g.radius_ / 127.0;
+    // docs/grid_format.md: the writers' quant_scale spans the sphere; a value far from it
+    // decodes descriptors off the sphere (a fuzzed 1e161 decoded to ±inf).
     if (!(g.quant_scale_ >= 0.5 * nominal && g.quant_scale_ <= 2.0 * nominal)) {
       std::ostringstream os;
       os.precision(17);
-      os << "bad quant_scale " << g.quant_scale_ << " for int8 data (need radius / 127 = "
-         << nominal << " within a factor 2)";
+      os << "bad quant_scale " << g.quant_scale_ << " for " << grid_dtype_name(g.file_dtype_)
+         << " data (need " << nominal << " within a factor 2)";
       fail(path, os.str());
     }
   }
 
   // W·H·Θ ≤ 2^60 cannot overflow; the last factor can, and such a size is no real file anyway.
-  const uint64_t item = item_bytes(g.file_dtype_);
   const uint64_t cells = static_cast<uint64_t>(w) * hh * th;
   if (cells > std::numeric_limits<uint64_t>::max() / 8 / d)
     fail(path, "bad dimensions: W·H·Θ·D overflows");
-  const uint64_t count = cells * d;
-  const uint64_t data_bytes = count * item;
+  const uint64_t data_bytes = data_size(g.file_dtype_, cells * d);
   const uint64_t expected = kHeaderBytes + data_bytes;
   if (file_size != expected)
     fail(path, "file size " + std::to_string(file_size) + " bytes does not match header (expected " +
@@ -335,6 +361,7 @@ DescriptorGrid DescriptorGrid::load(const std::string& path) {
     case GridDtype::kFloat32: g.f32_ = reinterpret_cast<const float*>(raw); break;
     case GridDtype::kFloat16: g.f16_ = reinterpret_cast<const uint16_t*>(raw); break;
     case GridDtype::kInt8: g.i8_ = reinterpret_cast<const int8_t*>(raw); break;
+    case GridDtype::kInt4: g.i4_ = raw; break;
   }
   g.storage_ = std::move(map);
   return g;
@@ -347,9 +374,17 @@ void DescriptorGrid::descriptor(int i, int j, int k, float* out) const {
   } else if (f16_ != nullptr) {
     const float* table = half_table();
     for (int d = 0; d < dim_; ++d) out[d] = table[f16_[o + d]];
-  } else {
+  } else if (i8_ != nullptr) {
     const float s = static_cast<float>(quant_scale_);
     for (int d = 0; d < dim_; ++d) out[d] = s * static_cast<float>(i8_[o + d]);
+  } else {
+    const float s = static_cast<float>(quant_scale_);
+    const NibblePair* table = nibble_table();
+    for (int b = 0; b < dim_ / 2; ++b) {
+      const NibblePair& q = table[i4_[o / 2 + b]];
+      out[2 * b] = s * q[0];
+      out[2 * b + 1] = s * q[1];
+    }
   }
 }
 
@@ -377,8 +412,8 @@ bool DescriptorGrid::interpolate(double x, double y, double yaw, float* out) con
   const float tk = static_cast<float>(fk - k0);
   const int k1 = k0 + 1 == orientations_ ? 0 : k0 + 1;
 
-  // int8: Σ c·(s·q) = Σ (c·s)·q, so the scale folds into the 8 weights.
-  const float s = i8_ != nullptr ? static_cast<float>(quant_scale_) : 1.f;
+  // int8 and int4: Σ c·(s·q) = Σ (c·s)·q, so the scale folds into the 8 weights.
+  const float s = i8_ != nullptr || i4_ != nullptr ? static_cast<float>(quant_scale_) : 1.f;
   const float w00 = (1.f - ti) * (1.f - tj) * s, w10 = ti * (1.f - tj) * s;
   const float w01 = (1.f - ti) * tj * s, w11 = ti * tj * s;
   const float a = 1.f - tk, b = tk;
@@ -395,10 +430,25 @@ bool DescriptorGrid::interpolate(double x, double y, double yaw, float* out) con
                                   f16_ + o[4], f16_ + o[5], f16_ + o[6], f16_ + o[7]};
     const float* table = half_table();
     blend(p, c, dim_, out, [table](uint16_t h) { return table[h]; });
-  } else {
+  } else if (i8_ != nullptr) {
     const int8_t* const p[8] = {i8_ + o[0], i8_ + o[1], i8_ + o[2], i8_ + o[3],
                                 i8_ + o[4], i8_ + o[5], i8_ + o[6], i8_ + o[7]};
     blend(p, c, dim_, out, widen<int8_t>);
+  } else {
+    // Each byte holds components 2b and 2b + 1: blend the pairs, D / 2 bytes per neighbour.
+    const uint8_t* const p[8] = {i4_ + o[0] / 2, i4_ + o[1] / 2, i4_ + o[2] / 2, i4_ + o[3] / 2,
+                                 i4_ + o[4] / 2, i4_ + o[5] / 2, i4_ + o[6] / 2, i4_ + o[7] / 2};
+    const NibblePair* table = nibble_table();
+    for (int b = 0; b < dim_ / 2; ++b) {
+      float lo = 0.f, hi = 0.f;
+      for (int n = 0; n < 8; ++n) {
+        const NibblePair& q = table[p[n][b]];
+        lo += c[n] * q[0];
+        hi += c[n] * q[1];
+      }
+      out[2 * b] = lo;
+      out[2 * b + 1] = hi;
+    }
   }
   return true;
 }
@@ -436,16 +486,19 @@ GridFileInfo grid_file_info(const DescriptorGrid& grid) {
 
 GridFileWriter::GridFileWriter(std::string path, GridFileInfo info, GridDtype dtype)
     : path_(std::move(path)), info_(std::move(info)), dtype_(dtype) {
-  const size_t item = item_bytes(dtype_);
-  if (item == 0) throw std::invalid_argument("GridFileWriter: unknown dtype");
+  if (!known_dtype(static_cast<uint32_t>(dtype_))) throw std::invalid_argument("GridFileWriter: unknown dtype");
   if (info_.width <= 0 || info_.height <= 0 || info_.orientations <= 0 || info_.dim <= 0)
     throw std::invalid_argument("GridFileWriter: dimensions must be > 0");
   const std::array<double, 6>& gt = info_.geotransform;
   if (!(gt[1] > 0.0) || gt[2] != 0.0 || gt[4] != 0.0 || gt[5] != -gt[1])
     throw std::invalid_argument("GridFileWriter: geotransform must be north-up (gt1 = -gt5 > 0)");
-  if (dtype_ == GridDtype::kInt8 && !(info_.radius > 0.0 && std::isfinite(info_.radius)))
-    throw std::invalid_argument("write_grid_file: int8 needs a grid radius > 0");
-  encoded_.resize(static_cast<size_t>(info_.width) * info_.orientations * info_.dim * item);
+  const bool quantised = dtype_ == GridDtype::kInt8 || dtype_ == GridDtype::kInt4;
+  if (quantised && !(info_.radius > 0.0 && std::isfinite(info_.radius)))
+    throw std::invalid_argument(std::string("write_grid_file: ") + grid_dtype_name(dtype_) + " needs a grid radius > 0");
+  if (dtype_ == GridDtype::kInt4 && info_.dim % 2 != 0)
+    throw std::invalid_argument("write_grid_file: int4 needs an even descriptor dimension");
+  encoded_.resize(static_cast<size_t>(
+      data_size(dtype_, static_cast<uint64_t>(info_.width) * info_.orientations * info_.dim)));
   crc_ = static_cast<uint32_t>(crc32(0L, Z_NULL, 0));
 
   // A unique temporary beside `path` (same file system, so the rename is atomic); the header
@@ -471,7 +524,8 @@ GridFileWriter::~GridFileWriter() {
 void GridFileWriter::write_row(const float* values) {
   if (rows_ >= info_.height) throw std::invalid_argument("GridFileWriter: more than H rows");
   const size_t count = static_cast<size_t>(info_.width) * info_.orientations * info_.dim;
-  const double quant_scale = info_.radius / 127.0;
+  const double quant_scale = nominal_quant_scale(dtype_, info_.radius, info_.dim);
+  if (dtype_ == GridDtype::kInt4) std::fill(encoded_.begin(), encoded_.end(), 0);  // nibbles are OR-ed in
   for (size_t n = 0; n < count; ++n) {
     const float v = values[n];
     if (!std::isfinite(v))
@@ -486,6 +540,11 @@ void GridFileWriter::write_row(const float* values) {
       case GridDtype::kInt8: {
         const double q = std::clamp(std::round(v / quant_scale), -127.0, 127.0);
         encoded_[n] = static_cast<unsigned char>(static_cast<int8_t>(q));
+        break;
+      }
+      case GridDtype::kInt4: {
+        const int q = static_cast<int>(std::clamp(std::round(v / quant_scale), -7.0, 7.0));
+        encoded_[n / 2] |= static_cast<unsigned char>((q & 0xf) << (n % 2 == 0 ? 0 : 4));
         break;
       }
     }
@@ -516,7 +575,7 @@ void GridFileWriter::commit() {
   write<uint32_t>(h + 104, static_cast<uint32_t>(info_.input_px));
   std::strncpy(reinterpret_cast<char*>(h + 112), info_.model_sha256.c_str(), 64);
   std::strncpy(reinterpret_cast<char*>(h + 176), info_.crs.c_str(), 127);
-  write<double>(h + 304, dtype_ == GridDtype::kInt8 ? info_.radius / 127.0 : 0.0);
+  write<double>(h + 304, nominal_quant_scale(dtype_, info_.radius, info_.dim));
 
   // Flushed to disk before the rename, so that a crash leaves the old file or the new one.
   bool ok = lseek(fd_, 0, SEEK_SET) == 0 && write_all(fd_, h, kHeaderBytes) && fsync(fd_) == 0;

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <dirent.h>
@@ -55,6 +56,38 @@ std::vector<unsigned char> int8_grid_bytes(GridSpec s, const std::vector<float>&
   aerloc_test::put64f(out, 304, quant_scale);
   out.insert(out.end(), data.begin(), data.end());
   return out;
+}
+
+// The int4 step of the test files (D = 4, radius 32): 0.3 · radius / √D.
+constexpr double kInt4Step = 0.3 * 32.0 / 2.0;
+
+// The bytes of a dtype-4 file, written independently of the library as docs/grid_format.md
+// says: components 2b and 2b + 1 of an entry in byte b, low nibble first, each q = v / step as a
+// 4-bit two's complement integer. `values` must be multiples of the step within ±8 steps.
+std::vector<unsigned char> int4_grid_bytes(GridSpec s, const std::vector<float>& values,
+                                           double quant_scale) {
+  s.dtype = 1;
+  std::vector<unsigned char> out = aerloc_test::grid_bytes(s, values);
+  out.resize(512);
+  std::vector<unsigned char> data(values.size() / 2, 0);
+  for (size_t n = 0; n < values.size(); ++n) {
+    const long q = std::lround(values[n] / quant_scale);
+    data[n / 2] |= static_cast<unsigned char>((static_cast<unsigned>(q) & 0xfu) << (4 * (n % 2)));
+  }
+  aerloc_test::put32(out, 32, 4);
+  aerloc_test::put32(out, 36, static_cast<uint32_t>(crc32(0L, data.data(), static_cast<uInt>(data.size()))));
+  aerloc_test::put64f(out, 304, quant_scale);
+  out.insert(out.end(), data.begin(), data.end());
+  return out;
+}
+
+// Every q of [−8, 7] (−8 only from other writers: ours clamps to ±7) at some entry, times the
+// int4 step in float, as the reader decodes it.
+std::vector<float> int4_values(const GridSpec& s) {
+  std::vector<float> v;
+  for (uint32_t n = 0; n < s.width * s.height * s.orientations * s.dim; ++n)
+    v.push_back(static_cast<float>(kInt4Step) * static_cast<float>(static_cast<int>((7 * n + n / 5) % 16) - 8));
+  return v;
 }
 
 std::vector<unsigned char> linear_bytes(uint32_t dtype) {
@@ -193,10 +226,69 @@ TEST(Grid, Float16AndInt8InterpolateLikeFloat32) {
   }
 }
 
+TEST(Grid, Int4FileIsReadAsDocumented) {
+  GridSpec s;
+  const std::vector<float> v = int4_values(s);
+  const std::string path = aerloc_test::tmp_path("int4_doc.bin");
+  aerloc_test::write_bytes(path, int4_grid_bytes(s, v, kInt4Step));
+  const DescriptorGrid g = DescriptorGrid::load(path);
+  EXPECT_EQ(g.file_dtype(), GridDtype::kInt4);
+  EXPECT_DOUBLE_EQ(g.quant_scale(), kInt4Step);
+  EXPECT_EQ(g.data_bytes(), 4u * 3 * 8 * 4 / 2);
+  EXPECT_EQ(all_descriptors(g), v);
+  // The interpolation blends the decoded nibbles as float32 blends the same values.
+  const DescriptorGrid f(4, 3, 8, 4, s.gt, v);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> ux(1000.0, 1030.0), uy(4980.0, 5000.0), uyaw(-4.0, 4.0);
+  for (int n = 0; n < 50; ++n) {
+    const double x = ux(rng), y = uy(rng), yaw = uyaw(rng);
+    float a[4], b[4];
+    ASSERT_TRUE(g.interpolate(x, y, yaw, a));
+    ASSERT_TRUE(f.interpolate(x, y, yaw, b));
+    for (int d = 0; d < 4; ++d) EXPECT_NEAR(a[d], b[d], 1e-4) << x << " " << y << " " << yaw;
+  }
+}
+
+TEST(Grid, Int4WriterRoundsAndClampsToPlusMinus7Steps) {
+  GridSpec s;
+  s.width = 2, s.height = 2, s.orientations = 1, s.dim = 4;
+  s.gt = {0.0, 10.0, 0.0, 10.0, 0.0, -10.0};
+  // Per node: just below half a step (rounds to 0), −3.6 steps (−4), beyond ±7 steps (±7).
+  std::vector<float> v;
+  for (int n = 0; n < 4; ++n)
+    for (float x : {static_cast<float>(0.49 * kInt4Step), static_cast<float>(-3.6 * kInt4Step), 40.f, -1e6f})
+      v.push_back(x);
+  const std::string path = aerloc_test::tmp_path("clamp4.bin");
+  aerloc::write_grid_file(path, DescriptorGrid(2, 2, 1, 4, s.gt, v, 115.2, 32.0), GridDtype::kInt4);
+  float d[4];
+  DescriptorGrid::load(path).descriptor(1, 1, 0, d);
+  EXPECT_EQ(d[0], 0.f);
+  EXPECT_FLOAT_EQ(d[1], static_cast<float>(-4 * kInt4Step));
+  EXPECT_FLOAT_EQ(d[2], static_cast<float>(7 * kInt4Step));
+  EXPECT_FLOAT_EQ(d[3], static_cast<float>(-7 * kInt4Step));
+}
+
+TEST(Grid, Int4NeedsAnEvenDimension) {
+  GridSpec s;
+  aerloc::GridFileInfo info;
+  info.width = info.height = info.orientations = 2;
+  info.dim = 3;
+  info.geotransform = s.gt;
+  EXPECT_THROW(aerloc::GridFileWriter(aerloc_test::tmp_path("odd4.bin"), info, GridDtype::kInt4),
+               std::invalid_argument);
+  // A file claiming int4 with an odd D is refused by name, before its size is considered.
+  s.dim = 3;
+  auto bytes = aerloc_test::grid_bytes(s, std::vector<float>(4 * 3 * 8 * 3, 0.f));
+  aerloc_test::put32(bytes, 32, 4);
+  const std::string msg = write_bytes_error("odd4_file.bin", bytes);
+  EXPECT_NE(msg.find("even D"), std::string::npos) << msg;
+}
+
 TEST(Grid, DtypeNamesAreTheToolsNames) {
   EXPECT_STREQ(aerloc::grid_dtype_name(GridDtype::kFloat32), "float32");
   EXPECT_STREQ(aerloc::grid_dtype_name(GridDtype::kFloat16), "float16");
   EXPECT_STREQ(aerloc::grid_dtype_name(GridDtype::kInt8), "int8");
+  EXPECT_STREQ(aerloc::grid_dtype_name(GridDtype::kInt4), "int4");
 }
 
 TEST(Grid, MemoryFootprintFollowsTheDtype) {
@@ -371,13 +463,22 @@ TEST(Grid, FileWriterWritesTheFormatByteForByte) {
   GridSpec s;
   const std::vector<float> v = linear_values(s);
   const std::string path = aerloc_test::tmp_path("bytes.bin");
-  for (uint32_t dtype : {1u, 2u}) {
+  const std::vector<float> v4 = int4_values(s);
+  for (uint32_t dtype : {1u, 2u, 4u}) {
     s.dtype = dtype;
-    const DescriptorGrid g(4, 3, 8, 4, s.gt, v, s.footprint_m, s.radius, static_cast<int>(s.input_px), s.crs, s.sha256);
+    const std::vector<float>& values = dtype == 4 ? v4 : v;
+    const DescriptorGrid g(4, 3, 8, 4, s.gt, values, s.footprint_m, s.radius, static_cast<int>(s.input_px), s.crs,
+                           s.sha256);
     aerloc::write_grid_file(path, g, static_cast<GridDtype>(dtype));
     std::ifstream in(path, std::ios::binary);
     const std::vector<unsigned char> written((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    EXPECT_EQ(written, aerloc_test::grid_bytes(s, v)) << dtype;
+    if (dtype == 4) {  // int4_values' −8 steps are clamped to −7 by the writer
+      std::vector<float> clamped = v4;
+      for (float& x : clamped) x = std::max(x, static_cast<float>(kInt4Step) * -7.f);
+      EXPECT_EQ(written, int4_grid_bytes(s, clamped, kInt4Step));
+    } else {
+      EXPECT_EQ(written, aerloc_test::grid_bytes(s, values)) << dtype;
+    }
   }
 }
 
@@ -393,7 +494,7 @@ TEST(Grid, HalfPrecisionConversion) {
 
 TEST(Grid, LibraryWriterRoundTrip) {
   const DescriptorGrid a = DescriptorGrid::load(write_linear("rt_src.bin", 1));
-  for (GridDtype dtype : {GridDtype::kFloat32, GridDtype::kFloat16, GridDtype::kInt8}) {
+  for (GridDtype dtype : {GridDtype::kFloat32, GridDtype::kFloat16, GridDtype::kInt8, GridDtype::kInt4}) {
     const std::string path =
         aerloc_test::tmp_path("rt_" + std::to_string(static_cast<int>(dtype)) + ".bin");
     aerloc::write_grid_file(path, a, dtype);
@@ -405,13 +506,16 @@ TEST(Grid, LibraryWriterRoundTrip) {
     EXPECT_EQ(b.footprint_m(), a.footprint_m());
     EXPECT_EQ(b.input_px(), a.input_px());
     const std::vector<float> va = all_descriptors(a), vb = all_descriptors(b);
-    if (dtype != GridDtype::kInt8) {
+    if (dtype == GridDtype::kFloat32 || dtype == GridDtype::kFloat16) {
       EXPECT_EQ(vb, va);
       continue;
     }
-    // int8: quant_scale = radius / 127; every component within half a step.
-    EXPECT_DOUBLE_EQ(b.quant_scale(), 32.0 / 127.0);
-    for (size_t n = 0; n < va.size(); ++n) EXPECT_LE(std::fabs(va[n] - vb[n]), 0.5 * 32.0 / 127.0 + 1e-6);
+    // int8: quant_scale = radius / 127, int4: 0.3 · radius / √D; the linear values lie within
+    // ±7 int4 steps, so every component is within half a step.
+    const double step = dtype == GridDtype::kInt8 ? 32.0 / 127.0 : kInt4Step;
+    EXPECT_DOUBLE_EQ(b.quant_scale(), step);
+    EXPECT_DOUBLE_EQ(aerloc::nominal_quant_scale(dtype, 32.0, 4), step);
+    for (size_t n = 0; n < va.size(); ++n) EXPECT_LE(std::fabs(va[n] - vb[n]), 0.5 * step + 1e-5);
   }
 }
 
@@ -534,7 +638,7 @@ TEST(GridErrors, BadCrc) {
 }
 
 TEST(GridErrors, BadDtype) {
-  for (uint32_t dtype : {0u, 4u}) {
+  for (uint32_t dtype : {0u, 5u}) {
     auto bytes = linear_bytes(1);
     aerloc_test::put32(bytes, 32, dtype);
     EXPECT_NE(write_bytes_error("bad_dtype.bin", bytes).find("bad dtype " + std::to_string(dtype)),
@@ -561,6 +665,14 @@ TEST(GridErrors, BadQuantScale) {
     EXPECT_NE(msg.find("quant_scale"), std::string::npos) << q << ": " << msg;
     EXPECT_EQ(msg.find('\n'), std::string::npos);
   }
+  // int4's nominal step is 0.3 · radius / √D: the int8 step is far from it.
+  for (double q : {0.0, 32.0 / 127.0, 3 * kInt4Step}) {
+    GridSpec s;
+    auto bytes = int4_grid_bytes(s, int4_values(s), kInt4Step);
+    aerloc_test::put64f(bytes, 304, q);
+    const std::string msg = write_bytes_error("bad_quant4.bin", bytes);
+    EXPECT_NE(msg.find("quant_scale"), std::string::npos) << q << ": " << msg;
+  }
   // float32 and float16 ignore the field.
   auto bytes = linear_bytes(1);
   aerloc_test::put64f(bytes, 304, -1.0);
@@ -573,6 +685,11 @@ TEST(GridErrors, Int8SizeFollowsTheDtype) {
   aerloc_test::put32(bytes, 32, 3);
   aerloc_test::put64f(bytes, 304, kStep);
   EXPECT_NE(write_bytes_error("int8_size.bin", bytes).find("trailing bytes"), std::string::npos);
+  // And an int4 header over int8-sized data.
+  bytes = linear_bytes(3);
+  aerloc_test::put32(bytes, 32, 4);
+  aerloc_test::put64f(bytes, 304, kInt4Step);
+  EXPECT_NE(write_bytes_error("int4_size.bin", bytes).find("trailing bytes"), std::string::npos);
 }
 
 TEST(GridErrors, NonFiniteFloatValues) {

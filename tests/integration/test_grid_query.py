@@ -16,12 +16,12 @@ def random_grid(seed=0):
                           input_px=64, crs="EPSG:32618", model_hash="0" * 64)
 
 
-@pytest.mark.parametrize("dtype", ["float32", "float16", "int8"])
+@pytest.mark.parametrize("dtype", ["float32", "float16", "int8", "int4"])
 def test_cpp_interpolation_matches_python(executable, tmp_path, dtype):
     grid = random_grid()
     path = tmp_path / "grid.bin"
     write_grid(grid, path, dtype)
-    reference = read_grid(path)  # includes the float16 rounding or the int8 quantisation
+    reference = read_grid(path)  # includes the float16 rounding or the int8 / int4 quantisation
     rng = np.random.default_rng(1)
     queries = [(583000.0 + rng.uniform(0, 150), 4507000.0 - rng.uniform(0, 125), rng.uniform(-2 * math.pi, 2 * math.pi))
                for _ in range(40)]

@@ -35,10 +35,18 @@ enum class GridDtype : uint32_t {
   kFloat32 = 1,
   kFloat16 = 2,  ///< IEEE binary16
   kInt8 = 3,     ///< q in [−127, 127], value = q · quant_scale
+  kInt4 = 4,     ///< two components a byte (low nibble first), q in [−7, 7], value = q · quant_scale
 };
 
-/// "float32", "float16" or "int8" (the names python -m train.grid --dtype takes).
+/// "float32", "float16", "int8" or "int4" (the names python -m train.grid --dtype takes).
 const char* grid_dtype_name(GridDtype dtype);
+
+/// The quant_scale a writer uses for `dtype` (docs/grid_format.md), 0 for the float dtypes.
+/// int8: radius / 127, so that ±127 steps span the sphere. int4: 0.3 · radius / √D, 0.3 of a
+/// component's spread on the sphere (radius / √D), the step that gave the smallest error on
+/// real descriptors (docs/grid_accuracy.md): ±7 steps reach 2.1 spreads, and the few components
+/// beyond are clamped.
+double nominal_quant_scale(GridDtype dtype, double radius, int dim);
 
 /// A loaded descriptor grid (docs/grid_format.md, version 1).
 ///
@@ -56,8 +64,8 @@ class DescriptorGrid {
  public:
   /// Memory-maps and validates `path`. The header and the file size are checked before
   /// anything is mapped; every check of docs/grid_format.md is enforced (magic, version,
-  /// header size, dims > 0, dtype, north-up geotransform, quant_scale near radius / 127 for
-  /// int8, exact file size, crc32, finite float values); a failure throws std::runtime_error
+  /// header size, dims > 0, dtype, north-up geotransform, quant_scale within a factor 2 of
+  /// nominal_quant_scale for int8 and int4, an even D for int4, exact file size, crc32, finite float values); a failure throws std::runtime_error
   /// with one line naming the file and the problem.
   ///
   /// The crc32 and the non-finite check read the data once with pread() at zlib's crc32 speed
@@ -91,9 +99,9 @@ class DescriptorGrid {
   const std::array<double, 6>& geotransform() const { return gt_; }
   /// The dtype of the file the grid was loaded from (float32 for a grid built in memory).
   GridDtype file_dtype() const { return file_dtype_; }
-  /// int8 grids: the value of one step; 0 otherwise.
+  /// int8 and int4 grids: the value of one step; 0 otherwise.
   double quant_scale() const { return quant_scale_; }
-  /// Bytes of descriptor data the grid holds (mapped or in memory): W·H·Θ·D times 4, 2 or 1.
+  /// Bytes of descriptor data the grid holds (mapped or in memory): W·H·Θ·D times 4, 2, 1 or ½.
   size_t data_bytes() const;
   /// The node rectangle: interpolation is defined inside it (inclusive).
   Bounds bounds() const;
@@ -103,7 +111,7 @@ class DescriptorGrid {
   double node_y(int j) const { return gt_[3] - j * spacing_; }
 
   /// The stored descriptor at node (i, j), bin k, as dim() floats written to `out` (float16
-  /// converted, int8 dequantised). Indices are not checked.
+  /// converted, int8 and int4 dequantised). Indices are not checked.
   void descriptor(int i, int j, int k, float* out) const;
 
   /// Trilinear interpolation among the 8 neighbours of (x, y, yaw) — 2 columns × 2 rows ×
@@ -128,12 +136,13 @@ class DescriptorGrid {
   std::string model_sha256_;
   GridDtype file_dtype_ = GridDtype::kFloat32;
   double quant_scale_ = 0.0;
-  // Exactly one of these is set: float32 components, IEEE half ones, or int8 ones (times
-  // quant_scale_).
+  // Exactly one of these is set: float32 components, IEEE half ones, int8 ones or pairs of int4
+  // ones (both times quant_scale_).
   const float* f32_ = nullptr;
   const uint16_t* f16_ = nullptr;
   const int8_t* i8_ = nullptr;
-  std::shared_ptr<const void> storage_;  // owns what f32_ / f16_ / i8_ point into
+  const uint8_t* i4_ = nullptr;
+  std::shared_ptr<const void> storage_;  // owns what f32_ / f16_ / i8_ / i4_ point into
 };
 
 /// IEEE 754 binary16 <-> binary32 (round to nearest even), exposed for tests and tools.
@@ -148,7 +157,7 @@ struct GridFileInfo {
   int dim = 0;           ///< D
   std::array<double, 6> geotransform{};  ///< north-up: gt1 = −gt5 > 0, gt2 = gt4 = 0
   double footprint_m = 0.0;
-  double radius = 32.0;  ///< > 0 for int8 (quant_scale = radius / 127)
+  double radius = 32.0;  ///< > 0 for int8 and int4 (nominal_quant_scale)
   int input_px = 0;
   std::string crs;
   std::string model_sha256;
@@ -158,14 +167,15 @@ struct GridFileInfo {
 GridFileInfo grid_file_info(const DescriptorGrid& grid);
 
 /// Writes a version-1 grid file (docs/grid_format.md) one node row at a time, so that a grid of
-/// any area is written in O(row) memory. int8 uses quant_scale = radius / 127, q = round(v /
-/// quant_scale) clamped to ±127. Atomic: the rows go to a temporary file in the same directory,
+/// any area is written in O(row) memory. int8 and int4 use nominal_quant_scale, q = round(v /
+/// quant_scale) clamped to ±127 or ±7. Atomic: the rows go to a temporary file in the same directory,
 /// renamed over `path` by commit() once all H rows are written, so a reader never sees a
 /// partial file; a writer destroyed before commit() removes its temporary file.
 class GridFileWriter {
  public:
-  /// Throws std::invalid_argument for dimensions ≤ 0, a geotransform that is not north-up or an
-  /// int8 file whose radius is not > 0; std::runtime_error naming the file on I/O failure.
+  /// Throws std::invalid_argument for dimensions ≤ 0, a geotransform that is not north-up, an
+  /// int8 or int4 file whose radius is not > 0 or an int4 file of odd D; std::runtime_error
+  /// naming the file on I/O failure.
   GridFileWriter(std::string path, GridFileInfo info, GridDtype dtype);
   ~GridFileWriter();
   GridFileWriter(const GridFileWriter&) = delete;
@@ -188,8 +198,8 @@ class GridFileWriter {
   std::vector<unsigned char> encoded_;  // one row in the file's dtype
 };
 
-/// Writes `grid` with a GridFileWriter (atomic, as above). Throws std::invalid_argument for an
-/// int8 grid whose radius is not > 0 or non-finite values, std::runtime_error naming the file on
+/// Writes `grid` with a GridFileWriter (atomic, as above). Throws std::invalid_argument as the
+/// writer does, or for non-finite values, std::runtime_error naming the file on
 /// I/O failure.
 void write_grid_file(const std::string& path, const DescriptorGrid& grid,
                      GridDtype dtype = GridDtype::kFloat32);

@@ -28,16 +28,17 @@ from ..core.geometry import render_views
 from ..core.raster import raster_tensor
 from ..sim.area import load_area
 from .build import MapModel
-from .format import DTYPES, DTYPE_CODES, DescriptorGrid, encode
+from .format import BITS, DTYPE_CODES, DescriptorGrid, decode, encode
 
 SPACINGS_M = (10, 20, 30, 40, 50, 60, 80, 100)
 ORIENTATIONS = (4, 8, 16)
 STORAGE_AREA_M2 = 50e6  # the paper quotes storage per 50 km²
+QUANTISED = ("int8", "int4")  # element types whose interpolation error is also measured
 
 
 def storage_per_area(spacing: float, orientations: int, dim: int, dtype: str, area_m2: float = STORAGE_AREA_M2) -> float:
     """Bytes of descriptor data for ``area_m2`` of ground (header negligible)."""
-    return area_m2 / spacing ** 2 * orientations * dim * DTYPES[DTYPE_CODES[dtype]].itemsize
+    return area_m2 / spacing ** 2 * orientations * dim * BITS[DTYPE_CODES[dtype]] / 8
 
 
 def neighbour_views(x, y, yaw, origin, spacing, orientations):
@@ -73,12 +74,21 @@ class CachedDescriptors:
         return self.cache[self.key(pose)]
 
 
-def interpolated(descriptors: CachedDescriptors, x, y, yaw, origin, spacing, orientations, dim):
-    """Trilinear interpolation from a 2×2×Θ grid holding the neighbours' descriptors."""
+def stored(values: np.ndarray, dtype: str, radius: float) -> np.ndarray:
+    """``values`` as a grid file of ``dtype`` gives them back (rounded or quantised)."""
+    data, scale = encode(values.astype(np.float32), dtype, radius)
+    return decode(data, DTYPE_CODES[dtype], scale).reshape(values.shape)
+
+
+def interpolated(descriptors: CachedDescriptors, x, y, yaw, origin, spacing, orientations, dim,
+                 dtype: str = "float32", radius: float = 32.0):
+    """Trilinear interpolation from a 2×2×Θ grid holding the neighbours' descriptors, stored as
+    ``dtype``."""
     (i0, j0), nodes, poses = neighbour_views(x, y, yaw, origin, spacing, orientations)
     values = np.zeros((2, 2, orientations, dim), np.float32)
     for (i, j, k), pose in zip(nodes, poses):
         values[j - j0, i - i0, k] = descriptors[pose]
+    values = stored(values, dtype, radius)
     local = DescriptorGrid(values, (origin[0] + i0 * spacing, origin[1] - j0 * spacing), spacing, 0.0, 32.0, 0, "")
     return local.interpolate(x, y, yaw)
 
@@ -110,25 +120,30 @@ def study(area, model: MapModel, image_session, poses: int, seed: int, spacings,
     z_true = np.linalg.norm(image - direct, axis=1)
     z_wrong = np.linalg.norm(image - np.roll(direct, 1, axis=0), axis=1)
 
-    quantised = np.frombuffer(encode(direct.astype(np.float32), "int8", model.radius)[0], np.int8)
-    int8_error = np.linalg.norm(quantised.reshape(direct.shape) * model.radius / 127 - direct, axis=1)
+    quantisation = {dtype: np.linalg.norm(stored(direct, dtype, model.radius) - direct, axis=1)
+                    for dtype in QUANTISED}
+
+    def errors(estimate):
+        error = np.linalg.norm(estimate - direct, axis=1)
+        z_error = np.abs(np.linalg.norm(image - estimate, axis=1) - z_true)
+        return {"descriptor_error_median": float(np.median(error)),
+                "descriptor_error_p90": float(np.percentile(error, 90)),
+                "z_error_median": float(np.median(z_error)), "z_error_p90": float(np.percentile(z_error, 90))}
 
     rows = []
     for spacing in spacings:
         for orientations in orientation_counts:
-            estimate = np.array([interpolated(descriptors, *p, origin, spacing, orientations, dim) for p in direct_poses])
-            error = np.linalg.norm(estimate - direct, axis=1)
-            z_error = np.abs(np.linalg.norm(image - estimate, axis=1) - z_true)
-            rows.append({"spacing_m": spacing, "orientations": orientations,
-                         "descriptor_error_median": float(np.median(error)),
-                         "descriptor_error_p90": float(np.percentile(error, 90)),
-                         "z_error_median": float(np.median(z_error)),
-                         "z_error_p90": float(np.percentile(z_error, 90)),
+            estimate = {dtype: np.array([interpolated(descriptors, *p, origin, spacing, orientations, dim, dtype,
+                                                      model.radius) for p in direct_poses])
+                        for dtype in ("float32", *QUANTISED)}
+            rows.append({"spacing_m": spacing, "orientations": orientations, **errors(estimate["float32"]),
+                         "stored": {dtype: errors(estimate[dtype]) for dtype in QUANTISED},
                          "mb_per_50km2": {dtype: storage_per_area(spacing, orientations, dim, dtype) / 1e6
                                           for dtype in DTYPE_CODES}})
     return {"poses": poses, "seed": seed, "map_crops": len(descriptors.cache),
             "z_true_median": float(np.median(z_true)), "z_wrong_median": float(np.median(z_wrong)),
-            "int8_error_median": float(np.median(int8_error)), "int8_error_max": float(int8_error.max()),
+            **{f"{dtype}_error_median": float(np.median(e)) for dtype, e in quantisation.items()},
+            **{f"{dtype}_error_max": float(e.max()) for dtype, e in quantisation.items()},
             "paper_mb_per_50km2": 5.8, "rows": rows}
 
 
@@ -155,7 +170,7 @@ def plot(result: dict, path: Path) -> None:
     left.legend(fontsize=7, ncol=2)
     for orientations in (o for o in (8, 16) if o in counts):
         rows = [r for r in result["rows"] if r["orientations"] == orientations]
-        for dtype, style in (("float16", "--"), ("int8", "-")):
+        for dtype, style in (("float16", "--"), ("int8", "-"), ("int4", "-.")):
             right.semilogy([r["spacing_m"] for r in rows], [r["mb_per_50km2"][dtype] for r in rows], "o" + style,
                            color=colours[orientations], label=f"Θ={orientations}, {dtype}")
     right.axhline(result["paper_mb_per_50km2"], color="k", ls=":", label="paper: 5.8 MB")
@@ -189,10 +204,12 @@ def main(argv=None) -> int:
     write_text(args.out.with_suffix(".json"), json.dumps(result, indent=2))
     plot(result, args.out.with_suffix(".png"))
     print(f"z at true pose {result['z_true_median']:.1f}, at a wrong pose {result['z_wrong_median']:.1f} (medians); "
-          f"int8 error median {result['int8_error_median']:.3f}")
-    print("Δ m  Θ   |Δd| med  p90   |Δz| med  p90   MB/50km²: float32 float16 int8")
+          f"quantisation error median int8 {result['int8_error_median']:.3f}, int4 {result['int4_error_median']:.3f}")
+    print("Δ m  Θ   |Δd| med  p90   |Δz| med  p90   |Δz| med int8 int4   MB/50km²: float32 float16 int8 int4")
     for r in result["rows"]:
-        mb = r["mb_per_50km2"]
+        mb, q = r["mb_per_50km2"], r["stored"]
         print(f"{r['spacing_m']:4g} {r['orientations']:2d}   {r['descriptor_error_median']:6.2f} {r['descriptor_error_p90']:6.2f}"
-              f"   {r['z_error_median']:6.2f} {r['z_error_p90']:6.2f}   {mb['float32']:7.2f} {mb['float16']:7.2f} {mb['int8']:6.2f}")
+              f"   {r['z_error_median']:6.2f} {r['z_error_p90']:6.2f}   {q['int8']['z_error_median']:9.2f} "
+              f"{q['int4']['z_error_median']:4.2f}   {mb['float32']:7.2f} {mb['float16']:7.2f} {mb['int8']:6.2f} "
+              f"{mb['int4']:6.2f}")
     return 0

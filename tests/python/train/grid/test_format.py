@@ -50,9 +50,45 @@ def test_int8_without_a_quant_scale_is_rejected(tmp_path):
         read_grid(path)
 
 
+def test_int4_round_trip_is_within_half_a_step_or_clamped(tmp_path):
+    rng = np.random.default_rng(0)
+    values = rng.normal(size=(4, 5, 8, 16))
+    values = (32 * values / np.linalg.norm(values, axis=-1, keepdims=True)).astype(np.float32)
+    grid = DescriptorGrid(values, (0.0, 0.0), 10.0, 115.2, 32.0, 64, "EPSG:32618")
+    write_grid(grid, tmp_path / "g.bin", "int4")
+    loaded = read_grid(tmp_path / "g.bin")
+    step = 0.3 * 32.0 / math.sqrt(16)  # 0.3 of a component's spread on the sphere
+    inside = np.abs(values) <= 7 * step
+    assert 0 < np.abs(loaded.descriptors - values)[inside].max() <= step / 2 + 1e-5
+    assert 0 < (~inside).sum() < 0.05 * values.size  # a few components beyond ±7 steps (2.1 spreads), clamped
+    np.testing.assert_allclose(loaded.descriptors[~inside], 7 * step * np.sign(values[~inside]), rtol=1e-6)
+    assert (tmp_path / "g.bin").stat().st_size == HEADER_BYTES + values.size // 2
+
+
+def test_int4_packs_two_components_a_byte_low_nibble_first(tmp_path):
+    step = 0.3 * 32.0 / math.sqrt(2)
+    values = np.array([3 * step, -2 * step], np.float32).reshape(1, 1, 1, 2)
+    write_grid(DescriptorGrid(values, (0.0, 0.0), 10.0, 115.2, 32.0, 64, "EPSG:32618"), tmp_path / "g.bin", "int4")
+    raw = (tmp_path / "g.bin").read_bytes()
+    assert raw[HEADER_BYTES:] == bytes([0x03 | (0xE << 4)])  # 3, then −2 as 4-bit two's complement
+    assert struct.unpack_from("<d", raw, 304)[0] == pytest.approx(step)
+
+
+def test_int4_needs_an_even_dimension(tmp_path):
+    with pytest.raises(ValueError, match="even descriptor dimension"):
+        write_grid(linear_grid(dim=3), tmp_path / "g.bin", "int4")
+    path = tmp_path / "odd.bin"
+    write_grid(linear_grid(dim=3), path, "int8")
+    raw = bytearray(path.read_bytes())
+    raw[32:36] = struct.pack("<I", 4)
+    path.write_bytes(bytes(raw))
+    with pytest.raises(GridFormatError, match="even D"):
+        read_grid(path)
+
+
 def test_unknown_dtype_name_is_refused(tmp_path):
     with pytest.raises(ValueError, match="unknown grid element type"):
-        write_grid(linear_grid(), tmp_path / "g.bin", "int4")
+        write_grid(linear_grid(), tmp_path / "g.bin", "int2")
 
 
 def test_interpolation_is_trilinear():
@@ -126,3 +162,37 @@ def test_cli_reports_a_damaged_file(tmp_path, capsys):
     (tmp_path / "g.bin").write_bytes(b"AERLGRID" + bytes(600))
     assert main([str(tmp_path / "g.bin")]) == 1
     assert "train.gridfile:" in capsys.readouterr().err
+
+
+def test_cli_re_encodes_a_grid_and_keeps_its_header(tmp_path, capsys):
+    source = tmp_path / "g8.bin"
+    values = np.random.default_rng(2).normal(0, 8, size=(3, 4, 8, 16)).astype(np.float32)
+    write_grid(DescriptorGrid(values, (10.0, 20.0), 40.0, 115.2, 32.0, 64, "EPSG:32618", "ab" * 32), source, "int8")
+    assert main([str(source), "--dtype", "int4", "--out", str(tmp_path / "g4.bin")]) == 0
+    assert "re-encoded as int4" in capsys.readouterr().out
+    eight, four = read_grid(source), read_grid(tmp_path / "g4.bin")
+    assert (four.origin, four.spacing, four.crs, four.model_hash, four.footprint_m) == \
+        (eight.origin, eight.spacing, eight.crs, eight.model_hash, eight.footprint_m)
+    step = 0.3 * 32.0 / 4
+    inside = np.abs(eight.descriptors) <= 7 * step
+    assert np.abs(four.descriptors - eight.descriptors)[inside].max() <= step / 2 + 1e-5
+    assert (tmp_path / "g4.bin").stat().st_size == HEADER_BYTES + values.size // 2
+
+
+def test_cli_never_re_encodes_over_its_input(tmp_path, capsys):
+    path = tmp_path / "g.bin"
+    write_grid(linear_grid(), path, "int8")
+    before = path.read_bytes()
+    with pytest.raises(SystemExit):
+        main([str(path), "--dtype", "float16", "--out", str(path)])
+    assert "is the input grid" in capsys.readouterr().err
+    assert path.read_bytes() == before
+    with pytest.raises(SystemExit):
+        main([str(path), "--dtype", "int4"])  # no --out
+
+
+def test_cli_refuses_int4_of_an_odd_dimension_and_writes_nothing(tmp_path, capsys):
+    write_grid(linear_grid(dim=3), tmp_path / "g.bin")
+    assert main([str(tmp_path / "g.bin"), "--dtype", "int4", "--out", str(tmp_path / "g4.bin")]) == 1
+    assert "even descriptor dimension" in capsys.readouterr().err
+    assert [p.name for p in tmp_path.iterdir()] == ["g.bin"]
