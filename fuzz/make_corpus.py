@@ -18,7 +18,7 @@ CORPUS = Path(__file__).resolve().parent / "corpus"
 
 def grids():
     rng = np.random.default_rng(0)
-    for dtype in ("float32", "float16", "int8"):
+    for dtype in ("float32", "float16", "int8", "int4"):
         grid = DescriptorGrid(rng.normal(size=(2, 3, 2, 4)).astype(np.float32), origin=(583000.0, 4507000.0),
                               spacing=20.0, footprint_m=115.2, radius=32.0, input_px=64, crs="EPSG:32618",
                               model_hash="ab" * 32)
