@@ -133,7 +133,7 @@ def one_event_log(tmp_path):
     return path
 
 
-@pytest.mark.parametrize("dtype", ["float32", "float16", "int8"])
+@pytest.mark.parametrize("dtype", ["float32", "float16", "int8", "int4"])
 def test_matching_grid_and_model_start_and_report_the_load_time(executable, tmp_path, dtype):
     result = run_node(executable, "--grid", str(small_grid(tmp_path, dtype=dtype)),
                       "--model", str(tiny_model_with_metadata(tmp_path)),

@@ -60,12 +60,14 @@ def test_a_model_that_turns_with_the_map_describes_a_quarter_of_the_orientations
         np.testing.assert_allclose(grid.descriptors[j, i, k], model.describe(view.numpy())[0], atol=1e-3)
 
 
-def test_tool_writes_a_grid_with_the_model_hash(models, tmp_path, capsys):
+@pytest.mark.parametrize("dtype, bits", [("float16", 16), ("int4", 4)])
+def test_tool_writes_a_grid_with_the_model_hash(models, tmp_path, capsys, dtype, bits):
     out = tmp_path / "grid.bin"
     assert main(["--area", str(AREA_DIR), "--models", str(models), "--spacing", "400", "--out", str(out),
-                 "--dtype", "float16"]) == 0
+                 "--dtype", dtype]) == 0
     grid = read_grid(out)
     assert grid.crs == "EPSG:32618" and len(grid.model_hash) == 64 and grid.descriptors.shape[1:] == (5, 16, 16)  # default: 16 orientations
+    assert out.stat().st_size == 512 + grid.descriptors.size * bits // 8
     assert "crops/s" in capsys.readouterr().out
     assert sorted(p.name for p in tmp_path.iterdir()) == ["grid.bin"]  # the chunks are gone
 
