@@ -37,6 +37,7 @@
 #include "aerloc/grid.hpp"
 #include "aerloc/likelihood.hpp"
 #include "aerloc/localiser.hpp"
+#include "aerloc/retrieval.hpp"
 #include "bench_area.hpp"
 #include "bench_cli.hpp"
 
@@ -464,10 +465,22 @@ void scale_child(const BenchParams& p) {
   }
   if (std::isnan(sink)) kCli.fail("NaN descriptor", 1);
   const Memory looked = memory_now();
-  std::printf("%d %.2f %.3f %.3f %.1f %.1f %.1f %.1f %.1f %.1f %.1f %.1f %.1f %.3f %.3f %.3f\n",
+  // The retrieval's exhaustive scan (global initialisation, and each step that recovery
+  // injects around the frame's matches), at the node's default candidate count; best of 3.
+  // After the memory figures above: it reads every page of the grid.
+  const Eigen::VectorXf query = Eigen::VectorXf::Constant(16, 2.0f);
+  const int candidates = aerloc::retrieval_candidates(*grid, aerloc::RetrievalSeedingParams{});
+  double scan_ms = 1e300;
+  for (int n = 0; n < 3; ++n) {
+    t0 = Clock::now();
+    const std::vector<aerloc::GridMatch> matches = aerloc::nearest_grid_entries(*grid, query, candidates);
+    scan_ms = std::min(scan_ms, ms_since(t0));
+    if (matches.empty()) kCli.fail("the retrieval scan found nothing", 1);
+  }
+  std::printf("%d %.2f %.3f %.3f %.1f %.1f %.1f %.1f %.1f %.1f %.1f %.1f %.1f %.3f %.3f %.3f %d %.1f\n",
               grid->width(), file_mb, cold_ms, warm_ms, before.rss, before.rss_file, loaded.rss,
               loaded.rss_file, stepped.hwm, stepped.rss_file, looked.rss, looked.rss_file, looked.hwm,
-              stats(r.stages[6]).median, stats(r.stages[3]).median, lookups_ms);
+              stats(r.stages[6]).median, stats(r.stages[3]).median, lookups_ms, candidates, scan_ms);
 }
 
 // The scaling table: each area written to a temporary file, then measured by a fresh process.
@@ -480,7 +493,8 @@ int scale_table(const BenchParams& p) {
               aerloc::grid_dtype_name(p.scale_dtype), p.scale_spacing_m, p.particles, p.steps, p.warmup);
   std::printf("| area km2 | nodes | file MB | load ms, cold | load ms, warm | RSS before load | after load | "
               "peak after %d steps | after %d uniform lookups | step median ms | x 1st area | update median "
-              "ms | %d uniform lookups ms |\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+              "ms | %d uniform lookups ms | retrieval scan ms (candidates) |\n"
+              "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
               p.steps, p.particles, p.particles);
   char self[4096];
   const ssize_t self_len = readlink("/proc/self/exe", self, sizeof self - 1);
@@ -498,17 +512,17 @@ int scale_table(const BenchParams& p) {
     char line[512] = {};
     const bool got = std::fgets(line, sizeof line, child) != nullptr;
     if (pclose(child) != 0 || !got) kCli.fail("the measuring process failed for " + path, 1);
-    int side = 0;
-    double v[15];
-    if (std::sscanf(line, "%d %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf", &side, &v[0], &v[1],
+    int side = 0, candidates = 0;
+    double v[16];
+    if (std::sscanf(line, "%d %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf %d %lf", &side, &v[0], &v[1],
                     &v[2], &v[3], &v[4], &v[5], &v[6], &v[7], &v[8], &v[9], &v[10], &v[11], &v[12], &v[13],
-                    &v[14]) != 16)
+                    &v[14], &candidates, &v[15]) != 18)
       kCli.fail(std::string("unreadable measurement: ") + line, 1);
     if (first_step == 0) first_step = v[12];
     std::printf("| %.0f | %dx%d | %.1f | %.2f | %.2f | %.1f (%.1f) | %.1f (%.1f) | %.1f (%.1f) | %.1f (%.1f) | "
-                "%.2f | %.2f | %.2f | %.2f |\n",
+                "%.2f | %.2f | %.2f | %.2f | %.1f (%d) |\n",
                 km2, side, side, v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10], v[12],
-                v[12] / first_step, v[13], v[14]);
+                v[12] / first_step, v[13], v[14], v[15], candidates);
     std::fflush(stdout);
     std::remove(path.c_str());
   }

@@ -388,6 +388,58 @@ void DescriptorGrid::descriptor(int i, int j, int k, float* out) const {
   }
 }
 
+namespace {
+
+// Σ_d (decode(p[d]) − query[d])² for `count` entries of `dim` components from `p` onwards. The
+// sum runs in 8 independent lanes (components d, d + 8, … in lane d mod 8), which the compiler
+// turns into vector instructions: a single running sum is a dependency chain it may not reorder.
+template <typename T, typename Decode>
+void entry_distances(const T* p, const float* query, int dim, size_t count, float* out, Decode decode) {
+  constexpr int kLanes = 8;
+  const int whole = dim - dim % kLanes;
+  for (size_t e = 0; e < count; ++e, p += dim) {
+    float lane[kLanes] = {};
+    for (int d = 0; d < whole; d += kLanes)
+      for (int l = 0; l < kLanes; ++l) {
+        const float diff = decode(p[d + l]) - query[d + l];
+        lane[l] += diff * diff;
+      }
+    float sum = ((lane[0] + lane[4]) + (lane[1] + lane[5])) + ((lane[2] + lane[6]) + (lane[3] + lane[7]));
+    for (int d = whole; d < dim; ++d) {
+      const float diff = decode(p[d]) - query[d];
+      sum += diff * diff;
+    }
+    out[e] = sum;
+  }
+}
+
+}  // namespace
+
+void DescriptorGrid::squared_distances(const float* query, size_t first, size_t count, float* out) const {
+  const size_t o = first * static_cast<size_t>(dim_);
+  const float s = static_cast<float>(quant_scale_);
+  if (f32_ != nullptr) {
+    entry_distances(f32_ + o, query, dim_, count, out, widen<float>);
+  } else if (f16_ != nullptr) {
+    const float* table = half_table();
+    entry_distances(f16_ + o, query, dim_, count, out, [table](uint16_t h) { return table[h]; });
+  } else if (i8_ != nullptr) {
+    entry_distances(i8_ + o, query, dim_, count, out, [s](int8_t q) { return s * static_cast<float>(q); });
+  } else {
+    const NibblePair* table = nibble_table();
+    const uint8_t* p = i4_ + o / 2;
+    for (size_t e = 0; e < count; ++e) {
+      float sum = 0.f;
+      for (int b = 0; b < dim_ / 2; ++b, ++p) {
+        const NibblePair& q = table[*p];
+        const float lo = s * q[0] - query[2 * b], hi = s * q[1] - query[2 * b + 1];
+        sum += lo * lo + hi * hi;
+      }
+      out[e] = sum;
+    }
+  }
+}
+
 bool DescriptorGrid::interpolate(double x, double y, double yaw, float* out) const {
   // Continuous node coordinates; the node rectangle is [0, W−1] × [0, H−1].
   const double fi = (x - gt_[0]) / spacing_;

@@ -74,18 +74,13 @@ std::vector<GridMatch> nearest_grid_entries(const DescriptorGrid& grid, const Ei
   if (count < 1) throw std::invalid_argument("retrieval: count must be >= 1");
   const int w = grid.width(), o = grid.orientations();
   NearestEntries nearest(std::min<long long>(count, static_cast<long long>(w) * grid.height() * o));
-  std::vector<float> stored(dim);
-  // Entry e = (j·W + i)·Θ + k, the file's order (grid.hpp), so the scan reads memory in order.
+  std::vector<float> d2(static_cast<size_t>(o));
+  // Entry e = (j·W + i)·Θ + k, the file's order (grid.hpp), so the scan reads memory in order,
+  // a node's Θ entries at a time.
   for_each_node(grid, within, [&](int i, int j) {
-    for (int k = 0; k < o; ++k) {
-      grid.descriptor(i, j, k, stored.data());
-      double d2 = 0.0;
-      for (int d = 0; d < dim; ++d) {
-        const double diff = static_cast<double>(stored[d]) - descriptor[d];
-        d2 += diff * diff;
-      }
-      nearest.offer(d2, (static_cast<size_t>(j) * w + i) * o + k);
-    }
+    const size_t first = (static_cast<size_t>(j) * w + i) * o;
+    grid.squared_distances(descriptor.data(), first, static_cast<size_t>(o), d2.data());
+    for (int k = 0; k < o; ++k) nearest.offer(d2[static_cast<size_t>(k)], first + k);
   });
   std::vector<GridMatch> matches;
   for (const auto& [d2, e] : std::move(nearest).sorted()) {

@@ -212,6 +212,31 @@ TEST_P(GridByDtype, OutsideReturnsFalse) {
   EXPECT_EQ(out[0], -7.f);  // untouched
 }
 
+// |descriptor − query|² of every entry, from descriptor() (decoded, then subtracted).
+std::vector<float> decoded_squared_distances(const DescriptorGrid& g, const std::vector<float>& query) {
+  std::vector<float> out;
+  const std::vector<float> all = all_descriptors(g);
+  for (size_t e = 0; e < all.size() / g.dim(); ++e) {
+    float sum = 0.f;
+    for (int d = 0; d < g.dim(); ++d) sum += (all[e * g.dim() + d] - query[d]) * (all[e * g.dim() + d] - query[d]);
+    out.push_back(sum);
+  }
+  return out;
+}
+
+// squared_distances over a run of entries that starts and ends mid-node.
+void expect_fused_distances_match(const DescriptorGrid& g) {
+  const std::vector<float> query = {1.5f, -2.25f, 7.0f, 0.5f};
+  const std::vector<float> expected = decoded_squared_distances(g, query);
+  std::vector<float> fused(expected.size() - 8);
+  g.squared_distances(query.data(), 5, fused.size(), fused.data());
+  for (size_t e = 0; e < fused.size(); ++e) EXPECT_NEAR(fused[e], expected[e + 5], 1e-4f * (1.f + expected[e + 5])) << e;
+}
+
+TEST_P(GridByDtype, FusedSquaredDistancesAreThoseOfTheDecodedDescriptors) {
+  expect_fused_distances_match(DescriptorGrid::load(write_linear("dist.bin", GetParam())));
+}
+
 INSTANTIATE_TEST_SUITE_P(Float32Float16Int8, GridByDtype, ::testing::Values(1u, 2u, 3u));
 
 TEST(Grid, Float16AndInt8InterpolateLikeFloat32) {
@@ -236,6 +261,7 @@ TEST(Grid, Int4FileIsReadAsDocumented) {
   EXPECT_DOUBLE_EQ(g.quant_scale(), kInt4Step);
   EXPECT_EQ(g.data_bytes(), 4u * 3 * 8 * 4 / 2);
   EXPECT_EQ(all_descriptors(g), v);
+  expect_fused_distances_match(g);
   // The interpolation blends the decoded nibbles as float32 blends the same values.
   const DescriptorGrid f(4, 3, 8, 4, s.gt, v);
   std::mt19937 rng(7);

@@ -6,9 +6,11 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdio>
 #include <random>
 #include <set>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 namespace {
@@ -68,6 +70,28 @@ TEST(NearestGridEntries, AgreesWithSortingEveryDistance) {
   std::set<std::array<double, 3>> distinct;
   for (const auto& m : every) distinct.insert({m.x, m.y, m.yaw});
   EXPECT_EQ(distinct.size(), all.size());
+}
+
+TEST(NearestGridEntries, QuantisedGridsAgreeWithSortingTheirDecodedDistances) {
+  // The scan fuses each dtype's decoding into the distance (DescriptorGrid::squared_distances):
+  // the same nearest entries as the decoded descriptors give, read from int8 and int4 files.
+  for (const aerloc::GridDtype dtype : {aerloc::GridDtype::kInt8, aerloc::GridDtype::kInt4}) {
+    const std::string path = ::testing::TempDir() + "retrieval_" + aerloc::grid_dtype_name(dtype) + ".bin";
+    aerloc::write_grid_file(path, random_grid(), dtype);
+    const aerloc::DescriptorGrid grid = aerloc::DescriptorGrid::load(path);
+    const Eigen::VectorXf query = stored(grid, 3, 2, 5) + Eigen::VectorXf::Constant(16, 0.75f);
+    std::vector<float> all;
+    for (int j = 0; j < grid.height(); ++j)
+      for (int i = 0; i < grid.width(); ++i)
+        for (int k = 0; k < grid.orientations(); ++k) all.push_back((stored(grid, i, j, k) - query).norm());
+    std::sort(all.begin(), all.end());
+    const auto matches = aerloc::nearest_grid_entries(grid, query, 30);
+    ASSERT_EQ(matches.size(), 30u);
+    EXPECT_DOUBLE_EQ(matches[0].x, grid.node_x(3));
+    EXPECT_DOUBLE_EQ(matches[0].y, grid.node_y(2));
+    for (size_t m = 0; m < matches.size(); ++m) EXPECT_NEAR(matches[m].distance, all[m], 1e-3) << m;
+    std::remove(path.c_str());
+  }
 }
 
 TEST(NearestGridEntries, RefusesAWrongSizeOrCount) {

@@ -114,6 +114,12 @@ class DescriptorGrid {
   /// converted, int8 and int4 dequantised). Indices are not checked.
   void descriptor(int i, int j, int k, float* out) const;
 
+  /// Squared Euclidean distances from `query` (dim() floats) to `count` consecutive stored
+  /// descriptors, entry e = (j·W + i)·Θ + k onwards (the file's order), written to `out`: the
+  /// retrieval's exhaustive scan, with the decoding of each dtype fused into the distance so that
+  /// nothing is converted or copied per entry. Indices are not checked.
+  void squared_distances(const float* query, size_t first, size_t count, float* out) const;
+
   /// Trilinear interpolation among the 8 neighbours of (x, y, yaw) — 2 columns × 2 rows ×
   /// 2 orientation bins (paper 1, §V.A). Yaw wraps: bin Θ−1 interpolates into bin 0.
   /// Writes dim() floats to `out`; returns false (out untouched) when (x, y) lies outside
