@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <stdexcept>
 #include <tuple>
 #include <utility>
@@ -13,27 +14,37 @@ namespace {
 
 constexpr double kPi = 3.141592653589793238462643383279502884;
 
-// Keeps the `count` smallest (distance, entry) pairs seen: a max-heap on distance.
+// Keeps the `count` smallest (distance, entry) pairs seen, offered in increasing entry order:
+// a buffer of up to 2·count pairs, cut back to the count smallest (nth_element) when full. Each
+// cut sets the bound that later pairs must beat, so almost every entry of a large grid is one
+// comparison, and the cuts cost O(count) each, a few per scan (a heap paid log(count) per
+// pair it kept: half the scan of a 1,000 km² grid at 100,000 candidates).
 class NearestEntries {
  public:
-  explicit NearestEntries(int count) : count_(static_cast<size_t>(count)) { heap_.reserve(count_ + 1); }
-  void offer(double distance, size_t entry) {
-    if (heap_.size() == count_ && distance >= heap_.front().first) return;
-    heap_.emplace_back(distance, entry);
-    std::push_heap(heap_.begin(), heap_.end());
-    if (heap_.size() > count_) {
-      std::pop_heap(heap_.begin(), heap_.end());
-      heap_.pop_back();
-    }
+  explicit NearestEntries(long long count) : count_(static_cast<size_t>(count)) { kept_.reserve(2 * count_); }
+  void offer(float distance, size_t entry) {
+    // A later entry at the bound's distance is behind it in the file's order: not nearer.
+    if (distance >= bound_) return;
+    kept_.emplace_back(distance, entry);
+    if (kept_.size() == 2 * count_) cut();
   }
-  std::vector<std::pair<double, size_t>> sorted() && {
-    std::sort_heap(heap_.begin(), heap_.end());
-    return std::move(heap_);
+  std::vector<std::pair<float, size_t>> sorted() && {
+    cut();
+    std::sort(kept_.begin(), kept_.end());
+    return std::move(kept_);
   }
 
  private:
+  void cut() {
+    if (kept_.size() <= count_) return;
+    std::nth_element(kept_.begin(), kept_.begin() + static_cast<std::ptrdiff_t>(count_ - 1), kept_.end());
+    bound_ = kept_[count_ - 1].first;
+    kept_.resize(count_);
+  }
+
   size_t count_;
-  std::vector<std::pair<double, size_t>> heap_;
+  float bound_ = std::numeric_limits<float>::infinity();
+  std::vector<std::pair<float, size_t>> kept_;
 };
 
 }  // namespace
