@@ -41,6 +41,8 @@ def quantisation_step(dtype: str, radius: float, dim: int) -> float:
 def data_bytes(code: int, components: int) -> int:
     """Bytes that ``components`` descriptor components take with element type ``code``."""
     return components * BITS[code] // 8
+
+
 # magic, version, header_bytes, W, H, orientations, dim, dtype, crc32, geotransform[6],
 # footprint_m, radius, input_px, reserved, model hash, crs, quant_scale
 _HEADER = struct.Struct("<8sIIIIIIII6dddII64s128sd")
