@@ -2,7 +2,9 @@ name: paper
 seed: 6
 models: models
 node: build/aerloc_node
-node_args: []
+node_args:
+- --odometry
+- flow
 workers: 2
 cache: out/eval/cache
 data_root: null

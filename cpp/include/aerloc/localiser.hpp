@@ -151,7 +151,10 @@ struct MeasurementThinningParams {
 /// component (only the chosen ones are used).
 struct LocaliserParams {
   MeasurementKind measurement_kind = MeasurementKind::kEmbedding;
-  OdometryKind odometry_kind = OdometryKind::kHomography;
+  /// Paper 2's flow rather than paper 1's homography: on the train-tile tuning area it locks
+  /// within 200 steps more often, with half the odometry failures and a quarter of the drift
+  /// (docs/results/tracking_2026-12-25).
+  OdometryKind odometry_kind = OdometryKind::kFlow;
   GlobalInitialisation global_initialisation = GlobalInitialisation::kUniform;
   RecoveryInjection recovery_injection = RecoveryInjection::kUniform;
   RetrievalSeedingParams retrieval;  ///< GlobalInitialisation::kRetrieval, RecoveryInjection::kRetrieval, search
