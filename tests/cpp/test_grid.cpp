@@ -3,6 +3,7 @@
 #include <sys/stat.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <dirent.h>
@@ -275,19 +276,23 @@ TEST(Grid, Int4FileIsReadAsDocumented) {
   }
 }
 
-TEST(Grid, Int4WriterRoundsAndClampsToPlusMinus7Steps) {
-  GridSpec s;
-  s.width = 2, s.height = 2, s.orientations = 1, s.dim = 4;
-  s.gt = {0.0, 10.0, 0.0, 10.0, 0.0, -10.0};
-  // Per node: just below half a step (rounds to 0), −3.6 steps (−4), beyond ±7 steps (±7).
+// A 2 × 2 × 1 × 4 grid whose every node holds (just below half a step, −3.6 steps, 40, −10⁶),
+// written with `dtype` and read back: node (1, 1)'s four components as the reader decodes them.
+std::array<float, 4> written_and_read(GridDtype dtype, double step, const std::string& name) {
   std::vector<float> v;
   for (int n = 0; n < 4; ++n)
-    for (float x : {static_cast<float>(0.49 * kInt4Step), static_cast<float>(-3.6 * kInt4Step), 40.f, -1e6f})
-      v.push_back(x);
-  const std::string path = aerloc_test::tmp_path("clamp4.bin");
-  aerloc::write_grid_file(path, DescriptorGrid(2, 2, 1, 4, s.gt, v, 115.2, 32.0), GridDtype::kInt4);
-  float d[4];
-  DescriptorGrid::load(path).descriptor(1, 1, 0, d);
+    for (float x : {static_cast<float>(0.49 * step), static_cast<float>(-3.6 * step), 40.f, -1e6f}) v.push_back(x);
+  const std::string path = aerloc_test::tmp_path(name);
+  const std::array<double, 6> gt = {0.0, 10.0, 0.0, 10.0, 0.0, -10.0};
+  aerloc::write_grid_file(path, DescriptorGrid(2, 2, 1, 4, gt, v, 115.2, 32.0), dtype);
+  std::array<float, 4> d{};
+  DescriptorGrid::load(path).descriptor(1, 1, 0, d.data());
+  return d;
+}
+
+TEST(Grid, Int4WriterRoundsAndClampsToPlusMinus7Steps) {
+  // Below half a step rounds to 0, −3.6 steps to −4, beyond ±7 steps clamps to ±7.
+  const std::array<float, 4> d = written_and_read(GridDtype::kInt4, kInt4Step, "clamp4.bin");
   EXPECT_EQ(d[0], 0.f);
   EXPECT_FLOAT_EQ(d[1], static_cast<float>(-4 * kInt4Step));
   EXPECT_FLOAT_EQ(d[2], static_cast<float>(7 * kInt4Step));
@@ -546,18 +551,9 @@ TEST(Grid, LibraryWriterRoundTrip) {
 }
 
 TEST(Grid, Int8WriterRoundsAndClampsToPlusMinus127Steps) {
+  // Below half a step rounds to 0, −3.6 steps to −4, beyond ±radius clamps to ±127 steps.
   const double step = 32.0 / 127.0;
-  GridSpec s;
-  s.width = 2, s.height = 2, s.orientations = 1, s.dim = 4;
-  s.gt = {0.0, 10.0, 0.0, 10.0, 0.0, -10.0};
-  // Per node: just below half a step (rounds to 0), 3.6 steps (4), beyond ±radius (±127).
-  std::vector<float> v;
-  for (int n = 0; n < 4; ++n)
-    for (float x : {static_cast<float>(0.49 * step), static_cast<float>(-3.6 * step), 40.f, -1e6f}) v.push_back(x);
-  const std::string path = aerloc_test::tmp_path("clamp.bin");
-  aerloc::write_grid_file(path, DescriptorGrid(2, 2, 1, 4, s.gt, v, 115.2, 32.0), GridDtype::kInt8);
-  float d[4];
-  DescriptorGrid::load(path).descriptor(1, 1, 0, d);
+  const std::array<float, 4> d = written_and_read(GridDtype::kInt8, step, "clamp.bin");
   EXPECT_EQ(d[0], 0.f);
   EXPECT_FLOAT_EQ(d[1], static_cast<float>(-4 * step));
   EXPECT_FLOAT_EQ(d[2], 32.f);

@@ -53,14 +53,20 @@ TEST(NearestGridEntries, FindsTheEntryAQueryWasTakenFromFirst) {
   }
 }
 
-TEST(NearestGridEntries, AgreesWithSortingEveryDistance) {
-  const aerloc::DescriptorGrid grid = random_grid();
-  Eigen::VectorXf query = Eigen::VectorXf::Constant(16, 1.5f);
+// Every entry's distance to `query`, from the decoded descriptors, in increasing order.
+std::vector<float> sorted_distances(const aerloc::DescriptorGrid& grid, const Eigen::VectorXf& query) {
   std::vector<float> all;
   for (int j = 0; j < grid.height(); ++j)
     for (int i = 0; i < grid.width(); ++i)
       for (int k = 0; k < grid.orientations(); ++k) all.push_back((stored(grid, i, j, k) - query).norm());
   std::sort(all.begin(), all.end());
+  return all;
+}
+
+TEST(NearestGridEntries, AgreesWithSortingEveryDistance) {
+  const aerloc::DescriptorGrid grid = random_grid();
+  Eigen::VectorXf query = Eigen::VectorXf::Constant(16, 1.5f);
+  const std::vector<float> all = sorted_distances(grid, query);
   const auto matches = aerloc::nearest_grid_entries(grid, query, 40);
   ASSERT_EQ(matches.size(), 40u);
   for (size_t m = 0; m < matches.size(); ++m) EXPECT_NEAR(matches[m].distance, all[m], 1e-4) << m;
@@ -80,11 +86,7 @@ TEST(NearestGridEntries, QuantisedGridsAgreeWithSortingTheirDecodedDistances) {
     aerloc::write_grid_file(path, random_grid(), dtype);
     const aerloc::DescriptorGrid grid = aerloc::DescriptorGrid::load(path);
     const Eigen::VectorXf query = stored(grid, 3, 2, 5) + Eigen::VectorXf::Constant(16, 0.75f);
-    std::vector<float> all;
-    for (int j = 0; j < grid.height(); ++j)
-      for (int i = 0; i < grid.width(); ++i)
-        for (int k = 0; k < grid.orientations(); ++k) all.push_back((stored(grid, i, j, k) - query).norm());
-    std::sort(all.begin(), all.end());
+    const std::vector<float> all = sorted_distances(grid, query);
     const auto matches = aerloc::nearest_grid_entries(grid, query, 30);
     ASSERT_EQ(matches.size(), 30u);
     EXPECT_DOUBLE_EQ(matches[0].x, grid.node_x(3));

@@ -27,11 +27,16 @@ def test_round_trip(tmp_path, dtype):
     assert (tmp_path / "g.bin").stat().st_size == HEADER_BYTES + grid.descriptors.size * (4 if dtype == "float32" else 2)
 
 
-def test_int8_round_trip_is_within_half_a_step(tmp_path):
-    rng = np.random.default_rng(0)
-    values = rng.normal(size=(4, 5, 8, 16))
+def sphere_grid() -> DescriptorGrid:
+    """Random descriptors on the radius-32 sphere, as the map branch writes them."""
+    values = np.random.default_rng(0).normal(size=(4, 5, 8, 16))
     values = (32 * values / np.linalg.norm(values, axis=-1, keepdims=True)).astype(np.float32)
-    grid = DescriptorGrid(values, (0.0, 0.0), 10.0, 115.2, 32.0, 64, "EPSG:32618")
+    return DescriptorGrid(values, (0.0, 0.0), 10.0, 115.2, 32.0, 64, "EPSG:32618")
+
+
+def test_int8_round_trip_is_within_half_a_step(tmp_path):
+    grid = sphere_grid()
+    values = grid.descriptors
     write_grid(grid, tmp_path / "g.bin", "int8")
     loaded = read_grid(tmp_path / "g.bin")
     step = 32.0 / 127
@@ -51,10 +56,8 @@ def test_int8_without_a_quant_scale_is_rejected(tmp_path):
 
 
 def test_int4_round_trip_is_within_half_a_step_or_clamped(tmp_path):
-    rng = np.random.default_rng(0)
-    values = rng.normal(size=(4, 5, 8, 16))
-    values = (32 * values / np.linalg.norm(values, axis=-1, keepdims=True)).astype(np.float32)
-    grid = DescriptorGrid(values, (0.0, 0.0), 10.0, 115.2, 32.0, 64, "EPSG:32618")
+    grid = sphere_grid()
+    values = grid.descriptors
     write_grid(grid, tmp_path / "g.bin", "int4")
     loaded = read_grid(tmp_path / "g.bin")
     step = 0.3 * 32.0 / math.sqrt(16)  # 0.3 of a component's spread on the sphere
