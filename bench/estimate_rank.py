@@ -3,7 +3,7 @@ test for the converged flag, measured offline; docs/reliability.md, end of §1).
 
 For the flagged steps of finished flights of an evaluation run, the flight's frames are rendered
 again as the harness renders them (same seed, area and camera; nadir cameras only), each frame is
-cut and described as the node does (train.evaluation.flights.worker.node_view, the image branch),
+cut and described as the node does (train.evaluation.flights.worker.frame_descriptors),
 and the estimate's interpolated grid descriptor is ranked among every grid entry (nodes ×
 orientations): rank = share of entries nearer to the frame's descriptor than the estimate's.
 A true lock ranks near the top; a look-alike the filter holds for other reasons need not.
@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from train.evaluation.flights.worker import _image_session, node_view
+from train.evaluation.flights.worker import frame_descriptors, grid_rank
 from train.grid.format import read_grid
 from train.sim.area import load_area
 from train.sim.simulate import FlightParameters, render_camera, simulate_flight
@@ -38,7 +38,6 @@ area = load_area(args.area)
 raster = area.raster("aerial")
 grid = read_grid(args.grid)
 grid_flat = grid.descriptors.reshape(-1, grid.dim).astype(np.float32)
-session = _image_session(args.model)
 wanted = set(filter(None, args.flights.split(",")))
 rows = []
 for path in sorted((args.run / "trajectories").glob("*.json")):
@@ -54,17 +53,15 @@ for path in sorted((args.run / "trajectories").glob("*.json")):
     assert np.allclose(flight.x[:len(track["truth"])], track["truth"][:, 0]), f"{job['id']}: another flight"
     frames = render_camera(area, flight, job["camera"]["footprint_m"], job["camera"]["image_px"], raster=raster)
     mpp = job["camera"]["footprint_m"] * flight.scale / job["camera"]["image_px"]
-    images = np.stack([node_view(frames[s], float(mpp[s]), grid.footprint_m, grid.input_px) for s in flagged])
-    inputs = images.astype(np.float32).transpose(0, 3, 1, 2)
-    descriptors = session.run(None, {session.get_inputs()[0].name: inputs})[0]
+    descriptors = frame_descriptors(frames, flagged, mpp, grid, args.model)
     errors = np.hypot(*(track["estimate"][:, :2] - track["truth"][:, :2]).T)
     for descriptor, step in zip(descriptors, flagged):
         at_estimate = grid.interpolate(*track["estimate"][step])
         if at_estimate is None:
             continue
         distance = float(np.linalg.norm(descriptor - at_estimate))
-        rank = float(np.mean(np.linalg.norm(grid_flat - descriptor, axis=1) < distance))
-        rows.append({"id": job["id"], "step": int(step), "error_m": float(errors[step]), "rank": rank,
+        rows.append({"id": job["id"], "step": int(step), "error_m": float(errors[step]),
+                     "rank": grid_rank(descriptor, grid_flat, distance),
                      "distance": distance})
     print(job["id"], len(flagged), "flagged steps ranked", flush=True)
 

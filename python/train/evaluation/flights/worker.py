@@ -89,6 +89,23 @@ def diagnostic_every(job: dict) -> int:
     return job["embedding_every"]
 
 
+def frame_descriptors(frames: np.ndarray, steps: np.ndarray, metres_per_pixel: np.ndarray, grid,
+                      model: str) -> np.ndarray:
+    """The image branch's descriptors of ``frames[steps]``, each cut as the node cuts it
+    (:func:`node_view`)."""
+    session = _image_session(model)
+    images = np.stack([node_view(frames[s], float(metres_per_pixel[s]), grid.footprint_m, grid.input_px)
+                       for s in steps])
+    inputs = images.astype(np.float32).transpose(0, 3, 1, 2)
+    return np.concatenate([session.run(None, {session.get_inputs()[0].name: inputs[i:i + 64]})[0]
+                           for i in range(0, len(inputs), 64)])
+
+
+def grid_rank(descriptor: np.ndarray, grid_flat: np.ndarray, distance: float) -> float:
+    """The share of all grid entries (nodes × orientations) nearer to ``descriptor`` than ``distance``."""
+    return float(np.mean(np.linalg.norm(grid_flat - descriptor, axis=1) < distance))
+
+
 def embedding_diagnostic(frames: np.ndarray, flight, grid, grid_flat: np.ndarray, model: str, every: int,
                          metres_per_pixel: np.ndarray) -> dict:
     """How well the image branch finds the true place on this area's grid, every ``every`` frames.
@@ -98,23 +115,16 @@ def embedding_diagnostic(frames: np.ndarray, flight, grid, grid_flat: np.ndarray
     the truth's interpolated descriptor."""
     if every <= 0:
         return {}
-    session = _image_session(model)
     steps = np.arange(0, len(frames), every)
-    size = grid.input_px
-
-    images = np.stack([node_view(frames[s], float(metres_per_pixel[s]), grid.footprint_m, size) for s in steps])
-    inputs = images.astype(np.float32).transpose(0, 3, 1, 2)
-    descriptors = np.concatenate([session.run(None, {session.get_inputs()[0].name: inputs[i:i + 64]})[0]
-                                  for i in range(0, len(inputs), 64)])
+    descriptors = frame_descriptors(frames, steps, metres_per_pixel, grid, model)
     true_d, ranks = [], []
     for descriptor, step in zip(descriptors, steps):
         truth = grid.interpolate(flight.x[step], flight.y[step], flight.yaw[step])
         if truth is None:
             continue
         d_true = float(np.linalg.norm(descriptor - truth))
-        d_all = np.linalg.norm(grid_flat - descriptor, axis=1)
         true_d.append(d_true)
-        ranks.append(float(np.mean(d_all < d_true)))
+        ranks.append(grid_rank(descriptor, grid_flat, d_true))
     return {"embedding_steps": [int(s) for s in steps[:len(ranks)]], "embedding_rank": ranks,
             "embedding_true_distance": true_d}
 
