@@ -117,16 +117,16 @@ def embedding_diagnostic(frames: np.ndarray, flight, grid, grid_flat: np.ndarray
         return {}
     steps = np.arange(0, len(frames), every)
     descriptors = frame_descriptors(frames, steps, metres_per_pixel, grid, model)
-    true_d, ranks = [], []
+    kept, true_d, ranks = [], [], []
     for descriptor, step in zip(descriptors, steps):
         truth = grid.interpolate(flight.x[step], flight.y[step], flight.yaw[step])
-        if truth is None:
+        if truth is None:  # off the grid: no truth to rank
             continue
         d_true = float(np.linalg.norm(descriptor - truth))
+        kept.append(int(step))
         true_d.append(d_true)
         ranks.append(grid_rank(descriptor, grid_flat, d_true))
-    return {"embedding_steps": [int(s) for s in steps[:len(ranks)]], "embedding_rank": ranks,
-            "embedding_true_distance": true_d}
+    return {"embedding_steps": kept, "embedding_rank": ranks, "embedding_true_distance": true_d}
 
 
 # The node's working frame (--working-px, default 128) spans the model's footprint: what the

@@ -39,6 +39,30 @@ def test_the_embedding_diagnostic_crops_the_frame_as_the_node_does(monkeypatch):
     assert images[1].min() == 0 and images[1].max() == 200  # the whole frame, border included
 
 
+def test_an_off_grid_step_leaves_each_rank_beside_its_own_step(monkeypatch):
+    """Steps whose truth is off the grid are dropped with their rank, not from the end."""
+    class Session:
+        def get_inputs(self):
+            return [SimpleNamespace(name="image")]
+
+        def run(self, _, feeds):  # frame k describes itself as k in every dimension
+            return [np.repeat(feeds["image"][:, :1, 0, 0], 4, axis=1).astype(np.float32)]
+
+    monkeypatch.setattr(worker, "_image_session", lambda model: Session())
+    frames = np.zeros((5, 8, 8, 3), np.uint8)
+    for k in range(5):
+        frames[k] = k
+    flight = SimpleNamespace(x=np.arange(5.0), y=np.zeros(5), yaw=np.zeros(5))
+    # The truth's descriptor equals the frame's own (distance 0) except off the grid at x = 2.
+    grid = SimpleNamespace(input_px=8, footprint_m=8.0,
+                           interpolate=lambda x, y, yaw: None if x == 2 else np.full(4, x, np.float32))
+    grid_flat = np.zeros((3, 4), np.float32)
+    out = worker.embedding_diagnostic(frames, flight, grid, grid_flat, "model.onnx", 1, np.ones(5))
+    assert out["embedding_steps"] == [0, 1, 3, 4]
+    assert len(out["embedding_rank"]) == 4
+    np.testing.assert_allclose(out["embedding_true_distance"], 0.0, atol=1e-5)
+
+
 def test_a_pinhole_flight_gives_the_node_attitude_or_a_stated_scale():
     area = load_area(DEMO)
     flight = simulate_flight(area, 4, np.random.default_rng(0))
