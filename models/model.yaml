@@ -3,21 +3,21 @@ footprint_m: 115.2
 gsd_m: 1.2
 radius: 32.0
 embedding_dim: 16
-trained_steps: 6000
-model_version: f1721a6fcba5195d
+trained_steps: 1000
+model_version: d9ac32356d72cc17
 onnx:
   image:
     file: image.onnx
     input: image
     output: descriptor
-    sha256: 2c153416704f5d3fd90d402dbead79e98d2bfd92c6293617234815e1c5f1c182
-    parity_max_abs_diff: 4.76837158203125e-06
+    sha256: 62c8eef7a12e9d924b51a566a24e57d43333697c831c4daf27f3986d61ba0f03
+    parity_max_abs_diff: 8.58306884765625e-06
   map:
     file: map.onnx
     input: map
     output: descriptor
-    sha256: bb2bad0479262e6f7d958dced80f0da330b7edce2633cae796f8591f451a858c
-    parity_max_abs_diff: 5.7220458984375e-06
+    sha256: 1ec677b0004be63e8aff5eaa5a64137518669a49ee3a8a42116a5f658a804ad6
+    parity_max_abs_diff: 4.76837158203125e-06
 training_config:
   seed: 0
   data:
@@ -43,9 +43,9 @@ training_config:
       - 0.3
       - 3.3
     distinct_tiles: true
-    rotation_negatives: 3
+    rotation_negatives: 1
     rotation_always:
-    - 4
+    - 1
     shift_negatives: 2
     shift_negative_m:
     - 45.0
@@ -112,6 +112,7 @@ training_config:
       stages: 7
       head: true
       pooling: flatten
+      quarter_turns: null
       block: basic
       stem_width: 32
       stem_kernel: 7
@@ -140,6 +141,9 @@ training_config:
       stages: 7
       head: true
       pooling: flatten
+      quarter_turns:
+        invariant: 4
+        sign: 2
       block: basic
       stem_width: 32
       stem_kernel: 7
@@ -166,8 +170,12 @@ training_config:
     alpha: 0.15
     intra_weight: 1.0
     reduction: triplet_mean
+    turn_weight: 0.5
+  projection_tuning:
+    bank_batches: 300
+    trainable_blocks: 0
   train:
-    steps: 6000
+    steps: 1000
     lr: 0.0003
     schedule: cosine
     warmup_steps: 50
@@ -182,4 +190,4 @@ training_config:
     val_pairs: 500
     val_tiles: null
     train_tiles: null
-    init_from: out/v6_models
+    init_from: out/v9_models

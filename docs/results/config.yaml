@@ -1,10 +1,8 @@
 name: paper
 seed: 6
-models: models
+models: out/v13_models
 node: build/aerloc_node
-node_args:
-- --odometry
-- flow
+node_args: []
 workers: 2
 cache: out/eval/cache
 data_root: null

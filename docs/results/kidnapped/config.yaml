@@ -1,6 +1,6 @@
 name: kidnapped
 seed: 6
-models: models
+models: out/v13_models
 node: build/aerloc_node
 node_args: []
 workers: 2
