@@ -2,7 +2,7 @@
 demo area, 200 steps) replayed through aerloc_node offline, its final error against the visual
 odometry alone integrated from the true start.
 
-    PYTHONPATH=python .venv/bin/python bench/demo_seeds.py SEEDS OUT_DIR [--grid GRID] [NODE_ARGS...]
+    PYTHONPATH=python .venv/bin/python bench/demo_seeds.py SEEDS OUT_DIR [--grid GRID] [--model IMAGE_ONNX] [NODE_ARGS...]
 
 Offline, every frame is processed, as `make demo --node-args --process-all` would; the frames are
 the demo's (same simulator, area and seed). Needs build/. Results: docs/evaluation.md."""
@@ -17,9 +17,12 @@ from train.sim.simulate import read_truth
 
 root = Path(__file__).resolve().parents[1]
 seeds, out, node_args = int(sys.argv[1]), Path(sys.argv[2]), sys.argv[3:]
-grid = root / "demo/grid.bin"  # another grid of the demo area (a finer lattice): --grid GRID first
-if node_args[:1] == ["--grid"]:
-    grid, node_args = Path(node_args[1]).resolve(), node_args[2:]
+# Another grid of the demo area (a finer lattice) or image model (a study's models directory):
+# --grid GRID and --model IMAGE_ONNX before the node's own arguments.
+files = {"--grid": root / "demo/grid.bin", "--model": root / "models/image.onnx"}
+while node_args[:1] and node_args[0] in files and len(node_args) > 1:
+    files[node_args[0]], node_args = Path(node_args[1]).resolve(), node_args[2:]
+grid, image_model = files["--grid"], files["--model"]
 out.mkdir(parents=True, exist_ok=True)
 rows = []
 for seed in range(seeds):
@@ -28,7 +31,7 @@ for seed in range(seeds):
         subprocess.run([sys.executable, "-m", "train.simulate", "--area", str(root / "demo"), "--steps", "200",
                         "--seed", str(seed), "--truth", str(truth_path), "--log-out", str(log_in)], check=True, cwd=root)
     subprocess.run([str(root / "build/aerloc_node"), "--grid", str(grid),
-                    "--model", str(root / "models/image.onnx"), "--seed", str(seed), "--log-in", str(log_in),
+                    "--model", str(image_model), "--seed", str(seed), "--log-in", str(log_in),
                     "--log-out", str(log_out), *node_args], check=True, capture_output=True)
     messages = read_node_log(log_out)
     status = messages["AERLOC_STATUS"]
@@ -42,4 +45,9 @@ for seed in range(seeds):
 no_worse = sum(r["final_error_m"] <= r["vo_final_error_m"] for r in rows)
 print(f"{seeds} seeds: final error no worse than odometry alone on {no_worse}/{seeds} ({no_worse / seeds:.0%});"
       f" below 95 m by step 200 on {sum(r['below_95_from_step'] is not None for r in rows)}/{seeds}")
-(out / "summary.json").write_text(json.dumps({"grid": str(grid.relative_to(root) if grid.is_relative_to(root) else grid), "node_args": node_args, "flights": rows}, indent=1) + "\n")
+def shown(path: Path) -> str:
+    return str(path.relative_to(root) if path.is_relative_to(root) else path)
+
+
+(out / "summary.json").write_text(json.dumps({"grid": shown(grid), "model": shown(image_model), "node_args": node_args,
+                                              "flights": rows}, indent=1) + "\n")
