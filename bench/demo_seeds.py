@@ -16,6 +16,13 @@ from train.evaluation.metrics import summarise
 from train.sim.simulate import read_truth
 
 root = Path(__file__).resolve().parents[1]
+
+
+def shown(path: Path) -> str:
+    """``path`` as the summary records it: relative to the repository where it lies inside."""
+    return str(path.relative_to(root) if path.is_relative_to(root) else path)
+
+
 seeds, out, node_args = int(sys.argv[1]), Path(sys.argv[2]), sys.argv[3:]
 # Another grid of the demo area (a finer lattice) or image model (a study's models directory):
 # --grid GRID and --model IMAGE_ONNX before the node's own arguments.
@@ -45,9 +52,5 @@ for seed in range(seeds):
 no_worse = sum(r["final_error_m"] <= r["vo_final_error_m"] for r in rows)
 print(f"{seeds} seeds: final error no worse than odometry alone on {no_worse}/{seeds} ({no_worse / seeds:.0%});"
       f" below 95 m by step 200 on {sum(r['below_95_from_step'] is not None for r in rows)}/{seeds}")
-def shown(path: Path) -> str:
-    return str(path.relative_to(root) if path.is_relative_to(root) else path)
-
-
 (out / "summary.json").write_text(json.dumps({"grid": shown(grid), "model": shown(image_model), "node_args": node_args,
                                               "flights": rows}, indent=1) + "\n")
