@@ -10,14 +10,25 @@ onnx:
     file: image.onnx
     input: image
     output: descriptor
-    sha256: 62c8eef7a12e9d924b51a566a24e57d43333697c831c4daf27f3986d61ba0f03
+    sha256: b264147b43d0e91a4b9f628a14065df57c6d160d50588d40bb67525a90548c5f
     parity_max_abs_diff: 8.58306884765625e-06
   map:
     file: map.onnx
     input: map
     output: descriptor
-    sha256: 1ec677b0004be63e8aff5eaa5a64137518669a49ee3a8a42116a5f658a804ad6
+    sha256: f20d8bb2720cf9a3fbaf94de1ef7768319e7e89e6c756d06f3ea835461174a3c
     parity_max_abs_diff: 4.76837158203125e-06
+    quantised:
+      format: QDQ
+      weights: int8, per output channel
+      activations: uint8, min-max calibrated
+      from: map_fp32.onnx
+      from_sha256: 1ec677b0004be63e8aff5eaa5a64137518669a49ee3a8a42116a5f658a804ad6
+      calibration: map crops of 256 train places (seed 1)
+      val_crops: 32
+      dz_median: 0.20116329193115234
+      dz_p90: 0.4293704032897949
+      dz_max: 0.7130184173583984
 training_config:
   seed: 0
   data:

@@ -1,5 +1,7 @@
-"""Warm start from an exported embedding (``image.onnx`` + ``map.onnx``), for when the run that
-trained it is gone: only the export ships (models/).
+"""Warm start from an exported embedding (``image.onnx`` + ``map_fp32.onnx``), for when the run
+that trained it is gone: only the export ships (models/). The map branch is read from the float
+file: map.onnx is int8 when map_fp32.onnx is beside it (train.embedding.export), and is the float
+branch itself in an export without it.
 
 The export folds every BatchNorm into the convolution before it (W' = W·γ/σ, b' = β − γ·μ/σ), so
 each branch's ONNX Conv nodes, in graph order, are its ``conv_bn`` pairs in forward order (a
@@ -23,7 +25,7 @@ from torch import nn
 
 from .model import EmbeddingModel
 
-BRANCH_FILES = {"image": "image.onnx", "map": "map.onnx"}
+from .export import BRANCHES, MAP_FP32
 
 
 def folded_convolutions(path: Path) -> tuple[list[tuple[np.ndarray, np.ndarray]], dict]:
@@ -101,7 +103,9 @@ def load_export(model: EmbeddingModel, directory: Path, images: torch.Tensor,
     tensors left as initialised, as ``branch.name``."""
     fresh = []
     for name, views in (("image", images), ("map", maps)):
-        path = directory / BRANCH_FILES[name]
+        path = directory / BRANCHES[name]
+        if name == "map" and (directory / MAP_FP32).is_file():
+            path = directory / MAP_FP32
         if not path.is_file():
             raise FileNotFoundError(f"{path} does not exist")
         fresh += [f"{name}.{tensor}" for tensor in load_branch(getattr(model, name), path, views)]

@@ -92,14 +92,52 @@ def test_induced_mismatch_fails_and_leaves_no_file(real_crop_setup, tmp_path, mo
     assert list(out.iterdir()) == []
 
 
+def test_an_int8_branch_that_moves_z_beyond_its_tolerance_is_refused_and_leaves_no_file(
+        real_crop_setup, tmp_path):
+    config, model, views = real_crop_setup
+    calibration = export.calibration_maps(config, 8, train_tiles=2)
+    card = export.export_models(model, config, tmp_path / "kept", views, map_calibration=calibration)
+    moved = card["onnx"]["map"]["quantised"]["dz_median"]
+    out = tmp_path / "models"
+    with pytest.raises(ExportError, match=r"int8 map branch: median \|Δz\| .* > "):
+        export.export_models(model, config, out, views, map_calibration=calibration,
+                             int8_tolerance=moved / 2)
+    assert list(out.iterdir()) == []
+
+
 def test_cli_exports_a_trained_run_and_rejects_bad_input(tiny_config, tmp_path, capsys):
     run = tmp_path / "run"
     last = train(tiny_config, run)
     assert int(last["step"]) == 4 and last["val_top1"] != ""
     out = tmp_path / "models"
     export.main(["--run", str(run), "--out", str(out)])
-    assert {p.name for p in out.iterdir()} == {"image.onnx", "map.onnx", "model.yaml"}
-    assert yaml.safe_load((out / "model.yaml").read_text())["trained_steps"] == 4
+    assert {p.name for p in out.iterdir()} == {"image.onnx", "map.onnx", "map_fp32.onnx", "model.yaml"}
+    card = yaml.safe_load((out / "model.yaml").read_text())
+    assert card["trained_steps"] == 4
+    # map.onnx, what grids are built with, is the int8 branch; the image model names it, and the
+    # card names the float branch it was quantised from.
+    ops = {name: {node.op_type for node in onnx.load(str(out / name)).graph.node}
+           for name in ("map.onnx", "map_fp32.onnx")}
+    assert {"QuantizeLinear", "DequantizeLinear"} <= ops["map.onnx"]
+    assert not {"QuantizeLinear", "DequantizeLinear"} & ops["map_fp32.onnx"]
+    sha = {name: hashlib.sha256((out / name).read_bytes()).hexdigest() for name in ("map.onnx", "map_fp32.onnx")}
+    assert read_metadata(out / "image.onnx")["aerloc.map_model_sha256"] == sha["map.onnx"] == card["onnx"]["map"]["sha256"]
+    quantised = card["onnx"]["map"]["quantised"]
+    assert quantised["from"] == "map_fp32.onnx" and quantised["from_sha256"] == sha["map_fp32.onnx"]
+    assert 0 < quantised["dz_median"] <= quantised["dz_max"] and quantised["dz_median"] <= 0.5
+    aerloc_keys = lambda name: {k: v for k, v in read_metadata(out / name).items() if k.startswith("aerloc.")}  # noqa: E731
+    assert aerloc_keys("map.onnx") == aerloc_keys("map_fp32.onnx") and aerloc_keys("map.onnx")["aerloc.branch"] == "map"
+    # The quantised branch is a function of the float one and the seeded train crops.
+    again = tmp_path / "again"
+    export.main(["--run", str(run), "--out", str(again)])
+    assert (again / "map.onnx").read_bytes() == (out / "map.onnx").read_bytes()
+
+    floating = tmp_path / "float"
+    export.main(["--run", str(run), "--out", str(floating), "--calibration-places", "0"])
+    assert {p.name for p in floating.iterdir()} == {"image.onnx", "map.onnx", "model.yaml"}
+    assert (floating / "map.onnx").read_bytes() == (out / "map_fp32.onnx").read_bytes()
+    with pytest.raises(SystemExit, match="export: error: --calibration-places must be ≥ 0"):
+        export.main(["--run", str(run), "--out", str(floating), "--calibration-places", "-1"])
 
     with pytest.raises(SystemExit, match="export: error: run directory .* does not exist"):
         export.main(["--run", str(tmp_path / "missing")])

@@ -21,8 +21,9 @@ def exported(tiny_config, tmp_path):
 
 
 def onnx_descriptors(directory, name, views):
-    session = onnxruntime.InferenceSession(str(directory / export.BRANCHES[name]),
-                                           providers=["CPUExecutionProvider"])
+    """The exported float branch (map.onnx is its int8 copy)."""
+    filename = export.MAP_FP32 if name == "map" else export.BRANCHES[name]
+    session = onnxruntime.InferenceSession(str(directory / filename), providers=["CPUExecutionProvider"])
     return session.run(None, {name: views.numpy()})[0]
 
 
@@ -69,10 +70,10 @@ def test_an_export_of_another_architecture_is_refused_with_its_file_named(export
     config, directory = exported
     config["model"]["map"]["widths"] = [8, 32]
     batch = training_batch(config, seed=0)
-    with pytest.raises(ValueError, match="map.onnx: a convolution of shape"):
+    with pytest.raises(ValueError, match="map_fp32.onnx: a convolution of shape"):
         load_export(EmbeddingModel.build(config), directory, batch["images"], batch["maps"])
     trainer = Trainer(config, task_of(config).train_data(config))
-    with pytest.raises(SystemExit, match="train.init_from: .*map.onnx"):
+    with pytest.raises(SystemExit, match="train.init_from: .*map_fp32.onnx"):
         initialise_from(trainer, config, directory, quiet=True)
 
 
@@ -105,3 +106,19 @@ def test_an_export_at_another_input_size_gives_its_convolutions_and_a_fresh_proj
             torch.testing.assert_close(getattr(model, name).features(views),
                                        getattr(same_size, name).features(views),
                                        atol=1e-4, rtol=1e-4)
+
+
+def test_an_export_with_a_float_map_onnx_and_no_fp32_file_loads_from_map_onnx(tiny_config, tmp_path):
+    # --calibration-places 0 (and every export before the int8 map branch): map.onnx is float.
+    run, directory = tmp_path / "run", tmp_path / "models"
+    train(tiny_config, run)
+    export.main(["--run", str(run), "--out", str(directory), "--calibration-places", "0"])
+    assert not (directory / export.MAP_FP32).exists()
+    batch = training_batch(tiny_config, seed=3)
+    model = EmbeddingModel.build(tiny_config)
+    assert load_export(model, directory, batch["images"], batch["maps"]) == []
+    model.eval()
+    session = onnxruntime.InferenceSession(str(directory / "map.onnx"), providers=["CPUExecutionProvider"])
+    with torch.no_grad():
+        np.testing.assert_allclose(model.map(batch["maps"]).numpy(),
+                                   session.run(None, {"map": batch["maps"].numpy()})[0], atol=1e-4)
