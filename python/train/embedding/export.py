@@ -138,6 +138,9 @@ def export_models(model: EmbeddingModel, config: dict, out_dir: Path, views: dic
                                   f"crops > {int8_tolerance:g}")
         for key, filename in final.items():
             os.replace(tmp_paths[key], out_dir / filename)
+        if map_calibration is None:
+            # A float file left by an earlier int8 export would no longer be this map.onnx's.
+            (out_dir / MAP_FP32).unlink(missing_ok=True)
     finally:
         for tmp in tmp_paths.values():
             tmp.unlink(missing_ok=True)

@@ -132,12 +132,13 @@ def test_cli_exports_a_trained_run_and_rejects_bad_input(tiny_config, tmp_path, 
     export.main(["--run", str(run), "--out", str(again)])
     assert (again / "map.onnx").read_bytes() == (out / "map.onnx").read_bytes()
 
-    floating = tmp_path / "float"
-    export.main(["--run", str(run), "--out", str(floating), "--calibration-places", "0"])
-    assert {p.name for p in floating.iterdir()} == {"image.onnx", "map.onnx", "model.yaml"}
-    assert (floating / "map.onnx").read_bytes() == (out / "map_fp32.onnx").read_bytes()
+    # A float export over it leaves no float file that is not its map.onnx.
+    float_branch = (out / "map_fp32.onnx").read_bytes()
+    export.main(["--run", str(run), "--out", str(out), "--calibration-places", "0"])
+    assert {p.name for p in out.iterdir()} == {"image.onnx", "map.onnx", "model.yaml"}
+    assert (out / "map.onnx").read_bytes() == float_branch
     with pytest.raises(SystemExit, match="export: error: --calibration-places must be ≥ 0"):
-        export.main(["--run", str(run), "--out", str(floating), "--calibration-places", "-1"])
+        export.main(["--run", str(run), "--out", str(out), "--calibration-places", "-1"])
 
     with pytest.raises(SystemExit, match="export: error: run directory .* does not exist"):
         export.main(["--run", str(tmp_path / "missing")])
