@@ -1,6 +1,6 @@
 name: kidnapped
 seed: 6
-models: out/v13_models
+models: models
 node: build/aerloc_node
 node_args: []
 workers: 2
