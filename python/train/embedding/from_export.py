@@ -23,9 +23,8 @@ import torch
 from onnx import numpy_helper
 from torch import nn
 
-from .model import EmbeddingModel
-
 from .export import BRANCHES, MAP_FP32
+from .model import EmbeddingModel
 
 
 def folded_convolutions(path: Path) -> tuple[list[tuple[np.ndarray, np.ndarray]], dict]:
@@ -35,6 +34,9 @@ def folded_convolutions(path: Path) -> tuple[list[tuple[np.ndarray, np.ndarray]]
     convs = []
     for node in graph.node:
         if node.op_type == "Conv":
+            if node.input[1] not in tensors:
+                raise ValueError(f"{path}: Conv {node.name} has no float weight (a quantised branch: "
+                                 f"start from the float export, {MAP_FP32})")
             if len(node.input) != 3:
                 raise ValueError(f"{path}: a Conv without a folded bias ({node.name})")
             convs.append((tensors.pop(node.input[1]), tensors.pop(node.input[2])))

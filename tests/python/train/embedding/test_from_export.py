@@ -122,3 +122,11 @@ def test_an_export_with_a_float_map_onnx_and_no_fp32_file_loads_from_map_onnx(ti
     with torch.no_grad():
         np.testing.assert_allclose(model.map(batch["maps"]).numpy(),
                                    session.run(None, {"map": batch["maps"].numpy()})[0], atol=1e-4)
+
+
+def test_an_int8_map_branch_without_its_float_file_is_refused_with_a_reason(exported):
+    config, directory = exported
+    (directory / export.MAP_FP32).unlink()
+    batch = training_batch(config, seed=0)
+    with pytest.raises(ValueError, match=r"map.onnx: Conv .* has no float weight \(a quantised branch"):
+        load_export(EmbeddingModel.build(config), directory, batch["images"], batch["maps"])
