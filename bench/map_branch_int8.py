@@ -16,31 +16,27 @@ import numpy as np
 import onnxruntime
 import torch
 
-from train.embedding.data import TileStore, evaluation_poses, render_poses
-from train.embedding.export import MAP_FP32
+from train.embedding.export import MAP_FP32, place_views
 from train.embedding.model import recall_at_fraction, true_match_ranks
+from train.embedding.quantise import distance_change
 from train.evaluation.evaluate import OnnxEncoder
 
 MODELS = Path("models")
 out = Path(sys.argv[1])
 count = int(sys.argv[2]) if len(sys.argv) > 2 else 1000
 encoder = OnnxEncoder(MODELS)
-store = TileStore.from_config(encoder.config, "val")
-images, maps = render_poses(store, evaluation_poses(store, count, encoder.config["data"]["footprint_m"], 2026),
-                            encoder.config["data"]["input_px"])
+images, maps = place_views(encoder.config, "val", count, seed=2026)
 image_desc = encoder("image", images)
 branches = {"float32": onnxruntime.InferenceSession(str(MODELS / MAP_FP32), providers=["CPUExecutionProvider"]),
             "int8": encoder.sessions["map"]}
 result = {"places": count, "int8_bytes": (MODELS / "map.onnx").stat().st_size}
-z = {}
+map_desc = {}
 for name, session in branches.items():
-    encoder.sessions["map"] = session
-    map_desc = encoder("map", maps)
-    z[name] = torch.linalg.norm(image_desc - map_desc, dim=1).numpy()
-    result[f"top1_{name}"] = recall_at_fraction(true_match_ranks(image_desc, map_desc), 0.01)
-dz = np.abs(z["int8"] - z["float32"])
-result.update(z_true_median=float(np.median(z["float32"])), dz_median=float(np.median(dz)),
-              dz_p90=float(np.percentile(dz, 90)), dz_max=float(dz.max()))
+    encoder.sessions["map"] = session  # in batches: a branch that turns with the map runs four passes per crop
+    map_desc[name] = encoder("map", maps)
+    result[f"top1_{name}"] = recall_at_fraction(true_match_ranks(image_desc, map_desc[name]), 0.01)
+result["z_true_median"] = float(np.median(torch.linalg.norm(image_desc - map_desc["float32"], dim=1).numpy()))
+result.update(distance_change(image_desc.numpy(), map_desc["float32"].numpy(), map_desc["int8"].numpy()))
 batch = maps[:64].numpy()
 speed = {name: [] for name in branches}
 for _ in range(3):  # alternated: the machine is shared, so only the ratio within a round counts

@@ -132,7 +132,8 @@ def export_models(model: EmbeddingModel, config: dict, out_dir: Path, views: dic
         if map_calibration is not None:
             with torch.no_grad():
                 image_descriptors = model.image(views["image"]).numpy()
-            int8 = distance_change(image_descriptors, float_map, tmp_paths["map_int8"], "map", views["map"])
+            int8 = distance_change(image_descriptors, *(onnx_descriptors(path, "map", views["map"])
+                                                        for path in (float_map, tmp_paths["map_int8"])))
             if not int8["dz_median"] <= int8_tolerance:
                 raise ExportError(f"int8 map branch: median |Δz| {int8['dz_median']:.3g} on the val "
                                   f"crops > {int8_tolerance:g}")

@@ -15,7 +15,6 @@ import logging
 from pathlib import Path
 
 import numpy as np
-import onnxruntime
 import torch
 from onnxruntime.quantization import CalibrationDataReader, QuantFormat, QuantType, quantize_static
 
@@ -48,15 +47,12 @@ def quantise_branch(source: Path, target: Path, input_name: str, calibration: to
         logging.disable(logging.NOTSET)
 
 
-def distance_change(image_descriptors: np.ndarray, float_map: Path, int8_map: Path,
-                    input_name: str, maps: torch.Tensor) -> dict[str, float]:
-    """|z_int8 − z_float| at the true pose of each (image, map) pair: how far the quantised
-    branch moves the measurement the filter reads (median, p90, max)."""
-    z = {}
-    for name, path in (("float", float_map), ("int8", int8_map)):
-        session = onnxruntime.InferenceSession(str(path), providers=["CPUExecutionProvider"])
-        descriptors = session.run(["descriptor"], {input_name: maps.numpy().astype(np.float32)})[0]
-        z[name] = np.linalg.norm(image_descriptors - descriptors, axis=1)
-    change = np.abs(z["int8"] - z["float"])
+def distance_change(image_descriptors: np.ndarray, float_descriptors: np.ndarray,
+                    int8_descriptors: np.ndarray) -> dict[str, float]:
+    """|z_int8 − z_float| at the true pose of each (image, map) pair, from the descriptors of the
+    images and of their maps through either branch: how far the quantised branch moves the
+    measurement the filter reads (median, p90, max)."""
+    z_float, z_int8 = (np.linalg.norm(image_descriptors - d, axis=1) for d in (float_descriptors, int8_descriptors))
+    change = np.abs(z_int8 - z_float)
     return {"dz_median": float(np.median(change)), "dz_p90": float(np.percentile(change, 90)),
             "dz_max": float(change.max())}

@@ -24,11 +24,12 @@ def test_the_int8_branch_keeps_the_metadata_and_moves_z_a_little(tiny_config, tm
     assert {k: v for k, v in read_metadata(target).items() if k.startswith("aerloc.")} == read_metadata(source)
     with torch.no_grad():
         image_descriptors = model.image(images).numpy()
-    change = distance_change(image_descriptors, source, target, "map", maps)
+    float_descriptors, int8_descriptors = (export.onnx_descriptors(path, "map", maps) for path in (source, target))
+    change = distance_change(image_descriptors, float_descriptors, int8_descriptors)
     # Quantised, so not the float branch; calibrated on crops like these, so not far from it
     # either (descriptors lie on a sphere of radius 32: z spans 0–64).
     assert 0 < change["dz_median"] <= change["dz_p90"] <= change["dz_max"] < 4
-    assert distance_change(image_descriptors, source, source, "map", maps) == \
+    assert distance_change(image_descriptors, float_descriptors, float_descriptors) == \
         {"dz_median": 0.0, "dz_p90": 0.0, "dz_max": 0.0}
 
 
